@@ -1,0 +1,71 @@
+"""The ``delta-cosim`` command line.
+
+Each subcommand lives in its own module of this package and exposes ``register(subparsers)``, which
+adds its parser and sets ``func`` (called with the parsed namespace, returns an exit code). Modules
+are imported here, but each keeps its heavy imports inside its ``func`` so ``delta-cosim --help``
+stays fast.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import traceback
+
+from ..errors import DeltaCosimError
+
+#: Subcommand modules, in the order ``--help`` lists them. A module that is absent is skipped, so a
+#: subcommand can land on its own.
+SUBCOMMAND_MODULES = ["kinematics", "fmu", "law", "scenario", "run", "sweep"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the top-level parser with every available subcommand registered."""
+    parser = argparse.ArgumentParser(
+        prog="delta-cosim",
+        description="Delta-robot co-simulation: plant FMUs, symbolic control laws, scenarios, sweeps.",
+    )
+    parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in SUBCOMMAND_MODULES:
+        try:
+            module = importlib.import_module(f"{__name__}.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__name__}.{name}":
+                raise
+            continue
+        module.register(sub)
+    return parser
+
+
+def fail(message: str) -> int:
+    """Print a one-line error to stderr and return the CLI's error exit code (2)."""
+    print(f"delta-cosim: error: {' '.join(str(message).split())}", file=sys.stderr)
+    return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``delta-cosim`` console script; returns the process exit code."""
+    argv = sys.argv[1:] if argv is None else argv
+    debug = "--debug" in argv
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 1
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        return fail("interrupted (Ctrl-C)") if not debug else 130
+    except DeltaCosimError as exc:
+        if debug:
+            traceback.print_exc()
+        return fail(str(exc))
+    except Exception as exc:  # a bug, or an error of a dependency we did not anticipate
+        if debug:
+            raise
+        return fail(f"{type(exc).__name__}: {exc} (internal error; rerun with --debug for a traceback)")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
