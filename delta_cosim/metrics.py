@@ -1,0 +1,230 @@
+"""Tracking and chattering metrics of one recorded controller run (PHYSICS.md §7).
+
+Everything here is plain NumPy on a :class:`~delta_cosim.records.RunRecord`; the result is a nested
+dict of floats, lists and ``None`` that serialises to JSON as it is. :func:`flatten_metrics` turns it
+into one flat row for sweep tables.
+
+Conventions: joint errors e = θd − θ (rad), Cartesian errors p_d − p (m, base frame {B}), torque τ
+(N·m). Per-joint quantities are lists of three numbers, joint 1 first.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+#: Default cutoff of the chattering spectrum fraction, Hz (PHYSICS.md §7).
+DEFAULT_CUTOFF_HZ = 50.0
+
+
+def rmse(x: np.ndarray) -> np.ndarray:
+    """Root mean square of each column of ``x`` (shape (N, k)) -> shape (k,)."""
+    return np.sqrt(np.mean(np.square(x), axis=0))
+
+
+def total_rmse(per_axis: np.ndarray) -> float:
+    """Paper eq. 23: total RMSE = sqrt(Σ RMSEi²) of the per-joint (or per-axis) RMSEs."""
+    return float(np.sqrt(np.sum(np.square(per_axis))))
+
+
+def total_variation(x: np.ndarray) -> np.ndarray:
+    """Total variation Σ|Δx| of each column of ``x`` (shape (N, k)) -> shape (k,)."""
+    return np.sum(np.abs(np.diff(x, axis=0)), axis=0)
+
+
+def mean_abs_rate(t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Mean of |dx/dt| over the run, by finite differences, per column (units of x per s)."""
+    return np.mean(np.abs(np.diff(x, axis=0)) / np.diff(t)[:, None], axis=0)
+
+
+def held_integral_of_square(t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """∫x² dt per column with x held between samples (left rectangles).
+
+    The master holds the torque over each step (zero-order hold), so this rule is the exact integral
+    of the signal the plant received; the last sample starts no interval and does not count.
+    """
+    return np.sum(np.square(x[:-1]) * np.diff(t)[:, None], axis=0)
+
+
+def spectral_fraction_above(t: np.ndarray, x: np.ndarray, cutoff_hz: float) -> list[float] | None:
+    """Fraction of each column's power spectrum above ``cutoff_hz``.
+
+    The mean is removed first (the gravity-holding torque is DC and says nothing about chattering),
+    and a Hann window limits leakage from the large slow components into the high band. Returns
+    ``None`` when the sampling rate cannot represent the cutoff (Nyquist ≤ cutoff) or there are
+    fewer than 4 samples; a constant column has fraction 0.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Uniformly spaced sample times, s.
+    x : ndarray, shape (N, k)
+        Signals, any unit.
+    cutoff_hz : float
+        Cutoff frequency, Hz.
+    """
+    n = len(t)
+    if n < 4:
+        return None
+    dt = float(np.median(np.diff(t)))
+    if 0.5 / dt <= cutoff_hz:
+        return None
+    window = np.hanning(n)[:, None]
+    power = np.abs(np.fft.rfft((x - x.mean(axis=0)) * window, axis=0)) ** 2
+    high = np.fft.rfftfreq(n, dt) > cutoff_hz
+    total = power.sum(axis=0)
+    # A constant signal has no fluctuation power at all, hence no chattering.
+    return [float(h / s) if s > 0 else 0.0 for h, s in zip(power[high].sum(axis=0), total)]
+
+
+def sign_change_rate(t: np.ndarray, s: np.ndarray) -> list[float]:
+    """Sign changes of each column of ``s`` per second of run time.
+
+    Exact zeros carry no sign and are skipped, so S passing through 0 at a sample counts once.
+    """
+    duration = float(t[-1] - t[0])
+    rates = []
+    for column in np.asarray(s).T:
+        signs = np.sign(column)
+        signs = signs[signs != 0]
+        changes = int(np.count_nonzero(signs[1:] != signs[:-1]))
+        rates.append(changes / duration if duration > 0 else 0.0)
+    return rates
+
+
+def _finite_prefix(record) -> int:
+    """Number of leading samples in which the error and torque signals are all finite."""
+    ok = np.all(np.isfinite(record.signals["e"]), axis=1) & np.all(np.isfinite(record.signals["tau"]), axis=1)
+    bad = np.flatnonzero(~ok)
+    return int(bad[0]) if bad.size else len(ok)
+
+
+def _positions(record, geometry, n: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Measured and desired platform positions (m) of the first ``n`` samples, or None.
+
+    The record's ``p`` is used when finite; otherwise (a plant without position outputs recorded as
+    NaN) forward kinematics of the measured joints supplies it when a geometry is given.
+    """
+    p = record.signals.get("p")
+    p_d = record.signals.get("p_d")
+    if p_d is None or not np.all(np.isfinite(p_d[:n])):
+        return None
+    if p is None or not np.all(np.isfinite(p[:n])):
+        if geometry is None:
+            return None
+        from .robot import forward_kinematics  # only needed for plants without position outputs
+
+        p = np.asarray(forward_kinematics(geometry, record.signals["theta"][:n]))
+    return p[:n], p_d[:n]
+
+
+def _listed(a: np.ndarray) -> list[float]:
+    return [float(v) for v in a]
+
+
+def _error_metrics(err: np.ndarray) -> dict[str, Any]:
+    per = rmse(err)
+    return {
+        "rmse": _listed(per),
+        "rmse_total": total_rmse(per),
+        "max_abs_error": _listed(np.max(np.abs(err), axis=0)),
+        "max_abs_error_total": float(np.max(np.abs(err))),
+    }
+
+
+def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ) -> dict[str, Any]:
+    """Every metric of PHYSICS.md §7 for one controller run.
+
+    Parameters
+    ----------
+    record : RunRecord
+        The recorded run. An incomplete record (stopped early) is measured over what was recorded,
+        up to its first non-finite error or torque sample, and flagged ``"complete": False``.
+    geometry : DeltaGeometry, optional
+        Used only when the record has no finite platform position ``p``: p then comes from forward
+        kinematics of the measured joint angles.
+    cutoff_hz : float
+        Cutoff of the torque spectrum fraction, Hz.
+
+    Returns
+    -------
+    dict
+        ``controller``, ``law``, ``status``, ``complete``, ``message``, ``n_samples``,
+        ``duration_s``; ``joint`` and ``cartesian`` (``rmse`` per joint/axis in rad/m,
+        ``rmse_total`` = sqrt(Σ RMSEi²), ``max_abs_error`` and its overall max; ``cartesian`` is
+        None without positions); ``torque`` (``max_abs``, ``rms``, ``effort`` = ∫τ² dt in N²·m²·s,
+        their overall max / totals); ``chattering`` (``total_variation`` Σ|Δτ| in N·m,
+        ``mean_abs_rate`` mean |dτ/dt| in N·m/s, ``hf_power_fraction`` above ``cutoff_hz``,
+        ``surface_sign_change_rate`` in 1/s or None for laws without a sliding surface).
+    """
+    n = _finite_prefix(record)
+    t = np.asarray(record.t, dtype=float)[:n]
+    e = record.signals["e"][:n]
+    tau = record.signals["tau"][:n]
+    complete = record.complete and n == len(record.t)
+    out: dict[str, Any] = {
+        "controller": record.controller,
+        "law": record.law,
+        "status": "complete" if complete else "incomplete",
+        "complete": complete,
+        "message": record.message or ("" if complete else f"non-finite values from t = {t[-1] if n else 0:g} s"),
+        "n_samples": n,
+        "duration_s": float(t[-1] - t[0]) if n else 0.0,
+        "cutoff_hz": float(cutoff_hz),
+    }
+    if n < 2:  # nothing to measure: keep the flags, leave the numbers out
+        out.update(joint=None, cartesian=None, torque=None, chattering=None)
+        return out
+    out["joint"] = _error_metrics(e)
+    positions = _positions(record, geometry, n)
+    out["cartesian"] = _error_metrics(positions[1] - positions[0]) if positions else None
+    effort = held_integral_of_square(t, tau)
+    out["torque"] = {
+        "max_abs": _listed(np.max(np.abs(tau), axis=0)),
+        "max_abs_total": float(np.max(np.abs(tau))),
+        "rms": _listed(rmse(tau)),
+        "effort": _listed(effort),
+        "effort_total": float(np.sum(effort)),
+    }
+    tv = total_variation(tau)
+    out["chattering"] = {
+        "total_variation": _listed(tv),
+        "total_variation_total": float(np.sum(tv)),
+        "mean_abs_rate": _listed(mean_abs_rate(t, tau)),
+        "hf_power_fraction": spectral_fraction_above(t, tau, cutoff_hz),
+        "surface_sign_change_rate": sign_change_rate(t, record.signals["S"][:n]) if record.has_surface else None,
+    }
+    return out
+
+
+def flatten_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
+    """One flat row of a metrics dict: ``joint_rmse_total``, ``joint_rmse_1``, ``torque_max_abs_2``…
+
+    Per-joint lists become ``_1``, ``_2``, ``_3`` columns; missing groups and None values become NaN
+    so that every row of a sweep table has the same columns.
+    """
+    row: dict[str, Any] = {}
+    for key in ("controller", "law", "status", "message", "n_samples", "duration_s"):
+        row[key] = metrics.get(key)
+    for group, fields in _FLAT_FIELDS.items():
+        values = metrics.get(group) or {}
+        for name in fields:
+            value = values.get(name)
+            if name in _PER_JOINT:
+                items = value if value is not None else [math.nan] * 3
+                row.update({f"{group}_{name}_{i + 1}": float(v) for i, v in enumerate(items)})
+            else:
+                row[f"{group}_{name}"] = math.nan if value is None else float(value)
+    return row
+
+
+_PER_JOINT = {"rmse", "max_abs_error", "max_abs", "rms", "effort", "total_variation", "mean_abs_rate",
+              "hf_power_fraction", "surface_sign_change_rate"}
+_FLAT_FIELDS = {
+    "joint": ("rmse", "rmse_total", "max_abs_error", "max_abs_error_total"),
+    "cartesian": ("rmse", "rmse_total", "max_abs_error", "max_abs_error_total"),
+    "torque": ("max_abs", "max_abs_total", "rms", "effort", "effort_total"),
+    "chattering": ("total_variation", "total_variation_total", "mean_abs_rate", "hf_power_fraction",
+                   "surface_sign_change_rate"),
+}

@@ -1,0 +1,121 @@
+"""The paper's claims (PHYSICS.md §8) set against measured metrics, stated honestly.
+
+Each claim becomes one row: what the paper says, what our numbers are, and whether it holds here by a
+criterion written in the row. A claim about a controller that was not run says so instead of
+guessing.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+from .style import role_of
+
+#: The paper's ranking in total joint RMSE, best first.
+PAPER_RANKING = ("pd-asmc", "pd-smc", "pid")
+
+#: Torque the Table 1 robot needs physically on the flower, N·m (upper bound; PHYSICS.md §8).
+PHYSICAL_TORQUE_BOUND = 10.0
+
+CAVEATS = (
+    "For the Table 1 masses the physically needed torques are well under "
+    f"{PHYSICAL_TORQUE_BOUND:g} N·m, so the paper's torque levels (> 100 N·m for PID, ~15–20 N·m for "
+    "the sliding-mode laws) are not what this robot needs to follow the flower.",
+    "The paper does not report the switching gain K (nor the boundary layer φ of PD-SMC); the ranking "
+    "of PD-SMC against PD-ASMC depends on it, so the values used here are stated below.",
+)
+
+
+def by_role(metrics_by_controller: dict[str, dict]) -> dict[str, dict]:
+    """The first controller of each paper role (by law, then name) -> its metrics."""
+    roles: dict[str, dict] = {}
+    for name, metrics in metrics_by_controller.items():
+        role = role_of(metrics.get("law"), name)
+        if role and role not in roles:
+            roles[role] = metrics
+    return roles
+
+
+def improvement_percent(ours: float, reference: float) -> float:
+    """How much lower ``ours`` is than ``reference``, % (positive: ours is better)."""
+    return 100.0 * (1.0 - ours / reference)
+
+
+def ranking_holds(rmse_by_role: dict[str, float]) -> bool | None:
+    """Whether total RMSE orders PD-ASMC < PD-SMC < PID; None when a role is missing."""
+    if any(rmse_by_role.get(role) is None for role in PAPER_RANKING):
+        return None
+    values = [rmse_by_role[role] for role in PAPER_RANKING]
+    return values[0] < values[1] < values[2]
+
+
+def _get(metrics: dict | None, group: str, key: str) -> float | None:
+    values = (metrics or {}).get(group) or {}
+    return values.get(key)
+
+
+def _verdict(flag: bool | None) -> str:
+    return {True: "yes", False: "**no**", None: "n/a"}[flag]
+
+
+def _improvement_row(roles, better: str, worse: str, claimed: float) -> tuple[str, str, str]:
+    claim = f"{better.upper()} lowers total joint RMSE by ~{claimed:g}% vs {worse.upper()}"
+    a, b = _get(roles.get(better), "joint", "rmse_total"), _get(roles.get(worse), "joint", "rmse_total")
+    if a is None or b is None or b == 0:
+        return claim, "not run", "n/a"
+    ours = improvement_percent(a, b)
+    # "Holds" asks for the same direction and a size within 10 points of the claim, said in the row.
+    return (claim, f"{ours:.1f}% ({a:.3g} vs {b:.3g} rad)",
+            f"direction {_verdict(ours > 0)}, size within ±10 points {_verdict(abs(ours - claimed) <= 10)}")
+
+
+def _chatter(metrics) -> str:
+    tv = _get(metrics, "chattering", "total_variation_total")
+    hf = _get(metrics, "chattering", "hf_power_fraction")
+    cutoff = (metrics or {}).get("cutoff_hz")
+    hf_text = "n/a" if hf is None else f"{max(hf):.2%}"
+    return f"TV(τ) {tv:.3g} N·m, power above {cutoff:g} Hz {hf_text}"
+
+
+def claim_rows(metrics_by_controller: dict[str, dict]) -> list[tuple[str, str, str]]:
+    """Rows (paper's claim, this run, holds here?) for every claim of PHYSICS.md §8."""
+    roles = by_role(metrics_by_controller)
+    pid, smc, asmc = (roles.get(r) for r in ("pid", "pd-smc", "pd-asmc"))
+    rows = [_improvement_row(roles, "pd-asmc", "pid", 95.0), _improvement_row(roles, "pd-asmc", "pd-smc", 30.0)]
+    if pid:
+        e_max, t_max = _get(pid, "joint", "max_abs_error_total"), _get(pid, "torque", "max_abs_total")
+        rows.append(("PID joint error stays within 0.005 rad", f"max |e| = {e_max:.3g} rad",
+                     _verdict(e_max <= 0.005)))
+        rows.append(("PID torque exceeds 100 N·m", f"max |τ| = {t_max:.3g} N·m", _verdict(t_max > 100.0)))
+    else:
+        rows += [("PID joint error stays within 0.005 rad", "not run", "n/a"),
+                 ("PID torque exceeds 100 N·m", "not run", "n/a")]
+    tv_smc, tv_asmc = _get(smc, "chattering", "total_variation_total"), _get(asmc, "chattering", "total_variation_total")
+    if smc:
+        t_max = _get(smc, "torque", "max_abs_total")
+        rows.append(("PD-SMC torque within ±15 N·m", f"max |τ| = {t_max:.3g} N·m", _verdict(t_max <= 15.0)))
+        rows.append(("PD-SMC chatters strongly (more than PD-ASMC)", _chatter(smc),
+                     "n/a (PD-ASMC not run)" if tv_asmc is None else
+                     f"{_verdict(tv_smc > 2.0 * tv_asmc)} (criterion: TV over 2× PD-ASMC's)"))
+    if asmc:
+        t_max = _get(asmc, "torque", "max_abs_total")
+        rows.append(("PD-ASMC torque ~20 N·m", f"max |τ| = {t_max:.3g} N·m",
+                     f"{_verdict(10.0 <= t_max <= 30.0)} (criterion: 10–30 N·m)"))
+        rows.append(("PD-ASMC does not chatter", _chatter(asmc),
+                     "n/a (PD-SMC not run)" if tv_smc is None else
+                     f"{_verdict(tv_asmc < 0.5 * tv_smc)} (criterion: TV under half PD-SMC's)"))
+    holds = ranking_holds({role: _get(m, "joint", "rmse_total") for role, m in roles.items()})
+    order = sorted(metrics_by_controller, key=lambda n: _get(metrics_by_controller[n], "joint", "rmse_total") or float("inf"))
+    rows.append(("Ranking by total RMSE: PD-ASMC < PD-SMC < PID", " < ".join(order), _verdict(holds)))
+    return rows
+
+
+def gains_text(scenario: dict[str, Any] | None) -> list[str]:
+    """One line per controller of the scenario with its law and gains as configured."""
+    lines = []
+    for entry in (scenario or {}).get("controllers", []) or []:
+        if not isinstance(entry, dict):
+            continue
+        gains = entry.get("gains", {k: v for k, v in entry.items() if k not in ("name", "law")})
+        text = ", ".join(f"{k} = {v}" for k, v in gains.items()) if isinstance(gains, dict) else str(gains)
+        lines.append(f"- {entry.get('name', '?')} ({entry.get('law', '?')}): {text}")
+    return lines

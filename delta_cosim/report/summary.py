@@ -1,0 +1,114 @@
+"""``summary.json``, ``summary.md`` and the plain-text table the CLI prints after a run."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from . import paper
+
+
+def run_status(metrics_by_controller: dict[str, dict]) -> str:
+    """``"complete"`` when every controller's run completed, else ``"incomplete"``."""
+    return "complete" if all(m["complete"] for m in metrics_by_controller.values()) else "incomplete"
+
+
+def _clean(value: Any) -> Any:
+    """Replace NaN and ±inf by None recursively: JSON has no such numbers."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    return value
+
+
+def write_summary_json(path: Path, metrics_by_controller: dict[str, dict], metadata: dict,
+                       scenario: dict | None) -> Path:
+    """Write ``summary.json``: status, metadata, the scenario as run, and metrics per controller.
+
+    Keys are sorted and no clock value is added here, so two identical runs give identical files
+    apart from whatever wall time the caller puts in ``metadata``.
+    """
+    document = {
+        "status": run_status(metrics_by_controller),
+        "metadata": metadata,
+        "scenario": scenario,
+        "controllers": metrics_by_controller,
+    }
+    path.write_text(json.dumps(_clean(document), indent=2, sort_keys=True, default=str) + "\n")
+    return path
+
+
+# (heading, group, key, scale, unit) of the rows of summary tables; scale converts SI to the unit.
+TABLE_ROWS = (
+    ("RMSE θ total", "joint", "rmse_total", 1.0, "rad"),
+    ("max |e|", "joint", "max_abs_error_total", 1.0, "rad"),
+    ("RMSE p total", "cartesian", "rmse_total", 1e3, "mm"),
+    ("max |p_d − p|", "cartesian", "max_abs_error_total", 1e3, "mm"),
+    ("max |τ|", "torque", "max_abs_total", 1.0, "N·m"),
+    ("RMS τ (max joint)", "torque", "rms", 1.0, "N·m"),
+    ("effort ∫τ²dt", "torque", "effort_total", 1.0, "N²·m²·s"),
+    ("TV(τ)", "chattering", "total_variation_total", 1.0, "N·m"),
+    ("mean |dτ/dt| (max joint)", "chattering", "mean_abs_rate", 1.0, "N·m/s"),
+    ("power above cutoff (max joint)", "chattering", "hf_power_fraction", 100.0, "%"),
+    ("S sign changes (max joint)", "chattering", "surface_sign_change_rate", 1.0, "1/s"),
+)
+
+
+def table_value(metrics: dict, group: str, key: str, scale: float) -> float | None:
+    """One number of a table row: per-joint lists show their largest entry."""
+    value = (metrics.get(group) or {}).get(key)
+    if isinstance(value, list):
+        value = max(value) if value else None
+    return None if value is None else value * scale
+
+
+def _cells(metrics_by_controller: dict[str, dict]) -> tuple[list[str], list[list[str]]]:
+    names = list(metrics_by_controller)
+    rows = [["status", *[m["status"] for m in metrics_by_controller.values()]]]
+    for heading, group, key, scale, unit in TABLE_ROWS:
+        values = [table_value(m, group, key, scale) for m in metrics_by_controller.values()]
+        rows.append([f"{heading} ({unit})", *["—" if v is None else f"{v:.4g}" for v in values]])
+    return ["metric", *names], rows
+
+
+def summary_table(metrics_by_controller: dict[str, dict]) -> str:
+    """Plain-text table, one column per controller, one row per headline metric."""
+    header, rows = _cells(metrics_by_controller)
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+    line = lambda cells: "  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(cells, widths)))
+    return "\n".join([line(header), "  ".join("-" * w for w in widths), *map(line, rows)])
+
+
+def markdown_table(header: list[str], rows: list[list[str]]) -> str:
+    """A GitHub-flavoured Markdown table."""
+    def fmt(cells):
+        return "| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |"
+    return "\n".join([fmt(header), fmt(["---"] * len(header)), *map(fmt, rows)])
+
+
+def write_summary_md(path: Path, metrics_by_controller: dict[str, dict], metadata: dict,
+                     scenario: dict | None) -> Path:
+    """Write ``summary.md``: controllers side by side, then the paper's claims next to ours."""
+    status = run_status(metrics_by_controller)
+    title = metadata.get("scenario_name") or (scenario or {}).get("name") or "run"
+    parts = [f"# Summary: {title}", "", f"Status: **{status}**."]
+    for name, m in metrics_by_controller.items():
+        if not m["complete"]:
+            parts.append(f"- {name} is incomplete ({m['n_samples']} samples, {m['duration_s']:.3g} s): "
+                         f"{m['message']}. Its metrics cover what was recorded.")
+    parts += ["", "## Controllers side by side", "", markdown_table(*_cells(metrics_by_controller)), "",
+              f"Per-joint values show the largest joint; the spectrum cutoff is "
+              f"{next(iter(metrics_by_controller.values()))['cutoff_hz']:g} Hz. Full numbers: `summary.json`.",
+              "", "## The paper's claims against this run", "",
+              markdown_table(["paper's claim", "this run", "holds here?"],
+                             [list(r) for r in paper.claim_rows(metrics_by_controller)]),
+              "", *[f"- {c}" for c in paper.CAVEATS]]
+    gains = paper.gains_text(scenario)
+    if gains:
+        parts += ["", "## Gains used", "", *gains]
+    path.write_text("\n".join(parts) + "\n")
+    return path

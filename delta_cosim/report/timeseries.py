@@ -1,0 +1,45 @@
+"""Time series of one controller run as CSV (and as a MATLAB ``.mat`` file on request)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..records import SIGNALS
+
+#: Unit of each recorded signal, written into the CSV header as ``name_j (unit)``.
+UNITS = {"theta": "rad", "dtheta": "rad/s", "theta_d": "rad", "dtheta_d": "rad/s", "e": "rad",
+         "de": "rad/s", "tau": "N*m", "S": "surface", "p": "m", "p_d": "m"}
+
+
+def csv_header(record) -> list[str]:
+    """Column names with units: ``t (s)``, ``theta_1 (rad)``, …, ``p_d_3 (m)``.
+
+    Positions are per axis (``p_1`` = x, ``p_2`` = y, ``p_3`` = z, base frame {B}); the rest per joint.
+    """
+    names = [name for name in SIGNALS if name in record.signals]
+    return ["t (s)"] + [f"{name}_{j} ({UNITS[name]})" for name in names for j in (1, 2, 3)]
+
+
+def signal_matrix(record) -> np.ndarray:
+    """The record as one (N, 1 + 3k) array in :func:`csv_header` column order."""
+    names = [name for name in SIGNALS if name in record.signals]
+    return np.column_stack([np.asarray(record.t, dtype=float)] + [record.signals[n] for n in names])
+
+
+def write_csv(path: Path, record) -> Path:
+    """Write the record's time series; ``repr``-exact floats so the file reproduces the metrics."""
+    np.savetxt(path, signal_matrix(record), delimiter=",", header=",".join(csv_header(record)),
+               comments="", fmt="%.17g", encoding="utf-8")
+    return path
+
+
+def write_mat(path: Path, record) -> Path:
+    """Write the record as a MATLAB file: ``t`` (N×1) and one N×3 matrix per signal, plus names."""
+    from scipy.io import savemat  # scipy.io only when .mat output is asked for
+
+    data = {name: np.asarray(value, dtype=float) for name, value in record.signals.items()}
+    data.update(t=np.asarray(record.t, dtype=float)[:, None], controller=record.controller,
+                law=record.law, status=record.status, message=record.message)
+    savemat(path, data, do_compression=True)
+    return path

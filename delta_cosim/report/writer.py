@@ -1,0 +1,64 @@
+"""Write a run folder: summary files, time series and figures for a set of controller runs."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..metrics import DEFAULT_CUTOFF_HZ, compute_metrics
+from .style import controller_colours, safe_filename
+from .summary import write_summary_json, write_summary_md
+from .timeseries import write_csv, write_mat
+
+
+def unique_stems(records) -> list[str]:
+    """File stems per record: the safe controller name, suffixed when two names collide."""
+    stems, seen = [], {}
+    for rec in records:
+        stem = safe_filename(rec.controller)
+        seen[stem] = seen.get(stem, 0) + 1
+        stems.append(stem if seen[stem] == 1 else f"{stem}_{seen[stem]}")
+    return stems
+
+
+def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, formats=("png",),
+              figures: bool = True, mat: bool = False, geometry=None,
+              cutoff_hz: float = DEFAULT_CUTOFF_HZ) -> list[Path]:
+    """Write everything a run produces into ``out_dir`` and return the written paths.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        The run folder (created if missing).
+    records : list of RunRecord
+        One per controller, in display order. Incomplete records are written too, flagged.
+    metadata : dict
+        Run metadata (package versions, plant FMU GUID and path, scenario hash, wall time, …),
+        stored as given in ``summary.json``.
+    scenario_dict : dict or None
+        The scenario as run (JSON-serialisable), stored in ``summary.json``; its controllers' gains
+        are quoted in ``summary.md``.
+    formats : sequence of str
+        Figure formats (``"png"``, ``"svg"``, ``"pdf"``).
+    figures : bool
+        Whether to draw figures (matplotlib is imported only then).
+    mat : bool
+        Also write ``<controller>.mat`` files.
+    geometry : DeltaGeometry, optional
+        For Cartesian metrics of records without platform positions (forward kinematics).
+    cutoff_hz : float
+        Cutoff of the torque spectrum fraction, Hz.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    metrics = {rec.controller: compute_metrics(rec, geometry, cutoff_hz) for rec in records}
+    paths = [write_summary_json(out / "summary.json", metrics, metadata, scenario_dict),
+             write_summary_md(out / "summary.md", metrics, metadata, scenario_dict)]
+    for rec, stem in zip(records, unique_stems(records)):
+        paths.append(write_csv(out / f"{stem}.csv", rec))
+        if mat:
+            paths.append(write_mat(out / f"{stem}.mat", rec))
+    if figures and records:
+        from .figures import write_figures  # matplotlib only when figures are asked for
+
+        colours = controller_colours([(r.controller, r.law) for r in records])
+        paths += write_figures(out, records, metrics, colours, formats)
+    return paths

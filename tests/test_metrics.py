@@ -1,0 +1,113 @@
+"""Metrics against signals whose RMSE, spectrum split, variation and sign changes are known."""
+import math
+
+import numpy as np
+import pytest
+
+from delta_cosim.metrics import compute_metrics, flatten_metrics, spectral_fraction_above
+from delta_cosim.records import SIGNALS, RunRecord
+
+H = 1e-3  # s, sample period of the synthetic records
+N = 1000  # samples: t = n·H for n < N, i.e. exactly one second of whole periods
+ERR_AMPL = np.array([0.002, 0.004, 0.001])  # rad, joint error amplitudes
+POS_AMPL = np.array([0.0005, 0.001, 0.0002])  # m, Cartesian error amplitudes
+
+
+def make_record(controller="PD-ASMC", law="pd-asmc", n=N, has_surface=True, tau_scale=1.0):
+    """A record whose errors are sines of whole periods, so their RMSEs are amplitude/√2.
+
+    Torque is a 5 Hz sine (amplitude 2 N·m) plus a 200 Hz one (amplitude ``tau_scale`` N·m), joint j
+    phase-shifted by j; S is a 5 Hz sine that changes sign ten times per second.
+    """
+    t = np.arange(n) * H
+    w = 2 * np.pi * t[:, None]
+    j = np.arange(3)[None, :]
+    theta_d = 0.3 + 0.2 * np.sin(w * 0.5 + j)
+    e = ERR_AMPL * np.sin(w * 2.0 + j)
+    p_d = np.column_stack([0.05 * np.cos(w[:, 0]), 0.05 * np.sin(w[:, 0]), np.full(n, -0.25)])
+    signals = {
+        "theta_d": theta_d, "theta": theta_d - e, "e": e,
+        "dtheta_d": np.zeros((n, 3)), "dtheta": np.zeros((n, 3)), "de": np.zeros((n, 3)),
+        "tau": 2.0 * np.sin(w * 5.0 + j) + tau_scale * np.sin(w * 200.0 + j),
+        "S": np.sin(w * 5.0 + 0.3 + 0 * j) if has_surface else np.zeros((n, 3)),
+        "p_d": p_d, "p": p_d - POS_AMPL * np.cos(w * 3.0),
+    }
+    assert set(signals) == set(SIGNALS)
+    return RunRecord(controller, law, t, signals, has_surface=has_surface)
+
+
+def test_rmse_per_joint_and_total_equal_amplitude_over_root_two():
+    m = compute_metrics(make_record())
+    np.testing.assert_allclose(m["joint"]["rmse"], ERR_AMPL / math.sqrt(2), rtol=1e-12)
+    assert m["joint"]["rmse_total"] == pytest.approx(math.sqrt(np.sum(ERR_AMPL**2) / 2), rel=1e-12)
+    np.testing.assert_allclose(m["cartesian"]["rmse"], POS_AMPL / math.sqrt(2), rtol=1e-12)
+    # the sampled sine peaks at its amplitude only where a sample hits the crest
+    np.testing.assert_allclose(m["joint"]["max_abs_error"], ERR_AMPL, rtol=1e-4)
+    assert m["complete"] and m["status"] == "complete"
+
+
+def test_spectrum_fraction_matches_known_power_split():
+    # Two sines on exact FFT bins: the power split is a2²/(a1² + a2²) = 0.25/4.25 per joint.
+    m = compute_metrics(make_record(tau_scale=0.5), cutoff_hz=50.0)
+    np.testing.assert_allclose(m["chattering"]["hf_power_fraction"], 0.25 / 4.25, rtol=1e-3)
+
+
+def test_spectrum_fraction_off_bin_frequencies():
+    # Off-bin frequencies leak; the Hann window keeps the split close to the amplitudes' one.
+    t = np.arange(2000) * H
+    x = (1.0 * np.sin(2 * np.pi * 5.3 * t) + 0.3 * np.sin(2 * np.pi * 201.7 * t))[:, None]
+    assert spectral_fraction_above(t, x, 50.0)[0] == pytest.approx(0.09 / 1.09, rel=1e-2)
+    assert spectral_fraction_above(t, x, 600.0) is None  # above Nyquist: not measurable
+    assert spectral_fraction_above(t, np.ones((2000, 1)), 50.0) == [0.0]
+
+
+def hand_record(tau_column, s_column, h=0.01):
+    """A tiny record with given torque (all joints) and surface (all joints)."""
+    n = len(tau_column)
+    z = np.zeros((n, 3))
+    tau = np.repeat(np.asarray(tau_column, float)[:, None], 3, axis=1)
+    s = np.repeat(np.asarray(s_column, float)[:, None], 3, axis=1)
+    signals = dict.fromkeys(SIGNALS, z) | {"tau": tau, "S": s}
+    return RunRecord("SMC", "pd-smc", np.arange(n) * h, signals)
+
+
+def test_total_variation_rate_and_effort_by_hand():
+    m = compute_metrics(hand_record([0.0, 1.0, -1.0, 2.0, 2.0], [1, 0, -1, 0, -1]))
+    ch, tq = m["chattering"], m["torque"]
+    assert ch["total_variation"] == pytest.approx([6.0] * 3)  # |1| + |−2| + |3| + |0|
+    assert ch["total_variation_total"] == pytest.approx(18.0)
+    assert ch["mean_abs_rate"] == pytest.approx([6.0 / 4 / 0.01] * 3)  # mean of |Δτ|/h
+    # held torque: 0²·h + 1²·h + 1²·h + 2²·h, the last sample starts no interval
+    assert tq["effort"] == pytest.approx([6.0 * 0.01] * 3)
+    assert tq["max_abs"] == pytest.approx([2.0] * 3)
+    assert tq["rms"] == pytest.approx([math.sqrt(10.0 / 5)] * 3)
+    # S = 1, 0, −1, 0, −1: zeros carry no sign, so one change in 0.04 s
+    assert ch["surface_sign_change_rate"] == pytest.approx([1 / 0.04] * 3)
+
+
+def test_sign_change_rate_of_a_sine_and_none_without_surface():
+    m = compute_metrics(make_record())
+    # sin(10πt + 0.3) crosses zero at t = (kπ − 0.3)/(10π), k = 1..10, all inside [0, 0.999] s
+    assert m["chattering"]["surface_sign_change_rate"] == pytest.approx([10 / 0.999] * 3)
+    assert compute_metrics(make_record(has_surface=False))["chattering"]["surface_sign_change_rate"] is None
+
+
+def test_incomplete_record_is_measured_over_its_finite_prefix_and_flagged():
+    full = make_record()
+    cut = make_record()
+    cut.signals["e"][600:] = np.nan
+    cut.status, cut.message = "incomplete", "plant diverged at t = 0.6 s"
+    m = compute_metrics(cut)
+    assert not m["complete"] and m["status"] == "incomplete" and m["n_samples"] == 600
+    assert m["message"] == "plant diverged at t = 0.6 s"
+    expected = np.sqrt(np.mean(full.signals["e"][:600] ** 2, axis=0))
+    np.testing.assert_allclose(m["joint"]["rmse"], expected, rtol=1e-12)
+    assert compute_metrics(RunRecord("x", "pid", np.zeros(1), dict.fromkeys(SIGNALS, np.zeros((1, 3)))))["joint"] is None
+
+
+def test_flat_row_has_fixed_columns_with_nan_for_missing():
+    with_s = flatten_metrics(compute_metrics(make_record()))
+    without_s = flatten_metrics(compute_metrics(make_record(has_surface=False)))
+    assert list(with_s) == list(without_s)
+    assert math.isnan(without_s["chattering_surface_sign_change_rate_1"])
+    assert with_s["joint_rmse_2"] == pytest.approx(ERR_AMPL[1] / math.sqrt(2))

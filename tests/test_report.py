@@ -1,0 +1,121 @@
+"""Run folders: files exist and parse, and their numbers agree with the CSV read back on its own."""
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.io import loadmat
+
+from delta_cosim.report import summary_table, write_run
+from delta_cosim.report.paper import ranking_holds
+from delta_cosim.report.style import ROLE_COLOURS, controller_colours, role_of
+from test_metrics import make_record
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+SCENARIO = {"name": "synthetic", "controllers": [
+    {"name": "PID", "law": "pid", "gains": {"Kp": 375.0, "KI": 6250.0, "Kd": 7.5}},
+    {"name": "PD-SMC", "law": "pd-smc", "gains": {"Kp": 10.0, "Kd": 1.0, "K": 2.0}},
+    {"name": "PD-ASMC", "law": "pd-asmc", "gains": {"Kp": 10.0, "Kd": 1.0, "K": 2.0, "phi": 1.0}}]}
+
+
+def records():
+    """Three controllers with errors scaled so the paper's ranking holds (ASMC best)."""
+    recs = []
+    for (name, law), err_scale, tau_scale in zip([("PID", "pid"), ("PD-SMC", "pd-smc"), ("PD-ASMC", "pd-asmc")],
+                                                 (10.0, 2.0, 1.0), (0.1, 3.0, 0.2)):
+        rec = make_record(name, law, has_surface=law != "pid", tau_scale=tau_scale)
+        rec.signals["e"] = rec.signals["e"] * err_scale
+        recs.append(rec)
+    return recs
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    paths = write_run(out, records(), {"plant_guid": "{synthetic}"}, SCENARIO, formats=("png", "svg"), mat=True)
+    assert all(p.exists() for p in paths)
+    return out
+
+
+def read_csv(path):
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = list(csv.reader(f))
+    header, data = rows[0], [[float(v) for v in row] for row in rows[1:]]
+    return {name: [row[i] for row in data] for i, name in enumerate(header)}
+
+
+def test_csv_reproduces_rmse_and_chattering(run_dir):
+    summary = json.loads((run_dir / "summary.json").read_text())
+    for name in ("PID", "PD-SMC", "PD-ASMC"):
+        cols = read_csv(run_dir / f"{name}.csv")
+        m = summary["controllers"][name]
+        rmse = [math.sqrt(sum(v * v for v in cols[f"e_{j} (rad)"]) / len(cols["t (s)"])) for j in (1, 2, 3)]
+        assert m["joint"]["rmse"] == pytest.approx(rmse, rel=1e-12)
+        assert m["joint"]["rmse_total"] == pytest.approx(math.sqrt(sum(r * r for r in rmse)), rel=1e-12)
+        ex = [a - b for a, b in zip(cols["p_d_1 (m)"], cols["p_1 (m)"])]
+        assert m["cartesian"]["rmse"][0] == pytest.approx(math.sqrt(sum(v * v for v in ex) / len(ex)), rel=1e-9)
+        for j in (1, 2, 3):
+            tau = cols[f"tau_{j} (N*m)"]
+            tv = sum(abs(b - a) for a, b in zip(tau, tau[1:]))
+            assert m["chattering"]["total_variation"][j - 1] == pytest.approx(tv, rel=1e-12)
+            assert m["torque"]["max_abs"][j - 1] == pytest.approx(max(map(abs, tau)), rel=1e-15)
+    assert summary["status"] == "complete"
+    assert summary["metadata"]["plant_guid"] == "{synthetic}"
+    assert summary["controllers"]["PID"]["chattering"]["surface_sign_change_rate"] is None
+
+
+def test_mat_and_figures_parse(run_dir):
+    mat = loadmat(run_dir / "PD-SMC.mat")
+    cols = read_csv(run_dir / "PD-SMC.csv")
+    assert mat["tau"].shape == (len(cols["t (s)"]), 3)
+    np.testing.assert_array_equal(mat["tau"][:, 1], cols["tau_2 (N*m)"])
+    assert str(mat["controller"][0]) == "PD-SMC"
+    for stem in ("path_3d", "joint_errors", "cartesian_errors", "torques", "rmse"):
+        assert (run_dir / f"{stem}.png").read_bytes()[:8] == PNG_MAGIC
+        assert b"<svg" in (run_dir / f"{stem}.svg").read_bytes()[:1000]
+
+
+def test_summary_md_states_paper_claims_with_our_numbers(run_dir):
+    summary = json.loads((run_dir / "summary.json").read_text())
+    text = (run_dir / "summary.md").read_text()
+    rm = {n: summary["controllers"][n]["joint"]["rmse_total"] for n in ("PID", "PD-SMC", "PD-ASMC")}
+    ours = 100 * (1 - rm["PD-ASMC"] / rm["PID"])  # 90 %: the errors were scaled 1 : 10
+    assert ours == pytest.approx(90.0)
+    assert "~95% vs PID" in text and f"{ours:.1f}%" in text
+    assert "Ranking by total RMSE" in text and "PD-ASMC < PD-SMC < PID | yes" in text
+    assert "K = 2.0" in text and "well under 10 N·m" in text
+
+
+def test_identical_inputs_give_identical_summary(tmp_path, run_dir):
+    write_run(tmp_path, records(), {"plant_guid": "{synthetic}"}, SCENARIO, figures=False)
+    assert (tmp_path / "summary.json").read_text() == (run_dir / "summary.json").read_text()
+    assert not list(tmp_path.glob("*.png"))
+
+
+def test_incomplete_run_is_flagged(tmp_path):
+    recs = records()
+    recs[0].status, recs[0].message = "incomplete", "interrupted (Ctrl-C) at t = 0.5 s"
+    write_run(tmp_path, recs, {}, None, figures=False)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "incomplete" and not summary["controllers"]["PID"]["complete"]
+    assert "interrupted (Ctrl-C)" in (tmp_path / "summary.md").read_text()
+
+
+def test_summary_table_lists_every_controller_and_value():
+    from delta_cosim.metrics import compute_metrics
+
+    metrics = {r.controller: compute_metrics(r) for r in records()}
+    table = summary_table(metrics)
+    assert table.splitlines()[0].split()[1:] == ["PID", "PD-SMC", "PD-ASMC"]
+    assert f"{metrics['PD-SMC']['joint']['rmse_total']:.4g}" in table
+
+
+def test_roles_colours_and_ranking():
+    assert role_of("pd_asmc") == "pd-asmc" and role_of("custom", "PID") == "pid" and role_of("x") is None
+    colours = controller_colours([("mine", "custom"), ("PD-SMC", "pd-smc"), ("PID2", "pid"), ("PID", "pid")])
+    assert colours["PD-SMC"] == ROLE_COLOURS["pd-smc"] and colours["PID2"] == ROLE_COLOURS["pid"]
+    assert len(set(colours.values())) == 4
+    assert ranking_holds({"pd-asmc": 1, "pd-smc": 2, "pid": 3}) is True
+    assert ranking_holds({"pd-asmc": 2, "pd-smc": 1, "pid": 3}) is False
+    assert ranking_holds({"pd-asmc": 1, "pid": 3}) is None
