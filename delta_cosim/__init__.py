@@ -1,0 +1,24 @@
+"""delta-cosim: co-simulation of delta parallel robots with Modelica plant FMUs and CasADi laws.
+
+The public names for geometry, kinematics and the nominal model live here; the trajectory, control
+laws, FMU build, co-simulation and sweeps are in their subpackages (``delta_cosim.trajectory``,
+``delta_cosim.control``, ``delta_cosim.fmu_build``, ``delta_cosim.cosim``, ``delta_cosim.sweep``).
+"""
+from .errors import DeltaCosimError, GeometryError, SingularityError, UnreachableError
+from .robot import (
+    NominalModel,
+    DeltaGeometry,
+    forward_kinematics,
+    inverse_kinematics,
+    jacobian,
+    jacobian_dot,
+    singularity_measure,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "DeltaGeometry", "NominalModel", "inverse_kinematics", "forward_kinematics", "jacobian",
+    "jacobian_dot", "singularity_measure", "DeltaCosimError", "UnreachableError", "SingularityError",
+    "GeometryError",
+]

@@ -1,0 +1,60 @@
+"""``delta-cosim ik X Y Z`` and ``delta-cosim fk T1 T2 T3``: kinematics of the paper's robot."""
+from __future__ import annotations
+
+import json
+import math
+
+from ..errors import DeltaCosimError
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise DeltaCosimError(f"{text!r} is not a number; give coordinates in SI units (m, rad)") from None
+    if not math.isfinite(value):
+        raise DeltaCosimError(f"{text!r} is not finite; give finite coordinates")
+    return value
+
+
+def _ik(args) -> int:
+    from .. import DeltaGeometry, inverse_kinematics
+
+    p = [_finite_float(v) for v in args.xyz]
+    theta = inverse_kinematics(DeltaGeometry.paper(), p)
+    _print({"p_m": p, "theta_rad": theta.tolist(), "theta_deg": [math.degrees(t) for t in theta]}, args.json,
+           f"theta = {_vec(theta)} rad = {_vec([math.degrees(t) for t in theta])} deg")
+    return 0
+
+
+def _fk(args) -> int:
+    from .. import DeltaGeometry, forward_kinematics
+
+    theta = [_finite_float(v) for v in args.theta]
+    if args.deg:
+        theta = [math.radians(t) for t in theta]
+    p = forward_kinematics(DeltaGeometry.paper(), theta)
+    _print({"theta_rad": theta, "theta_deg": [math.degrees(t) for t in theta], "p_m": p.tolist()}, args.json,
+           f"theta = {_vec(theta)} rad = {_vec([math.degrees(t) for t in theta])} deg\np = {_vec(p)} m")
+    return 0
+
+
+def _vec(v) -> str:
+    return "(" + ", ".join(f"{x:.6f}" for x in v) + ")"
+
+
+def _print(data: dict, as_json: bool, text: str) -> None:
+    print(json.dumps(data) if as_json else text)
+
+
+def register(sub) -> None:
+    """Add the ``ik`` and ``fk`` subcommands."""
+    ik = sub.add_parser("ik", help="inverse kinematics of the paper's robot: platform position (m) → joint angles")
+    ik.add_argument("xyz", nargs=3, metavar=("X", "Y", "Z"), help="platform-centre position in the base frame, m (z < 0)")
+    ik.add_argument("--json", action="store_true", help="print JSON")
+    ik.set_defaults(func=_ik)
+    fk = sub.add_parser("fk", help="forward kinematics of the paper's robot: joint angles → platform position (m)")
+    fk.add_argument("theta", nargs=3, metavar=("T1", "T2", "T3"), help="joint angles, rad (positive downward)")
+    fk.add_argument("--deg", action="store_true", help="angles are in degrees")
+    fk.add_argument("--json", action="store_true", help="print JSON")
+    fk.set_defaults(func=_fk)

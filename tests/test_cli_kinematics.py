@@ -1,0 +1,33 @@
+"""`delta-cosim ik/fk` as a user runs them: output agrees with the library, errors are one line."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from delta_cosim import DeltaGeometry, forward_kinematics
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "delta_cosim", *args], capture_output=True, text=True)
+
+
+def test_ik_json_then_fk_round_trip():
+    out = run("ik", "0.02", "-0.01", "-0.30", "--json")
+    assert out.returncode == 0, out.stderr
+    theta = json.loads(out.stdout)["theta_rad"]
+    assert np.allclose(forward_kinematics(DeltaGeometry.paper(), theta), [0.02, -0.01, -0.30], atol=1e-12)
+    back = json.loads(run("fk", *map(str, theta), "--json").stdout)["p_m"]
+    assert np.allclose(back, [0.02, -0.01, -0.30], atol=1e-12)
+
+
+def test_text_output_has_rad_and_deg():
+    out = run("fk", "0.5", "0.5", "0.5")
+    assert "rad" in out.stdout and "deg" in out.stdout and "p = " in out.stdout
+
+
+def test_bad_input_one_line_error_no_traceback():
+    for args in (("ik", "1", "0", "-0.3"), ("ik", "x", "0", "-0.3"), ("fk", "nan", "0", "0")):
+        out = run(*args)
+        assert out.returncode != 0
+        assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr
