@@ -1,0 +1,69 @@
+"""The allocation-free evaluator of a compiled law: the co-simulation master's hot-loop object.
+
+A :class:`LawKernel` owns one float64 NumPy array per input and output of the law Function and binds
+them once to a CasADi ``FunctionBuffer`` over the compiled C (``casadi.external`` of the generated
+library). Calling the kernel runs the C on those arrays: no argument conversion and no allocation
+per call (about 0.1 µs of overhead on top of the law's arithmetic).
+
+Write inputs in place (``kernel.theta[:] = theta``) and read outputs in place (``kernel.tau``); the
+buffers cannot be rebound, because the compiled code holds their addresses.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .codegen import CompiledFunction
+from .signals import INPUT_NAMES, OUTPUT_NAMES
+
+
+def _buffer(name: str) -> property:
+    return property(lambda self: self._arrays[name], doc=f"the bound float64 buffer ``{name}``")
+
+
+class LawKernel:
+    """A compiled law with gains, nominal model and sample period fixed in its buffers.
+
+    Attributes
+    ----------
+    theta, dtheta, theta_d, dtheta_d, ddtheta_d : numpy.ndarray, (3,)
+        Input buffers: rad, rad/s, rad, rad/s, rad/s².
+    state : numpy.ndarray, (state_size,)
+        Controller state input; copy ``state_next`` into it after each call to advance the law.
+    gains, nominal, dt : numpy.ndarray
+        Set by :meth:`ControlLaw.compile`; may be rewritten in place between calls.
+    tau, S, state_next : numpy.ndarray
+        Output buffers: N·m, surface units, state units.
+    library_path : pathlib.Path or None
+        The compiled shared library (None when running the CasADi Function for want of a compiler).
+    c_path : pathlib.Path
+        The generated C source.
+    """
+
+    theta, dtheta, theta_d, dtheta_d, ddtheta_d, state, gains, nominal, dt = map(_buffer, INPUT_NAMES)
+    tau, S, state_next = map(_buffer, OUTPUT_NAMES)
+
+    def __init__(self, name: str, compiled: CompiledFunction, gains: np.ndarray, nominal: np.ndarray, dt: float):
+        function = compiled.function
+        self.name = name
+        self.library_path = compiled.library_path
+        self.c_path = compiled.c_path
+        self._function = function  # the buffer refers into it: keep it alive
+        self._buffer, self._eval = function.buffer()
+        self._arrays = {}
+        for i, port in enumerate(INPUT_NAMES):
+            self._arrays[port] = array = np.zeros(function.nnz_in(i))
+            self._buffer.set_arg(i, memoryview(array))
+        for i, port in enumerate(OUTPUT_NAMES):
+            self._arrays[port] = array = np.zeros(function.nnz_out(i))
+            self._buffer.set_res(i, memoryview(array))
+        self.gains[:] = gains
+        self.nominal[:] = nominal
+        self.dt[:] = dt
+
+    def __call__(self) -> None:
+        """Evaluate the law on the input buffers into the output buffers (allocates nothing)."""
+        self._eval()
+
+    def __repr__(self) -> str:
+        where = self.library_path or "CasADi Function (no compiler)"
+        return f"LawKernel({self.name!r}, {where})"
