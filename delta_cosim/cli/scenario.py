@@ -1,0 +1,46 @@
+"""``delta-cosim scenario schema`` and ``delta-cosim scenario check FILE``."""
+from __future__ import annotations
+
+import json
+
+
+def _schema(args) -> int:
+    from ..scenario import Scenario
+
+    print(json.dumps(Scenario.model_json_schema(), indent=2))
+    return 0
+
+
+def _check(args) -> int:
+    from ..cosim import prepare
+    from ..scenario import load_scenario
+
+    scenario = load_scenario(args.file)
+    # Builds every piece (and the plant FMU from Modelica if needed) without stepping anything.
+    prep = prepare(scenario, args.plant)
+    try:
+        g, plant = prep.grid, prep.plant
+        p_source = "FMU outputs" if prep.refs.position else "forward kinematics"
+        print(f"{args.file}: ok")
+        print(f"  plant       {plant.path} (GUID {plant.guid}; platform position from {p_source})")
+        print(f"  grid        h = {g.h:g} s, controller period = {g.ratio * g.h:g} s, {g.n_steps} steps"
+              f" ({g.n_steps * g.h:g} s)")
+        print(f"  trajectory  {scenario.trajectory.type}, stays in the workspace")
+        for ctl, law in zip(scenario.controllers, prep.laws):
+            gains = {**law.default_gains(), **ctl.gains}
+            print(f"  controller  {ctl.name}: {law.name} " + " ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in gains.items()))
+    finally:
+        prep.close()
+    return 0
+
+
+def register(sub) -> None:
+    """Add the ``scenario`` subcommand group."""
+    parser = sub.add_parser("scenario", help="scenario files: print the JSON Schema, validate a file")
+    group = parser.add_subparsers(dest="scenario_command", metavar="ACTION", required=True)
+    schema = group.add_parser("schema", help="print the scenario JSON Schema")
+    schema.set_defaults(func=_schema)
+    check = group.add_parser("check", help="validate a scenario without running it (laws, trajectory, plant ports)")
+    check.add_argument("file", help="scenario YAML file")
+    check.add_argument("--plant", metavar="FMU", help="check against this plant FMU instead of the scenario's")
+    check.set_defaults(func=_check)

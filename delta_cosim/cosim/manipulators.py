@@ -1,0 +1,80 @@
+"""Manipulators: what happens to signals between the plant and the controller, per step.
+
+- :class:`SensorModel` turns the plant's true θ, θ̇ into what the controller measures (encoder
+  quantization, Gaussian noise with a seed). The record keeps the true values.
+- :class:`DisturbanceSchedule` adds scenario torque pulses to the plant input.
+
+Both precompute per-step tables before the loop, so the loop only indexes and copies.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+class SensorModel:
+    """Measurement effects: θm = q·round(θ/q) + nθ, θ̇m = θ̇ + nω.
+
+    Parameters
+    ----------
+    sensors : delta_cosim.scenario.Sensors
+        Encoder counts per revolution (q = 2π/counts, rad), noise standard deviations (rad, rad/s)
+        and the seed. The same seed gives every controller the same noise sequence, so controllers
+        are compared on equal terms.
+    n_updates : int
+        Number of controller updates in the run (one noise sample per update and joint).
+    """
+
+    def __init__(self, sensors, n_updates: int):
+        self.active = sensors.active
+        self.quantum = 2 * math.pi / sensors.encoder_counts_per_rev if sensors.encoder_counts_per_rev else 0.0
+        rng = np.random.default_rng(sensors.seed)
+        noisy = sensors.noise_std > 0 or sensors.velocity_noise_std > 0
+        # Drawn for θ and θ̇ together so a zero std on one does not shift the other's sequence.
+        draws = rng.standard_normal((n_updates, 6)) if noisy else np.zeros((n_updates, 6))
+        self.theta_noise = np.ascontiguousarray(draws[:, :3] * sensors.noise_std)
+        self.omega_noise = np.ascontiguousarray(draws[:, 3:] * sensors.velocity_noise_std)
+
+    def measure(self, k: int, theta, omega, theta_out, omega_out) -> None:
+        """Write the measurement of update ``k`` into ``theta_out``, ``omega_out`` (no allocation)."""
+        if self.quantum:
+            np.divide(theta, self.quantum, out=theta_out)
+            np.rint(theta_out, out=theta_out)
+            np.multiply(theta_out, self.quantum, out=theta_out)
+            np.add(theta_out, self.theta_noise[k], out=theta_out)
+        else:
+            np.add(theta, self.theta_noise[k], out=theta_out)
+        np.add(omega, self.omega_noise[k], out=omega_out)
+
+
+class DisturbanceSchedule:
+    """Torque pulses on the plant input, tabulated per communication step.
+
+    Parameters
+    ----------
+    events : list of delta_cosim.scenario.Disturbance
+        ``value`` N·m on joint ``joint`` (1..3) from ``time`` for ``duration`` s; overlapping pulses add.
+    n_steps : int
+        Number of communication steps in the run.
+    h : float
+        Communication step, s. Event edges snap to the nearest step.
+
+    Attributes
+    ----------
+    torque : ndarray, shape (n_steps + 1, 3)
+        Disturbance torque held over step n (N·m).
+    edges : ndarray of bool, shape (n_steps + 1,)
+        Steps where the disturbance changes, so the plant input must be rewritten.
+    """
+
+    def __init__(self, events, n_steps: int, h: float):
+        self.torque = np.zeros((n_steps + 1, 3))
+        self.edges = np.zeros(n_steps + 1, dtype=bool)
+        for ev in events:
+            start = min(n_steps + 1, int(round(ev.time / h)))
+            stop = min(n_steps + 1, max(start + 1, int(round((ev.time + ev.duration) / h))))
+            self.torque[start:stop, ev.joint - 1] += ev.value
+            for edge in (start, stop):
+                if edge <= n_steps:
+                    self.edges[edge] = True

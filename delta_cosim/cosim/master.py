@@ -1,0 +1,185 @@
+"""The co-simulation master: one controller against one plant FMU, in lockstep on a fixed grid.
+
+Each step n (t = n·h) reads as manipulators → algorithm → observers: read the plant outputs; every
+``ratio`` steps the sensors turn them into measurements and the compiled law computes τ, which is
+then held (zero-order hold); disturbances add to the plant input; the observers record; the FMU
+advances by h. Recording is an observer, so the stepping knows nothing of what is kept.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..errors import DeltaCosimError
+from ..records import RunRecord
+from .manipulators import DisturbanceSchedule, SensorModel
+from .observers import LimitCheck, Progress, Recorder
+from .setup import Grid, Prepared, prepare
+
+
+class ControllerStage:
+    """Sensors plus a compiled law kernel: measurement and reference in, τ and S out (in place).
+
+    Parameters
+    ----------
+    kernel : delta_cosim.control.kernel.LawKernel
+        The compiled law, its gains, nominal model and dt already bound.
+    reference : TrajectorySample
+        θd, θ̇d, θ̈d at every step of the grid.
+    sensors : SensorModel or None
+        Measurement effects; None passes the true plant values through.
+    y : ndarray
+        The plant's live output buffer (θ then θ̇).
+    """
+
+    def __init__(self, kernel, reference, sensors: SensorModel | None, y: np.ndarray):
+        self.kernel, self.sensors = kernel, sensors
+        self.tau, self.S = kernel.tau, kernel.S
+        self._theta, self._omega = y[0:3], y[3:6]  # views, bound once
+        self._in = (kernel.theta, kernel.dtheta, kernel.theta_d, kernel.dtheta_d, kernel.ddtheta_d)
+        self._state, self._state_next = kernel.state, kernel.state_next
+        self._ref = (np.ascontiguousarray(reference.theta), np.ascontiguousarray(reference.dtheta),
+                     np.ascontiguousarray(reference.ddtheta))
+
+    def update(self, k: int, n: int) -> None:
+        """Controller update ``k`` at step ``n``: measure, set the references, run the law, advance its state."""
+        theta, dtheta, theta_d, dtheta_d, ddtheta_d = self._in
+        if self.sensors is None:
+            np.copyto(theta, self._theta)
+            np.copyto(dtheta, self._omega)
+        else:
+            self.sensors.measure(k, self._theta, self._omega, theta, dtheta)
+        np.copyto(theta_d, self._ref[0][n])
+        np.copyto(dtheta_d, self._ref[1][n])
+        np.copyto(ddtheta_d, self._ref[2][n])
+        self.kernel()
+        np.copyto(self._state, self._state_next)  # the law is stateless: the run holds its state
+
+
+def step_loop(plant, controller: ControllerStage, disturbance: DisturbanceSchedule, limits: LimitCheck,
+              observers: tuple, grid: Grid) -> None:
+    """Run the grid: the whole master algorithm. Raises on plant failure or divergence."""
+    h, ratio, last = grid.h, grid.ratio, grid.n_steps
+    torque, edges, u = disturbance.torque, disturbance.edges, plant.u
+    for n in range(last + 1):
+        plant.read()                                     # y(t_n), t_n = n·h (never accumulated)
+        update = n % ratio == 0
+        if update:
+            limits.check(n, plant.y)                     # divergence stops the run, record kept
+            controller.update(n // ratio, n)             # sensors → law → τ, held until the next update
+        if update or edges[n]:
+            np.add(controller.tau, torque[n], out=u)     # plant input = τ + disturbance pulses
+            plant.write()
+        for observe in observers:                        # recorder, progress
+            observe(n)
+        if n < last:
+            plant.step(n * h, h)                         # FMU: [t_n, t_n + h]
+
+
+def run_controller(prep: Prepared, index: int, progress=None) -> RunRecord:
+    """Co-simulate controller ``index`` of a prepared scenario and return its record.
+
+    A plant error, divergence or Ctrl-C ends the run early: the record then holds the steps done,
+    with ``status="incomplete"`` and the reason in ``message`` (Ctrl-C also sets
+    ``extra["interrupted"]``).
+    """
+    scenario, grid = prep.scenario, prep.grid
+    ctl, law = scenario.controllers[index], prep.laws[index]
+    kernel = law.compile(gains=ctl.gains, nominal=prep.nominal, dt=grid.ratio * grid.h)
+    sensors = SensorModel(scenario.sensors, grid.n_updates) if scenario.sensors.active else None
+    disturbance = DisturbanceSchedule(scenario.disturbances, grid.n_steps, grid.h)
+    status, message, extra = "complete", "", {}
+    start = time.perf_counter()
+    with prep.plant.instantiate(prep.refs, prep.parameters, prep.theta0, name=ctl.name) as plant:
+        stage = ControllerStage(kernel, prep.reference, sensors, plant.y)
+        recorder = Recorder(grid.n_steps + 1, plant.y, stage.tau, stage.S)
+        bar = Progress(progress(grid.n_steps, ctl.name), grid.n_steps) if progress else None
+        observers = (recorder.observe,) + ((bar.observe,) if bar else ())
+        try:
+            step_loop(plant, stage, disturbance, LimitCheck(scenario.simulation.limits, plant.y.size, grid.h),
+                      observers, grid)
+        except DeltaCosimError as exc:
+            status, message = "incomplete", f"controller {ctl.name}: {exc}"
+        except KeyboardInterrupt:
+            status, message = "incomplete", f"controller {ctl.name}: interrupted (Ctrl-C) at t = {recorder.count * grid.h:.6g} s"
+            extra["interrupted"] = True
+        finally:
+            if bar:
+                bar.finish(max(0, recorder.count - 1))
+                bar.bar.close()
+        has_position = plant.has_position
+    extra["wall_time_s"] = time.perf_counter() - start
+    if scenario.disturbances:
+        extra["disturbance"] = disturbance.torque[:recorder.count]
+    return make_record(prep, ctl.name, law, recorder, has_position, status, message, extra)
+
+
+def make_record(prep: Prepared, name: str, law, recorder: Recorder, has_position: bool, status: str,
+                message: str, extra: dict) -> RunRecord:
+    """Turn the recorder's arrays (first ``recorder.count`` rows) into a :class:`RunRecord`."""
+    n, ref = recorder.count, prep.reference
+    theta, dtheta = recorder.y[:n, 0:3], recorder.y[:n, 3:6]
+    p = recorder.y[:n, 6:9] if has_position else forward_kinematics_or_nan(prep.geometry, theta)
+    signals = {
+        "theta": theta, "dtheta": dtheta, "theta_d": ref.theta[:n], "dtheta_d": ref.dtheta[:n],
+        "e": ref.theta[:n] - theta, "de": ref.dtheta[:n] - dtheta, "tau": recorder.tau[:n],
+        "S": recorder.S[:n] if law.has_surface else np.zeros((n, 3)), "p": p, "p_d": ref.p[:n],
+    }
+    signals = {k: np.ascontiguousarray(v) for k, v in signals.items()}
+    return RunRecord(controller=name, law=law.name, t=prep.grid.t[:n], signals=signals, status=status,
+                     message=message, has_surface=law.has_surface, extra=extra)
+
+
+def forward_kinematics_or_nan(geometry, theta: np.ndarray) -> np.ndarray:
+    """p = FK(θ) (m) row by row where it exists, NaN where it does not (a diverged incomplete run)."""
+    from ..robot import forward_kinematics
+    if len(theta) == 0:
+        return np.zeros((0, 3))
+    try:
+        return np.asarray(forward_kinematics(geometry, theta), dtype=float)
+    except (DeltaCosimError, ValueError):
+        pass
+    out = np.full((len(theta), 3), np.nan)
+    for i, row in enumerate(theta):
+        try:
+            out[i] = forward_kinematics(geometry, row)
+        except (DeltaCosimError, ValueError):
+            pass
+    return out
+
+
+def simulate(scenario, controller_name: str, plant=None, progress=None) -> RunRecord:
+    """Co-simulate one controller of ``scenario``; no files are written.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A loaded scenario (see :func:`delta_cosim.scenario.load_scenario`).
+    controller_name : str
+        The ``name`` of one of its controllers.
+    plant : str or Path, optional
+        A plant FMU (or ``.mo`` model) replacing the scenario's.
+    progress : callable, optional
+        ``progress(total_steps, description)`` returning a bar with ``update(k)`` and ``close()``.
+
+    Returns
+    -------
+    RunRecord
+        ``status="incomplete"`` with a ``message`` if the plant failed or diverged.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        On Ctrl-C, after the plant instance is released (use :func:`run` to keep partial records).
+    """
+    names = [c.name for c in scenario.controllers]
+    index = names.index(scenario.controller(controller_name).name)
+    prep = prepare(scenario, plant)
+    try:
+        record = run_controller(prep, index, progress)
+    finally:
+        prep.close()
+    if record.extra.get("interrupted"):
+        raise KeyboardInterrupt(record.message)
+    return record

@@ -1,0 +1,280 @@
+"""The plant FMU adapter: FMI 2.0 Co-Simulation over fmpy's low-level API, fast in the hot loop.
+
+:class:`PlantFMU` opens and checks an FMU once (FMI version, Co-Simulation, the port map against its
+variables); :meth:`PlantFMU.instantiate` returns a :class:`PlantInstance` that owns one FMU instance.
+In the loop the instance calls the library's ``fmi2DoStep``/``fmi2SetReal``/``fmi2GetReal`` function
+pointers directly with value references resolved once and ctypes buffers allocated once: fmpy's
+convenience ``getReal``/``setReal`` rebuild ctypes arrays per call, ~20× slower (DESIGN.md).
+
+Call order (FMI 2.0 §4.2.4): instantiate → setupExperiment → set parameters and start angles →
+enterInitializationMode → exitInitializationMode → {read, write, step}* → terminate → freeInstance.
+"""
+from __future__ import annotations
+
+import ctypes
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DeltaCosimError
+
+#: FMI 2.0 status codes (fmi2Status).
+OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
+STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+
+
+class PlantError(DeltaCosimError):
+    """The plant FMU is missing, of the wrong kind, does not match the port map, or failed at run time."""
+
+
+class PlantStepError(PlantError):
+    """The FMU returned Discard/Error/Fatal during the run (the record so far is kept)."""
+
+
+@dataclass(frozen=True)
+class Port:
+    """Value references of one three-joint signal, with the names they came from."""
+
+    names: tuple[str, str, str]
+    refs: tuple[int, int, int]
+
+
+@dataclass(frozen=True)
+class PortRefs:
+    """The resolved port map: inputs, outputs (position None when FK must supply p), start parameters."""
+
+    torque: Port
+    theta: Port
+    omega: Port
+    position: Port | None
+    start: Port
+
+
+class PlantFMU:
+    """An FMI 2.0 Co-Simulation FMU, opened and checked once, instantiable many times.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.fmu`` file.
+    where : str
+        ``file:line`` of the scenario field that named it, for error messages.
+
+    Raises
+    ------
+    PlantError
+        The file is missing, not an FMU, not FMI 2.0, or has no Co-Simulation interface.
+    """
+
+    def __init__(self, path: str | Path, where: str = ""):
+        import fmpy
+
+        self.path = Path(path)
+        prefix = f"{where}: " if where else ""
+        if not self.path.is_file():
+            raise PlantError(f"{prefix}plant FMU {self.path} not found; build it (`delta-cosim fmu build`) or fix the path")
+        try:
+            md = fmpy.read_model_description(str(self.path), validate=False)
+        except Exception as exc:  # fmpy raises plain exceptions for a bad zip or XML
+            raise PlantError(f"{prefix}{self.path} is not a readable FMU ({' '.join(str(exc).split())})") from None
+        if md.fmiVersion != "2.0":
+            raise PlantError(f"{prefix}{self.path} is FMI {md.fmiVersion}; an FMI 2.0 Co-Simulation FMU is needed")
+        if md.coSimulation is None:
+            raise PlantError(f"{prefix}{self.path} has no Co-Simulation interface (Model Exchange only);"
+                             " export it as FMI 2.0 Co-Simulation")
+        self.model_description = md
+        self.guid = md.guid
+        self.variables = {v.name: v for v in md.modelVariables}
+        self._unzipdir: str | None = None
+
+    @property
+    def unzipdir(self) -> str:
+        """Folder the FMU is extracted to (once, lazily)."""
+        if self._unzipdir is None:
+            import fmpy
+            self._unzipdir = fmpy.extract(str(self.path))
+        return self._unzipdir
+
+    def close(self) -> None:
+        """Remove the extracted folder."""
+        if self._unzipdir is not None:
+            import shutil
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            self._unzipdir = None
+
+    def resolve(self, ports, position_explicit: bool, where) -> PortRefs:
+        """Check a scenario port map against the FMU's variables and return the value references.
+
+        Parameters
+        ----------
+        ports : delta_cosim.scenario.PortMap
+            The names to look up.
+        position_explicit : bool
+            Whether the scenario named the position outputs itself. If not and the default names are
+            absent, forward kinematics supplies p instead of this being an error.
+        where : callable
+            ``where(field)`` returns ``file:line`` of ``plant.ports.<field>``.
+        """
+        position = ports.position
+        if position is not None and not position_explicit and any(n not in self.variables for n in position):
+            position = None
+        return PortRefs(
+            torque=self._port(ports.torque, ("input",), "torque", where),
+            theta=self._port(ports.theta, ("output",), "theta", where),
+            omega=self._port(ports.omega, ("output",), "omega", where),
+            position=None if position is None else self._port(position, ("output",), "position", where),
+            start=self._port(ports.start, ("parameter",), "start", where),
+        )
+
+    def _port(self, names, causalities, field, where) -> Port:
+        refs = []
+        for name in names:
+            var = self.variables.get(name)
+            if var is None:
+                hint = ", ".join(sorted(v.name for v in self.variables.values() if v.causality in causalities)[:8])
+                raise PlantError(f"{where(field)}: plant.ports.{field}: variable {name!r} not found in {self.path.name};"
+                                 f" its {'/'.join(causalities)} variables include: {hint or 'none'}")
+            if var.causality not in causalities or var.type != "Real":
+                raise PlantError(f"{where(field)}: plant.ports.{field}: variable {name!r} of {self.path.name} is a"
+                                 f" {var.causality} {var.type}; a Real with causality {' or '.join(causalities)} is needed")
+            refs.append(var.valueReference)
+        return Port(tuple(names), tuple(refs))
+
+    def settable_parameters(self) -> set[str]:
+        """Names of the variables a scenario may set before initialisation."""
+        return {n for n, v in self.variables.items() if v.causality == "parameter" and v.variability in ("fixed", "tunable")}
+
+    def instantiate(self, refs: PortRefs, parameters: dict, theta0, name: str = "plant") -> "PlantInstance":
+        """A new initialised instance with ``parameters`` and start angles ``theta0`` (rad) set."""
+        return PlantInstance(self, refs, parameters, theta0, name)
+
+
+class PlantInstance:
+    """One initialised FMU instance with the hot-loop calls ``read``, ``write`` and ``step``.
+
+    Attributes
+    ----------
+    y : ndarray, shape (6,) or (9,)
+        Outputs after :meth:`read`: θ (rad), θ̇ (rad/s) and, when mapped, p (m, base frame). A view of
+        the ctypes buffer the FMU writes into, so it is only valid until the next read.
+    u : ndarray, shape (3,)
+        Torque inputs (N·m) that :meth:`write` sends; write into it, then call :meth:`write`.
+    """
+
+    def __init__(self, fmu: PlantFMU, refs: PortRefs, parameters: dict, theta0, name: str):
+        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+        from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, calloc, free
+
+        self.fmu, self.name = fmu, name
+        self.messages: deque[str] = deque(maxlen=5)  # the FMU's last log lines, for error messages
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:  # fmpy's C proxy formats the FMU's printf-style messages before they reach _log
+            from fmpy.logging import addLoggerProxy
+            addLoggerProxy(ctypes.byref(self._callbacks))
+        except Exception:  # pragma: no cover - the proxy library is optional in fmpy
+            pass
+        md = fmu.model_description
+        self._slave = FMU2Slave(guid=md.guid, unzipDirectory=fmu.unzipdir,
+                                modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        self._live = False
+        try:
+            self._slave.instantiate(callbacks=self._callbacks)
+            self._live = True
+            self._slave.setupExperiment(startTime=0.0)
+            self._set_parameters(parameters)
+            self._slave.setReal(list(refs.start.refs), [float(v) for v in theta0])
+            self._slave.enterInitializationMode()
+            self._slave.exitInitializationMode()
+        except Exception as exc:
+            self.close()
+            raise PlantError(f"plant {fmu.path.name} failed to initialise ({' '.join(str(exc).split())})"
+                             f"{self._last_message()}; check its parameters with `delta-cosim fmu check`") from None
+        self._bind(refs)
+
+    def _log(self, env, instance, status, category, message) -> None:
+        self.messages.append(f"[{STATUS_NAMES[status] if 0 <= status < 6 else status}] "
+                             f"{(message or b'').decode('utf-8', 'replace').strip()}")
+
+    def _last_message(self) -> str:
+        return f"; FMU says: {self.messages[-1]}" if self.messages else ""
+
+    def _set_parameters(self, parameters: dict) -> None:
+        for name, value in parameters.items():
+            var = self.fmu.variables[name]
+            if var.type == "Real":
+                self._slave.setReal([var.valueReference], [float(value)])
+            elif var.type == "Integer":
+                self._slave.setInteger([var.valueReference], [int(value)])
+            elif var.type == "Boolean":
+                self._slave.setBoolean([var.valueReference], [bool(value)])
+            else:
+                raise PlantError(f"plant parameter {name!r} is a {var.type}; only Real, Integer, Boolean can be set")
+
+    def _bind(self, refs: PortRefs) -> None:
+        # Fresh prototypes (not fmpy's wrappers, which check and log every call) on the loaded library.
+        lib = self._slave.dll
+        vr_p, real_p = ctypes.POINTER(ctypes.c_uint), ctypes.POINTER(ctypes.c_double)
+        proto = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, vr_p, ctypes.c_size_t, real_p)
+        self._get_real = proto(("fmi2GetReal", lib))
+        self._set_real = proto(("fmi2SetReal", lib))
+        self._do_step = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                                         ctypes.c_int)(("fmi2DoStep", lib))
+        self._c = ctypes.c_void_p(self._slave.component)
+        outputs = refs.theta.refs + refs.omega.refs + (refs.position.refs if refs.position else ())
+        self._vr_out = (ctypes.c_uint * len(outputs))(*outputs)
+        self._n_out = len(outputs)
+        self._y = (ctypes.c_double * len(outputs))()
+        self._vr_in = (ctypes.c_uint * 3)(*refs.torque.refs)
+        self._u = (ctypes.c_double * 3)()
+        self.y = np.ctypeslib.as_array(self._y)
+        self.u = np.ctypeslib.as_array(self._u)
+        self.has_position = refs.position is not None
+        self.refs = refs
+
+    # -- the hot loop ------------------------------------------------------------------------------
+    def read(self) -> int:
+        """Fill :attr:`y` from the FMU; returns the FMI status (raises on Error/Fatal)."""
+        status = self._get_real(self._c, self._vr_out, self._n_out, self._y)
+        if status > WARNING:
+            self._fail("fmi2GetReal", status, None)
+        return status
+
+    def write(self) -> int:
+        """Send :attr:`u` to the FMU's torque inputs; returns the FMI status (raises on Error/Fatal)."""
+        status = self._set_real(self._c, self._vr_in, 3, self._u)
+        if status > WARNING:
+            self._fail("fmi2SetReal", status, None)
+        return status
+
+    def step(self, t: float, h: float) -> int:
+        """Advance the FMU from ``t`` by ``h`` (s); raises :class:`PlantStepError` unless OK/Warning."""
+        status = self._do_step(self._c, t, h, 1)
+        if status > WARNING:
+            self._fail("fmi2DoStep", status, t)
+        return status
+
+    def _fail(self, call: str, status: int, t: float | None) -> None:
+        when = f" at t = {t:.6g} s" if t is not None else ""
+        what = "discarded the step" if status == DISCARD else f"returned {STATUS_NAMES[status] if status < 6 else status}"
+        raise PlantStepError(f"plant {self.fmu.path.name}: {call} {what}{when}{self._last_message()}")
+
+    def close(self) -> None:
+        """Terminate and free the instance (safe to call twice, and after a failure)."""
+        if self._live:
+            self._live = False
+            for call in (self._slave.terminate, self._slave.freeInstance):
+                try:
+                    call()
+                except Exception:  # an instance in the error state may refuse terminate; free it anyway
+                    pass
+
+    def __enter__(self) -> "PlantInstance":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

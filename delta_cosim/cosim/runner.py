@@ -1,0 +1,136 @@
+"""Run every controller of a scenario and write the run folder (summary, time series, figures)."""
+from __future__ import annotations
+
+import platform
+import time
+from dataclasses import dataclass, field
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+
+from ..records import RunRecord
+from ..scenario import Scenario, scenario_hash
+from .master import run_controller
+from .setup import Prepared, prepare
+
+#: Packages whose versions go into the run metadata.
+PACKAGES = ("delta-cosim", "numpy", "scipy", "casadi", "fmpy", "pymoca", "pydantic", "pyyaml", "matplotlib")
+
+
+@dataclass
+class RunResult:
+    """What :func:`run` produced.
+
+    Attributes
+    ----------
+    records : list of RunRecord
+        One per controller run, in scenario order (a Ctrl-C leaves the remaining ones out).
+    metrics : dict
+        ``compute_metrics`` output per controller name.
+    metadata : dict
+        As written to ``summary.json``.
+    out_dir : Path
+        The run folder.
+    paths : list of Path
+        Every file written.
+    """
+
+    records: list[RunRecord]
+    metrics: dict
+    metadata: dict
+    out_dir: Path
+    paths: list[Path] = field(default_factory=list)
+
+    @property
+    def status(self) -> str:
+        """``"complete"`` when every selected controller ran to the end."""
+        return self.metadata["status"]
+
+    @property
+    def interrupted(self) -> bool:
+        """Whether Ctrl-C stopped the run."""
+        return any(r.extra.get("interrupted") for r in self.records)
+
+    def table(self) -> str:
+        """The plain-text summary table (controllers side by side)."""
+        from ..report import summary_table
+        return summary_table(self.metrics)
+
+
+def package_versions() -> dict[str, str]:
+    """Installed versions of the packages a run depends on (``"absent"`` if not installed)."""
+    versions = {"python": platform.python_version()}
+    for name in PACKAGES:
+        try:
+            versions[name] = importlib_metadata.version(name)
+        except importlib_metadata.PackageNotFoundError:
+            versions[name] = "absent"
+    return versions
+
+
+def run_metadata(prep: Prepared, records: list[RunRecord], wall_time: float, status: str) -> dict:
+    """The run metadata: versions, plant FMU (path, GUID), scenario hash, grid, wall time, status."""
+    s, md = prep.scenario, prep.plant.model_description
+    return {
+        "status": status,
+        "packages": package_versions(),
+        "plant": {"path": str(prep.plant.path), "guid": prep.plant.guid, "model_name": md.modelName,
+                  "generation_tool": md.generationTool, "parameters": dict(prep.parameters),
+                  "position_outputs": prep.refs.position is not None},
+        "scenario": {"name": s.name, "source": s._source, "sha256": scenario_hash(s)},
+        "grid": {"h_s": prep.grid.h, "controller_period_s": prep.grid.ratio * prep.grid.h,
+                 "n_steps": prep.grid.n_steps},
+        "incomplete": {r.controller: r.message for r in records if not r.complete},
+        "wall_time_s": wall_time,
+    }
+
+
+def default_out_dir(scenario: Scenario) -> Path:
+    """``output.folder`` of the scenario, else ``runs/<name>`` in the working directory."""
+    return Path(scenario.output.folder) if scenario.output.folder else Path("runs") / scenario.name
+
+
+def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress=None) -> RunResult:
+    """Co-simulate the scenario's controllers one after another and write the run folder.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A loaded scenario.
+    out_dir : str or Path, optional
+        The run folder; default :func:`default_out_dir`.
+    controllers : list of str, optional
+        Names of the controllers to run (default all), in scenario order.
+    plant : str or Path, optional
+        A plant FMU (or ``.mo``) replacing the scenario's (``--plant``).
+    progress : callable, optional
+        ``progress(total_steps, description)`` → bar with ``update(k)``, ``close()`` (e.g. tqdm).
+
+    Returns
+    -------
+    RunResult
+        Records, metrics, metadata and written paths. A controller that fails or diverges gives an
+        incomplete record and the others still run; Ctrl-C stops after writing what was recorded.
+    """
+    from ..metrics import compute_metrics
+    from ..report import write_run
+
+    selected = [scenario.controller(name).name for name in controllers] if controllers else None
+    indices = [i for i, c in enumerate(scenario.controllers) if selected is None or c.name in selected]
+    start = time.perf_counter()
+    prep = prepare(scenario, plant)
+    records: list[RunRecord] = []
+    try:
+        for i in indices:
+            records.append(run_controller(prep, i, progress))
+            if records[-1].extra.get("interrupted"):
+                break
+        status = "complete" if len(records) == len(indices) and all(r.complete for r in records) else "incomplete"
+        metadata = run_metadata(prep, records, time.perf_counter() - start, status)
+    finally:
+        prep.close()
+    out = Path(out_dir) if out_dir is not None else default_out_dir(scenario)
+    o = scenario.output
+    paths = write_run(out, records, metadata, scenario.model_dump(mode="json"), formats=tuple(o.formats),
+                      figures=o.figures, mat=o.mat)
+    metrics = {r.controller: compute_metrics(r) for r in records}
+    return RunResult(records, metrics, metadata, out, paths)

@@ -1,0 +1,183 @@
+"""From a validated scenario to the objects a run needs, with every error located in the YAML.
+
+The schema (:mod:`delta_cosim.scenario.schema`) checks structure; here the pieces are built and so
+checked against each other: the robot geometry, the nominal model, the trajectory (it must stay in
+the workspace), the time grid, the control laws and their gains, and the plant FMU with its port map.
+``delta-cosim scenario check`` runs exactly this, without stepping anything.
+"""
+from __future__ import annotations
+
+import inspect
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DeltaCosimError
+from ..scenario import Scenario, ScenarioError
+from .plant import PlantError, PlantFMU, PortRefs
+
+#: Names of the geometry fields, also written to plant FMU parameters of the same name.
+GEOMETRY_FIELDS = ("sB", "sP", "L", "l", "mn", "mab", "mb", "mc", "g")
+
+
+def _located(scenario: Scenario, path: tuple, exc: Exception) -> ScenarioError:
+    field = ".".join(str(p) if not isinstance(p, int) else f"[{p}]" for p in path).replace(".[", "[")
+    return ScenarioError(f"{scenario.where(*path)}: {field}: {' '.join(str(exc).split())}")
+
+
+@dataclass(frozen=True)
+class Grid:
+    """The run's time grid: t = n·h for n = 0..n_steps; the controller runs when n % ratio == 0."""
+
+    h: float
+    n_steps: int
+    ratio: int
+
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times, s (computed as n·h, never accumulated)."""
+        return np.arange(self.n_steps + 1) * self.h
+
+    @property
+    def n_updates(self) -> int:
+        """Number of controller updates, the one at t = 0 included."""
+        return self.n_steps // self.ratio + 1
+
+
+def build_geometry(scenario: Scenario, overrides=None, path=("robot",)):
+    """The robot geometry: the paper's (Table 1, corrected) with the scenario's fields replaced."""
+    from ..robot import DeltaGeometry
+    try:
+        return replace(DeltaGeometry.paper(), **(overrides if overrides is not None else scenario.robot.overrides()))
+    except DeltaCosimError as exc:
+        raise _located(scenario, path, exc) from None
+
+
+def build_nominal(scenario: Scenario, geometry):
+    """The controllers' nominal model (PHYSICS.md §3); its geometry defaults to the robot's."""
+    from ..robot import NominalModel
+    nom = scenario.nominal
+    geo = geometry if nom.geometry is None else build_geometry(scenario, nom.geometry.overrides(), ("nominal", "geometry"))
+    try:
+        return NominalModel(geo, r=nom.r, payload=nom.payload, Im=nom.Im, kr=nom.kr)
+    except (ValueError, DeltaCosimError) as exc:
+        raise _located(scenario, ("nominal",), exc) from None
+
+
+def build_trajectory(scenario: Scenario, geometry):
+    """The reference trajectory; raises a located error if it leaves the workspace (naming the time)."""
+    from ..trajectory import QuinticFlower
+    kwargs = scenario.trajectory.parameters()
+    accepted = [p for p in inspect.signature(QuinticFlower).parameters if p != "geometry"]
+    for name in kwargs:
+        if name not in accepted:
+            raise _located(scenario, ("trajectory", name), f"unknown parameter of {scenario.trajectory.type};"
+                                                           f" expected one of {', '.join(accepted)}")
+    try:
+        return QuinticFlower(geometry, **kwargs)
+    except (DeltaCosimError, TypeError, ValueError) as exc:
+        raise _located(scenario, ("trajectory",), exc) from None
+
+
+def build_grid(scenario: Scenario, trajectory) -> Grid:
+    """Steps of h over the duration (the trajectory's T when the scenario gives none)."""
+    sim = scenario.simulation
+    duration = sim.duration if sim.duration is not None else float(trajectory.T)
+    if duration < sim.h:
+        raise _located(scenario, ("simulation", "duration"), f"duration {duration} s is shorter than h = {sim.h} s")
+    # The small slack keeps 10.0/0.001 from flooring to 9999 through rounding.
+    return Grid(h=sim.h, n_steps=int(math.floor(duration / sim.h + 1e-9)), ratio=sim.ratio)
+
+
+def plant_path(scenario: Scenario, override: str | Path | None = None) -> Path:
+    """The plant FMU file: ``override`` (``--plant``) or the scenario's; a ``.mo`` is built (cached)."""
+    if override is not None:
+        source, where = Path(override), "--plant"
+    elif scenario.plant.fmu is not None:
+        source, where = scenario.plant.fmu, scenario.where("plant", "fmu")
+    else:
+        source, where = scenario.plant.modelica, scenario.where("plant", "modelica")
+    if source.suffix != ".mo":
+        return source
+    if not source.is_file():
+        raise PlantError(f"{where}: Modelica model {source} not found; check the path")
+    from ..fmu_build import build_fmu
+    return Path(build_fmu(source))
+
+
+def open_plant(scenario: Scenario, geometry, path: Path, from_cli: bool = False) -> tuple[PlantFMU, PortRefs, dict]:
+    """Open and check the plant FMU; return it, its resolved ports and the parameters to set."""
+    where_fmu = "--plant" if from_cli else scenario.where("plant", "fmu" if scenario.plant.fmu else "modelica")
+    fmu = PlantFMU(path, where_fmu)
+    ports = scenario.plant.ports
+    refs = fmu.resolve(ports, "position" in ports.model_fields_set,
+                       lambda field: scenario.where("plant", "ports", field))
+    settable = fmu.settable_parameters()
+    # The robot's geometry goes to the plant's parameters of the same name, so plant and reference
+    # agree unless the scenario says otherwise in plant.parameters.
+    parameters = {k: v for k, v in geometry.as_dict().items() if k in settable}
+    for name, value in scenario.plant.parameters.items():
+        if name not in settable:
+            hint = ", ".join(sorted(settable)[:12])
+            raise PlantError(f"{scenario.where('plant', 'parameters', name)}: plant.parameters.{name}: {path.name}"
+                             f" has no settable parameter {name!r}; its parameters are: {hint or 'none'}")
+        parameters[name] = value
+    return fmu, refs, parameters
+
+
+def get_controller_law(scenario: Scenario, index: int):
+    """The registry law of controller ``index``, with its gains checked (name, shape, range)."""
+    from ..control import get_law
+    ctl = scenario.controllers[index]
+    try:
+        law = get_law(ctl.law)
+    except DeltaCosimError as exc:
+        raise _located(scenario, ("controllers", index, "law"), exc) from None
+    for name in ctl.gains:
+        if name not in law.gain_names:
+            raise _located(scenario, ("controllers", index, "gains", name),
+                           f"law {ctl.law!r} has no gain {name!r}; its gains are {', '.join(law.gain_names)}")
+    try:
+        law.gain_vector(ctl.gains)
+    except DeltaCosimError as exc:
+        raise _located(scenario, ("controllers", index, "gains"), exc) from None
+    return law
+
+
+@dataclass
+class Prepared:
+    """Everything a run of one scenario needs, built and checked once for all its controllers."""
+
+    scenario: Scenario
+    geometry: object
+    nominal: object
+    trajectory: object
+    grid: Grid
+    reference: object  # TrajectorySample at grid.t
+    plant: PlantFMU
+    refs: PortRefs
+    parameters: dict
+    theta0: np.ndarray
+    laws: list
+
+    def close(self) -> None:
+        """Release the extracted plant FMU."""
+        self.plant.close()
+
+
+def prepare(scenario: Scenario, plant: str | Path | None = None) -> Prepared:
+    """Build and cross-check every piece of ``scenario``; ``plant`` overrides its FMU (``--plant``)."""
+    geometry = build_geometry(scenario)
+    nominal = build_nominal(scenario, geometry)
+    trajectory = build_trajectory(scenario, geometry)
+    grid = build_grid(scenario, trajectory)
+    try:
+        reference = trajectory.sample(grid.t)
+    except DeltaCosimError as exc:  # past T the reference rests, so this is rare; still locate it
+        raise _located(scenario, ("trajectory",), exc) from None
+    laws = [get_controller_law(scenario, i) for i in range(len(scenario.controllers))]
+    fmu, refs, parameters = open_plant(scenario, geometry, plant_path(scenario, plant), from_cli=plant is not None)
+    theta0 = reference.theta[0] + np.asarray(scenario.plant.initial_offset, dtype=float)
+    return Prepared(scenario, geometry, nominal, trajectory, grid, reference, fmu, refs, parameters, theta0, laws)

@@ -1,0 +1,164 @@
+"""Loading scenarios from YAML, with errors located at ``file:line``, and overriding their fields."""
+from __future__ import annotations
+
+import copy
+import hashlib
+from pathlib import Path
+from typing import Any, Mapping
+
+from pydantic import ValidationError
+
+from .schema import Scenario
+from .yamlsource import ScenarioError, line_of, parse_yaml
+
+#: At most this many schema problems are listed in one error line.
+MAX_LISTED = 3
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario YAML file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The scenario file. Plant paths in it are resolved relative to its folder.
+
+    Returns
+    -------
+    Scenario
+        The validated scenario; ``scenario.where(*field_path)`` gives ``file:line`` of any field.
+
+    Raises
+    ------
+    ScenarioError
+        Missing file, malformed YAML, or a schema violation; the one-line message names the file,
+        the line, the field and what was expected.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: scenario file not found; check the path") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: cannot read the scenario file ({exc})") from None
+    return scenario_from_text(text, source=str(path), base_dir=path.resolve().parent)
+
+
+def scenario_from_text(text: str, source: str = "<scenario>", base_dir: str | Path | None = None) -> Scenario:
+    """Validate scenario YAML ``text``; ``source`` names it in errors, ``base_dir`` anchors relative paths."""
+    data, lines = parse_yaml(text, source)
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{source}:1: a scenario is a YAML mapping (name:, plant:, controllers:, ...),"
+                            f" not a {type(data).__name__}")
+    scenario = _validate(data, lines, source, base_dir)
+    scenario._text = text
+    return scenario
+
+
+def _validate(data: dict, lines: dict, source: str, base_dir: str | Path | None) -> Scenario:
+    try:
+        scenario = Scenario.model_validate(data, context={"base_dir": base_dir})
+    except ValidationError as exc:
+        raise ScenarioError(describe_validation_error(exc, lines, source)) from None
+    scenario._source, scenario._lines = source, lines
+    return scenario
+
+
+def describe_validation_error(exc: ValidationError, lines: dict, source: str) -> str:
+    """One line naming ``file:line``, the field and what was expected, for each of the first problems."""
+    parts = []
+    for err in exc.errors(include_url=False)[:MAX_LISTED]:
+        loc = tuple(err["loc"])
+        field = _dotted(loc) or "(top level)"
+        line = line_of(lines, loc)
+        where = f"{source}:{line}" if line else source
+        if err["type"] == "extra_forbidden":
+            what = "unknown field; check its spelling (`delta-cosim scenario schema` lists the fields)"
+        elif err["type"] == "missing":
+            what = "required field is missing"
+        else:
+            what = err["msg"].removeprefix("Value error, ")
+            if "input" in err and not isinstance(err["input"], (dict, list)):
+                what += f" (got {err['input']!r})"
+        parts.append(f"{where}: {field}: {what}")
+    more = exc.error_count() - MAX_LISTED
+    return "; ".join(parts) + (f"; and {more} more" if more > 0 else "")
+
+
+def _dotted(loc: tuple) -> str:
+    out = ""
+    for item in loc:
+        out += f"[{item}]" if isinstance(item, int) else (f".{item}" if out else str(item))
+    return out
+
+
+def with_overrides(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario:
+    """Return a validated copy of ``scenario`` with dotted-path fields replaced (for sweeps).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The base scenario; it is not modified.
+    overrides : mapping of str to value
+        Dotted paths to new values. A list of named items is indexed by name or by position:
+        ``{"plant.parameters.payload": 0.1, "controllers.PD-SMC.gains.K": 5.0, "trajectory.T": 8.0}``.
+        The last key may be new (a parameter or gain not yet written); the ones before it must exist.
+
+    Returns
+    -------
+    Scenario
+        A new scenario, validated like a file, keeping the source for located errors.
+
+    Raises
+    ------
+    ScenarioError
+        A path that does not resolve, or a value the schema rejects; the message names the override.
+    """
+    data = scenario.model_dump(mode="python", exclude_unset=False)
+    # Trajectory parameters are pydantic "extra" fields: model_dump already includes them.
+    data = copy.deepcopy(data)
+    for dotted, value in overrides.items():
+        _assign(data, dotted, value, scenario)
+    try:
+        new = Scenario.model_validate(data, context={"base_dir": None})
+    except ValidationError as exc:
+        raise ScenarioError(f"override {dict(overrides)!r}: "
+                            + describe_validation_error(exc, scenario._lines, scenario._source)) from None
+    new._source, new._lines, new._text = scenario._source, scenario._lines, scenario._text
+    return new
+
+
+def _assign(data: dict, dotted: str, value: Any, scenario: Scenario) -> None:
+    keys = dotted.split(".")
+    node: Any = data
+    for depth, key in enumerate(keys):
+        last = depth == len(keys) - 1
+        if isinstance(node, list):
+            index = _list_index(node, key)
+            if index is None:
+                names = [item.get("name") for item in node if isinstance(item, dict)]
+                raise ScenarioError(f"override {dotted!r}: {'.'.join(keys[:depth]) or 'scenario'} has no item"
+                                    f" {key!r}; items are {names or list(range(len(node)))}")
+            key = index
+        elif not isinstance(node, dict) or (key not in node and not last):
+            raise ScenarioError(f"override {dotted!r}: {'.'.join(keys[:depth + 1])} does not exist in"
+                                f" scenario {scenario.name!r}")
+        if last:
+            node[key] = value
+        else:
+            node = node[key]
+
+
+def _list_index(items: list, key: str) -> int | None:
+    for i, item in enumerate(items):
+        if isinstance(item, dict) and item.get("name") == key:
+            return i
+    if key.lstrip("-").isdigit() and -len(items) <= int(key) < len(items):
+        return int(key) % len(items)
+    return None
+
+
+def scenario_hash(scenario: Scenario) -> str:
+    """sha256 of the scenario file's text (of its validated content when it has no text)."""
+    text = scenario._text or scenario.model_dump_json()
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()

@@ -1,0 +1,261 @@
+"""The scenario schema (pydantic v2): what a scenario YAML may say, with units and defaults.
+
+Only structure and single-field ranges are checked here; checks that need the robot, the control-law
+registry or the plant FMU live in :mod:`delta_cosim.scenario.semantics` and
+:mod:`delta_cosim.cosim.plant`. Every model forbids unknown keys, so a misspelt field is an error
+rather than a silently ignored default.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import (BaseModel, ConfigDict, Field, PlainValidator, PrivateAttr, ValidationInfo, WithJsonSchema,
+                      field_validator, model_validator)
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+Vector3 = tuple[Finite, Finite, Finite]
+Names3 = tuple[str, str, str]
+
+#: Relative tolerance for "the controller period is an integer multiple of h".
+PERIOD_TOLERANCE = 1e-9
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_default=True)
+
+
+class Geometry(_Model):
+    """Delta-robot geometry and masses (SI). An omitted field keeps the paper's value (Table 1)."""
+
+    sB: Positive | None = Field(None, description="base triangle side, m")
+    sP: Positive | None = Field(None, description="platform triangle side, m")
+    L: Positive | None = Field(None, description="upper-arm length, m")
+    l: Positive | None = Field(None, description="forearm (parallelogram) length, m")
+    mn: NonNegative | None = Field(None, description="platform mass, kg")
+    mab: NonNegative | None = Field(None, description="mass of one forearm parallelogram, kg")
+    mb: NonNegative | None = Field(None, description="mass of one upper arm, kg")
+    mc: NonNegative | None = Field(None, description="elbow point mass, kg")
+    g: NonNegative | None = Field(None, description="gravity, m/s²")
+
+    def overrides(self) -> dict[str, float]:
+        """The fields given explicitly, as keyword arguments for ``DeltaGeometry``."""
+        return {k: v for k, v in self.model_dump().items() if v is not None}
+
+
+class PortMap(_Model):
+    """Names of the plant FMU's variables, three per signal (joints 1, 2, 3).
+
+    The defaults are the names of this project's FMUs; map a foreign FMU here.
+    """
+
+    torque: Names3 = Field(("tau[1]", "tau[2]", "tau[3]"), description="joint torque inputs, N·m")
+    theta: Names3 = Field(("theta[1]", "theta[2]", "theta[3]"), description="joint angle outputs, rad")
+    omega: Names3 = Field(("omega[1]", "omega[2]", "omega[3]"), description="joint velocity outputs, rad/s")
+    position: Names3 | None = Field(
+        ("p[1]", "p[2]", "p[3]"),
+        description="platform position outputs, m, base frame; null (or the default names absent from"
+                    " the FMU) means forward kinematics of theta supplies p")
+    start: Names3 = Field(("theta0[1]", "theta0[2]", "theta0[3]"),
+                          description="start-angle parameters, rad, set to θd(0) + initial_offset")
+
+
+class Plant(_Model):
+    """The plant: a ready FMU, or a Modelica model built into one on first use (cached)."""
+
+    fmu: Path | None = Field(None, description="FMI 2.0 Co-Simulation FMU; relative to the scenario file")
+    modelica: Path | None = Field(None, description="Modelica model to build; relative to the scenario file")
+    parameters: dict[str, Finite] = Field(
+        default_factory=dict,
+        description="FMU parameters by name (payload, bv, tau_c, ...). Geometry fields of `robot` are"
+                    " written too, to the parameters of the same name the FMU has; these win")
+    ports: PortMap = Field(default_factory=PortMap)
+    initial_offset: Vector3 = Field((0.0, 0.0, 0.0), description="added to θd(0) for the start angles, rad")
+
+    @field_validator("fmu", "modelica")
+    @classmethod
+    def _relative_to_scenario(cls, value: Path | None, info: ValidationInfo) -> Path | None:
+        # Paths in a file are relative to that file, so a scenario works from any working directory.
+        base = (info.context or {}).get("base_dir")
+        if value is None or value.is_absolute() or base is None:
+            return value
+        return (Path(base) / value).resolve()
+
+    @model_validator(mode="after")
+    def _one_source(self) -> "Plant":
+        if (self.fmu is None) == (self.modelica is None):
+            raise ValueError("give exactly one of `fmu` (a .fmu file) or `modelica` (a .mo file to build)")
+        return self
+
+
+class Nominal(_Model):
+    """The model the controllers believe in; it may differ from the plant (mismatch studies)."""
+
+    geometry: Geometry | None = Field(None, description="null: the same as `robot`")
+    r: Annotated[float, Field(ge=0.0, le=1.0)] = Field(2.0 / 3.0, description="forearm mass split to the elbow")
+    payload: NonNegative = Field(0.0, description="payload the controllers assume, kg")
+    Im: NonNegative = Field(0.0, description="motor rotor inertia, kg·m²")
+    kr: Positive = Field(1.0, description="gear ratio")
+
+
+class Trajectory(_Model):
+    """The reference path. Fields other than ``type`` are the trajectory's own parameters (SI)."""
+
+    model_config = ConfigDict(extra="allow")
+    type: Literal["quintic_flower"] = "quintic_flower"
+
+    def parameters(self) -> dict:
+        """The trajectory's own parameters (every field but ``type``)."""
+        return dict(self.model_extra or {})
+
+
+class Limits(_Model):
+    """Divergence limits: a measured value beyond one of these stops the run as incomplete."""
+
+    theta: Positive = Field(math.pi / 2, description="max |θ|, rad (the knee-out branch ends at π/2)")
+    omega: Positive = Field(200.0, description="max |θ̇|, rad/s")
+
+
+class Simulation(_Model):
+    """Time grid: communication step h, controller period (an integer multiple of h), duration."""
+
+    # h comes first so the validators of the other two can compare with it.
+    h: Positive = Field(1e-3, description="communication step, s")
+    duration: Positive | None = Field(None, description="s; null: the trajectory's duration")
+    controller_period: Positive | None = Field(None, description="s, an integer multiple of h; null: h")
+    limits: Limits = Field(default_factory=Limits)
+
+    @field_validator("duration")
+    @classmethod
+    def _longer_than_h(cls, value: float | None, info: ValidationInfo) -> float | None:
+        h = info.data.get("h")
+        if value is not None and h is not None and value < h:
+            raise ValueError(f"duration {value} s is shorter than the step h = {h} s; make it at least h")
+        return value
+
+    @field_validator("controller_period")
+    @classmethod
+    def _multiple_of_h(cls, value: float | None, info: ValidationInfo) -> float | None:
+        h = info.data.get("h")
+        if value is None or h is None:
+            return value
+        ratio = value / h
+        if ratio < 1.0 - PERIOD_TOLERANCE or abs(ratio - round(ratio)) > PERIOD_TOLERANCE * ratio:
+            raise ValueError(f"controller_period {value} s is not an integer multiple of h = {h} s;"
+                             f" use e.g. {max(1, round(ratio)) * h:g} s")
+        return value
+
+    @property
+    def ratio(self) -> int:
+        """Communication steps per controller period."""
+        return 1 if self.controller_period is None else int(round(self.controller_period / self.h))
+
+
+def _gain_value(value):
+    # One validator instead of a union, so an error is one message at the gain's own location.
+    values = list(value) if isinstance(value, (list, tuple)) else [value]
+    if len(values) not in (1, 3):
+        raise ValueError(f"a gain is one number (all joints) or three (joints 1..3), not {len(values)}")
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f"a gain must be a number, got {v!r}")
+        if not math.isfinite(v) or v < 0:
+            raise ValueError(f"a gain must be finite and ≥ 0, got {v!r}")
+    return float(values[0]) if len(values) == 1 else tuple(float(v) for v in values)
+
+
+GainValue = Annotated[float | tuple[float, float, float], PlainValidator(_gain_value), WithJsonSchema({
+    "anyOf": [{"type": "number", "minimum": 0},
+              {"type": "array", "items": {"type": "number", "minimum": 0}, "minItems": 3, "maxItems": 3}]})]
+
+
+class Controller(_Model):
+    """One controller: a name for tables and figures, a law from the registry, its gains."""
+
+    name: Annotated[str, Field(min_length=1)]
+    law: Annotated[str, Field(min_length=1, description="control-law name, e.g. pid, pd-smc, pd-asmc")]
+    gains: dict[str, GainValue] = Field(
+        default_factory=dict,
+        description="gains by name, one number (all joints) or three (joints 1..3); omitted ones take the"
+                    " law's defaults (`delta-cosim law show NAME` lists them)")
+
+
+class Sensors(_Model):
+    """Measurement effects applied to what the controllers see (the record keeps the true values)."""
+
+    encoder_counts_per_rev: Annotated[int, Field(gt=0)] | None = Field(
+        None, description="quantizes θ to 2π/counts rad; null: no quantization")
+    noise_std: NonNegative = Field(0.0, description="Gaussian noise on θ, rad (standard deviation)")
+    velocity_noise_std: NonNegative = Field(0.0, description="Gaussian noise on θ̇, rad/s")
+    seed: int = Field(0, description="noise seed; every controller sees the same noise")
+
+    @property
+    def active(self) -> bool:
+        """Whether any effect is on."""
+        return bool(self.encoder_counts_per_rev or self.noise_std or self.velocity_noise_std)
+
+
+class Disturbance(_Model):
+    """A torque pulse added to one joint's plant input: ``value`` N·m from ``time`` for ``duration`` s."""
+
+    time: NonNegative
+    joint: Annotated[int, Field(ge=1, le=3)]
+    value: Finite
+    duration: Positive
+
+
+class Output(_Model):
+    """What ``run`` writes."""
+
+    folder: str | None = Field(None, description="run folder; null: runs/<name> in the working directory")
+    formats: list[Literal["png", "svg", "pdf"]] = Field(default_factory=lambda: ["png"])
+    figures: bool = True
+    mat: bool = Field(False, description="also write MATLAB .mat time series")
+
+
+class Scenario(_Model):
+    """A complete co-simulation scenario. Load one with :func:`delta_cosim.scenario.load_scenario`."""
+
+    name: Annotated[str, Field(min_length=1)]
+    description: str = ""
+    robot: Geometry = Field(default_factory=Geometry, description="the robot: trajectory IK, FK for p, plant")
+    plant: Plant
+    nominal: Nominal = Field(default_factory=Nominal)
+    trajectory: Trajectory = Field(default_factory=Trajectory)
+    simulation: Simulation = Field(default_factory=Simulation)
+    controllers: Annotated[list[Controller], Field(min_length=1)]
+    sensors: Sensors = Field(default_factory=Sensors)
+    disturbances: list[Disturbance] = Field(default_factory=list)
+    output: Output = Field(default_factory=Output)
+
+    # Where the scenario came from, for located errors; not part of the schema.
+    _source: str = PrivateAttr("<scenario>")
+    _lines: dict = PrivateAttr(default_factory=dict)
+    _text: str = PrivateAttr("")
+
+    @field_validator("controllers")
+    @classmethod
+    def _unique_names(cls, value: list[Controller]) -> list[Controller]:
+        names = [c.name for c in value]
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            raise ValueError(f"controller names must be unique; repeated: {', '.join(duplicates)}")
+        return value
+
+    def where(self, *path) -> str:
+        """``file:line`` of the field at ``path`` (or its nearest written ancestor), for messages."""
+        from .yamlsource import line_of
+        line = line_of(self._lines, tuple(path))
+        return f"{self._source}:{line}" if line else self._source
+
+    def controller(self, name: str) -> Controller:
+        """The controller called ``name``."""
+        for c in self.controllers:
+            if c.name == name:
+                return c
+        from .yamlsource import ScenarioError
+        raise ScenarioError(f"{self.where('controllers')}: no controller named {name!r}; the scenario has"
+                            f" {', '.join(c.name for c in self.controllers)}")

@@ -1,0 +1,173 @@
+"""Scenario schema and loader: valid files load, every error names file:line and the field."""
+import json
+import math
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from delta_cosim.cli import main
+from delta_cosim.scenario import Scenario, ScenarioError, load_scenario, scenario_from_text, with_overrides
+
+SCENARIOS = sorted((Path(__file__).parents[1] / "scenarios").glob("*.yaml"))
+
+BASE = textwrap.dedent("""\
+    name: base
+    plant:
+      fmu: plant.fmu
+      parameters:
+        payload: 0.0
+    trajectory:
+      T: 4.0
+    simulation:
+      h: 0.001
+      controller_period: 0.002
+    controllers:
+      - name: PID
+        law: pid
+        gains: {Kp: 375.0}
+      - name: PD-SMC
+        law: pd-smc
+        gains:
+          K: 1.0
+    """)
+
+
+def line_of(text: str, needle: str) -> int:
+    """1-based line of the first occurrence of ``needle``: the reference the loader must agree with."""
+    return next(i for i, line in enumerate(text.splitlines(), 1) if needle in line)
+
+
+def error_of(text: str) -> str:
+    with pytest.raises(ScenarioError) as info:
+        scenario_from_text(text, source="s.yaml")
+    message = str(info.value)
+    assert "\n" not in message
+    return message
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.name)
+def test_shipped_scenarios_validate(path):
+    scenario = load_scenario(path)
+    assert scenario.controllers
+    source = scenario.plant.fmu or scenario.plant.modelica
+    assert source.is_absolute()  # resolved relative to the scenario file
+    if scenario.plant.modelica:
+        assert source.exists(), f"{path.name} names a missing Modelica model {source}"
+
+
+def test_required_scenarios_exist():
+    names = {p.name for p in SCENARIOS}
+    assert {"paper_comparison.yaml", "no_mismatch.yaml", "payload_mismatch.yaml", "friction.yaml"} <= names
+
+
+def test_paper_scenario_has_table_2_gains():
+    s = load_scenario(Path(__file__).parents[1] / "scenarios" / "paper_comparison.yaml")
+    gains = {c.name: c.gains for c in s.controllers}
+    assert gains["PID"] == {"Kp": 375.0, "KI": 6250.0, "Kd": 7.5}  # paper Table 2
+    assert gains["PD-ASMC"]["beta"] == 4.0 and gains["PD-ASMC"]["delta"] == 2.0
+    assert "K" in gains["PD-SMC"] and "K" in gains["PD-ASMC"] and "phi" in gains["PD-ASMC"]
+
+
+def test_relative_plant_path_and_locations(tmp_path):
+    path = tmp_path / "sub" / "s.yaml"
+    path.parent.mkdir()
+    path.write_text(BASE)
+    s = load_scenario(path)
+    assert s.plant.fmu == (path.parent / "plant.fmu").resolve()
+    assert s.simulation.ratio == 2
+    assert s.where("controllers", 1, "gains", "K") == f"{path}:{line_of(BASE, 'K: 1.0')}"
+    assert s.where("controllers", 0, "law") == f"{path}:{line_of(BASE, 'law: pid')}"
+    # A field not written in the file falls back to its nearest written ancestor.
+    assert s.where("simulation", "limits", "theta") == f"{path}:{line_of(BASE, 'simulation:')}"
+
+
+def test_malformed_yaml_names_the_line():
+    text = BASE.replace("gains: {Kp: 375.0}", "gains: {Kp: 375.0")
+    message = error_of(text)
+    assert message.startswith("s.yaml:") and "malformed YAML" in message
+    line = int(message.split(":")[1])
+    assert line in (line_of(text, "gains: {Kp"), line_of(text, "gains: {Kp") + 1)
+
+
+def test_duplicate_key_is_an_error():
+    text = BASE.replace("  K: 1.0", "  K: 1.0\n      K: 2.0")
+    message = error_of(text)
+    assert f"s.yaml:{line_of(text, 'K: 2.0')}" in message and "duplicate key 'K'" in message
+
+
+@pytest.mark.parametrize("old, new, field, expected", [
+    ("h: 0.001", "h: 0.0", "simulation.h", "greater than 0"),
+    ("h: 0.001", "h: -1", "simulation.h", "greater than 0"),
+    ("controller_period: 0.002", "controller_period: 0.0025", "simulation.controller_period",
+     "not an integer multiple of h"),
+    ("controller_period: 0.002", "duration: 0.0005", "simulation.duration", "shorter than the step h"),
+    ("K: 1.0", "K: -1.0", "controllers[1].gains.K", "finite and ≥ 0"),
+    ("K: 1.0", "K: .nan", "controllers[1].gains.K", "finite and ≥ 0"),
+    ("K: 1.0", "K: .inf", "controllers[1].gains.K", "finite and ≥ 0"),
+    ("K: 1.0", "K: [1, 2]", "controllers[1].gains.K", "one number (all joints) or three"),
+    ("law: pid", "lw: pid", "controllers[0].lw", "unknown field"),
+    ("  fmu: plant.fmu", "  fmu: plant.fmu\n  modelica: x.mo", "plant", "exactly one of"),
+])
+def test_schema_errors_name_line_field_and_expectation(old, new, field, expected):
+    text = BASE.replace(old, new)
+    message = error_of(text)
+    first = new.split("\n")[-1].strip()
+    line = line_of(text, first) if field != "plant" else line_of(text, "plant:")
+    assert f"s.yaml:{line}: {field}:" in message
+    assert expected in message
+
+
+def test_missing_required_field():
+    message = error_of(BASE.replace("name: base\n", ""))
+    assert "s.yaml:1: name: required field is missing" in message
+
+
+def test_missing_file_and_non_mapping(tmp_path):
+    with pytest.raises(ScenarioError, match="not found"):
+        load_scenario(tmp_path / "absent.yaml")
+    assert "is a YAML mapping" in error_of("- 1\n- 2\n")
+
+
+def test_with_overrides_returns_a_validated_copy():
+    base = scenario_from_text(BASE, source="s.yaml")
+    new = with_overrides(base, {"plant.parameters.payload": 0.1, "controllers.PD-SMC.gains.K": 5.0,
+                                "trajectory.T": 8.0, "controllers.0.gains.Kd": 7.5, "simulation.h": 0.002})
+    assert new.plant.parameters["payload"] == 0.1
+    assert new.controller("PD-SMC").gains["K"] == 5.0
+    assert new.controller("PID").gains == {"Kp": 375.0, "Kd": 7.5}
+    assert new.trajectory.parameters() == {"T": 8.0}
+    assert new.simulation.ratio == 1
+    # the original is untouched, and the copy still locates fields in the file
+    assert base.controller("PD-SMC").gains["K"] == 1.0 and base.plant.parameters["payload"] == 0.0
+    assert new.where("controllers", 1, "gains", "K") == f"s.yaml:{line_of(BASE, 'K: 1.0')}"
+    assert new.model_dump() == with_overrides(new, {}).model_dump()
+
+
+@pytest.mark.parametrize("overrides, expected", [
+    ({"controllers.LQR.gains.K": 1.0}, "no item 'LQR'"),
+    ({"simulation.nothing.h": 1.0}, "does not exist"),
+    ({"simulation.h": -1.0}, "simulation.h: Input should be greater than 0"),
+    ({"controllers.PD-SMC.gains.K": math.nan}, "finite and ≥ 0"),
+    ({"simulation.controller_period": 0.0015}, "not an integer multiple"),
+])
+def test_bad_overrides(overrides, expected):
+    base = scenario_from_text(BASE, source="s.yaml")
+    with pytest.raises(ScenarioError, match=expected.replace("(", r"\(")):
+        with_overrides(base, overrides)
+
+
+def test_schema_command_prints_json_schema(capsys):
+    assert main(["scenario", "schema"]) == 0
+    schema = json.loads(capsys.readouterr().out)
+    assert schema["title"] == "Scenario"
+    assert set(schema["required"]) == {"name", "plant", "controllers"}
+    assert schema == Scenario.model_json_schema()
+
+
+def test_check_command_reports_located_error(tmp_path, capsys):
+    path = tmp_path / "bad.yaml"
+    path.write_text(BASE.replace("h: 0.001", "h: 0"))
+    assert main(["scenario", "check", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and f"{path}:{line_of(BASE, 'h: 0.001')}: simulation.h" in err
