@@ -1,0 +1,95 @@
+"""Sweep figures: metric distributions per controller, metric against each parameter, wins."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..report.figures import save
+from ..report.style import controller_colours, safe_filename
+from .outputs import SUMMARY_METRICS, param_columns
+from .stats import finite, ok_rows, win_fractions
+
+#: Metrics drawn as distributions: RMSE and chattering (PHYSICS.md §7).
+DISTRIBUTIONS = (SUMMARY_METRICS[0], SUMMARY_METRICS[1], SUMMARY_METRICS[3])
+
+
+def _figure(cols: int, width: float = 4.0, height: float = 3.6):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width * cols, height), layout="constrained")
+    return fig, fig.subplots(1, cols, squeeze=False).ravel()
+
+
+def distributions(rows, controllers, colours):
+    """Box plots (with the samples overlaid) of RMSE and chattering per controller."""
+    fig, axes = _figure(len(DISTRIBUTIONS))
+    good = ok_rows(rows)
+    for ax, (column, heading, scale, unit) in zip(axes, DISTRIBUTIONS):
+        data = [scale * finite(r.get(column) for r in good if r["controller"] == c) for c in controllers]
+        shown = [i for i, d in enumerate(data) if d.size]
+        if not shown:
+            continue
+        boxes = ax.boxplot([data[i] for i in shown], positions=shown, widths=0.6, patch_artist=True, showfliers=False)
+        for i, box in zip(shown, boxes["boxes"]):
+            box.set(facecolor=colours[controllers[i]], alpha=0.35, edgecolor=colours[controllers[i]])
+            jitter = np.random.default_rng(i).uniform(-0.15, 0.15, data[i].size)  # fixed: figures reproduce
+            ax.scatter(i + jitter, data[i], s=6, color=colours[controllers[i]], alpha=0.7)
+        ax.set_xticks(range(len(controllers)), controllers)
+        ax.set_ylabel(f"{heading} ({unit})")
+        ax.set_title(heading)
+        ax.grid(True, axis="y", alpha=0.3)
+    return fig
+
+
+def against_parameter(rows, controllers, colours, column: str, metric=SUMMARY_METRICS[0]):
+    """A metric against one parameter: every complete run, and the median per value for grids."""
+    key, heading, scale, unit = metric
+    fig, axes = _figure(1, width=6.0)
+    ax = axes[0]
+    for c in controllers:
+        pairs = [(r.get(column), r.get(key)) for r in ok_rows(rows) if r["controller"] == c]
+        pairs = [(float(x), scale * float(y)) for x, y in pairs if isinstance(x, (int, float)) and isinstance(y, (int, float))]
+        if not pairs:
+            continue
+        x, y = np.array(pairs).T
+        ax.scatter(x, y, s=10, color=colours[c], alpha=0.6, label=c)
+        values = np.unique(x)
+        if values.size < len(x):  # repeated values (a grid): join the medians
+            ax.plot(values, [np.median(y[x == v]) for v in values], color=colours[c], lw=1.5)
+    ax.set_xlabel(column.removeprefix("param."))
+    ax.set_ylabel(f"{heading} ({unit})")
+    ax.set_title(f"{heading} against {column.removeprefix('param.')}")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
+    return fig
+
+
+def wins(rows, controllers, colours, metric: str):
+    """Bar chart: fraction of samples each controller wins."""
+    fractions, counted = win_fractions(rows, controllers, metric)
+    fig, axes = _figure(1, width=5.0)
+    ax = axes[0]
+    ax.bar(range(len(controllers)), [100 * np.nan_to_num(fractions[c]) for c in controllers],
+           color=[colours[c] for c in controllers])
+    ax.set_xticks(range(len(controllers)), controllers)
+    ax.set_ylabel("samples won (%)")
+    ax.set_ylim(0, 100)
+    ax.set_title(f"Lowest {metric}, {counted} samples")
+    ax.grid(True, axis="y", alpha=0.3)
+    return fig
+
+
+def write_sweep_figures(sweep, rows, out: Path, formats=("png",)) -> list[Path]:
+    """Write every sweep figure; returns the paths."""
+    controllers = sweep.controllers
+    colours = controller_colours([(c, sweep.scenario.controller(c).law) for c in controllers])
+    figures = {"distributions": distributions(rows, controllers, colours),
+               "wins": wins(rows, controllers, colours, sweep.spec.metric)}
+    for column in param_columns(sweep):
+        figures[f"rmse_vs_{safe_filename(column.removeprefix('param.'))}"] = against_parameter(
+            rows, controllers, colours, column)
+    paths = []
+    for stem, fig in figures.items():
+        paths += save(fig, out, stem, formats)
+    return paths

@@ -1,0 +1,120 @@
+"""Sweep outputs: the results table (CSV), ``sweep_summary.md`` and the figures."""
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+from ..report.paper import CAVEATS, ranking_holds
+from ..report.style import role_of
+from ..report.summary import markdown_table
+from .spec import Sweep
+from .stats import ok_rows, ranking_counts, spread, win_fractions
+from .tasks import METRIC_COLUMNS
+
+TABLE_NAME = "sweep_results.csv"
+SUMMARY_NAME = "sweep_summary.md"
+
+#: (column, heading, scale, unit) of the metrics summarised per controller.
+SUMMARY_METRICS = (
+    ("joint_rmse_total", "total joint RMSE", 1e3, "mrad"),
+    ("cartesian_rmse_total", "total Cartesian RMSE", 1e3, "mm"),
+    ("torque_max_abs_total", "max |τ|", 1.0, "N·m"),
+    ("chattering_total_variation_total", "TV(τ)", 1.0, "N·m"),
+)
+
+
+def param_columns(sweep: Sweep) -> list[str]:
+    """``param.<name>`` columns, grid parameters first, in the sweep file's order."""
+    mc = list(sweep.spec.monte_carlo.parameters) if sweep.spec.monte_carlo else []
+    return [f"param.{n}" for n in [*sweep.spec.grid, *mc]]
+
+
+def write_table(path: Path, sweep: Sweep, rows: list[dict]) -> Path:
+    """One CSV row per sample × controller: identity, status and reason, parameters, metrics (SI)."""
+    columns = ["sample", "index", "controller", "law", "status", "reason", *param_columns(sweep),
+               *METRIC_COLUMNS, "wall_s", "key"]
+    with path.open("w", newline="", encoding="utf-8") as handle:
+        writer = csv.DictWriter(handle, columns, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def _fmt_spread(s, scale: float) -> str:
+    if s is None:
+        return "—"
+    return f"{s['median'] * scale:.4g} [{s['p5'] * scale:.4g}, {s['p95'] * scale:.4g}]"
+
+
+def summary_text(sweep: Sweep, rows: list[dict]) -> str:
+    """The Markdown of ``sweep_summary.md``."""
+    controllers, metric = sweep.controllers, sweep.spec.metric
+    samples = sorted({r["sample"] for r in rows})
+    parts = [f"# Sweep: {sweep.name}", "", sweep.spec.description.strip(), "",
+             f"Base scenario `{sweep.spec.base}`; {len(samples)} samples × {len(controllers)} controllers"
+             f" = {len(rows)} runs. Values are the median and, in brackets, the 90% interval"
+             " (5th–95th percentile) over the complete runs.", ""]
+    header = ["controller", "complete", "incomplete", "failed/lost",
+              *[f"{h} ({u})" for _, h, _, u in SUMMARY_METRICS]]
+    table = []
+    for c in controllers:
+        mine = [r for r in rows if r["controller"] == c]
+        good = ok_rows(mine)
+        table.append([c, len(good), sum(r["status"] == "incomplete" for r in mine),
+                      sum(r["status"] in ("failed", "lost") for r in mine),
+                      *[_fmt_spread(spread(r.get(col) for r in good), s) for col, _, s, _ in SUMMARY_METRICS]])
+    parts += [markdown_table(header, table), ""]
+    parts += _wins_and_ranking(rows, controllers, metric)
+    parts += _failures(rows)
+    parts += ["## Caveats", "", *[f"- {c}" for c in CAVEATS],
+              "- Only complete runs enter the statistics; incomplete and failed ones are counted above"
+              f" and listed with their reasons in `{TABLE_NAME}`."]
+    return "\n".join(parts) + "\n"
+
+
+def _wins_and_ranking(rows, controllers, metric) -> list[str]:
+    fractions, counted = win_fractions(rows, controllers, metric)
+    lines = ["## Which controller wins", "",
+             f"Lowest `{metric}` per sample, over the {counted} samples in which every controller completed:", ""]
+    lines += [f"- {c}: {'—' if math.isnan(f) else f'{f:.0%}'}" for c, f in fractions.items()]
+    holds, n = ranking_counts(rows)
+    medians = {}
+    for r in ok_rows(rows):
+        role = role_of(r["law"], r["controller"])
+        if role:
+            medians.setdefault(role, []).append(r.get("joint_rmse_total"))
+    median_rank = ranking_holds({role: (spread(v) or {}).get("median") for role, v in medians.items()})
+    lines += ["", "## The paper's ranking (PD-ASMC < PD-SMC < PID in total joint RMSE)", ""]
+    if n == 0:
+        lines.append("Not measurable here: the sweep does not run all of PID, PD-SMC and PD-ASMC to completion"
+                     " in any sample.")
+    else:
+        verdict = "holds across the sweep" if holds == n else ("never holds" if holds == 0 else "holds only in part")
+        lines += [f"It {verdict}: in {holds} of {n} samples ({holds / n:.0%}).",
+                  f"For the medians it {'holds' if median_rank else 'does not hold'}."]
+    return lines + [""]
+
+
+def _failures(rows, most: int = 10) -> list[str]:
+    bad = [r for r in rows if r["status"] != "ok"]
+    if not bad:
+        return []
+    lines = ["## Runs that did not complete", ""]
+    lines += [f"- {r['sample']} {r['controller']} ({r['status']}): {r['reason']}" for r in bad[:most]]
+    if len(bad) > most:
+        lines.append(f"- … and {len(bad) - most} more in `{TABLE_NAME}`")
+    return lines + [""]
+
+
+def write_outputs(sweep: Sweep, rows: list[dict], out: Path, figures: bool = True, formats=("png",)) -> list[Path]:
+    """Write the table, the summary and (optionally) the figures; return their paths."""
+    paths = [write_table(out / TABLE_NAME, sweep, rows)]
+    summary = out / SUMMARY_NAME
+    summary.write_text(summary_text(sweep, rows), encoding="utf-8")
+    paths.append(summary)
+    if figures and ok_rows(rows):
+        from .figures import write_sweep_figures  # matplotlib only when figures are drawn
+
+        paths += write_sweep_figures(sweep, rows, out, formats)
+    return paths

@@ -1,0 +1,138 @@
+"""Running a sweep: tasks onto dask.distributed (or serially), rows stored as they arrive, then outputs.
+
+Flow: expand the sweep into samples × controllers → drop tasks already in ``results.jsonl`` →
+build FMU and laws once (:func:`.artifacts.prepare`) → scatter them to every worker once → submit one
+task per sample × controller with retries → append each row as it completes → write the table,
+figures and ``sweep_summary.md`` from every stored row of this sweep.
+"""
+from __future__ import annotations
+
+import logging
+import os
+import sys
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..scenario import scenario_hash
+from .samples import expand, task_key
+from .spec import Sweep
+from .store import ResultStore
+from .tasks import Task, blank_row, execute, one_line
+
+#: Times a task is resubmitted when the worker running it dies (dask's ``retries=``).
+DEFAULT_RETRIES = 2
+
+
+@dataclass
+class SweepResult:
+    """What a sweep run did: every row of the sweep (in table order), and what ran now."""
+
+    out_dir: Path
+    rows: list[dict]
+    ran: int
+    skipped: int
+    files: list[Path] = field(default_factory=list)
+
+
+def plan(sweep: Sweep) -> list[Task]:
+    """Every task of the sweep in table order: samples in order, controllers in the sweep's order."""
+    base = scenario_hash(sweep.scenario)
+    laws = {c: sweep.scenario.controller(c).law for c in sweep.controllers}
+    return [Task(task_key(base, sample, c), sample, c, laws[c]) for sample in expand(sweep) for c in sweep.controllers]
+
+
+def default_out_dir(sweep: Sweep) -> Path:
+    """``runs/sweeps/<name>`` in the working directory."""
+    return Path("runs") / "sweeps" / sweep.name
+
+
+def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler: str | None = None,
+              serial: bool = False, progress: bool | None = None, retries: int = DEFAULT_RETRIES,
+              figures: bool = True, formats=("png",)) -> SweepResult:
+    """Run every unfinished task of ``sweep`` and write its outputs.
+
+    Parameters
+    ----------
+    sweep : Sweep
+        From :func:`delta_cosim.sweep.load_sweep`.
+    out_dir : path, optional
+        Output folder (default :func:`default_out_dir`). Rerunning into it resumes.
+    workers : int, optional
+        Worker processes of the LocalCluster (one thread each); default the CPU count.
+    scheduler : str, optional
+        Address of an existing Dask scheduler to use instead of a LocalCluster.
+    serial : bool
+        Run the tasks in this process, one after the other, without Dask.
+    progress : bool, optional
+        Show a progress bar; default only when stderr is a terminal.
+    retries : int
+        Resubmissions of a task whose worker was lost.
+    figures : bool
+        Draw the sweep figures.
+    formats : sequence of str
+        Figure formats.
+    """
+    out = Path(out_dir) if out_dir is not None else default_out_dir(sweep)
+    out.mkdir(parents=True, exist_ok=True)
+    store = ResultStore(out)
+    tasks = plan(sweep)
+    done = store.finished_keys()
+    todo = [t for t in tasks if t.key not in done]
+    if todo:
+        from .artifacts import prepare
+
+        artifacts = prepare(sweep.scenario, sweep.controllers)
+        with _progress_bar(len(todo), sweep.name, progress) as bar:
+            rows = _run_serial(todo, artifacts) if serial else _run_dask(todo, artifacts, workers, scheduler, retries)
+            for row in rows:
+                store.append(row)
+                bar.update(1)
+    stored = store.load()
+    result = SweepResult(out, [stored[t.key] for t in tasks if t.key in stored], len(todo), len(tasks) - len(todo))
+    from .outputs import write_outputs
+
+    result.files = write_outputs(sweep, result.rows, out, figures=figures, formats=formats)
+    return result
+
+
+def _run_serial(tasks, artifacts):
+    for task in tasks:
+        yield execute(task, artifacts)
+
+
+def _run_dask(tasks, artifacts, workers, scheduler, retries):
+    """Yield rows as tasks complete on a Dask cluster (a new LocalCluster unless ``scheduler``)."""
+    from distributed import Client, LocalCluster, as_completed
+
+    if scheduler:
+        client, cluster = Client(scheduler), None
+    else:
+        n = workers or os.cpu_count() or 1
+        cluster = LocalCluster(n_workers=min(n, len(tasks)), threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
+        client = Client(cluster)
+    try:
+        shared = client.scatter(artifacts, broadcast=True, hash=False)  # once per worker, not per task
+        futures = {client.submit(execute, task, shared, key=f"sweep-{task.key}", retries=retries, pure=False): task
+                   for task in tasks}
+        for future in as_completed(futures):
+            task = futures[future]
+            try:
+                yield future.result()
+            except Exception as exc:  # the worker died more often than retries allow, or was cancelled
+                yield blank_row(task, "lost", one_line(exc))
+            future.release()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+@contextmanager
+def _progress_bar(total: int, name: str, show: bool | None):
+    from tqdm import tqdm
+
+    show = sys.stderr.isatty() if show is None else show
+    with tqdm(total=total, desc=f"sweep {name}", unit="task", disable=not show, file=sys.stderr) as bar:
+        yield bar

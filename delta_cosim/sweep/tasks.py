@@ -1,0 +1,77 @@
+"""One sweep task (a sample × a controller), run on a Dask worker or serially: a table row out.
+
+:func:`execute` never raises for a failing sample: the error becomes the row's ``reason``, so one bad
+sample (divergence, an FMU error, an unreachable trajectory) leaves the rest of the sweep running.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+from ..errors import DeltaCosimError
+from ..metrics import flatten_metrics
+from .samples import Sample
+
+#: Row statuses: ``ok`` (complete run), ``incomplete`` (the run stopped early, metrics over what was
+#: recorded), ``failed`` (an error before or during the run), ``lost`` (the task never returned,
+#: e.g. its workers died more often than the retries allow; resuming reruns these).
+STATUSES = ("ok", "incomplete", "failed", "lost")
+
+#: Metric columns of every row (from :func:`flatten_metrics`), in table order.
+METRIC_COLUMNS = [k for k in flatten_metrics({}) if k not in ("controller", "law", "status", "message")]
+
+
+@dataclass(frozen=True)
+class Task:
+    """One unit of work: run ``controller`` on the base scenario with ``sample``'s overrides."""
+
+    key: str
+    sample: Sample
+    controller: str
+    law: str
+
+
+def blank_row(task: Task, status: str, reason: str = "") -> dict[str, Any]:
+    """A row with the task's identity and parameters, NaN metrics, and the given status."""
+    row = {"key": task.key, "sample": task.sample.id, "index": task.sample.index,
+           "controller": task.controller, "law": task.law, "status": status, "reason": reason}
+    row |= {f"param.{name}": value for name, value in task.sample.params.items()}
+    row |= {column: math.nan for column in METRIC_COLUMNS}
+    row["wall_s"] = math.nan
+    return row
+
+
+def one_line(exc: BaseException) -> str:
+    """An exception as one line; user errors as their message, others with their type."""
+    text = " ".join(str(exc).split())
+    return text if isinstance(exc, DeltaCosimError) else f"{type(exc).__name__}: {text}"
+
+
+def execute(task: Task, artifacts) -> dict[str, Any]:
+    """Run one task and return its row (status ``ok``, ``incomplete`` or ``failed``).
+
+    Parameters
+    ----------
+    task : Task
+        The sample and controller.
+    artifacts : Artifacts
+        The prepared scenario, FMU and laws (:func:`delta_cosim.sweep.artifacts.prepare`).
+    """
+    from ..cosim import simulate
+    from ..metrics import compute_metrics
+    from ..scenario import with_overrides
+
+    start = time.perf_counter()
+    try:
+        artifacts.install_laws()
+        overrides = dict(task.sample.overrides) | {"plant.fmu": str(artifacts.local_fmu())}
+        record = simulate(with_overrides(artifacts.scenario, overrides), task.controller)
+        flat = flatten_metrics(compute_metrics(record))
+        row = blank_row(task, "ok" if record.complete else "incomplete", record.message)
+        row |= {column: flat[column] for column in METRIC_COLUMNS}
+    except Exception as exc:  # any failure is this sample's result, not the sweep's end
+        row = blank_row(task, "failed", one_line(exc))
+    row["wall_s"] = time.perf_counter() - start
+    return row
