@@ -105,12 +105,16 @@ class ControlLaw:
     @cached_property
     def function(self) -> ca.Function:
         """The law as a CasADi Function with the named inputs and outputs of :mod:`.signals`."""
+        return self._function(self.c_name, self.torque)
+
+    def _function(self, c_name: str, torque) -> ca.Function:
+        """A Function of the shared signature whose (τ, S) come from ``torque(signals)``."""
         s = Signals(self.gain_names, self.state_size)
-        tau, S = self.torque(s)
+        tau, S = torque(s)
         state_next = s.state + s.dt * self.state_rate(s.e, s.de, s.state, s.g)
         # Dense outputs: the kernel's buffers hold every entry, structural zeros included.
         outputs = [ca.densify(ca.SX(x)) for x in (tau, S, state_next)]
-        return ca.Function(self.c_name, s.inputs(), outputs, list(INPUT_NAMES), list(OUTPUT_NAMES))
+        return ca.Function(c_name, s.inputs(), outputs, list(INPUT_NAMES), list(OUTPUT_NAMES))
 
     @cached_property
     def _compiled(self) -> CompiledFunction:

@@ -72,14 +72,18 @@ class SlidingModeLaw(ControlLaw):
         return ca.Function("sliding", [e, de, s.state, s.gain_vector], [d.S, d.dde_star, d.tau_d])
 
     def torque(self, s: Signals) -> tuple[ca.SX, ca.SX]:
+        # τc: the nominal torque producing θ̈ = θ̈d − ë*, i.e. −(∂Ṡ/∂τ)⁻¹ Ṡ|τ=0 (module docstring).
         S, dde_star, tau_d = self._error_function(s.e, s.de, s.state, s.gain_vector)
-        tau_c = s.inverse_dynamics(s.ddtheta_d - dde_star)
-        return tau_c + tau_d, S
+        return s.inverse_dynamics(s.ddtheta_d - dde_star) + tau_d, S
 
-    def equivalent_control(self, s: Signals) -> ca.SX:
-        """τc alone (N·m), for analysis: the law's torque without its switching term."""
-        _, dde_star, _ = self._error_function(s.e, s.de, s.state, s.gain_vector)
-        return s.inverse_dynamics(s.ddtheta_d - dde_star)
+    @cached_property
+    def equivalent_function(self) -> ca.Function:
+        """Like :attr:`function`, but its ``tau`` output is τc alone (no switching term)."""
+        def tau_c(s: Signals):
+            S, dde_star, _ = self._error_function(s.e, s.de, s.state, s.gain_vector)
+            return s.inverse_dynamics(s.ddtheta_d - dde_star), S
+
+        return self._function(self.c_name + "_eq", tau_c)
 
     def expression_lines(self) -> list[str]:
         from .inspect import display_symbols, rows

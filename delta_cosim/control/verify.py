@@ -3,7 +3,7 @@
 Three checks, each against something the symbolic derivation does not use:
 
 1. the compiled C equals the CasADi Function (largest absolute difference);
-2. for a sliding law with its switching term off (K = 0): the NUMERIC nominal forward dynamics
+2. for a sliding law, under its equivalent control τc alone: the NUMERIC nominal forward dynamics
    θ̈ = M⁻¹(τc − Cθ̇ − G) give Ṡ = 0, with Ṡ taken by a central difference of the law's S output
    along the state's motion (reported relative to |Ṡ| under τ = 0);
 3. with the switching term on (default gains): SᵀṠ < 0 at every state (Lyapunov, paper eq. 16).
@@ -97,7 +97,7 @@ class Verification:
         if self.equivalent_residual is None:
             lines.append("  no sliding surface: equivalent-control and Lyapunov checks do not apply")
         else:
-            lines.append(f"  equivalent control (K = 0): max |dS/dt| / max |dS/dt at tau = 0| = "
+            lines.append(f"  equivalent control tau_c alone: max |dS/dt| / max |dS/dt at tau = 0| = "
                          f"{self.equivalent_residual:.3g} (tolerance {EQUIVALENT_CONTROL_TOLERANCE:g})")
             lines.append(f"  with switching term: max S'·dS/dt = {self.lyapunov_max:.3g}, "
                          f"{self.lyapunov_violations} of {self.n_states} states with S'·dS/dt >= 0")
@@ -105,40 +105,52 @@ class Verification:
         return "\n".join(lines)
 
 
-def surface_rate(law, states: States, gains, nominal_model, dt: float, torque=None):
-    """(τ, S, Ṡ) at ``states``: Ṡ by central difference along θ̇, θ̈, θ̇d, θ̈d and ż.
+def surface_rate(function: ca.Function, states: States, gains, nominal_model, dt: float, torque=None):
+    """(τ, S, Ṡ) of a law Function at ``states``: Ṡ by central difference along θ̇, θ̈, θ̇d, θ̈d, ż.
 
-    θ̈ comes from the nominal model's numeric forward dynamics under the law's own τ, or under
-    ``torque`` (N, 3) when given (e.g. zeros, for the scale of Ṡ without control).
+    θ̈ comes from the nominal model's numeric forward dynamics under the Function's own τ, or
+    under ``torque`` (N, 3) when given (e.g. zeros, for the scale of Ṡ without control).
     """
     nominal = nominal_model.parameter_vector()
-    tau, S, state_next = evaluate(law.function, states, gains, nominal, dt)
+    tau, S, state_next = evaluate(function, states, gains, nominal, dt)
     applied = tau if torque is None else torque
     ddtheta = nominal_model.forward_dynamics(states.theta, states.dtheta, applied)
     rates = States(states.dtheta, ddtheta, states.dtheta_d, states.ddtheta_d, np.zeros_like(states.ddtheta_d),
                    (state_next - states.state) / dt)
-    S_plus = evaluate(law.function, states.moved(rates, _STEP), gains, nominal, dt)[1]
-    S_minus = evaluate(law.function, states.moved(rates, -_STEP), gains, nominal, dt)[1]
+    S_plus = evaluate(function, states.moved(rates, _STEP), gains, nominal, dt)[1]
+    S_minus = evaluate(function, states.moved(rates, -_STEP), gains, nominal, dt)[1]
     return tau, S, (S_plus - S_minus) / (2 * _STEP)
 
 
-def verify_law(law, n: int = 200, seed: int = 0, nominal_model=None, dt: float = 1e-3) -> Verification:
-    """Run the checks of the module docstring at ``n`` random workspace states of the paper robot."""
+def verify_law(law, n: int = 200, seed: int = 0, nominal_model=None, dt: float = 1e-3, gains=None) -> Verification:
+    """Run the checks of the module docstring at ``n`` random workspace states.
+
+    Parameters
+    ----------
+    law : ControlLaw
+    n, seed : int
+        Number of random states and the seed that draws them (deterministic).
+    nominal_model : NominalModel, optional
+        Default: the lumped model of the paper geometry.
+    dt : float
+        Sample period passed to the law, s.
+    gains : mapping, optional
+        Gains overriding the defaults.
+    """
     from ..robot import DeltaGeometry, NominalModel
 
     nominal_model = nominal_model or NominalModel(DeltaGeometry.paper())
     states = workspace_states(nominal_model.geometry, n, law.state_size, seed)
-    gains = law.gain_vector()
+    gains = law.gain_vector(gains)
     nominal = nominal_model.parameter_vector()
     compiled = law.compiled().function
     round_trip = max(float(np.max(np.abs(a - b), initial=0.0)) for a, b in
                      zip(evaluate(compiled, states, gains, nominal, dt), evaluate(law.function, states, gains, nominal, dt)))
     if not law.has_surface:
         return Verification(law.name, n, round_trip, None, None, 0)
-    no_switching = law.gain_vector({"K": 0.0})
-    _, _, rate_eq = surface_rate(law, states, no_switching, nominal_model, dt)
-    _, _, rate_free = surface_rate(law, states, no_switching, nominal_model, dt, torque=np.zeros((n, 3)))
+    _, _, rate_eq = surface_rate(law.equivalent_function, states, gains, nominal_model, dt)
+    _, _, rate_free = surface_rate(law.function, states, gains, nominal_model, dt, torque=np.zeros((n, 3)))
     residual = float(np.max(np.abs(rate_eq)) / np.max(np.abs(rate_free)))
-    _, S, rate = surface_rate(law, states, gains, nominal_model, dt)
+    _, S, rate = surface_rate(law.function, states, gains, nominal_model, dt)
     lyapunov = np.einsum("ij,ij->i", S, rate)
     return Verification(law.name, n, round_trip, residual, float(lyapunov.max()), int(np.sum(lyapunov >= 0)))

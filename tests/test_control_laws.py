@@ -1,0 +1,75 @@
+"""Law registry, gain validation and the ``law`` CLI."""
+import numpy as np
+import pytest
+
+from delta_cosim.cli import main
+from delta_cosim.control import LawError, available_laws, get_law
+from delta_cosim.errors import DeltaCosimError
+
+
+def test_registry_and_contract_attributes():
+    assert available_laws()[:3] == ["pid", "pd-smc", "pd-asmc"] and len(available_laws()) >= 4
+    law = get_law("pd-asmc")
+    assert law.has_surface and law.state_size == 0
+    assert law.gain_names == ("Kp", "Kd", "K", "beta", "delta", "phi")
+    assert law.default_gains()["beta"] == 4.0 and law.default_gains()["delta"] == 2.0
+    assert list(law.function.name_in()) == ["theta", "dtheta", "theta_d", "dtheta_d", "ddtheta_d", "state",
+                                            "gains", "nominal", "dt"]
+    assert list(law.function.name_out()) == ["tau", "S", "state_next"]
+    assert get_law("pid").state_size == 3 and not get_law("pid").has_surface
+
+
+def test_unknown_law_lists_known_ones():
+    with pytest.raises(DeltaCosimError, match="known laws: pid, pd-smc, pd-asmc"):
+        get_law("lqr")
+
+
+@pytest.mark.parametrize("gains, message", [
+    ({"Kx": 1.0}, "no gain 'Kx'.*Kp, Kd, K"),
+    ({"K": -1.0}, "gain 'K' = -1 is not allowed"),
+    ({"Kp": float("nan")}, "gain 'Kp' = nan is not allowed"),
+    ({"Kd": 0.0}, r"gain 'Kd' = 0 is not allowed; expected a finite number > 0"),
+    ({"Kp": [1.0, 2.0]}, "one number or 3 numbers"),
+])
+def test_bad_gains_name_the_gain(gains, message):
+    with pytest.raises(LawError, match=message):
+        get_law("pd-smc").compile(gains=gains)
+
+
+def test_gain_vector_per_joint_and_bad_nominal_and_dt():
+    law = get_law("pid")
+    vector = law.gain_vector({"Kp": [1.0, 2.0, 3.0]})
+    np.testing.assert_array_equal(vector[:3], [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(vector[3:6], 6250.0)
+    with pytest.raises(LawError, match="13 finite numbers"):
+        law.compile(nominal=np.zeros(4))
+    with pytest.raises(LawError, match="dt"):
+        law.compile(dt=0.0)
+
+
+def test_cli_list_show_verify(capsys):
+    assert main(["law", "list"]) == 0
+    assert "pd-asmc" in capsys.readouterr().out
+    assert main(["law", "show", "pd-asmc"]) == 0
+    text = capsys.readouterr().out
+    for piece in ("theta_d", "rad/s²", "N·m", "sliding surface:", "dde*1", "tanh", "operation count", "generated C:"):
+        assert piece in text
+    assert main(["law", "show", "pid", "--c"]) == 0
+    assert "casadi_real" in capsys.readouterr().out
+    assert main(["law", "verify", "pd-smc", "--states", "40"]) == 0
+    assert capsys.readouterr().out.strip().endswith("PASS")
+    assert main(["law", "verify", "pd-smc", "--states", "40", "--gain", "K=0"]) == 1
+    assert capsys.readouterr().out.strip().endswith("FAIL")
+
+
+def test_cli_margins_writes_plot(tmp_path, capsys):
+    out = tmp_path / "pid.png"
+    assert main(["law", "margins", "pid", "--pose", "0.02", "0", "-0.3", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "phase margin" in text and f"Bode plot: {out}" in text and out.exists()
+
+
+def test_cli_errors_are_one_line(capsys):
+    assert main(["law", "show", "nope"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "known laws" in err
