@@ -104,22 +104,22 @@ class PlantFMU:
             shutil.rmtree(self._unzipdir, ignore_errors=True)
             self._unzipdir = None
 
-    def resolve(self, ports, position_explicit: bool, where) -> PortRefs:
+    def resolve(self, ports, where) -> PortRefs:
         """Check a scenario port map against the FMU's variables and return the value references.
 
         Parameters
         ----------
         ports : delta_cosim.scenario.PortMap
-            The names to look up.
-        position_explicit : bool
-            Whether the scenario named the position outputs itself. If not and the default names are
-            absent, forward kinematics supplies p instead of this being an error.
+            The names to look up. ``position="auto"`` takes ``p[1..3]`` if the FMU has all three and
+            otherwise leaves p to forward kinematics; explicit names must exist.
         where : callable
             ``where(field)`` returns ``file:line`` of ``plant.ports.<field>``.
         """
+        from ..scenario.schema import DEFAULT_POSITION
+
         position = ports.position
-        if position is not None and not position_explicit and any(n not in self.variables for n in position):
-            position = None
+        if position == "auto":
+            position = DEFAULT_POSITION if all(n in self.variables for n in DEFAULT_POSITION) else None
         return PortRefs(
             torque=self._port(ports.torque, ("input",), "torque", where),
             theta=self._port(ports.theta, ("output",), "theta", where),
@@ -137,8 +137,9 @@ class PlantFMU:
                 raise PlantError(f"{where(field)}: plant.ports.{field}: variable {name!r} not found in {self.path.name};"
                                  f" its {'/'.join(causalities)} variables include: {hint or 'none'}")
             if var.causality not in causalities or var.type != "Real":
-                raise PlantError(f"{where(field)}: plant.ports.{field}: variable {name!r} of {self.path.name} is a"
-                                 f" {var.causality} {var.type}; a Real with causality {' or '.join(causalities)} is needed")
+                raise PlantError(f"{where(field)}: plant.ports.{field}: variable {name!r} of {self.path.name} has causality"
+                                 f" {var.causality} and type {var.type}; a Real with causality"
+                                 f" {' or '.join(causalities)} is needed")
             refs.append(var.valueReference)
         return Port(tuple(names), tuple(refs))
 

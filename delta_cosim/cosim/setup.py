@@ -112,8 +112,7 @@ def open_plant(scenario: Scenario, geometry, path: Path, from_cli: bool = False)
     where_fmu = "--plant" if from_cli else scenario.where("plant", "fmu" if scenario.plant.fmu else "modelica")
     fmu = PlantFMU(path, where_fmu)
     ports = scenario.plant.ports
-    refs = fmu.resolve(ports, "position" in ports.model_fields_set,
-                       lambda field: scenario.where("plant", "ports", field))
+    refs = fmu.resolve(ports, lambda field: scenario.where("plant", "ports", field))
     settable = fmu.settable_parameters()
     # The robot's geometry goes to the plant's parameters of the same name, so plant and reference
     # agree unless the scenario says otherwise in plant.parameters.

@@ -46,6 +46,10 @@ class Geometry(_Model):
         return {k: v for k, v in self.model_dump().items() if v is not None}
 
 
+#: The platform-position output names ``position: auto`` looks for (this project's FMUs).
+DEFAULT_POSITION = ("p[1]", "p[2]", "p[3]")
+
+
 class PortMap(_Model):
     """Names of the plant FMU's variables, three per signal (joints 1, 2, 3).
 
@@ -55,10 +59,10 @@ class PortMap(_Model):
     torque: Names3 = Field(("tau[1]", "tau[2]", "tau[3]"), description="joint torque inputs, N·m")
     theta: Names3 = Field(("theta[1]", "theta[2]", "theta[3]"), description="joint angle outputs, rad")
     omega: Names3 = Field(("omega[1]", "omega[2]", "omega[3]"), description="joint velocity outputs, rad/s")
-    position: Names3 | None = Field(
-        ("p[1]", "p[2]", "p[3]"),
-        description="platform position outputs, m, base frame; null (or the default names absent from"
-                    " the FMU) means forward kinematics of theta supplies p")
+    position: Names3 | Literal["auto"] | None = Field(
+        "auto",
+        description="platform position outputs, m, base frame. auto: p[1], p[2], p[3] when the FMU has"
+                    " them, else forward kinematics of theta; null: always forward kinematics")
     start: Names3 = Field(("theta0[1]", "theta0[2]", "theta0[3]"),
                           description="start-angle parameters, rad, set to θd(0) + initial_offset")
 

@@ -1,0 +1,41 @@
+"""``delta-cosim run SCENARIO``: co-simulate a scenario's controllers and write the run folder."""
+from __future__ import annotations
+
+import sys
+
+
+def _tqdm_bar(total: int, description: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=description, unit="step", unit_scale=True, leave=False, file=sys.stderr)
+
+
+def _run(args) -> int:
+    from ..cosim import run
+    from ..scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    # A progress bar only on a terminal: logs and CI stay clean.
+    progress = _tqdm_bar if sys.stderr.isatty() else None
+    result = run(scenario, out_dir=args.out, controllers=args.controller or None, plant=args.plant,
+                 progress=progress)
+    print(result.table())
+    print(f"\nwritten to {result.out_dir}/ (summary.json, summary.md, time series"
+          f"{', figures' if scenario.output.figures else ''})")
+    for record in result.records:
+        if not record.complete:
+            print(f"delta-cosim: warning: incomplete: {record.message}", file=sys.stderr)
+    if result.interrupted:
+        return 130
+    return 0 if result.status == "complete" else 1
+
+
+def register(sub) -> None:
+    """Add the ``run`` subcommand."""
+    parser = sub.add_parser("run", help="run a scenario: co-simulate its controllers, write summary, CSV and figures")
+    parser.add_argument("scenario", metavar="SCENARIO", help="scenario YAML file (see scenarios/)")
+    parser.add_argument("--out", metavar="DIR", help="run folder (default: the scenario's output.folder or runs/<name>)")
+    parser.add_argument("--controller", metavar="NAME", action="append",
+                        help="run only this controller (repeatable)")
+    parser.add_argument("--plant", metavar="FMU", help="plant FMU (or .mo model) replacing the scenario's")
+    parser.set_defaults(func=_run)

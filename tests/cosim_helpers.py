@@ -1,0 +1,42 @@
+"""Shared pieces of the co-simulation tests: scenario text for each plant, and plant FMU paths."""
+from __future__ import annotations
+
+import sys
+import textwrap
+from pathlib import Path
+
+from delta_cosim.scenario import scenario_from_text
+
+sys.path.insert(0, str(Path(__file__).with_name("fixtures")))
+from foreign_fmu import build_foreign_fmu  # noqa: E402  (fixtures are not a package)
+
+#: The port map of the foreign (pythonfmu) FMU: its own names, no platform position output.
+FOREIGN_PORTS = """\
+  ports:
+    torque: [motor_torque_1, motor_torque_2, motor_torque_3]
+    theta: [joint_angle_1, joint_angle_2, joint_angle_3]
+    omega: [joint_rate_1, joint_rate_2, joint_rate_3]
+    start: [q_start_1, q_start_2, q_start_3]
+"""
+
+CONTROLLERS = """\
+controllers:
+  - {name: PID, law: pid, gains: {Kp: 375.0, KI: 6250.0, Kd: 7.5}}
+  - {name: PD-SMC, law: pd-smc, gains: {Kp: 375.0, Kd: 7.5, K: 1.0}}
+  - {name: PD-ASMC, law: pd-asmc, gains: {Kp: 375.0, Kd: 7.5, beta: 4.0, delta: 2.0, K: 1.0, phi: 1.0}}
+"""
+
+
+def scenario_text(fmu: Path, ports: str = "", duration: float = 0.3, extra: str = "",
+                  period: float = 0.001, parameters: str = "") -> str:
+    """A short flower scenario (T = 2 s, so the first 0.3 s already move) on plant ``fmu``."""
+    params = f"  parameters: {{{parameters}}}\n" if parameters else ""
+    return (f"name: test\nplant:\n  fmu: {fmu}\n{params}{ports}"
+            "trajectory: {T: 2.0}\n"
+            f"simulation: {{h: 0.001, controller_period: {period}, duration: {duration}}}\n"
+            "output: {figures: false}\n" + CONTROLLERS + textwrap.dedent(extra))
+
+
+def scenario_for(fmu: Path, ports: str = "", **kwargs):
+    """The validated scenario of :func:`scenario_text` (source name ``test.yaml``)."""
+    return scenario_from_text(scenario_text(fmu, ports, **kwargs), source="test.yaml")

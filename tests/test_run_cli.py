@@ -1,0 +1,134 @@
+"""``delta-cosim run`` and ``scenario check``: outputs on success, one-line located errors on bad input."""
+import csv
+import json
+import shutil
+import zipfile
+
+import numpy as np
+import pytest
+
+from delta_cosim.cli import main
+
+from cosim_helpers import FOREIGN_PORTS, build_foreign_fmu, scenario_text
+
+
+@pytest.fixture(scope="module")
+def foreign_fmu(tmp_path_factory):
+    return build_foreign_fmu(tmp_path_factory.mktemp("foreign"))
+
+
+def write(tmp_path, text, name="s.yaml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def line_of(text: str, needle: str) -> int:
+    return next(i for i, line in enumerate(text.splitlines(), 1) if needle in line)
+
+
+def one_line_error(capsys, argv) -> str:
+    """Run the CLI, require exit code 2 and a single-line message without traceback; return it."""
+    code = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert err.startswith("delta-cosim: error: ") and "\n" not in err and "Traceback" not in err
+    return err
+
+
+def test_run_writes_parsable_outputs_that_match_the_csv(tmp_path, capsys, foreign_fmu):
+    text = scenario_text(foreign_fmu, FOREIGN_PORTS, duration=0.1)
+    out = tmp_path / "run"
+    assert main(["run", str(write(tmp_path, text)), "--out", str(out), "--controller", "PD-ASMC",
+                 "--controller", "PID"]) == 0
+    printed = capsys.readouterr().out
+    assert "PD-ASMC" in printed and "PID" in printed and "RMSE" in printed
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "complete" and set(summary["controllers"]) == {"PD-ASMC", "PID"}
+    meta = summary["metadata"]
+    assert meta["plant"]["guid"] and meta["plant"]["path"] == str(foreign_fmu)
+    assert len(meta["scenario"]["sha256"]) == 64 and meta["packages"]["fmpy"]
+    assert (out / "summary.md").read_text().strip()
+    for name in ("PD-ASMC", "PID"):
+        with open(out / f"{name}.csv") as f:
+            rows = list(csv.reader(f))
+        header, data = rows[0], np.array(rows[1:], dtype=float)
+        col = {h.split(" ")[0]: i for i, h in enumerate(header)}
+        e = data[:, [col["e_1"], col["e_2"], col["e_3"]]]
+        tau = data[:, [col["tau_1"], col["tau_2"], col["tau_3"]]]
+        metrics = summary["controllers"][name]
+        # PHYSICS.md §7 computed directly from the CSV columns.
+        rmse = np.sqrt(np.mean(e**2, axis=0))
+        np.testing.assert_allclose(metrics["joint"]["rmse"], rmse, rtol=1e-12)
+        np.testing.assert_allclose(metrics["joint"]["rmse_total"], np.sqrt(np.sum(rmse**2)), rtol=1e-12)
+        np.testing.assert_allclose(metrics["chattering"]["total_variation"],
+                                   np.abs(np.diff(tau, axis=0)).sum(axis=0), rtol=1e-12)
+        assert len(data) == 101 and np.allclose(data[:, 0], np.arange(101) * 0.001)
+
+
+@pytest.mark.parametrize("old, new, needle, expected", [
+    ("law: pd-smc", "law: lqr", "law: lqr", "lqr"),
+    ("K: 1.0}}\n  - {name: PD-ASMC", "Kx: 1.0}}\n  - {name: PD-ASMC", "Kx: 1.0", "has no gain 'Kx'"),
+    ("K: 1.0}}\n  - {name: PD-ASMC", "K: -1.0}}\n  - {name: PD-ASMC", "K: -1.0", "finite and ≥ 0"),
+    ("h: 0.001", "h: 0.0", "h: 0.0", "simulation.h"),
+    ("duration: 0.3", "duration: 0.0001", "duration: 0.0001", "shorter than the step"),
+    ("controller_period: 0.001", "controller_period: 0.0015", "controller_period", "integer multiple"),
+    ("{T: 2.0}", "{T: 2.0, R: 0.5}", "trajectory:", "leaves the workspace at t = "),
+    ("{T: 2.0}", "{T: 2.0, radius: 0.05}", "trajectory:", "unknown parameter"),
+    ("joint_angle_1,", "joint_angle_9,", "theta: [joint_angle_9", "'joint_angle_9' not found"),
+    ("theta: [joint_angle_1,", "theta: [motor_torque_1,", "theta: [motor_torque_1", "causality output"),
+    ("start: [q_start_1", "start: [joint_rate_1", "start: [joint_rate_1", "causality parameter"),
+    ("name: test\n", "name: test\nsimulation: [\n", "simulation: [", "malformed YAML"),
+])
+def test_bad_input_is_a_located_one_line_error(tmp_path, capsys, foreign_fmu, old, new, needle, expected):
+    text = scenario_text(foreign_fmu, FOREIGN_PORTS)
+    assert old in text
+    text = text.replace(old, new, 1)
+    path = write(tmp_path, text)
+    for command in (["run", str(path), "--out", str(tmp_path / "out")], ["scenario", "check", str(path)]):
+        err = one_line_error(capsys, command)
+        assert expected in err
+        if "malformed" not in expected:
+            assert f"{path}:{line_of(text, needle)}" in err
+    assert not (tmp_path / "out").exists()  # nothing is written for bad input
+
+
+def test_unknown_plant_parameter(tmp_path, capsys, foreign_fmu):
+    text = scenario_text(foreign_fmu, FOREIGN_PORTS, parameters="friction: 1.0")
+    err = one_line_error(capsys, ["scenario", "check", str(write(tmp_path, text))])
+    assert "no settable parameter 'friction'" in err and "payload_kg" in err
+
+
+def test_missing_fmu(tmp_path, capsys):
+    text = scenario_text(tmp_path / "absent.fmu")
+    path = write(tmp_path, text)
+    err = one_line_error(capsys, ["run", str(path)])
+    assert f"{path}:{line_of(text, 'fmu:')}" in err and "not found" in err
+    err = one_line_error(capsys, ["run", str(path), "--plant", str(tmp_path / "other.fmu")])
+    assert "--plant" in err and "other.fmu" in err
+
+
+def test_fmu_that_is_not_fmi2_cosimulation(tmp_path, capsys, foreign_fmu):
+    # The foreign FMU's description rewritten to declare Model Exchange only.
+    with zipfile.ZipFile(foreign_fmu) as z:
+        xml = z.read("modelDescription.xml").decode()
+    start = xml.index("<CoSimulation")
+    end = xml.index(">", xml.index("</CoSimulation>") if "</CoSimulation>" in xml else start) + 1
+    me_only = xml[:start] + '<ModelExchange modelIdentifier="ForeignDelta"/>' + xml[end:]
+    for name, body in (("me.fmu", me_only), ("v3.fmu", xml.replace('fmiVersion="2.0"', 'fmiVersion="3.0"'))):
+        with zipfile.ZipFile(tmp_path / name, "w") as z:
+            z.writestr("modelDescription.xml", body)
+    text = scenario_text(tmp_path / "me.fmu", FOREIGN_PORTS)
+    err = one_line_error(capsys, ["run", str(write(tmp_path, text))])
+    assert "no Co-Simulation interface" in err
+    err = one_line_error(capsys, ["run", str(write(tmp_path, text)), "--plant", str(tmp_path / "v3.fmu")])
+    assert "FMI 2.0 Co-Simulation FMU is needed" in err or "not a readable FMU" in err
+    (tmp_path / "junk.fmu").write_text("not a zip")
+    err = one_line_error(capsys, ["run", str(write(tmp_path, text)), "--plant", str(tmp_path / "junk.fmu")])
+    assert "not a readable FMU" in err
+
+
+def test_unknown_controller_option(tmp_path, capsys, foreign_fmu):
+    path = write(tmp_path, scenario_text(foreign_fmu, FOREIGN_PORTS))
+    err = one_line_error(capsys, ["run", str(path), "--controller", "LQR"])
+    assert "no controller named 'LQR'" in err and "PD-ASMC" in err
