@@ -116,3 +116,14 @@ def test_missing_compiler_falls_back_with_one_warning(tmp_path, monkeypatch):
     buffer.set_res(0, memoryview(res))
     run()
     np.testing.assert_array_equal(res, [3.0, -6.0])
+
+
+def test_damaged_cached_library_is_rebuilt(tmp_path, monkeypatch):
+    monkeypatch.setenv("DELTA_COSIM_CACHE", str(tmp_path))
+    x = ca.SX.sym("x", 2)
+    f = ca.Function("damaged_probe", [x], [x + 1.0])
+    stem = codegen.cache_stem(f.name(), codegen.generate_c(f), codegen.compiler_command())
+    stem.with_suffix(".so").write_bytes(b"not a shared library")
+    compiled = codegen.compile_function(f)
+    assert compiled.library_path == stem.with_suffix(".so")
+    assert float(compiled.function(np.array([1.0, 2.0]))[1]) == 3.0

@@ -73,3 +73,34 @@ def test_cli_errors_are_one_line(capsys):
     assert main(["law", "show", "nope"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "known laws" in err
+
+
+def test_docs_example_law_is_the_registered_fourth_law():
+    """The law definition shown in docs/laws.md builds the same Function as the registered ``ismc``."""
+    import pathlib
+    import re
+
+    text = (pathlib.Path(__file__).parents[1] / "docs" / "laws.md").read_text()
+    block = next(b for b in re.findall(r"```python\n(.*?)```", text, re.S) if "class ISMC" in b)
+    namespace = {}
+    exec(block, namespace)  # noqa: S102 - our own documentation
+    documented, registered = namespace["ISMC"](), get_law("ismc")
+    assert documented.gains == registered.gains
+    rng = np.random.default_rng(4)
+    theta_d = np.full(3, 0.5)  # a pose inside the workspace
+    args = [theta_d + rng.normal(0, 0.01, 3), rng.normal(size=3), theta_d, rng.normal(size=3), rng.normal(size=3),
+            rng.normal(0, 1e-3, 3), registered.gain_vector(), registered.nominal_vector(), 1e-3]
+    for a, b in zip(documented.function(*args), registered.function(*args)):
+        np.testing.assert_array_equal(np.array(a), np.array(b))
+
+
+def test_register_law_rejects_bad_or_taken_names():
+    from delta_cosim.control import register_law
+    from delta_cosim.control.laws import PDSMC
+
+    with pytest.raises(LawError, match="not taken"):
+        register_law(PDSMC())
+    bad = PDSMC()
+    bad.name = "My Law"
+    with pytest.raises(LawError, match="lower-case"):
+        register_law(bad)

@@ -89,18 +89,28 @@ def compile_function(function: ca.Function) -> CompiledFunction:
     """
     source = generate_c(function)
     command = compiler_command()
-    key = hashlib.sha256("\0".join([source, *command, *CFLAGS]).encode()).hexdigest()[:16]
-    stem = cache_dir() / f"{function.name()}-{key}"
+    stem = cache_stem(function.name(), source, command)
     c_path = stem.with_suffix(".c")
     if not c_path.exists():
         _atomic_write(c_path, source)
     library = stem.with_suffix(".so")
-    if not library.exists():
-        problem = _build(command, c_path, library)
+    for _ in range(2):
+        problem = _build(command, c_path, library) if not library.exists() else None
         if problem:
-            _warn_fallback(problem)
-            return CompiledFunction(function, c_path, None)
-    return CompiledFunction(ca.external(function.name(), str(library)), c_path, library)
+            break
+        try:
+            return CompiledFunction(ca.external(function.name(), str(library)), c_path, library)
+        except RuntimeError as exc:  # a damaged or foreign cached library: rebuild it once
+            problem = f"cannot load {library}: {str(exc).splitlines()[-1] if str(exc) else exc}"
+            library.unlink(missing_ok=True)
+    _warn_fallback(problem)
+    return CompiledFunction(function, c_path, None)
+
+
+def cache_stem(name: str, source: str, command: list[str]) -> Path:
+    """Cache path without suffix for C ``source`` built by ``command``: ``<dir>/<name>-<hash16>``."""
+    key = hashlib.sha256("\0".join([source, *command, *CFLAGS]).encode()).hexdigest()[:16]
+    return cache_dir() / f"{name}-{key}"
 
 
 def _atomic_write(path: Path, text: str) -> None:

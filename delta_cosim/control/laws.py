@@ -8,6 +8,8 @@
 """
 from __future__ import annotations
 
+import re
+
 import casadi as ca
 
 from .law import ControlLaw, Gain, LawError
@@ -160,7 +162,8 @@ def get_law(name: str) -> ControlLaw:
 
 def register_law(law: ControlLaw) -> ControlLaw:
     """Add a user-defined law to the registry (see docs/laws.md); returns it."""
-    if not law.name or law.name in _LAWS:
-        raise LawError(f"cannot register law {law.name!r}: the name is empty or taken ({', '.join(_LAWS)})")
+    if not re.fullmatch(r"[a-z][a-z0-9-]*", law.name or "") or law.name in _LAWS:
+        raise LawError(f"cannot register law {law.name!r}: a name is lower-case letters, digits and '-', "
+                       f"starting with a letter, and not taken ({', '.join(_LAWS)})")
     _LAWS[law.name] = law
     return law
