@@ -1,0 +1,14 @@
+"""Plant FMUs from Modelica: pymoca → CasADi explicit ODE → generated C + shared FMI glue → ``.fmu``.
+
+>>> from delta_cosim.fmu_build import ensure_fmu
+>>> fmu = ensure_fmu("DeltaRobotRigid")   # fmu/build/DeltaRobotRigid.fmu, built once, then cached
+
+The stages, one module each: :mod:`.frontend` (Modelica → flat DAE), :mod:`.explicit` (DAE →
+explicit ODE, initial state, directional derivatives), :mod:`.codegen` (C and config.h),
+:mod:`.description` (modelDescription.xml), :mod:`.builder` (compile, zip, cache).
+"""
+from .builder import BUILD_DIR, MODELICA_DIR, FmuBuildError, build_fmu, buildable_models, ensure_fmu
+from .frontend import ModelicaError
+
+__all__ = ["BUILD_DIR", "MODELICA_DIR", "FmuBuildError", "ModelicaError", "build_fmu", "buildable_models",
+           "ensure_fmu"]

@@ -1,0 +1,163 @@
+"""Modelica file → zipped FMI 2.0 FMU: generate C, compile it with the shared glue, zip, cache.
+
+The GUID is a hash of everything the FMU is made from (the Modelica sources, the glue in ``fmu/``,
+this package's code and the versions of pymoca and CasADi), so an FMU on disk whose GUID matches
+is up to date and is not rebuilt.
+"""
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import hashlib
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+import zipfile
+from pathlib import Path
+
+from ..errors import DeltaCosimError
+from .frontend import source_files
+
+ROOT = Path(__file__).resolve().parents[2]
+MODELICA_DIR = ROOT / "modelica"
+GLUE_DIR = ROOT / "fmu"
+BUILD_DIR = GLUE_DIR / "build"
+#: The shared hand-written glue copied into every FMU's sources/.
+GLUE_FILES = ["fmi2Functions.c", "solver.c", "solver.h", "model.h"]
+
+
+class FmuBuildError(DeltaCosimError):
+    """Building an FMU failed (compiler error, missing tool)."""
+
+
+def content_guid(model_files: list[Path]) -> str:
+    """A GUID (in UUID text form) that changes whenever anything the FMU is built from changes."""
+    import casadi
+    import pymoca
+
+    digest = hashlib.sha256(f"casadi {casadi.__version__} pymoca {pymoca.__version__}".encode())
+    builder_files = sorted(Path(__file__).parent.glob("*.py"))
+    for path in [*model_files, *(GLUE_DIR / f for f in GLUE_FILES), *builder_files]:
+        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    h = digest.hexdigest()
+    return "{" + f"{h[:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}" + "}"
+
+
+def fmu_guid(fmu: Path) -> str | None:
+    """The GUID in an FMU's modelDescription.xml, or None if the file is missing or unreadable."""
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            xml = z.read("modelDescription.xml").decode("utf-8", "replace")
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return None
+    match = re.search(r'\bguid="([^"]+)"', xml)
+    return match.group(1) if match else None
+
+
+@contextlib.contextmanager
+def _build_lock(out_dir: Path):
+    """Serialise builds across processes (parallel test sessions share fmu/build/)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with open(out_dir / ".lock", "w") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _compile(sources: Path, library: Path) -> None:
+    import fmpy
+
+    compiler = shutil.which(os.environ.get("CC", "gcc"))
+    if compiler is None:
+        raise FmuBuildError("no C compiler found (gcc); install gcc or set CC to a C compiler")
+    headers = Path(fmpy.__file__).parent / "c-code"
+    command = [compiler, "-shared", "-fPIC", "-O2", "-fvisibility=hidden",
+               # CasADi marks its functions exported; only the fmi2* functions should be.
+               "-DCASADI_SYMBOL_EXPORT=", f"-I{sources}", f"-I{headers}",
+               *(str(p) for p in sorted(sources.glob("*.c"))), "-o", str(library), "-lm"]
+    library.parent.mkdir(parents=True, exist_ok=True)
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0:
+        first = next((line for line in result.stderr.splitlines() if "error" in line), result.stderr.strip())
+        raise FmuBuildError(f"{compiler} failed to compile the FMU sources: {first}")
+
+
+def build_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None) -> Path:
+    """Build ``<out_dir>/<Model>.fmu`` from a Modelica file, unless an up-to-date one exists.
+
+    Parameters
+    ----------
+    path_to_mo : path
+        The model's ``.mo`` file; the class inside is named as the file, and the classes it uses
+        live in files beside it.
+    out_dir : path, optional
+        Where the FMU goes; default ``fmu/build/`` of the project.
+
+    Returns
+    -------
+    Path
+        The ``.fmu`` file.
+
+    Raises
+    ------
+    ModelicaError
+        The Modelica source is outside the supported subset (the message names file and line).
+    FmuBuildError
+        The C compiler failed or is missing.
+    """
+    import fmpy
+
+    from .codegen import write_sources
+    from .description import model_description
+    from .explicit import explicit_model
+    from .frontend import load_modelica
+
+    path = Path(path_to_mo).resolve()
+    out_dir = Path(out_dir) if out_dir is not None else BUILD_DIR
+    files = source_files(path)
+    guid = content_guid(files)
+    target = out_dir / f"{path.stem}.fmu"
+    if fmu_guid(target) == guid:
+        return target
+    with _build_lock(out_dir):
+        if fmu_guid(target) == guid:  # built by another process while we waited
+            return target
+        model = explicit_model(load_modelica(path))
+        with tempfile.TemporaryDirectory(prefix="fmu-", dir=out_dir) as tmp:
+            root = Path(tmp) / "fmu"
+            sources = root / "sources"
+            sources.mkdir(parents=True)
+            write_sources(model, guid, sources)
+            for name in GLUE_FILES:
+                shutil.copy(GLUE_DIR / name, sources / name)
+            library = root / "binaries" / fmpy.platform / f"{path.stem}{fmpy.sharedLibraryExtension}"
+            _compile(sources, library)
+            c_files = sorted(p.name for p in sources.glob("*.c"))
+            (root / "modelDescription.xml").write_text(model_description(model, guid, c_files), encoding="utf-8")
+            archive = Path(tmp) / target.name
+            with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as z:
+                for item in sorted(root.rglob("*")):
+                    if item.is_file():
+                        z.write(item, item.relative_to(root).as_posix())
+            os.replace(archive, target)  # atomic: readers never see a half-written FMU
+    return target
+
+
+def buildable_models(folder: Path = MODELICA_DIR) -> list[Path]:
+    """The ``.mo`` files in ``folder`` that hold a (non-partial) ``model``."""
+    pattern = re.compile(r"^\s*model\s+(\w+)", re.MULTILINE)
+    return [f for f in sorted(folder.glob("*.mo"))
+            if (m := pattern.search(f.read_text(encoding="utf-8"))) and m.group(1) == f.stem]
+
+
+def ensure_fmu(name: str, out_dir: Path | str | None = None) -> Path:
+    """Path of the built FMU of model ``name`` in ``modelica/``, building it if missing or stale."""
+    path = MODELICA_DIR / f"{name}.mo"
+    if not path.is_file():
+        known = ", ".join(p.stem for p in buildable_models())
+        raise FmuBuildError(f"no Modelica model {name!r} in {MODELICA_DIR}; known models: {known}")
+    return build_fmu(path, out_dir)

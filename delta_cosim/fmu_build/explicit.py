@@ -1,0 +1,99 @@
+"""DAE residual → explicit ODE, by block-triangular decomposition and symbolic linear solves.
+
+The residual r(w) = 0 in the unknowns w (derivatives and algebraic variables at run time; states,
+derivatives and algebraics at initialization) is permuted into block lower-triangular form
+(Dulmage–Mendelsohn). Each block must be linear in its own unknowns once the earlier blocks are
+substituted; it is then solved symbolically, ``w_b = -A⁻¹ r(w_b = 0)``. For the delta plants this
+yields many 1×1 explicit assignments and one coupled 9×9 block in (ω̇, v̇, λ), exactly the linear
+solve of PHYSICS.md §4.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .frontend import FlatDae, ModelicaError
+
+
+def solve_blocks(residual, unknowns, names: list[str], what: str):
+    """Return SX expressions for ``unknowns`` that make ``residual`` zero.
+
+    Parameters
+    ----------
+    residual, unknowns : casadi.SX
+        Column vectors of equal length; ``unknowns`` are pure symbols.
+    names : list of str
+        Names of the unknowns, for error messages.
+    what : str
+        Which system this is ("the model equations", "the initial equations"), for error messages.
+    """
+    import casadi as ca
+
+    n = unknowns.numel()
+    if residual.numel() != n:
+        raise ModelicaError(f"{what} has {residual.numel()} equations for {n} unknowns; "
+                            "the model is not balanced")
+    jac = ca.jacobian(residual, unknowns)
+    nb, rowperm, colperm, rowblock, colblock, _, _ = jac.sparsity().btf()
+    if ca.sprank(jac.sparsity()) < n:
+        raise ModelicaError(f"{what} is structurally singular: no equation determines some of "
+                            f"{', '.join(names)}; add or fix equations")
+    solution = ca.SX(unknowns)
+    for b in range(nb):
+        rows = [rowperm[k] for k in range(rowblock[b], rowblock[b + 1])]
+        cols = [colperm[k] for k in range(colblock[b], colblock[b + 1])]
+        # Substituting only the already-solved unknowns keeps the expression graph shared (CSE).
+        rb = ca.substitute(residual[rows], unknowns, solution)
+        wb = unknowns[cols]
+        a = ca.jacobian(rb, wb)
+        if ca.depends_on(a, wb):
+            raise ModelicaError(f"{what}: {', '.join(names[c] for c in cols)} enter their equations "
+                                "nonlinearly (a nonlinear algebraic loop), which this build does not support")
+        rhs = ca.substitute(rb, wb, ca.SX.zeros(len(cols)))
+        value = -rhs / a if len(cols) == 1 else -ca.solve(a, rhs)
+        for k, c in enumerate(cols):
+            solution[c] = value[k]
+    return solution
+
+
+@dataclass
+class ExplicitModel:
+    """The model as CasADi Functions of (t, x, u, p) (see :func:`explicit_model`)."""
+
+    dae: FlatDae
+    ode: object       # (t, x, u, p) -> dx
+    outputs: object   # (t, x, u, p) -> y   (algebraic outputs, in dae.algebraics order)
+    initial: object   # (t, u, p) -> x0
+    directional: object  # (t, x, u, p, seed_x, seed_u) -> (d dx, d y)
+    output_index: list[int]  # indices of the output algebraics within dae.algebraics
+
+
+def explicit_model(dae: FlatDae) -> ExplicitModel:
+    """Solve the DAE for (ẋ, z) and its initialization for x; return generated-code-ready Functions."""
+    import casadi as ca
+
+    names_x = [s.name for s in dae.states]
+    names_z = [s.name for s in dae.algebraics]
+    n = dae.x.numel()
+    w = ca.vertcat(dae.dx, dae.z)
+    sol = solve_blocks(dae.residual, w, [f"der({m})" for m in names_x] + names_z, "the model equations")
+    dx, z = sol[:n], sol[n:]
+    output_index = [k for k, s in enumerate(dae.algebraics) if s.output]
+    y = z[output_index] if output_index else ca.SX(0, 1)
+    args = [dae.t, dae.x, dae.u, dae.p]
+    arg_names = ["t", "x", "u", "p"]
+    ode = ca.Function("model_ode", args, [dx], arg_names, ["dx"])
+    outputs = ca.Function("model_outputs", args, [y], arg_names, ["y"])
+
+    winit = ca.vertcat(dae.x, dae.dx, dae.z)
+    init_sol = solve_blocks(
+        ca.vertcat(dae.residual, dae.initial_residual), winit,
+        names_x + [f"der({m})" for m in names_x] + names_z, "the initialization (equations + initial equations)")
+    initial = ca.Function("model_initial", [dae.t, dae.u, dae.p], [init_sol[:n]], ["t", "u", "p"], ["x0"])
+
+    seed_x, seed_u = ca.SX.sym("seed_x", n), ca.SX.sym("seed_u", dae.u.numel())
+    known = ca.vertcat(dae.x, dae.u)
+    seed = ca.vertcat(seed_x, seed_u)
+    directional = ca.Function(
+        "model_directional", args + [seed_x, seed_u],
+        [ca.jtimes(dx, known, seed), ca.jtimes(y, known, seed)], arg_names + ["seed_x", "seed_u"], ["ddx", "dy"])
+    return ExplicitModel(dae, ode, outputs, initial, directional, output_index)

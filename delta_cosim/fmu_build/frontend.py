@@ -1,0 +1,239 @@
+"""Modelica front end: a ``.mo`` file → a flat DAE in CasADi SX, with the variables' metadata.
+
+This is the only module that knows about pymoca; another Modelica compiler can replace it as long as
+it returns a :class:`FlatDae`. The DAE is the residual form ``r(t, ẋ, x, z, u, p) = 0`` of the model
+equations plus the residual of its ``initial equation`` section.
+
+Modelica subset (pymoca 0.12): one top-level class per file (the file's stem is the class name),
+``extends`` of such classes, array states, single-level ``for`` equations, element-wise matrix
+definitions, and scalar-output functions that are themselves top-level classes in their own file.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DeltaCosimError
+
+
+class ModelicaError(DeltaCosimError):
+    """The Modelica source cannot be compiled (syntax, unsupported construct, unbalanced model)."""
+
+
+@dataclass(frozen=True)
+class ScalarVariable:
+    """One scalar of a Modelica variable, named as FMI structured names (``theta[2]``).
+
+    ``role`` is one of ``"parameter"``, ``"input"``, ``"state"``, ``"algebraic"``; ``output`` says
+    whether the Modelica variable is declared ``output``. ``start`` is the default value of a
+    parameter or input (``None`` for computed variables).
+    """
+
+    name: str
+    role: str
+    output: bool
+    unit: str
+    description: str
+    start: float | None = None
+
+
+@dataclass
+class FlatDae:
+    """A flattened Modelica model as SX symbols and residuals (see the module docstring)."""
+
+    name: str
+    description: str
+    files: list[Path]
+    t: object
+    x: object
+    dx: object
+    z: object
+    u: object
+    p: object
+    residual: object
+    initial_residual: object
+    states: list[ScalarVariable] = field(default_factory=list)
+    algebraics: list[ScalarVariable] = field(default_factory=list)
+    inputs: list[ScalarVariable] = field(default_factory=list)
+    parameters: list[ScalarVariable] = field(default_factory=list)
+
+
+def _install_casadi_div_shim() -> None:
+    """Make pymoca work on casadi 3.8.
+
+    pymoca 0.12 maps Modelica ``/`` to ``MX.__div__``, which casadi 3.8 removed in favour of
+    ``__truediv__`` (the Python 3 name). This is the project's only place for that shim.
+    """
+    import casadi
+
+    if not hasattr(casadi.MX, "__div__"):
+        casadi.MX.__div__ = casadi.MX.__truediv__
+
+
+# Constructs pymoca 0.12 parses but cannot compile, found by a line scan so the error can name the line.
+_UNSUPPORTED = [
+    (re.compile(r"\{\s*\{"), "matrix literal {{...}}"),
+    (re.compile(r"\{[^}]*\bfor\b[^}]*\bin\b"), "array comprehension {... for i in ...}"),
+    (re.compile(r"^\s*(package|within)\b"), "package (put each class in its own top-level file)"),
+]
+_FOR_OPEN = re.compile(r"^\s*for\b.*\bloop\b")
+_FOR_CLOSE = re.compile(r"^\s*end\s+for\s*;")
+
+
+def check_subset(path: Path) -> None:
+    """Raise :class:`ModelicaError` naming ``file:line`` for a construct outside the pymoca subset."""
+    depth = 0
+    for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        code = line.split("//", 1)[0]
+        for pattern, construct in _UNSUPPORTED:
+            if pattern.search(code):
+                raise ModelicaError(f"{path}:{number}: unsupported Modelica construct: {construct}; "
+                                    "rewrite it within the subset described in modelica/README.md")
+        if _FOR_OPEN.search(code):
+            depth += 1
+            if depth > 1:
+                raise ModelicaError(f"{path}:{number}: unsupported Modelica construct: nested for loop; "
+                                    "unroll the inner loop into explicit equations")
+        elif _FOR_CLOSE.search(code):
+            depth -= 1
+
+
+def source_files(path: Path) -> list[Path]:
+    """The model file followed by every file of its folder whose class it uses, transitively.
+
+    Classes are found by name: a class ``X`` used in the source lives in ``X.mo`` beside it.
+    """
+    path = Path(path).resolve()
+    if not path.is_file():
+        raise ModelicaError(f"{path}: no such Modelica file; pass the path of a .mo file")
+    available = {f.stem: f for f in path.parent.glob("*.mo")}
+    found, todo = [path], [path]
+    while todo:
+        words = set(re.findall(r"\b[A-Za-z_]\w*\b", todo.pop().read_text(encoding="utf-8")))
+        for word in sorted(words & available.keys()):
+            if available[word] not in found:
+                found.append(available[word])
+                todo.append(available[word])
+    return found
+
+
+def _parse(files: list[Path]):
+    from pymoca import parser
+
+    tree = None
+    for f in files:
+        check_subset(f)
+        try:
+            parsed = parser.parse_file(f)
+        except parser.ModelicaSyntaxError as exc:
+            raise ModelicaError(f"{f}:{exc.lineno}: Modelica syntax error: {exc.msg}; fix the source") from None
+        if tree is None:
+            tree = parsed
+        else:
+            tree.extend(parsed)
+    return tree
+
+
+def _scalar_names(name: str, shape: tuple[int, int]) -> list[str]:
+    """FMI structured names in CasADi's column-major ``veccat`` order."""
+    rows, cols = shape
+    if rows * cols == 1:
+        return [name]
+    if cols == 1:
+        return [f"{name}[{i + 1}]" for i in range(rows)]
+    return [f"{name}[{i + 1},{j + 1}]" for j in range(cols) for i in range(rows)]
+
+
+def _scalars(variables, role, symbols, outputs) -> list[ScalarVariable]:
+    out = []
+    for var in variables:
+        name = var.symbol.name()
+        sym = symbols.get(name)
+        unit = (getattr(sym, "unit", None) and sym.unit.value) if sym is not None else None
+        description = sym.comment if sym is not None else ""
+        values = None
+        if role in ("parameter", "input"):
+            raw = var.value if role == "parameter" else var.start
+            values = np.array(_numeric(raw, name), dtype=float).ravel(order="F")
+        for k, scalar in enumerate(_scalar_names(name, var.symbol.shape)):
+            start = None if values is None else float(values[k] if values.size > 1 else values[0])
+            out.append(ScalarVariable(scalar, role, name in outputs, unit or "", description or "", start))
+    return out
+
+
+def _numeric(value, name):
+    """A parameter value as a float array; a value that depends on other parameters is refused."""
+    import casadi as ca
+
+    try:
+        if isinstance(value, (list, tuple)):
+            return [float(ca.evalf(ca.MX(v))) if isinstance(v, ca.MX) else float(v) for v in value]
+        return float(ca.evalf(value)) if isinstance(value, ca.MX) else float(value)
+    except RuntimeError:
+        raise ModelicaError(f"parameter {name}: its value depends on other parameters; write the expression "
+                            "into the equations instead (exposed parameters must be independent)") from None
+
+
+def load_modelica(path: Path | str) -> FlatDae:
+    """Compile the Modelica model in ``path`` (class name = file stem) into a :class:`FlatDae`.
+
+    Raises
+    ------
+    ModelicaError
+        With ``file:line`` for syntax errors and constructs outside the subset, else with the file
+        and pymoca's own message.
+    """
+    import casadi as ca
+    from pymoca import ast as mast
+    from pymoca import tree as mtree
+    from pymoca.backends.casadi.api import generate_model
+
+    _install_casadi_div_shim()
+    path = Path(path).resolve()
+    files = source_files(path)
+    name = path.stem
+    tree = _parse(files)
+    if name not in tree.classes:
+        raise ModelicaError(f"{path}: the file defines no class named {name}; one class per file, named as the file")
+    try:
+        model = generate_model(tree, name, {"expand_mx": True})
+        flat = mtree.flatten(tree, mast.ComponentRef.from_string(name)).classes[name]
+    except ModelicaError:
+        raise
+    except Exception as exc:  # pymoca reports unsupported input with assorted exception types
+        message = " ".join(str(exc).split()) or type(exc).__name__
+        raise ModelicaError(f"{path}: pymoca cannot compile {name}: {message}; "
+                            "stay within the subset described in modelica/README.md") from None
+    return _to_flat_dae(model, flat, name, tree.classes[name].comment or "", files)
+
+
+def _to_flat_dae(model, flat, name, description, files) -> FlatDae:
+    import casadi as ca
+
+    symbols, outputs = flat.symbols, set(model.outputs)
+    groups = {key: getattr(model, key) for key in ("states", "alg_states", "inputs", "constants", "parameters")}
+
+    def sym(tag, variables):
+        n = sum(v.symbol.numel() for v in variables)
+        return ca.SX.sym(tag, n)
+
+    t = ca.SX.sym("t")
+    x, z = sym("x", groups["states"]), sym("z", groups["alg_states"])
+    u, p = sym("u", groups["inputs"]), sym("p", groups["parameters"])
+    dx = ca.SX.sym("dx", x.numel())
+    constants = np.concatenate([np.array(_numeric(c.value, c.symbol.name()), dtype=float).ravel(order="F")
+                                for c in groups["constants"]] or [np.zeros(0)])
+    args = [t, x, dx, z, u, ca.DM(constants), p]
+    residual = model.dae_residual_function(*args)
+    initial = model.initial_residual_function(*args) if model.initial_equations else ca.SX(0, 1)
+    return FlatDae(
+        name=name, description=description, files=files, t=t, x=x, dx=dx, z=z, u=u, p=p,
+        residual=ca.SX(residual), initial_residual=ca.SX(initial),
+        states=_scalars(groups["states"], "state", symbols, outputs),
+        algebraics=_scalars(groups["alg_states"], "algebraic", symbols, outputs),
+        inputs=_scalars(groups["inputs"], "input", symbols, outputs),
+        parameters=_scalars(groups["parameters"], "parameter", symbols, outputs),
+    )

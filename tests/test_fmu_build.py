@@ -1,0 +1,80 @@
+"""The FMU build chain: caching, the modelDescription contract, and errors on unsupported Modelica."""
+import zipfile
+from xml.etree import ElementTree
+
+import fmpy
+import pytest
+from fmpy.validation import validate_fmu
+
+from delta_cosim.fmu_build import ModelicaError, build_fmu
+from delta_cosim.fmu_build.builder import MODELICA_DIR, fmu_guid
+
+CONTRACT_INPUTS = [f"tau[{i}]" for i in (1, 2, 3)]
+CONTRACT_OUTPUTS = [f"{n}[{i}]" for n in ("theta", "omega", "p", "v") for i in (1, 2, 3)]
+CONTRACT_PARAMETERS = (["theta0[1]", "theta0[2]", "theta0[3]", "sB", "sP", "L", "l", "mn", "mab", "mb", "mc", "g",
+                        "payload", "bv", "tau_c", "omega_s", "Jm", "N", "tau_max", "solver", "n_substeps", "rtol",
+                        "atol"])
+
+
+@pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
+def test_fmpy_validation_reports_no_problems(name, request):
+    assert validate_fmu(str(request.getfixturevalue(name))) == []
+
+
+@pytest.mark.parametrize("name, extra_outputs, extra_parameters",
+                         [("rigid_fmu", ["residual"], ["alpha"]), ("lumped_fmu", [], ["r"])])
+def test_ports_follow_the_contract(name, extra_outputs, extra_parameters, request):
+    md = fmpy.read_model_description(str(request.getfixturevalue(name)))
+    by_causality = {}
+    for v in md.modelVariables:
+        by_causality.setdefault(v.causality, set()).add(v.name)
+        # atol applies to every state in that state's own unit, so it has none of its own.
+        if v.type == "Real" and v.causality != "local" and v.name != "atol":
+            assert v.unit, f"{v.name} has no unit"
+        if v.causality in ("parameter", "input", "output"):
+            assert v.description, f"{v.name} has no description"
+    assert by_causality["input"] == set(CONTRACT_INPUTS)
+    assert by_causality["output"] == set(CONTRACT_OUTPUTS + extra_outputs)
+    assert by_causality["parameter"] == set(CONTRACT_PARAMETERS + extra_parameters)
+    assert md.coSimulation.canGetAndSetFMUstate and md.modelExchange.providesDirectionalDerivative
+    assert len(md.derivatives) == md.numberOfContinuousStates
+
+
+def test_fmu_carries_its_sources(rigid_fmu):
+    with zipfile.ZipFile(rigid_fmu) as z:
+        names = set(z.namelist())
+        xml = ElementTree.fromstring(z.read("modelDescription.xml"))
+    listed = {f"sources/{f.get('name')}" for f in xml.find("CoSimulation").iter("File")}
+    assert listed and listed <= names
+    assert {"sources/config.h", "sources/model.h", "sources/solver.h"} <= names
+
+
+def test_rebuild_only_when_a_source_changes(rigid_fmu, tmp_path):
+    # Unchanged sources: the cached FMU is returned as is (same file, same modification time).
+    before = rigid_fmu.stat().st_mtime_ns
+    assert build_fmu(MODELICA_DIR / "DeltaRobotRigid.mo") == rigid_fmu
+    assert rigid_fmu.stat().st_mtime_ns == before
+    # A changed dependency (a copy of the models with one edited default) gives a new GUID.
+    for f in MODELICA_DIR.glob("*.mo"):
+        (tmp_path / f.name).write_text(f.read_text())
+    base = tmp_path / "DeltaRobotBase.mo"
+    base.write_text(base.read_text().replace("= 0.088", "= 0.089"))
+    from delta_cosim.fmu_build.builder import content_guid
+    from delta_cosim.fmu_build.frontend import source_files
+
+    assert content_guid(source_files(tmp_path / "DeltaRobotRigid.mo")) != fmu_guid(rigid_fmu)
+
+
+@pytest.mark.parametrize("body, construct", [
+    ("  Real x[2,2];\nequation\n  for i in 1:2 loop\n    for j in 1:2 loop\n      der(x[i,j]) = -x[i,j];\n"
+     "    end for;\n  end for;\n", ":5: unsupported Modelica construct: nested for loop"),
+    ("  parameter Real A[2,2] = {{1, 0}, {0, 1}};\n  Real x;\nequation\n  der(x) = -x;\n", ":2: unsupported Modelica construct: matrix literal"),
+    ("  Real x;\nequation\n  der(x) = -x +;\n", ":4: Modelica syntax error"),
+])
+def test_unsupported_modelica_is_one_line_error_with_file_and_line(tmp_path, body, construct):
+    source = tmp_path / "Bad.mo"
+    source.write_text(f"model Bad\n{body}end Bad;\n")
+    with pytest.raises(ModelicaError) as info:
+        build_fmu(source, tmp_path)
+    message = str(info.value)
+    assert "\n" not in message and f"{source}{construct}" in message
