@@ -127,3 +127,24 @@ def test_damaged_cached_library_is_rebuilt(tmp_path, monkeypatch):
     compiled = codegen.compile_function(f)
     assert compiled.library_path == stem.with_suffix(".so")
     assert float(compiled.function(np.array([1.0, 2.0]))[1]) == 3.0
+
+
+def test_kernel_call_allocates_nothing():
+    import tracemalloc
+
+    kernel = get_law("pd-asmc").compile()
+    kernel.theta[:] = kernel.theta_d[:] = [0.5, 0.5, 0.5]
+    kernel()  # warm up
+    tracemalloc.start()
+    try:
+        start, _ = tracemalloc.get_traced_memory()
+        tracemalloc.reset_peak()
+        for _ in range(200):
+            kernel()
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    # The peak of traced (Python-heap) memory during the calls stays at the start: no temporary
+    # arrays or argument objects per call. (A plain Function call with numpy arguments allocates
+    # DM objects of several hundred bytes each time.)
+    assert peak - start < 512  # the loop itself (range iterator, frame) accounts for ~100 B
