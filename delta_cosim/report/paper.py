@@ -21,7 +21,7 @@ CAVEATS = (
     f"{PHYSICAL_TORQUE_BOUND:g} N·m, so the paper's torque levels (> 100 N·m for PID, ~15–20 N·m for "
     "the sliding-mode laws) are not what this robot needs to follow the flower.",
     "The paper does not report the switching gain K (nor the boundary layer φ of PD-SMC); the ranking "
-    "of PD-SMC against PD-ASMC depends on it, so the values used here are stated below.",
+    "of PD-SMC against PD-ASMC depends on it, so the gains used are listed in this summary.",
 )
 
 

@@ -30,11 +30,13 @@ def distributions(rows, controllers, colours):
         shown = [i for i, d in enumerate(data) if d.size]
         if not shown:
             continue
-        boxes = ax.boxplot([data[i] for i in shown], positions=shown, widths=0.6, patch_artist=True, showfliers=False)
+        boxes = ax.boxplot([data[i] for i in shown], positions=shown, widths=0.6, patch_artist=True, showfliers=False,
+                           medianprops={"color": "black"})
         for i, box in zip(shown, boxes["boxes"]):
             box.set(facecolor=colours[controllers[i]], alpha=0.35, edgecolor=colours[controllers[i]])
             jitter = np.random.default_rng(i).uniform(-0.15, 0.15, data[i].size)  # fixed: figures reproduce
             ax.scatter(i + jitter, data[i], s=6, color=colours[controllers[i]], alpha=0.7)
+        _log_if_wide(ax)
         ax.set_xticks(range(len(controllers)), controllers)
         ax.set_ylabel(f"{heading} ({unit})")
         ax.set_title(heading)
@@ -42,27 +44,38 @@ def distributions(rows, controllers, colours):
     return fig
 
 
-def against_parameter(rows, controllers, colours, column: str, metric=SUMMARY_METRICS[0]):
-    """A metric against one parameter: every complete run, and the median per value for grids."""
-    key, heading, scale, unit = metric
-    fig, axes = _figure(1, width=6.0)
-    ax = axes[0]
-    for c in controllers:
-        pairs = [(r.get(column), r.get(key)) for r in ok_rows(rows) if r["controller"] == c]
-        pairs = [(float(x), scale * float(y)) for x, y in pairs if isinstance(x, (int, float)) and isinstance(y, (int, float))]
-        if not pairs:
-            continue
-        x, y = np.array(pairs).T
-        ax.scatter(x, y, s=10, color=colours[c], alpha=0.6, label=c)
-        values = np.unique(x)
-        if values.size < len(x):  # repeated values (a grid): join the medians
-            ax.plot(values, [np.median(y[x == v]) for v in values], color=colours[c], lw=1.5)
-    ax.set_xlabel(column.removeprefix("param."))
-    ax.set_ylabel(f"{heading} ({unit})")
-    ax.set_title(f"{heading} against {column.removeprefix('param.')}")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small")
+def against_parameter(rows, controllers, colours, column: str, grid: bool, xlabel: str):
+    """RMSE and chattering against one parameter: every complete run, joined by medians on a grid."""
+    fig, axes = _figure(2, width=5.0)
+    name = column.removeprefix("param.")
+    for ax, (key, heading, scale, unit) in zip(axes, (SUMMARY_METRICS[0], SUMMARY_METRICS[3])):
+        for c in controllers:
+            pairs = [(r.get(column), r.get(key)) for r in ok_rows(rows) if r["controller"] == c]
+            pairs = [(float(x), scale * float(y)) for x, y in pairs
+                     if isinstance(x, (int, float)) and isinstance(y, (int, float))]
+            if not pairs:
+                continue
+            x, y = np.array(pairs).T
+            ax.scatter(x, y, s=10, color=colours[c], alpha=0.6, label=c)
+            if grid:
+                values = np.unique(x)
+                ax.plot(values, [np.median(y[x == v]) for v in values], color=colours[c], lw=1.5)
+        _log_if_wide(ax)
+        ax.locator_params(axis="x", nbins=5)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(f"{heading} ({unit})")
+        ax.set_title(f"{heading} against {name}")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize="small")
     return fig
+
+
+def _log_if_wide(ax) -> None:
+    """Log scale when the plotted values span more than 30×, so small errors stay readable."""
+    data = [np.asarray(c.get_offsets())[:, 1] for c in ax.collections]
+    values = np.concatenate(data) if data else np.zeros(0)
+    if values.size and np.all(values > 0) and values.max() > 30 * values.min():
+        ax.set_yscale("log")
 
 
 def wins(rows, controllers, colours, metric: str):
@@ -80,6 +93,13 @@ def wins(rows, controllers, colours, metric: str):
     return fig
 
 
+def _xlabel(sweep, name: str) -> str:
+    """A parameter's axis label: its name and the scenario fields it sets."""
+    mc = sweep.spec.monte_carlo.parameters if sweep.spec.monte_carlo else {}
+    param = sweep.spec.grid.get(name) or mc[name]
+    return f"{name} ({', '.join(param.targets)})"
+
+
 def write_sweep_figures(sweep, rows, out: Path, formats=("png",)) -> list[Path]:
     """Write every sweep figure; returns the paths."""
     controllers = sweep.controllers
@@ -87,8 +107,9 @@ def write_sweep_figures(sweep, rows, out: Path, formats=("png",)) -> list[Path]:
     figures = {"distributions": distributions(rows, controllers, colours),
                "wins": wins(rows, controllers, colours, sweep.spec.metric)}
     for column in param_columns(sweep):
-        figures[f"rmse_vs_{safe_filename(column.removeprefix('param.'))}"] = against_parameter(
-            rows, controllers, colours, column)
+        name = column.removeprefix("param.")
+        figures[f"metrics_vs_{safe_filename(name)}"] = against_parameter(
+            rows, controllers, colours, column, grid=name in sweep.spec.grid, xlabel=_xlabel(sweep, name))
     paths = []
     for stem, fig in figures.items():
         paths += save(fig, out, stem, formats)

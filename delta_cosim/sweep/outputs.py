@@ -5,7 +5,7 @@ import csv
 import math
 from pathlib import Path
 
-from ..report.paper import CAVEATS, ranking_holds
+from ..report.paper import CAVEATS, gains_text, ranking_holds
 from ..report.style import role_of
 from ..report.summary import markdown_table
 from .spec import Sweep
@@ -51,7 +51,8 @@ def summary_text(sweep: Sweep, rows: list[dict]) -> str:
     """The Markdown of ``sweep_summary.md``."""
     controllers, metric = sweep.controllers, sweep.spec.metric
     samples = sorted({r["sample"] for r in rows})
-    parts = [f"# Sweep: {sweep.name}", "", sweep.spec.description.strip(), "",
+    description = sweep.spec.description.strip()
+    parts = [f"# Sweep: {sweep.name}", "", *([description, ""] if description else []),
              f"Base scenario `{sweep.spec.base}`; {len(samples)} samples × {len(controllers)} controllers"
              f" = {len(rows)} runs. Values are the median and, in brackets, the 90% interval"
              " (5th–95th percentile) over the complete runs.", ""]
@@ -67,6 +68,10 @@ def summary_text(sweep: Sweep, rows: list[dict]) -> str:
     parts += [markdown_table(header, table), ""]
     parts += _wins_and_ranking(rows, controllers, metric)
     parts += _failures(rows)
+    gains = gains_text(sweep.scenario.model_dump(mode="json"))
+    if gains:
+        parts += ["## Gains of the base scenario", "", "The sweep's parameters override these where it"
+                  " varies them.", "", *gains, ""]
     parts += ["## Caveats", "", *[f"- {c}" for c in CAVEATS],
               "- Only complete runs enter the statistics; incomplete and failed ones are counted above"
               f" and listed with their reasons in `{TABLE_NAME}`."]

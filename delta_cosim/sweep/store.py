@@ -38,8 +38,15 @@ class ResultStore:
         return {key for key, row in self.load().items() if row.get("status") != "lost"}
 
     def append(self, row: dict[str, Any]) -> None:
-        """Append one row and flush it to disk."""
+        """Append one row and flush it to disk.
+
+        A torn last line (an interrupted write) is first ended, so this row starts a line of its own.
+        """
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        with self.path.open("a", encoding="utf-8") as handle:
-            handle.write(json.dumps(row, default=str) + "\n")
+        with self.path.open("a+b") as handle:
+            if handle.tell() > 0:
+                handle.seek(-1, 2)
+                if handle.read(1) != b"\n":
+                    handle.write(b"\n")
+            handle.write((json.dumps(row, default=str) + "\n").encode("utf-8"))
             handle.flush()

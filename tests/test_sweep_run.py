@@ -1,0 +1,97 @@
+"""Sweeps end to end on the lumped plant: a 2-worker LocalCluster equals the serial run, a failing
+sample is recorded and the sweep goes on, a rerun resumes, and the outputs parse."""
+import csv
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from delta_cosim.sweep import load_sweep, run_sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+# A short flower (0.3 s of a 0.5 s trajectory) keeps each task to a few hundred steps.
+SCENARIO = f"""
+name: sweep_test
+plant: {{modelica: {ROOT / 'modelica' / 'DeltaRobotLumped.mo'}}}
+trajectory: {{type: quintic_flower, centre: [0.0, 0.0, -0.30], R: 0.03, a: 0.3, n: 5, k: 1.0, T: 0.5}}
+simulation: {{h: 0.001, controller_period: 0.001, duration: 0.3}}
+controllers:
+  - {{name: PID, law: pid, gains: {{Kp: 375.0, KI: 6250.0, Kd: 7.5}}}}
+  - {{name: PD-ASMC, law: pd-asmc, gains: {{Kp: 375.0, Kd: 7.5, beta: 4.0, delta: 2.0, K: 1.0, phi: 1.0}}}}
+output: {{figures: false}}
+"""
+
+# R = 1 m leaves the workspace: that sample must fail with its reason, the others run.
+SWEEP = """
+name: test_sweep
+base: base.yaml
+grid:
+  R: {path: trajectory.R, values: [0.02, 1.0, 0.04]}
+"""
+
+
+@pytest.fixture(scope="module")
+def sweep_file(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("sweep")
+    (folder / "base.yaml").write_text(SCENARIO)
+    (folder / "sweep.yaml").write_text(SWEEP)
+    return folder / "sweep.yaml"
+
+
+@pytest.fixture(scope="module")
+def serial(sweep_file, tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial")
+    return run_sweep(load_sweep(sweep_file), out, serial=True)
+
+
+def comparable(rows):
+    """Rows without their wall time, which is the one thing allowed to differ between runs."""
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+
+def test_failing_sample_is_recorded_and_the_rest_run(serial):
+    status = {(r["sample"], r["controller"]): r["status"] for r in serial.rows}
+    assert status == {("s00000", "PID"): "ok", ("s00000", "PD-ASMC"): "ok",
+                      ("s00001", "PID"): "failed", ("s00001", "PD-ASMC"): "failed",
+                      ("s00002", "PID"): "ok", ("s00002", "PD-ASMC"): "ok"}
+    failed = [r for r in serial.rows if r["status"] == "failed"]
+    assert all("leaves the workspace" in r["reason"] and math.isnan(r["joint_rmse_total"]) for r in failed)
+    good = [r for r in serial.rows if r["status"] == "ok"]
+    assert all(0 < r["joint_rmse_total"] < 0.05 for r in good)  # rad: tracking, not diverging
+
+
+def test_local_cluster_with_two_workers_equals_serial(sweep_file, serial, tmp_path):
+    cluster = run_sweep(load_sweep(sweep_file), tmp_path, workers=2, figures=False)
+    assert cluster.ran == 6 and comparable(cluster.rows) == comparable(serial.rows)
+
+
+def test_rerun_resumes_and_skips_finished_tasks(sweep_file, serial, tmp_path):
+    out = tmp_path / "resume"
+    out.mkdir()
+    lines = (serial.out_dir / "results.jsonl").read_text().splitlines()
+    # Keep four finished tasks and a torn last line, as if the sweep had been interrupted.
+    (out / "results.jsonl").write_text("\n".join(lines[:4]) + "\n" + lines[4][:30])
+    again = run_sweep(load_sweep(sweep_file), out, serial=True, figures=False)
+    assert (again.ran, again.skipped) == (2, 4)
+    assert comparable(again.rows) == comparable(serial.rows)
+    assert run_sweep(load_sweep(sweep_file), out, serial=True, figures=False).ran == 0
+
+
+def test_outputs_parse(serial):
+    with open(serial.out_dir / "sweep_results.csv", newline="") as f:
+        table = list(csv.DictReader(f))
+    assert len(table) == 6 and table[0]["param.R"] == "0.02"
+    by_key = {r["key"]: r for r in serial.rows}
+    for row in table:
+        if row["status"] == "ok":
+            assert float(row["joint_rmse_total"]) == by_key[row["key"]]["joint_rmse_total"]
+    stored = [json.loads(line) for line in (serial.out_dir / "results.jsonl").read_text().splitlines()]
+    assert {r["key"] for r in stored} == set(by_key)
+    summary = (serial.out_dir / "sweep_summary.md").read_text()
+    assert "90% interval" in summary and "s00001 PID (failed)" in summary
+    assert "paper's ranking" in summary
+    for stem in ("distributions", "wins", "metrics_vs_R"):
+        assert (serial.out_dir / f"{stem}.png").read_bytes()[:8] == PNG_MAGIC
