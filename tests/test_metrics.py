@@ -111,3 +111,16 @@ def test_flat_row_has_fixed_columns_with_nan_for_missing():
     assert list(with_s) == list(without_s)
     assert math.isnan(without_s["chattering_surface_sign_change_rate_1"])
     assert with_s["joint_rmse_2"] == pytest.approx(ERR_AMPL[1] / math.sqrt(2))
+
+
+def test_cartesian_errors_from_forward_kinematics_when_the_plant_gives_no_position():
+    from delta_cosim import DeltaGeometry, inverse_kinematics
+
+    geo = DeltaGeometry.paper()
+    rec = make_record()
+    p_true = rec.signals["p"].copy()
+    rec.signals["theta"] = inverse_kinematics(geo, p_true)  # joints that put the platform at p_true
+    rec.signals["p"] = np.full_like(p_true, np.nan)          # a plant without position outputs
+    m = compute_metrics(rec, geo)
+    np.testing.assert_allclose(m["cartesian"]["rmse"], POS_AMPL / math.sqrt(2), rtol=1e-9)
+    assert compute_metrics(rec)["cartesian"] is None  # without a geometry there is nothing to measure

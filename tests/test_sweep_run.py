@@ -2,7 +2,11 @@
 sample is recorded and the sweep goes on, a rerun resumes, and the outputs parse."""
 import csv
 import json
+import logging
 import math
+import os
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -66,6 +70,35 @@ def test_failing_sample_is_recorded_and_the_rest_run(serial):
 def test_local_cluster_with_two_workers_equals_serial(sweep_file, serial, tmp_path):
     cluster = run_sweep(load_sweep(sweep_file), tmp_path, workers=2, figures=False)
     assert cluster.ran == 6 and comparable(cluster.rows) == comparable(serial.rows)
+
+
+def kill_a_busy_worker(client, killed: list, timeout: float = 60.0) -> None:
+    """Wait until a worker is running a sweep task, then end its process as a crash would."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and not killed:
+        for worker, keys in client.processing().items():
+            if any(str(k).startswith("sweep-") for k in keys):
+                killed.append(worker)
+                try:
+                    client.run(os._exit, 1, workers=[worker])
+                except Exception:  # the worker dies before it can answer
+                    pass
+                return
+        time.sleep(0.01)
+
+
+def test_tasks_of_a_lost_worker_are_retried(sweep_file, serial, tmp_path):
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None,
+                      silence_logs=logging.CRITICAL) as cluster, Client(cluster) as client:
+        killed = []
+        killer = threading.Thread(target=kill_a_busy_worker, args=(client, killed))
+        killer.start()
+        result = run_sweep(load_sweep(sweep_file), tmp_path, scheduler=cluster.scheduler_address, figures=False)
+        killer.join()
+    assert killed, "no worker was killed while busy; the test did not exercise a loss"
+    assert comparable(result.rows) == comparable(serial.rows)
 
 
 def test_rerun_resumes_and_skips_finished_tasks(sweep_file, serial, tmp_path):
