@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from delta_cosim import DeltaGeometry, NominalModel
+from delta_cosim import DeltaGeometry, NominalModel, inverse_kinematics
 from delta_cosim.control import get_law
 from delta_cosim.control.verify import evaluate, surface_rate, verify_law, workspace_states
 
@@ -99,3 +99,24 @@ def test_verify_fails_without_switching_term():
     result = verify_law(get_law("pd-smc"), n=50, gains={"K": 0.0})
     assert result.equivalent_residual < 1e-7  # τc alone is still exact...
     assert not result.passed and result.text().endswith("FAIL")  # ...but SᵀṠ < 0 needs τd
+
+
+def test_sign_switching_can_violate_lyapunov_low_in_the_workspace():
+    """Under τc + K·sign(S), Ṡ = −Kd·M⁻¹·K·sign(S); with M⁻¹ not diagonally dominant (low poses)
+    some S give SᵀṠ > 0 (``law verify pd-smc --z -0.42 -0.37`` finds such states by sampling)."""
+    law = get_law("pd-smc")
+    theta = inverse_kinematics(GEOMETRY, np.array([0.0, 0.0, -0.40]))
+    Minv = np.linalg.inv(NOMINAL.M(theta))
+    signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+    sg, i = min(((sg, i) for sg in signs for i in range(3)), key=lambda c: (np.diag(c[0]) @ Minv @ c[0])[c[1]])
+    assert (np.diag(sg) @ Minv @ sg)[i] < 0  # the orthant where sign(S) pushes S the wrong way
+    S = sg * 1e-3
+    S[i] = sg[i] * 1.0
+    Kp, Kd, K = 375.0, 7.5, 1.0
+    zeros = np.zeros((1, 3))
+    states = type(workspace_states(GEOMETRY, 1, 0))(theta[None], zeros, theta[None] + S[None] / Kp, zeros, zeros,
+                                                    np.zeros((1, 0)))
+    _, S_law, rate = surface_rate(law.function, states, law.gain_vector(), NOMINAL, 1e-3)
+    np.testing.assert_allclose(S_law[0], S, rtol=1e-9)
+    np.testing.assert_allclose(rate[0], -Kd * Minv @ (K * np.sign(S)), rtol=1e-6)
+    assert S @ rate[0] > 0

@@ -21,6 +21,10 @@ def register(subparsers) -> None:
     verify.add_argument("name")
     verify.add_argument("--states", type=int, default=500, help="number of random workspace states (500)")
     verify.add_argument("--seed", type=int, default=0, help="seed of the random states (0)")
+    verify.add_argument("--radius", type=float, default=None, metavar="R",
+                        help="sampling cylinder radius about the base axis, m (0.10)")
+    verify.add_argument("--z", nargs=2, type=float, default=None, metavar=("ZMIN", "ZMAX"),
+                        help="sampling cylinder heights, m (-0.36 -0.24)")
     _gain_option(verify)
     verify.set_defaults(func=_verify)
 
@@ -77,7 +81,13 @@ def _verify(args) -> int:
     if args.states < 1:
         raise LawError(f"--states {args.states} must be at least 1")
     law = get_law(args.name)
-    result = verify_law(law, n=args.states, seed=args.seed, gains=_gains(args))
+    from ..control.verify import RADIUS, Z_RANGE
+
+    radius = RADIUS if args.radius is None else args.radius
+    z_range = Z_RANGE if args.z is None else tuple(sorted(args.z))
+    if not radius >= 0:
+        raise LawError(f"--radius {args.radius} must be a distance >= 0 m")
+    result = verify_law(law, n=args.states, seed=args.seed, gains=_gains(args), radius=radius, z_range=z_range)
     print(result.text())
     return 0 if result.passed else 1
 

@@ -39,25 +39,36 @@ class States:
         return States(*(x + h * r for x, r in zip(self.__dict__.values(), rates.__dict__.values())))
 
 
-def workspace_states(geometry, n: int, state_size: int, seed: int = 0) -> States:
-    """Random reachable states: joint angles from IK of points around the workspace centre.
+#: Default sampling region, m: a cylinder about the base axis holding the scenarios' flowers.
+RADIUS = 0.10
+Z_RANGE = (-0.36, -0.24)
 
-    Points are drawn in a cylinder of radius 0.10 m, z ∈ [−0.36, −0.24] m (Table 1 geometry) and
-    kept when inverse kinematics accepts them; errors ~0.02 rad, speeds ~1 rad/s, reference
-    accelerations ~20 rad/s².
+
+def workspace_states(geometry, n: int, state_size: int, seed: int = 0, radius: float = RADIUS,
+                     z_range: tuple[float, float] = Z_RANGE) -> States:
+    """Random reachable states: joint angles from IK of points in a cylinder about the base axis.
+
+    Points are drawn uniformly in the cylinder (``radius`` m, z in ``z_range`` m) and kept when
+    inverse kinematics accepts them and they are away from singularities; errors ~0.02 rad,
+    speeds ~1 rad/s, reference accelerations ~20 rad/s².
     """
     from ..robot import inverse_kinematics, singularity_measure
 
     rng = np.random.default_rng(seed)
     thetas = []
-    while len(thetas) < n:
-        r, phi, z = 0.10 * np.sqrt(rng.random()), 2 * np.pi * rng.random(), rng.uniform(-0.36, -0.24)
+    for _ in range(200 * n):
+        if len(thetas) == n:
+            break
+        r, phi, z = radius * np.sqrt(rng.random()), 2 * np.pi * rng.random(), rng.uniform(*z_range)
         try:
             theta = inverse_kinematics(geometry, np.array([r * np.cos(phi), r * np.sin(phi), z]))
         except UnreachableError:
             continue
         if singularity_measure(geometry, theta) > 0.05:
             thetas.append(theta)
+    if len(thetas) < n:
+        raise UnreachableError(f"only {len(thetas)} of {200 * n} random points in the cylinder r <= {radius:g} m, "
+                               f"z in [{z_range[0]:g}, {z_range[1]:g}] m are reachable; choose a region inside the workspace")
     theta = np.array(thetas)
     dtheta = rng.normal(0, 1.0, (n, 3))
     return States(theta, dtheta, theta + rng.normal(0, 0.02, (n, 3)), dtheta + rng.normal(0, 0.2, (n, 3)),
@@ -78,6 +89,7 @@ class Verification:
 
     law: str
     n_states: int
+    region: str
     round_trip: float                  # max |compiled − symbolic|
     equivalent_residual: float | None  # max |Ṡ(τc)| / max |Ṡ(0)|, sliding laws only
     lyapunov_max: float | None         # max over states of SᵀṠ under τ = τc + τd (must be < 0)
@@ -91,7 +103,7 @@ class Verification:
         return bool(ok)
 
     def text(self) -> str:
-        lines = [f"law {self.law}: {self.n_states} random workspace states",
+        lines = [f"law {self.law}: {self.n_states} random workspace states in {self.region}",
                  f"  compiled C vs CasADi Function: max |difference| = {self.round_trip:.3g} "
                  f"(tolerance {ROUND_TRIP_TOLERANCE:g})"]
         if self.equivalent_residual is None:
@@ -122,7 +134,8 @@ def surface_rate(function: ca.Function, states: States, gains, nominal_model, dt
     return tau, S, (S_plus - S_minus) / (2 * _STEP)
 
 
-def verify_law(law, n: int = 200, seed: int = 0, nominal_model=None, dt: float = 1e-3, gains=None) -> Verification:
+def verify_law(law, n: int = 200, seed: int = 0, nominal_model=None, dt: float = 1e-3, gains=None,
+               radius: float = RADIUS, z_range: tuple[float, float] = Z_RANGE) -> Verification:
     """Run the checks of the module docstring at ``n`` random workspace states.
 
     Parameters
@@ -136,21 +149,24 @@ def verify_law(law, n: int = 200, seed: int = 0, nominal_model=None, dt: float =
         Sample period passed to the law, s.
     gains : mapping, optional
         Gains overriding the defaults.
+    radius, z_range : float, (float, float)
+        Sampling cylinder about the base axis, m (see :func:`workspace_states`).
     """
     from ..robot import DeltaGeometry, NominalModel
 
     nominal_model = nominal_model or NominalModel(DeltaGeometry.paper())
-    states = workspace_states(nominal_model.geometry, n, law.state_size, seed)
+    states = workspace_states(nominal_model.geometry, n, law.state_size, seed, radius, z_range)
     gains = law.gain_vector(gains)
+    region = f"r <= {radius:g} m, z in [{z_range[0]:g}, {z_range[1]:g}] m"
     nominal = nominal_model.parameter_vector()
     compiled = law.compiled().function
     round_trip = max(float(np.max(np.abs(a - b), initial=0.0)) for a, b in
                      zip(evaluate(compiled, states, gains, nominal, dt), evaluate(law.function, states, gains, nominal, dt)))
     if not law.has_surface:
-        return Verification(law.name, n, round_trip, None, None, 0)
+        return Verification(law.name, n, region, round_trip, None, None, 0)
     _, _, rate_eq = surface_rate(law.equivalent_function, states, gains, nominal_model, dt)
     _, _, rate_free = surface_rate(law.function, states, gains, nominal_model, dt, torque=np.zeros((n, 3)))
     residual = float(np.max(np.abs(rate_eq)) / np.max(np.abs(rate_free)))
     _, S, rate = surface_rate(law.function, states, gains, nominal_model, dt)
     lyapunov = np.einsum("ij,ij->i", S, rate)
-    return Verification(law.name, n, round_trip, residual, float(lyapunov.max()), int(np.sum(lyapunov >= 0)))
+    return Verification(law.name, n, region, round_trip, residual, float(lyapunov.max()), int(np.sum(lyapunov >= 0)))
