@@ -184,7 +184,7 @@ class ControlLaw:
 
     def show(self, c: bool = False) -> str:
         """The inspection text: ports with units, gains, expressions, operation count, generated C."""
-        from .inspect import law_text
+        from .inspection import law_text
 
         return law_text(self, include_c=c)
 

@@ -66,7 +66,7 @@ class PID(ControlLaw):
         return e
 
     def expression_lines(self) -> list[str]:
-        from .inspect import display_symbols, rows
+        from .inspection import display_symbols, rows
 
         e, de, z, g = display_symbols(self)
         return ["torque (no model):", *rows("tau", self._pid(e, de, z, g)),

@@ -86,7 +86,7 @@ class SlidingModeLaw(ControlLaw):
         return self._function(self.c_name + "_eq", tau_c)
 
     def expression_lines(self) -> list[str]:
-        from .inspect import display_symbols, rows
+        from .inspection import display_symbols, rows
 
         e, de, z, g = display_symbols(self)
         d = self.derive(e, de, z, g)
