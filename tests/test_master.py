@@ -1,4 +1,4 @@
-"""The co-simulation master against real plant FMUs: tracking, hold, swapping, incomplete runs."""
+"""The co-simulation master against real plant FMUs: tracking, hold, manipulators, swapping, stops."""
 import json
 
 import numpy as np
@@ -6,24 +6,37 @@ import pytest
 
 from delta_cosim import DeltaGeometry, forward_kinematics
 from delta_cosim.cosim import run, simulate
+from delta_cosim.cosim.manipulators import DisturbanceSchedule, SensorModel
 from delta_cosim.cosim.setup import prepare
+from delta_cosim.fmu_build import ensure_fmu
+from delta_cosim.scenario import Disturbance, Sensors, with_overrides
 
 from cosim_helpers import FOREIGN_PORTS, build_foreign_fmu, scenario_for
 
 
 @pytest.fixture(scope="session")
-def foreign_fmu(tmp_path_factory):
-    return build_foreign_fmu(tmp_path_factory.mktemp("foreign"))
+def lumped_fmu():
+    return ensure_fmu("DeltaRobotLumped")
 
 
 @pytest.fixture(scope="session")
-def foreign(foreign_fmu):
-    return scenario_for(foreign_fmu, FOREIGN_PORTS)
+def rigid_fmu():
+    return ensure_fmu("DeltaRobotRigid")
 
 
 @pytest.fixture(scope="session")
-def foreign_records(foreign):
-    return {c.name: simulate(foreign, c.name) for c in foreign.controllers}
+def foreign(tmp_path_factory):
+    return scenario_for(build_foreign_fmu(tmp_path_factory.mktemp("foreign")), FOREIGN_PORTS)
+
+
+@pytest.fixture(scope="session")
+def lumped(lumped_fmu):
+    return scenario_for(lumped_fmu)
+
+
+@pytest.fixture(scope="session")
+def lumped_records(lumped):
+    return {c.name: simulate(lumped, c.name) for c in lumped.controllers}
 
 
 def reference_scales(scenario):
@@ -36,11 +49,11 @@ def reference_scales(scenario):
     return jerk, eig.min(), eig.max(), prep.grid.h
 
 
-def test_sliding_mode_laws_track_a_nominal_plant(foreign, foreign_records):
-    # The foreign plant integrates exactly the controllers' nominal model, so the equivalent control
-    # is exact and only the zero-order hold disturbs the surface: over one step θ̈d moves by
-    # jerk·h while the plant's θ̈ does not, leaving a mean surface rate Kd·jerk·h/2.
-    jerk, m_min, m_max, h = reference_scales(foreign)
+def test_sliding_mode_laws_track_a_nominal_plant(lumped, lumped_records):
+    # The lumped plant is the controllers' nominal model, so the equivalent control is exact and
+    # only the zero-order hold disturbs the surface: over one step θ̈d moves by jerk·h while the
+    # plant's θ̈ does not, leaving a mean surface rate Kd·jerk·h/2.
+    jerk, m_min, m_max, h = reference_scales(lumped)
     Kp, Kd, K, phi = 375.0, 7.5, 1.0, 1.0
     # PD-ASMC: inside the boundary layer the switching term pulls S back at Kd·K/(φ·M), so
     # |S| ≲ jerk·h·φ·M/(2K), and ė + (Kp/Kd)e = S/Kd gives |e| ≤ |S|/Kp. A factor 3 covers the
@@ -48,21 +61,153 @@ def test_sliding_mode_laws_track_a_nominal_plant(foreign, foreign_records):
     asmc_bound = 3 * jerk * h * phi * m_max / (2 * K * Kp)
     # PD-SMC: K·sign(S) held for a step moves S by up to Kd·K·h/M: the chattering band.
     smc_bound = Kd * K * h / (m_min * Kp)
-    asmc, smc = foreign_records["PD-ASMC"], foreign_records["PD-SMC"]
+    asmc, smc = lumped_records["PD-ASMC"], lumped_records["PD-SMC"]
     assert asmc.complete and smc.complete
     assert np.abs(asmc.e).max() < asmc_bound
     assert np.abs(smc.e).max() < smc_bound
     assert asmc_bound < 1e-5 and smc_bound < 1e-2  # the bounds themselves are small on this path
 
 
-def test_record_grid_signals_and_platform_position(foreign, foreign_records):
-    rec = foreign_records["PD-ASMC"]
+def test_record_grid_signals_and_initial_state(lumped, lumped_records):
+    rec = lumped_records["PD-ASMC"]
     n = len(rec.t)
     assert n == 301 and np.array_equal(rec.t, np.arange(n) * 0.001)  # t = n·h, not accumulated
     np.testing.assert_array_equal(rec.e, rec.theta_d - rec.theta)
     np.testing.assert_array_equal(rec.de, rec.dtheta_d - rec.dtheta)
-    # The plant starts at θd(0) with the quintic's zero velocity.
-    np.testing.assert_allclose(rec.theta[0], rec.theta_d[0], atol=1e-12)
-    # This plant has no platform output: p is forward kinematics of the recorded joints.
-    np.testing.assert_allclose(rec.p, forward_kinematics(DeltaGeometry.paper(), rec.theta), atol=1e-12)
-    assert not foreign_records["PID"].has_surface and np.all(foreign_records["PID"].S == 0)
+    np.testing.assert_allclose(rec.theta[0], rec.theta_d[0], atol=1e-12)  # starts at θd(0)
+    # The lumped FMU outputs p itself: it must be forward kinematics of its joints.
+    np.testing.assert_allclose(rec.p, forward_kinematics(DeltaGeometry.paper(), rec.theta), atol=1e-9)
+    assert not lumped_records["PID"].has_surface and np.all(lumped_records["PID"].S == 0)
+    offset = with_overrides(lumped, {"plant.initial_offset": [0.01, -0.02, 0.0], "simulation.duration": 0.01})
+    start = simulate(offset, "PID")
+    np.testing.assert_allclose(start.theta[0], start.theta_d[0] + [0.01, -0.02, 0.0], atol=1e-12)
+
+
+def test_three_plants_swap(lumped, lumped_records, foreign, rigid_fmu):
+    # Foreign FMU (pythonfmu, own names, no position output) and the lumped FMU (Modelica → C) are
+    # independent implementations of PHYSICS.md §3: under the same controller they must agree.
+    alien = simulate(foreign, "PD-ASMC")
+    ours = lumped_records["PD-ASMC"]
+    prep = prepare(foreign)
+    prep.close()
+    assert alien.complete and prep.refs.position is None  # so p below is forward kinematics
+    np.testing.assert_allclose(alien.theta, ours.theta, atol=1e-8)
+    np.testing.assert_allclose(alien.p, ours.p, atol=1e-8)  # FK of θ against the FMU's own p output
+    # The rigid multibody plant behind the same YAML, swapped in as with --plant.
+    rigid = simulate(lumped, "PD-ASMC", plant=rigid_fmu)
+    assert rigid.complete and np.abs(rigid.e).max() < 1e-4
+    assert np.abs(rigid.theta - ours.theta).max() > 1e-9  # a different plant, not the same numbers
+    # Its platform output satisfies the loop-closure constraints with the joint angles.
+    np.testing.assert_allclose(rigid.p, forward_kinematics(DeltaGeometry.paper(), rigid.theta), atol=1e-7)
+
+
+def test_torque_is_held_between_controller_updates(lumped):
+    held = simulate(with_overrides(lumped, {"simulation.controller_period": 0.004, "simulation.duration": 0.1}),
+                    "PD-SMC")
+    tau = held.tau[:100].reshape(25, 4, 3)
+    assert np.all(tau == tau[:, :1, :])                    # zero-order hold over the 4 steps
+    assert np.all(np.any(tau[1:, 0] != tau[:-1, 0], axis=1))  # and a new value at every update
+
+
+def test_disturbance_pulse_acts_from_its_start(lumped, lumped_records):
+    pulse = with_overrides(lumped, {"disturbances": [{"time": 0.1, "joint": 2, "value": 0.5, "duration": 0.05}]})
+    hit, calm = simulate(pulse, "PD-ASMC"), lumped_records["PD-ASMC"]
+    n0 = 100
+    np.testing.assert_array_equal(hit.theta[:n0 + 1], calm.theta[:n0 + 1])  # causal: nothing before t0
+    assert np.abs(hit.e[n0 + 5:150, 1]).max() > 10 * np.abs(calm.e[n0 + 5:150, 1]).max()
+    table = hit.extra["disturbance"]
+    assert table[:, 1].sum() * 0.001 == pytest.approx(0.5 * 0.05) and not table[:, [0, 2]].any()
+
+
+def test_disturbance_schedule_and_sensor_model():
+    sched = DisturbanceSchedule([Disturbance(time=0.01, joint=1, value=2.0, duration=0.005),
+                                 Disturbance(time=0.012, joint=1, value=1.0, duration=0.1)], 20, 0.001)
+    assert sched.torque[10:12, 0].tolist() == [2.0, 2.0] and sched.torque[12:15, 0].tolist() == [3.0] * 3
+    assert sched.torque[15:, 0].tolist() == [1.0] * 6 and np.flatnonzero(sched.edges).tolist() == [10, 12, 15]
+    counts = 4096
+    sensors = SensorModel(Sensors(encoder_counts_per_rev=counts, noise_std=1e-3, velocity_noise_std=2e-2, seed=7),
+                          20000)
+    q = 2 * np.pi / counts
+    theta, omega = np.array([0.3, -0.2001, 0.05]), np.array([1.0, 0.0, -1.0])
+    out_t, out_w = np.empty(3), np.empty(3)
+    samples = []
+    for k in range(20000):
+        sensors.measure(k, theta, omega, out_t, out_w)
+        samples.append(np.concatenate([out_t, out_w]))
+    samples = np.array(samples)
+    quantized = np.round(theta / q) * q
+    assert np.all(np.abs(quantized - theta) <= q / 2)
+    np.testing.assert_allclose(samples[:, :3].mean(axis=0), quantized, atol=5e-5)  # 5σ/√N
+    np.testing.assert_allclose(samples[:, :3].std(axis=0), 1e-3, rtol=0.03)
+    np.testing.assert_allclose(samples[:, 3:].std(axis=0), 2e-2, rtol=0.03)
+    again = SensorModel(Sensors(encoder_counts_per_rev=counts, noise_std=1e-3, velocity_noise_std=2e-2, seed=7), 5)
+    assert np.array_equal(again.theta_noise, sensors.theta_noise[:5])  # the seed fixes the noise
+    clean = SensorModel(Sensors(encoder_counts_per_rev=counts), 1)
+    clean.measure(0, theta, omega, out_t, out_w)
+    np.testing.assert_allclose(out_t / q, np.round(theta / q), atol=1e-9)  # integer counts
+    assert np.array_equal(out_w, omega)
+
+
+def test_noisy_sensors_degrade_tracking_reproducibly(lumped, lumped_records):
+    noisy = with_overrides(lumped, {"sensors": {"noise_std": 1e-4, "seed": 3}})
+    a, b = simulate(noisy, "PD-ASMC"), simulate(noisy, "PD-ASMC")
+    assert np.array_equal(a.tau, b.tau)
+    assert np.abs(a.e).max() > 3 * np.abs(lumped_records["PD-ASMC"].e).max()
+    assert np.abs(a.e).max() < 1e-3
+
+
+def test_unmodelled_payload_hurts_and_a_known_one_does_not(lumped):
+    heavy = {"plant.parameters.payload": 0.3, "simulation.duration": 0.2}
+    unknown = simulate(with_overrides(lumped, heavy), "PD-ASMC")
+    known = simulate(with_overrides(lumped, {**heavy, "nominal.payload": 0.3}), "PD-ASMC")
+    assert np.abs(unknown.e).max() > 10 * np.abs(known.e).max()
+
+
+def test_divergence_keeps_the_record_and_marks_it_incomplete(lumped, tmp_path):
+    # 1000 N·m on a 0.005 kg·m² arm: the joint leaves its range within a few milliseconds.
+    kick = with_overrides(lumped, {"disturbances": [{"time": 0.05, "joint": 1, "value": 1000.0, "duration": 0.2}]})
+    result = run(kick, out_dir=tmp_path, controllers=["PID", "PD-ASMC"])
+    pid, asmc = result.records
+    for rec in (pid, asmc):
+        assert rec.status == "incomplete" and "controller" in rec.message
+        assert 50 < len(rec.t) < 301  # stopped after the kick, kept what came before
+        assert "diverged at t = " in rec.message or "fmi2DoStep" in rec.message
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "incomplete" and summary["metadata"]["status"] == "incomplete"
+    rows = (tmp_path / "PID.csv").read_text().strip().splitlines()
+    assert len(rows) == len(pid.t) + 1
+
+
+def test_ctrl_c_stops_the_run_and_keeps_the_record(lumped, tmp_path):
+    class InterruptingBar:
+        def __init__(self, total, description):
+            self.done, self.fired = 0, False
+
+        def update(self, k):
+            self.done += k
+            if self.done >= 150 and not self.fired:  # one Ctrl-C, as a user would press it
+                self.fired = True
+                raise KeyboardInterrupt
+
+        def close(self):
+            pass
+
+    result = run(lumped, out_dir=tmp_path, progress=InterruptingBar)
+    assert result.interrupted and len(result.records) == 1  # the other controllers did not start
+    rec = result.records[0]
+    assert rec.status == "incomplete" and "Ctrl-C" in rec.message and 150 <= len(rec.t) < 301
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "incomplete"
+    with pytest.raises(KeyboardInterrupt):
+        simulate(lumped, "PID", progress=InterruptingBar)
+
+
+def test_same_scenario_twice_gives_the_same_summary(lumped, tmp_path):
+    def summary(folder):
+        run(lumped, out_dir=folder)
+        doc = json.loads((folder / "summary.json").read_text())
+        assert doc["metadata"].pop("wall_time_s") > 0
+        return doc
+
+    first, second = summary(tmp_path / "a"), summary(tmp_path / "b")
+    assert first == second and first["status"] == "complete"
+    assert set(first["controllers"]) == {"PID", "PD-SMC", "PD-ASMC"}

@@ -39,26 +39,29 @@ class ControllerStage:
         self._theta, self._omega = y[0:3], y[3:6]  # views, bound once
         self._in = (kernel.theta, kernel.dtheta, kernel.theta_d, kernel.dtheta_d, kernel.ddtheta_d)
         self._state, self._state_next = kernel.state, kernel.state_next
-        self._ref = (np.ascontiguousarray(reference.theta), np.ascontiguousarray(reference.dtheta),
-                     np.ascontiguousarray(reference.ddtheta))
+        self._theta_d = np.ascontiguousarray(reference.theta)
+        self._dtheta_d = np.ascontiguousarray(reference.dtheta)
+        self._ddtheta_d = np.ascontiguousarray(reference.ddtheta)
+        self._stateful = kernel.state.size > 0
 
     def update(self, k: int, n: int) -> None:
         """Controller update ``k`` at step ``n``: measure, set the references, run the law, advance its state."""
         theta, dtheta, theta_d, dtheta_d, ddtheta_d = self._in
         if self.sensors is None:
-            np.copyto(theta, self._theta)
-            np.copyto(dtheta, self._omega)
+            theta[:] = self._theta  # slice assignment: the cheapest copy of 3 floats numpy offers
+            dtheta[:] = self._omega
         else:
             self.sensors.measure(k, self._theta, self._omega, theta, dtheta)
-        np.copyto(theta_d, self._ref[0][n])
-        np.copyto(dtheta_d, self._ref[1][n])
-        np.copyto(ddtheta_d, self._ref[2][n])
+        theta_d[:] = self._theta_d[n]
+        dtheta_d[:] = self._dtheta_d[n]
+        ddtheta_d[:] = self._ddtheta_d[n]
         self.kernel()
-        np.copyto(self._state, self._state_next)  # the law is stateless: the run holds its state
+        if self._stateful:
+            self._state[:] = self._state_next  # the law is stateless: the run holds its state
 
 
-def step_loop(plant, controller: ControllerStage, disturbance: DisturbanceSchedule, limits: LimitCheck,
-              observers: tuple, grid: Grid) -> None:
+def step_loop(plant, controller: ControllerStage, disturbance: DisturbanceSchedule, observers: tuple,
+              grid: Grid) -> None:
     """Run the grid: the whole master algorithm. Raises on plant failure or divergence."""
     h, ratio, last = grid.h, grid.ratio, grid.n_steps
     torque, edges, u = disturbance.torque, disturbance.edges, plant.u
@@ -66,12 +69,11 @@ def step_loop(plant, controller: ControllerStage, disturbance: DisturbanceSchedu
         plant.read()                                     # y(t_n), t_n = n·h (never accumulated)
         update = n % ratio == 0
         if update:
-            limits.check(n, plant.y)                     # divergence stops the run, record kept
             controller.update(n // ratio, n)             # sensors → law → τ, held until the next update
         if update or edges[n]:
             np.add(controller.tau, torque[n], out=u)     # plant input = τ + disturbance pulses
             plant.write()
-        for observe in observers:                        # recorder, progress
+        for observe in observers:                        # recorder, limit check, progress
             observe(n)
         if n < last:
             plant.step(n * h, h)                         # FMU: [t_n, t_n + h]
@@ -95,10 +97,11 @@ def run_controller(prep: Prepared, index: int, progress=None) -> RunRecord:
         stage = ControllerStage(kernel, prep.reference, sensors, plant.y)
         recorder = Recorder(grid.n_steps + 1, plant.y, stage.tau, stage.S)
         bar = Progress(progress(grid.n_steps, ctl.name), grid.n_steps) if progress else None
-        observers = (recorder.observe,) + ((bar.observe,) if bar else ())
+        limits = LimitCheck(scenario.simulation.limits, recorder, grid.h)
+        observers = (recorder.observe, limits.observe) + ((bar.observe,) if bar else ())
         try:
-            step_loop(plant, stage, disturbance, LimitCheck(scenario.simulation.limits, plant.y.size, grid.h),
-                      observers, grid)
+            step_loop(plant, stage, disturbance, observers, grid)
+            limits.check()  # the rows after the last block
         except DeltaCosimError as exc:
             status, message = "incomplete", f"controller {ctl.name}: {exc}"
         except KeyboardInterrupt:

@@ -30,6 +30,7 @@ class Recorder:
 
     def observe(self, n: int) -> None:
         """Store step ``n``."""
+        # Slice assignment: about half the cost of np.copyto for rows this short.
         self.y[n] = self._y_live
         self.tau[n] = self._tau_live
         self.S[n] = self._S_live
@@ -39,33 +40,49 @@ class Recorder:
 class LimitCheck:
     """Stops the run when |θ| or |θ̇| exceeds its limit or any output is not finite.
 
+    It checks the recorder's rows in blocks (vectorised, every ``block`` steps and at the end)
+    rather than every step, which keeps it off the per-step cost; the message still names the first
+    step out of bounds, and the record is cut just after it.
+
     Parameters
     ----------
     limits : delta_cosim.scenario.schema.Limits
         θ limit (rad) and θ̇ limit (rad/s).
-    n_outputs : int
-        Size of the plant output vector (6, or 9 with platform position).
+    recorder : Recorder
+        Whose rows are checked.
     h : float
         Communication step, s, to name the time in the message.
+    block : int
+        Steps between checks.
     """
 
-    def __init__(self, limits, n_outputs: int, h: float):
+    def __init__(self, limits, recorder: Recorder, h: float, block: int = 64):
+        n_outputs = recorder.y.shape[1]
         self._bound = np.full(n_outputs, np.inf)  # inf: only finiteness is checked (positions)
         self._bound[:3], self._bound[3:6] = limits.theta, limits.omega
-        self._abs = np.empty(n_outputs)
-        self._ok = np.empty(n_outputs, dtype=bool)
-        self._h = h
+        self._recorder, self._h, self.block, self._checked = recorder, h, block, 0
 
-    def check(self, n: int, y: np.ndarray) -> None:
-        """Raise :class:`DivergenceError` if ``y`` at step ``n`` is out of bounds (NaN included)."""
-        np.abs(y, out=self._abs)
-        np.less_equal(self._abs, self._bound, out=self._ok)  # False for NaN, so NaN fails too
-        if not self._ok.all():
-            i = int(np.argmin(self._ok))
-            signal = ("theta", "omega", "p")[min(i // 3, 2)]
-            limit = f" exceeds the limit {self._bound[i]:g}" if np.isfinite(self._bound[i]) else " is not finite"
-            raise DivergenceError(f"the plant diverged at t = {n * self._h:.6g} s: |{signal}[{i % 3 + 1}]| ="
-                                  f" {self._abs[i]:.4g}{limit} (simulation.limits)")
+    def check(self) -> None:
+        """Check the rows recorded since the last call; raise :class:`DivergenceError` on a bad one."""
+        rec = self._recorder
+        rows = np.abs(rec.y[self._checked:rec.count])
+        ok = np.all(rows <= self._bound, axis=1)  # False for NaN, so NaN fails too
+        if ok.all():
+            self._checked = rec.count
+            return
+        n = self._checked + int(np.argmin(ok))
+        i = int(np.argmin(rows[n - self._checked] <= self._bound))
+        rec.count = n + 1
+        value, bound = abs(rec.y[n, i]), self._bound[i]
+        signal = ("theta", "omega", "p")[min(i // 3, 2)]
+        limit = f" exceeds the limit {bound:g}" if np.isfinite(bound) else " is not finite"
+        raise DivergenceError(f"the plant diverged at t = {n * self._h:.6g} s: |{signal}[{i % 3 + 1}]| ="
+                              f" {value:.4g}{limit} (simulation.limits)")
+
+    def observe(self, n: int) -> None:
+        """Check every ``block`` steps."""
+        if n % self.block == 0:
+            self.check()
 
 
 class Progress:

@@ -219,21 +219,22 @@ class PlantInstance:
     def _bind(self, refs: PortRefs) -> None:
         # Fresh prototypes (not fmpy's wrappers, which check and log every call) on the loaded library.
         lib = self._slave.dll
-        vr_p, real_p = ctypes.POINTER(ctypes.c_uint), ctypes.POINTER(ctypes.c_double)
-        proto = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, vr_p, ctypes.c_size_t, real_p)
-        self._get_real = proto(("fmi2GetReal", lib))
-        self._set_real = proto(("fmi2SetReal", lib))
-        self._do_step = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
-                                         ctypes.c_int)(("fmi2DoStep", lib))
-        self._c = ctypes.c_void_p(self._slave.component)
+        # Pointers travel as plain integer addresses (c_void_p argtypes): ctypes converts an int much
+        # faster than an array object, and the arrays below never move.
+        ptr = ctypes.c_void_p
+        exchange = ctypes.CFUNCTYPE(ctypes.c_int, ptr, ptr, ctypes.c_size_t, ptr)
+        self._get_real = exchange(("fmi2GetReal", lib))
+        self._set_real = exchange(("fmi2SetReal", lib))
+        self._do_step = ctypes.CFUNCTYPE(ctypes.c_int, ptr, ctypes.c_double, ctypes.c_double, ctypes.c_int)(
+            ("fmi2DoStep", lib))
+        self._c = self._slave.component if isinstance(self._slave.component, int) else self._slave.component.value
         outputs = refs.theta.refs + refs.omega.refs + (refs.position.refs if refs.position else ())
-        self._vr_out = (ctypes.c_uint * len(outputs))(*outputs)
         self._n_out = len(outputs)
-        self._y = (ctypes.c_double * len(outputs))()
-        self._vr_in = (ctypes.c_uint * 3)(*refs.torque.refs)
-        self._u = (ctypes.c_double * 3)()
-        self.y = np.ctypeslib.as_array(self._y)
-        self.u = np.ctypeslib.as_array(self._u)
+        self._buffers = ((ctypes.c_uint * len(outputs))(*outputs), (ctypes.c_double * len(outputs))(),
+                         (ctypes.c_uint * 3)(*refs.torque.refs), (ctypes.c_double * 3)())  # kept alive here
+        self._vr_out, self._y, self._vr_in, self._u = (ctypes.addressof(b) for b in self._buffers)
+        self.y = np.ctypeslib.as_array(self._buffers[1])
+        self.u = np.ctypeslib.as_array(self._buffers[3])
         self.has_position = refs.position is not None
         self.refs = refs
 
