@@ -148,3 +148,22 @@ def test_kernel_call_allocates_nothing():
     # arrays or argument objects per call. (A plain Function call with numpy arguments allocates
     # DM objects of several hundred bytes each time.)
     assert peak - start < 512  # the loop itself (range iterator, frame) accounts for ~100 B
+
+
+def test_law_kernel_without_compiler_gives_the_same_torques(tmp_path, monkeypatch):
+    from delta_cosim.control.laws import PDASMC
+
+    compiled_kernel = get_law("pd-asmc").compile()
+    monkeypatch.setenv("DELTA_COSIM_CACHE", str(tmp_path))
+    monkeypatch.setenv("CC", "no-such-compiler-delta-cosim")
+    monkeypatch.setattr(codegen, "_warned_fallback", False)
+    with pytest.warns(CompilerMissingWarning, match="CasADi Functions"):
+        fallback_kernel = PDASMC().compile()  # a fresh law object: nothing cached in this process
+    assert fallback_kernel.library_path is None and fallback_kernel.c_path.exists()
+    states = workspace_states(GEOMETRY, 5, 0, seed=8)
+    for k in range(5):
+        for kernel in (compiled_kernel, fallback_kernel):
+            _load(kernel, states, k)
+            kernel()
+        np.testing.assert_allclose(fallback_kernel.tau, compiled_kernel.tau, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(fallback_kernel.S, compiled_kernel.S, rtol=0, atol=1e-12)
