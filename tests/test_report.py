@@ -100,6 +100,9 @@ def test_incomplete_run_is_flagged(tmp_path):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["status"] == "incomplete" and not summary["controllers"]["PID"]["complete"]
     assert "interrupted (Ctrl-C)" in (tmp_path / "summary.md").read_text()
+    # Ctrl-C before the last controller ran: every record is complete, the run is not.
+    write_run(tmp_path, records()[:2], {"status": "incomplete"}, None, figures=False)
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "incomplete"
 
 
 def test_summary_table_lists_every_controller_and_value():
@@ -119,3 +122,17 @@ def test_roles_colours_and_ranking():
     assert ranking_holds({"pd-asmc": 1, "pd-smc": 2, "pid": 3}) is True
     assert ranking_holds({"pd-asmc": 2, "pd-smc": 1, "pid": 3}) is False
     assert ranking_holds({"pd-asmc": 1, "pid": 3}) is None
+
+
+def test_envelope_keeps_every_extreme_of_a_dense_signal():
+    from delta_cosim.report.figures import envelope
+
+    t = np.arange(10_001) * 1e-3
+    y = np.sin(2 * np.pi * t) + 0.5 * (-1.0) ** np.arange(t.size)  # a sine plus step-by-step switching
+    te, ye = envelope(t, y, buckets=1000)
+    assert te.size == ye.size == 2000 and ye.max() == y.max() and ye.min() == y.min()
+    assert np.all(np.diff(te) >= 0)  # still a function of time
+    # every bucket's band spans the ±0.5 switching, so the chattering stays visible
+    assert np.all(ye[1::2] - ye[0::2] >= 1.0 - 0.02)
+    short = y[:100]
+    assert envelope(t[:100], short)[1] is short  # short signals are drawn as they are

@@ -10,6 +10,9 @@ from pathlib import Path
 import numpy as np
 
 JOINT_LABELS = ("joint 1", "joint 2", "joint 3")
+
+#: Time-series plots keep at most this many min/max pairs per line, about one per pixel column.
+ENVELOPE_BUCKETS = 1000
 AXIS_LABELS = ("X", "Y", "Z")
 
 
@@ -31,12 +34,29 @@ def save(fig, out_dir: Path, stem: str, formats) -> list[Path]:
     return paths
 
 
+def envelope(t: np.ndarray, y: np.ndarray, buckets: int = ENVELOPE_BUCKETS) -> tuple[np.ndarray, np.ndarray]:
+    """Min and max of ``y`` per time bucket, interleaved: what a screen shows of a dense signal.
+
+    A chattering torque switches every step; drawn point by point it costs Agg seconds per figure
+    for the same pixels. Signals of up to ``2·buckets`` samples are returned unchanged.
+    """
+    if len(t) <= 2 * buckets:
+        return t, y
+    edges = np.linspace(0, len(t), buckets + 1).astype(int)
+    lo, hi = np.minimum.reduceat(y, edges[:-1]), np.maximum.reduceat(y, edges[:-1])
+    mid = 0.5 * (t[edges[:-1]] + t[edges[1:] - 1])
+    return np.repeat(mid, 2), np.column_stack([lo, hi]).ravel()
+
+
 def _per_channel(records, colours, signal: str, scale: float, ylabel: str, labels, title: str):
     """One axes per channel (joint or axis), every controller on each axes."""
     fig, axes = _figure(3, 1, sharex=True)
     for j, ax in enumerate(axes):
-        for rec in records:
-            ax.plot(rec.t, scale * signal(rec)[:, j], color=colours[rec.controller], lw=1.0, label=rec.controller)
+        ys = [scale * signal(rec)[:, j] for rec in records]
+        # The most chattering signal is drawn lowest, so its band does not hide the smooth ones.
+        rank = np.argsort(np.argsort([-np.nansum(np.abs(np.diff(y))) for y in ys]))
+        for rec, y, z in zip(records, ys, rank):
+            ax.plot(*envelope(rec.t, y), color=colours[rec.controller], lw=1.0, label=rec.controller, zorder=2 + z)
         ax.set_ylabel(f"{labels[j]}\n{ylabel}")
         ax.grid(True, alpha=0.3)
     axes[0].set_title(title)

@@ -9,9 +9,15 @@ from typing import Any
 from . import paper
 
 
-def run_status(metrics_by_controller: dict[str, dict]) -> str:
-    """``"complete"`` when every controller's run completed, else ``"incomplete"``."""
-    return "complete" if all(m["complete"] for m in metrics_by_controller.values()) else "incomplete"
+def run_status(metrics_by_controller: dict[str, dict], metadata: dict | None = None) -> str:
+    """``"complete"`` when every controller's run completed, else ``"incomplete"``.
+
+    A run the caller marks incomplete in ``metadata["status"]`` (e.g. Ctrl-C before the last
+    controller started) stays incomplete even if every record it has is complete.
+    """
+    records_complete = all(m["complete"] for m in metrics_by_controller.values())
+    said = (metadata or {}).get("status", "complete")
+    return "complete" if records_complete and said == "complete" else "incomplete"
 
 
 def _clean(value: Any) -> Any:
@@ -33,7 +39,7 @@ def write_summary_json(path: Path, metrics_by_controller: dict[str, dict], metad
     apart from whatever wall time the caller puts in ``metadata``.
     """
     document = {
-        "status": run_status(metrics_by_controller),
+        "status": run_status(metrics_by_controller, metadata),
         "metadata": metadata,
         "scenario": scenario,
         "controllers": metrics_by_controller,
@@ -93,7 +99,7 @@ def markdown_table(header: list[str], rows: list[list[str]]) -> str:
 def write_summary_md(path: Path, metrics_by_controller: dict[str, dict], metadata: dict,
                      scenario: dict | None) -> Path:
     """Write ``summary.md``: controllers side by side, then the paper's claims next to ours."""
-    status = run_status(metrics_by_controller)
+    status = run_status(metrics_by_controller, metadata)
     title = metadata.get("scenario_name") or (scenario or {}).get("name") or "run"
     parts = [f"# Summary: {title}", "", f"Status: **{status}**."]
     for name, m in metrics_by_controller.items():
