@@ -16,3 +16,15 @@ def lumped_fmu():
     from delta_cosim.fmu_build import ensure_fmu
 
     return ensure_fmu("DeltaRobotLumped")
+
+
+@pytest.fixture(scope="session")
+def foreign_fmu(tmp_path_factory):
+    """A plant FMU not built by us (pythonfmu, ``tests/fixtures/ForeignDelta.py``), with its own port names."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).with_name("fixtures")))
+    from foreign_fmu import build_foreign_fmu
+
+    return build_foreign_fmu(tmp_path_factory.mktemp("foreign"))

@@ -26,6 +26,8 @@ GLUE_DIR = ROOT / "fmu"
 BUILD_DIR = GLUE_DIR / "build"
 #: The shared hand-written glue copied into every FMU's sources/.
 GLUE_FILES = ["fmi2Functions.c", "solver.c", "solver.h", "model.h"]
+#: The modules whose code shapes the FMU (part of the content hash; the driver in slave.py is not).
+BUILD_MODULES = ["frontend.py", "explicit.py", "codegen.py", "description.py", "builder.py"]
 
 
 class FmuBuildError(DeltaCosimError):
@@ -38,7 +40,7 @@ def content_guid(model_files: list[Path]) -> str:
     import pymoca
 
     digest = hashlib.sha256(f"casadi {casadi.__version__} pymoca {pymoca.__version__}".encode())
-    builder_files = sorted(Path(__file__).parent.glob("*.py"))
+    builder_files = [Path(__file__).parent / name for name in BUILD_MODULES]
     for path in [*model_files, *(GLUE_DIR / f for f in GLUE_FILES), *builder_files]:
         digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     h = digest.hexdigest()

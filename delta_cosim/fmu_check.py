@@ -1,0 +1,207 @@
+"""``fmu check``: can this FMU (ours or anyone's) serve as the plant?
+
+Four checks, each giving a one-line verdict: the XML is valid (fmpy), the binary exports every
+function FMI 2.0 requires for the interfaces it declares, the ports a scenario maps exist with the
+right causality, and a short Co-Simulation smoke run succeeds with finite outputs.
+"""
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import DeltaCosimError
+
+#: Functions every FMI 2.0 binary exports, and those per interface (FMI 2.0 spec, 2.1, 3.2, 4.2).
+FMI2_COMMON = (
+    "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate", "fmi2FreeInstance",
+    "fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode", "fmi2Terminate",
+    "fmi2Reset", "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString", "fmi2SetReal",
+    "fmi2SetInteger", "fmi2SetBoolean", "fmi2SetString", "fmi2GetFMUstate", "fmi2SetFMUstate",
+    "fmi2FreeFMUstate", "fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate",
+    "fmi2GetDirectionalDerivative")
+FMI2_CS = (
+    "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives", "fmi2DoStep", "fmi2CancelStep",
+    "fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus", "fmi2GetBooleanStatus", "fmi2GetStringStatus")
+FMI2_ME = (
+    "fmi2EnterEventMode", "fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode", "fmi2CompletedIntegratorStep",
+    "fmi2SetTime", "fmi2SetContinuousStates", "fmi2GetDerivatives", "fmi2GetEventIndicators",
+    "fmi2GetContinuousStates", "fmi2GetNominalsOfContinuousStates")
+
+#: Causality each port role needs, and this project's default variable names (scenario ``plant.ports``).
+PORT_CAUSALITY = {"torque": "input", "theta": "output", "omega": "output", "position": "output", "start": "parameter"}
+DEFAULT_PORTS = {
+    "torque": ("tau[1]", "tau[2]", "tau[3]"),
+    "theta": ("theta[1]", "theta[2]", "theta[3]"),
+    "omega": ("omega[1]", "omega[2]", "omega[3]"),
+    "start": ("theta0[1]", "theta0[2]", "theta0[3]"),
+}
+
+
+class FmuCheckError(DeltaCosimError):
+    """The FMU file or the port map cannot be read at all."""
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Outcome of one check: its name, whether it passed, and one line saying why."""
+
+    check: str
+    ok: bool
+    message: str
+
+    def __str__(self) -> str:
+        return f"{'PASS' if self.ok else 'FAIL'} {self.check}: {self.message}"
+
+
+def required_functions(md) -> list[str]:
+    """The FMI 2.0 functions a binary must export for the interfaces its model description declares."""
+    names = list(FMI2_COMMON)
+    if md.coSimulation is not None:
+        names += FMI2_CS
+    if md.modelExchange is not None:
+        names += FMI2_ME
+    return names
+
+
+def missing_exports(library: Path, names) -> list[str]:
+    """Names among ``names`` that the shared library does not export."""
+    lib = ctypes.CDLL(str(library))
+    return [n for n in names if not hasattr(lib, n)]
+
+
+def load_port_map(path: Path | str | None) -> dict[str, tuple[str, ...]]:
+    """Port roles → variable names: the defaults, updated from a YAML file.
+
+    The file is either a scenario (its ``plant.ports`` section is used) or a mapping of roles
+    (``torque``, ``theta``, ``omega``, ``position``, ``start``) to lists of three variable names.
+    ``position: auto`` or ``null`` is not checked (the master falls back to forward kinematics).
+    """
+    ports = dict(DEFAULT_PORTS)
+    if path is None:
+        return ports
+    import yaml
+
+    try:
+        data = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise FmuCheckError(f"{path}: cannot read the port map: {' '.join(str(exc).split())}") from None
+    if isinstance(data, dict) and isinstance(data.get("plant"), dict):
+        data = data["plant"].get("ports") or {}
+    if not isinstance(data, dict):
+        raise FmuCheckError(f"{path}: the port map must be a mapping of roles to variable names")
+    for role, names in data.items():
+        if role not in PORT_CAUSALITY:
+            raise FmuCheckError(f"{path}: unknown port role {role!r}; use one of {', '.join(PORT_CAUSALITY)}")
+        if names in (None, "auto"):
+            ports.pop(role, None)
+            continue
+        if not (isinstance(names, (list, tuple)) and len(names) == 3 and all(isinstance(n, str) for n in names)):
+            raise FmuCheckError(f"{path}: port {role!r} needs a list of three variable names")
+        ports[role] = tuple(names)
+    return ports
+
+
+def check_xml(fmu: Path) -> Verdict:
+    from fmpy.validation import validate_fmu
+
+    problems = validate_fmu(str(fmu))
+    if problems:
+        return Verdict("xml", False, f"{len(problems)} problem(s), first: {' '.join(str(problems[0]).split())}")
+    return Verdict("xml", True, "fmpy validation found no problems")
+
+
+def check_exports(md, unzipdir: Path) -> Verdict:
+    from fmpy import platform, sharedLibraryExtension
+
+    found = []
+    for iface in (md.coSimulation, md.modelExchange):
+        if iface is None:
+            continue
+        library = Path(unzipdir) / "binaries" / platform / (iface.modelIdentifier + sharedLibraryExtension)
+        if not library.is_file():
+            return Verdict("exports", False, f"no binary for this platform: {library.relative_to(unzipdir)}")
+        try:
+            missing = missing_exports(library, required_functions(md))
+        except OSError as exc:
+            return Verdict("exports", False, f"cannot load {library.name}: {' '.join(str(exc).split())}")
+        if missing:
+            return Verdict("exports", False, f"{library.name} lacks {len(missing)} required function(s): "
+                                             f"{', '.join(missing)}")
+        found.append(library.name)
+    n = len(required_functions(md))
+    return Verdict("exports", True, f"{', '.join(sorted(set(found)))} exports all {n} required FMI 2.0 functions")
+
+
+def check_ports(md, ports: dict[str, tuple[str, ...]]) -> Verdict:
+    variables = {v.name: v for v in md.modelVariables}
+    problems = []
+    for role, names in ports.items():
+        for name in names:
+            var = variables.get(name)
+            want = PORT_CAUSALITY[role]
+            if var is None:
+                problems.append(f"{role}: {name!r} not found")
+            elif var.causality != want or var.type != "Real":
+                problems.append(f"{role}: {name!r} is a {var.type} {var.causality}, need a Real {want}")
+    if problems:
+        return Verdict("ports", False, "; ".join(problems))
+    return Verdict("ports", True, f"{sum(map(len, ports.values()))} mapped variables exist with the right "
+                                  f"causality ({', '.join(ports)})")
+
+
+def check_smoke(fmu: Path, md, ports: dict[str, tuple[str, ...]], steps: int = 10, h: float = 1e-3) -> Verdict:
+    from .fmu_build.slave import FmuInstance
+
+    if md.coSimulation is None:
+        return Verdict("smoke", False, "the FMU has no Co-Simulation interface, which the master needs")
+    messages = []
+    try:
+        inst = FmuInstance(fmu, logger=lambda status, category, message: messages.append(message))
+        outputs = [n for role in ("theta", "omega", "position") for n in ports.get(role, ())]
+        try:
+            for _ in range(steps):
+                inst.step(h)
+            values = inst.get(*outputs) if outputs else np.zeros(0)
+        finally:
+            inst.close()
+    except Exception as exc:  # any failure of a foreign binary is a verdict, not a crash
+        detail = messages[-1] if messages else " ".join(str(exc).split())
+        return Verdict("smoke", False, f"{type(exc).__name__}: {detail}")
+    if not np.all(np.isfinite(values)):
+        return Verdict("smoke", False, f"non-finite outputs after {steps} steps of {h} s")
+    return Verdict("smoke", True, f"{steps} steps of {h} s with zero torque, outputs finite")
+
+
+def check_fmu(fmu: Path | str, ports: dict[str, tuple[str, ...]] | None = None) -> list[Verdict]:
+    """Run every check on ``fmu``; ``ports`` defaults to :data:`DEFAULT_PORTS`.
+
+    Raises
+    ------
+    FmuCheckError
+        The file is missing or is not an FMI 2.0 FMU at all (then no check can run).
+    """
+    from fmpy import extract, read_model_description
+
+    fmu = Path(fmu)
+    if not fmu.is_file():
+        raise FmuCheckError(f"{fmu}: no such FMU file")
+    try:
+        md = read_model_description(str(fmu))
+    except Exception as exc:
+        raise FmuCheckError(f"{fmu}: not a readable FMU: {' '.join(str(exc).split())}") from None
+    if md.fmiVersion != "2.0":
+        raise FmuCheckError(f"{fmu}: FMI version {md.fmiVersion}; the plant must be an FMI 2.0 FMU")
+    ports = DEFAULT_PORTS if ports is None else ports
+    import shutil
+
+    unzipdir = Path(extract(str(fmu)))
+    try:
+        verdicts = [check_xml(fmu), check_exports(md, unzipdir), check_ports(md, ports)]
+    finally:
+        shutil.rmtree(unzipdir, ignore_errors=True)
+    ports_ok = verdicts[-1].ok
+    verdicts.append(check_smoke(fmu, md, ports if ports_ok else {}))
+    return verdicts

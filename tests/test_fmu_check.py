@@ -1,0 +1,79 @@
+"""``delta-cosim fmu build`` and ``fmu check``: verdicts on our FMUs and on a foreign one."""
+import ctypes.util
+
+import pytest
+from fmpy.validation import validate_fmu
+
+from delta_cosim.cli import main
+from delta_cosim.fmu_build.builder import MODELICA_DIR
+from delta_cosim.fmu_check import FMI2_COMMON, check_fmu, load_port_map, missing_exports
+
+FOREIGN_MAP = """\
+plant:
+  fmu: whatever.fmu
+  ports:
+    torque: [motor_torque_1, motor_torque_2, motor_torque_3]
+    theta: [joint_angle_1, joint_angle_2, joint_angle_3]
+    omega: [joint_rate_1, joint_rate_2, joint_rate_3]
+    position: auto
+    start: [q_start_1, q_start_2, q_start_3]
+"""
+
+
+def cli(capsys, *argv):
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out.splitlines(), out.err
+
+
+@pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
+def test_check_passes_our_fmus_with_one_verdict_per_check(name, request, capsys):
+    code, lines, _ = cli(capsys, "fmu", "check", str(request.getfixturevalue(name)))
+    assert code == 0
+    assert [line.split(":")[0] for line in lines] == ["PASS xml", "PASS exports", "PASS ports", "PASS smoke"]
+
+
+def test_check_maps_a_foreign_fmu_through_a_scenario_port_map(foreign_fmu, tmp_path, capsys):
+    ports = tmp_path / "scenario.yaml"
+    ports.write_text(FOREIGN_MAP)
+    code, lines, _ = cli(capsys, "fmu", "check", str(foreign_fmu), "--map", str(ports))
+    verdicts = dict(line.split(" ", 1)[::-1] for line in lines)
+    assert {v.split(":")[0]: ok for v, ok in verdicts.items()} == {
+        # pythonfmu writes InitialUnknowns that fmpy's validation rejects; the verdict must say so.
+        "xml": "PASS" if not validate_fmu(str(foreign_fmu)) else "FAIL",
+        "exports": "PASS", "ports": "PASS", "smoke": "PASS"}
+    assert code == (0 if not validate_fmu(str(foreign_fmu)) else 1)
+    # Without the map our default names are missing there: the ports check fails, and says which.
+    code, lines, _ = cli(capsys, "fmu", "check", str(foreign_fmu))
+    assert code == 1
+    ports_line = next(line for line in lines if line.startswith(("PASS ports", "FAIL ports")))
+    assert ports_line.startswith("FAIL ports:") and "'tau[1]' not found" in ports_line
+
+
+def test_ports_with_the_wrong_causality_fail(rigid_fmu, tmp_path):
+    ports = tmp_path / "ports.yaml"
+    ports.write_text("torque: ['theta[1]', 'theta[2]', 'theta[3]']\n")  # outputs where inputs are needed
+    verdicts = {v.check: v for v in check_fmu(rigid_fmu, load_port_map(ports))}
+    assert not verdicts["ports"].ok and "is a Real output, need a Real input" in verdicts["ports"].message
+
+
+def test_export_check_finds_missing_functions_in_a_library_that_is_no_fmu():
+    libm = ctypes.util.find_library("m")
+    if libm is None:
+        pytest.skip("no libm to load")
+    assert missing_exports(libm, ["cos", *FMI2_COMMON]) == list(FMI2_COMMON)
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["fmu", "check", "no/such.fmu"], "no/such.fmu: no such FMU file"),
+    (["fmu", "build"], "give either MODEL.mo or --all"),
+    (["fmu", "build", "no/such.mo"], "no such Modelica file"),
+])
+def test_user_errors_are_one_line_with_exit_2(argv, fragment, capsys):
+    code, _, err = cli(capsys, *argv)
+    assert code == 2 and fragment in err and err.count("\n") == 1
+
+
+def test_build_prints_the_cached_fmu(rigid_fmu, capsys):
+    code, lines, _ = cli(capsys, "fmu", "build", str(MODELICA_DIR / "DeltaRobotRigid.mo"))
+    assert code == 0 and lines == [str(rigid_fmu)]

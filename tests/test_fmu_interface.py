@@ -1,0 +1,232 @@
+"""The FMI 2.0 interface of the plant FMUs: exports, state handling, lifecycle checks, ME, derivatives.
+
+References: ``nm`` for the exports, a second run of the same FMU for replays, fmpy's CVODE for
+Model Exchange, central finite differences for directional derivatives.
+"""
+import ctypes
+import shutil
+import subprocess
+import zipfile
+
+import fmpy
+import numpy as np
+import pytest
+from fmpy.fmi1 import FMICallException
+
+from delta_cosim.fmu_build.slave import FmuInstance
+from delta_cosim.fmu_check import FMI2_COMMON, FMI2_CS, FMI2_ME
+
+THETA0 = {"theta0[1]": 0.2, "theta0[2]": 0.7, "theta0[3]": 0.4}
+DOPRI = {"solver": 1, "rtol": 1e-10, "atol": 1e-12}
+STATES = [f"{n}[{k}]" for n in ("theta", "omega", "p", "v") for k in (1, 2, 3)]
+
+
+def outputs(inst):
+    return inst.get(*STATES, "residual")
+
+
+def run(inst, steps, h=1e-3):
+    """Outputs after each of ``steps`` communication steps, one row per step."""
+    rows = []
+    for _ in range(steps):
+        inst.step(h)
+        rows.append(outputs(inst))
+    return np.array(rows)
+
+
+@pytest.mark.skipif(shutil.which("nm") is None, reason="needs binutils' nm")
+@pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
+def test_binary_exports_exactly_the_fmi2_cs_and_me_functions(name, request, tmp_path):
+    fmu = request.getfixturevalue(name)
+    with zipfile.ZipFile(fmu) as z:
+        library = next(n for n in z.namelist() if n.startswith("binaries/") and not n.endswith("/"))
+        z.extract(library, tmp_path)
+    listing = subprocess.run(["nm", "-D", "--defined-only", str(tmp_path / library)],
+                             capture_output=True, text=True, check=True).stdout
+    exported = {line.split()[-1] for line in listing.splitlines() if line.strip()}
+    # All 44 functions, and nothing else: the generated model code stays private.
+    assert exported == set(FMI2_COMMON + FMI2_CS + FMI2_ME)
+
+
+@pytest.mark.parametrize("solver", [{}, DOPRI], ids=["rk4", "dopri"])
+def test_get_set_state_replays_bit_identically(rigid_fmu, solver):
+    inst = FmuInstance(rigid_fmu, {**THETA0, **solver})
+    run(inst, 20)
+    state, t = inst.fmu.getFMUstate(), inst.time
+    first = run(inst, 50)
+    inst.fmu.setFMUstate(state)
+    inst.time = t
+    second = run(inst, 50)
+    inst.fmu.freeFMUstate(state)
+    inst.close()
+    assert np.array_equal(first, second)
+    assert np.max(np.abs(first[-1, :3] - first[0, :3])) > 1e-3
+
+
+def test_serialized_state_round_trips_into_another_instance(rigid_fmu):
+    a = FmuInstance(rigid_fmu, {**THETA0, **DOPRI}, instance_name="a")
+    run(a, 30)
+    blob, t = a.fmu.serializeFMUstate(a.fmu.getFMUstate()), a.time
+    expected = run(a, 40)
+    b = FmuInstance(rigid_fmu, instance_name="b")  # different parameters: all come from the blob
+    b.fmu.setFMUstate(b.fmu.deSerializeFMUstate(blob))
+    b.time = t  # the same communication points, to the last bit
+    assert np.array_equal(run(b, 40), expected)
+    with pytest.raises(FMICallException):
+        b.fmu.deSerializeFMUstate(blob[:-1])
+    a.close()
+    b.close()
+
+
+def test_two_instances_stay_independent(rigid_fmu):
+    solo = FmuInstance(rigid_fmu, THETA0, instance_name="solo")
+    expected = run(solo, 60)
+    solo.close()
+    a = FmuInstance(rigid_fmu, THETA0, instance_name="a")
+    b = FmuInstance(rigid_fmu, {**THETA0, "payload": 0.5, "bv": 0.1}, instance_name="b")
+    rows = []
+    for _ in range(60):  # interleaved steps, different parameters and inputs
+        b.set_vector("tau", [0.3, -0.2, 0.1])
+        b.step(1e-3)
+        a.step(1e-3)
+        rows.append(outputs(a))
+    assert np.array_equal(np.array(rows), expected)
+    assert not np.allclose(outputs(b), expected[-1])
+    a.close()
+    b.close()
+
+
+def test_reset_restores_start_values(rigid_fmu):
+    md = fmpy.read_model_description(str(rigid_fmu))
+    starts = {v.name: float(v.start) for v in md.modelVariables if v.causality in ("parameter", "input")}
+    inst = FmuInstance(rigid_fmu, {**THETA0, "payload": 0.4, "solver": 1})
+    inst.set_vector("tau", [1.0, 2.0, 3.0])
+    run(inst, 10)
+    inst.fmu.reset()
+    inst.time = 0.0
+    inst.fmu.setupExperiment(startTime=0.0)
+    inst.initialize()
+    reals = [n for n, v in inst.variables.items() if n in starts and v.type == "Real"]
+    np.testing.assert_array_equal(inst.get(*reals), [starts[n] for n in reals])
+    assert inst.fmu.getInteger(inst.vr(["solver"])) == [int(starts["solver"])]
+    np.testing.assert_array_equal(inst.vector("theta"), [starts[f"theta0[{k}]"] for k in (1, 2, 3)])
+    inst.close()
+
+
+def messages_of(path, **kwargs):
+    log = []
+    inst = FmuInstance(path, logger=lambda status, category, message: log.append((status, category, message)),
+                       **kwargs)
+    return inst, log
+
+
+@pytest.mark.parametrize("misuse, fragment", [
+    (lambda i: i.fmu.doStep(0.0, 1e-3), "fmi2DoStep must not be called in state Instantiated"),
+    (lambda i: (i.initialize(), i.fmu.getReal([100000])), "unknown value reference 100000"),
+    (lambda i: (i.initialize(), i.fmu.doStep(0.0, -1e-3)), "communicationStepSize = -0.001"),
+    (lambda i: (i.initialize(), i.set(payload=1.0)), "payload can only be set before fmi2ExitInitializationMode"),
+    (lambda i: (i.initialize(), i.set(**{"theta[1]": 1.0})), "theta[1] is computed by the model"),
+    (lambda i: i.set(solver=7), "solver = 7"),
+    (lambda i: (i.initialize(), i.fmu.doStep(0.5, 1e-3)), "currentCommunicationPoint = 0.5"),
+    (lambda i: i.fmu.setDebugLogging(True, ["noSuchCategory"]), "unknown log category"),
+])
+def test_wrong_use_returns_error_with_a_message_and_the_process_survives(rigid_fmu, misuse, fragment):
+    inst, log = messages_of(rigid_fmu, initialize=False)
+    with pytest.raises(FMICallException) as info:
+        misuse(inst)
+    assert "error" in str(info.value)
+    assert any(status == 3 and category == "logStatusError" and fragment in message for status, category, message in log)
+    inst.fmu.freeInstance()
+    healthy = FmuInstance(rigid_fmu)  # the process and the library still work
+    healthy.step(1e-3)
+    assert np.all(np.isfinite(outputs(healthy)))
+    healthy.close()
+
+
+def test_wrong_guid_is_refused_at_instantiation(rigid_fmu):
+    from fmpy.fmi2 import FMU2Slave
+
+    md = fmpy.read_model_description(str(rigid_fmu))
+    unzipdir = fmpy.extract(str(rigid_fmu))
+    log = []
+    slave = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=unzipdir,
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
+    from delta_cosim.fmu_build.slave import _callbacks
+
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        slave.instantiate(callbacks=_callbacks(lambda *m: log.append(m)))
+    assert any("GUID" in message and md.guid in message for _, _, message in log)
+    shutil.rmtree(unzipdir, ignore_errors=True)
+
+
+def test_log_categories_reach_the_logger(rigid_fmu):
+    inst, log = messages_of(rigid_fmu, initialize=False)
+    inst.fmu.setDebugLogging(True, ["logEvents"])
+    inst.initialize()
+    inst.close()
+    events = [m for _, category, m in log if category == "logEvents"]
+    assert any("InitializationMode -> StepComplete" in m for m in events)
+
+
+def test_model_exchange_with_cvode_agrees_with_co_simulation(rigid_fmu):
+    result = fmpy.simulate_fmu(str(rigid_fmu), fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-10,
+                               stop_time=0.5, output_interval=1e-3, start_values=THETA0,
+                               output=["theta[1]", "theta[2]", "theta[3]"])
+    inst = FmuInstance(rigid_fmu, {**THETA0, **DOPRI})
+    cs = run(inst, 500)[:, :3]
+    inst.close()
+    me = np.column_stack([result[f"theta[{k}]"] for k in (1, 2, 3)])[1:]
+    assert np.max(np.abs(me - cs)) < 1e-6
+    assert np.max(np.abs(cs[-1] - cs[0])) > 0.1
+
+
+@pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
+def test_directional_derivatives_match_finite_differences(name, request):
+    inst = FmuInstance(request.getfixturevalue(name), THETA0, kind="ModelExchange")
+    fmu = inst.fmu
+    fmu.enterContinuousTimeMode()
+    der_vr = [d.variable.valueReference for d in inst.md.derivatives]
+    state_vr = [d.variable.derivative.valueReference for d in inst.md.derivatives]
+    tau_vr = inst.vr(["tau[1]", "tau[2]", "tau[3]"])
+    nx = len(der_vr)
+    x0 = np.zeros(nx)
+    fmu.getContinuousStates(x0.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), nx)
+    x0 += 0.01 * np.arange(nx)  # away from rest, so the velocity terms count too
+
+    def derivatives(x, tau=np.zeros(3)):
+        x = np.ascontiguousarray(x, dtype=float)
+        fmu.setContinuousStates(x.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), nx)
+        fmu.setReal(tau_vr, list(tau))
+        return np.array(fmu.getReal(der_vr))
+
+    eps = 1e-6
+    for j, known in enumerate(state_vr + tau_vr):
+        dx = eps * np.eye(nx)[j] if j < nx else np.zeros(nx)
+        dtau = eps * np.eye(3)[j - nx] if j >= nx else np.zeros(3)
+        central = (derivatives(x0 + dx, dtau) - derivatives(x0 - dx, -dtau)) / (2 * eps)
+        derivatives(x0)
+        ad = np.array(fmu.getDirectionalDerivative(der_vr, [known], [1.0]))
+        # Central differences are good to ~1e-8 of the column's scale (rounding, eps^2 truncation).
+        np.testing.assert_allclose(ad, central, rtol=1e-6, atol=1e-7 * max(1.0, np.abs(ad).max()))
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_output_derivatives_are_the_state_rates(rigid_fmu):
+    inst = FmuInstance(rigid_fmu, THETA0)
+    run(inst, 5)
+    vr = inst.vr(["theta[1]", "theta[2]", "theta[3]", "p[1]", "p[2]", "p[3]"])
+    rates = inst.fmu.getRealOutputDerivatives(vr, [1] * 6)
+    np.testing.assert_array_equal(rates, inst.get("omega[1]", "omega[2]", "omega[3]", "v[1]", "v[2]", "v[3]"))
+    inst.close()
+
+
+def test_variable_communication_steps_reach_the_same_state(rigid_fmu):
+    even = FmuInstance(rigid_fmu, {**THETA0, **DOPRI})
+    uneven = FmuInstance(rigid_fmu, {**THETA0, **DOPRI})
+    run(even, 100, 1e-3)
+    for h in [1e-3, 3e-3, 0.5e-3, 2.5e-3, 3e-3] * 10:  # 100 ms in uneven pieces
+        uneven.step(h)
+    np.testing.assert_allclose(outputs(uneven)[:12], outputs(even)[:12], rtol=0, atol=1e-8)
+    even.close()
+    uneven.close()
