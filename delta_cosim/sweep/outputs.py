@@ -66,6 +66,7 @@ def summary_text(sweep: Sweep, rows: list[dict]) -> str:
                       sum(r["status"] in ("failed", "lost") for r in mine),
                       *[_fmt_spread(spread(r.get(col) for r in good), s) for col, _, s, _ in SUMMARY_METRICS]])
     parts += [markdown_table(header, table), ""]
+    parts += _by_grid_value(sweep, rows)
     parts += _wins_and_ranking(rows, controllers, metric)
     parts += _failures(rows)
     gains = gains_text(sweep.scenario.model_dump(mode="json"))
@@ -76,6 +77,26 @@ def summary_text(sweep: Sweep, rows: list[dict]) -> str:
               "- Only complete runs enter the statistics; incomplete and failed ones are counted above"
               f" and listed with their reasons in `{TABLE_NAME}`."]
     return "\n".join(parts) + "\n"
+
+
+def _by_grid_value(sweep: Sweep, rows: list[dict]) -> list[str]:
+    """Per grid parameter: median total joint RMSE of each controller at each of its values."""
+    column, heading, scale, unit = SUMMARY_METRICS[0]
+    lines = []
+    for name, param in sweep.spec.grid.items():
+        table = []
+        for value in param.grid_values():
+            at = [r for r in ok_rows(rows) if r.get(f"param.{name}") == value]
+            table.append([f"{value:g}" if isinstance(value, float) else value,
+                          *[_fmt_median(spread(r.get(column) for r in at if r["controller"] == c), scale)
+                            for c in sweep.controllers]])
+        lines += [f"### Median {heading} ({unit}) against {name} ({', '.join(param.targets)})", "",
+                  markdown_table([name, *sweep.controllers], table), ""]
+    return lines
+
+
+def _fmt_median(s, scale: float) -> str:
+    return "—" if s is None else f"{s['median'] * scale:.4g}"
 
 
 def _wins_and_ranking(rows, controllers, metric) -> list[str]:
