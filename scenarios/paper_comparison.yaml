@@ -32,15 +32,17 @@ controllers:
     gains: {Kp: 375.0, KI: 6250.0, Kd: 7.5}  # Table 2 (Khalil & Dombre, a = 0.05, ω = 50 rad/s)
   - name: PD-SMC
     law: pd-smc
-    # The paper states no switching gain K. K = 1 N·m bounds the torque the lumped model misses
-    # on this plant (inertia and gravity differences of well under 1 N·m at these speeds) with margin,
-    # while staying small against the ~1 N·m the trajectory needs, so the chattering it causes is
-    # visible but not dominant.
+    # The paper states no switching gain K; we use K = 1 N·m. Sliding needs K above the torque the
+    # nominal (lumped) model misses on this rigid plant: τ − τ_nominal(θ, θ̇, θ̈) measured along this
+    # flower is at most 0.013 N·m per joint, so K = 1 N·m has a wide margin, also for the payload
+    # and friction scenarios that reuse it. It is about 3× the peak torque the flower needs
+    # (≈ 0.34 N·m), so K·sign(S) at 1 kHz chatters strongly, which is the paper's observation.
     gains: {Kp: 375.0, Kd: 7.5, K: 1.0}
   - name: PD-ASMC
     law: pd-asmc
     # Same K as PD-SMC for a fair comparison; φ = 1 N·m is the paper's tanh(S) (S is in N·m here,
-    # since Kp, Kd are torque gains), β = 4, δ = 2 from Table 2.
+    # since Kp, Kd are torque gains), β = 4, δ = 2 from Table 2. With K/φ = 1 the boundary layer
+    # pulls S back at Kd·K/(φ·M) ≈ 700–1700 1/s: smooth torque, small error.
     gains: {Kp: 375.0, Kd: 7.5, beta: 4.0, delta: 2.0, K: 1.0, phi: 1.0}
 
 output:

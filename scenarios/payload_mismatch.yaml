@@ -1,7 +1,7 @@
 # Payload mismatch: the rigid plant carries 0.5 kg on the platform (2.7× the platform's own mass)
 # that the controllers' nominal model does not know (nominal.payload = 0). The switching term K must
-# now cover the missing gravity and inertia torques, about (0.5 kg · 9.81 m/s²) spread over three
-# arms through Jᵀ: roughly 0.5–1 N·m per joint, hence K = 2 N·m here.
+# now cover the missing gravity and inertia torques: Jᵀ(0, 0, 0.5 kg · 9.81 m/s²) is 0.32 N·m per
+# joint at the flower's centre, plus the payload's inertia, hence K = 2 N·m here.
 name: payload_mismatch
 description: rigid plant with an unmodelled 0.5 kg payload
 

@@ -185,20 +185,22 @@ def test_ctrl_c_stops_the_run_and_keeps_the_record(lumped, tmp_path):
 
         def update(self, k):
             self.done += k
-            if self.done >= 150 and not self.fired:  # one Ctrl-C, as a user would press it
+            if self.done >= 1000 and not self.fired:  # one Ctrl-C, as a user would press it
                 self.fired = True
                 raise KeyboardInterrupt
 
         def close(self):
             pass
 
-    result = run(lumped, out_dir=tmp_path, progress=InterruptingBar)
+    # Longer than one chunk of the compiled loop, which honours Ctrl-C between chunks.
+    long = with_overrides(lumped, {"simulation.duration": 3.0})
+    result = run(long, out_dir=tmp_path, progress=InterruptingBar)
     assert result.interrupted and len(result.records) == 1  # the other controllers did not start
     rec = result.records[0]
-    assert rec.status == "incomplete" and "Ctrl-C" in rec.message and 150 <= len(rec.t) < 301
+    assert rec.status == "incomplete" and "Ctrl-C" in rec.message and 1000 <= len(rec.t) < 3001
     assert json.loads((tmp_path / "summary.json").read_text())["status"] == "incomplete"
     with pytest.raises(KeyboardInterrupt):
-        simulate(lumped, "PID", progress=InterruptingBar)
+        simulate(long, "PID", progress=InterruptingBar)
 
 
 def test_same_scenario_twice_gives_the_same_summary(lumped, tmp_path):
@@ -211,3 +213,30 @@ def test_same_scenario_twice_gives_the_same_summary(lumped, tmp_path):
     first, second = summary(tmp_path / "a"), summary(tmp_path / "b")
     assert first == second and first["status"] == "complete"
     assert set(first["controllers"]) == {"PID", "PD-SMC", "PD-ASMC"}
+
+
+@pytest.mark.parametrize("overrides", [
+    {"sensors": {"encoder_counts_per_rev": 4096, "noise_std": 1e-4, "velocity_noise_std": 1e-3, "seed": 2},
+     "disturbances": [{"time": 0.1, "joint": 2, "value": 0.3, "duration": 0.05}],
+     "simulation.controller_period": 0.002},
+    # PID at 500 Hz is unstable on this arm (Kd·T/M ≈ 3 > 2): both loops must stop at the same row.
+    {"simulation.controller_period": 0.002, "controllers.PID.gains.KI": 0.0},
+], ids=["manipulators", "plain"])
+def test_compiled_loop_gives_the_python_loops_records_bit_for_bit(lumped, overrides):
+    from delta_cosim.cosim.master import run_controller
+
+    prep = prepare(with_overrides(lumped, overrides))
+    statuses = []
+    try:
+        for index in range(3):
+            slow = run_controller(prep, index, engine="python")
+            fast = run_controller(prep, index, engine="c")
+            assert (slow.extra["engine"], fast.extra["engine"]) == ("python", "c")
+            assert (slow.status, slow.message) == (fast.status, fast.message)
+            for name, values in slow.signals.items():
+                assert np.array_equal(values, fast.signals[name]), name
+            statuses.append(fast.status)
+    finally:
+        prep.close()
+    # PID (no model) at 500 Hz diverges in both cases; the model-based laws do not.
+    assert statuses == ["incomplete", "complete", "complete"]

@@ -44,6 +44,10 @@ class ControllerStage:
         self._ddtheta_d = np.ascontiguousarray(reference.ddtheta)
         self._stateful = kernel.state.size > 0
 
+    def references(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """θd, θ̇d, θ̈d at every step (contiguous (N, 3) arrays)."""
+        return self._theta_d, self._dtheta_d, self._ddtheta_d
+
     def update(self, k: int, n: int) -> None:
         """Controller update ``k`` at step ``n``: measure, set the references, run the law, advance its state."""
         theta, dtheta, theta_d, dtheta_d, ddtheta_d = self._in
@@ -79,29 +83,56 @@ def step_loop(plant, controller: ControllerStage, disturbance: DisturbanceSchedu
             plant.step(n * h, h)                         # FMU: [t_n, t_n + h]
 
 
-def run_controller(prep: Prepared, index: int, progress=None) -> RunRecord:
+def run_controller(prep: Prepared, index: int, progress=None, engine: str = "auto") -> RunRecord:
     """Co-simulate controller ``index`` of a prepared scenario and return its record.
 
-    A plant error, divergence or Ctrl-C ends the run early: the record then holds the steps done,
-    with ``status="incomplete"`` and the reason in ``message`` (Ctrl-C also sets
-    ``extra["interrupted"]``).
+    Parameters
+    ----------
+    prep : Prepared
+        From :func:`delta_cosim.cosim.setup.prepare`.
+    index : int
+        Which of the scenario's controllers.
+    progress : callable, optional
+        ``progress(total_steps, description)`` → bar with ``update(k)`` and ``close()``.
+    engine : {"auto", "c", "python"}
+        ``"python"`` runs :func:`step_loop`; ``"c"`` its compiled twin (:mod:`.fastloop`, same
+        records, several times faster); ``"auto"`` takes C when a compiler and a compiled law exist.
+
+    Returns
+    -------
+    RunRecord
+        A plant error, divergence or Ctrl-C ends the run early: the record then holds the steps
+        done, with ``status="incomplete"`` and the reason in ``message`` (Ctrl-C also sets
+        ``extra["interrupted"]``).
     """
+    from . import fastloop
+
     scenario, grid = prep.scenario, prep.grid
     ctl, law = scenario.controllers[index], prep.laws[index]
     kernel = law.compile(gains=ctl.gains, nominal=prep.nominal, dt=grid.ratio * grid.h)
     sensors = SensorModel(scenario.sensors, grid.n_updates) if scenario.sensors.active else None
     disturbance = DisturbanceSchedule(scenario.disturbances, grid.n_steps, grid.h)
-    status, message, extra = "complete", "", {}
+    lib = fastloop.library() if engine != "python" and kernel.library_path is not None else None
+    if engine == "c" and lib is None:
+        raise DeltaCosimError("the compiled master loop needs a C compiler ($CC or gcc) and a compiled law")
+    status, message, extra = "complete", "", {"engine": "c" if lib else "python"}
     start = time.perf_counter()
     with prep.plant.instantiate(prep.refs, prep.parameters, prep.theta0, name=ctl.name) as plant:
         stage = ControllerStage(kernel, prep.reference, sensors, plant.y)
         recorder = Recorder(grid.n_steps + 1, plant.y, stage.tau, stage.S)
-        bar = Progress(progress(grid.n_steps, ctl.name), grid.n_steps) if progress else None
         limits = LimitCheck(scenario.simulation.limits, recorder, grid.h)
-        observers = (recorder.observe, limits.observe) + ((bar.observe,) if bar else ())
+        bar = Progress(progress(grid.n_steps, ctl.name), grid.n_steps) if progress else None
         try:
-            step_loop(plant, stage, disturbance, observers, grid)
-            limits.check()  # the rows after the last block
+            if lib is not None:
+                fastloop.FastLoop(lib, plant, stage, law, disturbance, recorder, limits, grid).run(bar)
+            else:
+                observers = (recorder.observe, limits.observe) + ((bar.observe,) if bar else ())
+                try:
+                    step_loop(plant, stage, disturbance, observers, grid)
+                finally:
+                    # The rows after the last block check: a divergence there came before any plant
+                    # error it caused, and is reported instead (as the C loop, which checks every step).
+                    limits.check()
         except DeltaCosimError as exc:
             status, message = "incomplete", f"controller {ctl.name}: {exc}"
         except KeyboardInterrupt:

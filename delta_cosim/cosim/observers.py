@@ -58,22 +58,22 @@ class LimitCheck:
 
     def __init__(self, limits, recorder: Recorder, h: float, block: int = 64):
         n_outputs = recorder.y.shape[1]
-        self._bound = np.full(n_outputs, np.inf)  # inf: only finiteness is checked (positions)
-        self._bound[:3], self._bound[3:6] = limits.theta, limits.omega
+        self.bound = np.full(n_outputs, np.inf)  # inf: only finiteness is checked (positions)
+        self.bound[:3], self.bound[3:6] = limits.theta, limits.omega
         self._recorder, self._h, self.block, self._checked = recorder, h, block, 0
 
     def check(self) -> None:
         """Check the rows recorded since the last call; raise :class:`DivergenceError` on a bad one."""
         rec = self._recorder
         rows = np.abs(rec.y[self._checked:rec.count])
-        ok = np.all(rows <= self._bound, axis=1)  # False for NaN, so NaN fails too
+        ok = np.all(rows <= self.bound, axis=1)  # False for NaN, so NaN fails too
         if ok.all():
             self._checked = rec.count
             return
         n = self._checked + int(np.argmin(ok))
-        i = int(np.argmin(rows[n - self._checked] <= self._bound))
+        i = int(np.argmin(rows[n - self._checked] <= self.bound))
         rec.count = n + 1
-        value, bound = abs(rec.y[n, i]), self._bound[i]
+        value, bound = abs(rec.y[n, i]), self.bound[i]
         signal = ("theta", "omega", "p")[min(i // 3, 2)]
         limit = f" exceeds the limit {bound:g}" if np.isfinite(bound) else " is not finite"
         raise DivergenceError(f"the plant diverged at t = {n * self._h:.6g} s: |{signal}[{i % 3 + 1}]| ="

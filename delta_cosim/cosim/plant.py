@@ -238,6 +238,13 @@ class PlantInstance:
         self.has_position = refs.position is not None
         self.refs = refs
 
+    def c_handles(self) -> dict:
+        """Addresses for the compiled loop: the instance, the three FMI functions, the buffers."""
+        address = lambda f: ctypes.cast(f, ctypes.c_void_p).value  # noqa: E731
+        return {"component": self._c, "get_real": address(self._get_real), "set_real": address(self._set_real),
+                "do_step": address(self._do_step), "vr_out": self._vr_out, "vr_in": self._vr_in,
+                "n_out": self._n_out, "u": self._u}
+
     # -- the hot loop ------------------------------------------------------------------------------
     def read(self) -> int:
         """Fill :attr:`y` from the FMU; returns the FMI status (raises on Error/Fatal)."""

@@ -1,0 +1,151 @@
+"""The compiled master loop: :func:`master.step_loop`'s algorithm in C (``fastloop.c``).
+
+The Python loop costs about 7 µs per step in interpreter overhead alone (three ctypes calls, the
+law kernel call, a dozen small array copies); the FMU's own step is about 1.5 µs. The C loop calls
+the same FMU function pointers and the same compiled law (through CasADi's C calling convention,
+on the kernel's own buffers), with every table built here in Python, so it produces bit-identical
+records. It runs in chunks so progress bars move and Ctrl-C is honoured between chunks.
+
+It is used when a C compiler is available and the law was compiled to a library; otherwise the
+Python loop runs. The library is built once and cached by the hash of its source.
+"""
+from __future__ import annotations
+
+import ctypes
+import os
+import subprocess
+import tempfile
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DeltaCosimError
+
+SOURCE = Path(__file__).with_name("fastloop.c")
+#: Steps per call into C: about 10 ms of work, so progress and Ctrl-C stay responsive.
+CHUNK = 2048
+#: Which call failed, as ``fastloop.c`` reports it.
+GET_REAL, SET_REAL, DO_STEP, LIMIT, LAW = 1, 2, 3, 4, 5
+
+_p, _d = ctypes.c_void_p, ctypes.c_double
+
+
+class Loop(ctypes.Structure):
+    """Mirror of ``Loop`` in ``fastloop.c`` (same field order and types)."""
+
+    _fields_ = [
+        ("component", _p), ("get_real", _p), ("set_real", _p), ("do_step", _p),
+        ("vr_out", _p), ("vr_in", _p), ("n_out", ctypes.c_long),
+        ("law", _p), ("arg", _p), ("res", _p), ("iw", _p), ("w", _p), ("state_size", ctypes.c_long),
+        ("h", _d), ("ratio", ctypes.c_long), ("n_steps", ctypes.c_long),
+        ("ref_theta", _p), ("ref_dtheta", _p), ("ref_ddtheta", _p),
+        ("disturbance", _p), ("edges", _p), ("noise_theta", _p), ("noise_omega", _p),
+        ("quantum", _d), ("bound", _p), ("u", _p), ("rec_y", _p), ("rec_tau", _p), ("rec_S", _p),
+        ("count", ctypes.c_long), ("failed", ctypes.c_int), ("status", ctypes.c_int), ("where", ctypes.c_long),
+    ]
+
+
+@lru_cache(maxsize=1)
+def library() -> ctypes.CDLL | None:
+    """The compiled loop (built on first use, cached on disk), or None without a working compiler."""
+    from ..control.codegen import cache_stem, compiler_command
+
+    source = SOURCE.read_text(encoding="utf-8")
+    command = compiler_command()
+    path = cache_stem("fastloop", source, command).with_suffix(".so")
+    if not path.exists():
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".so.tmp")
+        os.close(fd)
+        try:
+            done = subprocess.run([*command, "-O2", "-fPIC", "-shared", str(SOURCE), "-o", tmp, "-lm"],
+                                  capture_output=True)
+            if done.returncode != 0:
+                return None
+            os.replace(tmp, path)  # atomic, so parallel workers never load half a library
+        except OSError:  # no compiler at all
+            return None
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    lib = ctypes.CDLL(str(path))
+    lib.cosim_run.argtypes = [ctypes.POINTER(Loop), ctypes.c_long, ctypes.c_long]
+    lib.cosim_run.restype = ctypes.c_int
+    return lib
+
+
+def _address(array: np.ndarray | None) -> int | None:
+    return None if array is None else array.ctypes.data
+
+
+class FastLoop:
+    """One run of the compiled loop over a plant instance, a controller stage and a recorder.
+
+    Parameters
+    ----------
+    lib : ctypes.CDLL
+        From :func:`library`.
+    plant : PlantInstance
+    stage : ControllerStage
+        Its kernel (whose ``library_path`` must be set), sensors and reference tables are used.
+    law : ControlLaw
+        For the C symbol name of the compiled law.
+    disturbance : DisturbanceSchedule
+    recorder : Recorder
+        The C loop writes its rows.
+    limits : LimitCheck
+        Its bounds are checked every step; its message reports a violation.
+    grid : Grid
+    """
+
+    def __init__(self, lib, plant, stage, law, disturbance, recorder, limits, grid):
+        kernel, sensors = stage.kernel, stage.sensors
+        self._lib, self._plant, self._limits, self._recorder, self._grid = lib, plant, limits, recorder, grid
+        law_lib = ctypes.CDLL(str(kernel.library_path))
+        function = getattr(law_lib, law.c_name)
+        sizes = [ctypes.c_longlong() for _ in range(4)]
+        getattr(law_lib, law.c_name + "_work")(*[ctypes.byref(size) for size in sizes])
+        n_arg, n_res, n_iw, n_w = (max(1, size.value) for size in sizes)
+        inputs = [kernel.theta, kernel.dtheta, kernel.theta_d, kernel.dtheta_d, kernel.ddtheta_d,
+                  kernel.state, kernel.gains, kernel.nominal, kernel.dt]
+        outputs = [kernel.tau, kernel.S, kernel.state_next]
+        arg = (_p * max(n_arg, len(inputs)))(*[a.ctypes.data for a in inputs])
+        res = (_p * max(n_res, len(outputs)))(*[a.ctypes.data for a in outputs])
+        iw, w = np.zeros(n_iw, dtype=np.int64), np.zeros(n_w)
+        edges = disturbance.edges.astype(np.uint8)
+        refs = stage.references()
+        # Everything C points into must outlive the loop.
+        self._keep = [law_lib, function, arg, res, iw, w, edges, refs]
+        handles = plant.c_handles()
+        self.loop = Loop(
+            law=ctypes.cast(function, _p).value, arg=ctypes.addressof(arg), res=ctypes.addressof(res),
+            iw=iw.ctypes.data, w=w.ctypes.data, state_size=kernel.state.size,
+            h=grid.h, ratio=grid.ratio, n_steps=grid.n_steps,
+            ref_theta=refs[0].ctypes.data, ref_dtheta=refs[1].ctypes.data, ref_ddtheta=refs[2].ctypes.data,
+            disturbance=disturbance.torque.ctypes.data, edges=edges.ctypes.data,
+            noise_theta=_address(sensors.theta_noise) if sensors else None,
+            noise_omega=_address(sensors.omega_noise) if sensors else None,
+            quantum=sensors.quantum if sensors else 0.0, bound=limits.bound.ctypes.data,
+            rec_y=recorder.y.ctypes.data, rec_tau=recorder.tau.ctypes.data, rec_S=recorder.S.ctypes.data,
+            **handles)
+
+    def run(self, progress=None) -> None:
+        """Run the whole grid in chunks; raise what the Python loop would raise, after the same rows."""
+        last = self._grid.n_steps
+        for n0 in range(0, last + 1, CHUNK):
+            n1 = min(n0 + CHUNK, last + 1)
+            failed = self._lib.cosim_run(ctypes.byref(self.loop), n0, n1)
+            self._recorder.count = self.loop.count
+            if failed:
+                self._raise(failed)
+            if progress is not None:
+                progress.finish(n1 - 1)
+
+    def _raise(self, failed: int) -> None:
+        loop = self.loop
+        if failed == LIMIT:
+            self._limits.check()  # raises DivergenceError naming the first bad step, as in Python
+        if failed == LAW:
+            raise DeltaCosimError(f"the control law failed (status {loop.status}) at t = {loop.where * self._grid.h:.6g} s")
+        call = {GET_REAL: "fmi2GetReal", SET_REAL: "fmi2SetReal", DO_STEP: "fmi2DoStep"}[failed]
+        self._plant._fail(call, loop.status, loop.where * self._grid.h if failed == DO_STEP else None)
