@@ -164,7 +164,9 @@ static fmi2Status update(Instance* c)
         if (rhs(c, c->d.time, c->d.r + VR_X, c->d.r + VR_DX) || call(c, model_outputs, arg, res))
             return ERROR("the model equations failed to evaluate at t = %g", c->d.time);
         for (k = VR_X; k < N_REALS; k++)
-            if (!isfinite(c->d.r[k])) return ERROR("%s is not finite at t = %g", REAL_NAMES[k], c->d.time);
+            if (!isfinite(c->d.r[k]))
+                return ERROR("%s is not finite at t = %g: the robot reached a singular or unreachable pose; "
+                             "check the torques and start angles", REAL_NAMES[k], c->d.time);
         c->dirty = 0;
     }
     return fmi2OK;

@@ -1,5 +1,8 @@
 """The FMU build chain: caching, the modelDescription contract, and errors on unsupported Modelica."""
+import shutil
+import subprocess
 import zipfile
+from pathlib import Path
 from xml.etree import ElementTree
 
 import fmpy
@@ -8,6 +11,7 @@ from fmpy.validation import validate_fmu
 
 from delta_cosim.fmu_build import ModelicaError, build_fmu
 from delta_cosim.fmu_build.builder import MODELICA_DIR, fmu_guid
+from delta_cosim.fmu_check import FMI2_COMMON, FMI2_CS, FMI2_ME, missing_exports
 
 CONTRACT_INPUTS = [f"tau[{i}]" for i in (1, 2, 3)]
 CONTRACT_OUTPUTS = [f"{n}[{i}]" for n in ("theta", "omega", "p", "v") for i in (1, 2, 3)]
@@ -70,6 +74,10 @@ def test_rebuild_only_when_a_source_changes(rigid_fmu, tmp_path):
      "    end for;\n  end for;\n", ":5: unsupported Modelica construct: nested for loop"),
     ("  parameter Real A[2,2] = {{1, 0}, {0, 1}};\n  Real x;\nequation\n  der(x) = -x;\n", ":2: unsupported Modelica construct: matrix literal"),
     ("  Real x;\nequation\n  der(x) = -x +;\n", ":4: Modelica syntax error"),
+    ("  Real x;\n  Real y;\nequation\n  der(x) = -y;\n  y*y = 1 + x*x;\n",
+     ": Bad: the model equations: y enter their equations nonlinearly"),
+    ("  parameter Real a = 1;\n  parameter Real b = 2*a;\n  Real x;\nequation\n  der(x) = -b*x;\n",
+     ": parameter b: its value depends on other parameters"),
 ])
 def test_unsupported_modelica_is_one_line_error_with_file_and_line(tmp_path, body, construct):
     source = tmp_path / "Bad.mo"
@@ -78,3 +86,15 @@ def test_unsupported_modelica_is_one_line_error_with_file_and_line(tmp_path, bod
         build_fmu(source, tmp_path)
     message = str(info.value)
     assert "\n" not in message and f"{source}{construct}" in message
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+def test_the_carried_sources_rebuild_a_complete_binary(rigid_fmu, tmp_path):
+    with zipfile.ZipFile(rigid_fmu) as z:
+        z.extractall(tmp_path, [n for n in z.namelist() if n.startswith("sources/")])
+    sources = tmp_path / "sources"
+    headers = Path(fmpy.__file__).parent / "c-code"  # the standard FMI 2.0 headers, as any importer has
+    library = tmp_path / "rebuilt.so"
+    subprocess.run(["gcc", "-shared", "-fPIC", f"-I{sources}", f"-I{headers}", *map(str, sources.glob("*.c")),
+                    "-o", str(library), "-lm"], check=True, capture_output=True)
+    assert missing_exports(library, FMI2_COMMON + FMI2_CS + FMI2_ME) == []

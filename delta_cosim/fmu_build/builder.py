@@ -77,7 +77,8 @@ def _compile(sources: Path, library: Path) -> None:
     if compiler is None:
         raise FmuBuildError("no C compiler found (gcc); install gcc or set CC to a C compiler")
     headers = Path(fmpy.__file__).parent / "c-code"
-    command = [compiler, "-shared", "-fPIC", "-O2", "-fvisibility=hidden",
+    # -O1: the generated code is straight-line arithmetic; -O2 made it no faster here but compiled ~40 % slower.
+    command = [compiler, "-shared", "-fPIC", "-O1", "-fvisibility=hidden",
                # CasADi marks its functions exported; only the fmi2* functions should be.
                "-DCASADI_SYMBOL_EXPORT=", f"-I{sources}", f"-I{headers}",
                *(str(p) for p in sorted(sources.glob("*.c"))), "-o", str(library), "-lm"]

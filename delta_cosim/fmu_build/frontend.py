@@ -147,7 +147,7 @@ def _scalar_names(name: str, shape: tuple[int, int]) -> list[str]:
     return [f"{name}[{i + 1},{j + 1}]" for j in range(cols) for i in range(rows)]
 
 
-def _scalars(variables, role, symbols, outputs) -> list[ScalarVariable]:
+def _scalars(variables, role, symbols, outputs, path) -> list[ScalarVariable]:
     out = []
     for var in variables:
         name = var.symbol.name()
@@ -157,7 +157,7 @@ def _scalars(variables, role, symbols, outputs) -> list[ScalarVariable]:
         values = None
         if role in ("parameter", "input"):
             raw = var.value if role == "parameter" else var.start
-            values = np.array(_numeric(raw, name), dtype=float).ravel(order="F")
+            values = np.array(_numeric(raw, f"{path}: parameter {name}"), dtype=float).ravel(order="F")
         for k, scalar in enumerate(_scalar_names(name, var.symbol.shape)):
             start = None if values is None else float(values[k] if values.size > 1 else values[0])
             out.append(ScalarVariable(scalar, role, name in outputs, unit or "", description or "", start))
@@ -173,7 +173,7 @@ def _numeric(value, name):
             return [float(ca.evalf(ca.MX(v))) if isinstance(v, ca.MX) else float(v) for v in value]
         return float(ca.evalf(value)) if isinstance(value, ca.MX) else float(value)
     except RuntimeError:
-        raise ModelicaError(f"parameter {name}: its value depends on other parameters; write the expression "
+        raise ModelicaError(f"{name}: its value depends on other parameters; write the expression "
                             "into the equations instead (exposed parameters must be independent)") from None
 
 
@@ -224,7 +224,8 @@ def _to_flat_dae(model, flat, name, description, files) -> FlatDae:
     x, z = sym("x", groups["states"]), sym("z", groups["alg_states"])
     u, p = sym("u", groups["inputs"]), sym("p", groups["parameters"])
     dx = ca.SX.sym("dx", x.numel())
-    constants = np.concatenate([np.array(_numeric(c.value, c.symbol.name()), dtype=float).ravel(order="F")
+    constants = np.concatenate([np.array(_numeric(c.value, f"{files[0]}: constant {c.symbol.name()}"),
+                                         dtype=float).ravel(order="F")
                                 for c in groups["constants"]] or [np.zeros(0)])
     args = [t, x, dx, z, u, ca.DM(constants), p]
     residual = model.dae_residual_function(*args)
@@ -232,8 +233,8 @@ def _to_flat_dae(model, flat, name, description, files) -> FlatDae:
     return FlatDae(
         name=name, description=description, files=files, t=t, x=x, dx=dx, z=z, u=u, p=p,
         residual=ca.SX(residual), initial_residual=ca.SX(initial),
-        states=_scalars(groups["states"], "state", symbols, outputs),
-        algebraics=_scalars(groups["alg_states"], "algebraic", symbols, outputs),
-        inputs=_scalars(groups["inputs"], "input", symbols, outputs),
-        parameters=_scalars(groups["parameters"], "parameter", symbols, outputs),
+        states=_scalars(groups["states"], "state", symbols, outputs, files[0]),
+        algebraics=_scalars(groups["alg_states"], "algebraic", symbols, outputs, files[0]),
+        inputs=_scalars(groups["inputs"], "input", symbols, outputs, files[0]),
+        parameters=_scalars(groups["parameters"], "parameter", symbols, outputs, files[0]),
     )
