@@ -90,7 +90,7 @@ def kill_a_busy_worker(client, killed: list, timeout: float = 60.0) -> None:
 def test_tasks_of_a_lost_worker_are_retried(sweep_file, serial, tmp_path):
     from distributed import Client, LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None,
+    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=":0",
                       silence_logs=logging.CRITICAL) as cluster, Client(cluster) as client:
         killed = []
         killer = threading.Thread(target=kill_a_busy_worker, args=(client, killed))

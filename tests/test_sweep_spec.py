@@ -72,3 +72,14 @@ def test_task_keys_change_with_overrides_and_controller():
     keys = [t.key for t in tasks]
     assert len(set(keys)) == len(keys) == 27
     assert keys == [t.key for t in plan(load_sweep(SWEEPS / "robustness_payload.yaml"))]
+
+
+def test_cli_reports_a_located_error_in_one_line_and_checks_good_files(tmp_path, capsys):
+    from delta_cosim.cli import main
+
+    bad = sweep(HEADER + "grid:\n  K: {path: controllers.PD-SMC.gainz.K, values: [1]}\n", tmp_path)
+    assert main(["sweep", str(bad), "--check"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"delta-cosim: error: {bad}:4: grid.K:") and "gainz" in err and "\n" not in err
+    assert main(["sweep", str(SWEEPS / "gain_K.yaml"), "--check"]) == 0
+    assert "15 samples x 3 controllers = 45 tasks" in capsys.readouterr().out

@@ -9,7 +9,7 @@ from ..report.paper import CAVEATS, gains_text, ranking_holds
 from ..report.style import role_of
 from ..report.summary import markdown_table
 from .spec import Sweep
-from .stats import ok_rows, ranking_counts, spread, win_fractions
+from .stats import ok_rows, pair_counts, ranking_counts, spread, win_fractions
 from .tasks import METRIC_COLUMNS
 
 TABLE_NAME = "sweep_results.csv"
@@ -103,7 +103,8 @@ def _wins_and_ranking(rows, controllers, metric) -> list[str]:
     fractions, counted = win_fractions(rows, controllers, metric)
     lines = ["## Which controller wins", "",
              f"Lowest `{metric}` per sample, over the {counted} samples in which every controller completed:", ""]
-    lines += [f"- {c}: {'—' if math.isnan(f) else f'{f:.0%}'}" for c, f in fractions.items()]
+    lines += [f"- {c}: —" if math.isnan(f) else f"- {c}: {round(f * counted)} of {counted} ({f:.1%})"
+              for c, f in fractions.items()]
     holds, n = ranking_counts(rows)
     medians = {}
     for r in ok_rows(rows):
@@ -118,7 +119,10 @@ def _wins_and_ranking(rows, controllers, metric) -> list[str]:
     else:
         verdict = "holds across the sweep" if holds == n else ("never holds" if holds == 0 else "holds only in part")
         lines += [f"It {verdict}: in {holds} of {n} samples ({holds / n:.0%}).",
-                  f"For the medians it {'holds' if median_rank else 'does not hold'}."]
+                  f"For the medians it {'holds' if median_rank else 'does not hold'}.", "", "Link by link:", ""]
+        for better, worse in (("pd-asmc", "pd-smc"), ("pd-smc", "pid"), ("pd-asmc", "pid")):
+            wins, both = pair_counts(rows, better, worse)
+            lines.append(f"- {better.upper()} < {worse.upper()}: {wins} of {both} samples")
     return lines + [""]
 
 

@@ -110,7 +110,7 @@ def _run_dask(tasks, artifacts, workers, scheduler, retries):
     else:
         n = workers or os.cpu_count() or 1
         cluster = LocalCluster(n_workers=min(n, len(tasks)), threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=":0", silence_logs=logging.ERROR)  # any free port: never clash
         client = Client(cluster)
     try:
         shared = client.scatter(artifacts, broadcast=True, hash=False)  # once per worker, not per task

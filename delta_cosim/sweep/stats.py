@@ -52,20 +52,31 @@ def win_fractions(rows, controllers: list[str], metric: str) -> tuple[dict[str, 
     return {c: (w / counted if counted else math.nan) for c, w in wins.items()}, counted
 
 
+def role_values(rows, metric: str) -> list[dict[str, float]]:
+    """Per sample (complete runs only): paper role -> ``metric`` of the first controller in that role."""
+    out = []
+    for per in by_sample(rows).values():
+        by_role: dict[str, float] = {}
+        for row in per.values():
+            role = role_of(row["law"], row["controller"])
+            if role and role not in by_role and _is_finite(row.get(metric)):
+                by_role[role] = row[metric]
+        out.append(by_role)
+    return out
+
+
 def ranking_counts(rows, metric: str = "joint_rmse_total") -> tuple[int, int]:
     """In how many samples the paper's ranking (PD-ASMC < PD-SMC < PID in ``metric``) holds, out of
     the samples in which all three roles completed."""
-    holds = counted = 0
-    for per in by_sample(rows).values():
-        by_role = {}
-        for row in per.values():
-            role = role_of(row["law"], row["controller"])
-            if role and role not in by_role:
-                by_role[role] = row.get(metric)
-        if all(_is_finite(by_role.get(r)) for r in PAPER_RANKING):
-            counted += 1
-            holds += bool(ranking_holds(by_role))
-    return holds, counted
+    complete = [v for v in role_values(rows, metric) if all(r in v for r in PAPER_RANKING)]
+    return sum(bool(ranking_holds(v)) for v in complete), len(complete)
+
+
+def pair_counts(rows, better: str, worse: str, metric: str = "joint_rmse_total") -> tuple[int, int]:
+    """In how many samples role ``better`` has a lower ``metric`` than role ``worse``, out of the
+    samples in which both completed (one link of the paper's ranking)."""
+    both = [v for v in role_values(rows, metric) if better in v and worse in v]
+    return sum(v[better] < v[worse] for v in both), len(both)
 
 
 def _is_finite(value) -> bool:
