@@ -77,6 +77,7 @@ typedef struct {
 typedef struct {
     unsigned magic;
     unsigned size;
+    char guid[64]; /* a state only fits the build it came from */
     Data d;
 } Snapshot;
 #define SNAPSHOT_MAGIC 0x44435331u /* "DCS1" */
@@ -430,8 +431,10 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component component, fmi2FMUstate FMUstate,
     ENTER(fmi2FMUstate)
     if (!FMUstate || !serializedState) return ERROR("fmi2SerializeFMUstate: NULL argument");
     if (size < sizeof s) return ERROR("fmi2SerializeFMUstate: buffer of %zu bytes, need %zu", size, sizeof s);
+    memset(&s, 0, sizeof s);
     s.magic = SNAPSHOT_MAGIC;
     s.size = (unsigned)sizeof s;
+    strncpy(s.guid, MODEL_GUID, sizeof s.guid - 1);
     memcpy(&s.d, FMUstate, sizeof(Data));
     memcpy(serializedState, &s, sizeof s);
     return fmi2OK;
@@ -444,8 +447,8 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component component, const fmi2Byte seria
     if (!serializedState || !FMUstate) return ERROR("fmi2DeSerializeFMUstate: NULL argument");
     if (size != sizeof s) return ERROR("fmi2DeSerializeFMUstate: %zu bytes, this FMU writes %zu", size, sizeof s);
     memcpy(&s, serializedState, sizeof s);
-    if (s.magic != SNAPSHOT_MAGIC || s.size != sizeof s)
-        return ERROR("fmi2DeSerializeFMUstate: the bytes are not a state of this FMU");
+    if (s.magic != SNAPSHOT_MAGIC || s.size != sizeof s || strncmp(s.guid, MODEL_GUID, sizeof s.guid - 1))
+        return ERROR("fmi2DeSerializeFMUstate: the bytes are not a state of this FMU (GUID %s)", MODEL_GUID);
     if (!*FMUstate && !(*FMUstate = malloc(sizeof(Data)))) return ERROR("fmi2DeSerializeFMUstate: out of memory");
     memcpy(*FMUstate, &s.d, sizeof(Data));
     return fmi2OK;
@@ -642,7 +645,11 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommunicationPoin
                      rc == 1 ? "step size underflow or too many steps; loosen rtol/atol"
                              : "non-finite states; reduce the step size or check the inputs");
     }
-    return update(c);
+    if (update(c) != fmi2OK) {
+        set_state(c, Error);
+        return fmi2Error;
+    }
+    return fmi2OK;
 }
 
 fmi2Status fmi2CancelStep(fmi2Component component)

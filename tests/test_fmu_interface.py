@@ -78,6 +78,22 @@ def test_serialized_state_round_trips_into_another_instance(rigid_fmu):
     b.close()
 
 
+def test_a_state_of_another_build_is_refused(rigid_fmu, lumped_fmu):
+    rigid, log = messages_of(rigid_fmu)
+    lumped = FmuInstance(lumped_fmu)
+    own = rigid.fmu.serializeFMUstate(rigid.fmu.getFMUstate())
+    guid = rigid.md.guid.encode()
+    other = guid[:-2] + (b"1" if guid[-2:-1] != b"1" else b"2") + b"}"
+    other_build = own.replace(guid, other)  # same layout, another GUID
+    assert other_build != own
+    for blob in (other_build, lumped.fmu.serializeFMUstate(lumped.fmu.getFMUstate())):
+        with pytest.raises(FMICallException):
+            rigid.fmu.deSerializeFMUstate(blob)
+    assert sum("not a state of this FMU" in message or "this FMU writes" in message for _, _, message in log) == 2
+    rigid.close()
+    lumped.close()
+
+
 def test_two_instances_stay_independent(rigid_fmu):
     solo = FmuInstance(rigid_fmu, THETA0, instance_name="solo")
     expected = run(solo, 60)
