@@ -240,3 +240,17 @@ def test_compiled_loop_gives_the_python_loops_records_bit_for_bit(lumped, overri
         prep.close()
     # PID (no model) at 500 Hz diverges in both cases; the model-based laws do not.
     assert statuses == ["incomplete", "complete", "complete"]
+
+
+@pytest.mark.parametrize("name", ["paper_comparison", "no_mismatch", "payload_mismatch", "friction"])
+def test_shipped_scenarios_run(name, rigid_fmu, lumped_fmu):
+    # Their plants are Modelica files: this goes through the build-on-first-use path (cached here).
+    from pathlib import Path
+
+    from delta_cosim.scenario import load_scenario
+
+    path = Path(__file__).parents[1] / "scenarios" / f"{name}.yaml"
+    short = with_overrides(load_scenario(path), {"simulation.duration": 0.05})
+    for ctl in short.controllers:
+        rec = simulate(short, ctl.name)
+        assert rec.complete and len(rec.t) == 51 and np.abs(rec.e).max() < 1e-2, rec.message

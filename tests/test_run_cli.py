@@ -132,3 +132,11 @@ def test_unknown_controller_option(tmp_path, capsys, foreign_fmu):
     path = write(tmp_path, scenario_text(foreign_fmu, FOREIGN_PORTS))
     err = one_line_error(capsys, ["run", str(path), "--controller", "LQR"])
     assert "no controller named 'LQR'" in err and "PD-ASMC" in err
+
+
+def test_check_reports_what_it_checked(tmp_path, capsys, foreign_fmu):
+    path = write(tmp_path, scenario_text(foreign_fmu, FOREIGN_PORTS, period=0.002))
+    assert main(["scenario", "check", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert f"{path}: ok" in out and "forward kinematics" in out and "controller period = 0.002 s" in out
+    assert "PD-ASMC: pd-asmc" in out and "beta=4" in out

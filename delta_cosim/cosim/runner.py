@@ -80,6 +80,7 @@ def run_metadata(prep: Prepared, records: list[RunRecord], wall_time: float, sta
         "grid": {"h_s": prep.grid.h, "controller_period_s": prep.grid.ratio * prep.grid.h,
                  "n_steps": prep.grid.n_steps},
         "incomplete": {r.controller: r.message for r in records if not r.complete},
+        "engine": {r.controller: r.extra.get("engine") for r in records},
         "wall_time_s": wall_time,
     }
 
