@@ -254,3 +254,14 @@ def test_shipped_scenarios_run(name, rigid_fmu, lumped_fmu):
     for ctl in short.controllers:
         rec = simulate(short, ctl.name)
         assert rec.complete and len(rec.t) == 51 and np.abs(rec.e).max() < 1e-2, rec.message
+
+
+def test_robot_geometry_reaches_plant_reference_and_model(lumped, lumped_records):
+    # A longer upper arm: the trajectory's IK, the nominal model and the plant FMU's own parameters
+    # must all change together, or the FMU's p output would disagree with FK of its joints.
+    longer = with_overrides(lumped, {"robot.L": 0.16, "simulation.duration": 0.2})
+    rec = simulate(longer, "PD-ASMC")
+    geometry = DeltaGeometry(**{**DeltaGeometry.paper().as_dict(), "L": 0.16})
+    np.testing.assert_allclose(rec.p, forward_kinematics(geometry, rec.theta), atol=1e-9)
+    assert np.abs(rec.theta_d[0] - lumped_records["PD-ASMC"].theta_d[0]).max() > 1e-3
+    assert np.abs(rec.e).max() < 3 * np.abs(lumped_records["PD-ASMC"].e).max() + 1e-7
