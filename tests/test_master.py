@@ -265,3 +265,14 @@ def test_robot_geometry_reaches_plant_reference_and_model(lumped, lumped_records
     np.testing.assert_allclose(rec.p, forward_kinematics(geometry, rec.theta), atol=1e-9)
     assert np.abs(rec.theta_d[0] - lumped_records["PD-ASMC"].theta_d[0]).max() > 1e-3
     assert np.abs(rec.e).max() < 3 * np.abs(lumped_records["PD-ASMC"].e).max() + 1e-7
+
+
+def test_a_discarded_step_stops_the_run_with_the_time(tmp_path):
+    # The foreign FMU discards (fmi2Discard) a step that would make a joint faster than max_rate.
+    fmu = build_foreign_fmu(tmp_path)
+    scenario = scenario_for(fmu, FOREIGN_PORTS, parameters="max_rate: 20.0",
+                            extra="disturbances: [{time: 0.05, joint: 1, value: 300.0, duration: 0.2}]\n")
+    rec = simulate(scenario, "PID")
+    assert rec.status == "incomplete" and len(rec.t) == 51  # steps 0..50 recorded, the 51st refused
+    assert rec.message.endswith("ForeignDelta.fmu: fmi2DoStep discarded the step at t = 0.05 s")
+    assert np.isfinite(rec.theta).all()
