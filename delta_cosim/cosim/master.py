@@ -4,6 +4,11 @@ Each step n (t = n·h) reads as manipulators → algorithm → observers: read t
 ``ratio`` steps the sensors turn them into measurements and the compiled law computes τ, which is
 then held (zero-order hold); disturbances add to the plant input; the observers record; the FMU
 advances by h. Recording is an observer, so the stepping knows nothing of what is kept.
+
+:func:`step_loop` is the reference implementation, readable on one screen. ``delta-cosim run`` uses
+its compiled twin (:mod:`.fastloop`, ``fastloop.c``) when a C compiler exists: the same algorithm
+on the same FMU pointers and compiled law, bit-identical records, without the interpreter's ~6 µs
+per step.
 """
 from __future__ import annotations
 
