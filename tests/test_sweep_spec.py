@@ -26,6 +26,7 @@ HEADER = f"name: t\nbase: {ROOT / 'scenarios' / 'paper_comparison.yaml'}\n"
     ("monte_carlo:\n  samples: 3\n  parameters:\n    p: {path: plant.parameters.payload, distribution: uniform, low: 1}\n",
      6, "needs high"),
     ("controllers: [PID, LQR]\n", 3, "'LQR' is not a controller"),
+    ("metric: rmse\n", 3, "unknown metric 'rmse'"),
     ("grid:\n  K: {path: plant.parameters.payload, values: [1]\n", 5, "malformed YAML"),  # at the stream end
 ])
 def test_errors_name_file_and_line(tmp_path, body, line, words):

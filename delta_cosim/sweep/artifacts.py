@@ -57,10 +57,11 @@ class Artifacts:
 
     def local_fmu(self) -> Path:
         """Path of the FMU on this machine: the client's file if identical, else an installed copy."""
-        client = Path(self.fmu.client_path)
-        if self.fmu.matches(client):
-            return client
-        return self.fmu.install(Path(tempfile.gettempdir()) / "delta-cosim-sweep" / self.fmu.sha256[:16])
+        if self.fmu.sha256 not in _installed:  # once per worker process, not per task
+            client = Path(self.fmu.client_path)
+            _installed[self.fmu.sha256] = client if self.fmu.matches(client) else self.fmu.install(
+                Path(tempfile.gettempdir()) / "delta-cosim-sweep" / self.fmu.sha256[:16])
+        return _installed[self.fmu.sha256]
 
     def install_laws(self) -> None:
         """Put the compiled laws into this machine's law cache under their content-hashed names.
@@ -70,7 +71,12 @@ class Artifacts:
         from ..control.codegen import cache_dir
 
         for blob in self.laws:
-            blob.install(cache_dir())
+            if blob.sha256 not in _installed:
+                _installed[blob.sha256] = blob.install(cache_dir())
+
+
+#: Files this process has already checked or installed, by sha256 -> local path.
+_installed: dict[str, Path] = {}
 
 
 def prepare(scenario: Scenario, controllers: list[str]) -> Artifacts:

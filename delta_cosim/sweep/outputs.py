@@ -8,6 +8,7 @@ from pathlib import Path
 from ..report.paper import CAVEATS, gains_text, ranking_holds
 from ..report.style import role_of
 from ..report.summary import markdown_table
+from .samples import expand
 from .spec import Sweep
 from .stats import ok_rows, pair_counts, ranking_counts, spread, win_fractions
 from .tasks import METRIC_COLUMNS
@@ -50,11 +51,13 @@ def _fmt_spread(s, scale: float) -> str:
 def summary_text(sweep: Sweep, rows: list[dict]) -> str:
     """The Markdown of ``sweep_summary.md``."""
     controllers, metric = sweep.controllers, sweep.spec.metric
-    samples = sorted({r["sample"] for r in rows})
+    n_samples = len(expand(sweep))
+    planned = n_samples * len(controllers)
+    finished = "all finished" if len(rows) == planned else f"{len(rows)} finished (rerun to resume)"
     description = sweep.spec.description.strip()
     parts = [f"# Sweep: {sweep.name}", "", *([description, ""] if description else []),
-             f"Base scenario `{sweep.spec.base}`; {len(samples)} samples × {len(controllers)} controllers"
-             f" = {len(rows)} runs. Values are the median and, in brackets, the 90% interval"
+             f"Base scenario `{sweep.spec.base}`; {n_samples} samples × {len(controllers)} controllers"
+             f" = {planned} runs, {finished}. Values are the median and, in brackets, the 90% interval"
              " (5th–95th percentile) over the complete runs.", ""]
     header = ["controller", "complete", "incomplete", "failed/lost",
               *[f"{h} ({u})" for _, h, _, u in SUMMARY_METRICS]]

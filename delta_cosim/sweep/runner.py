@@ -30,8 +30,8 @@ class SweepResult:
 
     out_dir: Path
     rows: list[dict]
-    ran: int
-    skipped: int
+    ran: int  # tasks run (and stored) by this call
+    skipped: int  # tasks already finished in the folder
     files: list[Path] = field(default_factory=list)
 
 
@@ -79,20 +79,30 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
     tasks = plan(sweep)
     done = store.finished_keys()
     todo = [t for t in tasks if t.key not in done]
-    if todo:
-        from .artifacts import prepare
+    try:
+        if todo:
+            from .artifacts import prepare
 
-        artifacts = prepare(sweep.scenario, sweep.controllers)
-        with _progress_bar(len(todo), sweep.name, progress) as bar:
-            rows = _run_serial(todo, artifacts) if serial else _run_dask(todo, artifacts, workers, scheduler, retries)
-            for row in rows:
-                store.append(row)
-                bar.update(1)
-    stored = store.load()
-    result = SweepResult(out, [stored[t.key] for t in tasks if t.key in stored], len(todo), len(tasks) - len(todo))
+            artifacts = prepare(sweep.scenario, sweep.controllers)
+            with _progress_bar(len(todo), sweep.name, progress) as bar:
+                rows = _run_serial(todo, artifacts) if serial else _run_dask(todo, artifacts, workers, scheduler, retries)
+                for row in rows:
+                    store.append(row)
+                    bar.update(1)
+    finally:  # on Ctrl-C too: the table and summary then show what finished, and a rerun resumes
+        result = _finish(sweep, tasks, store, out, len(todo), figures, formats)
+    return result
+
+
+def _finish(sweep: Sweep, tasks, store: ResultStore, out: Path, n_todo: int, figures: bool, formats) -> SweepResult:
+    """Collect this sweep's stored rows in table order and write the outputs from them."""
     from .outputs import write_outputs
 
-    result.files = write_outputs(sweep, result.rows, out, figures=figures, formats=formats)
+    stored = store.load()
+    rows = [stored[t.key] for t in tasks if t.key in stored]
+    ran = sum(1 for t in tasks if t.key in stored) - (len(tasks) - n_todo)
+    result = SweepResult(out, rows, ran, len(tasks) - n_todo)
+    result.files = write_outputs(sweep, rows, out, figures=figures, formats=formats)
     return result
 
 

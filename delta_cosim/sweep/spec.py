@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from ..scenario import Scenario, ScenarioError, load_scenario, with_overrides
 from ..scenario.load import describe_validation_error
@@ -140,6 +140,17 @@ class SweepFile(_Model):
     grid: dict[str, GridParameter] = Field(default_factory=dict)
     monte_carlo: MonteCarlo | None = None
     metric: str = Field("joint_rmse_total", description="metric column that decides which controller wins")
+
+    @field_validator("metric")
+    @classmethod
+    def _known_metric(cls, value: str) -> str:
+        from ..metrics import flatten_metrics
+
+        columns = [k for k, v in flatten_metrics({}).items() if not isinstance(v, str) and v is not None]
+        if value not in columns:
+            raise ValueError(f"unknown metric {value!r}; use a metric column such as joint_rmse_total,"
+                             " cartesian_rmse_total, torque_max_abs_total, chattering_total_variation_total")
+        return value
 
     @model_validator(mode="after")
     def _names_unique(self):
