@@ -79,6 +79,7 @@ def test_run_writes_parsable_outputs_that_match_the_csv(tmp_path, capsys, foreig
     ("theta: [joint_angle_1,", "theta: [motor_torque_1,", "theta: [motor_torque_1", "causality output"),
     ("start: [q_start_1", "start: [joint_rate_1", "start: [joint_rate_1", "causality parameter"),
     ("name: test\n", "name: test\nsimulation: [\n", "simulation: [", "malformed YAML"),
+    ("name: test\n", "name: test\nrobot: {L: 0.01, l: 0.02}\n", "robot:", "cannot assemble"),
 ])
 def test_bad_input_is_a_located_one_line_error(tmp_path, capsys, foreign_fmu, old, new, needle, expected):
     text = scenario_text(foreign_fmu, FOREIGN_PORTS)
