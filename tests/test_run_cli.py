@@ -63,7 +63,14 @@ def test_run_writes_parsable_outputs_that_match_the_csv(tmp_path, capsys, foreig
         np.testing.assert_allclose(metrics["joint"]["rmse_total"], np.sqrt(np.sum(rmse**2)), rtol=1e-12)
         np.testing.assert_allclose(metrics["chattering"]["total_variation"],
                                    np.abs(np.diff(tau, axis=0)).sum(axis=0), rtol=1e-12)
-        assert len(data) == 101 and np.allclose(data[:, 0], np.arange(101) * 0.001)
+        t = data[:, col["t"]]
+        np.testing.assert_allclose(metrics["chattering"]["mean_abs_rate"],
+                                   np.mean(np.abs(np.diff(tau, axis=0)) / 0.001, axis=0), rtol=1e-9)
+        if name == "PD-ASMC":
+            S = data[:, [col["S_1"], col["S_2"], col["S_3"]]]
+            flips = [np.count_nonzero(np.diff(np.sign(c[c != 0])) != 0) / (t[-1] - t[0]) for c in S.T]
+            np.testing.assert_allclose(metrics["chattering"]["surface_sign_change_rate"], flips, rtol=1e-12)
+        assert len(data) == 101 and np.allclose(t, np.arange(101) * 0.001)
 
 
 @pytest.mark.parametrize("old, new, needle, expected", [
