@@ -23,6 +23,8 @@ def _check(args) -> int:
         p_source = "FMU outputs" if prep.refs.position else "forward kinematics"
         print(f"{args.file}: ok")
         print(f"  plant       {plant.path} (GUID {plant.guid}; platform position from {p_source})")
+        if scenario.plant.parameters:
+            print("  parameters  " + " ".join(f"{k}={v:g}" for k, v in scenario.plant.parameters.items()))
         print(f"  grid        h = {g.h:g} s, controller period = {g.ratio * g.h:g} s, {g.n_steps} steps"
               f" ({g.n_steps * g.h:g} s)")
         print(f"  trajectory  {scenario.trajectory.type}, stays in the workspace")
