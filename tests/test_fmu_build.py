@@ -6,6 +6,7 @@ from pathlib import Path
 from xml.etree import ElementTree
 
 import fmpy
+import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
@@ -75,7 +76,7 @@ def test_rebuild_only_when_a_source_changes(rigid_fmu, tmp_path):
     ("  parameter Real A[2,2] = {{1, 0}, {0, 1}};\n  Real x;\nequation\n  der(x) = -x;\n", ":2: unsupported Modelica construct: matrix literal"),
     ("  Real x;\nequation\n  der(x) = -x +;\n", ":4: Modelica syntax error"),
     ("  Real x;\n  Real y;\nequation\n  der(x) = -y;\n  y*y = 1 + x*x;\n",
-     ": Bad: the model equations: y enter their equations nonlinearly"),
+     ": Bad: the initialization (equations + initial equations): y enter their equations nonlinearly"),
     ("  parameter Real a = 1;\n  parameter Real b = 2*a;\n  Real x;\nequation\n  der(x) = -b*x;\n",
      ": parameter b: its value depends on other parameters"),
 ])
@@ -98,3 +99,17 @@ def test_the_carried_sources_rebuild_a_complete_binary(rigid_fmu, tmp_path):
     subprocess.run(["gcc", "-shared", "-fPIC", f"-I{sources}", f"-I{headers}", *map(str, sources.glob("*.c")),
                     "-o", str(library), "-lm"], check=True, capture_output=True)
     assert missing_exports(library, FMI2_COMMON + FMI2_CS + FMI2_ME) == []
+
+
+def test_any_model_in_the_subset_builds_and_starts_from_its_start_values(tmp_path):
+    # No initial equations: the states start at their start attributes (here an expression).
+    source = tmp_path / "Decay.mo"
+    source.write_text('model Decay "exponential decay"\n'
+                      '  parameter Real k(unit="1/s") = 1 "rate";\n'
+                      '  parameter Real x0(unit="m") = 2 "start value";\n'
+                      '  output Real x(unit="m", start = x0) "value";\n'
+                      "equation\n  der(x) = -k*x;\nend Decay;\n")
+    fmu = build_fmu(source, tmp_path)
+    assert validate_fmu(str(fmu)) == []
+    result = fmpy.simulate_fmu(str(fmu), stop_time=1.0, output_interval=1e-3, start_values={"x0": 3.0, "k": 0.5})
+    assert abs(result["x"][-1] - 3.0 * np.exp(-0.5)) < 1e-9

@@ -3,18 +3,19 @@
 The residual r(w) = 0 in the unknowns w (derivatives and algebraic variables at run time; states,
 derivatives and algebraics at initialization) is permuted into block lower-triangular form
 (Dulmage–Mendelsohn). Each block must be linear in its own unknowns once the earlier blocks are
-substituted; it is then solved symbolically, ``w_b = -A⁻¹ r(w_b = 0)``. For the delta plants this
-yields many 1×1 explicit assignments and one coupled 9×9 block in (ω̇, v̇, λ), exactly the linear
-solve of PHYSICS.md §4.
+substituted; it is then solved symbolically, ``w_b = -A⁻¹ r(w_b = 0)`` (see :mod:`.linsolve` for
+how). For the delta plants this yields many 1×1 explicit assignments and one coupled 9×9 block in
+(ω̇, v̇, λ), exactly the linear solve of PHYSICS.md §4.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 from .frontend import FlatDae, ModelicaError
+from .linsolve import solve_linear
 
 
-def solve_blocks(residual, unknowns, names: list[str], what: str):
+def solve_blocks(residual, unknowns, names: list[str], what: str, samples=None):
     """Return SX expressions for ``unknowns`` that make ``residual`` zero.
 
     Parameters
@@ -25,6 +26,9 @@ def solve_blocks(residual, unknowns, names: list[str], what: str):
         Names of the unknowns, for error messages.
     what : str
         Which system this is ("the model equations", "the initial equations"), for error messages.
+    samples : callable, optional
+        Evaluates expressions at sample points, to pick the cheap elimination of
+        :func:`linsolve.solve_linear`; without it coupled blocks use QR.
     """
     import casadi as ca
 
@@ -49,7 +53,7 @@ def solve_blocks(residual, unknowns, names: list[str], what: str):
             raise ModelicaError(f"{what}: {', '.join(names[c] for c in cols)} enter their equations "
                                 "nonlinearly (a nonlinear algebraic loop), which this build does not support")
         rhs = ca.substitute(rb, wb, ca.SX.zeros(len(cols)))
-        value = -rhs / a if len(cols) == 1 else -ca.solve(a, rhs)
+        value = -rhs / a if len(cols) == 1 else solve_linear(a, -rhs, samples)
         for k, c in enumerate(cols):
             solution[c] = value[k]
     return solution
@@ -74,9 +78,15 @@ def explicit_model(dae: FlatDae) -> ExplicitModel:
     names_x = [s.name for s in dae.states]
     names_z = [s.name for s in dae.algebraics]
     n = dae.x.numel()
-    w = ca.vertcat(dae.dx, dae.z)
     where = f"{dae.files[0]}: {dae.name}"
-    sol = solve_blocks(dae.residual, w, [f"der({m})" for m in names_x] + names_z, f"{where}: the model equations")
+    # The initialization runs once per simulation: plain QR for its coupled blocks.
+    init_sol = solve_blocks(
+        ca.vertcat(dae.residual, dae.initial_residual), ca.vertcat(dae.x, dae.dx, dae.z),
+        names_x + [f"der({m})" for m in names_x] + names_z, f"{where}: the initialization (equations + initial equations)")
+    initial = ca.Function("model_initial", [dae.t, dae.u, dae.p], [init_sol[:n]], ["t", "u", "p"], ["x0"])
+
+    sol = solve_blocks(dae.residual, ca.vertcat(dae.dx, dae.z), [f"der({m})" for m in names_x] + names_z,
+                       f"{where}: the model equations", _sampler(dae, initial))
     dx, z = sol[:n], sol[n:]
     output_index = [k for k, s in enumerate(dae.algebraics) if s.output]
     y = z[output_index] if output_index else ca.SX(0, 1)
@@ -86,12 +96,6 @@ def explicit_model(dae: FlatDae) -> ExplicitModel:
     ode = ca.Function("model_ode", args, [ca.cse(dx)], arg_names, ["dx"])
     outputs = ca.Function("model_outputs", args, [ca.cse(y)], arg_names, ["y"])
 
-    winit = ca.vertcat(dae.x, dae.dx, dae.z)
-    init_sol = solve_blocks(
-        ca.vertcat(dae.residual, dae.initial_residual), winit,
-        names_x + [f"der({m})" for m in names_x] + names_z, f"{where}: the initialization (equations + initial equations)")
-    initial = ca.Function("model_initial", [dae.t, dae.u, dae.p], [init_sol[:n]], ["t", "u", "p"], ["x0"])
-
     seed_x, seed_u = ca.SX.sym("seed_x", n), ca.SX.sym("seed_u", dae.u.numel())
     known = ca.vertcat(dae.x, dae.u)
     seed = ca.vertcat(seed_x, seed_u)
@@ -100,3 +104,27 @@ def explicit_model(dae: FlatDae) -> ExplicitModel:
         ca.cse([ca.jtimes(dx, known, seed), ca.jtimes(y, known, seed)]), arg_names + ["seed_x", "seed_u"],
         ["ddx", "dy"])
     return ExplicitModel(dae, ode, outputs, initial, directional, output_index)
+
+
+def _sampler(dae: FlatDae, initial, n_points: int = 4, spread: float = 0.05):
+    """Evaluator of expressions at the default start (reference) and at perturbed states around it.
+
+    Returns None when the default start is not finite (then coupled blocks fall back to QR).
+    """
+    import casadi as ca
+    import numpy as np
+
+    p = np.array([v.start for v in dae.parameters], dtype=float)
+    u = np.array([v.start for v in dae.inputs], dtype=float)
+    x0 = np.array(initial(0.0, u, p), dtype=float).ravel()
+    if not np.all(np.isfinite(x0)):
+        return None
+    rng = np.random.default_rng(0)  # deterministic builds: same samples, same generated code
+    points = [x0] + [x0 + spread * rng.standard_normal(x0.size) for _ in range(n_points)]
+
+    def samples(exprs):
+        f = ca.Function("samples", [dae.t, dae.x, dae.u, dae.p], exprs)
+        return [[np.array(v, dtype=float) for v in f(0.0, x, u, p)] if len(exprs) > 1
+                else [np.array(f(0.0, x, u, p), dtype=float)] for x in points]
+
+    return samples

@@ -210,6 +210,28 @@ def load_modelica(path: Path | str) -> FlatDae:
     return _to_flat_dae(model, flat, name, tree.classes[name].comment or "", files)
 
 
+def _start_values(model, p):
+    """The states' ``start`` attributes as SX in the parameters: the initial state when a model has
+    no ``initial equation`` section (a start may be an expression such as ``start = theta0``)."""
+    import casadi as ca
+
+    starts = []
+    for var in model.states:
+        value = var.start if isinstance(var.start, ca.MX) else ca.MX(ca.DM(np.array(var.start, dtype=float)))
+        starts.append(ca.repmat(value, *var.symbol.shape) if value.numel() == 1 else ca.reshape(value, var.symbol.shape))
+    params = [v.symbol for v in model.parameters]
+    return ca.Function("start", params, [ca.veccat(*starts)]).expand()(*ca.vertsplit(p, _sizes(params)))[0] \
+        if params else ca.SX(ca.evalf(ca.veccat(*starts)))
+
+
+def _sizes(symbols):
+    """Split offsets of a veccat of ``symbols``."""
+    offsets = [0]
+    for s in symbols:
+        offsets.append(offsets[-1] + s.numel())
+    return offsets
+
+
 def _to_flat_dae(model, flat, name, description, files) -> FlatDae:
     import casadi as ca
 
@@ -229,7 +251,7 @@ def _to_flat_dae(model, flat, name, description, files) -> FlatDae:
                                 for c in groups["constants"]] or [np.zeros(0)])
     args = [t, x, dx, z, u, ca.DM(constants), p]
     residual = model.dae_residual_function(*args)
-    initial = model.initial_residual_function(*args) if model.initial_equations else ca.SX(0, 1)
+    initial = model.initial_residual_function(*args) if model.initial_equations else x - _start_values(model, p)
     return FlatDae(
         name=name, description=description, files=files, t=t, x=x, dx=dx, z=z, u=u, p=p,
         residual=ca.SX(residual), initial_residual=ca.SX(initial),
