@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 import os
 import sys
-from contextlib import contextmanager
+from contextlib import closing, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -79,29 +79,32 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
     tasks = plan(sweep)
     done = store.finished_keys()
     todo = [t for t in tasks if t.key not in done]
+    ran = 0
     try:
         if todo:
             from .artifacts import prepare
 
             artifacts = prepare(sweep.scenario, sweep.controllers)
-            with _progress_bar(len(todo), sweep.name, progress) as bar:
-                rows = _run_serial(todo, artifacts) if serial else _run_dask(todo, artifacts, workers, scheduler, retries)
+            rows = _run_serial(todo, artifacts) if serial else _run_dask(todo, artifacts, workers, scheduler, retries)
+            # closing(): an interruption here shuts the cluster down at once, not at garbage collection
+            with _progress_bar(len(todo), sweep.name, progress) as bar, closing(rows):
                 for row in rows:
                     store.append(row)
+                    ran += 1
                     bar.update(1)
     finally:  # on Ctrl-C too: the table and summary then show what finished, and a rerun resumes
-        result = _finish(sweep, tasks, store, out, len(todo), figures, formats)
+        result = _finish(sweep, tasks, store, out, ran, len(tasks) - len(todo), figures, formats)
     return result
 
 
-def _finish(sweep: Sweep, tasks, store: ResultStore, out: Path, n_todo: int, figures: bool, formats) -> SweepResult:
+def _finish(sweep: Sweep, tasks, store: ResultStore, out: Path, ran: int, skipped: int, figures: bool,
+            formats) -> SweepResult:
     """Collect this sweep's stored rows in table order and write the outputs from them."""
     from .outputs import write_outputs
 
     stored = store.load()
     rows = [stored[t.key] for t in tasks if t.key in stored]
-    ran = sum(1 for t in tasks if t.key in stored) - (len(tasks) - n_todo)
-    result = SweepResult(out, rows, ran, len(tasks) - n_todo)
+    result = SweepResult(out, rows, ran, skipped)
     result.files = write_outputs(sweep, rows, out, figures=figures, formats=formats)
     return result
 
