@@ -157,8 +157,13 @@ static int initialize_states(Instance* c)
 static fmi2Status update(Instance* c)
 {
     int k;
-    if (c->d.state == InitializationMode && c->d.init_pending && initialize_states(c))
-        return ERROR("the initial equations failed to evaluate");
+    if (c->d.state == InitializationMode && c->d.init_pending) {
+        if (initialize_states(c)) return ERROR("the initial equations failed to evaluate");
+        for (k = VR_X; k < VR_X + NX; k++)
+            if (!isfinite(c->d.r[k]))
+                return ERROR("the initial equations give a non-finite %s: no consistent start for these parameters "
+                             "(are the start angles theta0 inside the workspace?)", REAL_NAMES[k]);
+    }
     if (c->dirty) {
         const double* arg[SZ_ARG + 1] = {&c->d.time, c->d.r + VR_X, c->d.r + VR_U, c->d.r + VR_P};
         double* res[SZ_RES + 1] = {c->d.r + VR_Y};

@@ -10,17 +10,17 @@ function DeltaForwardKinematics
   input Real theta3(unit="rad") "Joint angle 3, positive downward";
   output Real y(unit="m") "Component k of the platform position in the base frame";
 protected
-  Real e "Radial offset of the virtual sphere centres without the arm, m";
-  Real r1; Real r2; Real r3;
-  Real x1; Real y1; Real z1;
-  Real x2; Real y2; Real z2;
-  Real x3; Real y3; Real z3;
-  Real ax; Real ay; Real az;
-  Real bx; Real by; Real bz;
-  Real nx; Real ny; Real nz; Real nn;
-  Real alpha; Real beta;
-  Real p0x; Real p0y; Real p0z;
-  Real q; Real c; Real s;
+  Real e(unit="m") "Radial offset of the virtual sphere centres without the arm";
+  Real r1(unit="m"); Real r2(unit="m"); Real r3(unit="m");
+  Real x1(unit="m"); Real y1(unit="m"); Real z1(unit="m");
+  Real x2(unit="m"); Real y2(unit="m"); Real z2(unit="m");
+  Real x3(unit="m"); Real y3(unit="m"); Real z3(unit="m");
+  Real ax(unit="m"); Real ay(unit="m"); Real az(unit="m");
+  Real bx(unit="m"); Real by(unit="m"); Real bz(unit="m");
+  Real nx(unit="m2"); Real ny(unit="m2"); Real nz(unit="m2"); Real nn(unit="m4");
+  Real alpha(unit="m2"); Real beta(unit="m2");
+  Real p0x(unit="m"); Real p0y(unit="m"); Real p0z(unit="m");
+  Real q(unit="m3"); Real c(unit="m2"); Real s(unit="1/m");
 algorithm
   // Virtual sphere centres A_i = E_i - P_i; each leg's plane direction u_i is
   // (0, -1), (sqrt(3)/2, 1/2), (-sqrt(3)/2, 1/2) and P_i = uP*u_i, B_i = wB*u_i.

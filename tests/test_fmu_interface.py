@@ -145,6 +145,7 @@ def messages_of(path, **kwargs):
     (lambda i: i.set(solver=7), "solver = 7"),
     (lambda i: (i.initialize(), i.fmu.doStep(0.5, 1e-3)), "currentCommunicationPoint = 0.5"),
     (lambda i: i.fmu.setDebugLogging(True, ["noSuchCategory"]), "unknown log category"),
+    (lambda i: (i.set_vector("theta0", [0.0, 0.0, 3.0]), i.initialize()), "no consistent start for these parameters"),
 ])
 def test_wrong_use_returns_error_with_a_message_and_the_process_survives(rigid_fmu, misuse, fragment):
     inst, log = messages_of(rigid_fmu, initialize=False)
