@@ -90,6 +90,7 @@ class JointLoop:
         return control.tf(num, den)
 
     def text(self) -> str:
+        """The loop's margins and closed-loop poles as readable lines."""
         gm = ("inf (the phase never crosses -180°)" if not np.isfinite(self.gain_margin) else
               f"{self.gain_margin:.4g} ({20 * np.log10(self.gain_margin):+.1f} dB) at {self.phase_crossover:.4g} rad/s"
               + (" (< 1: unstable if the gain is reduced by this factor)" if self.gain_margin < 1 else ""))
@@ -111,6 +112,7 @@ class MarginsReport:
     loops: list[JointLoop]
 
     def text(self) -> str:
+        """The whole report (both joint models) as the text `law margins` prints."""
         head = (f"law {self.law}: decoupled joint model (paper eq. 11) at pose p = ({', '.join(f'{v:.4g}' for v in self.pose)}) m, "
                 f"theta = ({', '.join(f'{v:.4g}' for v in self.theta)}) rad; joint {self.joint + 1} (largest M_jj)")
         lines = [head, *(loop.text() for loop in self.loops)]

@@ -103,6 +103,7 @@ class Verification:
         return bool(ok)
 
     def text(self) -> str:
+        """The verification result as the text `law verify` prints, ending in PASS or FAIL."""
         lines = [f"law {self.law}: {self.n_states} random workspace states in {self.region}",
                  f"  compiled C vs CasADi Function: max |difference| = {self.round_trip:.3g} "
                  f"(tolerance {ROUND_TRIP_TOLERANCE:g})"]

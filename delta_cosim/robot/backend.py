@@ -41,39 +41,48 @@ def ops_for(*values):
 
 # ---- 3-vectors as component tuples -------------------------------------------------------------
 def add(a, b):
+    """a + b."""
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
 def sub(a, b):
+    """a − b."""
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
 def scale(s, a):
+    """s·a for a scalar s."""
     return (s * a[0], s * a[1], s * a[2])
 
 
 def dot(a, b):
+    """a·b."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 def cross(a, b):
+    """a × b."""
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
 # ---- 3×3 matrices as tuples of rows ------------------------------------------------------------
 def transpose(m):
+    """mᵀ."""
     return tuple(tuple(m[j][i] for j in range(3)) for i in range(3))
 
 
 def matmul(a, b):
+    """a·b for 3×3 matrices."""
     return tuple(tuple(sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3)) for i in range(3))
 
 
 def matvec(a, v):
+    """a·v for a 3×3 matrix and a 3-vector."""
     return tuple(dot(a[i], v) for i in range(3))
 
 
 def det3(m):
+    """det(m) of a 3×3 matrix."""
     return dot(m[0], cross(m[1], m[2]))
 
 
