@@ -90,3 +90,31 @@ def test_solve_linear_falls_back_to_qr_when_the_static_order_breaks():
     for value in values:
         np.testing.assert_allclose(np.array(w(value)).ravel(), np.linalg.solve([[value, 1], [1, 1]], [1, 2]),
                                    rtol=1e-10)
+
+
+def test_static_pivot_order_holds_across_the_workspace(model):
+    # The order was chosen at the default start; QR is the reference on poses all over the workspace.
+    from delta_cosim import DeltaGeometry, forward_kinematics, jacobian
+    from delta_cosim.errors import DeltaCosimError
+
+    geo = DeltaGeometry.paper()
+    dae = model.dae
+    n = dae.x.numel()
+    qr = solve_blocks(dae.residual, ca.vertcat(dae.dx, dae.z), [""] * (n + dae.z.numel()), "test")
+    qr_dx = ca.Function("qr", [dae.t, dae.x, dae.u, dae.p], [qr[:n]])
+    p = np.array([v.start for v in dae.parameters])
+    rng = np.random.default_rng(5)
+    checked = 0
+    while checked < 200:
+        theta = rng.uniform(-0.8, 1.6, 3)
+        try:
+            position, jac = forward_kinematics(geo, theta), jacobian(geo, theta)
+        except DeltaCosimError:  # not an assembled pose, or singular: not a plant state
+            continue
+        omega = 3.0 * rng.standard_normal(3)
+        x = np.concatenate([theta, omega] + ([position, jac @ omega] if n == 12 else []))
+        u = rng.standard_normal(3)
+        expected = np.array(qr_dx(0.0, x, u, p)).ravel()
+        np.testing.assert_allclose(np.array(model.ode(0.0, x, u, p)).ravel(), expected, rtol=0,
+                                   atol=1e-10 * np.abs(expected).max())
+        checked += 1
