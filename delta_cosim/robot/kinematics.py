@@ -214,17 +214,18 @@ def _jacobian_dot_components(geo, theta, dtheta, p, J):
 
 
 def singularity_measure(geometry, theta):
-    """Singularity measure m = min(1/cond(A), min|li·di| / (l·L)) in [0, 1]; 0 at a singularity.
+    """Singularity measure m = min(|det A| / Π‖li‖, min|li·di| / (l·L)) in [0, 1]; 0 at a singularity.
 
-    A is the matrix of forearm rows (parallel/forward singularity), B = diag(li·di) the serial
-    (inverse) one, both of PHYSICS.md §2. Numeric input only, shape (3,) or (N, 3).
+    A is the matrix of forearm rows liᵀ (the parallel, or forward, singularity: its normalised volume
+    |det A|/Π‖li‖ is 1 for orthogonal forearms and 0 when they are coplanar); B = diag(li·di) is the
+    serial (inverse) one, zero when a forearm is in line with its upper arm. Both of PHYSICS.md §2.
+    Numeric input only, shape (3,) or (N, 3).
     """
     th, single = _as_points(theta, "theta")
     p = forward_kinematics(geometry, th)
     A, Bd, _, _ = _velocity_terms(geometry, tuple(th.T), tuple(p.T))
-    A = np.stack([np.stack(row, axis=-1) for row in A], axis=1)
-    sv = np.linalg.svd(A, compute_uv=False)
-    measure = np.minimum(sv[:, -1] / sv[:, 0], np.min(np.abs(np.stack(Bd, axis=1)), axis=1) / (geometry.l * geometry.L))
+    volume = np.abs(bk.det3(A)) / (np.sqrt(bk.dot(A[0], A[0]) * bk.dot(A[1], A[1]) * bk.dot(A[2], A[2])))
+    measure = np.minimum(volume, np.min(np.abs(np.stack(Bd, axis=1)), axis=1) / (geometry.l * geometry.L))
     return measure[0] if single else measure
 
 
@@ -277,7 +278,7 @@ def _check_singularity(geometry, th):
     if np.any(bad):
         k = int(np.argmax(bad))
         raise SingularityError(
-            f"theta = {_fmt(th[k])} rad is at a singularity: measure min(1/cond(A), min|li·di|/(l·L)) = "
+            f"theta = {_fmt(th[k])} rad is at a singularity: measure min(|det A|/Π‖li‖, min|li·di|/(l·L)) = "
             f"{measure[k]:.3g} < {SINGULARITY_TOLERANCE:g}; move away from the workspace boundary"
         )
 
