@@ -164,3 +164,30 @@ def test_friction_dissipates_exactly_its_power(rigid_fmu, friction):
     loss = energy[0] - energy
     assert loss[-1] > 1e-3  # friction took a noticeable share
     np.testing.assert_allclose(loss, dissipated, rtol=0, atol=2e-3 * loss[-1])
+
+
+def accelerations(fmu):
+    return fmu.get(*(f"der(omega[{k}])" for k in (1, 2, 3)))
+
+
+def test_lumped_parameters_map_onto_the_nominal_model(lumped_fmu):
+    # payload, motor inertia and gear ratio as NominalModel's payload, Im and kr (PHYSICS.md §3).
+    theta0, tau = POSES[2], np.array([0.4, -0.3, 0.2])
+    model = NominalModel(GEO, payload=0.3, Im=2e-5, kr=12.0)
+    fmu = start(lumped_fmu, theta0, payload=0.3, Jm=2e-5, N=12.0)
+    fmu.set_vector("tau", tau)
+    np.testing.assert_allclose(accelerations(fmu), model.forward_dynamics(theta0, np.zeros(3), tau),
+                               rtol=1e-12, atol=1e-12)
+    fmu.close()
+
+
+@pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
+def test_torque_saturation_clips_at_tau_max(name, request):
+    path, theta0 = request.getfixturevalue(name), POSES[0]
+    saturated = start(path, theta0, tau_max=0.5)
+    saturated.set_vector("tau", [3.0, -3.0, 0.2])
+    clipped = start(path, theta0)  # no saturation (tau_max = 0), torques already inside the limits
+    clipped.set_vector("tau", [0.5, -0.5, 0.2])
+    np.testing.assert_array_equal(accelerations(saturated), accelerations(clipped))
+    saturated.close()
+    clipped.close()
