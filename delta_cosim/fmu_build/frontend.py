@@ -157,7 +157,7 @@ def _scalars(variables, role, symbols, outputs, path) -> list[ScalarVariable]:
         values = None
         if role in ("parameter", "input"):
             raw = var.value if role == "parameter" else var.start
-            values = np.array(_numeric(raw, f"{path}: parameter {name}"), dtype=float).ravel(order="F")
+            values = np.array(_numeric(raw, f"{path}: {role} {name}"), dtype=float).ravel(order="F")
         for k, scalar in enumerate(_scalar_names(name, var.symbol.shape)):
             start = None if values is None else float(values[k] if values.size > 1 else values[0])
             out.append(ScalarVariable(scalar, role, name in outputs, unit or "", description or "", start))
@@ -186,7 +186,6 @@ def load_modelica(path: Path | str) -> FlatDae:
         With ``file:line`` for syntax errors and constructs outside the subset, else with the file
         and pymoca's own message.
     """
-    import casadi as ca
     from pymoca import ast as mast
     from pymoca import tree as mtree
     from pymoca.backends.casadi.api import generate_model
@@ -218,18 +217,13 @@ def _start_values(model, p):
     starts = []
     for var in model.states:
         value = var.start if isinstance(var.start, ca.MX) else ca.MX(ca.DM(np.array(var.start, dtype=float)))
-        starts.append(ca.repmat(value, *var.symbol.shape) if value.numel() == 1 else ca.reshape(value, var.symbol.shape))
+        shape = var.symbol.shape
+        starts.append(ca.repmat(value, *shape) if value.numel() == 1 else ca.reshape(value, shape))
     params = [v.symbol for v in model.parameters]
-    return ca.Function("start", params, [ca.veccat(*starts)]).expand()(*ca.vertsplit(p, _sizes(params)))[0] \
-        if params else ca.SX(ca.evalf(ca.veccat(*starts)))
-
-
-def _sizes(symbols):
-    """Split offsets of a veccat of ``symbols``."""
-    offsets = [0]
-    for s in symbols:
-        offsets.append(offsets[-1] + s.numel())
-    return offsets
+    # pymoca's parameters are MX symbols; an expanded Function maps them onto our SX vector p.
+    start = ca.Function("start", params, [ca.veccat(*starts)]).expand()
+    offsets = np.cumsum([0] + [s.numel() for s in params]).tolist()
+    return start(*ca.vertsplit(p, offsets))[0] if params else ca.SX(start()["o0"])
 
 
 def _to_flat_dae(model, flat, name, description, files) -> FlatDae:
