@@ -1,0 +1,199 @@
+"""Where the wall time of ``delta-cosim run scenarios/paper_comparison.yaml`` goes, with warm caches.
+
+    python benchmarks/bench_run.py [SCENARIO] [--repeats 3] [--duration S] [--json PATH] [--quick]
+
+Each repeat is a fresh Python process that runs the real command line (``delta_cosim.cli.main``)
+with timers wrapped around the functions it calls, so every second lands in exactly one phase
+(time inside a nested timed call is charged to the inner phase only):
+
+- ``import``: importing the package and what it pulls in (numpy, casadi, fmpy, pydantic, ...);
+- ``scenario``: reading and validating the YAML;
+- ``prepare``: geometry, nominal model, trajectory and its sampling on the grid;
+- ``fmu``: finding the plant (the content-hash check of the cached build), reading its model
+  description, extracting it, instantiating and initialising it once per controller;
+- ``laws``: building the law Functions, generating their C and loading the cached libraries;
+- ``stepping``: the master loops; ``record``: turning the recorder into a RunRecord;
+- ``metrics``, ``metadata``, ``files`` (summary.json/.md, CSV), ``figures`` (matplotlib included);
+- ``other``: the rest of the command (argument parsing, printing the table).
+
+The parent also times the plain command (``python -m delta_cosim run ...``) and a bare interpreter
+start, so the phases can be checked against the real end-to-end wall time. One untimed run first
+warms every cache (FMU build, compiled laws, the OS file cache). ``--quick`` runs 0.2 s of
+simulated time once, to prove the script works (CI); its figures mean nothing.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+T_START = time.perf_counter()  # before any import of the package: the import phase starts here
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "scenarios" / "paper_comparison.yaml"
+PHASES = ("import", "scenario", "prepare", "fmu", "laws", "stepping", "record", "metrics", "metadata",
+          "files", "figures", "other")
+
+
+class PhaseTimer:
+    """Wall time per phase, exclusive: a timed call nested in another is charged to its own phase."""
+
+    def __init__(self):
+        self.totals: dict[str, float] = defaultdict(float)
+        self._stack: list[list] = []  # [phase, start, time spent in nested timed calls]
+
+    def wrap(self, owner, name: str, phase: str) -> None:
+        """Replace ``owner.name`` (function, method or property) with a timed version of itself."""
+        original = owner.__dict__[name] if isinstance(owner, type) else getattr(owner, name)
+        if isinstance(original, property):
+            setattr(owner, name, property(self._timed(original.fget, phase)))
+        else:
+            setattr(owner, name, self._timed(original, phase))
+
+    def _timed(self, function, phase: str):
+        def timed(*args, **kwargs):
+            self._stack.append([phase, time.perf_counter(), 0.0])
+            try:
+                return function(*args, **kwargs)
+            finally:
+                phase_, start, inner = self._stack.pop()
+                elapsed = time.perf_counter() - start
+                self.totals[phase_] += elapsed - inner
+                if self._stack:
+                    self._stack[-1][2] += elapsed
+        timed.__wrapped__ = function
+        return timed
+
+
+def child(scenario: str, out: str, duration: float | None) -> dict:
+    """Run the command line once with every phase timed; return the phase times (s)."""
+    import delta_cosim.cli as cli
+    import delta_cosim.metrics as metrics
+    import delta_cosim.scenario as scenario_pkg
+    from delta_cosim.control.law import ControlLaw
+    from delta_cosim.cosim import fastloop, master, runner, setup
+    from delta_cosim.cosim.plant import PlantFMU
+    import delta_cosim.report as report
+    from delta_cosim.report import figures, writer
+
+    imported = time.perf_counter()
+    timer = PhaseTimer()
+    load = scenario_pkg.load_scenario
+    if duration is not None:  # a shorter run of the same scenario (quick mode)
+        def load(path, _load=load):
+            return scenario_pkg.with_overrides(_load(path), {"simulation.duration": duration})
+    scenario_pkg.load_scenario = load
+    for owner, name, phase in [
+        (scenario_pkg, "load_scenario", "scenario"),
+        (runner, "prepare", "prepare"),
+        (setup, "plant_path", "fmu"), (setup, "open_plant", "fmu"),
+        (PlantFMU, "unzipdir", "fmu"), (PlantFMU, "instantiate", "fmu"),
+        (setup, "get_controller_law", "laws"), (ControlLaw, "compile", "laws"),
+        (fastloop, "library", "laws"), (fastloop.FastLoop, "__init__", "laws"),
+        (master, "step_loop", "stepping"), (fastloop.FastLoop, "run", "stepping"),
+        (master, "make_record", "record"),
+        (metrics, "compute_metrics", "metrics"), (writer, "compute_metrics", "metrics"),
+        (runner, "run_metadata", "metadata"),
+        (report, "write_run", "files"), (figures, "write_figures", "figures"),
+    ]:
+        timer.wrap(owner, name, phase)
+    start = time.perf_counter()
+    code = cli.main(["run", scenario, "--out", out])
+    total = time.perf_counter() - start
+    if code != 0:
+        raise SystemExit(f"bench_run: delta-cosim run exited {code}")
+    phases = {p: timer.totals.get(p, 0.0) for p in PHASES}
+    phases["import"] = imported - T_START
+    phases["other"] = total - sum(v for k, v in phases.items() if k != "import")
+    return phases
+
+
+def run_child(scenario: str, duration: float | None) -> dict:
+    """One instrumented run in a fresh process."""
+    with tempfile.TemporaryDirectory(prefix="bench-run-") as out:
+        command = [sys.executable, __file__, "--child", scenario, "--out", out]
+        if duration is not None:
+            command += ["--duration", repr(duration)]
+        done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SystemExit(f"bench_run: the timed run failed: {done.stderr.strip().splitlines()[-1:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def wall(command: list[str]) -> float:
+    """Wall time (s) of one process."""
+    start = time.perf_counter()
+    done = subprocess.run(command, capture_output=True, text=True)
+    elapsed = time.perf_counter() - start
+    if done.returncode != 0:
+        raise SystemExit(f"bench_run: {' '.join(command)} failed: {done.stderr.strip().splitlines()[-1:]}")
+    return elapsed
+
+
+def run_benchmark(scenario: str = str(PAPER), repeats: int = 3, duration: float | None = None,
+                  warm: bool = True) -> dict:
+    """Median phase times over ``repeats`` fresh processes, plus the plain command's wall time."""
+    from bench_step import machine
+
+    if warm:
+        run_child(scenario, duration)  # builds/loads every cache; not counted
+    runs = [run_child(scenario, duration) for _ in range(repeats)]
+    phases = {p: statistics.median(r[p] for r in runs) for p in PHASES}
+    with tempfile.TemporaryDirectory(prefix="bench-run-") as out:
+        if duration is None:
+            cli = [wall([sys.executable, "-m", "delta_cosim", "run", scenario, "--out", out]) for _ in range(repeats)]
+        else:  # the plain command cannot shorten a scenario; time the instrumented child instead
+            cli = [sum(r.values()) for r in runs]
+    python = statistics.median(wall([sys.executable, "-c", "pass"]) for _ in range(3))
+    total = sum(phases.values())
+    return {"benchmark": "bench_run", "machine": machine(), "scenario": scenario, "duration_s": duration,
+            "repeats": repeats, "statistic": "median", "phases_s": phases, "total_s": total,
+            "fractions": {p: phases[p] / total for p in PHASES},
+            "cli_wall_s": statistics.median(cli), "python_startup_s": python, "runs": runs}
+
+
+def table(result: dict) -> str:
+    """Phase, seconds, share of the run."""
+    m = result["machine"]
+    shortened = "" if result["duration_s"] is None else f" (duration {result['duration_s']:g} s)"
+    lines = [f"delta-cosim run {Path(result['scenario']).name}{shortened},"
+             f" warm caches, median of {result['repeats']} fresh processes ({m['cpu']}, {m['nproc']} cores,"
+             f" Python {m['python']})", f"{'phase':<10}{'s':>8}{'share':>8}"]
+    for phase in PHASES:
+        lines.append(f"{phase:<10}{result['phases_s'][phase]:8.3f}{100 * result['fractions'][phase]:7.1f}%")
+    lines.append(f"{'total':<10}{result['total_s']:8.3f}   (+ {result['python_startup_s']:.3f} s interpreter start)")
+    lines.append(f"plain `python -m delta_cosim run` wall time: {result['cli_wall_s']:.3f} s")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("scenario", nargs="?", default=str(PAPER))
+    parser.add_argument("--repeats", type=int, default=3, help="timed fresh processes (default 3)")
+    parser.add_argument("--duration", type=float, help="override simulation.duration, s")
+    parser.add_argument("--json", metavar="PATH", help="also write the results as JSON")
+    parser.add_argument("--quick", action="store_true", help="0.2 s simulated, one run: proves the script runs")
+    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--out", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.child:
+        print(json.dumps(child(args.scenario, args.out, args.duration)))
+        return 0
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_step import report
+
+    if args.quick:
+        result = run_benchmark(args.scenario, repeats=1, duration=0.2, warm=False)
+    else:
+        result = run_benchmark(args.scenario, args.repeats, args.duration)
+    return report(result, table(result), args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
