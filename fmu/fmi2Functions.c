@@ -84,7 +84,7 @@ typedef struct {
 
 static const double REAL_START[N_REALS] = REAL_START_VALUES;
 static const char* REAL_NAMES[N_REALS] = REAL_VARIABLE_NAMES;
-static const int INTEGER_START[N_INTEGERS] = {0, 1};
+static const int INTEGER_START[N_INTEGERS] = INTEGER_START_VALUES;
 
 /* ---- logging ---------------------------------------------------------------------------------- */
 static void log_message(Instance* c, fmi2Status status, int category, const char* fmt, ...)
@@ -162,7 +162,8 @@ static fmi2Status update(Instance* c)
         for (k = VR_X; k < VR_X + NX; k++)
             if (!isfinite(c->d.r[k]))
                 return ERROR("the initial equations give a non-finite %s: no consistent start for these parameters "
-                             "(are the start angles theta0 inside the workspace?)", REAL_NAMES[k]);
+                             "(for a delta plant: are the start angles theta0 those of an assembled pose?)",
+                             REAL_NAMES[k]);
     }
     if (c->dirty) {
         const double* arg[SZ_ARG + 1] = {&c->d.time, c->d.r + VR_X, c->d.r + VR_U, c->d.r + VR_P};
@@ -171,8 +172,9 @@ static fmi2Status update(Instance* c)
             return ERROR("the model equations failed to evaluate at t = %g", c->d.time);
         for (k = VR_X; k < N_REALS; k++)
             if (!isfinite(c->d.r[k]))
-                return ERROR("%s is not finite at t = %g: the robot reached a singular or unreachable pose; "
-                             "check the torques and start angles", REAL_NAMES[k], c->d.time);
+                return ERROR("%s is not finite at t = %g: the model reached a singular configuration (for a delta "
+                             "plant: a pose the forearms cannot close); check the inputs and start values",
+                             REAL_NAMES[k], c->d.time);
         c->dirty = 0;
     }
     return fmi2OK;

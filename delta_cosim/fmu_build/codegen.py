@@ -17,7 +17,7 @@ GLUE_REALS = [
     ("rtol", 1e-6, "1", "Relative tolerance of the Dormand-Prince solver (solver = 1)"),
     ("atol", 1e-9, "", "Absolute tolerance of the Dormand-Prince solver (solver = 1), in each state's unit"),
 ]
-#: Integer parameters the glue adds (name, start, description); the start values match fmi2Functions.c.
+#: Integer parameters the glue adds (name, start, description), in value-reference order after the Reals.
 GLUE_INTEGERS = [
     ("solver", 0, "Co-Simulation solver: 0 = fixed-step RK4, 1 = adaptive Dormand-Prince 5(4)"),
     ("n_substeps", 1, "RK4 steps per communication step (solver = 0)"),
@@ -115,9 +115,10 @@ def write_sources(model: ExplicitModel, guid: str, out: Path) -> list[Path]:
 #define SZ_IW {sizes['iw']}
 #define SZ_W {sizes['w']}
 
-/* Start values and names of all Reals, by value reference. */
+/* Start values and names of all Reals, by value reference; start values of the Integers. */
 #define REAL_START_VALUES {{{starts}}}
 #define REAL_VARIABLE_NAMES {{{names}}}
+#define INTEGER_START_VALUES {{{", ".join(str(start) for _, start, _ in GLUE_INTEGERS)}}}
 
 #endif
 """
