@@ -105,6 +105,7 @@ def load_port_map(path: Path | str | None) -> dict[str, tuple[str, ...]]:
 
 
 def check_xml(fmu: Path) -> Verdict:
+    """fmpy's validation of modelDescription.xml: passes when it reports no problem."""
     from fmpy.validation import validate_fmu
 
     problems = validate_fmu(str(fmu))
@@ -114,6 +115,7 @@ def check_xml(fmu: Path) -> Verdict:
 
 
 def check_exports(md, unzipdir: Path) -> Verdict:
+    """Every FMI 2.0 function the declared interfaces require is exported by this platform's binary."""
     from fmpy import platform, sharedLibraryExtension
 
     found = []
@@ -136,6 +138,7 @@ def check_exports(md, unzipdir: Path) -> Verdict:
 
 
 def check_ports(md, ports: dict[str, tuple[str, ...]]) -> Verdict:
+    """Each mapped variable exists and is a Real of the causality its role needs (:data:`PORT_CAUSALITY`)."""
     variables = {v.name: v for v in md.modelVariables}
     problems = []
     for role, names in ports.items():
@@ -153,6 +156,8 @@ def check_ports(md, ports: dict[str, tuple[str, ...]]) -> Verdict:
 
 
 def check_smoke(fmu: Path, md, ports: dict[str, tuple[str, ...]], steps: int = 10, h: float = 1e-3) -> Verdict:
+    """Instantiate, initialize with default parameters and take ``steps`` Co-Simulation steps of ``h``
+    seconds with zero inputs; the mapped outputs must stay finite. Any failure becomes the verdict."""
     from .fmu_build.slave import FmuInstance
 
     if md.coSimulation is None:
