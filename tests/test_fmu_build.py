@@ -79,6 +79,11 @@ def test_rebuild_only_when_a_source_changes(rigid_fmu, tmp_path):
      ": Bad: the initialization (equations + initial equations): y enter their equations nonlinearly"),
     ("  parameter Real a = 1;\n  parameter Real b = 2*a;\n  Real x;\nequation\n  der(x) = -b*x;\n",
      ": parameter b: its value depends on other parameters"),
+    ("  Real x(start = 1);\nequation\n  der(x) = -x;\n  when x < 0.5 then\n    reinit(x, 1);\n  end when;\n",
+     ":5: unsupported Modelica construct: when clause"),
+    ("  Real x(start = 1);\n  discrete Real n;\nequation\n  der(x) = -x;\n  n = pre(n) + 1;\n",
+     ":6: unsupported Modelica construct: event or delay operator pre()"),
+    ("  Real x(start = 1);\nequation\n  der(x) = -x*undefinedThing;\n", ":4: pymoca cannot compile Bad: 'undefinedThing'"),
 ])
 def test_unsupported_modelica_is_one_line_error_with_file_and_line(tmp_path, body, construct):
     source = tmp_path / "Bad.mo"
@@ -113,3 +118,12 @@ def test_any_model_in_the_subset_builds_and_starts_from_its_start_values(tmp_pat
     assert validate_fmu(str(fmu)) == []
     result = fmpy.simulate_fmu(str(fmu), stop_time=1.0, output_interval=1e-3, start_values={"x0": 3.0, "k": 0.5})
     assert abs(result["x"][-1] - 3.0 * np.exp(-0.5)) < 1e-9
+
+
+def test_an_array_valued_function_is_refused_at_its_own_line(tmp_path):
+    (tmp_path / "Pair.mo").write_text("function Pair\n  input Real a;\n  output Real y[2];\n"
+                                      "algorithm\n  y := {a, 2*a};\nend Pair;\n")
+    source = tmp_path / "UsesPair.mo"
+    source.write_text("model UsesPair\n  Real x[2];\nequation\n  x = Pair(1.0);\nend UsesPair;\n")
+    with pytest.raises(ModelicaError, match=r"Pair\.mo:3: unsupported Modelica construct: array-valued output"):
+        build_fmu(source, tmp_path)

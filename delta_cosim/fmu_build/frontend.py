@@ -78,6 +78,10 @@ _UNSUPPORTED = [
     (re.compile(r"\{\s*\{"), "matrix literal {{...}}"),
     (re.compile(r"\{[^}]*\bfor\b[^}]*\bin\b"), "array comprehension {... for i in ...}"),
     (re.compile(r"^\s*(package|within)\b"), "package (put each class in its own top-level file)"),
+    (re.compile(r"^\s*(elsewhen|when)\b"), "when clause (discrete events)"),
+    (re.compile(r"\b(reinit|pre|edge|change|sample|initial|terminal|delay)\s*\("), "event or delay operator {0}()"),
+    (re.compile(r"\bconnect\s*\("), "connect equation (write the equations out)"),
+    (re.compile(r"^\s*output\s+\w+\s+\w+\s*\["), "array-valued output (functions must return a scalar)"),
 ]
 _FOR_OPEN = re.compile(r"^\s*for\b.*\bloop\b")
 _FOR_CLOSE = re.compile(r"^\s*end\s+for\s*;")
@@ -86,10 +90,15 @@ _FOR_CLOSE = re.compile(r"^\s*end\s+for\s*;")
 def check_subset(path: Path) -> None:
     """Raise :class:`ModelicaError` naming ``file:line`` for a construct outside the pymoca subset."""
     depth = 0
-    for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+    text = path.read_text(encoding="utf-8")
+    is_function = re.search(r"^\s*function\b", text, re.MULTILINE) is not None
+    for number, line in enumerate(text.splitlines(), start=1):
         code = line.split("//", 1)[0]
         for pattern, construct in _UNSUPPORTED:
-            if pattern.search(code):
+            if construct.startswith("array-valued") and not is_function:
+                continue  # array outputs are fine in models
+            if match := pattern.search(code):
+                construct = construct.format(*match.groups())
                 raise ModelicaError(f"{path}:{number}: unsupported Modelica construct: {construct}; "
                                     "rewrite it within the subset described in modelica/README.md")
         if _FOR_OPEN.search(code):
@@ -204,9 +213,21 @@ def load_modelica(path: Path | str) -> FlatDae:
         raise
     except Exception as exc:  # pymoca reports unsupported input with assorted exception types
         message = " ".join(str(exc).split()) or type(exc).__name__
-        raise ModelicaError(f"{path}: pymoca cannot compile {name}: {message}; "
+        raise ModelicaError(f"{_locate(message, files)}: pymoca cannot compile {name}: {message}; "
                             "stay within the subset described in modelica/README.md") from None
     return _to_flat_dae(model, flat, name, tree.classes[name].comment or "", files)
+
+
+def _locate(message: str, files: list[Path]) -> str:
+    """``file:line`` of the first use of the name a pymoca message complains about (else the model file)."""
+    match = re.fullmatch(r"'(\w+)'", message) or re.search(r"Unknown function (\w+)", message)
+    if match:
+        word = re.compile(rf"\b{re.escape(match.group(1))}\b")
+        for path in files:
+            for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+                if word.search(line.split("//", 1)[0]) and not re.match(r"^\s*(model|function)\b", line):
+                    return f"{path}:{number}"
+    return str(files[0])
 
 
 def _start_values(model, p):
