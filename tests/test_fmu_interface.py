@@ -247,3 +247,19 @@ def test_variable_communication_steps_reach_the_same_state(rigid_fmu):
     np.testing.assert_allclose(outputs(uneven)[:12], outputs(even)[:12], rtol=0, atol=1e-8)
     even.close()
     uneven.close()
+
+
+@pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
+def test_declared_dependencies_match_the_directional_derivatives(name, request):
+    inst = FmuInstance(request.getfixturevalue(name), THETA0)
+    for _ in range(20):  # moving, so velocity couplings are non-zero
+        inst.step(1e-3)
+    md = inst.md
+    knowns = [v for v in md.modelVariables if v.causality == "input"] + [d.variable.derivative for d in md.derivatives]
+    for unknown in md.derivatives + md.outputs:
+        declared = {v.name for v in unknown.dependencies}
+        for known in knowns:
+            value = inst.fmu.getDirectionalDerivative([unknown.variable.valueReference], [known.valueReference], [1.0])[0]
+            if known.name not in declared:
+                assert value == 0.0, f"{unknown.variable.name} depends on {known.name} but does not declare it"
+    inst.close()
