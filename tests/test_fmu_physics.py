@@ -191,3 +191,24 @@ def test_torque_saturation_clips_at_tau_max(name, request):
     np.testing.assert_array_equal(accelerations(saturated), accelerations(clipped))
     saturated.close()
     clipped.close()
+
+
+def test_rigid_plant_with_massless_forearms_is_the_nominal_model(rigid_fmu):
+    # With mab -> 0 the rigid bodies of §4 and the lumped masses of §3 describe the same robot, so the
+    # rigid FMU must follow NominalModel (integrated by solve_ivp) under the same torques.
+    import dataclasses
+
+    geo = dataclasses.replace(GEO, mab=1e-12)
+    model = NominalModel(geo)
+    theta0, seconds, h = POSES[1], 0.3, 1e-3
+    tau = model.G(theta0) + np.array([0.2, -0.1, 0.05])
+    fmu = start(rigid_fmu, theta0, mab=geo.mab, **TIGHT)
+    fmu.set_vector("tau", tau)
+    _, theta, _, _, _ = record(fmu, seconds, h)
+    fmu.close()
+    t = np.arange(len(theta)) * h
+    sol = solve_ivp(lambda _, s: np.concatenate([s[3:], model.forward_dynamics(s[:3], s[3:], tau)]),
+                    (0.0, seconds), np.concatenate([theta0, np.zeros(3)]), t_eval=t, method="DOP853",
+                    rtol=1e-12, atol=1e-12)
+    assert np.max(np.abs(theta - sol.y[:3].T)) < 1e-8
+    assert np.max(np.abs(theta[-1] - theta0)) > 1e-2
