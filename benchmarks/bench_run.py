@@ -1,6 +1,6 @@
 """Where the wall time of ``delta-cosim run scenarios/paper_comparison.yaml`` goes, with warm caches.
 
-    python benchmarks/bench_run.py [SCENARIO] [--repeats 3] [--duration S] [--json PATH] [--quick]
+    python benchmarks/bench_run.py [SCENARIO] [--repeats 3] [--duration S] [--no-figures] [--json PATH] [--quick]
 
 Each repeat is a fresh Python process that runs the real command line (``delta_cosim.cli.main``)
 with timers wrapped around the functions it calls, so every second lands in exactly one phase
@@ -71,7 +71,7 @@ class PhaseTimer:
         return timed
 
 
-def child(scenario: str, out: str, duration: float | None) -> dict:
+def child(scenario: str, out: str, overrides: dict) -> dict:
     """Run the command line once with every phase timed; return the phase times (s)."""
     import delta_cosim.cli as cli
     import delta_cosim.metrics as metrics
@@ -85,9 +85,9 @@ def child(scenario: str, out: str, duration: float | None) -> dict:
     imported = time.perf_counter()
     timer = PhaseTimer()
     load = scenario_pkg.load_scenario
-    if duration is not None:  # a shorter run of the same scenario (quick mode)
+    if overrides:  # e.g. a shorter run of the same scenario (quick mode), or no figures
         def load(path, _load=load):
-            return scenario_pkg.with_overrides(_load(path), {"simulation.duration": duration})
+            return scenario_pkg.with_overrides(_load(path), overrides)
     scenario_pkg.load_scenario = load
     for owner, name, phase in [
         (scenario_pkg, "load_scenario", "scenario"),
@@ -114,12 +114,10 @@ def child(scenario: str, out: str, duration: float | None) -> dict:
     return phases
 
 
-def run_child(scenario: str, duration: float | None) -> dict:
-    """One instrumented run in a fresh process."""
+def run_child(scenario: str, overrides: dict) -> dict:
+    """One instrumented run in a fresh process, with scenario ``overrides`` applied."""
     with tempfile.TemporaryDirectory(prefix="bench-run-") as out:
-        command = [sys.executable, __file__, "--child", scenario, "--out", out]
-        if duration is not None:
-            command += ["--duration", repr(duration)]
+        command = [sys.executable, __file__, "--child", scenario, "--out", out, "--overrides", json.dumps(overrides)]
         done = subprocess.run(command, capture_output=True, text=True)
     if done.returncode != 0:
         raise SystemExit(f"bench_run: the timed run failed: {done.stderr.strip().splitlines()[-1:]}")
@@ -136,23 +134,24 @@ def wall(command: list[str]) -> float:
     return elapsed
 
 
-def run_benchmark(scenario: str = str(PAPER), repeats: int = 3, duration: float | None = None,
+def run_benchmark(scenario: str = str(PAPER), repeats: int = 3, overrides: dict | None = None,
                   warm: bool = True) -> dict:
     """Median phase times over ``repeats`` fresh processes, plus the plain command's wall time."""
     from bench_step import machine
 
+    overrides = overrides or {}
     if warm:
-        run_child(scenario, duration)  # builds/loads every cache; not counted
-    runs = [run_child(scenario, duration) for _ in range(repeats)]
+        run_child(scenario, overrides)  # builds/loads every cache; not counted
+    runs = [run_child(scenario, overrides) for _ in range(repeats)]
     phases = {p: statistics.median(r[p] for r in runs) for p in PHASES}
     with tempfile.TemporaryDirectory(prefix="bench-run-") as out:
-        if duration is None:
+        if not overrides:
             cli = [wall([sys.executable, "-m", "delta_cosim", "run", scenario, "--out", out]) for _ in range(repeats)]
-        else:  # the plain command cannot shorten a scenario; time the instrumented child instead
+        else:  # the plain command cannot override the scenario; time the instrumented child instead
             cli = [sum(r.values()) for r in runs]
     python = statistics.median(wall([sys.executable, "-c", "pass"]) for _ in range(3))
     total = sum(phases.values())
-    return {"benchmark": "bench_run", "machine": machine(), "scenario": scenario, "duration_s": duration,
+    return {"benchmark": "bench_run", "machine": machine(), "scenario": scenario, "overrides": overrides,
             "repeats": repeats, "statistic": "median", "phases_s": phases, "total_s": total,
             "fractions": {p: phases[p] / total for p in PHASES},
             "cli_wall_s": statistics.median(cli), "python_startup_s": python, "runs": runs}
@@ -161,14 +160,17 @@ def run_benchmark(scenario: str = str(PAPER), repeats: int = 3, duration: float 
 def table(result: dict) -> str:
     """Phase, seconds, share of the run."""
     m = result["machine"]
-    shortened = "" if result["duration_s"] is None else f" (duration {result['duration_s']:g} s)"
+    shortened = "".join(f" ({k} = {v})" for k, v in result["overrides"].items())
     lines = [f"delta-cosim run {Path(result['scenario']).name}{shortened},"
              f" warm caches, median of {result['repeats']} fresh processes ({m['cpu']}, {m['nproc']} cores,"
              f" Python {m['python']})", f"{'phase':<10}{'s':>8}{'share':>8}"]
     for phase in PHASES:
         lines.append(f"{phase:<10}{result['phases_s'][phase]:8.3f}{100 * result['fractions'][phase]:7.1f}%")
     lines.append(f"{'total':<10}{result['total_s']:8.3f}   (+ {result['python_startup_s']:.3f} s interpreter start)")
-    lines.append(f"plain `python -m delta_cosim run` wall time: {result['cli_wall_s']:.3f} s")
+    if result["overrides"]:
+        lines.append("(overrides given: the plain command cannot take them, so no separate wall time)")
+    else:
+        lines.append(f"plain `python -m delta_cosim run` wall time: {result['cli_wall_s']:.3f} s")
     return "\n".join(lines)
 
 
@@ -177,21 +179,25 @@ def main(argv=None) -> int:
     parser.add_argument("scenario", nargs="?", default=str(PAPER))
     parser.add_argument("--repeats", type=int, default=3, help="timed fresh processes (default 3)")
     parser.add_argument("--duration", type=float, help="override simulation.duration, s")
+    parser.add_argument("--no-figures", action="store_true", help="override output.figures = false")
     parser.add_argument("--json", metavar="PATH", help="also write the results as JSON")
     parser.add_argument("--quick", action="store_true", help="0.2 s simulated, one run: proves the script runs")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--out", help=argparse.SUPPRESS)
+    parser.add_argument("--overrides", default="{}", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
-        print(json.dumps(child(args.scenario, args.out, args.duration)))
+        print(json.dumps(child(args.scenario, args.out, json.loads(args.overrides))))
         return 0
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from bench_step import report
 
-    if args.quick:
-        result = run_benchmark(args.scenario, repeats=1, duration=0.2, warm=False)
-    else:
-        result = run_benchmark(args.scenario, args.repeats, args.duration)
+    overrides = {}
+    if args.quick or args.duration is not None:
+        overrides["simulation.duration"] = 0.2 if args.quick else args.duration
+    if args.no_figures:
+        overrides["output.figures"] = False
+    result = run_benchmark(args.scenario, 1 if args.quick else args.repeats, overrides, warm=not args.quick)
     return report(result, table(result), args)
 
 
