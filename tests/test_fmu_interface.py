@@ -229,12 +229,17 @@ def test_directional_derivatives_match_finite_differences(name, request):
     fmu.freeInstance()
 
 
-def test_output_derivatives_are_the_state_rates(rigid_fmu):
-    inst = FmuInstance(rigid_fmu, THETA0)
-    run(inst, 5)
+@pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
+def test_output_derivatives_are_the_rates(name, request):
+    # theta is a state in both FMUs; p is a state of the rigid one but forward kinematics in the
+    # lumped one, where its rate comes from the directional derivative along the state rates.
+    inst = FmuInstance(request.getfixturevalue(name), THETA0)
+    for _ in range(5):
+        inst.step(1e-3)
     vr = inst.vr(["theta[1]", "theta[2]", "theta[3]", "p[1]", "p[2]", "p[3]"])
     rates = inst.fmu.getRealOutputDerivatives(vr, [1] * 6)
-    np.testing.assert_array_equal(rates, inst.get("omega[1]", "omega[2]", "omega[3]", "v[1]", "v[2]", "v[3]"))
+    np.testing.assert_allclose(rates, inst.get("omega[1]", "omega[2]", "omega[3]", "v[1]", "v[2]", "v[3]"),
+                               rtol=1e-12, atol=1e-14)
     inst.close()
 
 
