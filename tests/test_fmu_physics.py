@@ -123,6 +123,7 @@ def test_rigid_energy_is_conserved_without_torque_or_friction(rigid_fmu):
     fmu.close()
     energy, kinetic = rigid_energy(theta, omega, p, v)
     assert kinetic.max() > 0.05  # it swung through a large motion
+    # Relative to the swing's largest kinetic energy: the potential's zero level is arbitrary.
     assert np.max(np.abs(energy - energy[0])) / kinetic.max() < 1e-6
     assert residual.max() < 1e-9
 
