@@ -185,13 +185,19 @@ def test_log_categories_reach_the_logger(rigid_fmu):
     assert any("InitializationMode -> StepComplete" in m for m in events)
 
 
-def test_model_exchange_with_cvode_agrees_with_co_simulation(rigid_fmu):
-    result = fmpy.simulate_fmu(str(rigid_fmu), fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-10,
+@pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
+def test_model_exchange_with_cvode_agrees_with_co_simulation(name, request):
+    path = request.getfixturevalue(name)
+    result = fmpy.simulate_fmu(str(path), fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-10,
                                stop_time=0.5, output_interval=1e-3, start_values=THETA0,
                                output=["theta[1]", "theta[2]", "theta[3]"])
-    inst = FmuInstance(rigid_fmu, {**THETA0, **DOPRI})
-    cs = run(inst, 500)[:, :3]
+    inst = FmuInstance(path, {**THETA0, **DOPRI})
+    cs = []
+    for _ in range(500):
+        inst.step(1e-3)
+        cs.append(inst.vector("theta"))
     inst.close()
+    cs = np.array(cs)
     me = np.column_stack([result[f"theta[{k}]"] for k in (1, 2, 3)])[1:]
     assert np.max(np.abs(me - cs)) < 1e-6
     assert np.max(np.abs(cs[-1] - cs[0])) > 0.1
