@@ -189,11 +189,11 @@ def test_log_categories_reach_the_logger(rigid_fmu):
 def test_model_exchange_with_cvode_agrees_with_co_simulation(name, request):
     path = request.getfixturevalue(name)
     result = fmpy.simulate_fmu(str(path), fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-10,
-                               stop_time=0.5, output_interval=1e-3, start_values=THETA0,
+                               stop_time=0.3, output_interval=1e-3, start_values=THETA0,
                                output=["theta[1]", "theta[2]", "theta[3]"])
     inst = FmuInstance(path, {**THETA0, **DOPRI})
     cs = []
-    for _ in range(500):
+    for _ in range(300):  # free fall: later, the lumped robot reaches a pose its forearms cannot close
         inst.step(1e-3)
         cs.append(inst.vector("theta"))
     inst.close()
