@@ -40,9 +40,14 @@ _KEEP_ALIVE: list = []
 @functools.lru_cache(maxsize=16)
 def _unpacked(path: str, mtime_ns: int):
     """(model description, unzip directory) of an FMU, extracted once per file version."""
+    import atexit
+    import shutil
+
     from fmpy import extract, read_model_description
 
-    return read_model_description(path), extract(path)
+    unzipdir = extract(path)
+    atexit.register(shutil.rmtree, unzipdir, ignore_errors=True)  # the libraries stay loaded until exit
+    return read_model_description(path), unzipdir
 
 
 class FmuInstance:
