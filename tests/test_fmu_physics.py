@@ -40,11 +40,11 @@ def record(fmu, seconds, h=1e-3, torque=None, extra=()):
             *(data[:, 12 + k] for k in range(len(extra))))
 
 
-def rigid_energy(theta, omega, p, v, payload=0.0):
+def rigid_energy(theta, omega, p, v, payload=0.0, Jm=0.0, N=1.0):
     """Kinetic + potential energy of the rigid plant (PHYSICS.md §4 bodies), J, per sample."""
     g, L, mab, mb, mc = GEO.g, GEO.L, GEO.mab, GEO.mb, GEO.mc
     mp = GEO.mn + payload
-    ia = mb * L**2 / 3 + mc * L**2
+    ia = mb * L**2 / 3 + mc * L**2 + N**2 * Jm
     # d_i = dL_i/dtheta_i = L(-sin(theta_i) u_i - cos(theta_i) z)
     d = L * (-np.sin(theta)[..., None] * U - np.cos(theta)[..., None] * np.array([0, 0, 1.0]))
     elbow_v = d * omega[..., None]
@@ -117,11 +117,12 @@ def test_lumped_fmu_matches_solve_ivp_of_the_nominal_model(lumped_fmu, solver):
     assert np.max(np.abs(theta - run["theta0"])) > 1e-3  # the robot really moved
 
 
-def test_rigid_energy_is_conserved_without_torque_or_friction(rigid_fmu):
-    fmu = start(rigid_fmu, POSES[0], **TIGHT)
+@pytest.mark.parametrize("effects", [{}, {"payload": 0.3, "Jm": 1e-4, "N": 5.0}], ids=["paper", "payload+motor"])
+def test_rigid_energy_is_conserved_without_torque_or_friction(rigid_fmu, effects):
+    fmu = start(rigid_fmu, POSES[0], **TIGHT, **effects)
     t, theta, omega, p, v, residual = record(fmu, 2.0, 1e-3, extra=("residual",))
     fmu.close()
-    energy, kinetic = rigid_energy(theta, omega, p, v)
+    energy, kinetic = rigid_energy(theta, omega, p, v, **effects)
     assert kinetic.max() > 0.05  # it swung through a large motion
     # Relative to the swing's largest kinetic energy: the potential's zero level is arbitrary.
     assert np.max(np.abs(energy - energy[0])) / kinetic.max() < 1e-6
