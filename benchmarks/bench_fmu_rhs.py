@@ -146,7 +146,7 @@ def solver_run(steps: int, solver: int, keep_sources: Path) -> tuple[dict, dict,
     try:
         sources = Path(prep.plant.unzipdir) / "sources"
         sizes = config_sizes(sources)
-        first_state = prep.refs.theta.refs[0]  # fmu/model.h: the states follow the parameters and glue
+        first_state = sizes["NP"] + 2  # fmu/model.h: VR_X follows the NP parameters, rtol and atol
         state_refs = tuple(range(first_state, first_state + sizes["NX"]))
         loop_report, rows = closed_loop(prep, counted_fmu(sources), state_refs)
         params = parameter_vector(prep, sizes["NP"])
