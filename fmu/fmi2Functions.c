@@ -315,9 +315,17 @@ fmi2Status fmi2GetReal(fmi2Component component, const fmi2ValueReference vr[], s
 {
     size_t k;
     fmi2Status s;
+    int needs_update;
     ENTER(fmi2GetVariable)
     NULL_CHECK(vr) NULL_CHECK(value)
-    if (nvr > 0 && (s = update(c)) != fmi2OK) return s;
+    /* After fmi2DoStep the states, inputs and parameters are current; derivatives and algebraic
+     * outputs are evaluated only when read (the solvers never reuse them, and a plant's master
+     * usually reads states only: one RHS evaluation less per RK4 step). In initialization mode
+     * any read may need the consistent start. */
+    needs_update = c->d.state == InitializationMode;
+    for (k = 0; k < nvr && !needs_update; k++)
+        needs_update = (vr[k] >= VR_DX && vr[k] < VR_U) || vr[k] >= VR_Y;
+    if (needs_update && (s = update(c)) != fmi2OK) return s;
     for (k = 0; k < nvr; k++) {
         if (vr[k] >= N_REALS) return ERROR("fmi2GetReal: unknown value reference %u", vr[k]);
         value[k] = c->d.r[vr[k]];
@@ -652,10 +660,8 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommunicationPoin
                      rc == 1 ? "step size underflow or too many steps; loosen rtol/atol"
                              : "non-finite states; reduce the step size or check the inputs");
     }
-    if (update(c) != fmi2OK) {
-        set_state(c, Error);
-        return fmi2Error;
-    }
+    /* der(x) and algebraic outputs at the new state are computed when read (see fmi2GetReal);
+     * a non-finite one is reported then, or by the next step, which meets it in its first stage. */
     return fmi2OK;
 }
 

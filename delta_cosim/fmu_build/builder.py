@@ -112,13 +112,6 @@ def build_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None) -> Path
     FmuBuildError
         The C compiler failed or is missing.
     """
-    import fmpy
-
-    from .codegen import write_sources
-    from .description import model_description
-    from .explicit import explicit_model
-    from .frontend import load_modelica
-
     path = Path(path_to_mo).resolve()
     out_dir = Path(out_dir) if out_dir is not None else BUILD_DIR
     files = source_files(path)
@@ -129,6 +122,14 @@ def build_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None) -> Path
     with _build_lock(out_dir):
         if fmu_guid(target) == guid:  # built by another process while we waited
             return target
+        # Imported only for a real build: a cache hit stays fast (no XML, codegen or pymoca imports).
+        import fmpy
+
+        from .codegen import write_sources
+        from .description import model_description
+        from .explicit import explicit_model
+        from .frontend import load_modelica
+
         model = explicit_model(load_modelica(path))
         with tempfile.TemporaryDirectory(prefix="fmu-", dir=out_dir) as tmp:
             root = Path(tmp) / "fmu"
