@@ -7,8 +7,9 @@ FMU (RK4, h = 1 ms), in one process:
 
 (a) **master**: ``delta_cosim.cosim`` exactly as ``delta-cosim run`` calls it (``run_controller``);
     only its stepping loop (``step_loop``: plant calls, law kernel, recorder, limit check) is timed.
-(b) **C loop**: ``benchmarks/c/cosim_loop.c``, built here with gcc. It dlopens the same FMU binary
-    and the same compiled law library and does the same per-step work with no Python; the limit.
+(b) **C loop**: ``benchmarks/c/cosim_loop.c``, built here with gcc as a shared library and called
+    in this process. It dlopens the same FMU binary and the same compiled law library and does the
+    same per-step work with no Python in the loop; the limit.
 (c) **naive**: fmpy ``FMU2Slave.getReal``/``setReal``/``doStep`` and a plain CasADi ``Function``
     call with NumPy arguments every step, the loop a user would write first.
 (d) **simulate_fmu**: fmpy's own ``simulate_fmu`` loop with the controller in its ``step_finished``
@@ -28,6 +29,7 @@ This module also holds what the other benchmarks share: :func:`machine`, :func:`
 from __future__ import annotations
 
 import argparse
+import ctypes
 import hashlib
 import json
 import os
@@ -38,6 +40,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -244,25 +247,37 @@ def c_loop_config(prep, index: int, repeats: int, folder: Path, binary: Path | N
     return path
 
 
-def cosim_loop_binary() -> Path:
-    """The built ``benchmarks/c/cosim_loop.c``."""
-    return build_c("cosim_loop", [C_DIR / "cosim_loop.c"], ("-O2",), includes=(C_DIR,))
+@lru_cache(maxsize=1)
+def cosim_loop_library() -> ctypes.CDLL:
+    """``benchmarks/c/cosim_loop.c``, built as a shared library and loaded into this process."""
+    lib = ctypes.CDLL(str(build_c("cosim_loop", [C_DIR / "cosim_loop.c"], ("-O2",), shared=True, includes=(C_DIR,))))
+    lib.cosim_loop_run.argtypes = [ctypes.c_char_p, ctypes.POINTER(ctypes.c_double), ctypes.c_int,
+                                   ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_longlong),
+                                   ctypes.c_char_p, ctypes.c_size_t]
+    lib.cosim_loop_run.restype = ctypes.c_int
+    return lib
 
 
 def run_c_loop(prep, index: int, repeats: int, binary: Path | None = None,
                outputs: tuple[int, ...] | None = None) -> tuple[dict, np.ndarray]:
-    """Run the C loop; return its JSON report and its record rows (y, τ, S) of the last repeat."""
+    """Run the C loop in this process; return its figures and its record rows (y, τ, S) of the last repeat.
+
+    The figures: ``step_us`` (µs per step, one per repeat) and ``rhs_evaluations`` (of the last
+    repeat; -1 unless ``binary`` is the instrumented FMU build of ``bench_fmu_rhs.py``).
+    """
     outputs = outputs or output_refs(prep)
+    step_us, done = (ctypes.c_double * repeats)(), ctypes.c_int()
+    evaluations, error = ctypes.c_longlong(), ctypes.create_string_buffer(600)
     with tempfile.TemporaryDirectory(prefix="bench-") as tmp:
         folder = Path(tmp)
         config = c_loop_config(prep, index, repeats, folder, binary, outputs)
-        done = subprocess.run([str(cosim_loop_binary()), str(config)], capture_output=True, text=True)
-        if done.returncode != 0:
-            raise SystemExit(f"bench_step: cosim_loop failed: {done.stderr.strip()}")
-        printed = json.loads(done.stdout)
+        rc = cosim_loop_library().cosim_loop_run(str(config).encode(), step_us, repeats, ctypes.byref(done),
+                                                 ctypes.byref(evaluations), error, len(error))
+        if rc != 0:
+            raise SystemExit(f"bench_step: {error.value.decode(errors='replace')}")
         width = len(outputs) + 6
         rows = np.fromfile(folder / "record.bin", dtype=np.float64).reshape(-1, width)
-    return printed, rows
+    return {"step_us": list(step_us[:done.value]), "rhs_evaluations": evaluations.value}, rows
 
 
 # -- (c) and (d): fmpy ------------------------------------------------------------------------------

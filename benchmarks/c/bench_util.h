@@ -14,19 +14,23 @@ static double seconds(void)
     return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
-/* The whole file as doubles (native byte order); *count receives their number. Exits on failure. */
+/* The whole file as doubles (native byte order, malloc'd); *count receives their number. NULL if
+ * the file cannot be read. */
 static double* read_doubles(const char* path, long* count)
 {
     FILE* f = fopen(path, "rb");
-    double* data;
+    double* data = NULL;
     long bytes;
-    if (!f) { fprintf(stderr, "cannot open %s\n", path); exit(2); }
+    if (!f) return NULL;
     fseek(f, 0, SEEK_END);
     bytes = ftell(f);
     fseek(f, 0, SEEK_SET);
     *count = bytes / (long)sizeof(double);
     data = malloc(sizeof(double) * (*count + 1));
-    if (!data || fread(data, sizeof(double), *count, f) != (size_t)*count) { fprintf(stderr, "cannot read %s\n", path); exit(2); }
+    if (data && fread(data, sizeof(double), *count, f) != (size_t)*count) {
+        free(data);
+        data = NULL;
+    }
     fclose(f);
     return data;
 }

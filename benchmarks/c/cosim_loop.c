@@ -1,18 +1,24 @@
-/* The limit of a co-simulation step: the master's loop in bare C, no Python.
+/* The limit of a co-simulation step: the master's loop in bare C, no Python in it.
  *
  * It dlopens the same plant FMU binary and the same compiled control-law library that
- * `delta-cosim run` uses and, per communication step n (t = n*h), does what the Python master does:
+ * `delta-cosim run` uses and, per communication step n (t = n*h), does what the master does:
  * fmi2GetReal of the outputs, the law (CasADi calling convention) on those outputs and the reference
  * row n, the controller state update, fmi2SetReal of the torque, recording of (y, tau, S), and
  * fmi2DoStep over [t_n, t_n + h]. Only the loop is timed; instantiation and initialisation are not.
  *
- * Usage: cosim_loop CONFIG   (written by benchmarks/bench_step.py; see read_config for the format)
- * Prints one JSON line: {"step_us": [...per repeat...], "rhs_evaluations": N or -1}.
- * Writes the last repeat's record (rows of y, tau, S as doubles) to the config's record path, so the
- * benchmark can check that this loop computes exactly what the master computes.
+ * Built as a shared library, so the benchmark calls it in its own process (ctypes):
+ *   int cosim_loop_run(const char* config, double* step_us, int max_repeats, int* repeats,
+ *                      long long* evaluations, char* error, size_t error_size);
+ * It returns 0 and fills step_us[r] for r < *repeats (µs per step) and *evaluations (RHS evaluations of
+ * the last repeat, -1 unless the FMU is the instrumented build of bench_fmu_rhs.py), or returns 2
+ * with a one-line reason in error. The config file is written by benchmarks/bench_step.py (format:
+ * read_config). The last repeat's record (rows of y, tau, S as doubles) goes to the config's record
+ * path, so the benchmark can check that this loop computes exactly what the master computes.
+ * Compiled with -DCOSIM_LOOP_MAIN it is also a program: `cosim_loop CONFIG` prints the figures as JSON.
  */
 #define _POSIX_C_SOURCE 200809L
 #include <dlfcn.h>
+#include <setjmp.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -24,6 +30,7 @@
 
 #define MAX_VARS 64
 #define MAX_PATH 4096
+#define MAX_REPEATS 1000
 
 typedef long long int casadi_int;
 typedef int (*law_fn)(const double** arg, double** res, casadi_int* iw, double* w, int mem);
@@ -43,15 +50,43 @@ typedef struct {
     int integer_value[MAX_VARS];
 } Config;
 
+/* Everything one call acquires, released on success and on failure alike (static: survives longjmp). */
+static struct {
+    void *fmu, *law_lib;
+    fmi2Component component;
+    fmi2FreeInstanceTYPE* free_instance;
+    void* blocks[9];
+} held;
+
+static jmp_buf bail;
+static char failure[512];
+
+/* Record the reason and unwind to cosim_loop_run. */
 static void die(const char* fmt, ...)
 {
     va_list ap;
     va_start(ap, fmt);
-    fputs("cosim_loop: ", stderr);
-    vfprintf(stderr, fmt, ap);
+    vsnprintf(failure, sizeof failure, fmt, ap);
     va_end(ap);
-    fputc('\n', stderr);
-    exit(2);
+    longjmp(bail, 1);
+}
+
+static void* held_alloc(int slot, size_t count, size_t size)
+{
+    void* block = calloc(count ? count : 1, size);
+    if (!block) die("out of memory");
+    held.blocks[slot] = block;
+    return block;
+}
+
+static void release_held(void)
+{
+    int k;
+    if (held.component) held.free_instance(held.component);
+    for (k = 0; k < 9; k++) free(held.blocks[k]);
+    if (held.law_lib) dlclose(held.law_lib);
+    if (held.fmu) dlclose(held.fmu);
+    memset(&held, 0, sizeof held);
 }
 
 static void expect(FILE* f, const char* key)
@@ -134,17 +169,19 @@ static double* read_reference(const char* path, long steps)
 {
     long count;
     double* ref = read_doubles(path, &count);
+    if (!ref) die("cannot read reference %s", path);
+    held.blocks[8] = ref;
     if (count < 9 * (steps + 1)) die("reference %s is too short", path);
     return ref;
 }
 
 #define CHECK(call, what) do { if ((call) > fmi2Warning) die("%s failed at step %ld", what, n); } while (0)
 
-int main(int argc, char** argv)
+/* The work of cosim_loop_run; failures longjmp out through die(). */
+static void run_loop(const char* config, double* step_us, int max_repeats, int* repeats, long long* evaluations)
 {
     static Config cfg;
-    void *fmu, *law_lib;
-    fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+    static fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
     fmi2InstantiateTYPE* instantiate;
     fmi2SetupExperimentTYPE* setup;
     fmi2EnterInitializationModeTYPE* enter_init;
@@ -154,7 +191,6 @@ int main(int argc, char** argv)
     fmi2SetIntegerTYPE* set_integer;
     fmi2DoStepTYPE* do_step;
     fmi2TerminateTYPE* terminate;
-    fmi2FreeInstanceTYPE* free_instance;
     law_fn law;
     law_work_fn law_work;
     law_checkout_fn checkout;
@@ -164,59 +200,60 @@ int main(int argc, char** argv)
     const double** arg;
     double **res, *w, *ref, *rec, *y, tau[3], S[3], *state, *state_next;
     casadi_int* iw;
-    long n = 0, evaluations = -1;
+    long n = 0;
     int r, mem = 0, row;
     FILE* out;
-    if (argc != 2) die("usage: cosim_loop CONFIG");
-    read_config(argv[1], &cfg);
 
-    fmu = dlopen(cfg.fmu_library, RTLD_NOW | RTLD_LOCAL);
-    if (!fmu) die("cannot load FMU binary: %s", dlerror());
-    law_lib = dlopen(cfg.law_library, RTLD_NOW | RTLD_LOCAL);
-    if (!law_lib) die("cannot load law library: %s", dlerror());
-    instantiate = (fmi2InstantiateTYPE*)symbol(fmu, "fmi2Instantiate", 1);
-    setup = (fmi2SetupExperimentTYPE*)symbol(fmu, "fmi2SetupExperiment", 1);
-    enter_init = (fmi2EnterInitializationModeTYPE*)symbol(fmu, "fmi2EnterInitializationMode", 1);
-    exit_init = (fmi2ExitInitializationModeTYPE*)symbol(fmu, "fmi2ExitInitializationMode", 1);
-    set_real = (fmi2SetRealTYPE*)symbol(fmu, "fmi2SetReal", 1);
-    get_real = (fmi2GetRealTYPE*)symbol(fmu, "fmi2GetReal", 1);
-    set_integer = (fmi2SetIntegerTYPE*)symbol(fmu, "fmi2SetInteger", 1);
-    do_step = (fmi2DoStepTYPE*)symbol(fmu, "fmi2DoStep", 1);
-    terminate = (fmi2TerminateTYPE*)symbol(fmu, "fmi2Terminate", 1);
-    free_instance = (fmi2FreeInstanceTYPE*)symbol(fmu, "fmi2FreeInstance", 1);
+    read_config(config, &cfg);
+    if (cfg.repeats > max_repeats) die("config asks for %d repeats, room for %d", cfg.repeats, max_repeats);
+
+    held.fmu = dlopen(cfg.fmu_library, RTLD_NOW | RTLD_LOCAL);
+    if (!held.fmu) die("cannot load FMU binary: %s", dlerror());
+    held.law_lib = dlopen(cfg.law_library, RTLD_NOW | RTLD_LOCAL);
+    if (!held.law_lib) die("cannot load law library: %s", dlerror());
+    instantiate = (fmi2InstantiateTYPE*)symbol(held.fmu, "fmi2Instantiate", 1);
+    setup = (fmi2SetupExperimentTYPE*)symbol(held.fmu, "fmi2SetupExperiment", 1);
+    enter_init = (fmi2EnterInitializationModeTYPE*)symbol(held.fmu, "fmi2EnterInitializationMode", 1);
+    exit_init = (fmi2ExitInitializationModeTYPE*)symbol(held.fmu, "fmi2ExitInitializationMode", 1);
+    set_real = (fmi2SetRealTYPE*)symbol(held.fmu, "fmi2SetReal", 1);
+    get_real = (fmi2GetRealTYPE*)symbol(held.fmu, "fmi2GetReal", 1);
+    set_integer = (fmi2SetIntegerTYPE*)symbol(held.fmu, "fmi2SetInteger", 1);
+    do_step = (fmi2DoStepTYPE*)symbol(held.fmu, "fmi2DoStep", 1);
+    terminate = (fmi2TerminateTYPE*)symbol(held.fmu, "fmi2Terminate", 1);
+    held.free_instance = (fmi2FreeInstanceTYPE*)symbol(held.fmu, "fmi2FreeInstance", 1);
     /* Present only in the instrumented FMU build of bench_fmu_rhs.py. */
-    rhs_count = (counter_fn)symbol(fmu, "bench_rhs_evaluations", 0);
+    rhs_count = (counter_fn)symbol(held.fmu, "bench_rhs_evaluations", 0);
 
-    law = (law_fn)symbol(law_lib, cfg.law_symbol, 1);
+    law = (law_fn)symbol(held.law_lib, cfg.law_symbol, 1);
     {
         char name[300];
         snprintf(name, sizeof name, "%s_work", cfg.law_symbol);
-        law_work = (law_work_fn)symbol(law_lib, name, 1);
+        law_work = (law_work_fn)symbol(held.law_lib, name, 1);
         snprintf(name, sizeof name, "%s_checkout", cfg.law_symbol);
-        checkout = (law_checkout_fn)symbol(law_lib, name, 0);
+        checkout = (law_checkout_fn)symbol(held.law_lib, name, 0);
         snprintf(name, sizeof name, "%s_release", cfg.law_symbol);
-        release = (law_release_fn)symbol(law_lib, name, 0);
+        release = (law_release_fn)symbol(held.law_lib, name, 0);
     }
     law_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-    arg = calloc(sz_arg > 9 ? sz_arg : 9, sizeof *arg);
-    res = calloc(sz_res > 3 ? sz_res : 3, sizeof *res);
-    iw = calloc(sz_iw + 1, sizeof *iw);
-    w = calloc(sz_w + 1, sizeof *w);
-    state = calloc(cfg.state_size + 1, sizeof *state);
-    state_next = calloc(cfg.state_size + 1, sizeof *state_next);
-    y = calloc(cfg.n_out, sizeof *y);
-    ref = read_reference(cfg.reference, cfg.steps);
+    arg = held_alloc(0, sz_arg > 9 ? sz_arg : 9, sizeof *arg);
+    res = held_alloc(1, sz_res > 3 ? sz_res : 3, sizeof *res);
+    iw = held_alloc(2, sz_iw + 1, sizeof *iw);
+    w = held_alloc(3, sz_w + 1, sizeof *w);
+    state = held_alloc(4, cfg.state_size + 1, sizeof *state);
+    state_next = held_alloc(5, cfg.state_size + 1, sizeof *state_next);
+    y = held_alloc(6, cfg.n_out, sizeof *y);
     row = cfg.n_out + 6;
-    rec = malloc(sizeof(double) * row * (cfg.steps + 1));
+    rec = held_alloc(7, (size_t)row * (cfg.steps + 1), sizeof *rec);
+    ref = read_reference(cfg.reference, cfg.steps);
     if (checkout) mem = checkout();
 
-    printf("{\"step_us\": [");
     for (r = 0; r < cfg.repeats; r++) {
         double start, stop;
         int k;
         fmi2Component c = instantiate("cosim_loop", fmi2CoSimulation, cfg.guid, cfg.resource_uri, &callbacks,
                                       fmi2False, fmi2False);
         if (!c) die("fmi2Instantiate failed");
+        held.component = c;
         n = 0;
         CHECK(setup(c, fmi2False, 0.0, 0.0, fmi2False, 0.0), "fmi2SetupExperiment");
         for (k = 0; k < cfg.n_reals; k++) CHECK(set_real(c, &cfg.real_vr[k], 1, &cfg.real_value[k]), "fmi2SetReal");
@@ -228,7 +265,7 @@ int main(int argc, char** argv)
         /* The law reads theta and omega straight from the output buffer: nothing to copy. */
         arg[0] = y; arg[1] = y + 3; arg[5] = state; arg[6] = cfg.gains; arg[7] = cfg.nominal; arg[8] = &cfg.dt;
         res[0] = tau; res[1] = S; res[2] = state_next;
-        if (rhs_count) evaluations = -rhs_count();
+        if (rhs_count) *evaluations = -rhs_count();
 
         start = seconds();
         for (n = 0; n <= cfg.steps; n++) {
@@ -245,17 +282,54 @@ int main(int argc, char** argv)
         }
         stop = seconds();
 
-        if (rhs_count) evaluations += rhs_count();
+        if (rhs_count) *evaluations += rhs_count();
         terminate(c);
-        free_instance(c);
-        printf("%s%.6f", r ? ", " : "", 1e6 * (stop - start) / cfg.steps);
+        held.free_instance(c);
+        held.component = NULL;
+        step_us[r] = 1e6 * (stop - start) / cfg.steps;
+        *repeats = r + 1;
     }
-    printf("], \"rhs_evaluations\": %ld}\n", evaluations);
     if (release) release(mem);
 
     out = fopen(cfg.record, "wb");
-    if (!out || fwrite(rec, sizeof(double) * row, cfg.steps + 1, out) != (size_t)(cfg.steps + 1))
+    if (!out) die("cannot write record %s", cfg.record);
+    if (fwrite(rec, sizeof(double) * row, cfg.steps + 1, out) != (size_t)(cfg.steps + 1)) {
+        fclose(out);
         die("cannot write record %s", cfg.record);
+    }
     fclose(out);
+}
+
+/* Run the loop of CONFIG; see the header comment. */
+int cosim_loop_run(const char* config, double* step_us, int max_repeats, int* repeats, long long* evaluations,
+                   char* error, size_t error_size)
+{
+    release_held();
+    *evaluations = -1;
+    *repeats = 0;
+    if (setjmp(bail)) {
+        snprintf(error, error_size, "cosim_loop: %s", failure);
+        release_held();
+        return 2;
+    }
+    run_loop(config, step_us, max_repeats, repeats, evaluations);
+    release_held();
     return 0;
 }
+
+#ifdef COSIM_LOOP_MAIN
+int main(int argc, char** argv)
+{
+    double step_us[MAX_REPEATS];
+    long long evaluations;
+    char error[600];
+    int r, rc, repeats;
+    if (argc != 2) { fputs("usage: cosim_loop CONFIG\n", stderr); return 2; }
+    rc = cosim_loop_run(argv[1], step_us, MAX_REPEATS, &repeats, &evaluations, error, sizeof error);
+    if (rc) { fprintf(stderr, "%s\n", error); return rc; }
+    printf("{\"step_us\": [");
+    for (r = 0; r < repeats; r++) printf("%s%.6f", r ? ", " : "", step_us[r]);
+    printf("], \"rhs_evaluations\": %lld}\n", evaluations);
+    return 0;
+}
+#endif

@@ -25,6 +25,7 @@ int main(int argc, char** argv)
     if (argc != 5) { fprintf(stderr, "usage: rhs_time PARAMS STATES OUT LOOPS\n"); return 2; }
     p = read_doubles(argv[1], &n_p);
     states = read_doubles(argv[2], &n_values);
+    if (!p || !states) { fprintf(stderr, "rhs_time: cannot read %s\n", p ? argv[2] : argv[1]); return 2; }
     loops = atol(argv[4]);
     if (n_p != NP || n_values % (NX + NU) || loops < 1) { fprintf(stderr, "rhs_time: bad input sizes\n"); return 2; }
     rows = n_values / (NX + NU);
