@@ -1,6 +1,6 @@
 """The plant FMU's own step cost: right-hand-side evaluations per step and nanoseconds per evaluation.
 
-    python benchmarks/bench_fmu_rhs.py [--steps 10000] [--loops 7] [--json PATH] [--quick]
+    python benchmarks/bench_fmu_rhs.py [--steps 10000] [--loops 9] [--json PATH] [--quick]
 
 On the rigid-body plant of ``scenarios/paper_comparison.yaml`` under PD-ASMC:
 
@@ -124,17 +124,18 @@ def qr_model_c(folder: Path, cse: bool) -> int:
     return ode.n_instructions()
 
 
-def time_variant(name: str, folder: Path, flags: tuple[str, ...], params: Path, states: Path,
-                 loops: int) -> tuple[list[float], np.ndarray]:
-    """Build ``rhs_time`` against ``folder/model.c`` with ``flags``; return ns per loop and dx rows."""
-    binary = build_c(f"rhs_time_{name}", [C_DIR / "rhs_time.c", folder / "model.c"], flags,
-                     includes=(folder, C_DIR))
-    out = folder / f"dx_{name}.bin"
-    done = subprocess.run([str(binary), str(params), str(states), str(out), str(loops)], capture_output=True, text=True)
+def rhs_time_binary(name: str, folder: Path, flags: tuple[str, ...]) -> Path:
+    """``rhs_time`` built against ``folder/model.c`` with ``flags`` (cached)."""
+    stem = "rhs_time_" + re.sub(r"\W+", "_", name)
+    return build_c(stem, [C_DIR / "rhs_time.c", folder / "model.c"], flags, includes=(folder, C_DIR))
+
+
+def time_once(binary: Path, params: Path, states: Path, out: Path) -> tuple[float, np.ndarray]:
+    """One pass of ``binary`` over every state: ns per evaluation and the dx rows."""
+    done = subprocess.run([str(binary), str(params), str(states), str(out), "1"], capture_output=True, text=True)
     if done.returncode != 0:
-        raise SystemExit(f"bench_fmu_rhs: rhs_time ({name}) failed: {done.stderr.strip()}")
-    printed = json.loads(done.stdout)
-    return printed["ns_per_evaluation"], np.fromfile(out)
+        raise SystemExit(f"bench_fmu_rhs: {binary.name} failed: {done.stderr.strip()}")
+    return json.loads(done.stdout)["ns_per_evaluation"][0], np.fromfile(out)
 
 
 def solver_run(steps: int, solver: int, keep_sources: Path) -> tuple[dict, dict, np.ndarray, np.ndarray]:
@@ -161,7 +162,7 @@ def solver_run(steps: int, solver: int, keep_sources: Path) -> tuple[dict, dict,
     return figures, sizes, params, rows
 
 
-def run_benchmark(steps: int = 10_000, loops: int = 7) -> dict:
+def run_benchmark(steps: int = 10_000, loops: int = 9) -> dict:
     """Evaluations per step (RK4, Dormand–Prince) and ns per evaluation of each model.c variant."""
     result = {"benchmark": "bench_fmu_rhs", "machine": machine(), "model": MODEL.name, "law": LAW,
               "steps": steps, "loops": loops, "statistic": "best", "solvers": {}}
@@ -192,14 +193,20 @@ def time_variants(sources: Path, params: np.ndarray, states: np.ndarray, loops: 
         plan = [("qr", qr, BUILT_FLAGS, qr_model_c(qr, cse=False)),
                 ("qr + cse", qr_cse, BUILT_FLAGS, qr_model_c(qr_cse, cse=True)),
                 ("built", built, BUILT_FLAGS, n_built), ("built -O3 -march=native", built, NATIVE_FLAGS, n_built)]
-        reference = None
-        for name, where, flags, instructions in plan:
-            ns, dx = time_variant(re.sub(r"\W+", "_", name), where, flags, params_path, states_path, loops)
-            reference = dx if reference is None else reference
-            scale = np.maximum(np.abs(reference), 1.0)
-            variants[name] = {"ns_per_evaluation": min(ns), "loops": ns, "flags": list(flags),
+        binaries = {name: rhs_time_binary(name, where, flags) for name, where, flags, _ in plan}
+        # Interleaved rounds: a change of machine load hits every variant alike.
+        ns = {name: [] for name in binaries}
+        dx = {}
+        for _ in range(loops):
+            for name, binary in binaries.items():
+                value, dx[name] = time_once(binary, params_path, states_path, folder / "dx.bin")
+                ns[name].append(value)
+        reference = dx["qr"]
+        scale = np.maximum(np.abs(reference), 1.0)
+        for name, _, flags, instructions in plan:
+            variants[name] = {"ns_per_evaluation": min(ns[name]), "loops": ns[name], "flags": list(flags),
                               "casadi_instructions": instructions,
-                              "max_scaled_deviation_vs_qr": float(np.max(np.abs(dx - reference) / scale))}
+                              "max_scaled_deviation_vs_qr": float(np.max(np.abs(dx[name] - reference) / scale))}
     base = variants["qr"]["ns_per_evaluation"]
     for v in variants.values():
         v["speedup_vs_qr"] = base / v["ns_per_evaluation"]
@@ -223,7 +230,8 @@ def table(result: dict) -> str:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=10_000, help="communication steps of the closed-loop run")
-    parser.add_argument("--loops", type=int, default=7, help="timed passes over all states; the best is kept")
+    parser.add_argument("--loops", type=int, default=9,
+                        help="timed passes over all states per variant, in interleaved rounds; the best is kept")
     add_output_options(parser, "a few hundred steps, two loops: proves the script runs")
     args = parser.parse_args(argv)
     result = run_benchmark(*((300, 2) if args.quick else (args.steps, args.loops)))
