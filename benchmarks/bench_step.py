@@ -1,12 +1,14 @@
 """Microseconds per co-simulation step: our master against the bare C loop, the naive loop and fmpy.
 
-    python benchmarks/bench_step.py [--steps 10000] [--repeats 5] [--json PATH] [--quick]
+    python benchmarks/bench_step.py [--steps 10000] [--repeats 5] [--statistic best|median] [--json PATH] [--quick]
 
 For each law of ``scenarios/paper_comparison.yaml`` (pid, pd-smc, pd-asmc) on the rigid-body plant
 FMU (RK4, h = 1 ms), in one process:
 
 (a) **master**: ``delta_cosim.cosim`` exactly as ``delta-cosim run`` calls it (``run_controller``);
-    only its stepping loop (``step_loop``: plant calls, law kernel, recorder, limit check) is timed.
+    only its stepping loop is timed: the compiled ``FastLoop.run`` it picks when gcc and compiled
+    laws exist (plant calls, law, recorder, limit check). Its Python reference loop (``step_loop``,
+    ``engine="python"``) is timed as well and reported beside it.
 (b) **C loop**: ``benchmarks/c/cosim_loop.c``, built here with gcc as a shared library and called
     in this process. It dlopens the same FMU binary and the same compiled law library and does the
     same per-step work with no Python in the loop; the limit.
@@ -24,7 +26,7 @@ so the loops are known to compute the same thing. ``--quick`` runs a few hundred
 twice to prove the script still works (CI); its figures mean nothing.
 
 This module also holds what the other benchmarks share: :func:`machine`, :func:`build_c`,
-:func:`prepared_paper`.
+:func:`prepared_paper`, :func:`run_c_loop`, :func:`add_output_options` and :func:`report`.
 """
 from __future__ import annotations
 
