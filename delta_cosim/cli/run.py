@@ -18,7 +18,7 @@ def _run(args) -> int:
     # A progress bar only on a terminal: logs and CI stay clean.
     progress = _tqdm_bar if sys.stderr.isatty() else None
     result = run(scenario, out_dir=args.out, controllers=args.controller or None, plant=args.plant,
-                 progress=progress)
+                 progress=progress, engine=args.engine)
     print(result.table())
     print(f"\nwritten to {result.out_dir}/ (summary.json, summary.md, time series"
           f"{', figures' if scenario.output.figures else ''})")
@@ -38,4 +38,7 @@ def register(sub) -> None:
     parser.add_argument("--controller", metavar="NAME", action="append",
                         help="run only this controller (repeatable)")
     parser.add_argument("--plant", metavar="FMU", help="plant FMU (or .mo model) replacing the scenario's")
+    parser.add_argument("--engine", choices=("auto", "c", "python"), default="auto",
+                        help="step loop: compiled C (records bit-identical to the Python loop, ~7x faster per step),"
+                             " the Python loop, or auto (C when gcc is available)")
     parser.set_defaults(func=_run)

@@ -188,7 +188,7 @@ def forward_kinematics_or_nan(geometry, theta: np.ndarray) -> np.ndarray:
     return out
 
 
-def simulate(scenario, controller_name: str, plant=None, progress=None) -> RunRecord:
+def simulate(scenario, controller_name: str, plant=None, progress=None, engine: str = "auto") -> RunRecord:
     """Co-simulate one controller of ``scenario``; no files are written.
 
     Parameters
@@ -201,6 +201,8 @@ def simulate(scenario, controller_name: str, plant=None, progress=None) -> RunRe
         A plant FMU (or ``.mo`` model) replacing the scenario's.
     progress : callable, optional
         ``progress(total_steps, description)`` returning a bar with ``update(k)`` and ``close()``.
+    engine : {"auto", "c", "python"}
+        The step-loop implementation, as in :func:`run_controller`.
 
     Returns
     -------
@@ -216,7 +218,7 @@ def simulate(scenario, controller_name: str, plant=None, progress=None) -> RunRe
     index = names.index(scenario.controller(controller_name).name)
     prep = prepare(scenario, plant)
     try:
-        record = run_controller(prep, index, progress)
+        record = run_controller(prep, index, progress, engine)
     finally:
         prep.close()
     if record.extra.get("interrupted"):

@@ -90,7 +90,7 @@ def default_out_dir(scenario: Scenario) -> Path:
     return Path(scenario.output.folder) if scenario.output.folder else Path("runs") / scenario.name
 
 
-def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress=None) -> RunResult:
+def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress=None, engine: str = "auto") -> RunResult:
     """Co-simulate the scenario's controllers one after another and write the run folder.
 
     Parameters
@@ -105,6 +105,9 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
         A plant FMU (or ``.mo``) replacing the scenario's (``--plant``).
     progress : callable, optional
         ``progress(total_steps, description)`` → bar with ``update(k)``, ``close()`` (e.g. tqdm).
+    engine : {"auto", "c", "python"}
+        Which implementation of the step loop runs (see :func:`run_controller`): the compiled one
+        (bit-identical records, faster) or the Python ``step_loop``; "auto" compiles when it can.
 
     Returns
     -------
@@ -122,7 +125,7 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
     records: list[RunRecord] = []
     try:
         for i in indices:
-            records.append(run_controller(prep, i, progress))
+            records.append(run_controller(prep, i, progress, engine))
             if records[-1].extra.get("interrupted"):
                 break
         status = "complete" if len(records) == len(indices) and all(r.complete for r in records) else "incomplete"

@@ -20,7 +20,10 @@ def _figure(rows: int = 1, cols: int = 1, height: float = 2.4, **kwargs):
     """A new figure and its axes as a flat array (row-major)."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(8.0, 0.6 + height * rows), layout="constrained")
+    fig = Figure(figsize=(8.0, 0.6 + height * rows))
+    # Fixed margins: constrained layout re-measures every tick label on each draw, about a third
+    # of the figure time (benchmarks/bench_run.py).
+    fig.subplots_adjust(left=0.12, right=0.98, top=0.93, bottom=0.08, hspace=0.25, wspace=0.3)
     return fig, fig.subplots(rows, cols, squeeze=False, **kwargs).ravel()
 
 
