@@ -78,7 +78,8 @@ def describe_validation_error(exc: ValidationError, lines: dict, source: str) ->
             what = "required field is missing"
         else:
             what = err["msg"].removeprefix("Value error, ")
-            if "input" in err and not isinstance(err["input"], (dict, list)):
+            # Add the offending value unless the message already quotes it.
+            if "input" in err and not isinstance(err["input"], (dict, list)) and "got " not in what:
                 what += f" (got {err['input']!r})"
         parts.append(f"{where}: {field}: {what}")
     more = exc.error_count() - MAX_LISTED
