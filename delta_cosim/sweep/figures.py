@@ -93,11 +93,22 @@ def wins(rows, controllers, colours, metric: str):
     return fig
 
 
+#: Units of the scenario fields a sweep commonly varies, by the last part of their dotted path.
+FIELD_UNITS = {
+    "payload": "kg", "mn": "kg", "mab": "kg", "mb": "kg", "mc": "kg", "bv": "N·m·s/rad", "tau_c": "N·m",
+    "omega_s": "rad/s", "Jm": "kg·m²", "tau_max": "N·m", "K": "N·m", "phi": "N·m", "Kp": "N·m/rad",
+    "Kd": "N·m·s/rad", "KI": "N·m/(rad·s)", "T": "s", "duration": "s", "h": "s", "controller_period": "s",
+    "R": "m", "L": "m", "l": "m", "sB": "m", "sP": "m", "noise_std": "rad", "velocity_noise_std": "rad/s",
+}
+
+
 def _xlabel(sweep, name: str) -> str:
-    """A parameter's axis label: its name and the scenario fields it sets."""
+    """A parameter's axis label: its name, its unit when known, and the scenario fields it sets."""
     mc = sweep.spec.monte_carlo.parameters if sweep.spec.monte_carlo else {}
     param = sweep.spec.grid.get(name) or mc[name]
-    return f"{name} ({', '.join(param.targets)})"
+    units = {FIELD_UNITS.get(target.rsplit(".", 1)[-1]) for target in param.targets} - {None}
+    unit = f" [{units.pop()}]" if len(units) == 1 else ""
+    return f"{name}{unit} ({', '.join(param.targets)})"
 
 
 def write_sweep_figures(sweep, rows, out: Path, formats=("png",)) -> list[Path]:
