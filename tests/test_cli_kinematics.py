@@ -31,3 +31,9 @@ def test_bad_input_one_line_error_no_traceback():
         out = run(*args)
         assert out.returncode != 0
         assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr
+
+
+def test_debug_shows_the_traceback_wherever_it_is_given():
+    for args in (("--debug", "ik", "1", "0", "-0.3"), ("ik", "1", "0", "-0.3", "--debug")):
+        out = run(*args)
+        assert out.returncode != 0 and "Traceback" in out.stderr and "UnreachableError" in out.stderr
