@@ -84,3 +84,11 @@ def test_cli_reports_a_located_error_in_one_line_and_checks_good_files(tmp_path,
     assert err.startswith(f"delta-cosim: error: {bad}:4: grid.K:") and "gainz" in err and "\n" not in err
     assert main(["sweep", str(SWEEPS / "gain_K.yaml"), "--check"]) == 0
     assert "15 samples x 3 controllers = 45 tasks" in capsys.readouterr().out
+
+
+def test_integer_draws_give_a_seed_per_sample():
+    body = ("monte_carlo:\n  samples: 300\n  seed: 3\n  parameters:\n"
+            "    seed: {path: sensors.seed, distribution: integers, low: 0, high: 9}\n")
+    draws = [s.params["seed"] for s in expand(sweep_from_text(HEADER + body))]
+    assert all(isinstance(d, int) for d in draws) and set(draws) == set(range(10))  # both ends reachable
+    assert expand(sweep_from_text(HEADER + body))[0].overrides["sensors.seed"] == draws[0]

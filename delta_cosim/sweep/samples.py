@@ -48,6 +48,8 @@ def draw(dist: Distribution, rng: np.random.Generator) -> Any:
         # Clipping rather than redrawing keeps one draw per parameter, so draws stay aligned.
         return float(np.clip(value, -np.inf if dist.low is None else dist.low,
                              np.inf if dist.high is None else dist.high))
+    if dist.distribution == "integers":
+        return int(rng.integers(int(dist.low), int(dist.high), endpoint=True))
     return dist.values[int(rng.integers(len(dist.values)))]
 
 

@@ -91,10 +91,11 @@ class Distribution(_Targets):
     """A seeded random parameter.
 
     ``uniform`` (low, high), ``loguniform`` (low, high > 0), ``normal`` (mean, std, optionally
-    clipped to [low, high]), ``choice`` (values, equally likely).
+    clipped to [low, high]), ``choice`` (values, equally likely), ``integers`` (low..high inclusive,
+    for example a noise seed per sample).
     """
 
-    distribution: Literal["uniform", "loguniform", "normal", "choice"]
+    distribution: Literal["uniform", "loguniform", "normal", "choice", "integers"]
     low: Finite | None = None
     high: Finite | None = None
     mean: Finite | None = None
@@ -104,7 +105,7 @@ class Distribution(_Targets):
     @model_validator(mode="after")
     def _needs(self):
         needed = {"uniform": ("low", "high"), "loguniform": ("low", "high"), "normal": ("mean", "std"),
-                  "choice": ("values",)}[self.distribution]
+                  "choice": ("values",), "integers": ("low", "high")}[self.distribution]
         missing = [name for name in needed if getattr(self, name) is None]
         if missing:
             raise ValueError(f"distribution {self.distribution} needs {' and '.join(missing)}")
@@ -112,12 +113,16 @@ class Distribution(_Targets):
             raise ValueError(f"low = {self.low} is above high = {self.high}")
         if self.distribution == "loguniform" and self.low <= 0:
             raise ValueError(f"loguniform needs low > 0 (got {self.low})")
+        if self.distribution == "integers" and not (float(self.low).is_integer() and float(self.high).is_integer()):
+            raise ValueError(f"integers needs whole-number low and high (got {self.low}, {self.high})")
         return self
 
     def representative(self) -> Any:
         """A value inside the distribution, used to check the paths at load time."""
         if self.distribution == "choice":
             return self.values[0]
+        if self.distribution == "integers":
+            return int(self.low)
         return self.mean if self.distribution == "normal" else self.low
 
 

@@ -1,7 +1,7 @@
 # Monte Carlo over model mismatch: the plant's payload and friction, the nominal model's masses (the
-# controllers' belief, ±10 % around Table 1) and encoder-side noise are drawn per sample. Sample k
-# draws from its own generator seeded with (seed, k), so it is the same whatever `samples` is, and
-# a larger rerun into the same folder resumes.
+# controllers' belief, ±10 % around Table 1) and encoder-side noise (its amplitude and its seed)
+# are drawn per sample. Sample k draws from its own generator seeded with (seed, k), so it is the
+# same whatever `samples` is, and a larger rerun into the same folder resumes.
 # Run it:  delta-cosim sweep scenarios/sweeps/monte_carlo_mismatch.yaml --workers 2
 name: monte_carlo_mismatch
 description: >
@@ -20,3 +20,4 @@ monte_carlo:
     nominal_mab:    {path: nominal.geometry.mab, distribution: normal, mean: 0.0531, std: 0.00531, low: 0.0}  # kg
     nominal_mb:     {path: nominal.geometry.mb, distribution: normal, mean: 0.088, std: 0.0088, low: 0.0}     # kg
     noise:          {path: sensors.noise_std, distribution: uniform, low: 0.0, high: 0.0001}       # rad
+    noise_seed:     {path: sensors.seed, distribution: integers, low: 0, high: 999999}          # a new noise sequence per sample
