@@ -121,6 +121,13 @@ def test_outputs_parse(serial):
     for row in table:
         if row["status"] == "ok":
             assert float(row["joint_rmse_total"]) == by_key[row["key"]]["joint_rmse_total"]
+    # the Parquet table (pyarrow comes with the `cluster` extra) holds the same rows as the CSV
+    import pyarrow.parquet as pq
+    parquet = pq.read_table(serial.out_dir / "sweep_results.parquet").to_pylist()
+    assert [r["key"] for r in parquet] == [r["key"] for r in table]
+    for row, back in zip(table, parquet):
+        if row["status"] == "ok":
+            assert back["joint_rmse_total"] == float(row["joint_rmse_total"]) and back["param.R"] == float(row["param.R"])
     stored = [json.loads(line) for line in (serial.out_dir / "results.jsonl").read_text().splitlines()]
     assert {r["key"] for r in stored} == set(by_key)
     summary = (serial.out_dir / "sweep_summary.md").read_text()

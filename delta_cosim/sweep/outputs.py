@@ -1,4 +1,4 @@
-"""Sweep outputs: the results table (CSV), ``sweep_summary.md`` and the figures."""
+"""Sweep outputs: the results table (CSV, and Parquet with pyarrow), ``sweep_summary.md`` and the figures."""
 from __future__ import annotations
 
 import csv
@@ -14,6 +14,7 @@ from .stats import ok_rows, pair_counts, ranking_counts, spread, win_fractions
 from .tasks import METRIC_COLUMNS
 
 TABLE_NAME = "sweep_results.csv"
+PARQUET_NAME = "sweep_results.parquet"
 SUMMARY_NAME = "sweep_summary.md"
 
 #: (column, heading, scale, unit) of the metrics summarised per controller.
@@ -31,10 +32,37 @@ def param_columns(sweep: Sweep) -> list[str]:
     return [f"param.{n}" for n in [*sweep.spec.grid, *mc]]
 
 
+def table_columns(sweep: Sweep) -> list[str]:
+    """Columns of the results table: identity, status and reason, parameters, metrics (SI), wall time, key."""
+    return ["sample", "index", "controller", "law", "status", "reason", *param_columns(sweep),
+            *METRIC_COLUMNS, "wall_s", "key"]
+
+
+def write_parquet(path: Path, sweep: Sweep, rows: list[dict]) -> Path | None:
+    """The results table as Parquet (typed columns), when pyarrow is installed; else None."""
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return None
+    columns = table_columns(sweep)
+    data = {c: [r.get(c) for r in rows] for c in columns}
+    # A column that mixes numbers with None stays numeric (None becomes null); the rest is text.
+    arrays = {c: pa.array(v, from_pandas=True) if _numeric(v) else pa.array([None if x is None else str(x) for x in v])
+              for c, v in data.items()}
+    table = pa.table(arrays)
+    pq.write_table(table, path)
+    return path
+
+
+def _numeric(values) -> bool:
+    present = [v for v in values if v is not None]
+    return bool(present) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in present)
+
+
 def write_table(path: Path, sweep: Sweep, rows: list[dict]) -> Path:
     """One CSV row per sample × controller: identity, status and reason, parameters, metrics (SI)."""
-    columns = ["sample", "index", "controller", "law", "status", "reason", *param_columns(sweep),
-               *METRIC_COLUMNS, "wall_s", "key"]
+    columns = table_columns(sweep)
     with path.open("w", newline="", encoding="utf-8") as handle:
         writer = csv.DictWriter(handle, columns, extrasaction="ignore")
         writer.writeheader()
@@ -143,6 +171,8 @@ def _failures(rows, most: int = 10) -> list[str]:
 def write_outputs(sweep: Sweep, rows: list[dict], out: Path, figures: bool = True, formats=("png",)) -> list[Path]:
     """Write the table, the summary and (optionally) the figures; return their paths."""
     paths = [write_table(out / TABLE_NAME, sweep, rows)]
+    parquet = write_parquet(out / PARQUET_NAME, sweep, rows)  # needs the `cluster` extra's pyarrow
+    paths += [parquet] if parquet else []
     summary = out / SUMMARY_NAME
     summary.write_text(summary_text(sweep, rows), encoding="utf-8")
     paths.append(summary)
