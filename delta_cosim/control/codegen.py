@@ -35,9 +35,9 @@ _warned_fallback = False
 
 def cache_dir() -> Path:
     """Return (and create) the directory holding generated C and compiled law libraries."""
-    root = os.environ.get("DELTA_COSIM_CACHE")
-    base = Path(root) if root else Path.home() / ".cache" / "delta-cosim"
-    path = base / "laws"
+    from ..cache import cache_root
+
+    path = cache_root() / "laws"
     path.mkdir(parents=True, exist_ok=True)
     return path
 

@@ -21,9 +21,17 @@ from ..errors import DeltaCosimError
 from .frontend import source_files
 
 ROOT = Path(__file__).resolve().parents[2]
-MODELICA_DIR = ROOT / "modelica"
-GLUE_DIR = ROOT / "fmu"
-BUILD_DIR = GLUE_DIR / "build"
+#: In a source checkout (the usual, editable install) the models, glue and built FMUs are the
+#: repository's ``modelica/``, ``fmu/`` and ``fmu/build/``. An installed wheel carries the models and
+#: the glue as package data (``modelica/`` and ``glue/`` beside this file) and builds into the cache.
+IN_CHECKOUT = (ROOT / "modelica").is_dir() and (ROOT / "fmu").is_dir() and (ROOT / "pyproject.toml").is_file()
+if IN_CHECKOUT:
+    MODELICA_DIR, GLUE_DIR, BUILD_DIR = ROOT / "modelica", ROOT / "fmu", ROOT / "fmu" / "build"
+else:  # pragma: no cover - exercised by installing a wheel, not by the test suite
+    from ..cache import cache_root
+
+    MODELICA_DIR, GLUE_DIR = Path(__file__).parent / "modelica", Path(__file__).parent / "glue"
+    BUILD_DIR = cache_root() / "fmu"
 #: The shared hand-written glue copied into every FMU's sources/.
 GLUE_FILES = ["fmi2Functions.c", "solver.c", "solver.h", "model.h"]
 #: The modules whose code shapes the FMU (part of the content hash; the driver in slave.py is not).
