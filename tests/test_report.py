@@ -105,6 +105,20 @@ def test_incomplete_run_is_flagged(tmp_path):
     assert json.loads((tmp_path / "summary.json").read_text())["status"] == "incomplete"
 
 
+def test_a_controller_stopped_at_its_first_sample_is_reported(tmp_path):
+    # A plant that fails on the first step leaves one sample: no metric can be computed from it,
+    # and the report must still be written, with PID's claims unjudged rather than a crash.
+    recs = records()
+    recs[0] = make_record("PID", "pid", n=1, has_surface=False)
+    recs[0].status, recs[0].message = "incomplete", "plant failed at t = 0 s"
+    write_run(tmp_path, recs, {}, SCENARIO)
+    text = (tmp_path / "summary.md").read_text()
+    assert "PID is incomplete (1 samples" in text
+    assert "| PID joint error stays within 0.005 rad | not run | n/a |" in text
+    assert "| PD-ASMC < PD-SMC < PID | n/a |" in text  # the unmeasured PID sorts last
+    assert (tmp_path / "joint_errors.png").read_bytes()[:8] == PNG_MAGIC
+
+
 def test_summary_table_lists_every_controller_and_value():
     from delta_cosim.metrics import compute_metrics
 

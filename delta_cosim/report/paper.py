@@ -26,11 +26,15 @@ CAVEATS = (
 
 
 def by_role(metrics_by_controller: dict[str, dict]) -> dict[str, dict]:
-    """The first controller of each paper role (by law, then name) -> its metrics."""
+    """The first measured controller of each paper role (by law, then name) -> its metrics.
+
+    A controller that stopped before its second sample has no numbers to set against a claim
+    (``compute_metrics`` leaves them None), so its claims read as not run.
+    """
     roles: dict[str, dict] = {}
     for name, metrics in metrics_by_controller.items():
         role = role_of(metrics.get("law"), name)
-        if role and role not in roles:
+        if role and role not in roles and metrics.get("joint") is not None:
             roles[role] = metrics
     return roles
 
@@ -104,7 +108,8 @@ def claim_rows(metrics_by_controller: dict[str, dict]) -> list[tuple[str, str, s
                      "n/a (PD-SMC not run)" if tv_smc is None else
                      f"{_verdict(tv_asmc < 0.5 * tv_smc)} (criterion: TV under half PD-SMC's)"))
     holds = ranking_holds({role: _get(m, "joint", "rmse_total") for role, m in roles.items()})
-    order = sorted(metrics_by_controller, key=lambda n: _get(metrics_by_controller[n], "joint", "rmse_total") or float("inf"))
+    rmse_of = {n: _get(m, "joint", "rmse_total") for n, m in metrics_by_controller.items()}
+    order = sorted(rmse_of, key=lambda n: float("inf") if rmse_of[n] is None else rmse_of[n])  # unmeasured last
     rows.append(("Ranking by total RMSE: PD-ASMC < PD-SMC < PID", " < ".join(order), _verdict(holds)))
     return rows
 
