@@ -34,8 +34,10 @@ else:  # pragma: no cover - exercised by installing a wheel, not by the test sui
     BUILD_DIR = cache_root() / "fmu"
 #: The shared hand-written glue copied into every FMU's sources/.
 GLUE_FILES = ["fmi2Functions.c", "solver.c", "solver.h", "model.h"]
-#: The modules whose code shapes the FMU (part of the content hash; the driver in slave.py is not).
-BUILD_MODULES = ["frontend.py", "explicit.py", "codegen.py", "description.py", "builder.py"]
+#: The modules whose code shapes the FMU (part of the content hash): every module of this package but
+#: the re-exports and the driver in slave.py. Found by listing, so a new build stage cannot be left out
+#: of the hash (linsolve.py once was, and an FMU built by older elimination code passed as current).
+BUILD_MODULES = sorted(p.name for p in Path(__file__).parent.glob("*.py") if p.name not in ("__init__.py", "slave.py"))
 
 
 class FmuBuildError(DeltaCosimError):
