@@ -7,27 +7,15 @@ module whose ``sin``, ``cos``, ``sqrt``, ``atan2``, ``acos`` and ``sign`` apply 
 """
 from __future__ import annotations
 
+import sys
+
 import numpy as np
-
-_SYMBOLIC_TYPES: tuple = ()
-
-
-def _symbolic_types() -> tuple:
-    global _SYMBOLIC_TYPES
-    if not _SYMBOLIC_TYPES:
-        import casadi
-
-        _SYMBOLIC_TYPES = (casadi.SX, casadi.MX, casadi.DM)
-    return _SYMBOLIC_TYPES
 
 
 def is_symbolic(*values) -> bool:
-    """True if any value is a CasADi SX/MX/DM (imported only when the caller already uses it)."""
-    import sys
-
-    if "casadi" not in sys.modules:
-        return False
-    return any(isinstance(v, _symbolic_types()) for v in values)
+    """True if any value is a CasADi SX/MX/DM (casadi is not imported unless the caller did)."""
+    casadi = sys.modules.get("casadi")
+    return casadi is not None and any(isinstance(v, (casadi.SX, casadi.MX, casadi.DM)) for v in values)
 
 
 def ops_for(*values):
@@ -40,6 +28,11 @@ def ops_for(*values):
 
 
 # ---- 3-vectors as component tuples -------------------------------------------------------------
+def components(v):
+    """The component tuple (v[0], v[1], v[2]) of a 3-vector, e.g. a CasADi 3×1 column."""
+    return (v[0], v[1], v[2])
+
+
 def add(a, b):
     """a + b."""
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
@@ -93,6 +86,8 @@ def adjugate3(m):
     return transpose((c0, c1, c2))
 
 
-def diag_times(m, d):
-    """``m @ diag(d)``: scale column j of m by d[j]."""
-    return tuple(tuple(m[i][j] * d[j] for j in range(3)) for i in range(3))
+def casadi_matrix(m):
+    """A 3×3 matrix given as tuples of rows (of CasADi scalars) as one CasADi matrix."""
+    import casadi
+
+    return casadi.blockcat([list(row) for row in m])
