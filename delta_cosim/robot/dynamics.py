@@ -27,12 +27,12 @@ class _Parameters(SimpleNamespace, DerivedDimensions):
     """Geometry and lumping parameters whose values may be CasADi symbols."""
 
 
-def _terms(par, theta, dtheta):
-    """(M, C, G) as component tuples for parameters ``par`` (attributes named as NOMINAL_PARAMETERS)."""
+def _terms(par, theta, dtheta, legs):
+    """(M, C, G) as component tuples for parameters ``par`` (attributes named as NOMINAL_PARAMETERS)
+    at the pose whose kinematic leg terms are ``legs``."""
     ops = bk.ops_for(*theta)
-    p, _ = kin._fk_components(par, theta)
-    J, *_ = kin._jacobian_components(par, theta, p)
-    Jd = kin._jacobian_dot_components(par, theta, dtheta, p, J)
+    J = kin._jacobian_components(legs)
+    Jd = kin._jacobian_dot_components(par, theta, dtheta, legs, J)
     Ib = par.Im * par.kr**2 + par.L**2 * (par.mb / 3 + par.mc + par.r * par.mab)
     mnt = par.mn + par.payload + 3 * (1 - par.r) * par.mab
     Jt = bk.transpose(J)
@@ -41,7 +41,7 @@ def _terms(par, theta, dtheta):
     C = tuple(tuple(mnt * JtJd[i][j] for j in range(3)) for i in range(3))
     arm = par.L * par.g * (par.mb / 2 + par.mc + par.r * par.mab)
     G = tuple(mnt * par.g * J[2][i] - arm * ops.cos(theta[i]) for i in range(3))
-    return M, C, G, p
+    return M, C, G
 
 
 def lumped_terms(params, theta, dtheta):
@@ -57,8 +57,9 @@ def lumped_terms(params, theta, dtheta):
     import casadi
 
     par = _Parameters(**{name: params[k] for k, name in enumerate(NOMINAL_PARAMETERS)})
-    M, C, G, _ = _terms(par, _split(theta), _split(dtheta))
-    return casadi.blockcat([list(r) for r in M]), casadi.blockcat([list(r) for r in C]), casadi.vertcat(*G)
+    th, legs = kin._symbolic_pose(par, theta)
+    M, C, G = _terms(par, th, bk.components(dtheta), legs)
+    return bk.casadi_matrix(M), bk.casadi_matrix(C), casadi.vertcat(*G)
 
 
 class NominalModel:
@@ -93,8 +94,8 @@ class NominalModel:
     def _numeric(self, theta, dtheta=None):
         th, single = kin._as_points(theta, "theta")
         dth = np.zeros_like(th) if dtheta is None else kin._as_points(dtheta, "dtheta")[0]
-        kin._check_singularity(self.geometry, th)
-        M, C, G, _ = _terms(self._par, tuple(th.T), tuple(dth.T))
+        thc, legs = kin._checked_pose(self.geometry, th)
+        M, C, G = _terms(self._par, thc, tuple(dth.T), legs)
         M, C, G = kin._stack_matrix(M), kin._stack_matrix(C), np.stack(G, axis=-1)
         return (M[0], C[0], G[0]) if single else (M, C, G)
 
@@ -164,6 +165,3 @@ class NominalModel:
             ),
         }
 
-
-def _split(v):
-    return (v[0], v[1], v[2])

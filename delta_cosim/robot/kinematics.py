@@ -9,14 +9,14 @@ Numeric inputs of shape (3,) give results of shape (3,) (or (3, 3)); shape (N, 3
 """
 from __future__ import annotations
 
-import math
+from typing import NamedTuple
 
 import numpy as np
 
 from ..errors import SingularityError, UnreachableError
 from . import backend as bk
+from .geometry import SQRT3
 
-SQRT3 = math.sqrt(3.0)
 #: Outward unit vector of each leg in the base plane (leg 1 along −y, then 120° apart).
 LEG_DIRECTIONS = ((0.0, -1.0, 0.0), (SQRT3 / 2, 0.5, 0.0), (-SQRT3 / 2, 0.5, 0.0))
 #: Smallest accepted value of the singularity measure of :func:`singularity_measure`.
@@ -117,7 +117,7 @@ def inverse_kinematics(geometry, p):
     if bk.is_symbolic(p):
         import casadi
 
-        thetas, _ = _ik_components(geometry, (p[0], p[1], p[2]))
+        thetas, _ = _ik_components(geometry, bk.components(p))
         return casadi.vertcat(*thetas)
     pts, single = _as_points(p, "p")
     thetas, margins = _ik_components(geometry, (pts[:, 0], pts[:, 1], pts[:, 2]))
@@ -172,7 +172,7 @@ def forward_kinematics(geometry, theta):
     if bk.is_symbolic(theta):
         import casadi
 
-        p, _ = _fk_components(geometry, (theta[0], theta[1], theta[2]))
+        p, _ = _fk_components(geometry, bk.components(theta))
         return casadi.vertcat(*p)
     th, single = _as_points(theta, "theta")
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -186,31 +186,43 @@ def forward_kinematics(geometry, theta):
 
 
 # ---- velocity kinematics -----------------------------------------------------------------------
-def _velocity_terms(geo, theta, p):
-    """Rows of A (= liᵀ), diagonal of B (= li·di), and the di, li of each leg."""
-    li = [forearm(geo, i, theta[i], p) for i in range(3)]
-    di = [upper_arm_derivative(geo, i, theta[i]) for i in range(3)]
-    return tuple(li), tuple(bk.dot(li[i], di[i]) for i in range(3)), di, li
+class _LegTerms(NamedTuple):
+    """What the velocity kinematics of a pose needs, computed once: A, diag(B), the di, det A, adj A."""
+
+    A: tuple    # rows liᵀ (the forearm vectors), m
+    Bd: tuple   # li·di, m²/rad
+    d: tuple    # di = ∂Li/∂θi, m/rad
+    detA: object
+    adjA: tuple
 
 
-def _jacobian_components(geo, theta, p):
-    A, Bd, _, _ = _velocity_terms(geo, theta, p)
-    detA = bk.det3(A)
-    adj = bk.adjugate3(A)
-    J = tuple(tuple(adj[r][c] * Bd[c] / detA for c in range(3)) for r in range(3))
-    return J, A, Bd, detA
+def _leg_terms(geo, theta, p):
+    """The :class:`_LegTerms` of joint angles θ with platform position p (components)."""
+    A = tuple(forearm(geo, i, theta[i], p) for i in range(3))
+    d = tuple(upper_arm_derivative(geo, i, theta[i]) for i in range(3))
+    return _LegTerms(A, tuple(bk.dot(A[i], d[i]) for i in range(3)), d, bk.det3(A), bk.adjugate3(A))
 
 
-def _jacobian_dot_components(geo, theta, dtheta, p, J):
-    A, Bd, di, li = _velocity_terms(geo, theta, p)
+def _jacobian_components(legs):
+    """J = A⁻¹B = adj(A)·diag(B) / det A."""
+    return tuple(tuple(legs.adjA[r][c] * legs.Bd[c] / legs.detA for c in range(3)) for r in range(3))
+
+
+def _jacobian_dot_components(geo, theta, dtheta, legs, J):
+    """J̇ = A⁻¹(Ḃ − Ȧ J), reusing the leg terms and J of the pose."""
     dp = bk.matvec(J, dtheta)
     # l̇i = ṗ − di θ̇i ; Ȧ rows are l̇iᵀ ; Ḃii = l̇i·di − li·Li θ̇i  (PHYSICS.md §2)
-    dli = [bk.sub(dp, bk.scale(dtheta[i], di[i])) for i in range(3)]
-    dB = [bk.dot(dli[i], di[i]) - bk.dot(li[i], upper_arm(geo, i, theta[i])) * dtheta[i] for i in range(3)]
+    dli = [bk.sub(dp, bk.scale(dtheta[i], legs.d[i])) for i in range(3)]
+    dB = [bk.dot(dli[i], legs.d[i]) - bk.dot(legs.A[i], upper_arm(geo, i, theta[i])) * dtheta[i] for i in range(3)]
     dAJ = bk.matmul(tuple(dli), J)
     rhs = tuple(tuple((dB[r] if r == c else 0.0) - dAJ[r][c] for c in range(3)) for r in range(3))
-    adj, detA = bk.adjugate3(A), bk.det3(A)
-    return tuple(tuple(v / detA for v in row) for row in bk.matmul(adj, rhs))
+    return tuple(tuple(v / legs.detA for v in row) for row in bk.matmul(legs.adjA, rhs))
+
+
+def _singularity_measure(geometry, legs):
+    A = legs.A
+    volume = np.abs(legs.detA) / np.sqrt(bk.dot(A[0], A[0]) * bk.dot(A[1], A[1]) * bk.dot(A[2], A[2]))
+    return np.minimum(volume, np.min(np.abs(np.stack(legs.Bd, axis=1)), axis=1) / (geometry.l * geometry.L))
 
 
 def singularity_measure(geometry, theta):
@@ -223,10 +235,37 @@ def singularity_measure(geometry, theta):
     """
     th, single = _as_points(theta, "theta")
     p = forward_kinematics(geometry, th)
-    A, Bd, _, _ = _velocity_terms(geometry, tuple(th.T), tuple(p.T))
-    volume = np.abs(bk.det3(A)) / (np.sqrt(bk.dot(A[0], A[0]) * bk.dot(A[1], A[1]) * bk.dot(A[2], A[2])))
-    measure = np.minimum(volume, np.min(np.abs(np.stack(Bd, axis=1)), axis=1) / (geometry.l * geometry.L))
+    measure = _singularity_measure(geometry, _leg_terms(geometry, tuple(th.T), tuple(p.T)))
     return measure[0] if single else measure
+
+
+def _checked_pose(geometry, th):
+    """Components of numeric θ (N, 3) and their leg terms (p from FK), after the singularity check.
+
+    Raises
+    ------
+    SingularityError
+        If :func:`singularity_measure` is below ``SINGULARITY_TOLERANCE`` at some θ, naming it.
+    """
+    thc = tuple(th.T)
+    p = tuple(forward_kinematics(geometry, th).T)
+    legs = _leg_terms(geometry, thc, p)
+    measure = _singularity_measure(geometry, legs)
+    bad = measure < SINGULARITY_TOLERANCE
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        raise SingularityError(
+            f"theta = {_fmt(th[k])} rad is at a singularity: measure min(|det A|/Π‖li‖, min|li·di|/(l·L)) = "
+            f"{measure[k]:.3g} < {SINGULARITY_TOLERANCE:g}; move away from the workspace boundary"
+        )
+    return thc, legs
+
+
+def _symbolic_pose(geometry, theta):
+    """Components of symbolic θ and their leg terms (p from FK), with no checks."""
+    thc = bk.components(theta)
+    p, _ = _fk_components(geometry, thc)
+    return thc, _leg_terms(geometry, thc, p)
 
 
 def jacobian(geometry, theta):
@@ -240,12 +279,11 @@ def jacobian(geometry, theta):
         If :func:`singularity_measure` is below ``SINGULARITY_TOLERANCE`` (numeric input only).
     """
     if bk.is_symbolic(theta):
-        return _symbolic_matrix(_jacobian_components, geometry, theta)
+        _, legs = _symbolic_pose(geometry, theta)
+        return bk.casadi_matrix(_jacobian_components(legs))
     th, single = _as_points(theta, "theta")
-    _check_singularity(geometry, th)
-    p = forward_kinematics(geometry, th)
-    J, *_ = _jacobian_components(geometry, tuple(th.T), tuple(p.T))
-    J = _stack_matrix(J)
+    _, legs = _checked_pose(geometry, th)
+    J = _stack_matrix(_jacobian_components(legs))
     return J[0] if single else J
 
 
@@ -255,43 +293,18 @@ def jacobian_dot(geometry, theta, dtheta):
     Same shapes as :func:`jacobian`; θ̇ has the shape of θ (rad/s).
     """
     if bk.is_symbolic(theta, dtheta):
-        import casadi
-
-        th = (theta[0], theta[1], theta[2])
-        dth = (dtheta[0], dtheta[1], dtheta[2])
-        p, _ = _fk_components(geometry, th)
-        J, *_ = _jacobian_components(geometry, th, p)
-        return casadi.blockcat([list(r) for r in _jacobian_dot_components(geometry, th, dth, p, J)])
+        th, legs = _symbolic_pose(geometry, theta)
+        J = _jacobian_components(legs)
+        return bk.casadi_matrix(_jacobian_dot_components(geometry, th, bk.components(dtheta), legs, J))
     th, single = _as_points(theta, "theta")
     dth, _ = _as_points(dtheta, "dtheta")
-    _check_singularity(geometry, th)
-    p = forward_kinematics(geometry, th)
-    J, *_ = _jacobian_components(geometry, tuple(th.T), tuple(p.T))
-    Jd = _stack_matrix(_jacobian_dot_components(geometry, tuple(th.T), tuple(dth.T), tuple(p.T), J))
+    thc, legs = _checked_pose(geometry, th)
+    J = _jacobian_components(legs)
+    Jd = _stack_matrix(_jacobian_dot_components(geometry, thc, tuple(dth.T), legs, J))
     return Jd[0] if single else Jd
 
 
 # ---- helpers -----------------------------------------------------------------------------------
-def _check_singularity(geometry, th):
-    measure = np.atleast_1d(singularity_measure(geometry, th))
-    bad = measure < SINGULARITY_TOLERANCE
-    if np.any(bad):
-        k = int(np.argmax(bad))
-        raise SingularityError(
-            f"theta = {_fmt(th[k])} rad is at a singularity: measure min(|det A|/Π‖li‖, min|li·di|/(l·L)) = "
-            f"{measure[k]:.3g} < {SINGULARITY_TOLERANCE:g}; move away from the workspace boundary"
-        )
-
-
-def _symbolic_matrix(components, geometry, theta):
-    import casadi
-
-    th = (theta[0], theta[1], theta[2])
-    p, _ = _fk_components(geometry, th)
-    M = components(geometry, th, p)[0]
-    return casadi.blockcat([list(r) for r in M])
-
-
 def _stack_matrix(m):
     return np.stack([np.stack(row, axis=-1) for row in m], axis=1)
 
