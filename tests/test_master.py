@@ -276,3 +276,15 @@ def test_a_discarded_step_stops_the_run_with_the_time(tmp_path):
     assert rec.status == "incomplete" and len(rec.t) == 51  # steps 0..50 recorded, the 51st refused
     assert rec.message.endswith("ForeignDelta.fmu: fmi2DoStep discarded the step at t = 0.05 s")
     assert np.isfinite(rec.theta).all()
+
+
+
+def test_after_a_fatal_plant_error_the_next_controller_still_runs(tmp_path):
+    # The foreign FMU answers a torque input above max_torque with fmi2Fatal (pythonfmu's answer to
+    # an exception). FMI 2.0 allows no further call on that instance, not even freeing it; calling
+    # one anyway crashed the process once the next controller's instance was made.
+    scenario = scenario_for(build_foreign_fmu(tmp_path), FOREIGN_PORTS, parameters="max_torque: 100.0",
+                            extra="disturbances: [{time: 0.05, joint: 1, value: 300.0, duration: 0.2}]\n")
+    result = run(scenario, out_dir=tmp_path / "run", engine="python")
+    assert [len(r.t) for r in result.records] == [50, 50, 50]  # the input of step 50 was refused
+    assert all(r.message.endswith("fmi2SetReal returned Fatal") for r in result.records)

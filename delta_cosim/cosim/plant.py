@@ -270,6 +270,8 @@ class PlantInstance:
     def _fail(self, call: str, status: int, t: float | None) -> None:
         when = f" at t = {t:.6g} s" if t is not None else ""
         what = "discarded the step" if status == DISCARD else f"returned {STATUS_NAMES[status] if status < 6 else status}"
+        if status == FATAL:  # FMI 2.0 §2.1.3: after fmi2Fatal no function of the FMU may be called, not even free
+            self._live = False
         raise PlantStepError(f"plant {self.fmu.path.name}: {call} {what}{when}{self._last_message()}")
 
     def close(self) -> None:
