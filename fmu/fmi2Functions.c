@@ -71,7 +71,7 @@ typedef struct {
     int dirty; /* dx and y are stale with respect to x, u, p */
     long long int iw[SZ_IW + 1];
     double w[SZ_W + 1];
-    double work[DOPRI_WORK(NX) + RK4_WORK(NX) + 1];
+    double work[DOPRI_WORK(NX) + 1]; /* shared by both solvers, one at a time; DOPRI_WORK >= RK4_WORK */
 } Instance;
 
 typedef struct {
@@ -338,6 +338,9 @@ fmi2Status fmi2SetReal(fmi2Component component, const fmi2ValueReference vr[], s
     size_t k;
     ENTER(fmi2SetVariable)
     NULL_CHECK(vr) NULL_CHECK(value)
+    /* Marked before the loop: values set before a refused one stay set, and must not be read stale. */
+    c->dirty = 1;
+    if (c->d.state & (Instantiated | InitializationMode)) c->d.init_pending = 1;
     for (k = 0; k < nvr; k++) {
         const fmi2ValueReference r = vr[k];
         if (r >= N_REALS) return ERROR("fmi2SetReal: unknown value reference %u", r);
@@ -349,8 +352,6 @@ fmi2Status fmi2SetReal(fmi2Component component, const fmi2ValueReference vr[], s
             return ERROR("fmi2SetReal: %s = %g must be > 0", REAL_NAMES[r], value[k]);
         c->d.r[r] = value[k];
     }
-    c->dirty = 1;
-    if (c->d.state & (Instantiated | InitializationMode)) c->d.init_pending = 1;
     return fmi2OK;
 }
 

@@ -160,6 +160,25 @@ def test_wrong_use_returns_error_with_a_message_and_the_process_survives(rigid_f
     healthy.close()
 
 
+def test_values_set_before_a_refused_one_are_not_read_stale(rigid_fmu):
+    # A second instance given only the accepted value is the reference. It is made first: fmpy's
+    # logger proxy is one per process, so the last instance's logger receives the messages.
+    rates = ["der(omega[1])", "der(omega[2])", "der(omega[3])"]
+    b = FmuInstance(rigid_fmu, THETA0)
+    a, log = messages_of(rigid_fmu, parameters=THETA0)
+    for inst in (a, b):
+        inst.step(1e-3)
+        before = inst.get(*rates)  # evaluated and cached by the FMU
+    with pytest.raises(FMICallException):
+        a.fmu.setReal(a.vr(["tau[1]", "theta[1]"]), [0.5, 0.0])  # tau[1] is taken, theta[1] refused
+    b.set(**{"tau[1]": 0.5})
+    assert np.array_equal(a.get(*rates), b.get(*rates))
+    assert not np.array_equal(a.get(*rates), before)
+    assert any("theta[1] is computed by the model" in message for _, _, message in log)
+    a.close()
+    b.close()
+
+
 def test_wrong_guid_is_refused_at_instantiation(rigid_fmu):
     from fmpy.fmi2 import FMU2Slave
 
