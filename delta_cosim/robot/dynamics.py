@@ -27,19 +27,24 @@ class _Parameters(SimpleNamespace, DerivedDimensions):
     """Geometry and lumping parameters whose values may be CasADi symbols."""
 
 
+def _lumped_masses(par):
+    """Ib (kg·m²), mnt (kg) and the arms' gravity moment L·g·(mb/2 + mc + r·mab) (N·m) of §3."""
+    Ib = par.Im * par.kr**2 + par.L**2 * (par.mb / 3 + par.mc + par.r * par.mab)
+    mnt = par.mn + par.payload + 3 * (1 - par.r) * par.mab
+    return Ib, mnt, par.L * par.g * (par.mb / 2 + par.mc + par.r * par.mab)
+
+
 def _terms(par, theta, dtheta, legs):
     """(M, C, G) as component tuples for parameters ``par`` (attributes named as NOMINAL_PARAMETERS)
     at the pose whose kinematic leg terms are ``legs``."""
     ops = bk.ops_for(*theta)
     J = kin._jacobian_components(legs)
     Jd = kin._jacobian_dot_components(par, theta, dtheta, legs, J)
-    Ib = par.Im * par.kr**2 + par.L**2 * (par.mb / 3 + par.mc + par.r * par.mab)
-    mnt = par.mn + par.payload + 3 * (1 - par.r) * par.mab
+    Ib, mnt, arm = _lumped_masses(par)
     Jt = bk.transpose(J)
     JtJ, JtJd = bk.matmul(Jt, J), bk.matmul(Jt, Jd)
     M = tuple(tuple(mnt * JtJ[i][j] + (Ib if i == j else 0.0) for j in range(3)) for i in range(3))
     C = tuple(tuple(mnt * JtJd[i][j] for j in range(3)) for i in range(3))
-    arm = par.L * par.g * (par.mb / 2 + par.mc + par.r * par.mab)
     G = tuple(mnt * par.g * J[2][i] - arm * ops.cos(theta[i]) for i in range(3))
     return M, C, G
 
@@ -125,11 +130,10 @@ class NominalModel:
 
     def potential_energy(self, theta):
         """V(θ) = mnt·g·pz − L·g·(mb/2 + mc + r·mab)·Σ sin θi, J (so that ∂V/∂θ = G)."""
-        par = self._par
         th, single = kin._as_points(theta, "theta")
         pz = kin.forward_kinematics(self.geometry, th)[:, 2]
-        mnt = par.mn + par.payload + 3 * (1 - par.r) * par.mab
-        V = mnt * par.g * pz - par.L * par.g * (par.mb / 2 + par.mc + par.r * par.mab) * np.sin(th).sum(axis=1)
+        _, mnt, arm = _lumped_masses(self._par)
+        V = mnt * self._par.g * pz - arm * np.sin(th).sum(axis=1)
         return V[0] if single else V
 
     def energy(self, theta, dtheta):
