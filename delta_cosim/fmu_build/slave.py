@@ -64,8 +64,12 @@ class FmuInstance:
         Time at initialization, s.
     logger : callable, optional
         ``logger(status, category, message)`` receives the FMU's log messages (default: fmpy prints them).
+        fmpy's C proxy that formats them is one per process, so the logger given last receives the
+        messages of every instance in the process.
     initialize : bool
         Enter and exit initialization mode now (False leaves the instance in Instantiated state).
+    instance_name : str
+        The FMI instance name, passed to fmi2Instantiate.
     """
 
     def __init__(self, path, parameters=None, kind="CoSimulation", start_time=0.0, initialize=True,
