@@ -279,12 +279,35 @@ def test_a_discarded_step_stops_the_run_with_the_time(tmp_path):
 
 
 
-def test_after_a_fatal_plant_error_the_next_controller_still_runs(tmp_path):
-    # The foreign FMU answers a torque input above max_torque with fmi2Fatal (pythonfmu's answer to
-    # an exception). FMI 2.0 allows no further call on that instance, not even freeing it; calling
+@pytest.fixture(scope="module")
+def refused_input(foreign_fmu):
+    """The foreign plant with a 300 N·m pulse from t = 0.05 s that its max_torque makes it refuse.
+
+    It refuses with fmi2Fatal (pythonfmu's answer to an exception in a setter), at step 50's write.
+    """
+    return scenario_for(foreign_fmu, FOREIGN_PORTS, parameters="max_torque: 100.0",
+                        extra="disturbances: [{time: 0.05, joint: 1, value: 300.0, duration: 0.2}]\n")
+
+
+def test_after_a_fatal_plant_error_the_next_controller_still_runs(refused_input, tmp_path):
+    # FMI 2.0 allows no further call on an instance after fmi2Fatal, not even freeing it; calling
     # one anyway crashed the process once the next controller's instance was made.
-    scenario = scenario_for(build_foreign_fmu(tmp_path), FOREIGN_PORTS, parameters="max_torque: 100.0",
-                            extra="disturbances: [{time: 0.05, joint: 1, value: 300.0, duration: 0.2}]\n")
-    result = run(scenario, out_dir=tmp_path / "run", engine="python")
+    result = run(refused_input, out_dir=tmp_path / "run", engine="python")
     assert [len(r.t) for r in result.records] == [50, 50, 50]  # the input of step 50 was refused
     assert all(r.message.endswith("fmi2SetReal returned Fatal") for r in result.records)
+
+
+def test_a_refused_input_stops_both_loops_at_the_same_row(refused_input):
+    # fmi2SetReal fails at the pulse's first step, before that step is recorded: the compiled loop
+    # must keep the same rows as the Python loop, where the recorder comes after the write.
+    from delta_cosim.cosim.master import run_controller
+
+    prep = prepare(refused_input)
+    try:
+        fast, slow = (run_controller(prep, 0, engine=engine) for engine in ("c", "python"))
+    finally:
+        prep.close()
+    assert fast.extra["engine"] == "c" and (slow.status, slow.message) == (fast.status, fast.message)
+    assert "fmi2SetReal returned Fatal" in slow.message and len(slow.t) == len(fast.t) == 50
+    for name, values in slow.signals.items():
+        assert np.array_equal(values, fast.signals[name]), name

@@ -70,7 +70,6 @@ int cosim_run(Loop *c, long n0, long n1) {
         double *y = c->rec_y + n * c->n_out;
         int s = c->get_real(c->component, c->vr_out, (size_t)c->n_out, y);
         if (s > 1) return fail(c, GET_REAL, s, n);
-        c->count = n + 1;
         int update = n % c->ratio == 0;
         if (update) {
             if (c->noise_theta || c->quantum > 0) measure(c, y, n / c->ratio);
@@ -89,6 +88,7 @@ int cosim_run(Loop *c, long n0, long n1) {
         }
         copy3(c->rec_tau + 3 * n, c->res[0]);
         copy3(c->rec_S + 3 * n, c->res[1]);
+        c->count = n + 1;  /* row n is complete: as the Python Recorder, which a SetReal failure precedes */
         for (long i = 0; i < c->n_out; i++)  /* after recording, as the Python loop's LimitCheck */
             if (!(fabs(y[i]) <= c->bound[i])) return fail(c, LIMIT, 0, n);  /* NaN fails too */
         if (n < c->n_steps) {
