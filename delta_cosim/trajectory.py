@@ -82,10 +82,9 @@ class QuinticFlower:
     def task_space(self, t):
         """Position, velocity and acceleration of the path at times t (s): three (N, 3) arrays."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        s, ds, dds = quintic(t / self.T)
-        moving = (t >= 0) & (t <= self.T)
+        s, ds, dds = quintic(t / self.T)  # clipped: at rest (ds = dds = 0) before 0 and after T
         turn = 2 * math.pi * self.k
-        phi, dphi, ddphi = turn * s, np.where(moving, turn * ds / self.T, 0.0), np.where(moving, turn * dds / self.T**2, 0.0)
+        phi, dphi, ddphi = turn * s, turn * ds / self.T, turn * dds / self.T**2
         R, a, n = self.R, self.a, self.n
         r = R * (1 - a + a * np.cos(n * phi))
         r1, r2 = -R * a * n * np.sin(n * phi), -R * a * n**2 * np.cos(n * phi)  # dr/dφ, d²r/dφ²
