@@ -12,10 +12,11 @@ On the rigid-body plant of ``scenarios/paper_comparison.yaml`` under PD-ASMC:
 2. **Nanoseconds per evaluation** of ``model_ode`` (``benchmarks/c/rhs_time.c``), on the states and
    torques of that closed-loop run, for variants of the generated C:
    - ``qr`` (before): the ODE regenerated from the Modelica source with the coupled 9×9 block
-     solved by CasADi's symbolic QR (``casadi.solve``), as the first builder did, -O2;
+     solved by CasADi's symbolic QR (``casadi.solve``), as the first builder did;
    - ``qr + cse``: the same with ``casadi.cse`` (common subexpression elimination) applied;
-   - ``built`` (after): the FMU's ``model.c`` exactly as shipped, compiled as the builder does (-O2);
+   - ``built`` (after): the FMU's ``model.c`` exactly as shipped;
    - ``built -O3 -march=native``: the same C, other compiler flags.
+   All but the last are compiled at the builder's optimisation level (``builder.OPTIMIZATION``).
    Each variant's dx is compared with ``qr`` on every recorded state (they must agree to rounding;
    scaled by max(|dx|, 1)), and the CasADi instruction counts are listed.
 
@@ -35,14 +36,17 @@ from pathlib import Path
 
 import numpy as np
 
+from delta_cosim.fmu_build.builder import OPTIMIZATION
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_step import (C_DIR, ROOT, add_output_options, build_c, machine, prepared_paper,  # noqa: E402
                         report, run_c_loop, start_values)
 
 MODEL = ROOT / "modelica" / "DeltaRobotRigid.mo"
 LAW = "pd-asmc"
-#: The builder's compiler flags for the FMU (delta_cosim.fmu_build.builder._compile).
-BUILT_FLAGS = ("-O2", "-DCASADI_SYMBOL_EXPORT=")
+#: The builder's compiler flags for the FMU (delta_cosim.fmu_build.builder._compile), but the FMU's
+#: default symbol visibility: the evaluation counter of rhs_counter.c must stay visible to dlsym.
+BUILT_FLAGS = (OPTIMIZATION, "-DCASADI_SYMBOL_EXPORT=")
 NATIVE_FLAGS = ("-O3", "-march=native", "-DCASADI_SYMBOL_EXPORT=")
 
 

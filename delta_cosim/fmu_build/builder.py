@@ -40,6 +40,11 @@ GLUE_FILES = ["fmi2Functions.c", "solver.c", "solver.h", "model.h"]
 BUILD_MODULES = sorted(p.name for p in Path(__file__).parent.glob("*.py") if p.name not in ("__init__.py", "slave.py"))
 
 
+#: The compiler's optimisation level for the FMU binary (benchmarks/bench_fmu_rhs.py builds with it too).
+#: -O1: the generated code is straight-line arithmetic; -O2 made it no faster here but compiled ~40 % slower.
+OPTIMIZATION = "-O1"
+
+
 class FmuBuildError(DeltaCosimError):
     """Building an FMU failed (compiler error, missing tool)."""
 
@@ -87,8 +92,7 @@ def _compile(sources: Path, library: Path) -> None:
     if compiler is None:
         raise FmuBuildError("no C compiler found (gcc); install gcc or set CC to a C compiler")
     headers = Path(fmpy.__file__).parent / "c-code"
-    # -O1: the generated code is straight-line arithmetic; -O2 made it no faster here but compiled ~40 % slower.
-    command = [compiler, "-shared", "-fPIC", "-O1", "-fvisibility=hidden",
+    command = [compiler, "-shared", "-fPIC", OPTIMIZATION, "-fvisibility=hidden",
                # CasADi marks its functions exported; only the fmi2* functions should be.
                "-DCASADI_SYMBOL_EXPORT=", f"-I{sources}", f"-I{headers}",
                *(str(p) for p in sorted(sources.glob("*.c"))), "-o", str(library), "-lm"]
