@@ -37,3 +37,17 @@ def test_debug_shows_the_traceback_wherever_it_is_given():
     for args in (("--debug", "ik", "1", "0", "-0.3"), ("ik", "1", "0", "-0.3", "--debug")):
         out = run(*args)
         assert out.returncode != 0 and "Traceback" in out.stderr and "UnreachableError" in out.stderr
+
+
+def test_ctrl_c_exits_130_with_one_line_with_or_without_debug(monkeypatch, capsys):
+    """README: exit status 130 on Ctrl-C, whether or not --debug is given (it only adds the traceback)."""
+    from delta_cosim.cli import kinematics, main
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(kinematics, "_ik", interrupted)
+    assert main(["ik", "0", "0", "-0.3"]) == 130
+    assert capsys.readouterr().err.strip() == "delta-cosim: error: interrupted (Ctrl-C)"
+    assert main(["ik", "0", "0", "-0.3", "--debug"]) == 130
+    assert "KeyboardInterrupt" in capsys.readouterr().err

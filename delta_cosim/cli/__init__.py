@@ -38,10 +38,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def fail(message: str) -> int:
-    """Print a one-line error to stderr and return the CLI's error exit code (2)."""
+def fail(message: str, code: int = 2) -> int:
+    """Print a one-line error to stderr and return ``code`` (the CLI's error exit code, 2)."""
     print(f"delta-cosim: error: {' '.join(str(message).split())}", file=sys.stderr)
-    return 2
+    return code
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -57,8 +57,10 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     try:
         return int(args.func(args) or 0)
-    except KeyboardInterrupt:
-        return fail("interrupted (Ctrl-C)") if not debug else 130
+    except KeyboardInterrupt:  # 130 = 128 + SIGINT, as a shell reports it (README: exit status)
+        if debug:
+            traceback.print_exc()
+        return fail("interrupted (Ctrl-C)", code=130)
     except DeltaCosimError as exc:
         if debug:
             traceback.print_exc()
