@@ -1,14 +1,11 @@
-"""Shared pieces of the co-simulation tests: scenario text for each plant, and plant FMU paths."""
+"""Shared pieces of the co-simulation tests: scenario text for any plant FMU (the FMUs themselves
+are the fixtures ``rigid_fmu``, ``lumped_fmu`` and ``foreign_fmu`` of ``conftest.py``)."""
 from __future__ import annotations
 
-import sys
 import textwrap
 from pathlib import Path
 
 from delta_cosim.scenario import scenario_from_text
-
-sys.path.insert(0, str(Path(__file__).with_name("fixtures")))
-from foreign_fmu import build_foreign_fmu  # noqa: E402  (fixtures are not a package)
 
 #: The port map of the foreign (pythonfmu) FMU: its own names, no platform position output.
 FOREIGN_PORTS = """\

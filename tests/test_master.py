@@ -8,25 +8,14 @@ from delta_cosim import DeltaGeometry, forward_kinematics
 from delta_cosim.cosim import run, simulate
 from delta_cosim.cosim.manipulators import DisturbanceSchedule, SensorModel
 from delta_cosim.cosim.setup import prepare
-from delta_cosim.fmu_build import ensure_fmu
 from delta_cosim.scenario import Disturbance, Sensors, with_overrides
 
-from cosim_helpers import FOREIGN_PORTS, build_foreign_fmu, scenario_for
+from cosim_helpers import FOREIGN_PORTS, scenario_for
 
 
 @pytest.fixture(scope="session")
-def lumped_fmu():
-    return ensure_fmu("DeltaRobotLumped")
-
-
-@pytest.fixture(scope="session")
-def rigid_fmu():
-    return ensure_fmu("DeltaRobotRigid")
-
-
-@pytest.fixture(scope="session")
-def foreign(tmp_path_factory):
-    return scenario_for(build_foreign_fmu(tmp_path_factory.mktemp("foreign")), FOREIGN_PORTS)
+def foreign(foreign_fmu):
+    return scenario_for(foreign_fmu, FOREIGN_PORTS)
 
 
 @pytest.fixture(scope="session")
@@ -267,10 +256,9 @@ def test_robot_geometry_reaches_plant_reference_and_model(lumped, lumped_records
     assert np.abs(rec.e).max() < 3 * np.abs(lumped_records["PD-ASMC"].e).max() + 1e-7
 
 
-def test_a_discarded_step_stops_the_run_with_the_time(tmp_path):
+def test_a_discarded_step_stops_the_run_with_the_time(foreign_fmu):
     # The foreign FMU discards (fmi2Discard) a step that would make a joint faster than max_rate.
-    fmu = build_foreign_fmu(tmp_path)
-    scenario = scenario_for(fmu, FOREIGN_PORTS, parameters="max_rate: 20.0",
+    scenario = scenario_for(foreign_fmu, FOREIGN_PORTS, parameters="max_rate: 20.0",
                             extra="disturbances: [{time: 0.05, joint: 1, value: 300.0, duration: 0.2}]\n")
     rec = simulate(scenario, "PID")
     assert rec.status == "incomplete" and len(rec.t) == 51  # steps 0..50 recorded, the 51st refused

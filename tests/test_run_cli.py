@@ -9,12 +9,7 @@ import pytest
 
 from delta_cosim.cli import main
 
-from cosim_helpers import FOREIGN_PORTS, build_foreign_fmu, scenario_text
-
-
-@pytest.fixture(scope="module")
-def foreign_fmu(tmp_path_factory):
-    return build_foreign_fmu(tmp_path_factory.mktemp("foreign"))
+from cosim_helpers import FOREIGN_PORTS, scenario_text
 
 
 def write(tmp_path, text, name="s.yaml"):
