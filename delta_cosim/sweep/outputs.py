@@ -113,11 +113,12 @@ def summary_text(sweep: Sweep, rows: list[dict]) -> str:
 def _by_grid_value(sweep: Sweep, rows: list[dict]) -> list[str]:
     """Per grid parameter: median total joint RMSE of each controller at each of its values."""
     column, heading, scale, unit = SUMMARY_METRICS[0]
+    good = ok_rows(rows)
     lines = []
     for name, param in sweep.spec.grid.items():
         table = []
         for value in param.grid_values():
-            at = [r for r in ok_rows(rows) if r.get(f"param.{name}") == value]
+            at = [r for r in good if r.get(f"param.{name}") == value]
             table.append([f"{value:g}" if isinstance(value, float) else value,
                           *[_fmt_median(spread(r.get(column) for r in at if r["controller"] == c), scale)
                             for c in sweep.controllers]])

@@ -77,9 +77,10 @@ def expand(sweep: Sweep) -> list[Sample]:
     targets = {n: p.targets for n, p in spec.grid.items()}
     if spec.monte_carlo:
         targets |= {n: p.targets for n, p in spec.monte_carlo.parameters.items()}
+    draws = monte_carlo_draws(sweep)  # the same draws at every grid point
     samples = []
     for point in itertools.product(*axes):
-        for drawn in monte_carlo_draws(sweep):
+        for drawn in draws:
             params = dict(zip(names, point)) | drawn
             overrides = dict(spec.overrides)
             for name, value in params.items():
