@@ -47,13 +47,11 @@ def _gains(args) -> dict[str, float]:
 
     gains = {}
     for item in args.gain:
-        name, sep, value = item.partition("=")
+        name, _, value = item.partition("=")  # without "=", value is "" and float() refuses it
         try:
             gains[name.strip()] = float(value)
         except ValueError:
-            sep = ""
-        if not sep:
-            raise LawError(f"--gain {item!r} must read NAME=VALUE with a number, e.g. --gain K=2")
+            raise LawError(f"--gain {item!r} must read NAME=VALUE with a number, e.g. --gain K=2") from None
     return gains
 
 
@@ -76,13 +74,11 @@ def _show(args) -> int:
 
 def _verify(args) -> int:
     from ..control import LawError, get_law
-    from ..control.verify import verify_law
+    from ..control.verify import RADIUS, Z_RANGE, verify_law
 
     if args.states < 1:
         raise LawError(f"--states {args.states} must be at least 1")
     law = get_law(args.name)
-    from ..control.verify import RADIUS, Z_RANGE
-
     radius = RADIUS if args.radius is None else args.radius
     z_range = Z_RANGE if args.z is None else tuple(sorted(args.z))
     if not radius >= 0:
