@@ -134,7 +134,7 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
         prep.close()
     out = Path(out_dir) if out_dir is not None else default_out_dir(scenario)
     o = scenario.output
-    paths = write_run(out, records, metadata, scenario.model_dump(mode="json"), formats=tuple(o.formats),
-                      figures=o.figures, mat=o.mat)
     metrics = {r.controller: compute_metrics(r) for r in records}
+    paths = write_run(out, records, metadata, scenario.model_dump(mode="json"), formats=tuple(o.formats),
+                      figures=o.figures, mat=o.mat, metrics=metrics)
     return RunResult(records, metrics, metadata, out, paths)

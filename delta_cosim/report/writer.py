@@ -21,7 +21,7 @@ def unique_stems(records) -> list[str]:
 
 def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, formats=("png",),
               figures: bool = True, mat: bool = False, geometry=None,
-              cutoff_hz: float = DEFAULT_CUTOFF_HZ) -> list[Path]:
+              cutoff_hz: float = DEFAULT_CUTOFF_HZ, metrics: dict | None = None) -> list[Path]:
     """Write everything a run produces into ``out_dir`` and return the written paths.
 
     Parameters
@@ -46,10 +46,14 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
         For Cartesian metrics of records without platform positions (forward kinematics).
     cutoff_hz : float
         Cutoff of the torque spectrum fraction, Hz.
+    metrics : dict, optional
+        :func:`~delta_cosim.metrics.compute_metrics` of each record keyed by controller name, when the
+        caller has them already; computed here (with ``geometry`` and ``cutoff_hz``) otherwise.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    metrics = {rec.controller: compute_metrics(rec, geometry, cutoff_hz) for rec in records}
+    if metrics is None:
+        metrics = {rec.controller: compute_metrics(rec, geometry, cutoff_hz) for rec in records}
     paths = [write_summary_json(out / "summary.json", metrics, metadata, scenario_dict),
              write_summary_md(out / "summary.md", metrics, metadata, scenario_dict)]
     for rec, stem in zip(records, unique_stems(records)):
