@@ -115,26 +115,31 @@ def check_xml(fmu: Path) -> Verdict:
 
 
 def check_exports(md, unzipdir: Path) -> Verdict:
-    """Every FMI 2.0 function the declared interfaces require is exported by this platform's binary."""
+    """Every FMI 2.0 function the declared interfaces require is exported by this platform's binary.
+
+    Each binary (one per ``modelIdentifier``) must export the common functions and those of the
+    interfaces it serves; usually both interfaces share one binary, which then needs all of them.
+    """
     from fmpy import platform, sharedLibraryExtension
 
-    found = []
-    for iface in (md.coSimulation, md.modelExchange):
-        if iface is None:
-            continue
-        library = Path(unzipdir) / "binaries" / platform / (iface.modelIdentifier + sharedLibraryExtension)
+    needs: dict[str, list[str]] = {}
+    for iface, own in ((md.coSimulation, FMI2_CS), (md.modelExchange, FMI2_ME)):
+        if iface is not None:
+            needs.setdefault(iface.modelIdentifier, list(FMI2_COMMON)).extend(own)
+    for identifier, names in needs.items():
+        library = Path(unzipdir) / "binaries" / platform / (identifier + sharedLibraryExtension)
         if not library.is_file():
             return Verdict("exports", False, f"no binary for this platform: {library.relative_to(unzipdir)}")
         try:
-            missing = missing_exports(library, required_functions(md))
+            missing = missing_exports(library, names)
         except OSError as exc:
             return Verdict("exports", False, f"cannot load {library.name}: {' '.join(str(exc).split())}")
         if missing:
             return Verdict("exports", False, f"{library.name} lacks {len(missing)} required function(s): "
                                              f"{', '.join(missing)}")
-        found.append(library.name)
-    n = len(required_functions(md))
-    return Verdict("exports", True, f"{', '.join(sorted(set(found)))} exports all {n} required FMI 2.0 functions")
+    libraries = ", ".join(f"{identifier}{sharedLibraryExtension}" for identifier in sorted(needs))
+    verb = "exports" if len(needs) == 1 else "export"
+    return Verdict("exports", True, f"{libraries} {verb} all {len(required_functions(md))} required FMI 2.0 functions")
 
 
 def check_ports(md, ports: dict[str, tuple[str, ...]]) -> Verdict:
