@@ -16,15 +16,12 @@ import numpy as np
 
 from ..errors import DeltaCosimError
 from ..scenario import Scenario, ScenarioError
+from ..scenario.load import dotted_path
 from .plant import PlantError, PlantFMU, PortRefs
-
-#: Names of the geometry fields, also written to plant FMU parameters of the same name.
-GEOMETRY_FIELDS = ("sB", "sP", "L", "l", "mn", "mab", "mb", "mc", "g")
 
 
 def _located(scenario: Scenario, path: tuple, exc: Exception) -> ScenarioError:
-    field = ".".join(str(p) if not isinstance(p, int) else f"[{p}]" for p in path).replace(".[", "[")
-    return ScenarioError(f"{scenario.where(*path)}: {field}: {' '.join(str(exc).split())}")
+    return ScenarioError(f"{scenario.where(*path)}: {dotted_path(path)}: {' '.join(str(exc).split())}")
 
 
 @dataclass(frozen=True)
@@ -91,14 +88,17 @@ def build_grid(scenario: Scenario, trajectory) -> Grid:
     return Grid(h=sim.h, n_steps=int(math.floor(duration / sim.h + 1e-9)), ratio=sim.ratio)
 
 
+def plant_source(scenario: Scenario, override: str | Path | None = None) -> tuple[Path, str]:
+    """The plant file, ``override`` (``--plant``) or the scenario's, and where it was named, for messages."""
+    if override is not None:
+        return Path(override), "--plant"
+    field = "fmu" if scenario.plant.fmu is not None else "modelica"
+    return getattr(scenario.plant, field), scenario.where("plant", field)
+
+
 def plant_path(scenario: Scenario, override: str | Path | None = None) -> Path:
     """The plant FMU file: ``override`` (``--plant``) or the scenario's; a ``.mo`` is built (cached)."""
-    if override is not None:
-        source, where = Path(override), "--plant"
-    elif scenario.plant.fmu is not None:
-        source, where = scenario.plant.fmu, scenario.where("plant", "fmu")
-    else:
-        source, where = scenario.plant.modelica, scenario.where("plant", "modelica")
+    source, where = plant_source(scenario, override)
     if source.suffix != ".mo":
         return source
     if not source.is_file():
@@ -107,10 +107,10 @@ def plant_path(scenario: Scenario, override: str | Path | None = None) -> Path:
     return Path(build_fmu(source))
 
 
-def open_plant(scenario: Scenario, geometry, path: Path, from_cli: bool = False) -> tuple[PlantFMU, PortRefs, dict]:
-    """Open and check the plant FMU; return it, its resolved ports and the parameters to set."""
-    where_fmu = "--plant" if from_cli else scenario.where("plant", "fmu" if scenario.plant.fmu else "modelica")
-    fmu = PlantFMU(path, where_fmu)
+def open_plant(scenario: Scenario, geometry, path: Path, where: str) -> tuple[PlantFMU, PortRefs, dict]:
+    """Open and check the plant FMU ``path``, named at ``where``; return it, its resolved ports and the
+    parameters to set."""
+    fmu = PlantFMU(path, where)
     ports = scenario.plant.ports
     refs = fmu.resolve(ports, lambda field: scenario.where("plant", "ports", field))
     settable = fmu.settable_parameters()
@@ -177,6 +177,7 @@ def prepare(scenario: Scenario, plant: str | Path | None = None) -> Prepared:
     except DeltaCosimError as exc:  # past T the reference rests, so this is rare; still locate it
         raise _located(scenario, ("trajectory",), exc) from None
     laws = [get_controller_law(scenario, i) for i in range(len(scenario.controllers))]
-    fmu, refs, parameters = open_plant(scenario, geometry, plant_path(scenario, plant), from_cli=plant is not None)
+    path, (_, where) = plant_path(scenario, plant), plant_source(scenario, plant)
+    fmu, refs, parameters = open_plant(scenario, geometry, path, where)
     theta0 = reference.theta[0] + np.asarray(scenario.plant.initial_offset, dtype=float)
     return Prepared(scenario, geometry, nominal, trajectory, grid, reference, fmu, refs, parameters, theta0, laws)

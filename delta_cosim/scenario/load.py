@@ -69,7 +69,7 @@ def describe_validation_error(exc: ValidationError, lines: dict, source: str) ->
     parts = []
     for err in exc.errors(include_url=False)[:MAX_LISTED]:
         loc = tuple(err["loc"])
-        field = _dotted(loc) or "(top level)"
+        field = dotted_path(loc) or "(top level)"
         line = line_of(lines, loc)
         where = f"{source}:{line}" if line else source
         if err["type"] == "extra_forbidden":
@@ -86,7 +86,8 @@ def describe_validation_error(exc: ValidationError, lines: dict, source: str) ->
     return "; ".join(parts) + (f"; and {more} more" if more > 0 else "")
 
 
-def _dotted(loc: tuple) -> str:
+def dotted_path(loc: tuple) -> str:
+    """A key path as written in messages: ``("controllers", 1, "gains", "K")`` -> ``controllers[1].gains.K``."""
     out = ""
     for item in loc:
         out += f"[{item}]" if isinstance(item, int) else (f".{item}" if out else str(item))
