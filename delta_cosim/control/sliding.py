@@ -71,19 +71,20 @@ class SlidingModeLaw(ControlLaw):
         d = self.derive(e, de, s.state, s.g)
         return ca.Function("sliding", [e, de, s.state, s.gain_vector], [d.S, d.dde_star, d.tau_d])
 
-    def torque(self, s: Signals) -> tuple[ca.SX, ca.SX]:
+    def _equivalent_control(self, s: Signals) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """(τc, S, τd) for the symbolic signals ``s``."""
         # τc: the nominal torque producing θ̈ = θ̈d − ë*, i.e. −(∂Ṡ/∂τ)⁻¹ Ṡ|τ=0 (module docstring).
         S, dde_star, tau_d = self._error_function(s.e, s.de, s.state, s.gain_vector)
-        return s.inverse_dynamics(s.ddtheta_d - dde_star) + tau_d, S
+        return s.inverse_dynamics(s.ddtheta_d - dde_star), S, tau_d
+
+    def torque(self, s: Signals) -> tuple[ca.SX, ca.SX]:
+        tau_c, S, tau_d = self._equivalent_control(s)
+        return tau_c + tau_d, S
 
     @cached_property
     def equivalent_function(self) -> ca.Function:
         """Like :attr:`function`, but its ``tau`` output is τc alone (no switching term)."""
-        def tau_c(s: Signals):
-            S, dde_star, _ = self._error_function(s.e, s.de, s.state, s.gain_vector)
-            return s.inverse_dynamics(s.ddtheta_d - dde_star), S
-
-        return self._function(self.c_name + "_eq", tau_c)
+        return self._function(self.c_name + "_eq", lambda s: self._equivalent_control(s)[:2])
 
     def expression_lines(self) -> list[str]:
         from .inspection import display_symbols, rows
