@@ -124,7 +124,7 @@ def _sampler(dae: FlatDae, initial, n_points: int = 4, spread: float = 0.05):
 
     def samples(exprs):
         f = ca.Function("samples", [dae.t, dae.x, dae.u, dae.p], exprs)
-        return [[np.array(v, dtype=float) for v in f(0.0, x, u, p)] if len(exprs) > 1
-                else [np.array(f(0.0, x, u, p), dtype=float)] for x in points]
+        # Function.call returns a list whatever the number of outputs (a plain call unwraps one).
+        return [[np.array(v, dtype=float) for v in f.call([0.0, x, u, p])] for x in points]
 
     return samples
