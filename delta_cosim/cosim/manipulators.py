@@ -27,7 +27,6 @@ class SensorModel:
     """
 
     def __init__(self, sensors, n_updates: int):
-        self.active = sensors.active
         self.quantum = 2 * math.pi / sensors.encoder_counts_per_rev if sensors.encoder_counts_per_rev else 0.0
         rng = np.random.default_rng(sensors.seed)
         noisy = sensors.noise_std > 0 or sensors.velocity_noise_std > 0

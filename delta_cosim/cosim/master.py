@@ -147,19 +147,21 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
             if bar:
                 bar.finish(max(0, recorder.count - 1))
                 bar.bar.close()
-        has_position = plant.has_position
     extra["wall_time_s"] = time.perf_counter() - start
     if scenario.disturbances:
         extra["disturbance"] = disturbance.torque[:recorder.count]
-    return make_record(prep, ctl.name, law, recorder, has_position, status, message, extra)
+    return make_record(prep, ctl.name, law, recorder, status, message, extra)
 
 
-def make_record(prep: Prepared, name: str, law, recorder: Recorder, has_position: bool, status: str,
-                message: str, extra: dict) -> RunRecord:
-    """Turn the recorder's arrays (first ``recorder.count`` rows) into a :class:`RunRecord`."""
+def make_record(prep: Prepared, name: str, law, recorder: Recorder, status: str, message: str,
+                extra: dict) -> RunRecord:
+    """Turn the recorder's arrays (first ``recorder.count`` rows) into a :class:`RunRecord`.
+
+    p is the plant's position output when the port map has one, else forward kinematics of θ.
+    """
     n, ref = recorder.count, prep.reference
     theta, dtheta = recorder.y[:n, 0:3], recorder.y[:n, 3:6]
-    p = recorder.y[:n, 6:9] if has_position else forward_kinematics_or_nan(prep.geometry, theta)
+    p = recorder.y[:n, 6:9] if prep.refs.position else forward_kinematics_or_nan(prep.geometry, theta)
     signals = {
         "theta": theta, "dtheta": dtheta, "theta_d": ref.theta[:n], "dtheta_d": ref.dtheta[:n],
         "e": ref.theta[:n] - theta, "de": ref.dtheta[:n] - dtheta, "tau": recorder.tau[:n],

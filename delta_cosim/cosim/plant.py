@@ -235,8 +235,6 @@ class PlantInstance:
         self._vr_out, self._y, self._vr_in, self._u = (ctypes.addressof(b) for b in self._buffers)
         self.y = np.ctypeslib.as_array(self._buffers[1])
         self.u = np.ctypeslib.as_array(self._buffers[3])
-        self.has_position = refs.position is not None
-        self.refs = refs
 
     def c_handles(self) -> dict:
         """Addresses for the compiled loop: the instance, the three FMI functions, the buffers."""
