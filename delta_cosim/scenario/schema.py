@@ -1,8 +1,7 @@
 """The scenario schema (pydantic v2): what a scenario YAML may say, with units and defaults.
 
 Only structure and single-field ranges are checked here; checks that need the robot, the control-law
-registry or the plant FMU live in :mod:`delta_cosim.scenario.semantics` and
-:mod:`delta_cosim.cosim.plant`. Every model forbids unknown keys, so a misspelt field is an error
+registry or the plant FMU live in :mod:`delta_cosim.cosim.setup` and :mod:`delta_cosim.cosim.plant`. Every model forbids unknown keys, so a misspelt field is an error
 rather than a silently ignored default.
 """
 from __future__ import annotations
@@ -13,6 +12,8 @@ from typing import Annotated, Literal
 
 from pydantic import (BaseModel, ConfigDict, Field, PlainValidator, PrivateAttr, ValidationInfo, WithJsonSchema,
                       field_validator, model_validator)
+
+from .yamlsource import ScenarioError, line_of
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
@@ -117,7 +118,7 @@ class Trajectory(_Model):
 
 
 class Limits(_Model):
-    """Divergence limits: a measured value beyond one of these stops the run as incomplete."""
+    """Divergence limits: a plant output (true, not measured) beyond one of these stops the run as incomplete."""
 
     theta: Positive = Field(math.pi / 2, description="max |θ|, rad (the knee-out branch ends at π/2)")
     omega: Positive = Field(200.0, description="max |θ̇|, rad/s")
@@ -251,7 +252,6 @@ class Scenario(_Model):
 
     def where(self, *path) -> str:
         """``file:line`` of the field at ``path`` (or its nearest written ancestor), for messages."""
-        from .yamlsource import line_of
         line = line_of(self._lines, tuple(path))
         return f"{self._source}:{line}" if line else self._source
 
@@ -260,6 +260,5 @@ class Scenario(_Model):
         for c in self.controllers:
             if c.name == name:
                 return c
-        from .yamlsource import ScenarioError
         raise ScenarioError(f"{self.where('controllers')}: no controller named {name!r}; the scenario has"
                             f" {', '.join(c.name for c in self.controllers)}")
