@@ -32,6 +32,9 @@ class RunRecord:
         Why the run is incomplete; empty when complete.
     has_surface : bool
         Whether ``S`` is a sliding surface (False for PID, whose S is zeros).
+    extra : dict
+        Run metadata set by the master: ``engine`` (``"c"`` or ``"python"``), ``wall_time_s`` (s),
+        ``interrupted`` (True after Ctrl-C) and, with disturbances, ``disturbance`` ((N, 3), N·m).
     """
 
     controller: str
