@@ -70,6 +70,19 @@ def test_rebuild_only_when_a_source_changes(rigid_fmu, tmp_path):
     assert content_guid(source_files(tmp_path / "DeltaRobotRigid.mo")) != fmu_guid(rigid_fmu)
 
 
+def test_every_module_a_build_stage_imports_is_in_the_content_hash():
+    import re
+
+    from delta_cosim.fmu_build import builder
+
+    package = Path(builder.__file__).parent
+    # The modules the hashed stages import from this package (read from their code), transitively.
+    imported = set()
+    for name in builder.BUILD_MODULES:
+        imported |= {f"{m}.py" for m in re.findall(r"^\s*from \.(\w+) import", (package / name).read_text(), re.M)}
+    assert "linsolve.py" in imported and imported <= set(builder.BUILD_MODULES)
+
+
 @pytest.mark.parametrize("body, construct", [
     ("  Real x[2,2];\nequation\n  for i in 1:2 loop\n    for j in 1:2 loop\n      der(x[i,j]) = -x[i,j];\n"
      "    end for;\n  end for;\n", ":5: unsupported Modelica construct: nested for loop"),
