@@ -163,12 +163,13 @@ def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ)
     e = record.signals["e"][:n]
     tau = record.signals["tau"][:n]
     complete = record.complete and n == len(record.t)
+    cut = f"non-finite values from t = {record.t[n]:g} s" if n < len(record.t) else ""  # the first left out
     out: dict[str, Any] = {
         "controller": record.controller,
         "law": record.law,
         "status": "complete" if complete else "incomplete",
         "complete": complete,
-        "message": record.message or ("" if complete else f"non-finite values from t = {t[-1] if n else 0:g} s"),
+        "message": record.message or cut,
         "n_samples": n,
         "duration_s": float(t[-1] - t[0]) if n else 0.0,
         "cutoff_hz": float(cutoff_hz),

@@ -103,6 +103,11 @@ def test_incomplete_record_is_measured_over_its_finite_prefix_and_flagged():
     expected = np.sqrt(np.mean(full.signals["e"][:600] ** 2, axis=0))
     np.testing.assert_allclose(m["joint"]["rmse"], expected, rtol=1e-12)
     assert compute_metrics(RunRecord("x", "pid", np.zeros(1), dict.fromkeys(SIGNALS, np.zeros((1, 3)))))["joint"] is None
+    # A run that ended normally with a non-finite torque (the law's): the message names its first sample.
+    nan_tau = make_record()
+    nan_tau.signals["tau"][600:] = np.nan
+    m = compute_metrics(nan_tau)
+    assert not m["complete"] and m["message"] == "non-finite values from t = 0.6 s"
 
 
 def test_flat_row_has_fixed_columns_with_nan_for_missing():
