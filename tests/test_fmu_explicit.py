@@ -84,7 +84,7 @@ def test_solve_linear_falls_back_to_qr_when_the_static_order_breaks():
 
     def samples(exprs):
         f = ca.Function("s", [q], exprs)
-        return [[np.array(v) for v in (f(value) if len(exprs) > 1 else [f(value)])] for value in values]
+        return [[np.array(v) for v in f.call([value])] for value in values]
 
     w = ca.Function("w", [q], [solve_linear(a, b, samples)])
     for value in values:

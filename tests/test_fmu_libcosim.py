@@ -3,10 +3,9 @@ is Modelon's FMI Library. The same FMU driven by libcosim and by fmpy must give 
 the XML is parsed, the functions are resolved and the calls are sequenced independently."""
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
 
 from delta_cosim import DeltaGeometry, NominalModel
+from delta_cosim.fmu_build.slave import FmuInstance
 
 libcosim = pytest.importorskip("libcosimpy", reason="libcosimpy comes with the test extra")
 from libcosimpy.CosimExecution import CosimExecution  # noqa: E402
@@ -41,21 +40,11 @@ def run_libcosim(fmu):
 
 
 def run_fmpy(fmu):
-    md = read_model_description(str(fmu))
-    refs = {v.name: v.valueReference for v in md.modelVariables}
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="plant")
-    slave.instantiate()
-    slave.setupExperiment(startTime=0.0)
-    values = start_values()
-    slave.setReal([refs[n] for n in values], list(values.values()))
-    slave.enterInitializationMode()
-    slave.exitInitializationMode()
-    for n in range(STEPS):
-        slave.doStep(currentCommunicationPoint=n * H, communicationStepSize=H)
-    out = np.array(slave.getReal([refs[n] for n in OUTPUTS]))
-    slave.terminate()
-    slave.freeInstance()
+    inst = FmuInstance(fmu, start_values(), instance_name="plant")
+    for _ in range(STEPS):
+        inst.step(H)
+    out = inst.get(*OUTPUTS)
+    inst.close()
     return out
 
 
