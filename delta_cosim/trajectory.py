@@ -37,6 +37,17 @@ def quintic(tau):
     return (10 * tau**3 - 15 * tau**4 + 6 * tau**5, 30 * tau**2 - 60 * tau**3 + 30 * tau**4, 60 * tau - 180 * tau**2 + 120 * tau**3)
 
 
+def _finite(name: str, value) -> float:
+    """``value`` as a float, or a one-line error naming the trajectory parameter."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = math.nan
+    if not math.isfinite(number):
+        raise DeltaCosimError(f"trajectory {name}={value!r} is not a finite number; give one in SI units (m, s)")
+    return number
+
+
 class QuinticFlower:
     """Flower-shaped reference path with a quintic time law.
 
@@ -61,6 +72,8 @@ class QuinticFlower:
 
     Raises
     ------
+    DeltaCosimError
+        On construction, for a parameter that is not a finite number, out of range, or (n) not whole.
     UnreachableError
         On construction, if any sampled point leaves the workspace (see :meth:`check_reachable`).
     """
@@ -68,12 +81,20 @@ class QuinticFlower:
     def __init__(self, geometry: DeltaGeometry, centre=(0.0, 0.0, -0.30), R: float = 0.06, a: float = 0.3,
                  n: int = 5, k: float = 1.0, T: float = 10.0, h: float = 0.0):
         self.geometry = geometry
-        self.centre = tuple(float(c) for c in centre)
-        self.R, self.a, self.n, self.k, self.T, self.h = float(R), float(a), int(n), float(k), float(T), float(h)
+        try:
+            self.centre = tuple(float(c) for c in centre)
+        except (TypeError, ValueError):
+            self.centre = ()
         if len(self.centre) != 3 or not np.all(np.isfinite(self.centre)):
             raise DeltaCosimError(f"trajectory centre {centre!r} must be three finite numbers (m)")
+        self.R, self.a, self.k, self.T, self.h = (
+            _finite(name, value) for name, value in (("R", R), ("a", a), ("k", k), ("T", T), ("h", h)))
+        petals = _finite("n", n)
+        if petals != round(petals):
+            raise DeltaCosimError(f"trajectory n={n!r} must be a whole number of petals")
+        self.n = int(petals)
         for name in ("R", "T"):
-            if not getattr(self, name) > 0 or not math.isfinite(getattr(self, name)):
+            if not getattr(self, name) > 0:
                 raise DeltaCosimError(f"trajectory {name}={getattr(self, name)} must be finite and > 0")
         if not 0.0 <= self.a <= 1.0:
             raise DeltaCosimError(f"trajectory petal depth a={self.a} must lie in [0, 1]")

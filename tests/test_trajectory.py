@@ -50,3 +50,17 @@ def test_flower_starts_and_ends_at_rest_and_stays_reachable():
 def test_unreachable_trajectory_names_time_and_point():
     with pytest.raises(UnreachableError, match=r"t = [0-9.]+ s, p = \("):
         QuinticFlower(GEO, centre=(0.0, 0.0, -0.40), R=0.12)
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("n", 2.5, r"n=2\.5 must be a whole number"),        # was silently truncated to 2 petals
+    ("R", "abc", r"R='abc' is not a finite number"),
+    ("k", float("nan"), r"k=nan is not a finite number"),
+    ("h", float("inf"), r"h=inf is not a finite number"),
+    ("centre", (0.0, 0.0), r"centre \(0\.0, 0\.0\) must be three finite numbers"),
+])
+def test_bad_parameters_are_named(field, value, message):
+    from delta_cosim.errors import DeltaCosimError
+
+    with pytest.raises(DeltaCosimError, match=message):
+        QuinticFlower(GEO, **{field: value})
