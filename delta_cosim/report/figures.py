@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 
 JOINT_LABELS = ("joint 1", "joint 2", "joint 3")
+AXIS_LABELS = ("X", "Y", "Z")
 
 #: Time-series plots keep at most this many min/max pairs per line, about one per pixel column.
 ENVELOPE_BUCKETS = 1000
-AXIS_LABELS = ("X", "Y", "Z")
 
 
 def _figure(rows: int = 1, cols: int = 1, height: float = 2.4, **kwargs):
@@ -51,8 +51,8 @@ def envelope(t: np.ndarray, y: np.ndarray, buckets: int = ENVELOPE_BUCKETS) -> t
     return np.repeat(mid, 2), np.column_stack([lo, hi]).ravel()
 
 
-def _per_channel(records, colours, signal: str, scale: float, ylabel: str, labels, title: str):
-    """One axes per channel (joint or axis), every controller on each axes."""
+def _per_channel(records, colours, signal, scale: float, ylabel: str, labels, title: str):
+    """One axes per channel (joint or axis), every controller on each axes; ``signal(record)`` is (N, 3)."""
     fig, axes = _figure(3, 1, sharex=True)
     for j, ax in enumerate(axes):
         ys = [scale * signal(rec)[:, j] for rec in records]

@@ -5,6 +5,7 @@ fixed colours, any other controller takes the next free colour in the order it i
 """
 from __future__ import annotations
 
+import itertools
 import re
 
 #: The paper's controllers, keyed by role; the role is found from the law or controller name.
@@ -34,7 +35,7 @@ def role_of(law: str | None, controller: str | None = None) -> str | None:
 def controller_colours(controllers: list[tuple[str, str]]) -> dict[str, str]:
     """Colour per controller name from ``[(controller, law), ...]`` in display order."""
     colours: dict[str, str] = {}
-    others = iter(OTHER_COLOURS * (1 + len(controllers) // len(OTHER_COLOURS)))
+    others = itertools.cycle(OTHER_COLOURS)
     used_roles: set[str] = set()
     for controller, law in controllers:
         role = role_of(law, controller)

@@ -100,7 +100,7 @@ def write_summary_md(path: Path, metrics_by_controller: dict[str, dict], metadat
                      scenario: dict | None) -> Path:
     """Write ``summary.md``: controllers side by side, then the paper's claims next to ours."""
     status = run_status(metrics_by_controller, metadata)
-    title = metadata.get("scenario_name") or (scenario or {}).get("name") or "run"
+    title = (scenario or {}).get("name") or "run"
     parts = [f"# Summary: {title}", "", f"Status: **{status}**."]
     for name, m in metrics_by_controller.items():
         if not m["complete"]:

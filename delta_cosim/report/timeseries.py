@@ -12,19 +12,22 @@ UNITS = {"theta": "rad", "dtheta": "rad/s", "theta_d": "rad", "dtheta_d": "rad/s
          "de": "rad/s", "tau": "N*m", "S": "surface", "p": "m", "p_d": "m"}
 
 
+def _signal_names(record) -> list[str]:
+    """The record's signals in the fixed :data:`~delta_cosim.records.SIGNALS` order (the CSV's)."""
+    return [name for name in SIGNALS if name in record.signals]
+
+
 def csv_header(record) -> list[str]:
     """Column names with units: ``t (s)``, ``theta_1 (rad)``, …, ``p_d_3 (m)``.
 
     Positions are per axis (``p_1`` = x, ``p_2`` = y, ``p_3`` = z, base frame {B}); the rest per joint.
     """
-    names = [name for name in SIGNALS if name in record.signals]
-    return ["t (s)"] + [f"{name}_{j} ({UNITS[name]})" for name in names for j in (1, 2, 3)]
+    return ["t (s)"] + [f"{name}_{j} ({UNITS[name]})" for name in _signal_names(record) for j in (1, 2, 3)]
 
 
 def signal_matrix(record) -> np.ndarray:
     """The record as one (N, 1 + 3k) array in :func:`csv_header` column order."""
-    names = [name for name in SIGNALS if name in record.signals]
-    return np.column_stack([np.asarray(record.t, dtype=float)] + [record.signals[n] for n in names])
+    return np.column_stack([np.asarray(record.t, dtype=float)] + [record.signals[n] for n in _signal_names(record)])
 
 
 def write_csv(path: Path, record) -> Path:
