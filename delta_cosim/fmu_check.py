@@ -193,25 +193,19 @@ def check_fmu(fmu: Path | str, ports: dict[str, tuple[str, ...]] | None = None) 
     FmuCheckError
         The file is missing or is not an FMI 2.0 FMU at all (then no check can run).
     """
-    from fmpy import extract, read_model_description
+    from .fmu_build.slave import unpacked
 
     fmu = Path(fmu)
     if not fmu.is_file():
         raise FmuCheckError(f"{fmu}: no such FMU file")
     try:
-        md = read_model_description(str(fmu))
+        md, unzipdir = unpacked(fmu)  # the smoke run's instance reuses this extraction
     except Exception as exc:
         raise FmuCheckError(f"{fmu}: not a readable FMU: {' '.join(str(exc).split())}") from None
     if md.fmiVersion != "2.0":
         raise FmuCheckError(f"{fmu}: FMI version {md.fmiVersion}; the plant must be an FMI 2.0 FMU")
     ports = DEFAULT_PORTS if ports is None else ports
-    import shutil
-
-    unzipdir = Path(extract(str(fmu)))
-    try:
-        verdicts = [check_xml(fmu), check_exports(md, unzipdir), check_ports(md, ports)]
-    finally:
-        shutil.rmtree(unzipdir, ignore_errors=True)
+    verdicts = [check_xml(fmu), check_exports(md, Path(unzipdir)), check_ports(md, ports)]
     ports_ok = verdicts[-1].ok
     verdicts.append(check_smoke(fmu, md, ports if ports_ok else {}))
     return verdicts

@@ -50,6 +50,13 @@ def _unpacked(path: str, mtime_ns: int):
     return read_model_description(path), unzipdir
 
 
+def unpacked(path) -> tuple:
+    """(fmpy model description, unzip directory) of the FMU at ``path``, extracted once per file
+    version in this process; the directory is removed at exit."""
+    path = Path(path).resolve()
+    return _unpacked(str(path), path.stat().st_mtime_ns)
+
+
 class FmuInstance:
     """One instantiated FMU, initialized with the given parameters (by name).
 
@@ -76,8 +83,7 @@ class FmuInstance:
                  instance_name="instance", logger=None):
         from fmpy.fmi2 import FMU2Model, FMU2Slave
 
-        path = str(Path(path).resolve())
-        self.md, unzipdir = _unpacked(path, Path(path).stat().st_mtime_ns)
+        self.md, unzipdir = unpacked(path)
         self.variables = {v.name: v for v in self.md.modelVariables}
         cls, iface = (FMU2Slave, self.md.coSimulation) if kind == "CoSimulation" else (FMU2Model, self.md.modelExchange)
         self.fmu = cls(guid=self.md.guid, unzipDirectory=unzipdir, modelIdentifier=iface.modelIdentifier,
