@@ -87,7 +87,8 @@ class NominalModel:
         if not 0.0 <= self.r <= 1.0:
             raise ValueError(f"lumping ratio r={r} must lie in [0, 1]")
         if self.payload < 0 or self.Im < 0 or not np.isfinite([self.payload, self.Im, self.kr]).all():
-            raise ValueError("payload and Im must be finite and ≥ 0, kr finite")
+            raise ValueError(f"nominal model payload={payload} kg and Im={Im} kg·m² must be finite and ≥ 0, "
+                             f"kr={kr} finite")
         self._par = _Parameters(**dict(zip(NOMINAL_PARAMETERS, self.parameter_vector())))
 
     def parameter_vector(self) -> np.ndarray:
