@@ -81,6 +81,9 @@ _UNSUPPORTED = [
     (re.compile(r"^\s*(elsewhen|when)\b"), "when clause (discrete events)"),
     (re.compile(r"\b(reinit|pre|edge|change|sample|initial|terminal|delay)\s*\("), "event or delay operator {0}()"),
     (re.compile(r"\bconnect\s*\("), "connect equation (write the equations out)"),
+]
+# Array outputs are fine in models; only a function's must be scalar.
+_UNSUPPORTED_IN_FUNCTIONS = [
     (re.compile(r"^\s*output\s+\w+\s+\w+\s*\["), "array-valued output (functions must return a scalar)"),
 ]
 _FOR_OPEN = re.compile(r"^\s*for\b.*\bloop\b")
@@ -92,11 +95,10 @@ def check_subset(path: Path) -> None:
     depth = 0
     text = path.read_text(encoding="utf-8")
     is_function = re.search(r"^\s*function\b", text, re.MULTILINE) is not None
+    unsupported = _UNSUPPORTED + (_UNSUPPORTED_IN_FUNCTIONS if is_function else [])
     for number, line in enumerate(text.splitlines(), start=1):
         code = line.split("//", 1)[0]
-        for pattern, construct in _UNSUPPORTED:
-            if construct.startswith("array-valued") and not is_function:
-                continue  # array outputs are fine in models
+        for pattern, construct in unsupported:
             if match := pattern.search(code):
                 construct = construct.format(*match.groups())
                 raise ModelicaError(f"{path}:{number}: unsupported Modelica construct: {construct}; "
