@@ -142,6 +142,11 @@ def test_with_overrides_returns_a_validated_copy():
     assert base.controller("PD-SMC").gains["K"] == 1.0 and base.plant.parameters["payload"] == 0.0
     assert new.where("controllers", 1, "gains", "K") == f"s.yaml:{line_of(BASE, 'K: 1.0')}"
     assert new.model_dump() == with_overrides(new, {}).model_dump()
+    # An item of a list inside a trajectory parameter (a pydantic extra) is replaced in the copy only.
+    centred = with_overrides(base, {"trajectory.centre": [0.0, 0.0, -0.3]})
+    lower = with_overrides(centred, {"trajectory.centre.2": -0.35})
+    assert lower.trajectory.parameters()["centre"] == [0.0, 0.0, -0.35]
+    assert centred.trajectory.parameters()["centre"] == [0.0, 0.0, -0.3]
 
 
 @pytest.mark.parametrize("overrides, expected", [

@@ -1,7 +1,6 @@
 """Loading scenarios from YAML, with errors located at ``file:line``, and overriding their fields."""
 from __future__ import annotations
 
-import copy
 import hashlib
 from pathlib import Path
 from typing import Any, Mapping
@@ -116,9 +115,9 @@ def with_overrides(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario
     ScenarioError
         A path that does not resolve, or a value the schema rejects; the message names the override.
     """
-    data = scenario.model_dump(mode="python", exclude_unset=False)
-    # Trajectory parameters are pydantic "extra" fields: model_dump already includes them.
-    data = copy.deepcopy(data)
+    # model_dump builds a new tree down to the leaves (trajectory parameters, pydantic extras,
+    # included), so assigning into it leaves the scenario as it was.
+    data = scenario.model_dump(mode="python")
     for dotted, value in overrides.items():
         _assign(data, dotted, value, scenario)
     try:
