@@ -14,8 +14,7 @@ import traceback
 
 from ..errors import DeltaCosimError
 
-#: Subcommand modules, in the order ``--help`` lists them. A module that is absent is skipped, so a
-#: subcommand can land on its own.
+#: Subcommand modules, in the order ``--help`` lists them.
 SUBCOMMAND_MODULES = ["kinematics", "fmu", "law", "scenario", "run", "sweep"]
 
 
@@ -28,13 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show tracebacks for errors (accepted anywhere on the line)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMAND_MODULES:
-        try:
-            module = importlib.import_module(f"{__name__}.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"{__name__}.{name}":
-                raise
-            continue
-        module.register(sub)
+        importlib.import_module(f"{__name__}.{name}").register(sub)
     return parser
 
 
