@@ -87,7 +87,8 @@ def load_port_map(path: Path | str | None) -> dict[str, tuple[str, ...]]:
     try:
         data = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
     except (OSError, yaml.YAMLError) as exc:
-        raise FmuCheckError(f"{path}: cannot read the port map: {' '.join(str(exc).split())}") from None
+        raise FmuCheckError(f"{path}: cannot read the port map: {' '.join(str(exc).split())}; "
+                            "pass a readable YAML file (a scenario or a mapping of port roles)") from None
     if isinstance(data, dict) and isinstance(data.get("plant"), dict):
         data = data["plant"].get("ports") or {}
     if not isinstance(data, dict):
@@ -197,11 +198,12 @@ def check_fmu(fmu: Path | str, ports: dict[str, tuple[str, ...]] | None = None) 
 
     fmu = Path(fmu)
     if not fmu.is_file():
-        raise FmuCheckError(f"{fmu}: no such FMU file")
+        raise FmuCheckError(f"{fmu}: no such FMU file; check the path")
     try:
         md, unzipdir = unpacked(fmu)  # the smoke run's instance reuses this extraction
     except Exception as exc:
-        raise FmuCheckError(f"{fmu}: not a readable FMU: {' '.join(str(exc).split())}") from None
+        raise FmuCheckError(f"{fmu}: not a readable FMU: {' '.join(str(exc).split())}; "
+                            "pass an FMI 2.0 .fmu (a zip holding modelDescription.xml)") from None
     if md.fmiVersion != "2.0":
         raise FmuCheckError(f"{fmu}: FMI version {md.fmiVersion}; the plant must be an FMI 2.0 FMU")
     ports = DEFAULT_PORTS if ports is None else ports
