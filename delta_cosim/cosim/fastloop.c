@@ -2,10 +2,10 @@
  * same arithmetic, so both give bit-identical records. Python builds every table (references,
  * sensor noise, disturbance pulses) and owns every buffer; this file only indexes and copies.
  *
- * Per step n (t = n*h): read the plant outputs straight into record row n; check the limits; every
- * `ratio` steps measure (quantize, add noise), set the references, evaluate the compiled law
- * (CasADi's C calling convention) and advance its state; on updates and disturbance edges write
- * u = tau + d[n]; record tau and S; advance the FMU by h.
+ * Per step n (t = n*h): read the plant outputs straight into record row n; every `ratio` steps
+ * measure (quantize, add noise), set the references, evaluate the compiled law (CasADi's C calling
+ * convention) and advance its state; on updates and disturbance edges write u = tau + d[n]; record
+ * tau and S; check the limits; advance the FMU by h.
  */
 #include <math.h>
 #include <stddef.h>

@@ -1,7 +1,7 @@
 """The compiled master loop: :func:`master.step_loop`'s algorithm in C (``fastloop.c``).
 
-The Python loop costs about 7 µs per step in interpreter overhead alone (three ctypes calls, the
-law kernel call, a dozen small array copies); the FMU's own step is about 1.5 µs. The C loop calls
+The Python loop costs about 7 µs per step, nearly all of it interpreter overhead (three ctypes calls,
+the law kernel call, a dozen small array copies); the FMU's own step is about 1.2 µs. The C loop calls
 the same FMU function pointers and the same compiled law (through CasADi's C calling convention,
 on the kernel's own buffers), with every table built here in Python, so it produces bit-identical
 records. It runs in chunks so progress bars move and Ctrl-C is honoured between chunks.
