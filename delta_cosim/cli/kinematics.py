@@ -7,20 +7,24 @@ import math
 from ..errors import DeltaCosimError
 
 
-def _finite_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise DeltaCosimError(f"{text!r} is not a number; give coordinates in SI units (m, rad)") from None
-    if not math.isfinite(value):
-        raise DeltaCosimError(f"{text!r} is not finite; give finite coordinates")
-    return value
+def _finite_floats(texts, names: str, unit: str) -> list[float]:
+    """The command-line numbers ``texts`` (named ``names``, e.g. "X Y Z") as floats, or a one-line error."""
+    values = []
+    for text, name in zip(texts, names.split()):
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not math.isfinite(value):
+            raise DeltaCosimError(f"{name} = {text!r} is not a finite number; give {names} in {unit}")
+        values.append(value)
+    return values
 
 
 def _ik(args) -> int:
     from .. import DeltaGeometry, inverse_kinematics
 
-    p = [_finite_float(v) for v in args.xyz]
+    p = _finite_floats(args.xyz, "X Y Z", "m")
     theta = inverse_kinematics(DeltaGeometry.paper(), p)
     _print({"p_m": p, "theta_rad": theta.tolist(), "theta_deg": [math.degrees(t) for t in theta]}, args.json,
            f"theta = {_vec(theta)} rad = {_vec([math.degrees(t) for t in theta])} deg")
@@ -30,7 +34,7 @@ def _ik(args) -> int:
 def _fk(args) -> int:
     from .. import DeltaGeometry, forward_kinematics
 
-    theta = [_finite_float(v) for v in args.theta]
+    theta = _finite_floats(args.theta, "T1 T2 T3", "deg" if args.deg else "rad")
     if args.deg:
         theta = [math.radians(t) for t in theta]
     p = forward_kinematics(DeltaGeometry.paper(), theta)
