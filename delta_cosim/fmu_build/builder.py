@@ -99,8 +99,10 @@ def _compile(sources: Path, library: Path) -> None:
     library.parent.mkdir(parents=True, exist_ok=True)
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
-        first = next((line for line in result.stderr.splitlines() if "error" in line), result.stderr.strip())
-        raise FmuBuildError(f"{compiler} failed to compile the FMU sources: {first}")
+        lines = [line.strip() for line in result.stderr.splitlines() if line.strip()] or ["(no message)"]
+        first = next((line for line in lines if "error" in line), lines[0])  # one line, even without "error"
+        raise FmuBuildError(f"{compiler} failed to compile the FMU sources: {first}; "
+                            "check that the compiler works, or set CC to another C compiler")
 
 
 def build_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None) -> Path:
