@@ -15,7 +15,8 @@ trajectory: {type: quintic_flower, centre: [0.0, 0.0, -0.30], R: 0.06, a: 0.3, n
 
 simulation: {h: 0.001, controller_period: 0.001, duration: 10.0}
 
-# Encoder quantization as on a 17-bit absolute encoder, with the same noise for every controller.
+# Encoder quantization as on a 17-bit absolute encoder (2π/131072 ≈ 48 µrad), and no noise: a
+# noise_std > 0 adds some, the same sequence for every controller (the seed fixes it).
 sensors: {encoder_counts_per_rev: 131072, noise_std: 0.0, seed: 1}
 
 controllers:
