@@ -69,10 +69,10 @@ def machine() -> dict:
 
 
 def build_dir() -> Path:
-    """Cache folder of the benchmark binaries (beside the law cache of ``delta_cosim.control``)."""
-    from delta_cosim.control.codegen import cache_dir
+    """Cache folder of the benchmark binaries, ``bench/`` under the package's cache root."""
+    from delta_cosim.cache import cache_root
 
-    path = cache_dir().parent / "bench"
+    path = cache_root() / "bench"
     path.mkdir(parents=True, exist_ok=True)
     return path
 
