@@ -7,7 +7,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 #: Per-step signals, each an (N, 3) array, in the order they are written to CSV.
-#: Joint signals are in rad, rad/s, N·m; ``p`` and ``p_d`` in m, base frame {B}.
+#: θ, θd, e in rad; θ̇, θ̇d, ė in rad/s; τ in N·m; S in the law's surface unit (N·m for PD-SMC/PD-ASMC,
+#: rad/s for ISMC); ``p`` and ``p_d`` in m, base frame {B}.
 SIGNALS = ("theta", "dtheta", "theta_d", "dtheta_d", "e", "de", "tau", "S", "p", "p_d")
 
 
