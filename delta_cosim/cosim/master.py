@@ -119,7 +119,8 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
     disturbance = DisturbanceSchedule(scenario.disturbances, grid.n_steps, grid.h)
     lib = fastloop.library() if engine != "python" and kernel.library_path is not None else None
     if engine == "c" and lib is None:
-        raise DeltaCosimError("the compiled master loop needs a C compiler ($CC or gcc) and a compiled law")
+        raise DeltaCosimError("engine 'c': the compiled master loop needs a C compiler ($CC or gcc) that builds it and"
+                              " the law; install gcc, or use --engine python (or auto)")
     status, message, extra = "complete", "", {"engine": "c" if lib else "python"}
     start = time.perf_counter()
     with prep.plant.instantiate(prep.refs, prep.parameters, prep.theta0, name=ctl.name) as plant:
