@@ -4,8 +4,9 @@
 >>> fmu = ensure_fmu("DeltaRobotRigid")   # fmu/build/DeltaRobotRigid.fmu, built once, then cached
 
 The stages, one module each: :mod:`.frontend` (Modelica → flat DAE), :mod:`.explicit` (DAE →
-explicit ODE, initial state, directional derivatives), :mod:`.codegen` (C and config.h),
-:mod:`.description` (modelDescription.xml), :mod:`.builder` (compile, zip, cache).
+explicit ODE, initial state, directional derivatives; its coupled linear blocks solved by
+:mod:`.linsolve`), :mod:`.codegen` (C and config.h), :mod:`.description` (modelDescription.xml),
+:mod:`.builder` (compile, zip, cache). :mod:`.slave` drives a built FMU by variable name.
 """
 from .builder import BUILD_DIR, MODELICA_DIR, FmuBuildError, build_fmu, buildable_models, ensure_fmu
 from .frontend import ModelicaError
