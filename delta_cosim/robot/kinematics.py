@@ -192,8 +192,8 @@ class _LegTerms(NamedTuple):
     A: tuple    # rows liᵀ (the forearm vectors), m
     Bd: tuple   # li·di, m²/rad
     d: tuple    # di = ∂Li/∂θi, m/rad
-    detA: object
-    adjA: tuple
+    detA: object  # det A, m³
+    adjA: tuple   # adj A (A⁻¹ = adj A / det A), m²
 
 
 def _leg_terms(geo, theta, p):
@@ -234,9 +234,15 @@ def singularity_measure(geometry, theta):
     Numeric input only, shape (3,) or (N, 3).
     """
     th, single = _as_points(theta, "theta")
-    p = forward_kinematics(geometry, th)
-    measure = _singularity_measure(geometry, _leg_terms(geometry, tuple(th.T), tuple(p.T)))
+    measure = _measured_pose(geometry, th)[2]
     return measure[0] if single else measure
+
+
+def _measured_pose(geometry, th):
+    """Components of numeric θ (N, 3), their leg terms (p from FK) and the singularity measure (N,)."""
+    thc = tuple(th.T)
+    legs = _leg_terms(geometry, thc, tuple(forward_kinematics(geometry, th).T))
+    return thc, legs, _singularity_measure(geometry, legs)
 
 
 def _checked_pose(geometry, th):
@@ -247,10 +253,7 @@ def _checked_pose(geometry, th):
     SingularityError
         If :func:`singularity_measure` is below ``SINGULARITY_TOLERANCE`` at some θ, naming it.
     """
-    thc = tuple(th.T)
-    p = tuple(forward_kinematics(geometry, th).T)
-    legs = _leg_terms(geometry, thc, p)
-    measure = _singularity_measure(geometry, legs)
+    thc, legs, measure = _measured_pose(geometry, th)
     bad = measure < SINGULARITY_TOLERANCE
     if np.any(bad):
         k = int(np.argmax(bad))
