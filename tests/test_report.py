@@ -150,3 +150,16 @@ def test_envelope_keeps_every_extreme_of_a_dense_signal():
     assert np.all(ye[1::2] - ye[0::2] >= 1.0 - 0.02)
     short = y[:100]
     assert envelope(t[:100], short)[1] is short  # short signals are drawn as they are
+
+
+def test_path_figure_draws_the_whole_desired_path_when_the_first_run_stopped_early():
+    from delta_cosim.records import RunRecord
+    from delta_cosim.report.figures import path_3d
+
+    full = records()
+    short = full[0]
+    full[0] = RunRecord(short.controller, short.law, short.t[:100], {k: v[:100] for k, v in short.signals.items()},
+                        status="incomplete", message="stopped")
+    fig = path_3d(full, controller_colours([(r.controller, r.law) for r in full]))
+    desired = fig.axes[0].lines[0]
+    assert desired.get_label() == "desired" and len(desired.get_xdata()) == len(full[1].t)

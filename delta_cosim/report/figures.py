@@ -75,7 +75,7 @@ def path_3d(records, colours):
     fig = Figure(figsize=(7.5, 6.5))
     ax = fig.add_subplot(projection="3d")
     fig.subplots_adjust(left=0.02, right=0.9, bottom=0.05, top=0.93)
-    desired = 1e3 * records[0].signals["p_d"]
+    desired = 1e3 * max(records, key=lambda rec: len(rec.t)).signals["p_d"]  # whole, if the first stopped early
     ax.plot(*desired.T, color="black", ls="--", lw=1.2, label="desired")
     for rec in records:
         ax.plot(*(1e3 * rec.signals["p"]).T, color=colours[rec.controller], lw=1.0, label=rec.controller)
