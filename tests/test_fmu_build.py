@@ -133,6 +133,19 @@ def test_any_model_in_the_subset_builds_and_starts_from_its_start_values(tmp_pat
     assert abs(result["x"][-1] - 3.0 * np.exp(-0.5)) < 1e-9
 
 
+def test_each_state_starts_at_its_own_start_value(tmp_path):
+    source = tmp_path / "TwoDecays.mo"
+    source.write_text('model TwoDecays "two exponential decays"\n'
+                      '  parameter Real a0(unit="m") = 2 "start of a";\n'
+                      '  parameter Real b0(unit="m") = 5 "start of b";\n'
+                      '  output Real a(unit="m", start = a0) "first";\n'
+                      '  output Real b(unit="m", start = b0) "second";\n'
+                      "equation\n  der(a) = -a;\n  der(b) = -2*b;\nend TwoDecays;\n")
+    result = fmpy.simulate_fmu(str(build_fmu(source, tmp_path)), stop_time=1.0, output_interval=1e-3,
+                               start_values={"a0": 3.0, "b0": 7.0})
+    assert abs(result["a"][-1] - 3.0 * np.exp(-1.0)) < 1e-9 and abs(result["b"][-1] - 7.0 * np.exp(-2.0)) < 1e-9
+
+
 def test_an_array_valued_function_is_refused_at_its_own_line(tmp_path):
     (tmp_path / "Pair.mo").write_text("function Pair\n  input Real a;\n  output Real y[2];\n"
                                       "algorithm\n  y := {a, 2*a};\nend Pair;\n")

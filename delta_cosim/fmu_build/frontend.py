@@ -246,7 +246,9 @@ def _start_values(model, p):
     # pymoca's parameters are MX symbols; an expanded Function maps them onto our SX vector p.
     start = ca.Function("start", params, [ca.veccat(*starts)]).expand()
     offsets = np.cumsum([0] + [s.numel() for s in params]).tolist()
-    return start(*ca.vertsplit(p, offsets))[0] if params else ca.SX(start()["o0"])
+    # Function.call returns the list of outputs (a plain call with one output would return the SX
+    # itself, and indexing it would keep only the first state's start).
+    return ca.SX(start.call(ca.vertsplit(p, offsets) if params else [])[0])
 
 
 def _to_flat_dae(model, flat, name, description, files) -> FlatDae:
