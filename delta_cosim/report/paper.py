@@ -20,8 +20,9 @@ CAVEATS = (
     "For the Table 1 masses the physically needed torques are well under "
     f"{PHYSICAL_TORQUE_BOUND:g} N·m, so the paper's torque levels (> 100 N·m for PID, ~15–20 N·m for "
     "the sliding-mode laws) are not what this robot needs to follow the flower.",
-    "The paper does not report the switching gain K (nor the boundary layer φ of PD-SMC); the ranking "
-    "of PD-SMC against PD-ASMC depends on it, so the gains used are listed in this summary.",
+    "The paper does not report the switching gain K of PD-SMC and PD-ASMC (only PD-ASMC's boundary "
+    "layer, tanh(S), i.e. φ = 1); the ranking of PD-SMC against PD-ASMC depends on it, so the gains "
+    "used are listed in this summary.",
 )
 
 
