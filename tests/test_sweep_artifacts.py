@@ -40,7 +40,8 @@ def test_a_worker_without_files_or_compiler_gets_them_from_the_client(tmp_path):
     out = subprocess.run([sys.executable, "-c", WORKER, str(tmp_path / "a.pkl")], env=env, capture_output=True,
                          text=True, check=True).stdout.split()
     fmu, library = Path(out[0]), Path(out[1])
-    assert fmu.read_bytes() == Path(artifacts.fmu.client_path).read_bytes() and fmu.is_relative_to(tmp_path)
+    # The shipped bytes are the reference (the client's file may since have been rebuilt by another process).
+    assert fmu.read_bytes() == artifacts.fmu.data and fmu.is_relative_to(tmp_path)
     assert library.parent == tmp_path / "cache" / "laws"
     assert library.read_bytes() == next(b.data for b in artifacts.laws if b.name == library.name)
 
