@@ -10,16 +10,13 @@ import pytest
 from delta_cosim.cli import main
 
 from cosim_helpers import FOREIGN_PORTS, scenario_text
+from test_scenario import line_of
 
 
 def write(tmp_path, text, name="s.yaml"):
     path = tmp_path / name
     path.write_text(text)
     return path
-
-
-def line_of(text: str, needle: str) -> int:
-    return next(i for i, line in enumerate(text.splitlines(), 1) if needle in line)
 
 
 def one_line_error(capsys, argv) -> str:
