@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from delta_cosim.fmu_build.builder import OPTIMIZATION
+from delta_cosim.fmu_build.codegen import GLUE_REALS
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_step import (C_DIR, ROOT, add_output_options, build_c, machine, prepared_paper,  # noqa: E402
@@ -151,7 +152,7 @@ def solver_run(steps: int, solver: int, keep_sources: Path) -> tuple[dict, dict,
     try:
         sources = Path(prep.plant.unzipdir) / "sources"
         sizes = config_sizes(sources)
-        first_state = sizes["NP"] + 2  # fmu/model.h: VR_X follows the NP parameters, rtol and atol
+        first_state = sizes["NP"] + len(GLUE_REALS)  # fmu/model.h: VR_X follows the parameters, rtol and atol
         state_refs = tuple(range(first_state, first_state + sizes["NX"]))
         loop_report, rows = closed_loop(prep, counted_fmu(sources), state_refs)
         params = parameter_vector(prep, sizes["NP"])
