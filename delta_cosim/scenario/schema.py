@@ -215,7 +215,8 @@ class Disturbance(_Model):
 class Output(_Model):
     """What ``run`` writes."""
 
-    folder: str | None = Field(None, description="run folder; null: runs/<name> in the working directory")
+    folder: str | None = Field(None, description="run folder, relative to the working directory (not to the scenario"
+                                                 " file, unlike the plant paths); null: runs/<name>")
     formats: list[Literal["png", "svg", "pdf"]] = Field(default_factory=lambda: ["png"])
     figures: bool = True
     mat: bool = Field(False, description="also write MATLAB .mat time series")
