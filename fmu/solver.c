@@ -51,8 +51,10 @@ int dopri_advance(solver_rhs f, void* ctx, int n, double t, double* x, double H,
         double hs = *h, err = 0.0, fac;
         int last = 0;
         if (++steps > max_steps) return 1;
-        if (t + hs >= t_end - 1e-12 * fabs(t_end)) { hs = t_end - t; last = 1; }
+        /* Underflow is a property of the controller's step, tested before a last step is shortened:
+         * a tiny remainder up to t_end is simply taken. */
         if (hs <= 1e-14 * (fabs(t) + 1.0)) return 1;
+        if (t + hs >= t_end - 1e-12 * fabs(t_end)) { hs = t_end - t; last = 1; }
         for (i = 0; i < n; i++) xt[i] = x[i] + hs * A21 * k1[i];
         if ((rc = f(ctx, t + C2 * hs, xt, k2))) return rc;
         for (i = 0; i < n; i++) xt[i] = x[i] + hs * (A31 * k1[i] + A32 * k2[i]);
