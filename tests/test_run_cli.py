@@ -140,3 +140,20 @@ def test_check_reports_what_it_checked(tmp_path, capsys, foreign_fmu):
     out = capsys.readouterr().out
     assert f"{path}: ok" in out and "forward kinematics" in out and "controller period = 0.002 s" in out
     assert "PD-ASMC: pd-asmc" in out and "beta=4" in out
+
+
+def test_a_string_parameter_is_not_settable_and_check_says_where(tmp_path, capsys, foreign_fmu):
+    # The foreign FMU rewritten with a String parameter: a scenario's number cannot set it, and
+    # `scenario check` must say so at the parameter's line instead of the run failing at initialisation.
+    with zipfile.ZipFile(foreign_fmu) as z:
+        files = {name: z.read(name) for name in z.namelist()}
+    label = ('<ScalarVariable name="label" valueReference="99" causality="parameter" variability="fixed">'
+             '<String start="arm"/></ScalarVariable>')
+    files["modelDescription.xml"] = files["modelDescription.xml"].replace(
+        b"</ModelVariables>", label.encode() + b"</ModelVariables>")
+    with zipfile.ZipFile(tmp_path / "labelled.fmu", "w") as z:
+        for name, data in files.items():
+            z.writestr(name, data)
+    text = scenario_text(tmp_path / "labelled.fmu", FOREIGN_PORTS, parameters="label: 1.0")
+    err = one_line_error(capsys, ["scenario", "check", str(write(tmp_path, text))])
+    assert f"s.yaml:{line_of(text, 'parameters:')}" in err and "no settable parameter 'label'" in err

@@ -23,6 +23,8 @@ from ..errors import DeltaCosimError
 #: FMI 2.0 status codes (fmi2Status).
 OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
 STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+#: FMI variable types a scenario's number can set (:meth:`PlantInstance._set_parameters`).
+NUMBER_TYPES = ("Real", "Integer", "Boolean")
 
 
 class PlantError(DeltaCosimError):
@@ -144,8 +146,10 @@ class PlantFMU:
         return Port(tuple(names), tuple(refs))
 
     def settable_parameters(self) -> set[str]:
-        """Names of the variables a scenario may set before initialisation."""
-        return {n for n, v in self.variables.items() if v.causality == "parameter" and v.variability in ("fixed", "tunable")}
+        """Names of the parameters a scenario may set before initialisation: fixed or tunable ones of a
+        type a number sets (so a scenario naming a String parameter fails at check time, located)."""
+        return {n for n, v in self.variables.items() if v.causality == "parameter"
+                and v.variability in ("fixed", "tunable") and v.type in NUMBER_TYPES}
 
     def instantiate(self, refs: PortRefs, parameters: dict, theta0, name: str = "plant") -> "PlantInstance":
         """A new initialised instance with ``parameters`` and start angles ``theta0`` (rad) set."""
