@@ -92,3 +92,13 @@ def test_integer_draws_give_a_seed_per_sample():
     draws = [s.params["seed"] for s in expand(sweep_from_text(HEADER + body))]
     assert all(isinstance(d, int) for d in draws) and set(draws) == set(range(10))  # both ends reachable
     assert expand(sweep_from_text(HEADER + body))[0].overrides["sensors.seed"] == draws[0]
+
+
+@pytest.mark.parametrize("flags, fragment", [(["--workers", "0"], "--workers 0: give at least 1 worker"),
+                                             (["--retries", "-1"], "--retries -1: give 0 or more")])
+def test_cli_refuses_bad_counts_in_one_line(flags, fragment, capsys):
+    from delta_cosim.cli import main
+
+    assert main(["sweep", str(SWEEPS / "gain_K.yaml"), *flags]) == 2
+    err = capsys.readouterr().err
+    assert fragment in err and err.count("\n") == 1

@@ -33,6 +33,8 @@ def main(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise DeltaCosimError(f"--workers {args.workers}: give at least 1 worker")
+    if args.retries is not None and args.retries < 0:
+        raise DeltaCosimError(f"--retries {args.retries}: give 0 or more resubmissions")
     sweep = load_sweep(args.sweep_file)
     tasks = plan(sweep)
     samples = len(tasks) // max(len(sweep.controllers), 1)
