@@ -23,7 +23,8 @@ import numpy as np
 from ..errors import DeltaCosimError
 
 SOURCE = Path(__file__).with_name("fastloop.c")
-#: Steps per call into C: about 10 ms of work, so progress and Ctrl-C stay responsive.
+#: Steps per call into C: a few ms of work on our FMUs (about 1 µs a step), so progress and Ctrl-C
+#: stay responsive.
 CHUNK = 2048
 #: Which call failed, as ``fastloop.c`` reports it.
 GET_REAL, SET_REAL, DO_STEP, LIMIT, LAW = 1, 2, 3, 4, 5

@@ -249,14 +249,14 @@ class PlantInstance:
 
     # -- the hot loop ------------------------------------------------------------------------------
     def read(self) -> int:
-        """Fill :attr:`y` from the FMU; returns the FMI status (raises on Error/Fatal)."""
+        """Fill :attr:`y` from the FMU; returns the FMI status (raises :class:`PlantStepError` unless OK/Warning)."""
         status = self._get_real(self._c, self._vr_out, self._n_out, self._y)
         if status > WARNING:
             self._fail("fmi2GetReal", status, None)
         return status
 
     def write(self) -> int:
-        """Send :attr:`u` to the FMU's torque inputs; returns the FMI status (raises on Error/Fatal)."""
+        """Send :attr:`u` to the FMU's torque inputs; returns the FMI status (raises unless OK/Warning)."""
         status = self._set_real(self._c, self._vr_in, 3, self._u)
         if status > WARNING:
             self._fail("fmi2SetReal", status, None)
