@@ -82,8 +82,9 @@ def build_grid(scenario: Scenario, trajectory) -> Grid:
     """Steps of h over the duration (the trajectory's T when the scenario gives none)."""
     sim = scenario.simulation
     duration = sim.duration if sim.duration is not None else float(trajectory.T)
-    if duration < sim.h:
-        raise _located(scenario, ("simulation", "duration"), f"duration {duration} s is shorter than h = {sim.h} s")
+    if duration < sim.h:  # only the trajectory's T can be: the schema checks a given duration
+        raise _located(scenario, ("simulation", "duration"), f"duration {duration} s (the trajectory's T) is shorter"
+                                                             f" than h = {sim.h} s; set simulation.duration or a longer T")
     # The small slack keeps 10.0/0.001 from flooring to 9999 through rounding.
     return Grid(h=sim.h, n_steps=int(math.floor(duration / sim.h + 1e-9)), ratio=sim.ratio)
 
