@@ -129,12 +129,17 @@ def test_rigid_energy_is_conserved_without_torque_or_friction(rigid_fmu, effects
     assert residual.max() < 1e-9
 
 
+def accelerations(fmu):
+    """The joint accelerations der(omega[1..3]), rad/s²."""
+    return fmu.get(*(f"der(omega[{k}])" for k in (1, 2, 3)))
+
+
 @pytest.mark.parametrize("payload", [0.0, 0.5])
 @pytest.mark.parametrize("theta0", POSES)
 def test_rigid_holds_still_under_the_virtual_work_torque(rigid_fmu, theta0, payload):
     fmu = start(rigid_fmu, theta0, payload=payload)
     fmu.set_vector("tau", holding_torque(theta0, payload))
-    accel = fmu.get(*(f"der(omega[{k}])" for k in (1, 2, 3)))
+    accel = accelerations(fmu)
     assert np.max(np.abs(accel)) < 1e-9
     fmu.close()
 
@@ -146,9 +151,9 @@ def test_payload_needs_its_weight_times_the_jacobian_term(rigid_fmu):
     fmu = start(rigid_fmu, theta0, payload=payload)
     extra = payload * GEO.g * jacobian(GEO, theta0)[2]
     fmu.set_vector("tau", holding_torque(theta0))
-    sinking = fmu.get(*(f"der(omega[{k}])" for k in (1, 2, 3)))
+    sinking = accelerations(fmu)
     fmu.set_vector("tau", holding_torque(theta0) + extra)
-    held = fmu.get(*(f"der(omega[{k}])" for k in (1, 2, 3)))
+    held = accelerations(fmu)
     fmu.close()
     assert np.max(np.abs(held)) < 1e-9
     assert np.max(np.abs(sinking)) > 1.0
@@ -166,10 +171,6 @@ def test_friction_dissipates_exactly_its_power(rigid_fmu, friction):
     loss = energy[0] - energy
     assert loss[-1] > 1e-3  # friction took a noticeable share
     np.testing.assert_allclose(loss, dissipated, rtol=0, atol=2e-3 * loss[-1])
-
-
-def accelerations(fmu):
-    return fmu.get(*(f"der(omega[{k}])" for k in (1, 2, 3)))
 
 
 def test_lumped_parameters_map_onto_the_nominal_model(lumped_fmu):
