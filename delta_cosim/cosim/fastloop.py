@@ -12,9 +12,6 @@ Python loop runs. The library is built once and cached by the hash of its source
 from __future__ import annotations
 
 import ctypes
-import os
-import subprocess
-import tempfile
 from functools import lru_cache
 from pathlib import Path
 
@@ -50,25 +47,13 @@ class Loop(ctypes.Structure):
 @lru_cache(maxsize=1)
 def library() -> ctypes.CDLL | None:
     """The compiled loop (built on first use, cached on disk), or None without a working compiler."""
-    from ..control.codegen import cache_stem, compiler_command
+    # Built and cached exactly as the control laws are: same compiler, flags and atomic replace.
+    from ..control.codegen import _build, cache_stem, compiler_command
 
-    source = SOURCE.read_text(encoding="utf-8")
     command = compiler_command()
-    path = cache_stem("fastloop", source, command).with_suffix(".so")
-    if not path.exists():
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".so.tmp")
-        os.close(fd)
-        try:
-            done = subprocess.run([*command, "-O2", "-fPIC", "-shared", str(SOURCE), "-o", tmp, "-lm"],
-                                  capture_output=True)
-            if done.returncode != 0:
-                return None
-            os.replace(tmp, path)  # atomic, so parallel workers never load half a library
-        except OSError:  # no compiler at all
-            return None
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+    path = cache_stem("fastloop", SOURCE.read_text(encoding="utf-8"), command).with_suffix(".so")
+    if not path.exists() and _build(command, SOURCE, path) is not None:
+        return None  # no compiler, or it failed: the Python loop runs
     lib = ctypes.CDLL(str(path))
     lib.cosim_run.argtypes = [ctypes.POINTER(Loop), ctypes.c_long, ctypes.c_long]
     lib.cosim_run.restype = ctypes.c_int
