@@ -1,7 +1,6 @@
 """``delta-cosim run`` and ``scenario check``: outputs on success, one-line located errors on bad input."""
 import csv
 import json
-import shutil
 import zipfile
 
 import numpy as np
