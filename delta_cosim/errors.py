@@ -20,3 +20,8 @@ class SingularityError(DeltaCosimError, ValueError):
 
 class GeometryError(DeltaCosimError, ValueError):
     """A robot geometry or mass parameter is invalid; the message names the field."""
+
+
+def one_line(message) -> str:
+    """``message`` (text or an exception) folded onto one line: user-facing errors are one line."""
+    return " ".join(str(message).split())

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DeltaCosimError
+from .errors import DeltaCosimError, one_line
 
 #: Functions every FMI 2.0 binary exports, and those per interface (FMI 2.0 spec, 2.1, 3.2, 4.2).
 FMI2_COMMON = (
@@ -87,7 +87,7 @@ def load_port_map(path: Path | str | None) -> dict[str, tuple[str, ...]]:
     try:
         data = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
     except (OSError, yaml.YAMLError) as exc:
-        raise FmuCheckError(f"{path}: cannot read the port map: {' '.join(str(exc).split())}; "
+        raise FmuCheckError(f"{path}: cannot read the port map: {one_line(exc)}; "
                             "pass a readable YAML file (a scenario or a mapping of port roles)") from None
     if isinstance(data, dict) and isinstance(data.get("plant"), dict):
         data = data["plant"].get("ports") or {}
@@ -111,7 +111,7 @@ def check_xml(fmu: Path) -> Verdict:
 
     problems = validate_fmu(str(fmu))
     if problems:
-        return Verdict("xml", False, f"{len(problems)} problem(s), first: {' '.join(str(problems[0]).split())}")
+        return Verdict("xml", False, f"{len(problems)} problem(s), first: {one_line(problems[0])}")
     return Verdict("xml", True, "fmpy validation found no problems")
 
 
@@ -134,7 +134,7 @@ def check_exports(md, unzipdir: Path) -> Verdict:
         try:
             missing = missing_exports(library, names)
         except OSError as exc:
-            return Verdict("exports", False, f"cannot load {library.name}: {' '.join(str(exc).split())}")
+            return Verdict("exports", False, f"cannot load {library.name}: {one_line(exc)}")
         if missing:
             return Verdict("exports", False, f"{library.name} lacks {len(missing)} required function(s): "
                                              f"{', '.join(missing)}")
@@ -179,7 +179,7 @@ def check_smoke(fmu: Path, md, ports: dict[str, tuple[str, ...]], steps: int = 1
         finally:
             inst.close()
     except Exception as exc:  # any failure of a foreign binary is a verdict, not a crash
-        detail = messages[-1] if messages else " ".join(str(exc).split())
+        detail = messages[-1] if messages else one_line(exc)
         return Verdict("smoke", False, f"{type(exc).__name__}: {detail}")
     if not np.all(np.isfinite(values)):
         return Verdict("smoke", False, f"non-finite outputs after {steps} steps of {h} s")
@@ -202,7 +202,7 @@ def check_fmu(fmu: Path | str, ports: dict[str, tuple[str, ...]] | None = None) 
     try:
         md, unzipdir = unpacked(fmu)  # the smoke run's instance reuses this extraction
     except Exception as exc:
-        raise FmuCheckError(f"{fmu}: not a readable FMU: {' '.join(str(exc).split())}; "
+        raise FmuCheckError(f"{fmu}: not a readable FMU: {one_line(exc)}; "
                             "pass an FMI 2.0 .fmu (a zip holding modelDescription.xml)") from None
     if md.fmiVersion != "2.0":
         raise FmuCheckError(f"{fmu}: FMI version {md.fmiVersion}; the plant must be an FMI 2.0 FMU")

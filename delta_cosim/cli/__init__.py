@@ -12,7 +12,7 @@ import importlib
 import sys
 import traceback
 
-from ..errors import DeltaCosimError
+from ..errors import DeltaCosimError, one_line
 
 #: Subcommand modules, in the order ``--help`` lists them.
 SUBCOMMAND_MODULES = ["kinematics", "fmu", "law", "scenario", "run", "sweep"]
@@ -33,7 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def fail(message: str, code: int = 2) -> int:
     """Print a one-line error to stderr and return ``code`` (the CLI's error exit code, 2)."""
-    print(f"delta-cosim: error: {' '.join(str(message).split())}", file=sys.stderr)
+    print(f"delta-cosim: error: {one_line(message)}", file=sys.stderr)
     return code
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DeltaCosimError
+from ..errors import DeltaCosimError, one_line
 
 #: FMI 2.0 status codes (fmi2Status).
 OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
@@ -80,7 +80,7 @@ class PlantFMU:
         try:
             md = fmpy.read_model_description(str(self.path), validate=False)
         except Exception as exc:  # fmpy raises plain exceptions for a bad zip or XML
-            raise PlantError(f"{prefix}{self.path} is not a readable FMU ({' '.join(str(exc).split())})") from None
+            raise PlantError(f"{prefix}{self.path} is not a readable FMU ({one_line(exc)})") from None
         if md.fmiVersion != "2.0":
             raise PlantError(f"{prefix}{self.path} is FMI {md.fmiVersion}; an FMI 2.0 Co-Simulation FMU is needed")
         if md.coSimulation is None:
@@ -197,7 +197,7 @@ class PlantInstance:
             self._slave.exitInitializationMode()
         except Exception as exc:
             self.close()
-            raise PlantError(f"plant {fmu.path.name} failed to initialise ({' '.join(str(exc).split())})"
+            raise PlantError(f"plant {fmu.path.name} failed to initialise ({one_line(exc)})"
                              f"{self._last_message()}; check its parameters with `delta-cosim fmu check`") from None
         self._bind(refs)
 

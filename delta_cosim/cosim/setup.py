@@ -14,14 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DeltaCosimError
+from ..errors import DeltaCosimError, one_line
 from ..scenario import Scenario, ScenarioError
 from ..scenario.load import dotted_path
 from .plant import PlantError, PlantFMU, PortRefs
 
 
 def _located(scenario: Scenario, path: tuple, exc: Exception) -> ScenarioError:
-    return ScenarioError(f"{scenario.where(*path)}: {dotted_path(path)}: {' '.join(str(exc).split())}")
+    return ScenarioError(f"{scenario.where(*path)}: {dotted_path(path)}: {one_line(exc)}")
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ from typing import Any
 
 import yaml
 
-from ..errors import DeltaCosimError
+from ..errors import DeltaCosimError, one_line
 
 
 class ScenarioError(DeltaCosimError, ValueError):
@@ -55,10 +55,10 @@ def parse_yaml(text: str, source: str = "<scenario>") -> tuple[Any, dict[KeyPath
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line = f":{mark.line + 1}" if mark is not None else ""
-        what = " ".join(str(exc.problem or exc.context or "syntax error").split())
+        what = one_line(exc.problem or exc.context or "syntax error")
         raise ScenarioError(f"{source}{line}: malformed YAML: {what}; fix the syntax at that line") from None
     except yaml.YAMLError as exc:
-        raise ScenarioError(f"{source}: malformed YAML: {' '.join(str(exc).split())}") from None
+        raise ScenarioError(f"{source}: malformed YAML: {one_line(exc)}") from None
     finally:
         loader.dispose()
     return data, lines

@@ -18,7 +18,7 @@ from ..scenario import scenario_hash
 from .samples import expand, task_key
 from .spec import Sweep
 from .store import ResultStore
-from .tasks import Task, blank_row, execute, one_line
+from .tasks import Task, blank_row, execute, failure_reason
 
 #: Times a task is resubmitted when the worker running it dies (dask's ``retries=``).
 DEFAULT_RETRIES = 2
@@ -134,7 +134,7 @@ def _run_dask(tasks, artifacts, workers, scheduler, retries):
             try:
                 yield future.result()
             except Exception as exc:  # the worker died more often than retries allow, or was cancelled
-                yield blank_row(task, "lost", one_line(exc))
+                yield blank_row(task, "lost", failure_reason(exc))
             future.release()
     finally:
         client.close()

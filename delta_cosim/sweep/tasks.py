@@ -10,7 +10,7 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-from ..errors import DeltaCosimError
+from ..errors import DeltaCosimError, one_line
 from ..metrics import flatten_metrics
 from .samples import Sample
 
@@ -43,9 +43,9 @@ def blank_row(task: Task, status: str, reason: str = "") -> dict[str, Any]:
     return row
 
 
-def one_line(exc: BaseException) -> str:
+def failure_reason(exc: BaseException) -> str:
     """An exception as one line; user errors as their message, others with their type."""
-    text = " ".join(str(exc).split())
+    text = one_line(exc)
     return text if isinstance(exc, DeltaCosimError) else f"{type(exc).__name__}: {text}"
 
 
@@ -72,6 +72,6 @@ def execute(task: Task, artifacts) -> dict[str, Any]:
         row = blank_row(task, "ok" if record.complete else "incomplete", record.message)
         row |= {column: flat[column] for column in METRIC_COLUMNS}
     except Exception as exc:  # any failure is this sample's result, not the sweep's end
-        row = blank_row(task, "failed", one_line(exc))
+        row = blank_row(task, "failed", failure_reason(exc))
     row["wall_s"] = time.perf_counter() - start
     return row
