@@ -95,7 +95,7 @@ def compile_function(function: ca.Function) -> CompiledFunction:
         _atomic_write(c_path, source)
     library = stem.with_suffix(".so")
     for _ in range(2):
-        problem = _build(command, c_path, library) if not library.exists() else None
+        problem = build_shared_library(command, c_path, library) if not library.exists() else None
         if problem:
             break
         try:
@@ -120,7 +120,7 @@ def _atomic_write(path: Path, text: str) -> None:
     os.replace(handle.name, path)
 
 
-def _build(command: list[str], c_path: Path, library: Path) -> str | None:
+def build_shared_library(command: list[str], c_path: Path, library: Path) -> str | None:
     """Compile ``c_path`` into ``library``; return None on success, else a one-line reason."""
     if shutil.which(command[0]) is None:
         return f"C compiler {command[0]!r} not found"
