@@ -22,6 +22,7 @@ enum {
 #define ANY_ALIVE (Instantiated | InitializationMode | EventMode | ContinuousTimeMode | StepComplete | Terminated | Error)
 #define AFTER_INIT (InitializationMode | EventMode | ContinuousTimeMode | StepComplete | Terminated | Error)
 #define RUNNING (EventMode | ContinuousTimeMode | StepComplete)
+#define TUNABLE_STATES (EventMode | StepComplete) /* where tunable parameters may change after initialization */
 
 #define MASK_fmi2SetDebugLogging ANY_ALIVE
 #define MASK_fmi2FreeInstance ANY_ALIVE
@@ -84,6 +85,7 @@ typedef struct {
 
 static const double REAL_START[N_REALS] = REAL_START_VALUES;
 static const char* REAL_NAMES[N_REALS] = REAL_VARIABLE_NAMES;
+static const unsigned char REAL_TUNABLE[N_REALS] = REAL_TUNABLE_FLAGS;
 static const int INTEGER_START[N_INTEGERS] = INTEGER_START_VALUES;
 
 /* ---- logging ---------------------------------------------------------------------------------- */
@@ -346,8 +348,14 @@ fmi2Status fmi2SetReal(fmi2Component component, const fmi2ValueReference vr[], s
         if (r >= N_REALS) return ERROR("fmi2SetReal: unknown value reference %u", r);
         if (r >= VR_X && r < VR_U) return ERROR("fmi2SetReal: %s is computed by the model and cannot be set", REAL_NAMES[r]);
         if (r >= VR_Y) return ERROR("fmi2SetReal: %s is an output and cannot be set", REAL_NAMES[r]);
-        if (is_parameter(r) && c->d.state > InitializationMode)
+        if (is_parameter(r) && c->d.state > InitializationMode && !REAL_TUNABLE[r])
             return ERROR("fmi2SetReal: parameter %s can only be set before fmi2ExitInitializationMode", REAL_NAMES[r]);
+        /* FMI 2.0: a tunable parameter changes between communication steps (CS) or in event mode
+         * (ME), never during continuous integration. dirty (above) makes der(x) and y follow it. */
+        if (is_parameter(r) && !(c->d.state & (Instantiated | InitializationMode | TUNABLE_STATES)))
+            return ERROR("fmi2SetReal: tunable parameter %s can be changed between communication steps "
+                         "(Co-Simulation) or in event mode (Model Exchange), not in state %s",
+                         REAL_NAMES[r], state_name(c->d.state));
         if ((r == VR_RTOL || r == VR_ATOL) && !(value[k] > 0))
             return ERROR("fmi2SetReal: %s = %g must be > 0", REAL_NAMES[r], value[k]);
         c->d.r[r] = value[k];

@@ -11,13 +11,23 @@ partial model DeltaRobotBase
   parameter Real mc(unit="kg") = 0 "Elbow point mass";
   parameter Real g(unit="m/s2") = 9.81 "Gravitational acceleration, along -z of the base frame";
   // ---- Plant effects (paper-faithful defaults switch them off) ----
-  parameter Real payload(unit="kg") = 0 "Payload mass carried by the platform";
-  parameter Real bv(unit="N.m.s/rad") = 0 "Viscous joint friction coefficient";
-  parameter Real tau_c(unit="N.m") = 0 "Coulomb joint friction torque";
-  parameter Real omega_s(unit="rad/s") = 0.01 "Smoothing speed of the Coulomb friction, tau_c*tanh(omega/omega_s)";
-  parameter Real Jm(unit="kg.m2") = 0 "Motor rotor inertia (seen through the gear ratio N)";
-  parameter Real N(unit="1") = 1 "Gear ratio between motor and upper arm";
-  parameter Real tau_max(unit="N.m") = 0 "Torque saturation limit |tau| <= tau_max; 0 switches saturation off";
+  // Tunable: an importer may change them between communication steps (Co-Simulation) or in event
+  // mode (Model Exchange). They enter the equations only as coefficients; geometry and theta0 stay
+  // fixed (a new length mid-run would break the loop constraints; start values act only at t0).
+  parameter Real payload(unit="kg") = 0 "Payload mass carried by the platform"
+    annotation(__DeltaCosim(tunable = true));
+  parameter Real bv(unit="N.m.s/rad") = 0 "Viscous joint friction coefficient"
+    annotation(__DeltaCosim(tunable = true));
+  parameter Real tau_c(unit="N.m") = 0 "Coulomb joint friction torque"
+    annotation(__DeltaCosim(tunable = true));
+  parameter Real omega_s(unit="rad/s") = 0.01 "Smoothing speed of the Coulomb friction, tau_c*tanh(omega/omega_s)"
+    annotation(__DeltaCosim(tunable = true));
+  parameter Real Jm(unit="kg.m2") = 0 "Motor rotor inertia (seen through the gear ratio N)"
+    annotation(__DeltaCosim(tunable = true));
+  parameter Real N(unit="1") = 1 "Gear ratio between motor and upper arm"
+    annotation(__DeltaCosim(tunable = true));
+  parameter Real tau_max(unit="N.m") = 0 "Torque saturation limit |tau| <= tau_max; 0 switches saturation off"
+    annotation(__DeltaCosim(tunable = true));
   parameter Real theta0[3](each unit="rad") = {0.5, 0.5, 0.5} "Joint start angles; the platform pose follows by forward kinematics";
   // ---- Ports ----
   input Real tau[3](each unit="N.m") "Joint torques commanded by the controller";

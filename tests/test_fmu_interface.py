@@ -19,6 +19,10 @@ from delta_cosim.fmu_check import FMI2_COMMON, FMI2_CS, FMI2_ME
 THETA0 = {"theta0[1]": 0.2, "theta0[2]": 0.7, "theta0[3]": 0.4}
 DOPRI = {"solver": 1, "rtol": 1e-10, "atol": 1e-12}
 STATES = [f"{n}[{k}]" for n in ("theta", "omega", "p", "v") for k in (1, 2, 3)]
+#: The plant effects an importer may change mid-run (DESIGN.md "tunable parameters"), with a changed
+#: value each; every other parameter (geometry, r, theta0, solver settings) stays fixed.
+TUNABLE = {"payload": 0.3, "bv": 0.01, "tau_c": 0.005, "omega_s": 0.02, "tau_max": 2.0, "Jm": 1e-5, "N": 2.0}
+TUNABLE_RIGID = {**TUNABLE, "alpha": 40.0}
 
 
 def outputs(inst):
@@ -140,7 +144,8 @@ def messages_of(path, **kwargs):
     (lambda i: i.fmu.doStep(0.0, 1e-3), "fmi2DoStep must not be called in state Instantiated"),
     (lambda i: (i.initialize(), i.fmu.getReal([100000])), "unknown value reference 100000"),
     (lambda i: (i.initialize(), i.fmu.doStep(0.0, -1e-3)), "communicationStepSize = -0.001"),
-    (lambda i: (i.initialize(), i.set(payload=1.0)), "payload can only be set before fmi2ExitInitializationMode"),
+    (lambda i: (i.initialize(), i.set(L=0.2)), "L can only be set before fmi2ExitInitializationMode"),
+    (lambda i: (i.initialize(), i.set(**{"theta0[1]": 0.3})), "theta0[1] can only be set before fmi2ExitInitializationMode"),
     (lambda i: (i.initialize(), i.set(**{"theta[1]": 1.0})), "theta[1] is computed by the model"),
     (lambda i: i.set(solver=7), "solver = 7"),
     (lambda i: (i.initialize(), i.fmu.doStep(0.5, 1e-3)), "currentCommunicationPoint = 0.5"),
@@ -158,6 +163,76 @@ def test_wrong_use_returns_error_with_a_message_and_the_process_survives(rigid_f
     healthy.step(1e-3)
     assert np.all(np.isfinite(outputs(healthy)))
     healthy.close()
+
+
+@pytest.mark.parametrize("name, tunable", [("rigid_fmu", TUNABLE_RIGID), ("lumped_fmu", TUNABLE)])
+def test_plant_effects_are_tunable_and_the_rest_fixed(name, tunable, request):
+    md = fmpy.read_model_description(str(request.getfixturevalue(name)))
+    parameters = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
+    assert set(tunable) < set(parameters)
+    for v in parameters.values():
+        assert (v.variability, v.initial) == ("tunable" if v.name in tunable else "fixed", "exact"), v.name
+    assert {"L", "l", "sB", "mn", "theta0[1]", "solver", "rtol"} <= {n for n, v in parameters.items()
+                                                                     if v.variability == "fixed"}
+
+
+@pytest.mark.parametrize("name, tunable", [("rigid_fmu", TUNABLE_RIGID), ("lumped_fmu", TUNABLE)])
+def test_every_tunable_parameter_is_taken_between_communication_steps(name, tunable, request):
+    inst = FmuInstance(request.getfixturevalue(name), THETA0)
+    inst.step(1e-3)
+    inst.set(**tunable)
+    np.testing.assert_array_equal(inst.get(*tunable), list(tunable.values()))
+    inst.step(1e-3)
+    assert np.all(np.isfinite(inst.get(*STATES)))
+    inst.close()
+
+
+def test_model_exchange_takes_a_tunable_parameter_in_event_mode_only(rigid_fmu):
+    rates = [f"der({n})" for n in STATES]
+    # The reference, made first (fmpy's logger proxy is one per process): payload from the start.
+    # The start does not depend on the payload (theta0, omega = 0, p by kinematics, v = 0).
+    reference = FmuInstance(rigid_fmu, {**THETA0, "payload": 0.4}, kind="ModelExchange")
+    inst, log = messages_of(rigid_fmu, parameters=THETA0, kind="ModelExchange")  # now in event mode
+    before = inst.get(*rates)
+    inst.set(payload=0.4)
+    assert np.array_equal(inst.get(*STATES), reference.get(*STATES))
+    assert np.array_equal(inst.get(*rates), reference.get(*rates))
+    assert not np.array_equal(inst.get(*rates), before)
+    inst.fmu.enterContinuousTimeMode()
+    with pytest.raises(FMICallException):  # not while an integrator is between events
+        inst.set(payload=0.1)
+    assert any("tunable parameter payload can be changed" in m and "ContinuousTimeMode" in m for _, _, m in log)
+    np.testing.assert_array_equal(inst.get("payload"), [0.4])
+    inst.fmu.enterEventMode()
+    inst.set(payload=0.0)
+    np.testing.assert_array_equal(inst.get(*rates), before)
+    for i in (inst, reference):
+        i.close()
+
+
+@pytest.mark.parametrize("solver", [{}, DOPRI], ids=["rk4", "dopri"])
+def test_replay_across_a_mid_run_parameter_change_is_bit_identical(rigid_fmu, solver):
+    # The parameters are part of the FMU state: restoring a state from before the change brings back
+    # the old payload, and replaying the same change gives the same trajectory to the last bit.
+    inst = FmuInstance(rigid_fmu, {**THETA0, **solver})
+    run(inst, 20)
+    state, t = inst.fmu.getFMUstate(), inst.time
+
+    def replay(change):
+        inst.fmu.setFMUstate(state)
+        inst.time = t
+        np.testing.assert_array_equal(inst.get("payload", "bv"), [0.0, 0.0])
+        rows = [run(inst, 10)]
+        inst.set(**change)
+        return np.vstack(rows + [run(inst, 40)])
+
+    change = {"payload": 0.5, "bv": 0.02}
+    first, second, unchanged = replay(change), replay(change), replay({})
+    inst.fmu.freeFMUstate(state)
+    inst.close()
+    assert np.array_equal(first, second)
+    assert np.array_equal(first[:10], unchanged[:10])
+    assert np.max(np.abs(first[-1, :3] - unchanged[-1, :3])) > 1e-5
 
 
 def test_values_set_before_a_refused_one_are_not_read_stale(rigid_fmu):

@@ -159,6 +159,44 @@ def test_payload_needs_its_weight_times_the_jacobian_term(rigid_fmu):
     assert np.max(np.abs(sinking)) > 1.0
 
 
+def rigid_mass_matrix(theta, payload=0.0):
+    """M(theta) of the rigid plant, kg·m²: the Hessian in omega of its kinetic energy with v = J omega."""
+    jac = jacobian(GEO, theta)
+
+    def kinetic(omega):
+        omega = omega[None, :]
+        return rigid_energy(theta[None, :], omega, np.zeros((1, 3)), omega @ jac.T, payload)[1][0]
+
+    e = np.eye(3)
+    # T(e_j + e_k) = (M_jj + M_kk)/2 + M_jk and T(e_j) = M_jj/2.
+    return np.array([[kinetic(e[j] + e[k]) - kinetic(e[j]) - kinetic(e[k]) if j != k else 2 * kinetic(e[j])
+                      for k in range(3)] for j in range(3)])
+
+
+def test_a_payload_changed_mid_run_needs_its_weight_times_the_jacobian_term(rigid_fmu):
+    # Held at rest, then given a payload between two doSteps: under the old holding torque it sinks with
+    # M^-1 J^T (0, 0, -m g) (M from the kinetic energy, J from the package); adding J^T (0, 0, m g) holds it.
+    theta0, payload, h = POSES[1], 0.5, 1e-3
+    fmu = start(rigid_fmu, theta0)
+    fmu.set_vector("tau", holding_torque(theta0))
+    for _ in range(20):
+        fmu.step(h)
+    theta = fmu.vector("theta")
+    assert np.max(np.abs(theta - theta0)) < 1e-12 and np.max(np.abs(fmu.vector("omega"))) < 1e-10
+    fmu.set(payload=payload)
+    weight = payload * GEO.g * jacobian(GEO, theta)[2]  # J^T (0, 0, m g)
+    sinking = accelerations(fmu)
+    np.testing.assert_allclose(sinking, np.linalg.solve(rigid_mass_matrix(theta, payload), -weight),
+                               rtol=1e-8, atol=1e-10)
+    assert np.max(np.abs(sinking)) > 1.0
+    fmu.set_vector("tau", holding_torque(theta0) + weight)
+    assert np.max(np.abs(accelerations(fmu))) < 1e-9
+    for _ in range(20):  # the steps integrate the new payload: it stays put (with the old, it would rise)
+        fmu.step(h)
+    assert np.max(np.abs(fmu.vector("theta") - theta0)) < 1e-9
+    fmu.close()
+
+
 @pytest.mark.parametrize("friction", [{"bv": 0.02}, {"tau_c": 0.01, "omega_s": 0.05}], ids=["viscous", "coulomb"])
 def test_friction_dissipates_exactly_its_power(rigid_fmu, friction):
     fmu = start(rigid_fmu, POSES[0], **TIGHT, **friction)

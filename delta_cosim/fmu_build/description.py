@@ -58,6 +58,8 @@ _ROLE = {
 
 def _real_variable(slot: RealSlot) -> str:
     causality, variability, initial = _ROLE[slot.kind]
+    if slot.tunable:
+        variability = "tunable"
     if slot.kind == "state":
         causality = "output" if slot.output else "local"
     attrs = f'name={quoteattr(slot.name)} valueReference="{slot.vr}"'

@@ -7,6 +7,11 @@ equations plus the residual of its ``initial equation`` section.
 Modelica subset (pymoca 0.12): one top-level class per file (the file's stem is the class name),
 ``extends`` of such classes, array states, single-level ``for`` equations, element-wise matrix
 definitions, and scalar-output functions that are themselves top-level classes in their own file.
+
+A parameter is FMI-``tunable`` (an importer may change it between communication steps or in event
+mode) when its declaration carries the vendor annotation ``annotation(__DeltaCosim(tunable = true))``;
+every other parameter is ``fixed``. pymoca parses component annotations but does not keep them, so
+:func:`tunable_parameters` reads them from the source text.
 """
 from __future__ import annotations
 
@@ -29,7 +34,8 @@ class ScalarVariable:
 
     ``role`` is one of ``"parameter"``, ``"input"``, ``"state"``, ``"algebraic"``; ``output`` says
     whether the Modelica variable is declared ``output``. ``start`` is the default value of a
-    parameter or input (``None`` for computed variables).
+    parameter or input (``None`` for computed variables). ``tunable`` marks a parameter an importer
+    may change after initialization (see the module docstring).
     """
 
     name: str
@@ -38,6 +44,7 @@ class ScalarVariable:
     unit: str
     description: str
     start: float | None = None
+    tunable: bool = False
 
 
 @dataclass
@@ -131,6 +138,26 @@ def source_files(path: Path) -> list[Path]:
     return found
 
 
+# One parameter declaration up to its ';' (strings may hold ';'), and the tunable marker inside it.
+_PARAMETER_DECLARATION = re.compile(r'\bparameter\s+Real\s+(\w+)((?:[^;"]|"(?:[^"\\]|\\.)*")*);')
+_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
+_TUNABLE = re.compile(r"\bannotation\s*\(\s*__DeltaCosim\s*\(\s*tunable\s*=\s*true\s*\)\s*\)")
+
+
+def tunable_parameters(files: list[Path]) -> set[str]:
+    """Names of the Real parameters declared with ``annotation(__DeltaCosim(tunable = true))``.
+
+    One parameter per declaration (the subset's style); ``//`` comments are ignored.
+    """
+    names = set()
+    for path in files:
+        code = "\n".join(line.split("//", 1)[0] for line in path.read_text(encoding="utf-8").splitlines())
+        for match in _PARAMETER_DECLARATION.finditer(code):
+            if _TUNABLE.search(_STRING.sub('""', match.group(2))):
+                names.add(match.group(1))
+    return names
+
+
 def _parse(files: list[Path]):
     from pymoca import parser
 
@@ -158,7 +185,7 @@ def _scalar_names(name: str, shape: tuple[int, int]) -> list[str]:
     return [f"{name}[{i + 1},{j + 1}]" for j in range(cols) for i in range(rows)]
 
 
-def _scalars(variables, role, symbols, outputs, path) -> list[ScalarVariable]:
+def _scalars(variables, role, symbols, outputs, path, tunable=frozenset()) -> list[ScalarVariable]:
     out = []
     for var in variables:
         name = var.symbol.name()
@@ -171,7 +198,8 @@ def _scalars(variables, role, symbols, outputs, path) -> list[ScalarVariable]:
             values = np.array(_numeric(raw, f"{path}: {role} {name}"), dtype=float).ravel(order="F")
         for k, scalar in enumerate(_scalar_names(name, var.symbol.shape)):
             start = None if values is None else float(values[k] if values.size > 1 else values[0])
-            out.append(ScalarVariable(scalar, role, name in outputs, unit or "", description or "", start))
+            out.append(ScalarVariable(scalar, role, name in outputs, unit or "", description or "", start,
+                                      tunable=name in tunable))
     return out
 
 
@@ -277,5 +305,5 @@ def _to_flat_dae(model, flat, name, description, files) -> FlatDae:
         states=_scalars(groups["states"], "state", symbols, outputs, files[0]),
         algebraics=_scalars(groups["alg_states"], "algebraic", symbols, outputs, files[0]),
         inputs=_scalars(groups["inputs"], "input", symbols, outputs, files[0]),
-        parameters=_scalars(groups["parameters"], "parameter", symbols, outputs, files[0]),
+        parameters=_scalars(groups["parameters"], "parameter", symbols, outputs, files[0], tunable_parameters(files)),
     )
