@@ -299,3 +299,26 @@ def test_a_refused_input_stops_both_loops_at_the_same_row(refused_input):
     assert "fmi2SetReal returned Fatal" in slow.message and len(slow.t) == len(fast.t) == 50
     for name, values in slow.signals.items():
         assert np.array_equal(values, fast.signals[name]), name
+
+
+def test_a_controller_that_cannot_start_keeps_the_earlier_records(lumped, tmp_path, monkeypatch):
+    # Fault injection on the plant's instantiation (not the part under test): the second controller's
+    # instance is refused, as a licence-limited or crashed plant would; the first one's run is kept.
+    from delta_cosim.cosim.plant import PlantError, PlantFMU
+
+    real, calls = PlantFMU.instantiate, []
+
+    def refuse_the_second(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise PlantError("plant refused a second instance")
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(PlantFMU, "instantiate", refuse_the_second)
+    result = run(lumped, out_dir=tmp_path, controllers=["PID", "PD-SMC", "PD-ASMC"])
+    assert [r.controller for r in result.records] == ["PID"] and result.records[0].complete
+    assert result.status == "incomplete"
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "incomplete" and "second instance" in summary["metadata"]["incomplete"]["PD-SMC"]
+    assert "PD-SMC did not run" in (tmp_path / "summary.md").read_text()
+    assert len((tmp_path / "PID.csv").read_text().splitlines()) == len(result.records[0].t) + 1

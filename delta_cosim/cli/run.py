@@ -22,9 +22,8 @@ def _run(args) -> int:
     print(result.table())
     print(f"\nwritten to {result.out_dir}/ (summary.json, summary.md, time series"
           f"{', figures' if scenario.output.figures else ''})")
-    for record in result.records:
-        if not record.complete:
-            print(f"delta-cosim: warning: incomplete: {record.message}", file=sys.stderr)
+    for message in result.metadata["incomplete"].values():
+        print(f"delta-cosim: warning: incomplete: {message}", file=sys.stderr)
     if result.interrupted:
         return 130
     return 0 if result.status == "complete" else 1

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 
+from ..errors import DeltaCosimError, one_line
 from ..records import RunRecord
 from ..scenario import Scenario, scenario_hash
 from .master import run_controller
@@ -123,13 +124,22 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
     start = time.perf_counter()
     prep = prepare(scenario, plant)
     records: list[RunRecord] = []
+    not_started = {}  # controllers that could not start (e.g. the plant refused a new instance)
     try:
         for i in indices:
-            records.append(run_controller(prep, i, progress, engine))
+            try:
+                records.append(run_controller(prep, i, progress, engine))
+            except DeltaCosimError as exc:
+                if not records:  # nothing recorded yet: a plain error, nothing to keep
+                    raise
+                # Keep what the earlier controllers recorded; the run is incomplete.
+                not_started[scenario.controllers[i].name] = f"controller {scenario.controllers[i].name}: {one_line(exc)}"
+                break
             if records[-1].extra.get("interrupted"):
                 break
-        status = "complete" if len(records) == len(indices) and all(r.complete for r in records) else "incomplete"
-        metadata = run_metadata(prep, records, time.perf_counter() - start, status)
+        complete = len(records) == len(indices) and all(r.complete for r in records)
+        metadata = run_metadata(prep, records, time.perf_counter() - start, "complete" if complete else "incomplete")
+        metadata["incomplete"].update(not_started)
     finally:
         prep.close()
     out = Path(out_dir) if out_dir is not None else default_out_dir(scenario)

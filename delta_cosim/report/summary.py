@@ -106,6 +106,9 @@ def write_summary_md(path: Path, metrics_by_controller: dict[str, dict], metadat
         if not m["complete"]:
             parts.append(f"- {name} is incomplete ({m['n_samples']} samples, {m['duration_s']:.3g} s): "
                          f"{m['message']}. Its metrics cover what was recorded.")
+    for name, message in (metadata or {}).get("incomplete", {}).items():
+        if name not in metrics_by_controller:  # it never started, so it has no metrics
+            parts.append(f"- {name} did not run: {message}.")
     parts += ["", "## Controllers side by side", "", markdown_table(*_cells(metrics_by_controller)), "",
               f"Per-joint values show the largest joint; the spectrum cutoff is "
               f"{next(iter(metrics_by_controller.values()))['cutoff_hz']:g} Hz. Full numbers: `summary.json`.",
