@@ -322,3 +322,75 @@ def test_a_controller_that_cannot_start_keeps_the_earlier_records(lumped, tmp_pa
     assert summary["status"] == "incomplete" and "second instance" in summary["metadata"]["incomplete"]["PD-SMC"]
     assert "PD-SMC did not run" in (tmp_path / "summary.md").read_text()
     assert len((tmp_path / "PID.csv").read_text().splitlines()) == len(result.records[0].t) + 1
+
+
+PICKUP = [{"time": 0.1, "parameter": "payload", "value": 0.2}]  # s, FMU parameter, kg
+
+
+def test_a_plant_event_changes_the_plant_from_its_step_on(lumped, lumped_records):
+    # The lumped FMU is the nominal model as a plant (PHYSICS.md §3), so NominalModel gives its θ̈ for
+    # either payload: the step after the pick-up must gain h·Δθ̈ of velocity, and nothing before it.
+    from delta_cosim import NominalModel
+
+    picked = simulate(with_overrides(lumped, {"plant_events": PICKUP}), "PID")
+    calm, n, h = lumped_records["PID"], 100, 0.001
+    for name, values in calm.signals.items():
+        np.testing.assert_array_equal(picked.signals[name][:n + 1], values[:n + 1], err_msg=name)
+    theta, dtheta, tau = calm.theta[n], calm.dtheta[n], calm.tau[n]  # the same state and held τ in both
+    geometry = DeltaGeometry.paper()
+    ddtheta = [NominalModel(geometry, payload=m).forward_dynamics(theta, dtheta, tau) for m in (0.0, 0.2)]
+    np.testing.assert_allclose(picked.dtheta[n + 1] - calm.dtheta[n + 1], h * (ddtheta[1] - ddtheta[0]), rtol=1e-2)
+    # PID is not told: the extra gravity torque ΔG is a step load on each joint loop. Its PD part
+    # alone would settle at e = ΔG/Kp; the integral keeps the peak below that and winds it out.
+    gravity_step = NominalModel(geometry, payload=0.2).G(theta) - NominalModel(geometry).G(theta)
+    offset, extra = gravity_step / 375.0, picked.e[n + 1:] - calm.e[n + 1:]  # Kp = 375 N·m/rad
+    peak = np.abs(extra).max(axis=0)
+    assert np.all(np.sign(extra[np.abs(extra).argmax(axis=0), range(3)]) == np.sign(offset))
+    assert np.all((0.4 * np.abs(offset) < peak) & (peak < np.abs(offset)))
+    assert np.all(np.abs(extra[-1]) < 0.5 * peak)
+
+
+def test_a_plant_event_at_the_start_is_the_parameter_set_from_the_start(lumped):
+    # Set between initialisation and the first step, or before initialisation: the same plant.
+    short = {"simulation.duration": 0.1}
+    event = simulate(with_overrides(lumped, {**short, "plant_events": [{**PICKUP[0], "time": 0.0}]}), "PD-ASMC")
+    start = simulate(with_overrides(lumped, {**short, "plant.parameters.payload": 0.2}), "PD-ASMC")
+    for name, values in start.signals.items():
+        np.testing.assert_array_equal(event.signals[name], values, err_msg=name)
+
+
+def test_compiled_loop_matches_the_python_loop_across_plant_events(lumped):
+    from delta_cosim.cosim.fastloop import CHUNK
+    from delta_cosim.cosim.master import run_controller
+
+    # Two changes at one step, one inside a chunk and one on a chunk boundary of the compiled loop.
+    events = [{"time": 0.05, "parameter": "payload", "value": 0.3}, {"time": 0.05, "parameter": "bv", "value": 0.01},
+              {"time": CHUNK * 0.001, "parameter": "payload", "value": 0.1}]
+    prep = prepare(with_overrides(lumped, {"plant_events": events, "simulation.duration": (CHUNK + 100) * 0.001}))
+    try:
+        assert prep.events.steps == [50, CHUNK]
+        for index in range(3):
+            slow, fast = (run_controller(prep, index, engine=engine) for engine in ("python", "c"))
+            assert (slow.extra["engine"], fast.extra["engine"]) == ("python", "c") and fast.complete
+            for name, values in slow.signals.items():
+                assert np.array_equal(values, fast.signals[name]), name
+    finally:
+        prep.close()
+
+
+def test_payload_pickup_scenario_runs_and_records_its_event(rigid_fmu, tmp_path):
+    from pathlib import Path
+
+    from delta_cosim.scenario import load_scenario
+
+    path = Path(__file__).parents[1] / "scenarios" / "payload_pickup.yaml"
+    base = load_scenario(path)
+    assert [(e.parameter, e.value) for e in base.plant_events] == [("payload", 0.2)] and base.nominal.payload == 0
+    short = with_overrides(base, {"simulation.duration": 0.05, "plant_events.0.time": 0.02,
+                                  "output.figures": False})
+    result = run(short, out_dir=tmp_path)
+    assert result.status == "complete" and all(len(r.t) == 51 for r in result.records)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["metadata"]["plant_events"] == [
+        {"time_s": 0.02, "step": 20, "parameter": "payload", "value": 0.2, "before": 0.0}]
+    assert "payload 0 → 0.2 at t = 0.02 s" in (tmp_path / "summary.md").read_text()

@@ -156,3 +156,34 @@ def test_a_string_parameter_is_not_settable_and_check_says_where(tmp_path, capsy
     text = scenario_text(tmp_path / "labelled.fmu", FOREIGN_PORTS, parameters="label: 1.0")
     err = one_line_error(capsys, ["scenario", "check", str(write(tmp_path, text))])
     assert f"s.yaml:{line_of(text, 'parameters:')}" in err and "no settable parameter 'label'" in err
+
+
+EVENT = "plant_events:\n  - time: 0.1\n    parameter: payload\n    value: 0.2\n"
+
+
+@pytest.mark.parametrize("old, new, needle, expected", [
+    ("payload", "paylod", "parameter: paylod", "has no parameter 'paylod'; name one of its tunable parameters: Jm, N, bv, omega_s, payload, tau_c,"),
+    ("payload", "L", "parameter: L", "parameter 'L' of DeltaRobotLumped.fmu is fixed (Real), not a tunable Real"),
+    ("payload", "theta[1]", "parameter: theta[1]", "has no parameter 'theta[1]'"),  # an output, not a parameter
+    ("time: 0.1", "time: 0.3", "time: 0.3", "0.3 s is not inside the run: it must be before the end, t = 0.3 s"),
+    ("time: 0.1", "time: -0.1", "time: -0.1", "plant_events[0].time: Input should be greater than or equal to 0"),
+    ("value: 0.2", "value: .nan", "value: .nan", "plant_events[0].value: Input should be a finite number"),
+    ("value: 0.2", "value: .inf", "value: .inf", "plant_events[0].value: Input should be a finite number"),
+])
+def test_a_bad_plant_event_is_a_located_one_line_error(tmp_path, capsys, lumped_fmu, old, new, needle, expected):
+    text = scenario_text(lumped_fmu, extra=EVENT.replace(old, new))
+    path = write(tmp_path, text)
+    for command in (["run", str(path), "--out", str(tmp_path / "out")], ["scenario", "check", str(path)]):
+        err = one_line_error(capsys, command)
+        assert f"{path}:{line_of(text, needle)}: " in err and expected in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_plant_event_is_checked_against_a_swapped_plant(tmp_path, capsys, lumped_fmu, rigid_fmu):
+    # alpha (the Baumgarte rate) is tunable in the rigid FMU only.
+    text = scenario_text(rigid_fmu, extra=EVENT.replace("payload", "alpha").replace("0.2", "40.0"))
+    path = write(tmp_path, text)
+    assert main(["scenario", "check", str(path)]) == 0
+    assert "event       alpha 50 → 40 at t = 0.1 s (step 100)" in capsys.readouterr().out  # 50: the FMU's start
+    err = one_line_error(capsys, ["scenario", "check", str(path), "--plant", str(lumped_fmu)])
+    assert f"{path}:{line_of(text, 'parameter: alpha')}: " in err and "no parameter 'alpha'" in err

@@ -1,6 +1,7 @@
 """Scenario schema and loader: valid files load, every error names file:line and the field."""
 import json
 import math
+import re
 import textwrap
 from pathlib import Path
 
@@ -176,3 +177,38 @@ def test_check_command_reports_located_error(tmp_path, capsys):
     assert main(["scenario", "check", str(path)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and f"{path}:{line_of(BASE, 'h: 0.001')}: simulation.h" in err
+
+
+EVENTS = "plant_events:\n  - time: 2.0\n    parameter: payload\n    value: 0.2\n"
+
+
+@pytest.mark.parametrize("old, new, field, expected", [
+    ("value: 0.2", "value: .nan", "plant_events[0].value", "finite number"),
+    ("time: 2.0", "time: -1.0", "plant_events[0].time", "greater than or equal to 0"),
+    ("parameter: payload", "parameter: ''", "plant_events[0].parameter", "at least 1 character"),
+    ("value: 0.2", "value: 0.2\n    joint: 1", "plant_events[0].joint", "unknown field"),
+])
+def test_plant_event_schema_errors_are_located(old, new, field, expected):
+    text = BASE + EVENTS.replace(old, new)
+    message = error_of(text)
+    assert f"s.yaml:{line_of(text, new.split(chr(10))[-1].strip())}: {field}:" in message and expected in message
+    assert "plant_events[0].value: required field is missing" in error_of(BASE + EVENTS.replace("    value: 0.2\n", ""))
+
+
+def test_a_sweep_varies_a_plant_events_value_and_time(tmp_path):
+    from delta_cosim.sweep import expand, sweep_from_text
+
+    base = scenario_from_text(BASE + EVENTS, source="s.yaml")
+    assert [e.model_dump() for e in base.plant_events] == [{"time": 2.0, "parameter": "payload", "value": 0.2}]
+    new = with_overrides(base, {"plant_events.0.value": 0.5, "plant_events.0.time": 1.0})
+    assert (new.plant_events[0].time, new.plant_events[0].value) == (1.0, 0.5) and base.plant_events[0].value == 0.2
+    assert new.where("plant_events", 0, "value") == f"s.yaml:{line_of(BASE + EVENTS, 'value: 0.2')}"
+    for bad, expected in (({"plant_events.1.value": 0.5}, "has no item '1'"),
+                          ({"plant_events.0.value": math.inf}, "plant_events[0].value: Input should be a finite")):
+        with pytest.raises(ScenarioError, match=re.escape(expected)):
+            with_overrides(base, bad)
+    # A sweep file's grid path reaches the event (paths are checked on the base scenario at load time).
+    (tmp_path / "base.yaml").write_text(BASE + EVENTS)
+    sweep = sweep_from_text("name: pickup\nbase: base.yaml\ngrid:\n  m: {path: plant_events.0.value, values: [0.1, 0.3]}\n",
+                            "sweep.yaml", tmp_path)
+    assert [s.overrides for s in expand(sweep)] == [{"plant_events.0.value": 0.1}, {"plant_events.0.value": 0.3}]

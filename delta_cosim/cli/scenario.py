@@ -13,6 +13,7 @@ def _schema(args) -> int:
 
 def _check(args) -> int:
     from ..cosim import prepare
+    from ..report.summary import event_text
     from ..scenario import load_scenario
 
     scenario = load_scenario(args.file)
@@ -25,6 +26,8 @@ def _check(args) -> int:
         print(f"  plant       {plant.path} (GUID {plant.guid}; platform position from {p_source})")
         if scenario.plant.parameters:
             print("  parameters  " + " ".join(f"{k}={v:g}" for k, v in scenario.plant.parameters.items()))
+        for change in prep.events.changes:  # times as snapped to the grid
+            print(f"  event       {event_text(change.as_dict(g.h))} (step {change.step})")
         print(f"  grid        h = {g.h:g} s, controller period = {g.ratio * g.h:g} s, {g.n_steps} steps"
               f" ({g.n_steps * g.h:g} s)")
         print(f"  trajectory  {scenario.trajectory.type}, stays in the workspace")

@@ -4,7 +4,10 @@ The Python loop costs about 7 µs per step, nearly all of it interpreter overhea
 the law kernel call, a dozen small array copies); the FMU's own step is about 1.2 µs. The C loop calls
 the same FMU function pointers and the same compiled law (through CasADi's C calling convention,
 on the kernel's own buffers), with every table built here in Python, so it produces bit-identical
-records. It runs in chunks so progress bars move and Ctrl-C is honoured between chunks.
+records. It runs in chunks so progress bars move and Ctrl-C is honoured between chunks; a chunk
+also ends at each plant-event step, where Python sets the tunable parameters (the same
+``PlantInstance.set_tunable`` call as the Python loop's, at the same point of the step), so the C
+loop knows nothing of events.
 
 It is used when a C compiler is available and the law was compiled to a library; otherwise the
 Python loop runs. The library is built once and cached by the hash of its source.
@@ -82,11 +85,14 @@ class FastLoop:
     limits : LimitCheck
         Its bounds are checked every step; its message reports a violation.
     grid : Grid
+    events : PlantEventSchedule, optional
+        Tunable-parameter changes, set from Python at the start of their steps.
     """
 
-    def __init__(self, lib, plant, stage, law, disturbance, recorder, limits, grid):
+    def __init__(self, lib, plant, stage, law, disturbance, recorder, limits, grid, events=None):
         kernel, sensors = stage.kernel, stage.sensors
         self._lib, self._plant, self._limits, self._recorder, self._grid = lib, plant, limits, recorder, grid
+        self._changes = events.at if events else {}
         law_lib = ctypes.CDLL(str(kernel.library_path))
         function = getattr(law_lib, law.c_name)
         sizes = [ctypes.c_longlong() for _ in range(4)]
@@ -117,9 +123,11 @@ class FastLoop:
 
     def run(self, progress=None) -> None:
         """Run the whole grid in chunks; raise what the Python loop would raise, after the same rows."""
-        last = self._grid.n_steps
-        for n0 in range(0, last + 1, CHUNK):
-            n1 = min(n0 + CHUNK, last + 1)
+        last, changes = self._grid.n_steps, self._changes
+        bounds = sorted({*range(0, last + 1, CHUNK), *changes, last + 1})  # chunk starts, and the end
+        for n0, n1 in zip(bounds, bounds[1:]):
+            if n0 in changes:  # plant events, before the FMU steps from t_n0 (as in step_loop)
+                self._plant.set_tunable(*changes[n0], n0 * self._grid.h)
             failed = self._lib.cosim_run(ctypes.byref(self.loop), n0, n1)
             self._recorder.count = self.loop.count
             if failed:

@@ -3,12 +3,14 @@
 - :class:`SensorModel` turns the plant's true θ, θ̇ into what the controller measures (encoder
   quantization, Gaussian noise with a seed). The record keeps the true values.
 - :class:`DisturbanceSchedule` adds scenario torque pulses to the plant input.
+- :class:`PlantEventSchedule` changes tunable plant parameters mid-run (a payload picked up).
 
-Both precompute per-step tables before the loop, so the loop only indexes and copies.
+All precompute per-step tables before the loop, so the loop only indexes and copies.
 """
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -77,3 +79,65 @@ class DisturbanceSchedule:
             for edge in (start, stop):
                 if edge <= n_steps:
                     self.edges[edge] = True
+
+
+@dataclass(frozen=True)
+class ParameterChange:
+    """One plant event resolved against the FMU (:func:`delta_cosim.cosim.setup.build_plant_events`).
+
+    Attributes
+    ----------
+    step : int
+        The change applies at step n = round(time / h), before the FMU steps from t_n = n·h.
+    name : str
+        The FMU parameter (tunable, Real).
+    vr : int
+        Its value reference.
+    value : float
+        Its new value, in the parameter's unit.
+    before : float or None
+        Its value until then (scenario, earlier event or the FMU's start value), for the metadata.
+    """
+
+    step: int
+    name: str
+    vr: int
+    value: float
+    before: float | None
+
+    def as_dict(self, h: float) -> dict:
+        """The change as the run metadata records it (``time_s`` is the snapped n·h)."""
+        return {"time_s": self.step * h, "step": self.step, "parameter": self.name, "value": self.value,
+                "before": self.before}
+
+
+class PlantEventSchedule:
+    """Tunable plant-parameter changes, tabulated by step for the loops.
+
+    Parameters
+    ----------
+    changes : sequence of ParameterChange
+        In any order; changes at the same step keep their order (the last one of a name wins).
+
+    Attributes
+    ----------
+    at : dict of int to (tuple of int, tuple of float, str)
+        Step → value references, values and their names (for messages), for one ``fmi2SetReal``
+        call before the FMU steps from that step's time.
+    """
+
+    def __init__(self, changes=()):
+        self.changes = tuple(sorted(changes, key=lambda c: c.step))  # sorted() is stable
+        grouped: dict[int, list[ParameterChange]] = {}
+        for change in self.changes:
+            grouped.setdefault(change.step, []).append(change)
+        self.at = {n: (tuple(c.vr for c in cs), tuple(c.value for c in cs), ", ".join(c.name for c in cs))
+                   for n, cs in grouped.items()}
+
+    @property
+    def steps(self) -> list[int]:
+        """The steps with a change, ascending."""
+        return sorted(self.at)
+
+    def __bool__(self) -> bool:
+        return bool(self.changes)

@@ -1,6 +1,7 @@
 """The co-simulation master: one controller against one plant FMU, in lockstep on a fixed grid.
 
-Each step n (t = n·h) reads as manipulators → algorithm → observers: read the plant outputs; every
+Each step n (t = n·h) reads as manipulators → algorithm → observers: plant events due at step n set
+tunable FMU parameters (the FMU then steps from t_n with them); read the plant outputs; every
 ``ratio`` steps the sensors turn them into measurements and the compiled law computes τ, which is
 then held (zero-order hold); disturbances add to the plant input; the observers record; the FMU
 advances by h. Recording is an observer, so the stepping knows nothing of what is kept.
@@ -18,7 +19,7 @@ import numpy as np
 
 from ..errors import DeltaCosimError
 from ..records import RunRecord
-from .manipulators import DisturbanceSchedule, SensorModel
+from .manipulators import DisturbanceSchedule, PlantEventSchedule, SensorModel
 from .observers import LimitCheck, Progress, Recorder
 from .setup import Grid, Prepared, prepare
 
@@ -70,11 +71,14 @@ class ControllerStage:
 
 
 def step_loop(plant, controller: ControllerStage, disturbance: DisturbanceSchedule, observers: tuple,
-              grid: Grid) -> None:
+              grid: Grid, events: PlantEventSchedule | None = None) -> None:
     """Run the grid: the whole master algorithm. Raises on plant failure or divergence."""
     h, ratio, last = grid.h, grid.ratio, grid.n_steps
     torque, edges, u = disturbance.torque, disturbance.edges, plant.u
+    changes = events.at if events else {}
     for n in range(last + 1):
+        if n in changes:
+            plant.set_tunable(*changes[n], n * h)        # plant events: tunable parameters, from t_n on
         plant.read()                                     # y(t_n), t_n = n·h (never accumulated)
         update = n % ratio == 0
         if update:
@@ -130,11 +134,11 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
         bar = Progress(progress(grid.n_steps, ctl.name), grid.n_steps) if progress else None
         try:
             if lib is not None:
-                fastloop.FastLoop(lib, plant, stage, law, disturbance, recorder, limits, grid).run(bar)
+                fastloop.FastLoop(lib, plant, stage, law, disturbance, recorder, limits, grid, prep.events).run(bar)
             else:
                 observers = (recorder.observe, limits.observe) + ((bar.observe,) if bar else ())
                 try:
-                    step_loop(plant, stage, disturbance, observers, grid)
+                    step_loop(plant, stage, disturbance, observers, grid, prep.events)
                 finally:
                     # The rows after the last block check: a divergence there came before any plant
                     # error it caused, and is reported instead (as the C loop, which checks every step).

@@ -151,6 +151,12 @@ class PlantFMU:
         return {n for n, v in self.variables.items() if v.causality == "parameter"
                 and v.variability in ("fixed", "tunable") and v.type in NUMBER_TYPES}
 
+    def tunable_parameters(self) -> set[str]:
+        """Names of the Real parameters the FMU declares ``tunable``: an importer may set them between
+        communication steps (FMI 2.0 §2.2.7), so a scenario's plant events may change them mid-run."""
+        return {n for n, v in self.variables.items()
+                if v.causality == "parameter" and v.variability == "tunable" and v.type == "Real"}
+
     def instantiate(self, refs: PortRefs, parameters: dict, theta0, name: str = "plant") -> "PlantInstance":
         """A new initialised instance with ``parameters`` and start angles ``theta0`` (rad) set."""
         return PlantInstance(self, refs, parameters, theta0, name)
@@ -267,6 +273,19 @@ class PlantInstance:
         status = self._do_step(self._c, t, h, 1)
         if status > WARNING:
             self._fail("fmi2DoStep", status, t)
+        return status
+
+    def set_tunable(self, refs: tuple, values: tuple, names: str, t: float) -> int:
+        """Set tunable Real parameters (value references ``refs``, called ``names``) to ``values`` at ``t`` (s).
+
+        FMI 2.0 allows this between communication steps for ``tunable`` variables. A plant event, not the
+        hot path: the buffers are built per call. Raises :class:`PlantStepError` (naming ``names``)
+        unless the FMU answers OK/Warning.
+        """
+        vr, value = (ctypes.c_uint * len(refs))(*refs), (ctypes.c_double * len(values))(*values)
+        status = self._set_real(self._c, ctypes.addressof(vr), len(refs), ctypes.addressof(value))
+        if status > WARNING:
+            self._fail(f"fmi2SetReal of tunable {names}", status, t)
         return status
 
     def _fail(self, call: str, status: int, t: float | None) -> None:

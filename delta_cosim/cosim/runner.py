@@ -69,7 +69,7 @@ def package_versions() -> dict[str, str]:
 
 
 def run_metadata(prep: Prepared, records: list[RunRecord], wall_time: float, status: str) -> dict:
-    """The run metadata: versions, plant FMU (path, GUID), scenario hash, grid, wall time, status."""
+    """The run metadata: versions, plant FMU (path, GUID), plant events, scenario hash, grid, wall time, status."""
     s, md = prep.scenario, prep.plant.model_description
     return {
         "status": status,
@@ -77,6 +77,7 @@ def run_metadata(prep: Prepared, records: list[RunRecord], wall_time: float, sta
         "plant": {"path": str(prep.plant.path), "guid": prep.plant.guid, "model_name": md.modelName,
                   "generation_tool": md.generationTool, "parameters": dict(prep.parameters),
                   "position_outputs": prep.refs.position is not None},
+        "plant_events": [change.as_dict(prep.grid.h) for change in prep.events.changes],
         "scenario": {"name": s.name, "source": s._source, "sha256": scenario_hash(s)},
         "grid": {"h_s": prep.grid.h, "controller_period_s": prep.grid.ratio * prep.grid.h,
                  "n_steps": prep.grid.n_steps},

@@ -2,14 +2,14 @@
 
 The schema (:mod:`delta_cosim.scenario.schema`) checks structure; here the pieces are built and so
 checked against each other: the robot geometry, the nominal model, the trajectory (it must stay in
-the workspace), the time grid, the control laws and their gains, and the plant FMU with its port map.
+the workspace), the time grid, the control laws and their gains, and the plant FMU with its port map and the plant events (tunable parameters, times on the grid).
 ``delta-cosim scenario check`` runs exactly this, without stepping anything.
 """
 from __future__ import annotations
 
 import inspect
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +17,7 @@ import numpy as np
 from ..errors import DeltaCosimError, one_line
 from ..scenario import Scenario, ScenarioError
 from ..scenario.load import dotted_path
+from .manipulators import ParameterChange, PlantEventSchedule
 from .plant import PlantError, PlantFMU, PortRefs
 
 
@@ -127,6 +128,37 @@ def open_plant(scenario: Scenario, geometry, path: Path, where: str) -> tuple[Pl
     return fmu, refs, parameters
 
 
+def build_plant_events(scenario: Scenario, fmu: PlantFMU, grid: Grid, parameters: dict) -> PlantEventSchedule:
+    """Resolve ``plant_events`` against the FMU and the grid, each error located at its YAML line.
+
+    A time snaps to step n = round(time / h), which must lie in 0 ≤ n < n_steps (a change at the
+    last step would alter nothing); the parameter must be one the FMU declares tunable and Real.
+    """
+    tunable = fmu.tunable_parameters()
+    hint = ", ".join(sorted(tunable)) or "none"
+    current = dict(parameters)  # the value each parameter has until its next change
+    changes = []
+    for i, event in enumerate(scenario.plant_events):
+        where = lambda key: f"{scenario.where('plant_events', i, key)}: plant_events[{i}].{key}"  # noqa: E731
+        var = fmu.variables.get(event.parameter)
+        if var is None or var.causality != "parameter":
+            raise PlantError(f"{where('parameter')}: {fmu.path.name} has no parameter {event.parameter!r}; name"
+                             f" one of its tunable parameters: {hint}")
+        if event.parameter not in tunable:
+            raise PlantError(f"{where('parameter')}: parameter {event.parameter!r} of {fmu.path.name} is"
+                             f" {var.variability} ({var.type}), not a tunable Real, so it cannot change mid-run;"
+                             f" set it for the whole run in plant.parameters, or change a tunable one: {hint}")
+        step = int(round(event.time / grid.h))
+        if step >= grid.n_steps:
+            raise ScenarioError(f"{where('time')}: {event.time} s is not inside the run: it must be before the"
+                                f" end, t = {grid.n_steps * grid.h:g} s (h = {grid.h:g} s); move it earlier or"
+                                f" lengthen simulation.duration")
+        before = current.get(event.parameter, None if var.start is None else float(var.start))
+        changes.append(ParameterChange(step, event.parameter, var.valueReference, float(event.value), before))
+        current[event.parameter] = float(event.value)
+    return PlantEventSchedule(changes)
+
+
 def get_controller_law(scenario: Scenario, index: int):
     """The registry law of controller ``index``, with its gains checked (name, shape, range)."""
     from ..control import get_law
@@ -161,6 +193,7 @@ class Prepared:
     parameters: dict
     theta0: np.ndarray
     laws: list
+    events: PlantEventSchedule = field(default_factory=PlantEventSchedule)
 
     def close(self) -> None:
         """Release the extracted plant FMU."""
@@ -181,4 +214,10 @@ def prepare(scenario: Scenario, plant: str | Path | None = None) -> Prepared:
     path, (_, where) = plant_path(scenario, plant), plant_source(scenario, plant)
     fmu, refs, parameters = open_plant(scenario, geometry, path, where)
     theta0 = reference.theta[0] + np.asarray(scenario.plant.initial_offset, dtype=float)
-    return Prepared(scenario, geometry, nominal, trajectory, grid, reference, fmu, refs, parameters, theta0, laws)
+    try:
+        events = build_plant_events(scenario, fmu, grid, parameters)
+    except DeltaCosimError:
+        fmu.close()
+        raise
+    return Prepared(scenario, geometry, nominal, trajectory, grid, reference, fmu, refs, parameters, theta0, laws,
+                    events)

@@ -96,6 +96,12 @@ def markdown_table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join([fmt(header), fmt(["---"] * len(header)), *map(fmt, rows)])
 
 
+def event_text(event: dict) -> str:
+    """A plant event of the run metadata in words: ``payload 0 → 0.2 at t = 5 s``."""
+    before = "" if event.get("before") is None else f" {event['before']:g}"
+    return f"{event['parameter']}{before} → {event['value']:g} at t = {event['time_s']:g} s"
+
+
 def write_summary_md(path: Path, metrics_by_controller: dict[str, dict], metadata: dict,
                      scenario: dict | None) -> Path:
     """Write ``summary.md``: controllers side by side, then the paper's claims next to ours."""
@@ -109,6 +115,10 @@ def write_summary_md(path: Path, metrics_by_controller: dict[str, dict], metadat
     for name, message in (metadata or {}).get("incomplete", {}).items():
         if name not in metrics_by_controller:  # it never started, so it has no metrics
             parts.append(f"- {name} did not run: {message}.")
+    events = (metadata or {}).get("plant_events") or []
+    if events:
+        parts += ["", "Plant parameters changed during the run (the controllers were not told): "
+                  + "; ".join(map(event_text, events)) + "."]
     parts += ["", "## Controllers side by side", "", markdown_table(*_cells(metrics_by_controller)), "",
               f"Per-joint values show the largest joint; the spectrum cutoff is "
               f"{next(iter(metrics_by_controller.values()))['cutoff_hz']:g} Hz. Full numbers: `summary.json`.",

@@ -5,8 +5,8 @@
 >>> s2 = with_overrides(s, {"controllers.PD-SMC.gains.K": 5.0})     # doctest: +SKIP
 """
 from .load import load_scenario, scenario_from_text, scenario_hash, with_overrides
-from .schema import Controller, Disturbance, Plant, PortMap, Scenario, Sensors, Simulation
+from .schema import Controller, Disturbance, Plant, PlantEvent, PortMap, Scenario, Sensors, Simulation
 from .yamlsource import ScenarioError
 
 __all__ = ["load_scenario", "scenario_from_text", "scenario_hash", "with_overrides", "Scenario",
-           "ScenarioError", "Controller", "Disturbance", "Plant", "PortMap", "Sensors", "Simulation"]
+           "ScenarioError", "Controller", "Disturbance", "Plant", "PlantEvent", "PortMap", "Sensors", "Simulation"]

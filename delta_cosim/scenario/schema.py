@@ -212,6 +212,20 @@ class Disturbance(_Model):
     duration: Positive
 
 
+class PlantEvent(_Model):
+    """A plant parameter changed mid-run: FMU parameter ``parameter`` takes ``value`` from ``time`` on.
+
+    The controllers are not told (their nominal model stays as it is). ``time`` snaps to the grid,
+    n = round(time / h), like a disturbance's; the change applies at step n, before the FMU steps
+    from t_n = n·h. The parameter must be one the FMU declares ``tunable`` (for this project's
+    plants: payload, bv, tau_c, omega_s, Jm, N, tau_max and the rigid model's alpha).
+    """
+
+    time: NonNegative = Field(description="s, from the start of the run; snapped to the nearest step")
+    parameter: Annotated[str, Field(min_length=1, description="the FMU parameter's name, e.g. payload")]
+    value: Finite = Field(description="its new value, in the parameter's own unit (payload: kg)")
+
+
 class Output(_Model):
     """What ``run`` writes."""
 
@@ -235,6 +249,9 @@ class Scenario(_Model):
     controllers: Annotated[list[Controller], Field(min_length=1)]
     sensors: Sensors = Field(default_factory=Sensors)
     disturbances: list[Disturbance] = Field(default_factory=list)
+    plant_events: list[PlantEvent] = Field(
+        default_factory=list, description="plant parameter changes during the run, applied in time order"
+                                          " (same step: in list order)")
     output: Output = Field(default_factory=Output)
 
     # Where the scenario came from, for located errors; not part of the schema.
