@@ -394,3 +394,17 @@ def test_payload_pickup_scenario_runs_and_records_its_event(rigid_fmu, tmp_path)
     assert summary["metadata"]["plant_events"] == [
         {"time_s": 0.02, "step": 20, "parameter": "payload", "value": 0.2, "before": 0.0}]
     assert "payload 0 → 0.2 at t = 0.02 s" in (tmp_path / "summary.md").read_text()
+
+
+def test_plant_events_snap_to_the_grid_and_apply_in_time_order(lumped):
+    # Listed out of order, one off the grid: n = round(time / h); each change knows the value it replaces.
+    events = [{"time": 0.2, "parameter": "payload", "value": 0.3}, {"time": 0.1004, "parameter": "payload", "value": 0.1},
+              {"time": 0.0996, "parameter": "bv", "value": 0.01}]
+    prep = prepare(with_overrides(lumped, {"plant_events": events, "plant.parameters.bv": 0.002}))
+    prep.close()
+    assert [c.as_dict(0.001) for c in prep.events.changes] == [
+        {"time_s": 0.1, "step": 100, "parameter": "payload", "value": 0.1, "before": 0.0},  # the FMU's start value
+        {"time_s": 0.1, "step": 100, "parameter": "bv", "value": 0.01, "before": 0.002},   # the scenario's
+        {"time_s": 0.2, "step": 200, "parameter": "payload", "value": 0.3, "before": 0.1}]
+    vr = prep.plant.variables
+    assert prep.events.at[100] == ((vr["payload"].valueReference, vr["bv"].valueReference), (0.1, 0.01), "payload, bv")

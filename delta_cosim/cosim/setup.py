@@ -2,7 +2,8 @@
 
 The schema (:mod:`delta_cosim.scenario.schema`) checks structure; here the pieces are built and so
 checked against each other: the robot geometry, the nominal model, the trajectory (it must stay in
-the workspace), the time grid, the control laws and their gains, and the plant FMU with its port map and the plant events (tunable parameters, times on the grid).
+the workspace), the time grid, the control laws and their gains, and the plant FMU with its port map
+and the plant events (tunable parameters, times on the grid).
 ``delta-cosim scenario check`` runs exactly this, without stepping anything.
 """
 from __future__ import annotations
@@ -136,8 +137,7 @@ def build_plant_events(scenario: Scenario, fmu: PlantFMU, grid: Grid, parameters
     """
     tunable = fmu.tunable_parameters()
     hint = ", ".join(sorted(tunable)) or "none"
-    current = dict(parameters)  # the value each parameter has until its next change
-    changes = []
+    resolved = []
     for i, event in enumerate(scenario.plant_events):
         where = lambda key: f"{scenario.where('plant_events', i, key)}: plant_events[{i}].{key}"  # noqa: E731
         var = fmu.variables.get(event.parameter)
@@ -153,9 +153,13 @@ def build_plant_events(scenario: Scenario, fmu: PlantFMU, grid: Grid, parameters
             raise ScenarioError(f"{where('time')}: {event.time} s is not inside the run: it must be before the"
                                 f" end, t = {grid.n_steps * grid.h:g} s (h = {grid.h:g} s); move it earlier or"
                                 f" lengthen simulation.duration")
-        before = current.get(event.parameter, None if var.start is None else float(var.start))
-        changes.append(ParameterChange(step, event.parameter, var.valueReference, float(event.value), before))
-        current[event.parameter] = float(event.value)
+        resolved.append((step, event.parameter, var.valueReference, float(event.value), var.start))
+    # In time order (sort is stable: one step keeps the list order), each change's value before it.
+    current, changes = dict(parameters), []
+    for step, name, vr, value, start in sorted(resolved, key=lambda r: r[0]):
+        before = current.get(name, None if start is None else float(start))
+        changes.append(ParameterChange(step, name, vr, value, before))
+        current[name] = value
     return PlantEventSchedule(changes)
 
 
