@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import DeltaCosimError, one_line
+from .ports import DEFAULT_PORTS, PORT_CAUSALITY
 
 #: Functions every FMI 2.0 binary exports, and those per interface (FMI 2.0 spec, 2.1, 3.2, 4.2).
 FMI2_COMMON = (
@@ -29,16 +30,6 @@ FMI2_ME = (
     "fmi2EnterEventMode", "fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode", "fmi2CompletedIntegratorStep",
     "fmi2SetTime", "fmi2SetContinuousStates", "fmi2GetDerivatives", "fmi2GetEventIndicators",
     "fmi2GetContinuousStates", "fmi2GetNominalsOfContinuousStates")
-
-#: Causality each port role needs, and this project's default variable names (scenario ``plant.ports``).
-PORT_CAUSALITY = {"torque": "input", "theta": "output", "omega": "output", "position": "output", "start": "parameter"}
-DEFAULT_PORTS = {
-    "torque": ("tau[1]", "tau[2]", "tau[3]"),
-    "theta": ("theta[1]", "theta[2]", "theta[3]"),
-    "omega": ("omega[1]", "omega[2]", "omega[3]"),
-    "start": ("theta0[1]", "theta0[2]", "theta0[3]"),
-}
-
 
 class FmuCheckError(DeltaCosimError):
     """The FMU file or the port map cannot be read at all."""

@@ -8,16 +8,9 @@ from delta_cosim.cli import main
 from delta_cosim.fmu_build.builder import MODELICA_DIR
 from delta_cosim.fmu_check import FMI2_COMMON, check_fmu, load_port_map, missing_exports
 
-FOREIGN_MAP = """\
-plant:
-  fmu: whatever.fmu
-  ports:
-    torque: [motor_torque_1, motor_torque_2, motor_torque_3]
-    theta: [joint_angle_1, joint_angle_2, joint_angle_3]
-    omega: [joint_rate_1, joint_rate_2, joint_rate_3]
-    position: auto
-    start: [q_start_1, q_start_2, q_start_3]
-"""
+from cosim_helpers import FOREIGN_PORTS
+
+FOREIGN_MAP = "plant:\n  fmu: whatever.fmu\n" + FOREIGN_PORTS.replace("    start:", "    position: auto\n    start:")
 
 
 def cli(capsys, *argv):

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DeltaCosimError, one_line
+from ..ports import DEFAULT_POSITION, PORT_CAUSALITY
 
 #: FMI 2.0 status codes (fmi2Status).
 OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
@@ -117,20 +118,19 @@ class PlantFMU:
         where : callable
             ``where(field)`` returns ``file:line`` of ``plant.ports.<field>``.
         """
-        from ..scenario.schema import DEFAULT_POSITION
-
         position = ports.position
         if position == "auto":
             position = DEFAULT_POSITION if all(n in self.variables for n in DEFAULT_POSITION) else None
         return PortRefs(
-            torque=self._port(ports.torque, ("input",), "torque", where),
-            theta=self._port(ports.theta, ("output",), "theta", where),
-            omega=self._port(ports.omega, ("output",), "omega", where),
-            position=None if position is None else self._port(position, ("output",), "position", where),
-            start=self._port(ports.start, ("parameter",), "start", where),
+            torque=self._port(ports.torque, "torque", where),
+            theta=self._port(ports.theta, "theta", where),
+            omega=self._port(ports.omega, "omega", where),
+            position=None if position is None else self._port(position, "position", where),
+            start=self._port(ports.start, "start", where),
         )
 
-    def _port(self, names, causalities, field, where) -> Port:
+    def _port(self, names, field, where) -> Port:
+        causalities = (PORT_CAUSALITY[field],)
         refs = []
         for name in names:
             var = self.variables.get(name)

@@ -13,6 +13,7 @@ from typing import Annotated, Literal
 from pydantic import (BaseModel, ConfigDict, Field, PlainValidator, PrivateAttr, ValidationInfo, WithJsonSchema,
                       field_validator, model_validator)
 
+from ..ports import DEFAULT_PORTS
 from .yamlsource import ScenarioError, line_of
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -47,8 +48,6 @@ class Geometry(_Model):
         return {k: v for k, v in self.model_dump().items() if v is not None}
 
 
-#: The platform-position output names ``position: auto`` looks for (this project's FMUs).
-DEFAULT_POSITION = ("p[1]", "p[2]", "p[3]")
 
 
 class PortMap(_Model):
@@ -57,14 +56,14 @@ class PortMap(_Model):
     The defaults are the names of this project's FMUs; map a foreign FMU here.
     """
 
-    torque: Names3 = Field(("tau[1]", "tau[2]", "tau[3]"), description="joint torque inputs, N·m")
-    theta: Names3 = Field(("theta[1]", "theta[2]", "theta[3]"), description="joint angle outputs, rad")
-    omega: Names3 = Field(("omega[1]", "omega[2]", "omega[3]"), description="joint velocity outputs, rad/s")
+    torque: Names3 = Field(DEFAULT_PORTS["torque"], description="joint torque inputs, N·m")
+    theta: Names3 = Field(DEFAULT_PORTS["theta"], description="joint angle outputs, rad")
+    omega: Names3 = Field(DEFAULT_PORTS["omega"], description="joint velocity outputs, rad/s")
     position: Names3 | Literal["auto"] | None = Field(
         "auto",
         description="platform position outputs, m, base frame. auto: p[1], p[2], p[3] when the FMU has"
                     " them, else forward kinematics of theta; null: always forward kinematics")
-    start: Names3 = Field(("theta0[1]", "theta0[2]", "theta0[3]"),
+    start: Names3 = Field(DEFAULT_PORTS["start"],
                           description="start-angle parameters, rad, set to θd(0) + initial_offset")
 
 
