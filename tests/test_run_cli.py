@@ -187,3 +187,20 @@ def test_a_plant_event_is_checked_against_a_swapped_plant(tmp_path, capsys, lump
     assert "event       alpha 50 → 40 at t = 0.1 s (step 100)" in capsys.readouterr().out  # 50: the FMU's start
     err = one_line_error(capsys, ["scenario", "check", str(path), "--plant", str(lumped_fmu)])
     assert f"{path}:{line_of(text, 'parameter: alpha')}: " in err and "no parameter 'alpha'" in err
+
+
+def test_output_switches_on_the_command_line(tmp_path, capsys, foreign_fmu):
+    text = scenario_text(foreign_fmu, FOREIGN_PORTS, duration=0.05)
+    path = write(tmp_path, text)
+    out = tmp_path / "run"
+    assert main(["run", str(path), "--out", str(out), "--controller", "PID", "--no-figures", "--mat"]) == 0
+    assert not list(out.glob("*.png")) and (out / "PID.mat").is_file()
+    from scipy.io import loadmat
+    csv_rows = (out / "PID.csv").read_text().strip().splitlines()
+    assert loadmat(out / "PID.mat")["theta"].shape == (len(csv_rows) - 1, 3)
+    out2 = tmp_path / "run2"
+    assert main(["run", str(path), "--out", str(out2), "--controller", "PID", "--formats", "svg"]) == 0
+    assert (out2 / "joint_errors.svg").read_text().lstrip().startswith("<?xml") and not list(out2.glob("*.png"))
+    with pytest.raises(SystemExit) as exit_info:
+        main(["run", str(path), "--formats", "gif"])
+    assert exit_info.value.code == 2 and "expected a comma-separated list" in capsys.readouterr().err

@@ -10,11 +10,31 @@ def _tqdm_bar(total: int, description: str):
     return tqdm(total=total, desc=description, unit="step", unit_scale=True, leave=False, file=sys.stderr)
 
 
+FIGURE_FORMATS = ("png", "svg", "pdf")
+
+
+def _formats(text: str) -> list[str]:
+    """``--formats png,svg`` → ["png", "svg"]; anything else is a one-line argparse error."""
+    import argparse
+
+    formats = [f.strip().lower() for f in text.split(",") if f.strip()]
+    bad = [f for f in formats if f not in FIGURE_FORMATS]
+    if bad or not formats:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a comma-separated list of {', '.join(FIGURE_FORMATS)}")
+    return formats
+
+
 def _run(args) -> int:
     from ..cosim import run
-    from ..scenario import load_scenario
+    from ..scenario import load_scenario, with_overrides
 
     scenario = load_scenario(args.scenario)
+    # Output switches on the command line win over the scenario's `output` section.
+    output = {"output.figures": False} if args.no_figures else {}
+    output.update({"output.mat": True} if args.mat else {})
+    if args.formats and not args.no_figures:  # asking for formats asks for figures
+        output.update({"output.formats": args.formats, "output.figures": True})
+    scenario = with_overrides(scenario, output) if output else scenario
     # A progress bar only on a terminal: logs and CI stay clean.
     progress = _tqdm_bar if sys.stderr.isatty() else None
     result = run(scenario, out_dir=args.out, controllers=args.controller or None, plant=args.plant,
@@ -37,6 +57,10 @@ def register(sub) -> None:
     parser.add_argument("--controller", metavar="NAME", action="append",
                         help="run only this controller (repeatable)")
     parser.add_argument("--plant", metavar="FMU", help="plant FMU (or .mo model) replacing the scenario's")
+    parser.add_argument("--no-figures", action="store_true", help="write no figures (output.figures: false)")
+    parser.add_argument("--mat", action="store_true", help="also write MATLAB .mat time series (output.mat: true)")
+    parser.add_argument("--formats", metavar="LIST", type=_formats,
+                        help="draw figures in these formats, comma-separated: png, svg, pdf (output.formats)")
     parser.add_argument("--engine", choices=("auto", "c", "python"), default="auto",
                         help="step loop: compiled C (records bit-identical to the Python loop, ~7x faster per step),"
                              " the Python loop, or auto (C when gcc is available)")
