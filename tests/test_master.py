@@ -285,6 +285,24 @@ def test_after_a_fatal_plant_error_the_next_controller_still_runs(refused_input,
     assert all(r.message.endswith("fmi2SetReal returned Fatal") for r in result.records)
 
 
+def test_after_fmi2_fatal_the_next_instance_loads_a_fresh_copy_of_the_binary(refused_input):
+    # FMI 2.0: fmi2Fatal corrupts every instance of the loaded binary. The next controller gets a
+    # new extraction (a separate copy of the shared library), and so the same record again.
+    from delta_cosim.cosim.master import run_controller
+
+    prep = prepare(refused_input)
+    try:
+        first = run_controller(prep, 0, engine="python")
+        assert prep.plant.corrupted and len(prep.plant.extractions) == 1
+        second = run_controller(prep, 0, engine="python")
+        assert len(prep.plant.extractions) == 2 and prep.plant.extractions[0] != prep.plant.extractions[1]
+    finally:
+        prep.close()
+    assert not prep.plant.extractions
+    for name, values in first.signals.items():
+        assert np.array_equal(values, second.signals[name]), name
+
+
 def test_a_refused_input_stops_both_loops_at_the_same_row(refused_input):
     # fmi2SetReal fails at the pulse's first step, before that step is recorded: the compiled loop
     # must keep the same rows as the Python loop, where the recorder comes after the write.

@@ -90,22 +90,29 @@ class PlantFMU:
         self.model_description = md
         self.guid = md.guid
         self.variables = {v.name: v for v in md.modelVariables}
-        self._unzipdir: str | None = None
+        self.extractions: list[str] = []  # folders the FMU was extracted to, the current one last
+        self.corrupted = False  # set when an instance returned fmi2Fatal
 
     @property
     def unzipdir(self) -> str:
-        """Folder the FMU is extracted to (once, lazily)."""
-        if self._unzipdir is None:
+        """Folder the FMU is extracted to: once, lazily, and afresh after an fmi2Fatal.
+
+        FMI 2.0 says fmi2Fatal corrupts every instance of the loaded binary and allows no further
+        call into it. A new extraction is a separate file, so the next instance loads its own copy
+        of the shared library, with fresh global state, and the next controller can still run.
+        """
+        if not self.extractions or self.corrupted:
             import fmpy
-            self._unzipdir = fmpy.extract(str(self.path))
-        return self._unzipdir
+            self.extractions.append(fmpy.extract(str(self.path)))
+            self.corrupted = False
+        return self.extractions[-1]
 
     def close(self) -> None:
-        """Remove the extracted folder."""
-        if self._unzipdir is not None:
-            import shutil
-            shutil.rmtree(self._unzipdir, ignore_errors=True)
-            self._unzipdir = None
+        """Remove the extracted folders."""
+        import shutil
+        for folder in self.extractions:
+            shutil.rmtree(folder, ignore_errors=True)
+        self.extractions.clear()
 
     def resolve(self, ports, where) -> PortRefs:
         """Check a scenario port map against the FMU's variables and return the value references.
@@ -293,6 +300,7 @@ class PlantInstance:
         what = "discarded the step" if status == DISCARD else f"returned {STATUS_NAMES[status] if status < 6 else status}"
         if status == FATAL:  # FMI 2.0 §2.1.3: after fmi2Fatal no function of the FMU may be called, not even free
             self._live = False
+            self.fmu.corrupted = True  # the next instance loads a fresh copy of the binary
         raise PlantStepError(f"plant {self.fmu.path.name}: {call} {what}{when}{self._last_message()}")
 
     def close(self) -> None:
