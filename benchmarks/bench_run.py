@@ -13,7 +13,11 @@ with timers wrapped around the functions it calls, so every second lands in exac
   description, extracting it, instantiating and initialising it once per controller;
 - ``laws``: building the law Functions, generating their C and loading the cached libraries;
 - ``stepping``: the master loops; ``record``: turning the recorder into a RunRecord;
-- ``metrics``, ``metadata``, ``files`` (summary.json/.md, CSV), ``figures`` (matplotlib included);
+- ``metrics``, ``metadata``, ``files`` (summary.json/.md, CSV);
+- ``figures``: what the run spends on figures itself: forking the drawing process, preparing the
+  drawing data, and waiting for the drawing to finish once the files are written. The drawing runs
+  in that process (``delta_cosim.report.pool``) from the first figure job to the last; that span is
+  printed as ``drawing``, outside the phases, because it overlaps ``files``;
 - ``other``: the rest of the command (argument parsing, printing the table).
 
 The parent also times the plain command (``python -m delta_cosim run ...``) and a bare interpreter
@@ -80,7 +84,7 @@ def child(scenario: str, out: str, overrides: dict) -> dict:
     from delta_cosim.cosim import fastloop, master, runner, setup
     from delta_cosim.cosim.plant import PlantFMU
     import delta_cosim.report as report
-    from delta_cosim.report import figures, writer
+    from delta_cosim.report import figures, pool, writer
 
     imported = time.perf_counter()
     timer = PhaseTimer()
@@ -100,9 +104,14 @@ def child(scenario: str, out: str, overrides: dict) -> dict:
         (master, "make_record", "record"),
         (metrics, "compute_metrics", "metrics"), (writer, "compute_metrics", "metrics"),
         (runner, "run_metadata", "metadata"),
-        (report, "write_run", "files"), (figures, "write_figures", "figures"),
+        (report, "write_run", "files"),
+        (pool, "start", "figures"), (figures, "figure_jobs", "figures"),
+        (pool, "submit", "figures"), (pool, "result", "figures"),
     ]:
         timer.wrap(owner, name, phase)
+    submitted, collected = [], []  # the drawing's span: first figure job handed out, last one back
+    pool.submit = stamped(pool.submit, submitted, before=True)
+    pool.result = stamped(pool.result, collected, before=False)
     start = time.perf_counter()
     code = cli.main(["run", scenario, "--out", out])
     total = time.perf_counter() - start
@@ -111,7 +120,19 @@ def child(scenario: str, out: str, overrides: dict) -> dict:
     phases = {p: timer.totals.get(p, 0.0) for p in PHASES}
     phases["import"] = imported - T_START
     phases["other"] = total - sum(v for k, v in phases.items() if k != "import")
-    return phases
+    return phases | {"drawing": max(collected) - min(submitted) if submitted else 0.0}
+
+
+def stamped(function, stamps: list, before: bool):
+    """``function`` that appends the time just before (or just after) each call to ``stamps``."""
+    def call(*args, **kwargs):
+        if before:
+            stamps.append(time.perf_counter())
+        value = function(*args, **kwargs)
+        if not before:
+            stamps.append(time.perf_counter())
+        return value
+    return call
 
 
 def run_child(scenario: str, overrides: dict) -> dict:
@@ -154,7 +175,7 @@ def run_benchmark(scenario: str = str(PAPER), repeats: int = 3, overrides: dict 
     return {"benchmark": "bench_run", "machine": machine(), "scenario": scenario, "overrides": overrides,
             "repeats": repeats, "statistic": "median", "phases_s": phases, "total_s": total,
             "fractions": {p: phases[p] / total for p in PHASES},
-            "cli_wall_s": statistics.median(cli), "python_startup_s": python, "runs": runs}
+            "drawing_s": statistics.median(r["drawing"] for r in runs), "cli_wall_s": statistics.median(cli), "python_startup_s": python, "runs": runs}
 
 
 def table(result: dict) -> str:
@@ -167,6 +188,8 @@ def table(result: dict) -> str:
     for phase in PHASES:
         lines.append(f"{phase:<10}{result['phases_s'][phase]:8.3f}{100 * result['fractions'][phase]:7.1f}%")
     lines.append(f"{'total':<10}{result['total_s']:8.3f}   (+ {result['python_startup_s']:.3f} s interpreter start)")
+    if result["drawing_s"]:
+        lines.append(f"figures drawn in the output pool over {result['drawing_s']:.3f} s, side by side with `files`")
     if result["overrides"]:
         lines.append("(overrides given: the plain command cannot take them, so no separate wall time)")
     else:

@@ -143,23 +143,57 @@ def test_envelope_keeps_every_extreme_of_a_dense_signal():
 
     t = np.arange(10_001) * 1e-3
     y = np.sin(2 * np.pi * t) + 0.5 * (-1.0) ** np.arange(t.size)  # a sine plus step-by-step switching
-    te, ye = envelope(t, y, buckets=1000)
-    assert te.size == ye.size == 2000 and ye.max() == y.max() and ye.min() == y.min()
-    assert np.all(np.diff(te) >= 0)  # still a function of time
+    te, lo, hi = envelope(t, y, buckets=1000)
+    assert te.size == lo.size == hi.size == 1000 and hi.max() == y.max() and lo.min() == y.min()
+    assert np.all(np.diff(te) > 0)  # still a function of time
     # every bucket's band spans the ±0.5 switching, so the chattering stays visible
-    assert np.all(ye[1::2] - ye[0::2] >= 1.0 - 0.02)
+    assert np.all(hi - lo >= 1.0 - 0.02)
+    # each bound is attained inside its bucket, checked one bucket at a time
+    edges = np.linspace(0, t.size, 1001).astype(int)
+    k = 417
+    assert hi[k] == y[edges[k]:edges[k + 1]].max() and lo[k] == y[edges[k]:edges[k + 1]].min()
     short = y[:100]
-    assert envelope(t[:100], short)[1] is short  # short signals are drawn as they are
+    t_short, lo_short, hi_short = envelope(t[:100], short)
+    assert lo_short is short and hi_short is short  # short signals are drawn as they are
 
 
 def test_path_figure_draws_the_whole_desired_path_when_the_first_run_stopped_early():
     from delta_cosim.records import RunRecord
-    from delta_cosim.report.figures import path_3d
+    from delta_cosim.report.figures import draw_path_3d, path_lines
 
     full = records()
     short = full[0]
     full[0] = RunRecord(short.controller, short.law, short.t[:100], {k: v[:100] for k, v in short.signals.items()},
                         status="incomplete", message="stopped")
-    fig = path_3d(full, controller_colours([(r.controller, r.law) for r in full]))
-    desired = fig.axes[0].lines[0]
-    assert desired.get_label() == "desired" and len(desired.get_xdata()) == len(full[1].t)
+    data = path_lines(full, controller_colours([(r.controller, r.law) for r in full]))
+    desired = data["desired"]
+    # the whole desired path, from the complete run, first and last point included
+    np.testing.assert_array_equal(desired[0], 1e3 * full[1].signals["p_d"][0])
+    np.testing.assert_array_equal(desired[-1], 1e3 * full[1].signals["p_d"][-1])
+    fig = draw_path_3d(**data)
+    assert fig.axes[0].lines[0].get_label() == "desired"
+
+
+def test_decimated_path_keeps_its_ends_and_only_original_points():
+    from delta_cosim.report.figures import PATH_POINTS, _decimated
+
+    points = np.cumsum(np.ones((10_001, 3)), axis=0)  # row k is (k+1, k+1, k+1)
+    kept = _decimated(points)
+    assert len(kept) <= PATH_POINTS + 1
+    np.testing.assert_array_equal(kept[[0, -1]], points[[0, -1]])
+    assert np.all(np.diff(kept[:, 0]) > 0) and np.all(np.isin(kept[:, 0], points[:, 0]))
+
+
+def test_compiled_csv_writer_matches_numpy_savetxt_byte_for_byte(tmp_path):
+    from delta_cosim.report.timeseries import _csv_library, csv_header, signal_matrix, write_csv
+
+    assert _csv_library() is not None  # gcc is on every machine here: the C path is the one tested
+    rec = records()[1]
+    specials = [np.nan, -np.nan, np.inf, -np.inf, -0.0, 5e-324, 1e308, 0.1, 1.0 / 3.0]
+    rec.signals["theta"][: len(specials), 0] = specials
+    write_csv(tmp_path / "c.csv", rec)
+    np.savetxt(tmp_path / "numpy.csv", signal_matrix(rec), delimiter=",", header=",".join(csv_header(rec)),
+               comments="", fmt="%.17g", encoding="utf-8")
+    assert (tmp_path / "c.csv").read_bytes() == (tmp_path / "numpy.csv").read_bytes()
+    back = np.loadtxt(tmp_path / "c.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(back, signal_matrix(rec))  # exact: every double reads back to itself

@@ -139,6 +139,21 @@ def build_shared_library(command: list[str], c_path: Path, library: Path) -> str
             os.unlink(tmp)
 
 
+def load_c_source(name: str, source: Path):
+    """Build the package's C file ``source`` once (cached by its hash, as the laws are) and load it.
+
+    Returns the ``ctypes.CDLL``, or None when there is no working compiler (callers fall back to
+    their Python way).
+    """
+    import ctypes
+
+    command = compiler_command()
+    path = cache_stem(name, source.read_text(encoding="utf-8"), command).with_suffix(".so")
+    if not path.exists() and build_shared_library(command, source, path) is not None:
+        return None
+    return ctypes.CDLL(str(path))
+
+
 def _warn_fallback(reason: str) -> None:
     """Warn once per process that laws fall back to CasADi Functions."""
     global _warned_fallback

@@ -51,13 +51,11 @@ class Loop(ctypes.Structure):
 def library() -> ctypes.CDLL | None:
     """The compiled loop (built on first use, cached on disk), or None without a working compiler."""
     # Built and cached exactly as the control laws are: same compiler, flags and atomic replace.
-    from ..control.codegen import build_shared_library, cache_stem, compiler_command
+    from ..control.codegen import load_c_source
 
-    command = compiler_command()
-    path = cache_stem("fastloop", SOURCE.read_text(encoding="utf-8"), command).with_suffix(".so")
-    if not path.exists() and build_shared_library(command, SOURCE, path) is not None:
+    lib = load_c_source("fastloop", SOURCE)
+    if lib is None:
         return None  # no compiler, or it failed: the Python loop runs
-    lib = ctypes.CDLL(str(path))
     lib.cosim_run.argtypes = [ctypes.POINTER(Loop), ctypes.c_long, ctypes.c_long]
     lib.cosim_run.restype = ctypes.c_int
     return lib

@@ -118,11 +118,12 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
         incomplete record and the others still run; Ctrl-C stops after writing what was recorded.
     """
     from ..metrics import compute_metrics
-    from ..report import write_run
+    from ..report import pool, write_run
 
     selected = [scenario.controller(name).name for name in controllers] if controllers else None
     indices = [i for i, c in enumerate(scenario.controllers) if selected is None or c.name in selected]
     start = time.perf_counter()
+    pool.start(scenario.output.figures)  # forks before any FMU is loaded; imports matplotlib meanwhile
     prep = prepare(scenario, plant)
     records: list[RunRecord] = []
     not_started = {}  # controllers that could not start (e.g. the plant refused a new instance)

@@ -1,7 +1,11 @@
 """Run figures in the manner of the paper's figs. 5–15.
 
-Matplotlib is imported here only, and only through its object-oriented API (``Figure`` with the Agg
-canvas), so importing the package stays fast and no GUI backend or pyplot global state is touched.
+Drawing is split in two so it can run in another process (:mod:`delta_cosim.report.pool`):
+:func:`figure_jobs` turns records into small, picklable drawing data here (envelopes of the time
+series, a few thousand points per line), and :func:`draw_and_save` draws and saves one figure from
+that data wherever it runs. Matplotlib is imported in the drawing functions only, and only through
+its object-oriented API (``Figure`` with the Agg canvas), so importing the package stays fast and no
+GUI backend or pyplot global state is touched.
 """
 from __future__ import annotations
 
@@ -14,6 +18,9 @@ AXIS_LABELS = ("X", "Y", "Z")
 
 #: Time-series plots keep at most this many min/max pairs per line, about one per pixel column.
 ENVELOPE_BUCKETS = 1000
+
+#: The 3-D path figure draws at most this many points per path (a smooth curve at any zoom).
+PATH_POINTS = 2000
 
 
 def _figure(rows: int = 1, cols: int = 1, height: float = 2.4, **kwargs):
@@ -32,53 +39,89 @@ def save(fig, out_dir: Path, stem: str, formats) -> list[Path]:
     paths = []
     for fmt in formats:
         path = out_dir / f"{stem}.{fmt}"
-        fig.savefig(path, dpi=150)
+        # zlib level 1: a third of the PNG time of the default 6, for files a quarter larger.
+        options = {"pil_kwargs": {"compress_level": 1}} if fmt == "png" else {}
+        fig.savefig(path, dpi=150, **options)
         paths.append(path)
     return paths
 
 
-def envelope(t: np.ndarray, y: np.ndarray, buckets: int = ENVELOPE_BUCKETS) -> tuple[np.ndarray, np.ndarray]:
-    """Min and max of ``y`` per time bucket, interleaved: what a screen shows of a dense signal.
+def envelope(t: np.ndarray, y: np.ndarray, buckets: int = ENVELOPE_BUCKETS):
+    """Bucket mid-times with the min and max of ``y`` per bucket: what a screen shows of a dense signal.
 
-    A chattering torque switches every step; drawn point by point it costs Agg seconds per figure
-    for the same pixels. Signals of up to ``2·buckets`` samples are returned unchanged.
+    A chattering torque switches every step; drawn point by point (or as a min/max zigzag) it costs
+    Agg most of a second per figure, while the band between the two bounds, filled, gives the same
+    pixels. Signals of up to ``2·buckets`` samples come back unchanged as ``(t, y, y)``.
     """
     if len(t) <= 2 * buckets:
-        return t, y
+        return t, y, y
     edges = np.linspace(0, len(t), buckets + 1).astype(int)
     lo, hi = np.minimum.reduceat(y, edges[:-1]), np.maximum.reduceat(y, edges[:-1])
-    mid = 0.5 * (t[edges[:-1]] + t[edges[1:] - 1])
-    return np.repeat(mid, 2), np.column_stack([lo, hi]).ravel()
+    return 0.5 * (t[edges[:-1]] + t[edges[1:] - 1]), lo, hi
 
 
-def _per_channel(records, colours, signal, scale: float, ylabel: str, labels, title: str):
-    """One axes per channel (joint or axis), every controller on each axes; ``signal(record)`` is (N, 3)."""
-    fig, axes = _figure(3, 1, sharex=True)
-    for j, ax in enumerate(axes):
-        ys = [scale * signal(rec)[:, j] for rec in records]
-        # The most chattering signal is drawn lowest, so its band does not hide the smooth ones.
+def channel_lines(records, colours, signal, scale: float = 1.0) -> list[list[dict]]:
+    """Drawing data of a three-channel signal: per channel, one dict per controller.
+
+    ``signal(record)`` is an (N, 3) array. Each dict holds the label, colour, envelope (``t``,
+    ``lo``, ``hi``, scaled by ``scale``) and a z-order: the most chattering line is drawn lowest, so
+    its band does not hide the smooth ones.
+    """
+    channels = []
+    for j in range(3):
+        ys = [scale * np.asarray(signal(rec))[:, j] for rec in records]
         rank = np.argsort(np.argsort([-np.nansum(np.abs(np.diff(y))) for y in ys]))
-        for rec, y, z in zip(records, ys, rank):
-            ax.plot(*envelope(rec.t, y), color=colours[rec.controller], lw=1.0, label=rec.controller, zorder=2 + z)
-        ax.set_ylabel(f"{labels[j]}\n{ylabel}")
+        channels.append([dict(zip(("t", "lo", "hi"), envelope(np.asarray(rec.t), y)), label=rec.controller,
+                              colour=colours[rec.controller], zorder=2 + int(z))
+                         for rec, y, z in zip(records, ys, rank)])
+    return channels
+
+
+def draw_channels(channels, ylabel: str, labels, title: str):
+    """One axes per channel (joint or axis), every controller on each, from :func:`channel_lines`."""
+    from matplotlib.lines import Line2D
+
+    fig, axes = _figure(3, 1, sharex=True)
+    for ax, lines, label in zip(axes, channels, labels):
+        for line in lines:
+            # A band (min to max per bucket) with a thin edge: a smooth signal's band is a line.
+            ax.fill_between(line["t"], line["lo"], line["hi"], facecolor=line["colour"], edgecolor=line["colour"],
+                            lw=0.8, zorder=line["zorder"])
+        ax.set_ylabel(f"{label}\n{ylabel}")
         ax.grid(True, alpha=0.3)
     axes[0].set_title(title)
-    axes[0].legend(loc="upper right", fontsize="small", ncols=len(records))
+    handles = [Line2D([], [], color=line["colour"], lw=1.0, label=line["label"]) for line in channels[0]]
+    axes[0].legend(handles=handles, loc="upper right", fontsize="small", ncols=max(len(handles), 1))
     axes[-1].set_xlabel("time t (s)")
     return fig
 
 
-def path_3d(records, colours):
+def _decimated(points: np.ndarray, n: int = PATH_POINTS) -> np.ndarray:
+    """Every k-th row of ``points`` with the last one kept, at most ``n + 1`` rows."""
+    step = -(-len(points) // n)  # ceil: len(points[::step]) <= n
+    if step <= 1:
+        return points
+    kept = points[::step]
+    return kept if (len(points) - 1) % step == 0 else np.vstack([kept, points[-1:]])
+
+
+def path_lines(records, colours) -> dict:
+    """Drawing data of the 3-D path figure: the desired path and each controller's, mm, base frame {B}."""
+    desired = max(records, key=lambda rec: len(rec.t)).signals["p_d"]  # whole, if the first stopped early
+    return {"desired": _decimated(1e3 * desired),
+            "paths": [(rec.controller, colours[rec.controller], _decimated(1e3 * rec.signals["p"])) for rec in records]}
+
+
+def draw_path_3d(desired, paths):
     """Desired and actual platform paths in the base frame {B}, mm."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(7.5, 6.5))
     ax = fig.add_subplot(projection="3d")
     fig.subplots_adjust(left=0.02, right=0.9, bottom=0.05, top=0.93)
-    desired = 1e3 * max(records, key=lambda rec: len(rec.t)).signals["p_d"]  # whole, if the first stopped early
     ax.plot(*desired.T, color="black", ls="--", lw=1.2, label="desired")
-    for rec in records:
-        ax.plot(*(1e3 * rec.signals["p"]).T, color=colours[rec.controller], lw=1.0, label=rec.controller)
+    for label, colour, points in paths:
+        ax.plot(*points.T, color=colour, lw=1.0, label=label)
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     ax.set_zlabel("z (mm)", labelpad=14)
@@ -88,21 +131,28 @@ def path_3d(records, colours):
     return fig
 
 
-def rmse_bars(metrics_by_controller, colours):
+def rmse_values(metrics_by_controller, colours) -> dict:
+    """Drawing data of the RMSE bars: per controller its colour and joint / Cartesian RMSE (×1000)."""
+    bars = {}
+    for name, metrics in metrics_by_controller.items():
+        bars[name] = {"colour": colours[name]}
+        for group in ("joint", "cartesian"):
+            values = metrics.get(group)
+            bars[name][group] = None if not values else 1e3 * np.array([*values["rmse"], values["rmse_total"]])
+    return {"bars": bars}
+
+
+def draw_rmse_bars(bars):
     """Grouped bars: joint RMSE per joint and total (mrad), Cartesian RMSE per axis and total (mm)."""
     fig, axes = _figure(1, 2, height=3.6)
-    names = list(metrics_by_controller)
-    width = 0.8 / max(len(names), 1)
-    panels = (("joint", 1e3, "RMSE (mrad)", [*JOINT_LABELS, "total"]),
-              ("cartesian", 1e3, "RMSE (mm)", [*AXIS_LABELS, "total"]))
-    for ax, (group, scale, ylabel, ticks) in zip(axes, panels):
-        for k, name in enumerate(names):
-            values = metrics_by_controller[name].get(group)
-            if not values:
-                continue
-            heights = scale * np.array([*values["rmse"], values["rmse_total"]])
-            ax.bar(np.arange(4) + (k - (len(names) - 1) / 2) * width, heights, width,
-                   color=colours[name], label=name)
+    width = 0.8 / max(len(bars), 1)
+    panels = (("joint", "RMSE (mrad)", [*JOINT_LABELS, "total"]),
+              ("cartesian", "RMSE (mm)", [*AXIS_LABELS, "total"]))
+    for ax, (group, ylabel, ticks) in zip(axes, panels):
+        for k, (name, bar) in enumerate(bars.items()):
+            if bar[group] is not None:
+                ax.bar(np.arange(4) + (k - (len(bars) - 1) / 2) * width, bar[group], width,
+                       color=bar["colour"], label=name)
         ax.set_xticks(np.arange(4), ticks)
         ax.set_ylabel(ylabel)
         ax.set_title(f"{group.capitalize()} RMSE")
@@ -111,35 +161,35 @@ def rmse_bars(metrics_by_controller, colours):
     return fig
 
 
-def write_figures(out_dir: Path, records, metrics_by_controller, colours, formats=("png",)) -> list[Path]:
-    """Write every run figure in every format; returns the written paths.
+def figure_jobs(records, metrics_by_controller, colours) -> dict[str, tuple]:
+    """Every run figure as ``stem -> (draw function, keyword arguments)``, small enough to pickle.
 
     Parameters
     ----------
-    out_dir : Path
-        The run folder.
     records : list of RunRecord
         Runs in display order.
     metrics_by_controller : dict
         :func:`delta_cosim.metrics.compute_metrics` results keyed by controller name.
     colours : dict
         Colour per controller name (:func:`delta_cosim.report.style.controller_colours`).
-    formats : sequence of str
-        File formats understood by matplotlib, e.g. ``("png", "svg")``.
     """
-    figures = {
-        "joint_errors": _per_channel(records, colours, lambda r: r.signals["e"], 1e3, "e = θd − θ (mrad)",
-                                     JOINT_LABELS, "Joint tracking errors"),
-        "torques": _per_channel(records, colours, lambda r: r.signals["tau"], 1.0, "τ (N·m)",
-                                JOINT_LABELS, "Joint torques"),
-        "rmse": rmse_bars(metrics_by_controller, colours),
+    jobs = {
+        "joint_errors": (draw_channels, dict(channels=channel_lines(records, colours, lambda r: r.signals["e"], 1e3),
+                                             ylabel="e = θd − θ (mrad)", labels=JOINT_LABELS,
+                                             title="Joint tracking errors")),
+        "torques": (draw_channels, dict(channels=channel_lines(records, colours, lambda r: r.signals["tau"]),
+                                        ylabel="τ (N·m)", labels=JOINT_LABELS, title="Joint torques")),
+        "rmse": (draw_rmse_bars, rmse_values(metrics_by_controller, colours)),
     }
     with_p = [r for r in records if "p" in r.signals and np.all(np.isfinite(r.signals["p"]))]
     if with_p:
-        figures["cartesian_errors"] = _per_channel(with_p, colours, lambda r: r.signals["p_d"] - r.signals["p"],
-                                                   1e3, "p_d − p (mm)", AXIS_LABELS, "Cartesian tracking errors")
-        figures["path_3d"] = path_3d(with_p, colours)
-    paths = []
-    for stem, fig in figures.items():
-        paths += save(fig, out_dir, stem, formats)
-    return paths
+        jobs["cartesian_errors"] = (draw_channels, dict(
+            channels=channel_lines(with_p, colours, lambda r: r.signals["p_d"] - r.signals["p"], 1e3),
+            ylabel="p_d − p (mm)", labels=AXIS_LABELS, title="Cartesian tracking errors"))
+        jobs["path_3d"] = (draw_path_3d, path_lines(with_p, colours))
+    return jobs
+
+
+def draw_and_save(draw, kwargs: dict, out_dir: Path, stem: str, formats) -> list[Path]:
+    """Draw one figure of :func:`figure_jobs` and save it in every format; returns the paths."""
+    return save(draw(**kwargs), Path(out_dir), stem, formats)

@@ -4,6 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..metrics import DEFAULT_CUTOFF_HZ, compute_metrics
+from . import pool
 from .style import controller_colours, safe_filename
 from .summary import write_summary_json, write_summary_md
 from .timeseries import write_csv, write_mat
@@ -39,7 +40,8 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
     formats : sequence of str
         Figure formats (``"png"``, ``"svg"``, ``"pdf"``).
     figures : bool
-        Whether to draw figures (matplotlib is imported only then).
+        Whether to draw figures (matplotlib is imported only then). Figures are
+        drawn by the output pool's process when it runs (:mod:`delta_cosim.report.pool`).
     mat : bool
         Also write ``<controller>.mat`` files.
     geometry : DeltaGeometry, optional
@@ -54,15 +56,26 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
     out.mkdir(parents=True, exist_ok=True)
     if metrics is None:
         metrics = {rec.controller: compute_metrics(rec, geometry, cutoff_hz) for rec in records}
-    paths = [write_summary_json(out / "summary.json", metrics, metadata, scenario_dict),
-             write_summary_md(out / "summary.md", metrics, metadata, scenario_dict)]
-    for rec, stem in zip(records, unique_stems(records)):
-        paths.append(write_csv(out / f"{stem}.csv", rec))
-        if mat:
-            paths.append(write_mat(out / f"{stem}.mat", rec))
+    # Figures go to the output pool's process (drawing is the longest job); meanwhile this process
+    # writes the summaries and time series, so the two cores work side by side.
+    jobs = []
     if figures and records:
-        from .figures import write_figures  # matplotlib only when figures are asked for
+        from .figures import draw_and_save, figure_jobs
 
         colours = controller_colours([(r.controller, r.law) for r in records])
-        paths += write_figures(out, records, metrics, colours, formats)
+        jobs = [(draw_and_save, (draw, kwargs, out, stem, tuple(formats)))
+                for stem, (draw, kwargs) in figure_jobs(records, metrics, colours).items()]
+    futures = [pool.submit(function, *args) for function, args in jobs]
+    try:
+        paths = [write_summary_json(out / "summary.json", metrics, metadata, scenario_dict),
+                 write_summary_md(out / "summary.md", metrics, metadata, scenario_dict)]
+        for rec, stem in zip(records, unique_stems(records)):
+            paths.append(write_csv(out / f"{stem}.csv", rec))
+            if mat:
+                paths.append(write_mat(out / f"{stem}.mat", rec))
+        for future, (function, args) in zip(futures, jobs):
+            paths += pool.result(future, function, *args)
+    except BaseException:
+        pool.stop()  # Ctrl-C or a failed job: no worker goes on writing after we return
+        raise
     return paths

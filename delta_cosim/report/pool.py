@@ -1,0 +1,115 @@
+"""Background processes that write a run's files while the master is still stepping.
+
+A run's stepping is tens of milliseconds; drawing its figures (matplotlib's import alone is ~0.35 s)
+takes a second. So :func:`start` forks worker processes at the
+beginning of a run; they import matplotlib while the plant is loaded and stepped, and
+:func:`~delta_cosim.report.write_run` then hands them one job per figure and per CSV. The pool lives
+as long as the process, so a second run in the same process (tests, notebooks) reuses it.
+
+Set ``DELTA_COSIM_OUTPUT_WORKERS=0`` to write everything in the calling process (as inside a Dask
+worker, whose daemonic processes may not have children). If a worker dies, its jobs are redone in
+the calling process, so a run never loses a file to the pool.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+import sys
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+
+#: Environment variable: number of output worker processes (0: write in the calling process).
+WORKERS_ENV = "DELTA_COSIM_OUTPUT_WORKERS"
+
+_pool: ProcessPoolExecutor | None = None
+
+
+def _ignore_sigint() -> None:
+    # Ctrl-C goes to the whole process group; stopping and writing what was recorded is the
+    # parent's job, so a worker must not die halfway through a file.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _warm_up_matplotlib() -> None:
+    """Warm-up job, done while the parent is still stepping: the imports a figure needs, and one
+    tiny figure drawn, which loads the fonts and the PNG writer."""
+    import io
+
+    import mpl_toolkits.mplot3d  # noqa: F401  (the path figure's projection)
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(1, 1))
+    fig.add_subplot().set_title("warm-up")
+    fig.savefig(io.BytesIO(), format="png", dpi=20)
+
+
+def worker_count() -> int:
+    """Worker processes to use: ``$DELTA_COSIM_OUTPUT_WORKERS``, else one per core but the caller's, 1 to 2.
+
+    Each worker imports matplotlib (~0.35 s of CPU); on two cores a second worker costs more in
+    that import than it saves in drawing, while the caller writes the time series meanwhile.
+    """
+    if multiprocessing.current_process().daemon:  # e.g. a Dask worker: no children allowed
+        return 0
+    value = os.environ.get(WORKERS_ENV)
+    if value is not None:
+        try:
+            return max(0, int(value))
+        except ValueError:
+            return 0
+    return min(2, max(1, (os.cpu_count() or 1) - 1))
+
+
+def start(figures: bool) -> None:
+    """Start the drawing workers when ``figures`` are on and none run yet; they import matplotlib now.
+
+    Call this before the plant is loaded: the workers are forked (on Linux), and a fork is cheapest
+    and safest before FMU libraries and their threads exist. Without figures nothing is started.
+    """
+    global _pool
+    n = worker_count()
+    if not figures or n == 0 or _pool is not None:
+        return
+    # fork: the child has the package imported already. Elsewhere spawn, the safe default.
+    method = "fork" if sys.platform.startswith("linux") else "spawn"
+    try:
+        _pool = ProcessPoolExecutor(n, multiprocessing.get_context(method), initializer=_ignore_sigint)
+        for _ in range(n):  # one each: a worker busy with its warm-up takes no second one
+            _pool.submit(_warm_up_matplotlib)
+    except (OSError, RuntimeError):  # no processes here (limits, sandboxes): draw in-process
+        _pool = None
+
+
+def submit(function, *args) -> Future:
+    """Run ``function(*args)`` in a worker if the pool runs, else here and now; a Future either way."""
+    global _pool
+    if _pool is not None:
+        try:
+            return _pool.submit(function, *args)
+        except (BrokenProcessPool, RuntimeError):  # a worker died earlier, or shutdown began
+            _pool = None
+    future: Future = Future()
+    try:
+        future.set_result(function(*args))
+    except Exception as exc:  # noqa: BLE001 - delivered through the Future like a worker's
+        future.set_exception(exc)
+    return future
+
+
+def result(future: Future, function, *args):
+    """The job's result; a job lost with its worker is redone here, so no file is lost."""
+    global _pool
+    try:
+        return future.result()
+    except BrokenProcessPool:
+        _pool = None
+        return function(*args)
+
+
+def stop() -> None:
+    """Stop the workers (pending jobs are dropped); the next :func:`start` forks new ones."""
+    global _pool
+    if _pool is not None:
+        _pool.shutdown(wait=False, cancel_futures=True)
+        _pool = None

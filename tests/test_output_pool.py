@@ -1,0 +1,64 @@
+"""The output pool draws the same figures as the calling process would, and loses none to a dead worker."""
+import os
+import signal
+
+import pytest
+
+from delta_cosim.report import pool, write_run
+from test_report import SCENARIO, records
+
+STEMS = ("joint_errors", "torques", "rmse", "cartesian_errors", "path_3d")
+
+
+def write(out, workers, monkeypatch):
+    monkeypatch.setenv(pool.WORKERS_ENV, str(workers))
+    pool.stop()
+    pool.start(figures=True)
+    return write_run(out, records(), {"plant_guid": "{synthetic}"}, SCENARIO)
+
+
+@pytest.fixture(autouse=True)
+def fresh_pool():
+    yield
+    pool.stop()  # later tests start their own
+
+
+def test_pool_figures_are_byte_identical_to_in_process_ones(tmp_path, monkeypatch):
+    in_process = write(tmp_path / "here", 0, monkeypatch)
+    assert pool._pool is None  # nothing was forked: the reference really is in-process
+    pooled = write(tmp_path / "pool", 1, monkeypatch)
+    assert pool._pool is not None
+    assert [p.name for p in pooled] == [p.name for p in in_process]
+    for stem in STEMS:
+        assert (tmp_path / "pool" / f"{stem}.png").read_bytes() == (tmp_path / "here" / f"{stem}.png").read_bytes()
+
+
+def test_a_killed_worker_loses_no_file(tmp_path, monkeypatch):
+    write(tmp_path / "ref", 0, monkeypatch)
+    monkeypatch.setenv(pool.WORKERS_ENV, "1")
+    pool.start(figures=True)
+    pid = pool.submit(os.getpid).result(timeout=30)
+    os.kill(pid, signal.SIGKILL)
+    paths = write_run(tmp_path / "run", records(), {"plant_guid": "{synthetic}"}, SCENARIO)
+    for stem in STEMS:
+        assert (tmp_path / "run" / f"{stem}.png").read_bytes() == (tmp_path / "ref" / f"{stem}.png").read_bytes()
+    assert all(p.exists() for p in paths)
+
+
+def test_workers_ignore_ctrl_c(monkeypatch):
+    # Ctrl-C reaches the whole process group; the parent decides, and a worker must not die mid-file.
+    monkeypatch.setenv(pool.WORKERS_ENV, "1")
+    pool.stop()
+    pool.start(figures=True)
+    pid = pool.submit(os.getpid).result(timeout=30)
+    assert pid != os.getpid()
+    os.kill(pid, signal.SIGINT)
+    assert pool.submit(os.getpid).result(timeout=30) == pid  # the same worker, still serving
+
+
+def test_no_workers_inside_a_daemonic_process(monkeypatch):
+    import multiprocessing
+
+    monkeypatch.delenv(pool.WORKERS_ENV, raising=False)
+    monkeypatch.setattr(multiprocessing.current_process(), "daemon", True, raising=False)
+    assert pool.worker_count() == 0
