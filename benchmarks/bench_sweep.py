@@ -1,46 +1,191 @@
-"""Wall time of one sweep on a LocalCluster with 1 and with 2 workers, and the speed-up ratio.
+"""Sweep timings: wall time on 1 and 2 Dask workers, or where one task's time goes (``--per-task``).
 
     python benchmarks/bench_sweep.py [SWEEP.yaml] [--duration S] [--workers 1 2 4]
+    python benchmarks/bench_sweep.py [SWEEP.yaml] --per-task N [--duration S] [--json PATH] [--quick]
 
-The FMU and the laws are built before timing (as the first sweep on a machine would, once), and
-each timing runs into a fresh folder so nothing resumes. The times include starting the cluster:
-that is what a user waits for.
+Cluster mode: the FMU and the laws are built before timing (as the first sweep on a machine would,
+once), and each timing runs into a fresh folder so nothing resumes. The times include starting the
+cluster: that is what a user waits for.
+
+``--per-task N`` runs the first N tasks of the sweep serially in this process, each twice, side by
+side: as a worker runs it (``execute`` with a :class:`SetupCache` shared by the tasks) and with no
+cache (everything built afresh, as before the cache existed). Timers wrapped around the functions
+``execute`` calls charge every millisecond to one phase (``bench_run.PhaseTimer``): ``overrides``
+(the sample's scenario), ``prepare`` (geometry, nominal model, laws' gains), ``trajectory``
+(building, the reachability check and sampling it on the grid), ``fmu`` (opening, extracting,
+instantiating and freeing the plant), ``laws`` (binding the compiled law and the C loop),
+``stepping`` (the master loop), ``record``, ``metrics`` and ``other``. Set-up is everything but
+stepping and metrics. The two ways alternate task by task after two untimed warm-up tasks, and
+their rows are compared: they must be identical. ``--quick`` runs 3 tasks of 0.2 s (CI).
 """
 from __future__ import annotations
 
 import argparse
+import math
+import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 from delta_cosim.sweep import load_sweep, plan, run_sweep
 from delta_cosim.sweep.artifacts import prepare
 
 ROOT = Path(__file__).resolve().parents[1]
+PHASES = ("overrides", "prepare", "trajectory", "fmu", "laws", "stepping", "record", "metrics", "other")
+WAYS = ("uncached", "cached")
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("sweep", nargs="?", default=str(ROOT / "scenarios" / "sweeps" / "robustness_payload.yaml"))
-    parser.add_argument("--duration", type=float, default=2.0, help="simulated seconds per run (default 2)")
-    parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
-    args = parser.parse_args()
+@contextmanager
+def timed_phases():
+    """A PhaseTimer wrapped around what one task calls (attributes looked up at call time), for the
+    ``with`` block only: the originals are put back after it, so a caller in the same process (the
+    test suite) is left as it was."""
+    import delta_cosim.metrics as metrics
+    import delta_cosim.scenario as scenario_pkg
+    from bench_run import PhaseTimer
+    from delta_cosim.control.law import ControlLaw
+    from delta_cosim.cosim import fastloop, master, setup
+    from delta_cosim.cosim.plant import PlantFMU, PlantInstance
+    from delta_cosim.cosim.setup_cache import SetupCache
 
-    sweep = load_sweep(args.sweep)
-    sweep.spec.overrides["simulation.duration"] = args.duration
+    timer, saved = PhaseTimer(), []
+    for owner, name, phase in [
+        (scenario_pkg, "with_overrides", "overrides"),
+        (master, "prepare", "prepare"),
+        (setup, "build_trajectory", "trajectory"), (setup, "sample_reference", "trajectory"),
+        (setup, "open_plant", "fmu"), (SetupCache, "plant", "fmu"), (PlantFMU, "instantiate", "fmu"),
+        (PlantInstance, "close", "fmu"), (setup.Prepared, "close", "fmu"),
+        (setup, "get_controller_law", "laws"), (ControlLaw, "compile", "laws"),
+        (fastloop.FastLoop, "__init__", "laws"),
+        (master, "step_loop", "stepping"), (fastloop.FastLoop, "run", "stepping"),
+        (master, "make_record", "record"),
+        (metrics, "compute_metrics", "metrics"),
+    ]:
+        saved.append((owner, name, owner.__dict__[name] if isinstance(owner, type) else getattr(owner, name)))
+        timer.wrap(owner, name, phase)
+    try:
+        yield timer
+    finally:
+        for owner, name, original in reversed(saved):
+            setattr(owner, name, original)
+
+
+def same_row(a: dict, b: dict) -> bool:
+    """Rows equal in every column but the wall time (NaN equal to NaN)."""
+    def same(x, y):
+        return x == y or (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y))
+    return set(a) == set(b) and all(k == "wall_s" or same(a[k], b[k]) for k in a)
+
+
+def per_task(sweep_path: str, n: int, duration: float | None) -> dict:
+    """Mean ms per task and phase, uncached and cached, over the first ``n`` tasks run alternately."""
+    from bench_step import machine
+    from delta_cosim.cosim.setup_cache import SetupCache
+    from delta_cosim.sweep.tasks import execute
+
+    sweep = load_sweep(sweep_path)
+    if duration is not None:
+        sweep.spec.overrides["simulation.duration"] = duration
+    tasks = plan(sweep)
+    artifacts = prepare(sweep.scenario, sweep.controllers)  # builds the FMU and laws once, untimed
+    cache = SetupCache()
+    warm, timed = tasks[:2], tasks[2:2 + n]
+    if len(timed) < n:
+        raise SystemExit(f"bench_sweep: {sweep.name} has {len(tasks)} tasks; --per-task N takes at most {len(tasks) - 2}")
+    for task in warm:  # loads libraries, fills the OS file cache and the cache's entries
+        execute(task, artifacts, cache=None), execute(task, artifacts, cache=cache)
+    totals = {way: dict.fromkeys(PHASES, 0.0) for way in WAYS}
+    identical, statuses = True, []
+    with timed_phases() as timer:
+        for i, task in enumerate(timed):
+            rows = {}
+            order = WAYS if i % 2 == 0 else WAYS[::-1]  # alternate, so drift in machine load hits both
+            for way in order:
+                before = dict(timer.totals)
+                start = time.perf_counter()
+                rows[way] = execute(task, artifacts, cache=None if way == "uncached" else cache)
+                elapsed = time.perf_counter() - start
+                spent = {p: timer.totals.get(p, 0.0) - before.get(p, 0.0) for p in PHASES if p != "other"}
+                spent["other"] = elapsed - sum(spent.values())
+                for phase, seconds in spent.items():
+                    totals[way][phase] += seconds
+            identical &= same_row(rows["uncached"], rows["cached"])
+            statuses.append(rows["cached"]["status"])
+    cache.clear()
+    count = len(timed)
+    ms = {way: {p: 1e3 * totals[way][p] / count for p in PHASES} for way in WAYS}
+    summary = {}
+    for way in WAYS:
+        total = sum(ms[way].values())
+        setup = total - ms[way]["stepping"] - ms[way]["metrics"]
+        summary[way] = {"total_ms": total, "setup_ms": setup, "stepping_ms": ms[way]["stepping"],
+                        "metrics_ms": ms[way]["metrics"], "stepping_share": ms[way]["stepping"] / total}
+    ratios = {"total": summary["uncached"]["total_ms"] / summary["cached"]["total_ms"],
+              "setup": summary["uncached"]["setup_ms"] / summary["cached"]["setup_ms"]}
+    grid = artifacts.scenario.simulation
+    return {"benchmark": "bench_sweep", "mode": "per_task", "machine": machine(), "sweep": sweep.name,
+            "tasks": count, "duration_s": duration if duration is not None else grid.duration, "h_s": grid.h,
+            "statuses": statuses, "rows_identical": identical, "ms_per_task": ms, "summary": summary,
+            "ratios_uncached_over_cached": ratios}
+
+
+def per_task_table(result: dict) -> str:
+    """Phase by phase, the two ways side by side, then set-up, stepping and their ratio."""
+    m, ms, s = result["machine"], result["ms_per_task"], result["summary"]
+    lines = [f"sweep {result['sweep']}: mean ms per task over {result['tasks']} tasks of {result['duration_s']:g} s"
+             f" simulated (h = {result['h_s']:g} s), serial, in-process ({m['cpu']}, Python {m['python']})",
+             f"{'phase':<12}{'uncached':>10}{'cached':>10}{'ratio':>8}"]
+    for phase in PHASES:
+        u, c = ms["uncached"][phase], ms["cached"][phase]
+        lines.append(f"{phase:<12}{u:10.2f}{c:10.2f}{u / c if c > 0 else math.inf:8.2f}")
+    for key, label in (("total_ms", "total"), ("setup_ms", "set-up"), ("stepping_ms", "stepping"),
+                       ("metrics_ms", "metrics")):
+        u, c = s["uncached"][key], s["cached"][key]
+        lines.append(f"{label:<12}{u:10.2f}{c:10.2f}{u / c:8.2f}")
+    lines.append(f"stepping share of a task: {100 * s['uncached']['stepping_share']:.0f} % uncached,"
+                 f" {100 * s['cached']['stepping_share']:.0f} % cached;"
+                 f" rows identical: {'yes' if result['rows_identical'] else 'NO'}")
+    return "\n".join(lines)
+
+
+def cluster(sweep_path: str, duration: float, workers: list[int]) -> None:
+    """Wall time of the whole sweep on each worker count, and the speed-ups (printed)."""
+    sweep = load_sweep(sweep_path)
+    sweep.spec.overrides["simulation.duration"] = duration
     prepare(sweep.scenario, sweep.controllers)  # build once, outside the timings
-    print(f"sweep {sweep.name}: {len(plan(sweep))} tasks of {args.duration:g} s simulated each")
+    print(f"sweep {sweep.name}: {len(plan(sweep))} tasks of {duration:g} s simulated each")
     times = {}
-    for n in args.workers:
+    for n in workers:
         with tempfile.TemporaryDirectory() as out:
             start = time.perf_counter()
             result = run_sweep(sweep, out, workers=n, figures=False, progress=False)
             times[n] = time.perf_counter() - start
         print(f"  {n} worker(s): {times[n]:7.2f} s wall  ({result.ran} tasks)")
-    base = args.workers[0]
-    for n in args.workers[1:]:
+    base = workers[0]
+    for n in workers[1:]:
         print(f"  speed-up {base} -> {n} workers: {times[base] / times[n]:.2f}x")
 
 
+def main(argv=None) -> int:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_step import add_output_options, report
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("sweep", nargs="?", default=str(ROOT / "scenarios" / "sweeps" / "robustness_payload.yaml"))
+    parser.add_argument("--duration", type=float, help="simulated seconds per run (default: 2 on the cluster,"
+                                                       " the sweep's own with --per-task)")
+    parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--per-task", type=int, metavar="N", help="time N tasks serially in-process, phase by"
+                                                                  " phase, with and without the set-up cache")
+    add_output_options(parser, "with --per-task: 3 tasks of 0.2 s, to prove the script runs")
+    args = parser.parse_args(argv)
+    if args.per_task is None:
+        cluster(args.sweep, 2.0 if args.duration is None else args.duration, args.workers)
+        return 0
+    result = per_task(args.sweep, 3 if args.quick else args.per_task, 0.2 if args.quick else args.duration)
+    return report(result, per_task_table(result), args)
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

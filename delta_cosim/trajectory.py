@@ -9,6 +9,7 @@ Joint references come from the kinematics: θd = IK(p), θ̇d = J⁻¹ṗ, θ̈d
 """
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -16,6 +17,16 @@ import numpy as np
 
 from .errors import DeltaCosimError, SingularityError, UnreachableError
 from .robot import DeltaGeometry, inverse_kinematics, jacobian, jacobian_dot
+
+#: The geometry fields a joint-space reference depends on: inverse kinematics, J and J̇ use the
+#: triangle sides and the two link lengths only, never the masses or g. A cache of sampled
+#: references keys on these (``tests/test_sweep_caching.py`` checks the claim field by field).
+KINEMATIC_FIELDS = ("sB", "sP", "L", "l")
+
+
+def kinematic_key(geometry: DeltaGeometry) -> tuple[float, ...]:
+    """The values of :data:`KINEMATIC_FIELDS` of ``geometry`` (m), in that order."""
+    return tuple(float(getattr(geometry, name)) for name in KINEMATIC_FIELDS)
 
 
 @dataclass(frozen=True)
@@ -29,6 +40,12 @@ class TrajectorySample:
     theta: np.ndarray
     dtheta: np.ndarray
     ddtheta: np.ndarray
+
+    def frozen(self) -> "TrajectorySample":
+        """This sample with every array made read-only, so one shared by many runs cannot be altered."""
+        for value in vars(self).values():
+            value.flags.writeable = False
+        return self
 
 
 def quintic(tau):
@@ -99,6 +116,25 @@ class QuinticFlower:
         if not 0.0 <= self.a <= 1.0:
             raise DeltaCosimError(f"trajectory petal depth a={self.a} must lie in [0, 1]")
         self.check_reachable()
+
+    @property
+    def key(self) -> tuple:
+        """Everything :meth:`sample` depends on, hashable: the parameters and the robot's kinematics."""
+        return ("quintic_flower", self.centre, self.R, self.a, self.n, self.k, self.T, self.h,
+                kinematic_key(self.geometry))
+
+    def on(self, geometry: DeltaGeometry) -> "QuinticFlower":
+        """The same path on ``geometry``, a robot with the same kinematics (masses may differ).
+
+        Reachability depends on the kinematics only, so the copy needs no new check.
+        """
+        if kinematic_key(geometry) != kinematic_key(self.geometry):
+            raise ValueError(f"geometry {kinematic_key(geometry)} has other kinematics than {kinematic_key(self.geometry)}")
+        if geometry == self.geometry:
+            return self
+        other = copy.copy(self)
+        other.geometry = geometry
+        return other
 
     def task_space(self, t):
         """Position, velocity and acceleration of the path at times t (s): three (N, 3) arrays."""

@@ -195,7 +195,8 @@ def forward_kinematics_or_nan(geometry, theta: np.ndarray) -> np.ndarray:
     return out
 
 
-def simulate(scenario, controller_name: str, plant=None, progress=None, engine: str = "auto") -> RunRecord:
+def simulate(scenario, controller_name: str, plant=None, progress=None, engine: str = "auto",
+             cache=None) -> RunRecord:
     """Co-simulate one controller of ``scenario``; no files are written.
 
     Parameters
@@ -210,6 +211,8 @@ def simulate(scenario, controller_name: str, plant=None, progress=None, engine: 
         ``progress(total_steps, description)`` returning a bar with ``update(k)`` and ``close()``.
     engine : {"auto", "c", "python"}
         The step-loop implementation, as in :func:`run_controller`.
+    cache : SetupCache, optional
+        Set-up shared with earlier runs in this process (:mod:`.setup_cache`); the same record.
 
     Returns
     -------
@@ -223,7 +226,7 @@ def simulate(scenario, controller_name: str, plant=None, progress=None, engine: 
     """
     names = [c.name for c in scenario.controllers]
     index = names.index(scenario.controller(controller_name).name)
-    prep = prepare(scenario, plant)
+    prep = prepare(scenario, plant, cache)
     try:
         record = run_controller(prep, index, progress, engine)
     finally:

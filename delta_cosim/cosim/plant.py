@@ -8,10 +8,16 @@ convenience ``getReal``/``setReal`` rebuild ctypes arrays per call, ~20× slower
 
 Call order (FMI 2.0 §4.2.4): instantiate → setupExperiment → set parameters and start angles →
 enterInitializationMode → exitInitializationMode → {read, write, step}* → terminate → freeInstance.
+
+The loaded binary outlives its instances: after ``fmi2FreeInstance`` the fmpy ``FMU2Slave`` (the
+library handle and its ~40 ctypes prototypes, a few ms to build) goes back to its :class:`PlantFMU`,
+and the next instance is made by ``fmi2Instantiate`` on it, as FMI 2.0 allows any number of
+instances of one loaded library. Only after an ``fmi2Fatal`` is the binary given up.
 """
 from __future__ import annotations
 
 import ctypes
+import threading
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
@@ -92,6 +98,9 @@ class PlantFMU:
         self.variables = {v.name: v for v in md.modelVariables}
         self.extractions: list[str] = []  # folders the FMU was extracted to, the current one last
         self.corrupted = False  # set when an instance returned fmi2Fatal
+        self._idle: list = []  # FMU2Slaves on the current extraction with no instance: loaded, reusable
+        self._corrupt: set[str] = set()  # extractions whose binary returned fmi2Fatal
+        self._lock = threading.Lock()
 
     @property
     def unzipdir(self) -> str:
@@ -107,9 +116,59 @@ class PlantFMU:
             self.corrupted = False
         return self.extractions[-1]
 
+    def take_slave(self, name: str):
+        """An fmpy ``FMU2Slave`` on the current extraction, with no instance yet, for instance ``name``.
+
+        One given back by :meth:`give_back` when there is one (its library loaded, its functions
+        bound), else a new one, which loads the library.
+        """
+        from fmpy.fmi2 import FMU2Slave
+
+        unzipdir = self.unzipdir  # a fresh extraction after an fmi2Fatal, and then no idle slave
+        with self._lock:
+            slave = self._idle.pop() if self._idle else None
+        if slave is None:
+            md = self.model_description
+            return FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+                             instanceName=name)
+        slave.instanceName = name
+        return slave
+
+    def give_back(self, slave) -> None:
+        """Take back a slave whose instance was freed (or never made), for the next instance.
+
+        Kept only while its extraction is the current, uncorrupted one. One from an extraction an
+        fmi2Fatal corrupted is dropped with no call into its library (unloading runs its code too);
+        one outliving :meth:`close` unloads its library.
+        """
+        slave.callbacks = None  # the finished instance's logger, kept alive by fmpy until now
+        with self._lock:
+            current = self.extractions[-1] if self.extractions else None
+            if slave.unzipDirectory in self._corrupt:
+                return
+            if slave.unzipDirectory == current:
+                self._idle.append(slave)
+                return
+        slave.freeLibrary()
+
+    def mark_corrupted(self, unzipdir: str) -> None:
+        """After an fmi2Fatal on a binary from ``unzipdir``: no call goes into it again (FMI 2.0 §2.1.3),
+        and the next instance loads a fresh extraction."""
+        with self._lock:
+            self._corrupt.add(unzipdir)
+            self.corrupted = True
+            self._idle = [slave for slave in self._idle if slave.unzipDirectory != unzipdir]
+
     def close(self) -> None:
-        """Remove the extracted folders."""
+        """Unload the idle binaries and remove the extracted folders."""
         import shutil
+        with self._lock:
+            idle, self._idle = self._idle, []
+        for slave in idle:
+            try:
+                slave.freeLibrary()
+            except Exception:  # pragma: no cover - dlclose of a loaded library does not fail
+                pass
         for folder in self.extractions:
             shutil.rmtree(folder, ignore_errors=True)
         self.extractions.clear()
@@ -182,7 +241,7 @@ class PlantInstance:
     """
 
     def __init__(self, fmu: PlantFMU, refs: PortRefs, parameters: dict, theta0, name: str):
-        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+        from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
         from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, calloc, free
 
         self.fmu, self.name = fmu, name
@@ -196,10 +255,8 @@ class PlantInstance:
             addLoggerProxy(ctypes.byref(self._callbacks))
         except Exception:  # pragma: no cover - the proxy library is optional in fmpy
             pass
-        md = fmu.model_description
-        self._slave = FMU2Slave(guid=md.guid, unzipDirectory=fmu.unzipdir,
-                                modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-        self._live = False
+        self._slave = fmu.take_slave(name)
+        self._live = self._fatal = self._returned = False
         try:
             self._slave.instantiate(callbacks=self._callbacks)
             self._live = True
@@ -209,6 +266,8 @@ class PlantInstance:
             self._slave.enterInitializationMode()
             self._slave.exitInitializationMode()
         except Exception as exc:
+            if getattr(exc, "status", None) == FATAL:  # fmpy's FMICallException
+                self._lose()
             self.close()
             raise PlantError(f"plant {fmu.path.name} failed to initialise ({one_line(exc)})"
                              f"{self._last_message()}; check its parameters with `delta-cosim fmu check`") from None
@@ -298,20 +357,32 @@ class PlantInstance:
     def _fail(self, call: str, status: int, t: float | None) -> None:
         when = f" at t = {t:.6g} s" if t is not None else ""
         what = "discarded the step" if status == DISCARD else f"returned {STATUS_NAMES[status] if status < 6 else status}"
-        if status == FATAL:  # FMI 2.0 §2.1.3: after fmi2Fatal no function of the FMU may be called, not even free
-            self._live = False
-            self.fmu.corrupted = True  # the next instance loads a fresh copy of the binary
+        if status == FATAL:
+            self._lose()
         raise PlantStepError(f"plant {self.fmu.path.name}: {call} {what}{when}{self._last_message()}")
 
+    def _lose(self) -> None:
+        # FMI 2.0 §2.1.3: after fmi2Fatal no function of the FMU may be called, not even free, and every
+        # instance of the loaded binary is corrupted: the next one loads a fresh copy.
+        self._live, self._fatal = False, True
+        self.fmu.mark_corrupted(self._slave.unzipDirectory)
+
     def close(self) -> None:
-        """Terminate and free the instance (safe to call twice, and after a failure)."""
+        """Terminate and free the instance and give the loaded binary back to the FMU for the next one
+        (safe to call twice, and after a failure)."""
+        slave = self._slave
         if self._live:
             self._live = False
-            for call in (self._slave.terminate, self._slave.freeInstance):
+            # fmi2FreeInstance itself, not fmpy's freeInstance, which also unloads the library.
+            for call in (slave.terminate, lambda: slave.fmi2FreeInstance(slave.component)):
                 try:
                     call()
                 except Exception:  # an instance in the error state may refuse terminate; free it anyway
                     pass
+            slave.component = None
+        if not self._fatal and not self._returned:
+            self._returned = True
+            self.fmu.give_back(slave)
 
     def __enter__(self) -> "PlantInstance":
         return self

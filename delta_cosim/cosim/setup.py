@@ -11,6 +11,7 @@ from __future__ import annotations
 import inspect
 import math
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -65,19 +66,34 @@ def build_nominal(scenario: Scenario, geometry):
         raise _located(scenario, ("nominal",), exc) from None
 
 
-def build_trajectory(scenario: Scenario, geometry):
-    """The reference trajectory; raises a located error if it leaves the workspace (naming the time)."""
+@lru_cache(maxsize=1)
+def _trajectory_parameters() -> list[str]:
+    """The keyword parameters a scenario's trajectory may give (QuinticFlower's, geometry aside)."""
+    from ..trajectory import QuinticFlower
+    return [p for p in inspect.signature(QuinticFlower).parameters if p != "geometry"]
+
+
+def build_trajectory(scenario: Scenario, geometry, cache=None):
+    """The reference trajectory; raises a located error if it leaves the workspace (naming the time).
+
+    With ``cache`` (a :class:`.setup_cache.SetupCache`) one checked before from the same parameters
+    and kinematics is reused, put on ``geometry``.
+    """
     from ..trajectory import QuinticFlower
     kwargs = scenario.trajectory.parameters()
-    accepted = [p for p in inspect.signature(QuinticFlower).parameters if p != "geometry"]
+    accepted = _trajectory_parameters()
     for name in kwargs:
         if name not in accepted:
             raise _located(scenario, ("trajectory", name), f"unknown parameter of {scenario.trajectory.type};"
                                                            f" expected one of {', '.join(accepted)}")
-    try:
-        return QuinticFlower(geometry, **kwargs)
-    except (DeltaCosimError, TypeError, ValueError) as exc:
-        raise _located(scenario, ("trajectory",), exc) from None
+
+    def make():
+        try:
+            return QuinticFlower(geometry, **kwargs)
+        except (DeltaCosimError, TypeError, ValueError) as exc:
+            raise _located(scenario, ("trajectory",), exc) from None
+
+    return make() if cache is None else cache.trajectory(scenario.trajectory.type, kwargs, geometry, make)
 
 
 def build_grid(scenario: Scenario, trajectory) -> Grid:
@@ -89,6 +105,17 @@ def build_grid(scenario: Scenario, trajectory) -> Grid:
                                                              f" than h = {sim.h} s; set simulation.duration or a longer T")
     # The small slack keeps 10.0/0.001 from flooring to 9999 through rounding.
     return Grid(h=sim.h, n_steps=int(math.floor(duration / sim.h + 1e-9)), ratio=sim.ratio)
+
+
+def sample_reference(scenario: Scenario, trajectory, grid: Grid, cache=None):
+    """The trajectory sampled at every grid time (θd, θ̇d, θ̈d, p_d, ...); cached and read-only with ``cache``."""
+    def make():
+        try:
+            return trajectory.sample(grid.t)
+        except DeltaCosimError as exc:  # past T the reference rests, so this is rare; still locate it
+            raise _located(scenario, ("trajectory",), exc) from None
+
+    return make() if cache is None else cache.reference(trajectory, grid, make)
 
 
 def plant_source(scenario: Scenario, override: str | Path | None = None) -> tuple[Path, str]:
@@ -110,10 +137,11 @@ def plant_path(scenario: Scenario, override: str | Path | None = None) -> Path:
     return Path(build_fmu(source))
 
 
-def open_plant(scenario: Scenario, geometry, path: Path, where: str) -> tuple[PlantFMU, PortRefs, dict]:
-    """Open and check the plant FMU ``path``, named at ``where``; return it, its resolved ports and the
-    parameters to set."""
-    fmu = PlantFMU(path, where)
+def open_plant(scenario: Scenario, geometry, path: Path, where: str, fmu: PlantFMU | None = None
+               ) -> tuple[PlantFMU, PortRefs, dict]:
+    """Open and check the plant FMU ``path``, named at ``where`` (or check ``fmu``, already opened from
+    it); return it, its resolved ports and the parameters to set."""
+    fmu = PlantFMU(path, where) if fmu is None else fmu
     ports = scenario.plant.ports
     refs = fmu.resolve(ports, lambda field: scenario.where("plant", "ports", field))
     settable = fmu.settable_parameters()
@@ -198,30 +226,36 @@ class Prepared:
     theta0: np.ndarray
     laws: list
     events: PlantEventSchedule = field(default_factory=PlantEventSchedule)
+    owns_plant: bool = True  # False when a SetupCache holds the plant FMU for later runs
 
     def close(self) -> None:
-        """Release the extracted plant FMU."""
-        self.plant.close()
+        """Release the extracted plant FMU, unless a cache keeps it."""
+        if self.owns_plant:
+            self.plant.close()
 
 
-def prepare(scenario: Scenario, plant: str | Path | None = None) -> Prepared:
-    """Build and cross-check every piece of ``scenario``; ``plant`` overrides its FMU (``--plant``)."""
+def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> Prepared:
+    """Build and cross-check every piece of ``scenario``; ``plant`` overrides its FMU (``--plant``).
+
+    ``cache``, a :class:`.setup_cache.SetupCache`, lets runs in one process share what does not
+    change between them (the checked trajectory, its sampled reference, the opened plant FMU), each
+    keyed by what it is computed from; the records are the same as without it.
+    """
     geometry = build_geometry(scenario)
     nominal = build_nominal(scenario, geometry)
-    trajectory = build_trajectory(scenario, geometry)
+    trajectory = build_trajectory(scenario, geometry, cache)
     grid = build_grid(scenario, trajectory)
-    try:
-        reference = trajectory.sample(grid.t)
-    except DeltaCosimError as exc:  # past T the reference rests, so this is rare; still locate it
-        raise _located(scenario, ("trajectory",), exc) from None
+    reference = sample_reference(scenario, trajectory, grid, cache)
     laws = [get_controller_law(scenario, i) for i in range(len(scenario.controllers))]
     path, (_, where) = plant_path(scenario, plant), plant_source(scenario, plant)
-    fmu, refs, parameters = open_plant(scenario, geometry, path, where)
+    opened, owned = (None, True) if cache is None else cache.plant(path, lambda: PlantFMU(path, where))
+    fmu, refs, parameters = open_plant(scenario, geometry, path, where, opened)
     theta0 = reference.theta[0] + np.asarray(scenario.plant.initial_offset, dtype=float)
     try:
         events = build_plant_events(scenario, fmu, grid, parameters)
     except DeltaCosimError:
-        fmu.close()
+        if owned:
+            fmu.close()
         raise
     return Prepared(scenario, geometry, nominal, trajectory, grid, reference, fmu, refs, parameters, theta0, laws,
-                    events)
+                    events, owns_plant=owned)

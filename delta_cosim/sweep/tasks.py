@@ -5,11 +5,13 @@ sample (divergence, an FMU error, an unreachable trajectory) leaves the rest of 
 """
 from __future__ import annotations
 
+import atexit
 import math
 import time
 from dataclasses import dataclass
 from typing import Any
 
+from ..cosim.setup_cache import SetupCache
 from ..errors import DeltaCosimError, one_line
 from ..metrics import flatten_metrics
 from .samples import Sample
@@ -49,7 +51,13 @@ def failure_reason(exc: BaseException) -> str:
     return text if isinstance(exc, DeltaCosimError) else f"{type(exc).__name__}: {text}"
 
 
-def execute(task: Task, artifacts) -> dict[str, Any]:
+#: The set-up the tasks of this process share (trajectory, reference, opened plant FMU), each keyed by
+#: what it is built from, so a sample that changes it builds its own. Closed at exit.
+PROCESS_CACHE = SetupCache()
+atexit.register(PROCESS_CACHE.clear)
+
+
+def execute(task: Task, artifacts, cache: SetupCache | None = PROCESS_CACHE) -> dict[str, Any]:
     """Run one task and return its row (status ``ok``, ``incomplete`` or ``failed``).
 
     Parameters
@@ -58,6 +66,8 @@ def execute(task: Task, artifacts) -> dict[str, Any]:
         The sample and controller.
     artifacts : Artifacts
         The prepared scenario, FMU and laws (:func:`delta_cosim.sweep.artifacts.prepare`).
+    cache : SetupCache or None
+        Set-up shared between tasks; None builds everything afresh (same row, slower).
     """
     from ..cosim import simulate
     from ..metrics import compute_metrics
@@ -67,7 +77,7 @@ def execute(task: Task, artifacts) -> dict[str, Any]:
     try:
         artifacts.install_laws()
         overrides = dict(task.sample.overrides) | {"plant.fmu": str(artifacts.local_fmu())}
-        record = simulate(with_overrides(artifacts.scenario, overrides), task.controller)
+        record = simulate(with_overrides(artifacts.scenario, overrides), task.controller, cache=cache)
         flat = flatten_metrics(compute_metrics(record))
         row = blank_row(task, "ok" if record.complete else "incomplete", record.message)
         row |= {column: flat[column] for column in METRIC_COLUMNS}
