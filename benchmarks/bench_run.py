@@ -20,6 +20,10 @@ with timers wrapped around the functions it calls, so every second lands in exac
   printed as ``drawing``, outside the phases, because it overlaps ``files``;
 - ``other``: the rest of the command (argument parsing, printing the table).
 
+Side by side, in interleaved repeats, the same run the naive way (``serial``): figures drawn in the
+run's own process after its files, and CSV rows formatted by ``numpy.savetxt`` instead of the C
+writer (the same bytes). The ratio serial / ours is what the output pool and the C writer buy.
+
 The parent also times the plain command (``python -m delta_cosim run ...``) and a bare interpreter
 start, so the phases can be checked against the real end-to-end wall time. One untimed run first
 warms every cache (FMU build, compiled laws, the OS file cache). ``--quick`` runs 0.2 s of
@@ -75,8 +79,16 @@ class PhaseTimer:
         return timed
 
 
-def child(scenario: str, out: str, overrides: dict) -> dict:
-    """Run the command line once with every phase timed; return the phase times (s)."""
+def child(scenario: str, out: str, overrides: dict, serial: bool = False) -> dict:
+    """Run the command line once with every phase timed; return the phase times (s).
+
+    ``serial`` runs the naive way for comparison: figures drawn in this process after the files,
+    and the CSV rows formatted by ``numpy.savetxt`` (same bytes).
+    """
+    if serial:
+        import os
+
+        os.environ["DELTA_COSIM_OUTPUT_WORKERS"] = "0"
     import delta_cosim.cli as cli
     import delta_cosim.metrics as metrics
     import delta_cosim.scenario as scenario_pkg
@@ -84,9 +96,11 @@ def child(scenario: str, out: str, overrides: dict) -> dict:
     from delta_cosim.cosim import fastloop, master, runner, setup
     from delta_cosim.cosim.plant import PlantFMU
     import delta_cosim.report as report
-    from delta_cosim.report import figures, pool, writer
+    from delta_cosim.report import figures, pool, timeseries, writer
 
     imported = time.perf_counter()
+    if serial:
+        timeseries._csv_library = lambda: None  # write_csv falls back to numpy.savetxt
     timer = PhaseTimer()
     load = scenario_pkg.load_scenario
     if overrides:  # e.g. a shorter run of the same scenario (quick mode), or no figures
@@ -135,10 +149,11 @@ def stamped(function, stamps: list, before: bool):
     return call
 
 
-def run_child(scenario: str, overrides: dict) -> dict:
+def run_child(scenario: str, overrides: dict, serial: bool = False) -> dict:
     """One instrumented run in a fresh process, with scenario ``overrides`` applied."""
     with tempfile.TemporaryDirectory(prefix="bench-run-") as out:
         command = [sys.executable, __file__, "--child", scenario, "--out", out, "--overrides", json.dumps(overrides)]
+        command += ["--serial"] if serial else []
         done = subprocess.run(command, capture_output=True, text=True)
     if done.returncode != 0:
         raise SystemExit(f"bench_run: the timed run failed: {done.stderr.strip().splitlines()[-1:]}")
@@ -157,14 +172,19 @@ def wall(command: list[str]) -> float:
 
 def run_benchmark(scenario: str = str(PAPER), repeats: int = 3, overrides: dict | None = None,
                   warm: bool = True) -> dict:
-    """Median phase times over ``repeats`` fresh processes, plus the plain command's wall time."""
+    """Median phase times over ``repeats`` fresh processes, ours and the serial way interleaved,
+    plus the plain command's wall time."""
     from bench_step import machine
 
     overrides = overrides or {}
     if warm:
         run_child(scenario, overrides)  # builds/loads every cache; not counted
-    runs = [run_child(scenario, overrides) for _ in range(repeats)]
+    runs, serial_runs = [], []
+    for _ in range(repeats):  # interleaved, so a change of machine load hits both alike
+        runs.append(run_child(scenario, overrides))
+        serial_runs.append(run_child(scenario, overrides, serial=True))
     phases = {p: statistics.median(r[p] for r in runs) for p in PHASES}
+    serial = {p: statistics.median(r[p] for r in serial_runs) for p in PHASES}
     with tempfile.TemporaryDirectory(prefix="bench-run-") as out:
         if not overrides:
             cli = [wall([sys.executable, "-m", "delta_cosim", "run", scenario, "--out", out]) for _ in range(repeats)]
@@ -175,6 +195,8 @@ def run_benchmark(scenario: str = str(PAPER), repeats: int = 3, overrides: dict 
     return {"benchmark": "bench_run", "machine": machine(), "scenario": scenario, "overrides": overrides,
             "repeats": repeats, "statistic": "median", "phases_s": phases, "total_s": total,
             "fractions": {p: phases[p] / total for p in PHASES},
+            "serial_phases_s": serial, "serial_total_s": sum(serial.values()),
+            "serial_over_ours": sum(serial.values()) / total, "serial_runs": serial_runs,
             "drawing_s": statistics.median(r["drawing"] for r in runs), "cli_wall_s": statistics.median(cli), "python_startup_s": python, "runs": runs}
 
 
@@ -184,10 +206,13 @@ def table(result: dict) -> str:
     shortened = "".join(f" ({k} = {v})" for k, v in result["overrides"].items())
     lines = [f"delta-cosim run {Path(result['scenario']).name}{shortened},"
              f" warm caches, median of {result['repeats']} fresh processes ({m['cpu']}, {m['nproc']} cores,"
-             f" Python {m['python']})", f"{'phase':<10}{'s':>8}{'share':>8}"]
+             f" Python {m['python']})", f"{'phase':<10}{'ours s':>8}{'share':>8}{'serial s':>10}"]
     for phase in PHASES:
-        lines.append(f"{phase:<10}{result['phases_s'][phase]:8.3f}{100 * result['fractions'][phase]:7.1f}%")
-    lines.append(f"{'total':<10}{result['total_s']:8.3f}   (+ {result['python_startup_s']:.3f} s interpreter start)")
+        lines.append(f"{phase:<10}{result['phases_s'][phase]:8.3f}{100 * result['fractions'][phase]:7.1f}%"
+                     f"{result['serial_phases_s'][phase]:10.3f}")
+    lines.append(f"{'total':<10}{result['total_s']:8.3f}{'':8}{result['serial_total_s']:10.3f}"
+                 f"   serial / ours = {result['serial_over_ours']:.2f}"
+                 f"   (+ {result['python_startup_s']:.3f} s interpreter start)")
     if result["drawing_s"]:
         lines.append(f"figures drawn in the output pool over {result['drawing_s']:.3f} s, side by side with `files`")
     if result["overrides"]:
@@ -208,9 +233,10 @@ def main(argv=None) -> int:
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--out", help=argparse.SUPPRESS)
     parser.add_argument("--overrides", default="{}", help=argparse.SUPPRESS)
+    parser.add_argument("--serial", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
-        print(json.dumps(child(args.scenario, args.out, json.loads(args.overrides))))
+        print(json.dumps(child(args.scenario, args.out, json.loads(args.overrides), args.serial)))
         return 0
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from bench_step import report

@@ -16,6 +16,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import threading
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
@@ -71,8 +72,11 @@ def start(figures: bool) -> None:
     n = worker_count()
     if not figures or n == 0 or _pool is not None:
         return
-    # fork: the child has the package imported already. Elsewhere spawn, the safe default.
-    method = "fork" if sys.platform.startswith("linux") else "spawn"
+    # fork: the child has the package imported already. It is safe only while this process has a
+    # single thread (the command line, at the start of a run); otherwise (notebooks, Dask clients,
+    # other systems) spawn, a fresh interpreter that imports what it needs.
+    single = threading.active_count() == 1
+    method = "fork" if sys.platform.startswith("linux") and single else "spawn"
     try:
         _pool = ProcessPoolExecutor(n, multiprocessing.get_context(method), initializer=_ignore_sigint)
         for _ in range(n):  # one each: a worker busy with its warm-up takes no second one
