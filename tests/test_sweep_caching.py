@@ -152,6 +152,31 @@ def test_the_next_instance_reuses_the_loaded_binary(rigid_fmu):
         fmu.close()
 
 
+def test_a_binary_only_instantiable_once_per_process_is_reloaded_for_each_instance(tmp_path, rigid_fmu):
+    # Such a binary may keep state in globals: each instance must start from a fresh load.
+    import zipfile
+
+    from delta_cosim.cosim.plant import PlantFMU
+
+    once = tmp_path / "once.fmu"
+    with zipfile.ZipFile(rigid_fmu) as src, zipfile.ZipFile(once, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                data = data.replace(b"<CoSimulation ", b'<CoSimulation canBeInstantiatedOnlyOncePerProcess="true" ', 1)
+            dst.writestr(item, data)
+    fmu = PlantFMU(once)
+    try:
+        assert fmu.model_description.coSimulation.canBeInstantiatedOnlyOncePerProcess
+        first = fmu.take_slave("a")
+        fmu.give_back(first)
+        second = fmu.take_slave("b")
+        assert not fmu._idle and second is not first
+        fmu.give_back(second)
+    finally:
+        fmu.close()
+
+
 def test_a_replaced_fmu_file_is_opened_afresh(tmp_path, rigid_fmu, lumped_fmu):
     from delta_cosim.cosim.plant import PlantFMU
 

@@ -137,16 +137,20 @@ class PlantFMU:
     def give_back(self, slave) -> None:
         """Take back a slave whose instance was freed (or never made), for the next instance.
 
-        Kept only while its extraction is the current, uncorrupted one. One from an extraction an
+        Kept only while its extraction is the current, uncorrupted one, and only if the FMU does not
+        declare ``canBeInstantiatedOnlyOncePerProcess``. One from an extraction an
         fmi2Fatal corrupted is dropped with no call into its library (unloading runs its code too);
         one outliving :meth:`close` unloads its library.
         """
         slave.callbacks = None  # the finished instance's logger, kept alive by fmpy until now
+        # A binary that may only be instantiated once per process may keep its state in globals:
+        # it is unloaded, so the next instance starts from a freshly loaded library.
+        once = self.model_description.coSimulation.canBeInstantiatedOnlyOncePerProcess
         with self._lock:
             current = self.extractions[-1] if self.extractions else None
             if slave.unzipDirectory in self._corrupt:
                 return
-            if slave.unzipDirectory == current:
+            if slave.unzipDirectory == current and not once:
                 self._idle.append(slave)
                 return
         slave.freeLibrary()
