@@ -62,3 +62,17 @@ def test_no_workers_inside_a_daemonic_process(monkeypatch):
     monkeypatch.delenv(pool.WORKERS_ENV, raising=False)
     monkeypatch.setattr(multiprocessing.current_process(), "daemon", True, raising=False)
     assert pool.worker_count() == 0
+
+
+def test_the_command_line_starts_no_worker_for_a_run_without_figures(tmp_path, monkeypatch, rigid_fmu):
+    from cosim_helpers import scenario_text
+    from delta_cosim.cli import main
+
+    monkeypatch.setenv(pool.WORKERS_ENV, "1")
+    pool.stop()
+    path = tmp_path / "s.yaml"
+    path.write_text(scenario_text(rigid_fmu, duration=0.05))  # output: {figures: false}
+    assert main(["run", str(path), "--out", str(tmp_path / "a")]) == 0
+    assert pool._pool is None  # started early by the command line, stopped once the scenario said no
+    assert main(["run", str(path), "--out", str(tmp_path / "b"), "--no-figures"]) == 0
+    assert pool._pool is None and not list((tmp_path / "b").glob("*.png"))
