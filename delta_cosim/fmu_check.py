@@ -1,6 +1,7 @@
 """``fmu check``: can this FMU (ours or anyone's) serve as the plant?
 
-Four checks, each giving a one-line verdict: the XML is valid (fmpy), the binary exports every
+Five checks, each giving a one-line verdict: the XML is valid (fmpy), each start value lies within
+its variable's declared min/max (which fmpy's validation does not check), the binary exports every
 function FMI 2.0 requires for the interfaces it declares, the ports a scenario maps exist with the
 right causality, and a short Co-Simulation smoke run succeeds with finite outputs.
 """
@@ -14,6 +15,7 @@ import numpy as np
 
 from .errors import DeltaCosimError, one_line
 from .ports import DEFAULT_PORTS, PORT_CAUSALITY
+from .ranges import declared_range
 
 #: Functions every FMI 2.0 binary exports, and those per interface (FMI 2.0 spec, 2.1, 3.2, 4.2).
 FMI2_COMMON = (
@@ -104,6 +106,35 @@ def check_xml(fmu: Path) -> Verdict:
     if problems:
         return Verdict("xml", False, f"{len(problems)} problem(s), first: {one_line(problems[0])}")
     return Verdict("xml", True, "fmpy validation found no problems")
+
+
+def check_ranges(md, shown: int = 3) -> Verdict:
+    """Each variable's range is not empty and its start lies within it: min ≤ start ≤ max (FMI 2.0 §2.2.7).
+
+    A bound may come from the variable or its ``declaredType``; variables without a start (calculated
+    ones) are checked for their bounds only. The verdict names up to ``shown`` offenders.
+    """
+    problems, bounded = [], 0
+    for var in md.modelVariables:
+        declared = declared_range(var)
+        if declared is None:
+            continue
+        bounded += 1
+        if declared.low is not None and declared.high is not None and declared.low > declared.high:
+            problems.append(f"{var.name!r} declares an empty range ({declared.text(var.name)})")
+            continue
+        try:
+            start = None if var.start is None else float(var.start)
+        except (TypeError, ValueError):
+            continue  # an unreadable start is the XML check's to report
+        if start is not None and not declared.contains(start):
+            problems.append(f"start of {var.name!r} is {declared.quantity(start)}, outside {declared.text(var.name)}")
+    if problems:
+        more = f"; and {len(problems) - shown} more" if len(problems) > shown else ""
+        return Verdict("ranges", False, "; ".join(problems[:shown]) + more)
+    if not bounded:
+        return Verdict("ranges", True, "no variable declares min/max, nothing to check")
+    return Verdict("ranges", True, f"{bounded} variable(s) declare min/max, every start lies within")
 
 
 def check_exports(md, unzipdir: Path) -> Verdict:
@@ -198,7 +229,7 @@ def check_fmu(fmu: Path | str, ports: dict[str, tuple[str, ...]] | None = None) 
     if md.fmiVersion != "2.0":
         raise FmuCheckError(f"{fmu}: FMI version {md.fmiVersion}; the plant must be an FMI 2.0 FMU")
     ports = DEFAULT_PORTS if ports is None else ports
-    verdicts = [check_xml(fmu), check_exports(md, Path(unzipdir)), check_ports(md, ports)]
+    verdicts = [check_xml(fmu), check_ranges(md), check_exports(md, Path(unzipdir)), check_ports(md, ports)]
     ports_ok = verdicts[-1].ok
     verdicts.append(check_smoke(fmu, md, ports if ports_ok else {}))
     return verdicts

@@ -1,32 +1,39 @@
 partial model DeltaRobotBase
   "Delta robot (PHYSICS.md §1): geometry and mass parameters, plant effects, ports and the kinematics both plant models share"
   // ---- Geometry and masses (paper Table 1, corrected) ----
-  parameter Real sB(unit="m") = 0.415 "Base equilateral-triangle side";
-  parameter Real sP(unit="m") = 0.086 "Platform equilateral-triangle side";
-  parameter Real L(unit="m") = 0.150 "Upper-arm length";
-  parameter Real l(unit="m") = 0.300 "Forearm (parallelogram) length";
-  parameter Real mn(unit="kg") = 0.1873 "Moving-platform mass";
-  parameter Real mab(unit="kg") = 0.0531 "Mass of one forearm (parallelogram)";
-  parameter Real mb(unit="kg") = 0.088 "Mass of one upper arm";
-  parameter Real mc(unit="kg") = 0 "Elbow point mass";
-  parameter Real g(unit="m/s2") = 9.81 "Gravitational acceleration, along -z of the base frame";
+  // min/max become the FMU's declared ranges; importers (our master among them) refuse values
+  // outside them before a run instead of letting the integration diverge. Modelica's min is
+  // inclusive: where the physics needs a strict "> 0" the bound is the smallest sensible value.
+  parameter Real sB(unit="m", min=0) = 0.415 "Base equilateral-triangle side";
+  parameter Real sP(unit="m", min=0) = 0.086 "Platform equilateral-triangle side";
+  parameter Real L(unit="m", min=0) = 0.150 "Upper-arm length";
+  parameter Real l(unit="m", min=0) = 0.300 "Forearm (parallelogram) length";
+  parameter Real mn(unit="kg", min=0) = 0.1873 "Moving-platform mass";
+  parameter Real mab(unit="kg", min=0) = 0.0531 "Mass of one forearm (parallelogram)";
+  parameter Real mb(unit="kg", min=0) = 0.088 "Mass of one upper arm";
+  parameter Real mc(unit="kg", min=0) = 0 "Elbow point mass";
+  parameter Real g(unit="m/s2", min=0) = 9.81 "Gravitational acceleration, along -z of the base frame";
   // ---- Plant effects (paper-faithful defaults switch them off) ----
   // Tunable: an importer may change them between communication steps (Co-Simulation) or in event
   // mode (Model Exchange). They enter the equations only as coefficients; geometry and theta0 stay
   // fixed (a new length mid-run would break the loop constraints; start values act only at t0).
-  parameter Real payload(unit="kg") = 0 "Payload mass carried by the platform"
+  parameter Real payload(unit="kg", min=0) = 0 "Payload mass carried by the platform"
     annotation(__DeltaCosim(tunable = true));
-  parameter Real bv(unit="N.m.s/rad") = 0 "Viscous joint friction coefficient"
+  parameter Real bv(unit="N.m.s/rad", min=0) = 0 "Viscous joint friction coefficient"
     annotation(__DeltaCosim(tunable = true));
-  parameter Real tau_c(unit="N.m") = 0 "Coulomb joint friction torque"
+  parameter Real tau_c(unit="N.m", min=0) = 0 "Coulomb joint friction torque"
     annotation(__DeltaCosim(tunable = true));
-  parameter Real omega_s(unit="rad/s") = 0.01 "Smoothing speed of the Coulomb friction, tau_c*tanh(omega/omega_s)"
+  // omega_s must be > 0: at rest tanh(omega/0) is 0/0. 1e-6 rad/s stands in for the strict bound;
+  // far below any speed the sensors resolve, the tanh is already a sign function there.
+  parameter Real omega_s(unit="rad/s", min=1e-6) = 0.01 "Smoothing speed of the Coulomb friction, tau_c*tanh(omega/omega_s)"
     annotation(__DeltaCosim(tunable = true));
-  parameter Real Jm(unit="kg.m2") = 0 "Motor rotor inertia (seen through the gear ratio N)"
+  parameter Real Jm(unit="kg.m2", min=0) = 0 "Motor rotor inertia (seen through the gear ratio N)"
     annotation(__DeltaCosim(tunable = true));
-  parameter Real N(unit="1") = 1 "Gear ratio between motor and upper arm"
+  // A gear ratio is > 0; 1e-3 (a 1000-fold step-up, which no drive of an arm has) stands in for
+  // the strict bound. (N enters only as N^2*Jm, so smaller values would not break the equations.)
+  parameter Real N(unit="1", min=1e-3) = 1 "Gear ratio between motor and upper arm"
     annotation(__DeltaCosim(tunable = true));
-  parameter Real tau_max(unit="N.m") = 0 "Torque saturation limit |tau| <= tau_max; 0 switches saturation off"
+  parameter Real tau_max(unit="N.m", min=0) = 0 "Torque saturation limit |tau| <= tau_max; 0 switches saturation off"
     annotation(__DeltaCosim(tunable = true));
   parameter Real theta0[3](each unit="rad") = {0.5, 0.5, 0.5} "Joint start angles; the platform pose follows by forward kinematics";
   // ---- Ports ----

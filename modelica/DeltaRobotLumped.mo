@@ -1,7 +1,7 @@
 model DeltaRobotLumped
   "Nominal delta robot model as a plant (PHYSICS.md §3): upper arms plus lumped forearm masses, M(theta)*theta'' + C*theta' + G = tau"
   extends DeltaRobotBase;
-  parameter Real r(unit="1") = 2/3 "Share of a forearm's mass lumped at the elbow (the rest goes to the platform)";
+  parameter Real r(unit="1", min=0, max=1) = 2/3 "Share of a forearm's mass lumped at the elbow (the rest goes to the platform)";
 protected
   Real a[3](each unit="m/s2") "Platform acceleration";
   Real mu[3](each unit="N/m") "Forearm forces along l_i that carry the lumped platform mass";

@@ -1,7 +1,7 @@
 model DeltaRobotRigid
   "Delta robot plant (PHYSICS.md §4): rigid upper arms, forearms and platform with Baumgarte-stabilised closed-loop constraints"
   extends DeltaRobotBase;
-  parameter Real alpha(unit="1/s") = 50 "Baumgarte constraint stabilisation rate (critically damped)"
+  parameter Real alpha(unit="1/s", min=0) = 50 "Baumgarte constraint stabilisation rate (critically damped)"
     annotation(__DeltaCosim(tunable = true));
   output Real residual(unit="m2") "Constraint residual max_i |Phi_i| = max_i | |l_i|^2 - l^2 |";
 protected

@@ -23,7 +23,7 @@ def cli(capsys, *argv):
 def test_check_passes_our_fmus_with_one_verdict_per_check(name, request, capsys):
     code, lines, _ = cli(capsys, "fmu", "check", str(request.getfixturevalue(name)))
     assert code == 0
-    assert [line.split(":")[0] for line in lines] == ["PASS xml", "PASS exports", "PASS ports", "PASS smoke"]
+    assert [line.split(":")[0] for line in lines] == ["PASS xml", "PASS ranges", "PASS exports", "PASS ports", "PASS smoke"]
 
 
 def test_check_maps_a_foreign_fmu_through_a_scenario_port_map(foreign_fmu, tmp_path, capsys):
@@ -34,7 +34,7 @@ def test_check_maps_a_foreign_fmu_through_a_scenario_port_map(foreign_fmu, tmp_p
     assert {v.split(":")[0]: ok for v, ok in verdicts.items()} == {
         # pythonfmu writes InitialUnknowns that fmpy's validation rejects; the verdict must say so.
         "xml": "PASS" if not validate_fmu(str(foreign_fmu)) else "FAIL",
-        "exports": "PASS", "ports": "PASS", "smoke": "PASS"}
+        "ranges": "PASS", "exports": "PASS", "ports": "PASS", "smoke": "PASS"}
     assert code == (0 if not validate_fmu(str(foreign_fmu)) else 1)
     # Without the map our default names are missing there: the ports check fails, and says which.
     code, lines, _ = cli(capsys, "fmu", "check", str(foreign_fmu))

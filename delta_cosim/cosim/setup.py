@@ -3,7 +3,8 @@
 The schema (:mod:`delta_cosim.scenario.schema`) checks structure; here the pieces are built and so
 checked against each other: the robot geometry, the nominal model, the trajectory (it must stay in
 the workspace), the time grid, the control laws and their gains, and the plant FMU with its port map
-and the plant events (tunable parameters, times on the grid).
+and the plant events (tunable parameters, times on the grid). Every value the run sets in the FMU
+(parameters, geometry, start angles, event values) must lie within the min/max the FMU declares.
 ``delta-cosim scenario check`` runs exactly this, without stepping anything.
 """
 from __future__ import annotations
@@ -17,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DeltaCosimError, one_line
+from ..ranges import declared_range
 from ..scenario import Scenario, ScenarioError
 from ..scenario.load import dotted_path
 from .manipulators import ParameterChange, PlantEventSchedule
@@ -140,7 +142,8 @@ def plant_path(scenario: Scenario, override: str | Path | None = None) -> Path:
 def open_plant(scenario: Scenario, geometry, path: Path, where: str, fmu: PlantFMU | None = None
                ) -> tuple[PlantFMU, PortRefs, dict]:
     """Open and check the plant FMU ``path``, named at ``where`` (or check ``fmu``, already opened from
-    it); return it, its resolved ports and the parameters to set."""
+    it); return it, its resolved ports and the parameters to set, each checked against the FMU's
+    declared min/max (:func:`check_range`)."""
     fmu = PlantFMU(path, where) if fmu is None else fmu
     ports = scenario.plant.ports
     refs = fmu.resolve(ports, lambda field: scenario.where("plant", "ports", field))
@@ -154,7 +157,42 @@ def open_plant(scenario: Scenario, geometry, path: Path, where: str, fmu: PlantF
             raise PlantError(f"{scenario.where('plant', 'parameters', name)}: plant.parameters.{name}: {path.name}"
                              f" has no settable parameter {name!r}; its parameters are: {hint or 'none'}")
         parameters[name] = value
+    for name, value in parameters.items():
+        if name in scenario.plant.parameters:
+            at = f"{scenario.where('plant', 'parameters', name)}: plant.parameters.{name}"
+            fix = f"set plant.parameters.{name} within it"
+        else:  # a geometry field, written in `robot` or the paper's value
+            default = "" if name in scenario.robot.overrides() else " (the paper's value)"
+            at = f"{scenario.where('robot', name)}: robot.{name}{default}"
+            fix = f"set robot.{name} within it, or plant.parameters.{name} for the plant alone"
+        check_range(fmu, name, value, at, fix)
     return fmu, refs, parameters
+
+
+def check_range(fmu: PlantFMU, name: str, value: float, at: str, fix: str) -> None:
+    """Refuse ``value`` for the FMU variable ``name`` if it lies outside the variable's declared min/max.
+
+    ``at`` is ``file:line: field`` of where the scenario sets it and ``fix`` what to do; an FMU that
+    declares no bound for ``name`` accepts any value.
+
+    Raises
+    ------
+    ScenarioError
+        One line: where, the variable, the value with its unit, the range, and ``fix``.
+    """
+    declared = declared_range(fmu.variables[name])
+    if declared is not None and not declared.contains(value):
+        raise ScenarioError(f"{at}: {declared.quantity(value)} is outside the range {fmu.path.name} declares"
+                            f" for {name!r} ({declared.text(name)}); {fix}")
+
+
+def check_start_angles(scenario: Scenario, fmu: PlantFMU, refs: PortRefs, theta0) -> None:
+    """The start angles θd(0) + ``plant.initial_offset`` (rad) against the start parameters' min/max."""
+    offset = any(scenario.plant.initial_offset)
+    at = scenario.where("plant", "initial_offset") if offset else scenario.where("trajectory")
+    for k, name in enumerate(refs.start.names):
+        check_range(fmu, name, float(theta0[k]), f"{at}: start angle {k + 1} (θd(0) + plant.initial_offset)",
+                    "change plant.initial_offset or the trajectory's start")
 
 
 def build_plant_events(scenario: Scenario, fmu: PlantFMU, grid: Grid, parameters: dict) -> PlantEventSchedule:
@@ -176,6 +214,8 @@ def build_plant_events(scenario: Scenario, fmu: PlantFMU, grid: Grid, parameters
             raise PlantError(f"{where('parameter')}: parameter {event.parameter!r} of {fmu.path.name} is"
                              f" {var.variability} ({var.type}), not a tunable Real, so it cannot change mid-run;"
                              f" set it for the whole run in plant.parameters, or change a tunable one: {hint}")
+        check_range(fmu, event.parameter, float(event.value), where("value"),
+                    f"change plant_events[{i}].value within it")
         step = int(round(event.time / grid.h))
         if step >= grid.n_steps:
             raise ScenarioError(f"{where('time')}: {event.time} s is not inside the run: it must be before the"
@@ -252,6 +292,7 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
     fmu, refs, parameters = open_plant(scenario, geometry, path, where, opened)
     theta0 = reference.theta[0] + np.asarray(scenario.plant.initial_offset, dtype=float)
     try:
+        check_start_angles(scenario, fmu, refs, theta0)
         events = build_plant_events(scenario, fmu, grid, parameters)
     except DeltaCosimError:
         if owned:

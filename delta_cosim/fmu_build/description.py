@@ -1,7 +1,8 @@
 """modelDescription.xml (FMI 2.0) generated from the model's variables.
 
 Variables appear in value-reference order (see :func:`codegen.real_slots`), each with causality,
-variability, initial, unit, description and start. ModelStructure lists outputs, derivatives and
+variability, initial, unit, description, start and, where the Modelica source declares them (or the
+glue enforces them, for its Integers), min and max. ModelStructure lists outputs, derivatives and
 initial unknowns; the dependencies of derivatives and outputs come from the sparsity of CasADi
 Jacobians with respect to states and inputs.
 """
@@ -56,7 +57,17 @@ _ROLE = {
 }
 
 
-def _real_variable(slot: RealSlot) -> str:
+#: Bounds of the glue's Integer parameters, as fmi2SetInteger in fmu/fmi2Functions.c enforces them,
+#: declared so an importer can refuse a bad value before instantiating (None: unbounded).
+_GLUE_INTEGER_BOUNDS = {"solver": (0, 1), "n_substeps": (1, None)}
+
+
+def _bounds(low, high) -> str:
+    """The ``min``/``max`` attributes of a Real or Integer element (FMI 2.0 §2.2.7), empty when unbounded."""
+    return "".join(f' {key}="{value!r}"' for key, value in (("min", low), ("max", high)) if value is not None)
+
+
+def _real_variable(slot: RealSlot, bounds: tuple) -> str:
     causality, variability, initial = _ROLE[slot.kind]
     if slot.tunable:
         variability = "tunable"
@@ -71,6 +82,7 @@ def _real_variable(slot: RealSlot) -> str:
     real = ""
     if slot.unit:
         real += f" unit={quoteattr(slot.unit)}"
+    real += _bounds(*bounds)
     if slot.state_vr is not None:
         real += f' derivative="{slot.state_vr + 1}"'
     if slot.start is not None and slot.kind in ("parameter", "glue", "input"):
@@ -107,11 +119,13 @@ def model_description(model: ExplicitModel, guid: str, source_files: list[str]) 
     slots = real_slots(model)
     name = dae.name
     units = {s.unit for s in slots if s.unit}
-    variables = [_real_variable(s) for s in slots]
+    declared = {v.name: (v.min, v.max) for v in (*dae.parameters, *dae.inputs, *dae.states, *dae.algebraics)}
+    variables = [_real_variable(s, declared.get(s.name, (None, None))) for s in slots]
     for k, (iname, start, description) in enumerate(GLUE_INTEGERS):
+        bounds = _bounds(*_GLUE_INTEGER_BOUNDS.get(iname, (None, None)))
         variables.append(
             f'    <ScalarVariable name="{iname}" valueReference="{len(slots) + k}" description={quoteattr(description)}'
-            f' causality="parameter" variability="fixed" initial="exact">\n      <Integer start="{start}"/>\n'
+            f' causality="parameter" variability="fixed" initial="exact">\n      <Integer{bounds} start="{start}"/>\n'
             "    </ScalarVariable>")
     deps = _dependencies(model, slots)
 

@@ -12,6 +12,9 @@ A parameter is FMI-``tunable`` (an importer may change it between communication 
 mode) when its declaration carries the vendor annotation ``annotation(__DeltaCosim(tunable = true))``;
 every other parameter is ``fixed``. pymoca parses component annotations but does not keep them, so
 :func:`tunable_parameters` reads them from the source text.
+
+A variable's Modelica ``min``/``max`` attributes (numbers) are kept as its FMI ``min``/``max``; a
+parameter's or input's default must lie within them, or the build stops naming the declaration.
 """
 from __future__ import annotations
 
@@ -35,7 +38,8 @@ class ScalarVariable:
     ``role`` is one of ``"parameter"``, ``"input"``, ``"state"``, ``"algebraic"``; ``output`` says
     whether the Modelica variable is declared ``output``. ``start`` is the default value of a
     parameter or input (``None`` for computed variables). ``tunable`` marks a parameter an importer
-    may change after initialization (see the module docstring).
+    may change after initialization (see the module docstring). ``min``/``max`` are the declared
+    bounds in ``unit`` (inclusive, as in Modelica and FMI), ``None`` where the source gives none.
     """
 
     name: str
@@ -45,6 +49,8 @@ class ScalarVariable:
     description: str
     start: float | None = None
     tunable: bool = False
+    min: float | None = None
+    max: float | None = None
 
 
 @dataclass
@@ -185,22 +191,58 @@ def _scalar_names(name: str, shape: tuple[int, int]) -> list[str]:
     return [f"{name}[{i + 1},{j + 1}]" for j in range(cols) for i in range(rows)]
 
 
-def _scalars(variables, role, symbols, outputs, path, tunable=frozenset()) -> list[ScalarVariable]:
+def _scalars(variables, role, symbols, outputs, files, tunable=frozenset()) -> list[ScalarVariable]:
     out = []
     for var in variables:
         name = var.symbol.name()
         sym = symbols.get(name)
         unit = (getattr(sym, "unit", None) and sym.unit.value) if sym is not None else None
         description = sym.comment if sym is not None else ""
+        n = var.symbol.numel()
         values = None
         if role in ("parameter", "input"):
             raw = var.value if role == "parameter" else var.start
-            values = np.array(_numeric(raw, f"{path}: {role} {name}"), dtype=float).ravel(order="F")
+            values = _per_scalar(raw, n, f"{files[0]}: {role} {name}")
+        # pymoca gives -inf/inf for an absent bound (a number, or a list for an array without `each`).
+        low = _per_scalar(var.min, n, f"{files[0]}: min of {role} {name}")
+        high = _per_scalar(var.max, n, f"{files[0]}: max of {role} {name}")
         for k, scalar in enumerate(_scalar_names(name, var.symbol.shape)):
-            start = None if values is None else float(values[k] if values.size > 1 else values[0])
+            start = None if values is None else float(values[k])
+            bounds = [float(b[k]) if np.isfinite(b[k]) else None for b in (low, high)]
+            _check_bounds(scalar, start, *bounds, unit or "", files)
             out.append(ScalarVariable(scalar, role, name in outputs, unit or "", description or "", start,
-                                      tunable=name in tunable))
+                                      tunable=name in tunable, min=bounds[0], max=bounds[1]))
     return out
+
+
+def _per_scalar(raw, n: int, name: str) -> np.ndarray:
+    """A value or attribute as ``n`` floats in CasADi's column-major order (a scalar is broadcast)."""
+    values = np.array(_numeric(raw, name), dtype=float).ravel(order="F")
+    return np.broadcast_to(values, (n,)) if values.size == 1 else values
+
+
+def _check_bounds(name, start, low, high, unit, files) -> None:
+    """Refuse bounds that exclude every value, or a default outside them (FMI 2.0: min <= start <= max)."""
+    unit = f" {unit}" if unit not in ("", "1") else ""
+    shown = " and ".join(f"{key} = {bound:g}" for key, bound in (("min", low), ("max", high)) if bound is not None)
+    if low is not None and high is not None and low > high:
+        problem, fix = f"{name} declares {shown}{unit}, an empty range", "fix the bounds"
+    elif start is not None and ((low is not None and start < low) or (high is not None and start > high)):
+        problem = f"the default {start:g}{unit} of {name} lies outside its {shown}{unit}"
+        fix = "change the default or the bounds"
+    else:
+        return
+    raise ModelicaError(f"{_declaration(name.split('[', 1)[0], files)}: {problem}; {fix}")
+
+
+def _declaration(name: str, files: list[Path]) -> str:
+    """``file:line`` of the declaration of component ``name`` (else the model file)."""
+    pattern = re.compile(rf"^\s*(?:(?:parameter|input|output|constant|discrete)\s+)*Real\s+{re.escape(name)}\b")
+    for path in files:
+        for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+            if pattern.search(line):
+                return f"{path}:{number}"
+    return str(files[0])
 
 
 def _numeric(value, name):
@@ -302,8 +344,8 @@ def _to_flat_dae(model, flat, name, description, files) -> FlatDae:
     return FlatDae(
         name=name, description=description, files=files, t=t, x=x, dx=dx, z=z, u=u, p=p,
         residual=ca.SX(residual), initial_residual=ca.SX(initial),
-        states=_scalars(groups["states"], "state", symbols, outputs, files[0]),
-        algebraics=_scalars(groups["alg_states"], "algebraic", symbols, outputs, files[0]),
-        inputs=_scalars(groups["inputs"], "input", symbols, outputs, files[0]),
-        parameters=_scalars(groups["parameters"], "parameter", symbols, outputs, files[0], tunable_parameters(files)),
+        states=_scalars(groups["states"], "state", symbols, outputs, files),
+        algebraics=_scalars(groups["alg_states"], "algebraic", symbols, outputs, files),
+        inputs=_scalars(groups["inputs"], "input", symbols, outputs, files),
+        parameters=_scalars(groups["parameters"], "parameter", symbols, outputs, files, tunable_parameters(files)),
     )
