@@ -15,8 +15,8 @@ def register(subparsers) -> None:
     build.set_defaults(func=_build)
 
     check = sub.add_parser("check", help="check that an FMU can serve as the plant",
-                           description="Validate the XML, the exported FMI 2.0 functions, the mapped ports and a "
-                                       "short smoke run; one verdict line per check. Exit 0 if all pass, else 1.")
+                           description="Validate the XML, start values within min/max, the exported FMI 2.0 "
+                                       "functions, the mapped ports and a short smoke run; one verdict line per check. Exit 0 if all pass, else 1.")
     check.add_argument("fmu", help="the .fmu file")
     check.add_argument("--map", metavar="YAML",
                        help="port map: a scenario file (its plant.ports) or a mapping of torque/theta/omega/"
