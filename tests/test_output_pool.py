@@ -76,3 +76,18 @@ def test_the_command_line_starts_no_worker_for_a_run_without_figures(tmp_path, m
     assert pool._pool is None  # started early by the command line, stopped once the scenario said no
     assert main(["run", str(path), "--out", str(tmp_path / "b"), "--no-figures"]) == 0
     assert pool._pool is None and not list((tmp_path / "b").glob("*.png"))
+
+
+def test_a_relative_run_folder_is_the_callers_even_after_a_change_of_directory(tmp_path, monkeypatch):
+    # The worker starts in one working directory; the next run is asked for from another.
+    monkeypatch.setenv(pool.WORKERS_ENV, "1")
+    pool.stop()
+    (tmp_path / "first").mkdir()
+    (tmp_path / "second").mkdir()
+    monkeypatch.chdir(tmp_path / "first")
+    pool.start(figures=True)
+    monkeypatch.chdir(tmp_path / "second")
+    paths = write_run("run", records(), {"plant_guid": "{synthetic}"}, SCENARIO)
+    assert all(not p.is_absolute() and (tmp_path / "second" / p).exists() for p in paths)
+    assert {f"{stem}.png" for stem in STEMS} <= {p.name for p in paths}
+    assert not (tmp_path / "first" / "run").exists()

@@ -63,7 +63,8 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
         from .figures import draw_and_save, figure_jobs
 
         colours = controller_colours([(r.controller, r.law) for r in records])
-        jobs = [(draw_and_save, (draw, kwargs, out, stem, tuple(formats)))
+        # An absolute folder: a worker keeps the working directory it started in.
+        jobs = [(draw_and_save, (draw, kwargs, out.absolute(), stem, tuple(formats)))
                 for stem, (draw, kwargs) in figure_jobs(records, metrics, colours).items()]
     futures = [pool.submit(function, *args) for function, args in jobs]
     try:
@@ -74,7 +75,7 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
             if mat:
                 paths.append(write_mat(out / f"{stem}.mat", rec))
         for future, (function, args) in zip(futures, jobs):
-            paths += pool.result(future, function, *args)
+            paths += [out / path.name for path in pool.result(future, function, *args)]
     except BaseException:
         pool.stop()  # Ctrl-C or a failed job: no worker goes on writing after we return
         raise
