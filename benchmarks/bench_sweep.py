@@ -150,21 +150,34 @@ def per_task_table(result: dict) -> str:
 
 
 def cluster(sweep_path: str, duration: float, workers: list[int]) -> None:
-    """Wall time of the whole sweep on each worker count, and the speed-ups (printed)."""
+    """Wall time of the whole sweep on each worker count, the speed-ups, and on the most workers
+    the same sweep with one Dask task per run (the naive way) beside the batched one (printed)."""
+    from delta_cosim.sweep import runner
+
     sweep = load_sweep(sweep_path)
     sweep.spec.overrides["simulation.duration"] = duration
     prepare(sweep.scenario, sweep.controllers)  # build once, outside the timings
     print(f"sweep {sweep.name}: {len(plan(sweep))} tasks of {duration:g} s simulated each")
-    times = {}
-    for n in workers:
+
+    def timed(n: int) -> float:
         with tempfile.TemporaryDirectory() as out:
             start = time.perf_counter()
-            result = run_sweep(sweep, out, workers=n, figures=False, progress=False)
-            times[n] = time.perf_counter() - start
-        print(f"  {n} worker(s): {times[n]:7.2f} s wall  ({result.ran} tasks)")
-    base = workers[0]
+            run_sweep(sweep, out, workers=n, figures=False, progress=False)
+            return time.perf_counter() - start
+
+    times = {n: timed(n) for n in workers}
+    for n in workers:
+        print(f"  {n} worker(s): {times[n]:7.2f} s wall")
+    base, most = workers[0], max(workers)
     for n in workers[1:]:
         print(f"  speed-up {base} -> {n} workers: {times[base] / times[n]:.2f}x")
+    batch, runner.MAX_BATCH = runner.MAX_BATCH, 1
+    try:
+        single = timed(most)
+    finally:
+        runner.MAX_BATCH = batch
+    print(f"  {most} worker(s), one Dask task per run: {single:7.2f} s wall;"
+          f" batches of up to {batch} runs are {single / times[most]:.2f}x faster")
 
 
 def main(argv=None) -> int:

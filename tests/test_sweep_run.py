@@ -135,3 +135,15 @@ def test_outputs_parse(serial):
     assert "paper's ranking" in summary
     for stem in ("distributions", "wins", "metrics_vs_R"):
         assert (serial.out_dir / f"{stem}.png").read_bytes()[:8] == PNG_MAGIC
+
+
+def test_batches_cover_every_task_once_in_order():
+    from delta_cosim.sweep.runner import MAX_BATCH, batches
+
+    tasks = list(range(600))
+    for workers in (1, 2, 7, 64):
+        cut = batches(tasks, workers)
+        assert [t for batch in cut for t in batch] == tasks
+        assert max(map(len, cut)) <= MAX_BATCH and min(map(len, cut)) >= 1
+        assert len(cut) >= min(len(tasks), 8 * workers) or max(map(len, cut)) == MAX_BATCH
+    assert batches([1, 2, 3], 2) == [[1], [2], [3]]  # few tasks: one per Dask task

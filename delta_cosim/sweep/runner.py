@@ -1,9 +1,10 @@
 """Running a sweep: tasks onto dask.distributed (or serially), rows stored as they arrive, then outputs.
 
 Flow: expand the sweep into samples × controllers → drop tasks already in ``results.jsonl`` →
-build FMU and laws once (:func:`.artifacts.prepare`) → scatter them to every worker once → submit one
-task per sample × controller with retries → append each row as it completes → write the table,
-figures and ``sweep_summary.md`` from every stored row of this sweep.
+build FMU and laws once (:func:`.artifacts.prepare`) → scatter them to every worker once → submit the
+tasks (one sample × one controller each) in batches, one Dask task per batch, with retries → append
+the rows as each batch completes → write the table, figures and ``sweep_summary.md`` from every
+stored row of this sweep.
 """
 from __future__ import annotations
 
@@ -22,6 +23,8 @@ from .tasks import Task, blank_row, execute, failure_reason
 
 #: Times a task is resubmitted when the worker running it dies (dask's ``retries=``).
 DEFAULT_RETRIES = 2
+#: Most runs in one Dask task (see :func:`batches`).
+MAX_BATCH = 16
 
 
 @dataclass
@@ -114,8 +117,25 @@ def _run_serial(tasks, artifacts):
         yield execute(task, artifacts)
 
 
+def batches(tasks: list, workers: int, most: int | None = None) -> list[list]:
+    """``tasks`` cut into consecutive batches: at most ``most`` (default :data:`MAX_BATCH`) each, and
+    about eight per worker.
+
+    A Dask task costs milliseconds of scheduling, comparable to one of our runs (~20 ms), so runs
+    travel in batches; eight per worker keep the load balanced as the batches finish unevenly.
+    """
+    most = MAX_BATCH if most is None else most
+    size = max(1, min(most, len(tasks) // (8 * max(workers, 1))))
+    return [tasks[i:i + size] for i in range(0, len(tasks), size)]
+
+
+def execute_batch(tasks: list, artifacts) -> list[dict]:
+    """Rows of ``tasks`` run one after the other (:func:`.tasks.execute` never raises for a sample)."""
+    return [execute(task, artifacts) for task in tasks]
+
+
 def _run_dask(tasks, artifacts, workers, scheduler, retries):
-    """Yield rows as tasks complete on a Dask cluster (a new LocalCluster unless ``scheduler``)."""
+    """Yield rows as batches of tasks complete on a Dask cluster (a new LocalCluster unless ``scheduler``)."""
     from distributed import Client, LocalCluster, as_completed
 
     if scheduler:
@@ -127,14 +147,16 @@ def _run_dask(tasks, artifacts, workers, scheduler, retries):
         client = Client(cluster)
     try:
         shared = client.scatter(artifacts, broadcast=True, hash=False)  # once per worker, not per task
-        futures = {client.submit(execute, task, shared, key=f"sweep-{task.key}", retries=retries, pure=False): task
-                   for task in tasks}
+        n_workers = len(client.scheduler_info().get("workers", {})) or 1
+        futures = {client.submit(execute_batch, batch, shared, key=f"sweep-{batch[0].key}-{len(batch)}",
+                                 retries=retries, pure=False): batch
+                   for batch in batches(tasks, n_workers)}
         for future in as_completed(futures):
-            task = futures[future]
+            batch = futures[future]
             try:
-                yield future.result()
+                yield from future.result()
             except Exception as exc:  # the worker died more often than retries allow, or was cancelled
-                yield blank_row(task, "lost", failure_reason(exc))
+                yield from (blank_row(task, "lost", failure_reason(exc)) for task in batch)
             future.release()
     finally:
         client.close()
