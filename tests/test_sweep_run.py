@@ -147,3 +147,15 @@ def test_batches_cover_every_task_once_in_order():
         assert max(map(len, cut)) <= MAX_BATCH and min(map(len, cut)) >= 1
         assert len(cut) >= min(len(tasks), 8 * workers) or max(map(len, cut)) == MAX_BATCH
     assert batches([1, 2, 3], 2) == [[1], [2], [3]]  # few tasks: one per Dask task
+
+
+def test_sweep_figures_drawn_by_the_pool_equal_those_drawn_here(serial, sweep_file, tmp_path, monkeypatch):
+    from delta_cosim.report import pool
+    from delta_cosim.sweep.figures import write_sweep_figures
+
+    monkeypatch.setenv(pool.WORKERS_ENV, "0")
+    pool.stop()
+    paths = write_sweep_figures(load_sweep(sweep_file), serial.rows, tmp_path)
+    assert paths and all(p.parent == tmp_path for p in paths)
+    for path in paths:  # `serial` drew its figures in the output pool's workers
+        assert path.read_bytes() == (serial.out_dir / path.name).read_bytes(), path.name

@@ -45,11 +45,12 @@ def _warm_up_matplotlib() -> None:
     fig.savefig(io.BytesIO(), format="png", dpi=20)
 
 
-def worker_count() -> int:
-    """Worker processes to use: ``$DELTA_COSIM_OUTPUT_WORKERS``, else one per core but the caller's, 1 to 2.
+def worker_count(default: int | None = None) -> int:
+    """Worker processes to use: ``$DELTA_COSIM_OUTPUT_WORKERS``, else ``default``, else one per core
+    but the caller's, 1 to 2.
 
-    Each worker imports matplotlib (~0.35 s of CPU); on two cores a second worker costs more in
-    that import than it saves in drawing, while the caller writes the time series meanwhile.
+    Each worker imports matplotlib (~0.35 s of CPU); for a run on two cores a second worker costs
+    more in that import than it saves in drawing, while the caller writes the time series meanwhile.
     """
     if multiprocessing.current_process().daemon:  # e.g. a Dask worker: no children allowed
         return 0
@@ -59,17 +60,18 @@ def worker_count() -> int:
             return max(0, int(value))
         except ValueError:
             return 0
-    return min(2, max(1, (os.cpu_count() or 1) - 1))
+    return default if default is not None else min(2, max(1, (os.cpu_count() or 1) - 1))
 
 
-def start(figures: bool) -> None:
+def start(figures: bool, workers: int | None = None) -> None:
     """Start the drawing workers when ``figures`` are on and none run yet; they import matplotlib now.
 
     Call this before the plant is loaded: the workers are forked (on Linux), and a fork is cheapest
     and safest before FMU libraries and their threads exist. Without figures nothing is started.
+    ``workers`` overrides the default count (:func:`worker_count`; the environment variable wins).
     """
     global _pool
-    n = worker_count()
+    n = worker_count(workers)
     if not figures or n == 0 or _pool is not None:
         return
     # fork: the child has the package imported already. It is safe only while this process has a
@@ -109,6 +111,24 @@ def result(future: Future, function, *args):
     except BrokenProcessPool:
         _pool = None
         return function(*args)
+
+
+def submit_all(calls) -> list[Future]:
+    """:func:`submit` each ``(function, args)`` of ``calls``; the Futures in the same order."""
+    return [submit(function, *args) for function, args in calls]
+
+
+def gather(futures: list[Future], calls) -> list:
+    """The results of :func:`submit_all`'s Futures, in order (lost jobs redone here, see :func:`result`).
+
+    On any failure or Ctrl-C the pool is stopped before the exception goes on, so no worker goes
+    on writing files after the caller has given up.
+    """
+    try:
+        return [result(future, function, *args) for future, (function, args) in zip(futures, calls)]
+    except BaseException:
+        stop()
+        raise
 
 
 def stop() -> None:

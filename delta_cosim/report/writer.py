@@ -66,7 +66,7 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
         # An absolute folder: a worker keeps the working directory it started in.
         jobs = [(draw_and_save, (draw, kwargs, out.absolute(), stem, tuple(formats)))
                 for stem, (draw, kwargs) in figure_jobs(records, metrics, colours).items()]
-    futures = [pool.submit(function, *args) for function, args in jobs]
+    futures = pool.submit_all(jobs)
     try:
         paths = [write_summary_json(out / "summary.json", metrics, metadata, scenario_dict),
                  write_summary_md(out / "summary.md", metrics, metadata, scenario_dict)]
@@ -74,9 +74,7 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
             paths.append(write_csv(out / f"{stem}.csv", rec))
             if mat:
                 paths.append(write_mat(out / f"{stem}.mat", rec))
-        for future, (function, args) in zip(futures, jobs):
-            paths += [out / path.name for path in pool.result(future, function, *args)]
     except BaseException:
-        pool.stop()  # Ctrl-C or a failed job: no worker goes on writing after we return
+        pool.stop()  # Ctrl-C or a failed write: no worker goes on drawing after we return
         raise
-    return paths
+    return paths + [out / path.name for drawn in pool.gather(futures, jobs) for path in drawn]

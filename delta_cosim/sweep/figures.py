@@ -111,17 +111,25 @@ def _xlabel(sweep, name: str) -> str:
     return f"{name}{unit} ({', '.join(param.targets)})"
 
 
+def draw_and_save(builder, args: tuple, out: Path, stem: str, formats) -> list[Path]:
+    """Build one sweep figure with ``builder(*args)`` and save it in every format (runs in a worker)."""
+    return save(builder(*args), out, stem, formats)
+
+
 def write_sweep_figures(sweep, rows, out: Path, formats=("png",)) -> list[Path]:
-    """Write every sweep figure; returns the paths."""
+    """Write every sweep figure, drawn by the output pool when it runs (:mod:`delta_cosim.report.pool`);
+    returns the paths."""
+    from ..report import pool
+
     controllers = sweep.controllers
     colours = controller_colours([(c, sweep.scenario.controller(c).law) for c in controllers])
-    figures = {"distributions": distributions(rows, controllers, colours),
-               "wins": wins(rows, controllers, colours, sweep.spec.metric)}
+    jobs = {"distributions": (distributions, (rows, controllers, colours)),
+            "wins": (wins, (rows, controllers, colours, sweep.spec.metric))}
     for column in param_columns(sweep):
         name = column.removeprefix("param.")
-        figures[f"metrics_vs_{safe_filename(name)}"] = against_parameter(
-            rows, controllers, colours, column, grid=name in sweep.spec.grid, xlabel=_xlabel(sweep, name))
-    paths = []
-    for stem, fig in figures.items():
-        paths += save(fig, out, stem, formats)
-    return paths
+        jobs[f"metrics_vs_{safe_filename(name)}"] = (
+            against_parameter, (rows, controllers, colours, column, name in sweep.spec.grid, _xlabel(sweep, name)))
+    folder = Path(out).absolute()  # a worker keeps the working directory it started in
+    calls = [(draw_and_save, (builder, args, folder, stem, tuple(formats))) for stem, (builder, args) in jobs.items()]
+    done = pool.gather(pool.submit_all(calls), calls)
+    return [Path(out) / path.name for paths in done for path in paths]

@@ -76,6 +76,11 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
     formats : sequence of str
         Figure formats.
     """
+    from ..report import pool
+
+    # Figure workers forked now, before the Dask client starts threads; they import matplotlib
+    # while the tasks run and then draw the figures side by side (the cluster is gone by then).
+    pool.start(figures, workers=min(2, os.cpu_count() or 1))
     out = Path(out_dir) if out_dir is not None else default_out_dir(sweep)
     out.mkdir(parents=True, exist_ok=True)
     store = ResultStore(out)
