@@ -197,3 +197,24 @@ def test_compiled_csv_writer_matches_numpy_savetxt_byte_for_byte(tmp_path):
     assert (tmp_path / "c.csv").read_bytes() == (tmp_path / "numpy.csv").read_bytes()
     back = np.loadtxt(tmp_path / "c.csv", delimiter=",", skiprows=1)
     np.testing.assert_array_equal(back, signal_matrix(rec))  # exact: every double reads back to itself
+
+
+def test_only_chattering_signals_are_drawn_as_bands_smooth_ones_sample_by_sample():
+    from delta_cosim.records import RunRecord
+    from delta_cosim.report.figures import channel_lines, chatters, envelope
+
+    t = np.arange(10_001) * 1e-3
+    smooth = np.sin(2 * np.pi * t)
+    chatter = smooth + 0.2 * (-1.0) ** np.arange(t.size)  # switches every step: a 0.4-wide band
+    recs = [RunRecord(name, "x", t, {"tau": np.column_stack([y, y, y])})
+            for name, y in (("smooth", smooth), ("chatter", chatter))]
+    for smooth_line, chatter_line in channel_lines(recs, {"smooth": "k", "chatter": "r"}, lambda r: r.signals["tau"]):
+        np.testing.assert_array_equal(smooth_line["y"], smooth)  # every sample, unchanged
+        assert "y" not in chatter_line and len(chatter_line["t"]) == 1000
+        assert chatter_line["zorder"] < smooth_line["zorder"]  # the chattering band is drawn lowest
+    # the criterion itself: the smooth sine's bands add up to its travel (4 per period, 10 periods)
+    # but for the 1 step in 10 between buckets; the chattering one's hold the ±0.2 switching
+    _, lo, hi = envelope(t, smooth)
+    assert np.sum(hi - lo) == pytest.approx(0.9 * 40.0, rel=0.01) and not chatters(lo, hi)
+    _, lo, hi = envelope(t, chatter)
+    assert np.sum(hi - lo) > 1000 * 0.4 and chatters(lo, hi)

@@ -60,19 +60,44 @@ def envelope(t: np.ndarray, y: np.ndarray, buckets: int = ENVELOPE_BUCKETS):
     return 0.5 * (t[edges[:-1]] + t[edges[1:] - 1]), lo, hi
 
 
+#: A line whose min/max bands add up to more than this many times its travel from bucket to bucket
+#: chatters within pixel columns and is drawn as a filled band; any other is drawn sample by sample
+#: (Agg's path simplification makes 10,000 smooth points as cheap as the band).
+CHATTER_RATIO = 3.0
+
+
+def chatters(lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Whether a signal's envelope is wider than its own slope explains (see :data:`CHATTER_RATIO`).
+
+    For a smooth signal each bucket's band is the stretch the curve travels through it, so the
+    bands sum to about the travel between bucket midpoints; a signal switching every sample has
+    wide bands around a slowly moving middle.
+    """
+    width = np.nansum(hi - lo)
+    travel = np.nansum(np.abs(np.diff(0.5 * (lo + hi))))
+    return bool(width > CHATTER_RATIO * travel + 1e-300)
+
+
+def line_data(t: np.ndarray, y: np.ndarray) -> dict:
+    """What to draw of one signal: its min/max band (``t``, ``lo``, ``hi``) if it chatters, else
+    every sample (``t``, ``y``)."""
+    mid, lo, hi = envelope(t, y)
+    return {"t": mid, "lo": lo, "hi": hi} if lo is not hi and chatters(lo, hi) else {"t": t, "y": y}
+
+
 def channel_lines(records, colours, signal, scale: float = 1.0) -> list[list[dict]]:
     """Drawing data of a three-channel signal: per channel, one dict per controller.
 
-    ``signal(record)`` is an (N, 3) array. Each dict holds the label, colour, envelope (``t``,
-    ``lo``, ``hi``, scaled by ``scale``) and a z-order: the most chattering line is drawn lowest, so
-    its band does not hide the smooth ones.
+    ``signal(record)`` is an (N, 3) array. Each dict holds the label, colour, :func:`line_data`
+    (scaled by ``scale``) and a z-order: the most chattering line is drawn lowest, so its band does
+    not hide the smooth ones.
     """
     channels = []
     for j in range(3):
         ys = [scale * np.asarray(signal(rec))[:, j] for rec in records]
         rank = np.argsort(np.argsort([-np.nansum(np.abs(np.diff(y))) for y in ys]))
-        channels.append([dict(zip(("t", "lo", "hi"), envelope(np.asarray(rec.t), y)), label=rec.controller,
-                              colour=colours[rec.controller], zorder=2 + int(z))
+        channels.append([line_data(np.asarray(rec.t), y) | {"label": rec.controller, "colour": colours[rec.controller],
+                                                            "zorder": 2 + int(z)}
                          for rec, y, z in zip(records, ys, rank)])
     return channels
 
@@ -84,9 +109,11 @@ def draw_channels(channels, ylabel: str, labels, title: str):
     fig, axes = _figure(3, 1, sharex=True)
     for ax, lines, label in zip(axes, channels, labels):
         for line in lines:
-            # A band (min to max per bucket) with a thin edge: a smooth signal's band is a line.
-            ax.fill_between(line["t"], line["lo"], line["hi"], facecolor=line["colour"], edgecolor=line["colour"],
-                            lw=0.8, zorder=line["zorder"])
+            if "y" in line:
+                ax.plot(line["t"], line["y"], color=line["colour"], lw=1.0, zorder=line["zorder"])
+            else:  # min to max per bucket, with a thin edge
+                ax.fill_between(line["t"], line["lo"], line["hi"], facecolor=line["colour"],
+                                edgecolor=line["colour"], lw=0.8, zorder=line["zorder"])
         ax.set_ylabel(f"{label}\n{ylabel}")
         ax.grid(True, alpha=0.3)
     axes[0].set_title(title)
