@@ -26,10 +26,22 @@ WORKERS_ENV = "DELTA_COSIM_OUTPUT_WORKERS"
 _pool: ProcessPoolExecutor | None = None
 
 
-def _ignore_sigint() -> None:
+def _init_worker(parent: int) -> None:
+    """Set up a worker process of the pool started by process ``parent``."""
     # Ctrl-C goes to the whole process group; stopping and writing what was recorded is the
     # parent's job, so a worker must not die halfway through a file.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # A parent killed outright (SIGTERM, SIGKILL) cannot stop its workers, and a worker waits for
+    # jobs forever (its fork holds the job queue's write end too), holding the parent's stdout and
+    # stderr open: whoever reads them hangs. So the kernel kills a worker when its parent dies (or
+    # the thread that started it ends: the pool is broken then, and its jobs are done in-process).
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != parent:  # the parent died before the line above
+        os._exit(1)
 
 
 def _warm_up_matplotlib() -> None:
@@ -80,7 +92,8 @@ def start(figures: bool, workers: int | None = None) -> None:
     single = threading.active_count() == 1
     method = "fork" if sys.platform.startswith("linux") and single else "spawn"
     try:
-        _pool = ProcessPoolExecutor(n, multiprocessing.get_context(method), initializer=_ignore_sigint)
+        _pool = ProcessPoolExecutor(n, multiprocessing.get_context(method), initializer=_init_worker,
+                                    initargs=(os.getpid(),))
         for _ in range(n):  # one each: a worker busy with its warm-up takes no second one
             _pool.submit(_warm_up_matplotlib)
     except (OSError, RuntimeError):  # no processes here (limits, sandboxes): draw in-process
