@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
+from test_sweep_run import SCENARIO as SWEEP_SCENARIO
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -55,3 +56,56 @@ def test_output_workers_do_not_outlive_a_killed_parent(sig):
         if alive(worker):
             os.kill(worker, signal.SIGKILL)
         parent.stdout.close()
+
+
+# The sweep tests' lumped-plant scenario, 0.1 s a run.
+SWEEP_BASE = SWEEP_SCENARIO.replace("duration: 0.3", "duration: 0.1")
+
+
+def test_a_run_that_kills_its_worker_loses_only_its_own_row(tmp_path):
+    # Runs travel to Dask in batches; a batch whose worker died too often must not take the other
+    # runs of the batch with it (they would be reported lost, and the culprit hidden among them).
+    import logging
+
+    import dask
+    from distributed import Client, LocalCluster, WorkerPlugin
+
+    from delta_cosim.sweep import load_sweep, plan, run_sweep
+    from delta_cosim.sweep.runner import batches
+
+    class KillWorkerRunning(WorkerPlugin):  # local: cloudpickle sends it to the workers by value
+        """The worker process dies (as in a segfault) whenever it starts a task in ``keys``."""
+
+        def __init__(self, keys):
+            self.keys = set(keys)
+
+        def transition(self, key, start, finish, *args, **kwargs):
+            if finish == "executing" and key in self.keys:
+                os._exit(1)
+
+    workers = 3  # two deaths leave a holder of the scattered artifacts
+    (tmp_path / "base.yaml").write_text(SWEEP_BASE)
+    values = ", ".join(f"{0.01 + 0.0005 * k:.4f}" for k in range(32))
+    (tmp_path / "sweep.yaml").write_text(f"name: batch_test\nbase: base.yaml\n"
+                                         f"grid:\n  R: {{path: trajectory.R, values: [{values}]}}\n")
+    sweep = load_sweep(tmp_path / "sweep.yaml")
+    tasks = plan(sweep)
+    last = batches(tasks, workers)[-1]
+    assert len(last) == 2  # the culprit (the very last run) shares its batch, second in it
+    partner, culprit = last
+    # Its batch dies, and so does the culprit run alone (the fixed runner's way of finding it).
+    deadly = [f"sweep-{partner.key}-2", f"sweep-{culprit.key}-1"]
+    # A task is given up at the first death of its worker, and a worker holds one task at a time, so
+    # a death can take the run that caused it and nothing else.
+    config = {"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0}
+    with dask.config.set(config), \
+            LocalCluster(n_workers=workers, threads_per_worker=1, dashboard_address=":0",
+                         silence_logs=logging.CRITICAL) as cluster:
+        with Client(cluster) as client:  # closed before the sweep's own client connects
+            client.wait_for_workers(workers)
+            client.register_plugin(KillWorkerRunning(deadly))
+        result = run_sweep(sweep, tmp_path / "out", scheduler=cluster.scheduler_address, retries=0, figures=False)
+    status = {row["key"]: row["status"] for row in result.rows}
+    assert len(status) == len(tasks)
+    assert status.pop(culprit.key) == "lost"
+    assert set(status.values()) == {"ok"}

@@ -153,16 +153,28 @@ def _run_dask(tasks, artifacts, workers, scheduler, retries):
     try:
         shared = client.scatter(artifacts, broadcast=True, hash=False)  # once per worker, not per task
         n_workers = len(client.scheduler_info().get("workers", {})) or 1
-        futures = {client.submit(execute_batch, batch, shared, key=f"sweep-{batch[0].key}-{len(batch)}",
-                                 retries=retries, pure=False): batch
-                   for batch in batches(tasks, n_workers)}
-        for future in as_completed(futures):
-            batch = futures[future]
+
+        def submit(batch):
+            return client.submit(execute_batch, batch, shared, key=f"sweep-{batch[0].key}-{len(batch)}",
+                                 retries=retries, pure=False)
+
+        futures = {submit(batch): batch for batch in batches(tasks, n_workers)}
+        completed = as_completed(futures)
+        for future in completed:
+            batch = futures.pop(future)
             try:
-                yield from future.result()
+                rows = future.result()
             except Exception as exc:  # the worker died more often than retries allow, or was cancelled
-                yield from (blank_row(task, "lost", failure_reason(exc)) for task in batch)
+                if len(batch) > 1:  # which run killed it is unknown: each runs again alone, to lose only itself
+                    for task in batch:
+                        single = submit([task])
+                        futures[single] = [task]
+                        completed.add(single)
+                    rows = []
+                else:
+                    rows = [blank_row(batch[0], "lost", failure_reason(exc))]
             future.release()
+            yield from rows
     finally:
         client.close()
         if cluster is not None:
