@@ -157,11 +157,16 @@ class PlantFMU:
 
     def mark_corrupted(self, unzipdir: str) -> None:
         """After an fmi2Fatal on a binary from ``unzipdir``: no call goes into it again (FMI 2.0 §2.1.3),
-        and the next instance loads a fresh extraction."""
+        and the next instance loads a fresh extraction. The folder is removed now: nothing loads from it
+        again (the library stays mapped), and an FMU kept open for a whole sweep would otherwise pile
+        up one extraction per failing sample until the process ends."""
+        import shutil
+
         with self._lock:
             self._corrupt.add(unzipdir)
             self.corrupted = True
             self._idle = [slave for slave in self._idle if slave.unzipDirectory != unzipdir]
+        shutil.rmtree(unzipdir, ignore_errors=True)
 
     def close(self) -> None:
         """Unload the idle binaries and remove the extracted folders."""
