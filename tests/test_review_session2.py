@@ -131,3 +131,21 @@ def test_fatal_plant_errors_do_not_pile_up_extractions_with_the_cache(foreign_fm
         assert not any(Path(folder).exists() for folder in plant.extractions)  # each gone with its fatal error
     finally:
         cache.clear()
+
+
+def test_a_bound_given_by_another_parameter_is_left_out_not_refused(tmp_path):
+    # FMI min/max are numbers, so a Modelica bound that names a parameter cannot be exported; such a
+    # model built before bounds were carried into the FMU, and must still build (without that bound).
+    from delta_cosim.fmu_build.frontend import load_modelica
+
+    source = tmp_path / "Bounded.mo"
+    source.write_text("""model Bounded
+  parameter Real m_low(unit="kg", min=0) = 0.5 "smallest mass";
+  parameter Real m(unit="kg", min=m_low, max=2) = 1 "mass";
+  Real x(start=0);
+equation
+  der(x) = -x/m;
+end Bounded;
+""")
+    bounds = {v.name: (v.min, v.max) for v in load_modelica(source).parameters}
+    assert bounds == {"m_low": (0.0, None), "m": (None, 2.0)}

@@ -204,8 +204,8 @@ def _scalars(variables, role, symbols, outputs, files, tunable=frozenset()) -> l
             raw = var.value if role == "parameter" else var.start
             values = _per_scalar(raw, n, f"{files[0]}: {role} {name}")
         # pymoca gives -inf/inf for an absent bound (a number, or a list for an array without `each`).
-        low = _per_scalar(var.min, n, f"{files[0]}: min of {role} {name}")
-        high = _per_scalar(var.max, n, f"{files[0]}: max of {role} {name}")
+        low = _bound(var.min, n, f"{files[0]}: min of {role} {name}")
+        high = _bound(var.max, n, f"{files[0]}: max of {role} {name}")
         for k, scalar in enumerate(_scalar_names(name, var.symbol.shape)):
             start = None if values is None else float(values[k])
             bounds = [float(b[k]) if np.isfinite(b[k]) else None for b in (low, high)]
@@ -219,6 +219,15 @@ def _per_scalar(raw, n: int, name: str) -> np.ndarray:
     """A value or attribute as ``n`` floats in CasADi's column-major order (a scalar is broadcast)."""
     values = np.array(_numeric(raw, name), dtype=float).ravel(order="F")
     return np.broadcast_to(values, (n,)) if values.size == 1 else values
+
+
+def _bound(raw, n: int, name: str) -> np.ndarray:
+    """A ``min`` or ``max`` attribute as ``n`` floats (NaN: no bound). A bound that depends on other
+    parameters is left out: FMI bounds are numbers, and the importer may change those parameters."""
+    try:
+        return _per_scalar(raw, n, name)
+    except ModelicaError:
+        return np.full(n, np.nan)
 
 
 def _check_bounds(name, start, low, high, unit, files) -> None:
