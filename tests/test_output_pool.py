@@ -23,7 +23,13 @@ def fresh_pool():
     pool.stop()  # later tests start their own
 
 
-def test_pool_figures_are_byte_identical_to_in_process_ones(tmp_path, monkeypatch):
+@pytest.fixture
+def workers_possible():
+    if pool.start_method() is None:  # e.g. `pytest` run by path with threads left by earlier tests
+        pytest.skip("no output workers can start in this process; figures are drawn in-process")
+
+
+def test_pool_figures_are_byte_identical_to_in_process_ones(tmp_path, monkeypatch, workers_possible):
     in_process = write(tmp_path / "here", 0, monkeypatch)
     assert pool._pool is None  # nothing was forked: the reference really is in-process
     pooled = write(tmp_path / "pool", 1, monkeypatch)
@@ -33,7 +39,7 @@ def test_pool_figures_are_byte_identical_to_in_process_ones(tmp_path, monkeypatc
         assert (tmp_path / "pool" / f"{stem}.png").read_bytes() == (tmp_path / "here" / f"{stem}.png").read_bytes()
 
 
-def test_a_killed_worker_loses_no_file(tmp_path, monkeypatch):
+def test_a_killed_worker_loses_no_file(tmp_path, monkeypatch, workers_possible):
     write(tmp_path / "ref", 0, monkeypatch)
     monkeypatch.setenv(pool.WORKERS_ENV, "1")
     pool.start(figures=True)
@@ -45,7 +51,7 @@ def test_a_killed_worker_loses_no_file(tmp_path, monkeypatch):
     assert all(p.exists() for p in paths)
 
 
-def test_workers_ignore_ctrl_c(monkeypatch):
+def test_workers_ignore_ctrl_c(monkeypatch, workers_possible):
     # Ctrl-C reaches the whole process group; the parent decides, and a worker must not die mid-file.
     monkeypatch.setenv(pool.WORKERS_ENV, "1")
     pool.stop()
@@ -91,3 +97,23 @@ def test_a_relative_run_folder_is_the_callers_even_after_a_change_of_directory(t
     assert all(not p.is_absolute() and (tmp_path / "second" / p).exists() for p in paths)
     assert {f"{stem}.png" for stem in STEMS} <= {p.name for p in paths}
     assert not (tmp_path / "first" / "run").exists()
+
+
+def test_start_method_forks_only_single_threaded_and_never_spawns_an_unguarded_script(monkeypatch):
+    import sys
+    import threading
+    import types
+
+    script = types.ModuleType("__main__")
+    script.__file__, script.__spec__ = "/somewhere/user_script.py", None  # run as `python user_script.py`
+    module = types.ModuleType("__main__")
+    module.__file__, module.__spec__ = "/somewhere/pkg/__main__.py", object()  # run as `python -m pkg`
+    notebook = types.ModuleType("__main__")  # no file at all
+    monkeypatch.setattr(threading, "active_count", lambda: 1)
+    monkeypatch.setitem(sys.modules, "__main__", script)
+    assert pool.start_method() == ("fork" if sys.platform.startswith("linux") else None)
+    monkeypatch.setattr(threading, "active_count", lambda: 3)
+    assert pool.start_method() is None  # spawn would re-run the script's unguarded code
+    for main in (module, notebook):
+        monkeypatch.setitem(sys.modules, "__main__", main)
+        assert pool.start_method() == "spawn"

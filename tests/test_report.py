@@ -218,3 +218,25 @@ def test_only_chattering_signals_are_drawn_as_bands_smooth_ones_sample_by_sample
     assert np.sum(hi - lo) == pytest.approx(0.9 * 40.0, rel=0.01) and not chatters(lo, hi)
     _, lo, hi = envelope(t, chatter)
     assert np.sum(hi - lo) > 1000 * 0.4 and chatters(lo, hi)
+
+
+def test_ctrl_c_while_the_files_are_written_leaves_an_incomplete_summary(tmp_path, monkeypatch):
+    # Interrupted after the first CSV: the folder must not read as a complete run.
+    from delta_cosim.report import timeseries, writer
+
+    calls = []
+
+    def interrupted_after_one(path, record):
+        if calls:
+            raise KeyboardInterrupt
+        calls.append(path)
+        return timeseries.write_csv(path, record)
+
+    monkeypatch.setattr(writer, "write_csv", interrupted_after_one)
+    with pytest.raises(KeyboardInterrupt):
+        write_run(tmp_path, records(), {"status": "complete"}, SCENARIO, figures=False)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "incomplete"
+    assert "written: summary.json, summary.md, PID.csv" in summary["metadata"]["output_interrupted"]
+    assert "interrupted (Ctrl-C) while the run's files were written" in (tmp_path / "summary.md").read_text()
+    assert (tmp_path / "PID.csv").exists() and not (tmp_path / "PD-SMC.csv").exists()

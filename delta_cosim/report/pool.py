@@ -75,6 +75,23 @@ def worker_count(default: int | None = None) -> int:
     return default if default is not None else min(2, max(1, (os.cpu_count() or 1) - 1))
 
 
+def start_method() -> str | None:
+    """How workers can start here: ``"fork"``, ``"spawn"``, or None (draw in the calling process).
+
+    fork gives a child with the package imported already, but is safe only while this process has
+    a single thread (the command line, at the start of a run). Otherwise spawn, a fresh interpreter
+    that imports what it needs, and also imports the main module: fine for notebooks and
+    ``python -m`` modules, but a script run by path re-runs whatever it does outside an
+    ``if __name__ == "__main__":`` guard, which we cannot see; such a script draws its figures itself.
+    """
+    if sys.platform.startswith("linux") and threading.active_count() == 1:
+        return "fork"
+    main = sys.modules.get("__main__")
+    if getattr(main, "__file__", None) and getattr(main, "__spec__", None) is None:
+        return None
+    return "spawn"
+
+
 def start(figures: bool, workers: int | None = None) -> None:
     """Start the drawing workers when ``figures`` are on and none run yet; they import matplotlib now.
 
@@ -86,11 +103,9 @@ def start(figures: bool, workers: int | None = None) -> None:
     n = worker_count(workers)
     if not figures or n == 0 or _pool is not None:
         return
-    # fork: the child has the package imported already. It is safe only while this process has a
-    # single thread (the command line, at the start of a run); otherwise (notebooks, Dask clients,
-    # other systems) spawn, a fresh interpreter that imports what it needs.
-    single = threading.active_count() == 1
-    method = "fork" if sys.platform.startswith("linux") and single else "spawn"
+    method = start_method()
+    if method is None:
+        return
     try:
         _pool = ProcessPoolExecutor(n, multiprocessing.get_context(method), initializer=_init_worker,
                                     initargs=(os.getpid(),))

@@ -115,6 +115,8 @@ def write_summary_md(path: Path, metrics_by_controller: dict[str, dict], metadat
     for name, message in (metadata or {}).get("incomplete", {}).items():
         if name not in metrics_by_controller:  # it never started, so it has no metrics
             parts.append(f"- {name} did not run: {message}.")
+    if (metadata or {}).get("output_interrupted"):
+        parts.append(f"- {metadata['output_interrupted']}.")
     events = (metadata or {}).get("plant_events") or []
     if events:
         parts += ["", "Plant parameters changed during the run (the controllers were not told): "

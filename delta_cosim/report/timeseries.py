@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import ctypes
+import os
 from functools import lru_cache
 from pathlib import Path
 
@@ -53,7 +54,7 @@ def write_csv(path: Path, record) -> Path:
     data = np.ascontiguousarray(signal_matrix(record), dtype=float)
     Path(path).write_text(",".join(csv_header(record)) + "\n", encoding="utf-8")
     lib = _csv_library()
-    if lib is None or lib.csv_append_rows(str(path).encode(), data.ctypes.data, *data.shape) != 0:
+    if lib is None or lib.csv_append_rows(os.fsencode(path), data.ctypes.data, *data.shape) != 0:
         with open(path, "w", encoding="utf-8") as handle:  # numpy's way, from the start again
             np.savetxt(handle, data, delimiter=",", header=",".join(csv_header(record)), comments="", fmt="%.17g")
     return path

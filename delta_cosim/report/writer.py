@@ -67,14 +67,35 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
         jobs = [(draw_and_save, (draw, kwargs, out.absolute(), stem, tuple(formats)))
                 for stem, (draw, kwargs) in figure_jobs(records, metrics, colours).items()]
     futures = pool.submit_all(jobs)
+    paths: list[Path] = []
     try:
-        paths = [write_summary_json(out / "summary.json", metrics, metadata, scenario_dict),
-                 write_summary_md(out / "summary.md", metrics, metadata, scenario_dict)]
+        paths += write_summaries(out, metrics, metadata, scenario_dict)
         for rec, stem in zip(records, unique_stems(records)):
             paths.append(write_csv(out / f"{stem}.csv", rec))
             if mat:
                 paths.append(write_mat(out / f"{stem}.mat", rec))
-    except BaseException:
+    except BaseException as exc:
         pool.stop()  # Ctrl-C or a failed write: no worker goes on drawing after we return
+        if isinstance(exc, KeyboardInterrupt) and paths:
+            mark_interrupted(out, metrics, metadata, scenario_dict, paths)
         raise
-    return paths + [out / path.name for drawn in pool.gather(futures, jobs) for path in drawn]
+    try:
+        return paths + [out / path.name for drawn in pool.gather(futures, jobs) for path in drawn]
+    except KeyboardInterrupt:
+        mark_interrupted(out, metrics, metadata, scenario_dict, paths)
+        raise
+
+
+def write_summaries(out: Path, metrics: dict, metadata: dict, scenario_dict: dict | None) -> list[Path]:
+    """``summary.json`` and ``summary.md`` in ``out``."""
+    return [write_summary_json(out / "summary.json", metrics, metadata, scenario_dict),
+            write_summary_md(out / "summary.md", metrics, metadata, scenario_dict)]
+
+
+def mark_interrupted(out: Path, metrics: dict, metadata: dict, scenario_dict: dict | None, written: list[Path]) -> None:
+    """Rewrite the summaries of a run whose files were being written when Ctrl-C came: incomplete,
+    saying which files were written (a reader must not take the folder for a whole run)."""
+    names = ", ".join(p.name for p in written)
+    note = {**metadata, "status": "incomplete",
+            "output_interrupted": f"interrupted (Ctrl-C) while the run's files were written; written: {names}"}
+    write_summaries(out, metrics, note, scenario_dict)
