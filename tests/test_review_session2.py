@@ -111,6 +111,45 @@ def test_a_run_that_kills_its_worker_loses_only_its_own_row(tmp_path):
     assert set(status.values()) == {"ok"}
 
 
+def test_the_death_of_the_only_worker_loses_no_other_run(tmp_path):
+    # With one worker, its death took the shared artifacts with it when they were scattered data:
+    # every later run was reported lost. As a task's result they are recomputed on the new worker.
+    import logging
+
+    import dask
+    from distributed import Client, LocalCluster, WorkerPlugin
+
+    from delta_cosim.sweep import load_sweep, plan, run_sweep
+    from delta_cosim.sweep.runner import batches
+
+    class KillWorkerRunning(WorkerPlugin):
+        def __init__(self, keys):
+            self.keys = set(keys)
+
+        def transition(self, key, start, finish, *args, **kwargs):
+            if finish == "executing" and key in self.keys:
+                os._exit(1)
+
+    (tmp_path / "base.yaml").write_text(SWEEP_BASE)
+    values = ", ".join(f"{0.01 + 0.0005 * k:.4f}" for k in range(16))
+    (tmp_path / "sweep.yaml").write_text(f"name: one_worker\nbase: base.yaml\n"
+                                         f"grid:\n  R: {{path: trajectory.R, values: [{values}]}}\n")
+    sweep = load_sweep(tmp_path / "sweep.yaml")
+    tasks = plan(sweep)
+    first = batches(tasks, 1)[0]
+    assert len(first) > 1
+    config = {"distributed.scheduler.allowed-failures": 0}
+    with dask.config.set(config), \
+            LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=":0",
+                         silence_logs=logging.CRITICAL) as cluster:
+        with Client(cluster) as client:
+            client.wait_for_workers(1)
+            client.register_plugin(KillWorkerRunning([f"sweep-{first[0].key}-{len(first)}"]))
+        result = run_sweep(sweep, tmp_path / "out", scheduler=cluster.scheduler_address, retries=0, figures=False)
+    assert len(result.rows) == len(tasks)
+    assert {row["status"] for row in result.rows} == {"ok"}  # the first batch's runs ran again one by one
+
+
 def test_fatal_plant_errors_do_not_pile_up_extractions_with_the_cache(foreign_fmu):
     # A sweep keeps its opened FMU for the whole process; every fmi2Fatal makes the next instance
     # load a fresh extraction. The corrupted ones are never called again and must not pile up on

@@ -1,7 +1,7 @@
 """Build the plant FMU and compile the control laws once, in the client, and install them on workers.
 
 The client builds (or finds in the caches) everything a run needs and packs the files as bytes in
-one :class:`Artifacts` object, which is scattered to every worker once. A worker on the same machine
+one :class:`Artifacts` object, which reaches every worker once (the result of one Dask task). A worker on the same machine
 finds the files at their paths and uses them as they are; a worker elsewhere (a remote scheduler)
 writes the bytes into its own caches under the same content-hashed names, so the law cache and the
 FMU path hit there too. No worker compiles or builds anything.

@@ -1,7 +1,7 @@
 """Running a sweep: tasks onto dask.distributed (or serially), rows stored as they arrive, then outputs.
 
 Flow: expand the sweep into samples × controllers → drop tasks already in ``results.jsonl`` →
-build FMU and laws once (:func:`.artifacts.prepare`) → scatter them to every worker once → submit the
+build FMU and laws once (:func:`.artifacts.prepare`) → hand them to the cluster once (a task whose result they are) → submit the
 tasks (one sample × one controller each) in batches, one Dask task per batch, with retries → append
 the rows as each batch completes → write the table, figures and ``sweep_summary.md`` from every
 stored row of this sweep.
@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import os
 import sys
+import uuid
 from contextlib import closing, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -134,6 +135,11 @@ def batches(tasks: list, workers: int, most: int | None = None) -> list[list]:
     return [tasks[i:i + size] for i in range(0, len(tasks), size)]
 
 
+def _artifacts(artifacts):
+    """The artifacts themselves: a Dask task whose result they are (see :func:`_run_dask`)."""
+    return artifacts
+
+
 def execute_batch(tasks: list, artifacts) -> list[dict]:
     """Rows of ``tasks`` run one after the other (:func:`.tasks.execute` never raises for a sample)."""
     return [execute(task, artifacts) for task in tasks]
@@ -151,7 +157,10 @@ def _run_dask(tasks, artifacts, workers, scheduler, retries):
                                dashboard_address=":0", silence_logs=logging.ERROR)  # any free port: never clash
         client = Client(cluster)
     try:
-        shared = client.scatter(artifacts, broadcast=True, hash=False)  # once per worker, not per task
+        # The artifacts (~0.2 MB) as the result of a task, not scattered data: a worker fetches them
+        # once from another, and if every worker holding them dies the scheduler recomputes them
+        # from the task itself, where scattered data would be gone and every later run lost.
+        shared = client.submit(_artifacts, artifacts, key=f"artifacts-{uuid.uuid4().hex}", pure=False)
         n_workers = len(client.scheduler_info().get("workers", {})) or 1
 
         def submit(batch):
