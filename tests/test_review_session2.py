@@ -62,26 +62,31 @@ def test_output_workers_do_not_outlive_a_killed_parent(sig):
 SWEEP_BASE = SWEEP_SCENARIO.replace("duration: 0.3", "duration: 0.1")
 
 
-def test_a_run_that_kills_its_worker_loses_only_its_own_row(tmp_path):
-    # Runs travel to Dask in batches; a batch whose worker died too often must not take the other
-    # runs of the batch with it (they would be reported lost, and the culprit hidden among them).
-    import logging
-
-    import dask
-    from distributed import Client, LocalCluster, WorkerPlugin
-
-    from delta_cosim.sweep import load_sweep, plan, run_sweep
-    from delta_cosim.sweep.runner import batches
+def kill_worker_running(keys):
+    """A worker plugin: the worker process dies (as in a segfault) whenever it starts a task in ``keys``."""
+    from distributed import WorkerPlugin
 
     class KillWorkerRunning(WorkerPlugin):  # local: cloudpickle sends it to the workers by value
-        """The worker process dies (as in a segfault) whenever it starts a task in ``keys``."""
-
         def __init__(self, keys):
             self.keys = set(keys)
 
         def transition(self, key, start, finish, *args, **kwargs):
             if finish == "executing" and key in self.keys:
                 os._exit(1)
+
+    return KillWorkerRunning(keys)
+
+
+def test_a_run_that_kills_its_worker_loses_only_its_own_row(tmp_path):
+    # Runs travel to Dask in batches; a batch whose worker died too often must not take the other
+    # runs of the batch with it (they would be reported lost, and the culprit hidden among them).
+    import logging
+
+    import dask
+    from distributed import Client, LocalCluster
+
+    from delta_cosim.sweep import load_sweep, plan, run_sweep
+    from delta_cosim.sweep.runner import batches
 
     workers = 3  # two deaths leave a holder of the scattered artifacts
     (tmp_path / "base.yaml").write_text(SWEEP_BASE)
@@ -103,7 +108,7 @@ def test_a_run_that_kills_its_worker_loses_only_its_own_row(tmp_path):
                          silence_logs=logging.CRITICAL) as cluster:
         with Client(cluster) as client:  # closed before the sweep's own client connects
             client.wait_for_workers(workers)
-            client.register_plugin(KillWorkerRunning(deadly))
+            client.register_plugin(kill_worker_running(deadly))
         result = run_sweep(sweep, tmp_path / "out", scheduler=cluster.scheduler_address, retries=0, figures=False)
     status = {row["key"]: row["status"] for row in result.rows}
     assert len(status) == len(tasks)
@@ -117,18 +122,10 @@ def test_the_death_of_the_only_worker_loses_no_other_run(tmp_path):
     import logging
 
     import dask
-    from distributed import Client, LocalCluster, WorkerPlugin
+    from distributed import Client, LocalCluster
 
     from delta_cosim.sweep import load_sweep, plan, run_sweep
     from delta_cosim.sweep.runner import batches
-
-    class KillWorkerRunning(WorkerPlugin):
-        def __init__(self, keys):
-            self.keys = set(keys)
-
-        def transition(self, key, start, finish, *args, **kwargs):
-            if finish == "executing" and key in self.keys:
-                os._exit(1)
 
     (tmp_path / "base.yaml").write_text(SWEEP_BASE)
     values = ", ".join(f"{0.01 + 0.0005 * k:.4f}" for k in range(16))
@@ -144,7 +141,7 @@ def test_the_death_of_the_only_worker_loses_no_other_run(tmp_path):
                          silence_logs=logging.CRITICAL) as cluster:
         with Client(cluster) as client:
             client.wait_for_workers(1)
-            client.register_plugin(KillWorkerRunning([f"sweep-{first[0].key}-{len(first)}"]))
+            client.register_plugin(kill_worker_running([f"sweep-{first[0].key}-{len(first)}"]))
         result = run_sweep(sweep, tmp_path / "out", scheduler=cluster.scheduler_address, retries=0, figures=False)
     assert len(result.rows) == len(tasks)
     assert {row["status"] for row in result.rows} == {"ok"}  # the first batch's runs ran again one by one
