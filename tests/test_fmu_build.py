@@ -96,7 +96,11 @@ def test_every_module_a_build_stage_imports_is_in_the_content_hash():
      ":5: unsupported Modelica construct: when clause"),
     ("  Real x(start = 1);\n  discrete Real n;\nequation\n  der(x) = -x;\n  n = pre(n) + 1;\n",
      ":6: unsupported Modelica construct: event or delay operator pre()"),
-    ("  Real x(start = 1);\nequation\n  der(x) = -x*undefinedThing;\n", ":4: pymoca cannot compile Bad: 'undefinedThing'"),
+    ("  Real x(start = 1);\nequation\n  der(x) = -x*undefinedThing;\n",
+     ":4: pymoca cannot compile Bad: unknown name 'undefinedThing' (not declared in Bad or what it extends);"
+     " declare it or correct its spelling"),
+    ("  extends NoSuchBase;\n  Real x(start = 1);\nequation\n  der(x) = -x;\n",
+     ":2: pymoca cannot compile Bad: Extends name NoSuchBase not found in scope Bad; put class NoSuchBase in NoSuchBase.mo beside Bad.mo"),
 ])
 def test_unsupported_modelica_is_one_line_error_with_file_and_line(tmp_path, body, construct):
     source = tmp_path / "Bad.mo"

@@ -294,14 +294,20 @@ def load_modelica(path: Path | str) -> FlatDae:
         raise
     except Exception as exc:  # pymoca reports unsupported input with assorted exception types
         message = " ".join(str(exc).split()) or type(exc).__name__
-        raise ModelicaError(f"{_locate(message, files)}: pymoca cannot compile {name}: {message}; "
-                            "stay within the subset described in modelica/README.md") from None
+        hint = "stay within the subset described in modelica/README.md"
+        if isinstance(exc, KeyError) and re.fullmatch(r"'\w+'", message):  # pymoca's lookup of an undeclared name
+            message = f"unknown name {message} (not declared in {name} or what it extends)"
+            hint = "declare it or correct its spelling"
+        elif missing := re.search(r"Extends name ([\w.]+) not found", message):
+            hint = f"put class {missing.group(1)} in {missing.group(1)}.mo beside {path.name}"
+        raise ModelicaError(f"{_locate(message, files)}: pymoca cannot compile {name}: {message}; {hint}") from None
     return _to_flat_dae(model, flat, name, tree.classes[name].comment or "", files)
 
 
 def _locate(message: str, files: list[Path]) -> str:
     """``file:line`` of the first use of the name a pymoca message complains about (else the model file)."""
-    match = re.fullmatch(r"'(\w+)'", message) or re.search(r"Unknown function (\w+)", message)
+    match = (re.search(r"unknown name '(\w+)'", message) or re.fullmatch(r"'(\w+)'", message)
+             or re.search(r"Unknown function (\w+)", message) or re.search(r"Extends name ([\w.]+) not found", message))
     if match:
         word = re.compile(rf"\b{re.escape(match.group(1))}\b")
         for path in files:
