@@ -18,9 +18,19 @@ import numpy as np
 DEFAULT_CUTOFF_HZ = 50.0
 
 
+def columns(x: np.ndarray) -> np.ndarray:
+    """The columns of ``x`` (shape (N, k)) as the contiguous rows of a (k, N) array.
+
+    Records are (N, 3), so a column is strided; NumPy reduces along contiguous memory several times
+    faster, and a sweep computes these metrics for every one of its runs.
+    """
+    return np.ascontiguousarray(np.asarray(x, dtype=float).T)
+
+
 def rmse(x: np.ndarray) -> np.ndarray:
     """Root mean square of each column of ``x`` (shape (N, k)) -> shape (k,)."""
-    return np.sqrt(np.mean(np.square(x), axis=0))
+    c = columns(x)
+    return np.sqrt(np.mean(c * c, axis=1))
 
 
 def total_rmse(per_axis: np.ndarray) -> float:
@@ -30,12 +40,12 @@ def total_rmse(per_axis: np.ndarray) -> float:
 
 def total_variation(x: np.ndarray) -> np.ndarray:
     """Total variation Σ|Δx| of each column of ``x`` (shape (N, k)) -> shape (k,)."""
-    return np.sum(np.abs(np.diff(x, axis=0)), axis=0)
+    return np.sum(np.abs(np.diff(columns(x), axis=1)), axis=1)
 
 
 def mean_abs_rate(t: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Mean of |dx/dt| over the run, by finite differences, per column (units of x per s)."""
-    return np.mean(np.abs(np.diff(x, axis=0)) / np.diff(t)[:, None], axis=0)
+    return np.mean(np.abs(np.diff(columns(x), axis=1)) / np.diff(t), axis=1)
 
 
 def held_integral_of_square(t: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -44,7 +54,8 @@ def held_integral_of_square(t: np.ndarray, x: np.ndarray) -> np.ndarray:
     The master holds the torque over each step (zero-order hold), so this rule is the exact integral
     of the signal the plant received; the last sample starts no interval and does not count.
     """
-    return np.sum(np.square(x[:-1]) * np.diff(t)[:, None], axis=0)
+    c = columns(x)[:, :-1]
+    return np.sum(c * c * np.diff(t), axis=1)
 
 
 def spectral_fraction_above(t: np.ndarray, x: np.ndarray, cutoff_hz: float) -> list[float] | None:
@@ -70,12 +81,13 @@ def spectral_fraction_above(t: np.ndarray, x: np.ndarray, cutoff_hz: float) -> l
     dt = float(np.median(np.diff(t)))
     if 0.5 / dt <= cutoff_hz:
         return None
-    window = np.hanning(n)[:, None]
-    power = np.abs(np.fft.rfft((x - x.mean(axis=0)) * window, axis=0)) ** 2
+    c = columns(x)
+    spectrum = np.fft.rfft((c - c.mean(axis=1, keepdims=True)) * np.hanning(n), axis=1)
+    power = spectrum.real ** 2 + spectrum.imag ** 2
     high = np.fft.rfftfreq(n, dt) > cutoff_hz
-    total = power.sum(axis=0)
+    total = power.sum(axis=1)
     # A constant signal has no fluctuation power at all, hence no chattering.
-    return [float(h / s) if s > 0 else 0.0 for h, s in zip(power[high].sum(axis=0), total)]
+    return [float(h / s) if s > 0 else 0.0 for h, s in zip(power[:, high].sum(axis=1), total)]
 
 
 def sign_change_rate(t: np.ndarray, s: np.ndarray) -> list[float]:
@@ -95,7 +107,10 @@ def sign_change_rate(t: np.ndarray, s: np.ndarray) -> list[float]:
 
 def _finite_prefix(record) -> int:
     """Number of leading samples in which the error and torque signals are all finite."""
-    ok = np.all(np.isfinite(record.signals["e"]), axis=1) & np.all(np.isfinite(record.signals["tau"]), axis=1)
+    e, tau = record.signals["e"], record.signals["tau"]
+    if np.isfinite(e).all() and np.isfinite(tau).all():  # the usual case, without a per-row pass
+        return len(e)
+    ok = np.all(np.isfinite(e), axis=1) & np.all(np.isfinite(tau), axis=1)
     bad = np.flatnonzero(~ok)
     return int(bad[0]) if bad.size else len(ok)
 
@@ -125,11 +140,12 @@ def _listed(a: np.ndarray) -> list[float]:
 
 def _error_metrics(err: np.ndarray) -> dict[str, Any]:
     per = rmse(err)
+    largest = np.max(np.abs(columns(err)), axis=1)
     return {
         "rmse": _listed(per),
         "rmse_total": total_rmse(per),
-        "max_abs_error": _listed(np.max(np.abs(err), axis=0)),
-        "max_abs_error_total": float(np.max(np.abs(err))),
+        "max_abs_error": _listed(largest),
+        "max_abs_error_total": float(np.max(largest)),
     }
 
 
@@ -181,9 +197,10 @@ def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ)
     positions = _positions(record, geometry, n)
     out["cartesian"] = _error_metrics(positions[1] - positions[0]) if positions else None
     effort = held_integral_of_square(t, tau)
+    largest = np.max(np.abs(columns(tau)), axis=1)
     out["torque"] = {
-        "max_abs": _listed(np.max(np.abs(tau), axis=0)),
-        "max_abs_total": float(np.max(np.abs(tau))),
+        "max_abs": _listed(largest),
+        "max_abs_total": float(np.max(largest)),
         "rms": _listed(rmse(tau)),
         "effort": _listed(effort),
         "effort_total": float(np.sum(effort)),
