@@ -1,10 +1,10 @@
 """Running a sweep: tasks onto dask.distributed (or serially), rows stored as they arrive, then outputs.
 
 Flow: expand the sweep into samples × controllers → drop tasks already in ``results.jsonl`` →
-build FMU and laws once (:func:`.artifacts.prepare`) → hand them to the cluster once (a task whose result they are) → submit the
-tasks (one sample × one controller each) in batches, one Dask task per batch, with retries → append
-the rows as each batch completes → write the table, figures and ``sweep_summary.md`` from every
-stored row of this sweep.
+build FMU and laws once (:func:`.artifacts.prepare`) → hand them to the cluster once (as the result
+of one task) → submit the tasks (one sample × one controller each) in batches, one Dask task per
+batch, with retries → append the rows as each batch completes → write the table, figures and
+``sweep_summary.md`` from every stored row of this sweep.
 """
 from __future__ import annotations
 
