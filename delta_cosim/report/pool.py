@@ -1,12 +1,13 @@
-"""Background processes that write a run's files while the master is still stepping.
+"""Background processes that draw a run's (and a sweep's) figures while the run steps and writes.
 
 A run's stepping is tens of milliseconds; drawing its figures (matplotlib's import alone is ~0.35 s)
-takes a second. So :func:`start` forks worker processes at the
-beginning of a run; they import matplotlib while the plant is loaded and stepped, and
-:func:`~delta_cosim.report.write_run` then hands them one job per figure and per CSV. The pool lives
-as long as the process, so a second run in the same process (tests, notebooks) reuses it.
+takes a second. So :func:`start` starts worker processes as a run (or the ``run`` command, or a
+sweep) begins; they import matplotlib while the plant is loaded and stepped, and
+:func:`~delta_cosim.report.write_run` then hands them one job per figure while it writes the
+summaries and time series itself. The pool lives as long as the process, so a second run in the
+same process (tests, notebooks) reuses it.
 
-Set ``DELTA_COSIM_OUTPUT_WORKERS=0`` to write everything in the calling process (as inside a Dask
+Set ``DELTA_COSIM_OUTPUT_WORKERS=0`` to draw everything in the calling process (as inside a Dask
 worker, whose daemonic processes may not have children). If a worker dies, its jobs are redone in
 the calling process, so a run never loses a file to the pool.
 """
