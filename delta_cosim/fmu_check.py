@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import DeltaCosimError, one_line
-from .ports import DEFAULT_PORTS, PORT_CAUSALITY
+from .ports import DEFAULT_PORTS, DEFAULT_START_VELOCITY, PORT_CAUSALITY, auto_names
 from .ranges import declared_range
 
 #: Functions every FMI 2.0 binary exports, and those per interface (FMI 2.0 spec, 2.1, 3.2, 4.2).
@@ -69,8 +69,10 @@ def load_port_map(path: Path | str | None) -> dict[str, tuple[str, ...]]:
     """Port roles → variable names: the defaults, updated from a YAML file.
 
     The file is either a scenario (its ``plant.ports`` section is used) or a mapping of roles
-    (``torque``, ``theta``, ``omega``, ``position``, ``start``) to lists of three variable names.
-    ``position: auto`` or ``null`` is not checked (the master falls back to forward kinematics).
+    (``torque``, ``theta``, ``omega``, ``position``, ``start``, ``start_velocity``) to lists of three
+    variable names. ``position: auto`` or ``null`` is not checked (the master falls back to forward
+    kinematics). ``start_velocity: auto`` (or no entry) is resolved by :func:`check_fmu` as the master
+    does; ``null`` maps none, kept as an empty tuple so that it stays unchecked.
     """
     ports = dict(DEFAULT_PORTS)
     if path is None:
@@ -89,6 +91,9 @@ def load_port_map(path: Path | str | None) -> dict[str, tuple[str, ...]]:
     for role, names in data.items():
         if role not in PORT_CAUSALITY:
             raise FmuCheckError(f"{path}: unknown port role {role!r}; use one of {', '.join(PORT_CAUSALITY)}")
+        if role == "start_velocity" and names is None:
+            ports[role] = ()
+            continue
         if names in (None, "auto"):
             ports.pop(role, None)
             continue
@@ -208,6 +213,17 @@ def check_smoke(fmu: Path, md, ports: dict[str, tuple[str, ...]], steps: int = 1
     return Verdict("smoke", True, f"{steps} steps of {h} s with zero torque, outputs finite")
 
 
+def resolve_start_velocity(md, ports: dict[str, tuple[str, ...]]) -> dict[str, tuple[str, ...]]:
+    """``ports`` with ``start_velocity`` as the master maps it: given names are kept; with no entry
+    (``auto``) the defaults when the FMU has all three; an empty entry (``null``) is dropped."""
+    ports = dict(ports)
+    if "start_velocity" not in ports:
+        ports["start_velocity"] = auto_names(DEFAULT_START_VELOCITY, {v.name for v in md.modelVariables}) or ()
+    if not ports["start_velocity"]:
+        del ports["start_velocity"]
+    return ports
+
+
 def check_fmu(fmu: Path | str, ports: dict[str, tuple[str, ...]] | None = None) -> list[Verdict]:
     """Run every check on ``fmu``; ``ports`` defaults to :data:`DEFAULT_PORTS`.
 
@@ -228,7 +244,7 @@ def check_fmu(fmu: Path | str, ports: dict[str, tuple[str, ...]] | None = None) 
                             "pass an FMI 2.0 .fmu (a zip holding modelDescription.xml)") from None
     if md.fmiVersion != "2.0":
         raise FmuCheckError(f"{fmu}: FMI version {md.fmiVersion}; the plant must be an FMI 2.0 FMU")
-    ports = DEFAULT_PORTS if ports is None else ports
+    ports = resolve_start_velocity(md, DEFAULT_PORTS if ports is None else ports)
     verdicts = [check_xml(fmu), check_ranges(md), check_exports(md, Path(unzipdir)), check_ports(md, ports)]
     ports_ok = verdicts[-1].ok
     verdicts.append(check_smoke(fmu, md, ports if ports_ok else {}))

@@ -5,7 +5,8 @@ Kept free of heavy imports: ``delta-cosim fmu check`` and the scenario schema bo
 """
 
 #: FMI causality a variable mapped to each role must have.
-PORT_CAUSALITY = {"torque": "input", "theta": "output", "omega": "output", "position": "output", "start": "parameter"}
+PORT_CAUSALITY = {"torque": "input", "theta": "output", "omega": "output", "position": "output", "start": "parameter",
+                  "start_velocity": "parameter"}
 
 #: This project's FMU variable names per role, joints (or axes) 1, 2, 3. Units: torque N·m,
 #: theta rad, omega rad/s, position m in the base frame, start rad.
@@ -18,3 +19,12 @@ DEFAULT_PORTS = {
 
 #: The platform-position outputs that ``position: auto`` looks for.
 DEFAULT_POSITION = ("p[1]", "p[2]", "p[3]")
+
+#: The start-velocity parameters (rad/s) that ``start_velocity: auto`` looks for. Optional, unlike
+#: ``start``: an FMU without them starts at its own joint velocities (ours: at rest).
+DEFAULT_START_VELOCITY = ("omega0[1]", "omega0[2]", "omega0[3]")
+
+
+def auto_names(defaults: tuple[str, ...], variables) -> tuple[str, ...] | None:
+    """``defaults`` when every one of them is among ``variables`` (names), else None: what ``auto`` maps."""
+    return defaults if all(name in variables for name in defaults) else None

@@ -15,7 +15,7 @@ partial model DeltaRobotBase
   parameter Real g(unit="m/s2", min=0) = 9.81 "Gravitational acceleration, along -z of the base frame";
   // ---- Plant effects (paper-faithful defaults switch them off) ----
   // Tunable: an importer may change them between communication steps (Co-Simulation) or in event
-  // mode (Model Exchange). They enter the equations only as coefficients; geometry and theta0 stay
+  // mode (Model Exchange). They enter the equations only as coefficients; geometry, theta0 and omega0 stay
   // fixed (a new length mid-run would break the loop constraints; start values act only at t0).
   parameter Real payload(unit="kg", min=0) = 0 "Payload mass carried by the platform"
     annotation(__DeltaCosim(tunable = true));
@@ -36,6 +36,8 @@ partial model DeltaRobotBase
   parameter Real tau_max(unit="N.m", min=0) = 0 "Torque saturation limit |tau| <= tau_max; 0 switches saturation off"
     annotation(__DeltaCosim(tunable = true));
   parameter Real theta0[3](each unit="rad") = {0.5, 0.5, 0.5} "Joint start angles; the platform pose follows by forward kinematics";
+  // Not tunable, like theta0: a start value acts only at initialization.
+  parameter Real omega0[3](each unit="rad/s") = {0, 0, 0} "Joint start velocities; the platform velocity follows by the velocity kinematics";
   // ---- Ports ----
   input Real tau[3](each unit="N.m") "Joint torques commanded by the controller";
   output Real theta[3](each unit="rad") "Joint angles, from the base plane, positive downward";

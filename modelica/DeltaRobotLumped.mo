@@ -30,6 +30,6 @@ equation
 initial equation
   for i in 1:3 loop
     theta[i] = theta0[i];
-    omega[i] = 0;
+    omega[i] = omega0[i];
   end for;
 end DeltaRobotLumped;

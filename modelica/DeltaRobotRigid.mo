@@ -37,10 +37,11 @@ equation
   end for;
   residual = max(abs(phi[1]), max(abs(phi[2]), abs(phi[3])));
 initial equation
-  // Consistent start from the joint angles only: p by forward kinematics, v from Phi' = 0.
+  // Consistent start from the joint angles and velocities only: p by forward kinematics, v from
+  // Phi' = 0 (A*v = B*omega0), so a moving start satisfies the loop constraints to first order too.
   for i in 1:3 loop
     theta[i] = theta0[i];
-    omega[i] = 0;
+    omega[i] = omega0[i];
     p[i] = DeltaForwardKinematics(i, sB, sP, L, l, theta0[1], theta0[2], theta0[3]);
     dphi[i] = 0;
   end for;

@@ -18,7 +18,7 @@ CONTRACT_INPUTS = [f"tau[{i}]" for i in (1, 2, 3)]
 CONTRACT_OUTPUTS = [f"{n}[{i}]" for n in ("theta", "omega", "p", "v") for i in (1, 2, 3)]
 CONTRACT_PARAMETERS = (["theta0[1]", "theta0[2]", "theta0[3]", "sB", "sP", "L", "l", "mn", "mab", "mb", "mc", "g",
                         "payload", "bv", "tau_c", "omega_s", "Jm", "N", "tau_max", "solver", "n_substeps", "rtol",
-                        "atol"])
+                        "atol", "omega0[1]", "omega0[2]", "omega0[3]"])
 
 
 @pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DeltaCosimError, one_line
-from ..ports import DEFAULT_POSITION, PORT_CAUSALITY
+from ..ports import DEFAULT_POSITION, DEFAULT_START_VELOCITY, PORT_CAUSALITY, auto_names
 
 #: FMI 2.0 status codes (fmi2Status).
 OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
@@ -52,13 +52,15 @@ class Port:
 
 @dataclass(frozen=True)
 class PortRefs:
-    """The resolved port map: inputs, outputs (position None when FK must supply p), start parameters."""
+    """The resolved port map: inputs, outputs (position None when FK must supply p), start parameters
+    (start_velocity None when the FMU has none: it then starts at its own joint velocities)."""
 
     torque: Port
     theta: Port
     omega: Port
     position: Port | None
     start: Port
+    start_velocity: Port | None = None
 
 
 class PlantFMU:
@@ -189,19 +191,24 @@ class PlantFMU:
         ----------
         ports : delta_cosim.scenario.PortMap
             The names to look up. ``position="auto"`` takes ``p[1..3]`` if the FMU has all three and
-            otherwise leaves p to forward kinematics; explicit names must exist.
+            otherwise leaves p to forward kinematics; ``start_velocity="auto"`` likewise takes
+            ``omega0[1..3]`` or maps none. Explicit names must exist.
         where : callable
             ``where(field)`` returns ``file:line`` of ``plant.ports.<field>``.
         """
         position = ports.position
         if position == "auto":
-            position = DEFAULT_POSITION if all(n in self.variables for n in DEFAULT_POSITION) else None
+            position = auto_names(DEFAULT_POSITION, self.variables)
+        start_velocity = ports.start_velocity
+        if start_velocity == "auto":
+            start_velocity = auto_names(DEFAULT_START_VELOCITY, self.variables)
         return PortRefs(
             torque=self._port(ports.torque, "torque", where),
             theta=self._port(ports.theta, "theta", where),
             omega=self._port(ports.omega, "omega", where),
             position=None if position is None else self._port(position, "position", where),
             start=self._port(ports.start, "start", where),
+            start_velocity=None if start_velocity is None else self._port(start_velocity, "start_velocity", where),
         )
 
     def _port(self, names, field, where) -> Port:
@@ -233,7 +240,10 @@ class PlantFMU:
                 if v.causality == "parameter" and v.variability == "tunable" and v.type == "Real"}
 
     def instantiate(self, refs: PortRefs, parameters: dict, theta0, name: str = "plant") -> "PlantInstance":
-        """A new initialised instance with ``parameters`` and start angles ``theta0`` (rad) set."""
+        """A new initialised instance with ``parameters`` and start angles ``theta0`` (rad) set.
+
+        The start velocities, when the FMU has them, are among ``parameters``
+        (:func:`.setup.start_velocity_parameters`)."""
         return PlantInstance(self, refs, parameters, theta0, name)
 
 

@@ -4,7 +4,8 @@ The schema (:mod:`delta_cosim.scenario.schema`) checks structure; here the piece
 checked against each other: the robot geometry, the nominal model, the trajectory (it must stay in
 the workspace), the time grid, the control laws and their gains, and the plant FMU with its port map
 and the plant events (tunable parameters, times on the grid). Every value the run sets in the FMU
-(parameters, geometry, start angles, event values) must lie within the min/max the FMU declares.
+(parameters, geometry, start angles and velocities, event values) must lie within the min/max the
+FMU declares.
 ``delta-cosim scenario check`` runs exactly this, without stepping anything.
 """
 from __future__ import annotations
@@ -195,6 +196,32 @@ def check_start_angles(scenario: Scenario, fmu: PlantFMU, refs: PortRefs, theta0
                     "change plant.initial_offset or the trajectory's start")
 
 
+def start_velocity_parameters(scenario: Scenario, fmu: PlantFMU, refs: PortRefs, omega0) -> dict[str, float]:
+    """The start-velocity parameters θ̇d(0) + ``plant.initial_velocity_offset`` (rad/s) by FMU name.
+
+    Checked against their min/max like the start angles. An FMU with no start-velocity port gets
+    none (it starts at its own joint velocities), which is only allowed with a zero offset.
+
+    Raises
+    ------
+    ScenarioError
+        A nonzero offset for an FMU without ``ports.start_velocity``, or a value out of range.
+    """
+    offset = any(scenario.plant.initial_velocity_offset)
+    at = scenario.where("plant", "initial_velocity_offset") if offset else scenario.where("trajectory")
+    if refs.start_velocity is None:
+        if offset:
+            raise ScenarioError(f"{at}: plant.initial_velocity_offset is nonzero but {fmu.path.name} has no"
+                                " start-velocity parameters mapped; map them in plant.ports.start_velocity"
+                                " (three parameter names, rad/s) or leave the offset zero")
+        return {}
+    for k, name in enumerate(refs.start_velocity.names):
+        check_range(fmu, name, float(omega0[k]),
+                    f"{at}: start velocity {k + 1} (θ̇d(0) + plant.initial_velocity_offset)",
+                    "change plant.initial_velocity_offset or the trajectory's start")
+    return {name: float(omega0[k]) for k, name in enumerate(refs.start_velocity.names)}
+
+
 def build_plant_events(scenario: Scenario, fmu: PlantFMU, grid: Grid, parameters: dict) -> PlantEventSchedule:
     """Resolve ``plant_events`` against the FMU and the grid, each error located at its YAML line.
 
@@ -262,7 +289,7 @@ class Prepared:
     reference: object  # TrajectorySample at grid.t
     plant: PlantFMU
     refs: PortRefs
-    parameters: dict
+    parameters: dict  # with the start velocities θ̇(0) (rad/s) when the FMU has them: they are parameters too
     theta0: np.ndarray
     laws: list
     events: PlantEventSchedule = field(default_factory=PlantEventSchedule)
@@ -291,8 +318,12 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
     opened, owned = (None, True) if cache is None else cache.plant(path, lambda: PlantFMU(path, where))
     fmu, refs, parameters = open_plant(scenario, geometry, path, where, opened)
     theta0 = reference.theta[0] + np.asarray(scenario.plant.initial_offset, dtype=float)
+    omega0 = reference.dtheta[0] + np.asarray(scenario.plant.initial_velocity_offset, dtype=float)
     try:
         check_start_angles(scenario, fmu, refs, theta0)
+        # Set with the other parameters before initialization; the scenario's value wins over a
+        # plant.parameters entry of the same name, as θd(0) + initial_offset does for the angles.
+        parameters = {**parameters, **start_velocity_parameters(scenario, fmu, refs, omega0)}
         events = build_plant_events(scenario, fmu, grid, parameters)
     except DeltaCosimError:
         if owned:

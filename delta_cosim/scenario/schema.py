@@ -65,6 +65,11 @@ class PortMap(_Model):
                     " them, else forward kinematics of theta; null: always forward kinematics")
     start: Names3 = Field(DEFAULT_PORTS["start"],
                           description="start-angle parameters, rad, set to θd(0) + initial_offset")
+    start_velocity: Names3 | Literal["auto"] | None = Field(
+        "auto",
+        description="start-velocity parameters, rad/s, set to θ̇d(0) + initial_velocity_offset. auto:"
+                    " omega0[1], omega0[2], omega0[3] when the FMU has them, else none; null: none (then"
+                    " initial_velocity_offset must be zero)")
 
 
 class Plant(_Model):
@@ -78,6 +83,9 @@ class Plant(_Model):
                     " written too, to the parameters of the same name the FMU has; these win")
     ports: PortMap = Field(default_factory=PortMap)
     initial_offset: Vector3 = Field((0.0, 0.0, 0.0), description="added to θd(0) for the start angles, rad")
+    initial_velocity_offset: Vector3 = Field(
+        (0.0, 0.0, 0.0),
+        description="added to θ̇d(0) for the start velocities, rad/s; nonzero needs ports.start_velocity")
 
     @field_validator("fmu", "modelica")
     @classmethod
