@@ -77,23 +77,43 @@ def kill_worker_running(keys):
     return KillWorkerRunning(keys)
 
 
-def test_a_run_that_kills_its_worker_loses_only_its_own_row(tmp_path):
-    # Runs travel to Dask in batches; a batch whose worker died too often must not take the other
-    # runs of the batch with it (they would be reported lost, and the culprit hidden among them).
+def radius_sweep(folder: Path, name: str, count: int):
+    """A grid sweep of ``count`` flower radii over the short lumped-plant scenario, loaded."""
+    from delta_cosim.sweep import load_sweep
+
+    (folder / "base.yaml").write_text(SWEEP_BASE)
+    values = ", ".join(f"{0.01 + 0.0005 * k:.4f}" for k in range(count))
+    (folder / "sweep.yaml").write_text(f"name: {name}\nbase: base.yaml\n"
+                                       f"grid:\n  R: {{path: trajectory.R, values: [{values}]}}\n")
+    return load_sweep(folder / "sweep.yaml")
+
+
+def run_with_deaths(sweep, out: Path, workers: int, deadly: list[str], config: dict):
+    """``run_sweep`` on a LocalCluster of ``workers`` whose worker dies on starting any key in ``deadly``."""
     import logging
 
     import dask
     from distributed import Client, LocalCluster
 
-    from delta_cosim.sweep import load_sweep, plan, run_sweep
+    from delta_cosim.sweep import run_sweep
+
+    with dask.config.set(config), \
+            LocalCluster(n_workers=workers, threads_per_worker=1, dashboard_address=":0",
+                         silence_logs=logging.CRITICAL) as cluster:
+        with Client(cluster) as client:  # closed before the sweep's own client connects
+            client.wait_for_workers(workers)
+            client.register_plugin(kill_worker_running(deadly))
+        return run_sweep(sweep, out, scheduler=cluster.scheduler_address, retries=0, figures=False)
+
+
+def test_a_run_that_kills_its_worker_loses_only_its_own_row(tmp_path):
+    # Runs travel to Dask in batches; a batch whose worker died too often must not take the other
+    # runs of the batch with it (they would be reported lost, and the culprit hidden among them).
+    from delta_cosim.sweep import plan
     from delta_cosim.sweep.runner import batches
 
-    workers = 3  # two deaths leave a holder of the scattered artifacts
-    (tmp_path / "base.yaml").write_text(SWEEP_BASE)
-    values = ", ".join(f"{0.01 + 0.0005 * k:.4f}" for k in range(32))
-    (tmp_path / "sweep.yaml").write_text(f"name: batch_test\nbase: base.yaml\n"
-                                         f"grid:\n  R: {{path: trajectory.R, values: [{values}]}}\n")
-    sweep = load_sweep(tmp_path / "sweep.yaml")
+    workers = 3
+    sweep = radius_sweep(tmp_path, "batch_test", 32)
     tasks = plan(sweep)
     last = batches(tasks, workers)[-1]
     assert len(last) == 2  # the culprit (the very last run) shares its batch, second in it
@@ -103,13 +123,7 @@ def test_a_run_that_kills_its_worker_loses_only_its_own_row(tmp_path):
     # A task is given up at the first death of its worker, and a worker holds one task at a time, so
     # a death can take the run that caused it and nothing else.
     config = {"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0}
-    with dask.config.set(config), \
-            LocalCluster(n_workers=workers, threads_per_worker=1, dashboard_address=":0",
-                         silence_logs=logging.CRITICAL) as cluster:
-        with Client(cluster) as client:  # closed before the sweep's own client connects
-            client.wait_for_workers(workers)
-            client.register_plugin(kill_worker_running(deadly))
-        result = run_sweep(sweep, tmp_path / "out", scheduler=cluster.scheduler_address, retries=0, figures=False)
+    result = run_with_deaths(sweep, tmp_path / "out", workers, deadly, config)
     status = {row["key"]: row["status"] for row in result.rows}
     assert len(status) == len(tasks)
     assert status.pop(culprit.key) == "lost"
@@ -119,30 +133,15 @@ def test_a_run_that_kills_its_worker_loses_only_its_own_row(tmp_path):
 def test_the_death_of_the_only_worker_loses_no_other_run(tmp_path):
     # With one worker, its death took the shared artifacts with it when they were scattered data:
     # every later run was reported lost. As a task's result they are recomputed on the new worker.
-    import logging
-
-    import dask
-    from distributed import Client, LocalCluster
-
-    from delta_cosim.sweep import load_sweep, plan, run_sweep
+    from delta_cosim.sweep import plan
     from delta_cosim.sweep.runner import batches
 
-    (tmp_path / "base.yaml").write_text(SWEEP_BASE)
-    values = ", ".join(f"{0.01 + 0.0005 * k:.4f}" for k in range(16))
-    (tmp_path / "sweep.yaml").write_text(f"name: one_worker\nbase: base.yaml\n"
-                                         f"grid:\n  R: {{path: trajectory.R, values: [{values}]}}\n")
-    sweep = load_sweep(tmp_path / "sweep.yaml")
+    sweep = radius_sweep(tmp_path, "one_worker", 16)
     tasks = plan(sweep)
     first = batches(tasks, 1)[0]
     assert len(first) > 1
-    config = {"distributed.scheduler.allowed-failures": 0}
-    with dask.config.set(config), \
-            LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=":0",
-                         silence_logs=logging.CRITICAL) as cluster:
-        with Client(cluster) as client:
-            client.wait_for_workers(1)
-            client.register_plugin(kill_worker_running([f"sweep-{first[0].key}-{len(first)}"]))
-        result = run_sweep(sweep, tmp_path / "out", scheduler=cluster.scheduler_address, retries=0, figures=False)
+    result = run_with_deaths(sweep, tmp_path / "out", 1, [f"sweep-{first[0].key}-{len(first)}"],
+                             {"distributed.scheduler.allowed-failures": 0})
     assert len(result.rows) == len(tasks)
     assert {row["status"] for row in result.rows} == {"ok"}  # the first batch's runs ran again one by one
 
