@@ -218,5 +218,18 @@ def figure_jobs(records, metrics_by_controller, colours) -> dict[str, tuple]:
 
 
 def draw_and_save(draw, kwargs: dict, out_dir: Path, stem: str, formats) -> list[Path]:
-    """Draw one figure of :func:`figure_jobs` and save it in every format; returns the paths."""
+    """Draw one figure with ``draw(**kwargs)`` and save it in every format; returns the paths."""
     return save(draw(**kwargs), Path(out_dir), stem, formats)
+
+
+def submit_figures(jobs: dict[str, tuple], out_dir: Path, formats):
+    """Hand every figure of ``jobs`` (``stem -> (draw, kwargs)``) to the output pool to be drawn into
+    ``out_dir``; returns ``collect()``, which waits for them and returns their paths (in ``out_dir``
+    as given). The caller writes its other files meanwhile.
+    """
+    from . import pool
+
+    folder = Path(out_dir).absolute()  # a worker keeps the working directory it started in
+    calls = [(draw_and_save, (draw, kwargs, folder, stem, tuple(formats))) for stem, (draw, kwargs) in jobs.items()]
+    futures = pool.submit_all(calls)
+    return lambda: [Path(out_dir) / path.name for drawn in pool.gather(futures, calls) for path in drawn]

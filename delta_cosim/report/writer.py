@@ -58,15 +58,12 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
         metrics = {rec.controller: compute_metrics(rec, geometry, cutoff_hz) for rec in records}
     # Figures go to the output pool's process (drawing is the longest job); meanwhile this process
     # writes the summaries and time series, so the two cores work side by side.
-    jobs = []
+    collect = list
     if figures and records:
-        from .figures import draw_and_save, figure_jobs
+        from .figures import figure_jobs, submit_figures
 
         colours = controller_colours([(r.controller, r.law) for r in records])
-        # An absolute folder: a worker keeps the working directory it started in.
-        jobs = [(draw_and_save, (draw, kwargs, out.absolute(), stem, tuple(formats)))
-                for stem, (draw, kwargs) in figure_jobs(records, metrics, colours).items()]
-    futures = pool.submit_all(jobs)
+        collect = submit_figures(figure_jobs(records, metrics, colours), out, formats)
     paths: list[Path] = []
     try:
         paths += write_summaries(out, metrics, metadata, scenario_dict)
@@ -80,7 +77,7 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
             mark_interrupted(out, metrics, metadata, scenario_dict, paths)
         raise
     try:
-        return paths + [out / path.name for drawn in pool.gather(futures, jobs) for path in drawn]
+        return paths + collect()
     except KeyboardInterrupt:
         mark_interrupted(out, metrics, metadata, scenario_dict, paths)
         raise

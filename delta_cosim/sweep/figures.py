@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..report.figures import save
+from ..report.figures import submit_figures
 from ..report.style import controller_colours, safe_filename
 from .outputs import SUMMARY_METRICS, param_columns
 from .stats import finite, ok_rows, win_fractions
@@ -111,25 +111,15 @@ def _xlabel(sweep, name: str) -> str:
     return f"{name}{unit} ({', '.join(param.targets)})"
 
 
-def draw_and_save(builder, args: tuple, out: Path, stem: str, formats) -> list[Path]:
-    """Build one sweep figure with ``builder(*args)`` and save it in every format (runs in a worker)."""
-    return save(builder(*args), out, stem, formats)
-
-
 def write_sweep_figures(sweep, rows, out: Path, formats=("png",)) -> list[Path]:
     """Write every sweep figure, drawn by the output pool when it runs (:mod:`delta_cosim.report.pool`);
     returns the paths."""
-    from ..report import pool
-
     controllers = sweep.controllers
     colours = controller_colours([(c, sweep.scenario.controller(c).law) for c in controllers])
-    jobs = {"distributions": (distributions, (rows, controllers, colours)),
-            "wins": (wins, (rows, controllers, colours, sweep.spec.metric))}
+    common = dict(rows=rows, controllers=controllers, colours=colours)
+    jobs = {"distributions": (distributions, common), "wins": (wins, common | dict(metric=sweep.spec.metric))}
     for column in param_columns(sweep):
         name = column.removeprefix("param.")
-        jobs[f"metrics_vs_{safe_filename(name)}"] = (
-            against_parameter, (rows, controllers, colours, column, name in sweep.spec.grid, _xlabel(sweep, name)))
-    folder = Path(out).absolute()  # a worker keeps the working directory it started in
-    calls = [(draw_and_save, (builder, args, folder, stem, tuple(formats))) for stem, (builder, args) in jobs.items()]
-    done = pool.gather(pool.submit_all(calls), calls)
-    return [Path(out) / path.name for paths in done for path in paths]
+        jobs[f"metrics_vs_{safe_filename(name)}"] = (against_parameter, common | dict(
+            column=column, grid=name in sweep.spec.grid, xlabel=_xlabel(sweep, name)))
+    return submit_figures(jobs, out, formats)()
