@@ -187,13 +187,26 @@ def check_range(fmu: PlantFMU, name: str, value: float, at: str, fix: str) -> No
                             f" for {name!r} ({declared.text(name)}); {fix}")
 
 
+def _start_location(scenario: Scenario, field: str) -> str:
+    """``file:line`` to blame for a start value: the offset ``field`` of ``plant`` when set, else the
+    trajectory (the value is then the reference's own start)."""
+    offset = any(getattr(scenario.plant, field))
+    return scenario.where("plant", field) if offset else scenario.where("trajectory")
+
+
+def _check_starts(scenario: Scenario, fmu: PlantFMU, names, values, field: str, what: str) -> None:
+    """Each start value (``values[k]`` for FMU parameter ``names[k]``) against its declared min/max;
+    ``what`` is how messages write it, e.g. ``"start angle {k} (θd(0) + plant.initial_offset)"``."""
+    at = _start_location(scenario, field)
+    for k, name in enumerate(names):
+        check_range(fmu, name, float(values[k]), f"{at}: {what.format(k=k + 1)}",
+                    f"change plant.{field} or the trajectory's start")
+
+
 def check_start_angles(scenario: Scenario, fmu: PlantFMU, refs: PortRefs, theta0) -> None:
     """The start angles θd(0) + ``plant.initial_offset`` (rad) against the start parameters' min/max."""
-    offset = any(scenario.plant.initial_offset)
-    at = scenario.where("plant", "initial_offset") if offset else scenario.where("trajectory")
-    for k, name in enumerate(refs.start.names):
-        check_range(fmu, name, float(theta0[k]), f"{at}: start angle {k + 1} (θd(0) + plant.initial_offset)",
-                    "change plant.initial_offset or the trajectory's start")
+    _check_starts(scenario, fmu, refs.start.names, theta0, "initial_offset",
+                  "start angle {k} (θd(0) + plant.initial_offset)")
 
 
 def start_velocity_parameters(scenario: Scenario, fmu: PlantFMU, refs: PortRefs, omega0) -> dict[str, float]:
@@ -207,18 +220,14 @@ def start_velocity_parameters(scenario: Scenario, fmu: PlantFMU, refs: PortRefs,
     ScenarioError
         A nonzero offset for an FMU without ``ports.start_velocity``, or a value out of range.
     """
-    offset = any(scenario.plant.initial_velocity_offset)
-    at = scenario.where("plant", "initial_velocity_offset") if offset else scenario.where("trajectory")
     if refs.start_velocity is None:
-        if offset:
-            raise ScenarioError(f"{at}: plant.initial_velocity_offset is nonzero but {fmu.path.name} has no"
-                                " start-velocity parameters mapped; map them in plant.ports.start_velocity"
-                                " (three parameter names, rad/s) or leave the offset zero")
+        if any(scenario.plant.initial_velocity_offset):
+            raise ScenarioError(f"{_start_location(scenario, 'initial_velocity_offset')}: plant.initial_velocity_offset"
+                                f" is nonzero but {fmu.path.name} has no start-velocity parameters mapped; map them"
+                                " in plant.ports.start_velocity (three parameter names, rad/s) or leave the offset zero")
         return {}
-    for k, name in enumerate(refs.start_velocity.names):
-        check_range(fmu, name, float(omega0[k]),
-                    f"{at}: start velocity {k + 1} (θ̇d(0) + plant.initial_velocity_offset)",
-                    "change plant.initial_velocity_offset or the trajectory's start")
+    _check_starts(scenario, fmu, refs.start_velocity.names, omega0, "initial_velocity_offset",
+                  "start velocity {k} (θ̇d(0) + plant.initial_velocity_offset)")
     return {name: float(omega0[k]) for k, name in enumerate(refs.start_velocity.names)}
 
 
