@@ -74,7 +74,7 @@ def counted_fmu(sources: Path) -> Path:
 def closed_loop(prep, binary: Path, state_refs: tuple[int, ...]) -> tuple[dict, np.ndarray]:
     """Run PD-ASMC on the counted FMU; return the C loop's report and rows of (x, u) per step."""
     index = [law.name for law in prep.laws].index(LAW)
-    outputs = prep.refs.theta.refs + prep.refs.omega.refs + state_refs
+    outputs = prep.layout.theta.refs + prep.layout.omega.refs + state_refs
     printed, rows = run_c_loop(prep, index, 1, binary=binary, outputs=outputs)
     n_out = len(outputs)
     states = np.ascontiguousarray(np.hstack([rows[:, 6:n_out], rows[:, n_out:n_out + 3]]))

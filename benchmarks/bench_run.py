@@ -93,8 +93,9 @@ def child(scenario: str, out: str, overrides: dict, serial: bool = False) -> dic
     import delta_cosim.metrics as metrics
     import delta_cosim.scenario as scenario_pkg
     from delta_cosim.control.law import ControlLaw
-    from delta_cosim.cosim import fastloop, master, runner, setup
-    from delta_cosim.cosim.plant import PlantFMU
+    from delta_cosim.cosim import fastloop, master, preparation, runner
+    from delta_cosim.fmi import FMU
+    from delta_cosim.fmi.binary import Binaries
     import delta_cosim.report as report
     from delta_cosim.report import figures, pool, timeseries, writer
 
@@ -110,9 +111,9 @@ def child(scenario: str, out: str, overrides: dict, serial: bool = False) -> dic
     for owner, name, phase in [
         (scenario_pkg, "load_scenario", "scenario"),
         (runner, "prepare", "prepare"),
-        (setup, "plant_path", "fmu"), (setup, "open_plant", "fmu"),
-        (PlantFMU, "unzipdir", "fmu"), (PlantFMU, "instantiate", "fmu"),
-        (setup, "get_controller_law", "laws"), (ControlLaw, "compile", "laws"),
+        (preparation, "plant_path", "fmu"), (preparation, "open_plant", "fmu"),
+        (Binaries, "unzipdir", "fmu"), (FMU, "instantiate", "fmu"),
+        (preparation, "get_controller_law", "laws"), (ControlLaw, "compile", "laws"),
         (fastloop, "library", "laws"), (fastloop.FastLoop, "__init__", "laws"),
         (master, "step_loop", "stepping"), (fastloop.FastLoop, "run", "stepping"),
         (master, "make_record", "record"),

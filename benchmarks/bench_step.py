@@ -195,14 +195,13 @@ def start_values(prep) -> tuple[list, list]:
     for name, value in prep.parameters.items():
         var = prep.plant.variables[name]
         (integers if var.type == "Integer" else reals).append((var.valueReference, value))
-    reals += list(zip(prep.refs.start.refs, map(float, prep.theta0)))
+    reals += list(zip(prep.layout.start.refs, map(float, prep.theta0)))
     return reals, integers
 
 
 def output_refs(prep) -> tuple[int, ...]:
-    """Output value references in the master's order: θ, θ̇, then p if mapped."""
-    r = prep.refs
-    return r.theta.refs + r.omega.refs + (r.position.refs if r.position else ())
+    """Output value references in the master's order: the plant layout's (θ, θ̇, then p if mapped)."""
+    return prep.layout.output_refs
 
 
 def reference_table(prep) -> np.ndarray:
@@ -236,7 +235,7 @@ def c_loop_config(prep, index: int, repeats: int, folder: Path, binary: Path | N
         f"reals {len(reals)} " + " ".join(f"{vr} {float(v)!r}" for vr, v in reals),
         f"integers {len(integers)} " + " ".join(f"{vr} {int(v)}" for vr, v in integers),
         f"outputs {len(outputs)} " + " ".join(map(str, outputs)),
-        "inputs 3 " + " ".join(map(str, prep.refs.torque.refs)),
+        "inputs 3 " + " ".join(map(str, prep.layout.torque.refs)),
         f"state_size {law.state_size}",
         f"gains {gains.size} " + " ".join(repr(float(g)) for g in gains),
         "nominal 13 " + " ".join(repr(float(v)) for v in nominal),
@@ -307,7 +306,7 @@ def time_naive(prep, index: int, repeats: int) -> tuple[list[float], np.ndarray]
     f = law.function  # the symbolic Function, evaluated by CasADi's virtual machine
     gains, nominal, dt = law.gain_vector(ctl.gains), law.nominal_vector(prep.nominal), prep.grid.h
     ref, h, last = prep.reference, prep.grid.h, prep.grid.n_steps
-    outputs, inputs = list(output_refs(prep)), list(prep.refs.torque.refs)
+    outputs, inputs = list(output_refs(prep)), list(prep.layout.torque.refs)
     times = []
     for _ in range(repeats):
         slave = fmpy_slave(prep, "naive")
@@ -335,8 +334,8 @@ def time_simulate_fmu(prep, index: int, repeats: int) -> tuple[list[float], np.n
 
     ctl, law = prep.scenario.controllers[index], prep.laws[index]
     ref, h, last = prep.reference, prep.grid.h, prep.grid.n_steps
-    outputs, inputs = list(output_refs(prep)), list(prep.refs.torque.refs)
-    names = [*prep.refs.theta.names, *prep.refs.omega.names]
+    outputs, inputs = list(output_refs(prep)), list(prep.layout.torque.refs)
+    names = [*prep.layout.theta.names, *prep.layout.omega.names]
     times = []
     for _ in range(repeats):
         kernel = law.compile(gains=ctl.gains, nominal=prep.nominal, dt=h)

@@ -45,18 +45,18 @@ def timed_phases():
     import delta_cosim.scenario as scenario_pkg
     from bench_run import PhaseTimer
     from delta_cosim.control.law import ControlLaw
-    from delta_cosim.cosim import fastloop, master, setup
-    from delta_cosim.cosim.plant import PlantFMU, PlantInstance
+    from delta_cosim.cosim import fastloop, master, preparation
+    from delta_cosim.fmi import FMU, Instance
     from delta_cosim.cosim.setup_cache import SetupCache
 
     timer, saved = PhaseTimer(), []
     for owner, name, phase in [
         (scenario_pkg, "with_overrides", "overrides"),
         (master, "prepare", "prepare"),
-        (setup, "build_trajectory", "trajectory"), (setup, "sample_reference", "trajectory"),
-        (setup, "open_plant", "fmu"), (SetupCache, "plant", "fmu"), (PlantFMU, "instantiate", "fmu"),
-        (PlantInstance, "close", "fmu"), (setup.Prepared, "close", "fmu"),
-        (setup, "get_controller_law", "laws"), (ControlLaw, "compile", "laws"),
+        (preparation, "build_trajectory", "trajectory"), (preparation, "sample_reference", "trajectory"),
+        (preparation, "open_plant", "fmu"), (SetupCache, "plant", "fmu"), (FMU, "instantiate", "fmu"),
+        (Instance, "close", "fmu"), (preparation.Prepared, "close", "fmu"),
+        (preparation, "get_controller_law", "laws"), (ControlLaw, "compile", "laws"),
         (fastloop.FastLoop, "__init__", "laws"),
         (master, "step_loop", "stepping"), (fastloop.FastLoop, "run", "stepping"),
         (master, "make_record", "record"),

@@ -12,7 +12,7 @@ from fmpy.validation import validate_fmu
 
 from delta_cosim.fmu_build import ModelicaError, build_fmu
 from delta_cosim.fmu_build.builder import MODELICA_DIR, fmu_guid
-from delta_cosim.fmu_check import FMI2_COMMON, FMI2_CS, FMI2_ME, missing_exports
+from delta_cosim.fmi.check import FMI2_COMMON, FMI2_CS, FMI2_ME, missing_exports
 
 CONTRACT_INPUTS = [f"tau[{i}]" for i in (1, 2, 3)]
 CONTRACT_OUTPUTS = [f"{n}[{i}]" for n in ("theta", "omega", "p", "v") for i in (1, 2, 3)]

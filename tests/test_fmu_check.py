@@ -6,7 +6,7 @@ from fmpy.validation import validate_fmu
 
 from delta_cosim.cli import main
 from delta_cosim.fmu_build.builder import MODELICA_DIR
-from delta_cosim.fmu_check import FMI2_COMMON, check_fmu, load_port_map, missing_exports
+from delta_cosim.fmi.check import FMI2_COMMON, check_fmu, load_port_map, missing_exports
 
 from cosim_helpers import FOREIGN_PORTS
 

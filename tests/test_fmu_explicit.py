@@ -9,7 +9,7 @@ from delta_cosim.fmu_build.builder import MODELICA_DIR
 from delta_cosim.fmu_build.explicit import explicit_model, solve_blocks
 from delta_cosim.fmu_build.frontend import load_modelica
 from delta_cosim.fmu_build.linsolve import eliminate, solve_linear, static_pivot_order
-from delta_cosim.fmu_build.slave import FmuInstance
+from delta_cosim.fmi import Instance
 
 
 @pytest.fixture(scope="module", params=["DeltaRobotRigid", "DeltaRobotLumped"])
@@ -43,7 +43,7 @@ def test_explicit_solution_satisfies_the_dae_residual(model):
 
 def test_generated_c_matches_the_casadi_function(model, request):
     fmu = request.getfixturevalue("rigid_fmu" if model.dae.name == "DeltaRobotRigid" else "lumped_fmu")
-    inst = FmuInstance(fmu, kind="ModelExchange")
+    inst = Instance(fmu, kind="ModelExchange")
     inst.fmu.enterContinuousTimeMode()
     nx = model.dae.x.numel()
     der_vr = [d.variable.valueReference for d in inst.md.derivatives]

@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from delta_cosim.fmu_build.slave import FmuInstance
-from delta_cosim.fmu_check import FMI2_COMMON, FMI2_CS, FMI2_ME
+from delta_cosim.fmi import Instance
+from delta_cosim.fmi.check import FMI2_COMMON, FMI2_CS, FMI2_ME
 
 THETA0 = {"theta0[1]": 0.2, "theta0[2]": 0.7, "theta0[3]": 0.4}
 DOPRI = {"solver": 1, "rtol": 1e-10, "atol": 1e-12}
 STATES = [f"{n}[{k}]" for n in ("theta", "omega", "p", "v") for k in (1, 2, 3)]
-#: The plant effects an importer may change mid-run (DESIGN.md "tunable parameters"), with a changed
+#: The plant effects an importer may change mid-run (FMI 2.0 §2.2.7, `tunable`), with a changed
 #: value each; every other parameter (geometry, r, theta0, solver settings) stays fixed.
 TUNABLE = {"payload": 0.3, "bv": 0.01, "tau_c": 0.005, "omega_s": 0.02, "tau_max": 2.0, "Jm": 1e-5, "N": 2.0}
 TUNABLE_RIGID = {**TUNABLE, "alpha": 40.0}
@@ -54,7 +54,7 @@ def test_binary_exports_exactly_the_fmi2_cs_and_me_functions(name, request, tmp_
 
 @pytest.mark.parametrize("solver", [{}, DOPRI], ids=["rk4", "dopri"])
 def test_get_set_state_replays_bit_identically(rigid_fmu, solver):
-    inst = FmuInstance(rigid_fmu, {**THETA0, **solver})
+    inst = Instance(rigid_fmu, {**THETA0, **solver})
     run(inst, 20)
     state, t = inst.fmu.getFMUstate(), inst.time
     first = run(inst, 50)
@@ -68,11 +68,11 @@ def test_get_set_state_replays_bit_identically(rigid_fmu, solver):
 
 
 def test_serialized_state_round_trips_into_another_instance(rigid_fmu):
-    a = FmuInstance(rigid_fmu, {**THETA0, **DOPRI}, instance_name="a")
+    a = Instance(rigid_fmu, {**THETA0, **DOPRI}, name="a")
     run(a, 30)
     blob, t = a.fmu.serializeFMUstate(a.fmu.getFMUstate()), a.time
     expected = run(a, 40)
-    b = FmuInstance(rigid_fmu, instance_name="b")  # different parameters: all come from the blob
+    b = Instance(rigid_fmu, name="b")  # different parameters: all come from the blob
     b.fmu.setFMUstate(b.fmu.deSerializeFMUstate(blob))
     b.time = t  # the same communication points, to the last bit
     assert np.array_equal(run(b, 40), expected)
@@ -84,7 +84,7 @@ def test_serialized_state_round_trips_into_another_instance(rigid_fmu):
 
 def test_a_state_of_another_build_is_refused(rigid_fmu, lumped_fmu):
     rigid, log = messages_of(rigid_fmu)
-    lumped = FmuInstance(lumped_fmu)
+    lumped = Instance(lumped_fmu)
     own = rigid.fmu.serializeFMUstate(rigid.fmu.getFMUstate())
     guid = rigid.md.guid.encode()
     other = guid[:-2] + (b"1" if guid[-2:-1] != b"1" else b"2") + b"}"
@@ -99,11 +99,11 @@ def test_a_state_of_another_build_is_refused(rigid_fmu, lumped_fmu):
 
 
 def test_two_instances_stay_independent(rigid_fmu):
-    solo = FmuInstance(rigid_fmu, THETA0, instance_name="solo")
+    solo = Instance(rigid_fmu, THETA0, name="solo")
     expected = run(solo, 60)
     solo.close()
-    a = FmuInstance(rigid_fmu, THETA0, instance_name="a")
-    b = FmuInstance(rigid_fmu, {**THETA0, "payload": 0.5, "bv": 0.1}, instance_name="b")
+    a = Instance(rigid_fmu, THETA0, name="a")
+    b = Instance(rigid_fmu, {**THETA0, "payload": 0.5, "bv": 0.1}, name="b")
     rows = []
     for _ in range(60):  # interleaved steps, different parameters and inputs
         b.set_vector("tau", [0.3, -0.2, 0.1])
@@ -119,7 +119,7 @@ def test_two_instances_stay_independent(rigid_fmu):
 def test_reset_restores_start_values(rigid_fmu):
     md = fmpy.read_model_description(str(rigid_fmu))
     starts = {v.name: float(v.start) for v in md.modelVariables if v.causality in ("parameter", "input")}
-    inst = FmuInstance(rigid_fmu, {**THETA0, "payload": 0.4, "solver": 1})
+    inst = Instance(rigid_fmu, {**THETA0, "payload": 0.4, "solver": 1})
     inst.set_vector("tau", [1.0, 2.0, 3.0])
     run(inst, 10)
     inst.fmu.reset()
@@ -135,7 +135,7 @@ def test_reset_restores_start_values(rigid_fmu):
 
 def messages_of(path, **kwargs):
     log = []
-    inst = FmuInstance(path, logger=lambda status, category, message: log.append((status, category, message)),
+    inst = Instance(path, logger=lambda status, category, message: log.append((status, category, message)),
                        **kwargs)
     return inst, log
 
@@ -159,7 +159,7 @@ def test_wrong_use_returns_error_with_a_message_and_the_process_survives(rigid_f
     assert "error" in str(info.value)
     assert any(status == 3 and category == "logStatusError" and fragment in message for status, category, message in log)
     inst.fmu.freeInstance()
-    healthy = FmuInstance(rigid_fmu)  # the process and the library still work
+    healthy = Instance(rigid_fmu)  # the process and the library still work
     healthy.step(1e-3)
     assert np.all(np.isfinite(outputs(healthy)))
     healthy.close()
@@ -178,7 +178,7 @@ def test_plant_effects_are_tunable_and_the_rest_fixed(name, tunable, request):
 
 @pytest.mark.parametrize("name, tunable", [("rigid_fmu", TUNABLE_RIGID), ("lumped_fmu", TUNABLE)])
 def test_every_tunable_parameter_is_taken_between_communication_steps(name, tunable, request):
-    inst = FmuInstance(request.getfixturevalue(name), THETA0)
+    inst = Instance(request.getfixturevalue(name), THETA0)
     inst.step(1e-3)
     inst.set(**tunable)
     np.testing.assert_array_equal(inst.get(*tunable), list(tunable.values()))
@@ -191,7 +191,7 @@ def test_model_exchange_takes_a_tunable_parameter_in_event_mode_only(rigid_fmu):
     rates = [f"der({n})" for n in STATES]
     # The reference, made first (fmpy's logger proxy is one per process): payload from the start.
     # The start does not depend on the payload (theta0, omega = 0, p by kinematics, v = 0).
-    reference = FmuInstance(rigid_fmu, {**THETA0, "payload": 0.4}, kind="ModelExchange")
+    reference = Instance(rigid_fmu, {**THETA0, "payload": 0.4}, kind="ModelExchange")
     inst, log = messages_of(rigid_fmu, parameters=THETA0, kind="ModelExchange")  # now in event mode
     before = inst.get(*rates)
     inst.set(payload=0.4)
@@ -214,7 +214,7 @@ def test_model_exchange_takes_a_tunable_parameter_in_event_mode_only(rigid_fmu):
 def test_replay_across_a_mid_run_parameter_change_is_bit_identical(rigid_fmu, solver):
     # The parameters are part of the FMU state: restoring a state from before the change brings back
     # the old payload, and replaying the same change gives the same trajectory to the last bit.
-    inst = FmuInstance(rigid_fmu, {**THETA0, **solver})
+    inst = Instance(rigid_fmu, {**THETA0, **solver})
     run(inst, 20)
     state, t = inst.fmu.getFMUstate(), inst.time
 
@@ -239,7 +239,7 @@ def test_values_set_before_a_refused_one_are_not_read_stale(rigid_fmu):
     # A second instance given only the accepted value is the reference. It is made first: fmpy's
     # logger proxy is one per process, so the last instance's logger receives the messages.
     rates = ["der(omega[1])", "der(omega[2])", "der(omega[3])"]
-    b = FmuInstance(rigid_fmu, THETA0)
+    b = Instance(rigid_fmu, THETA0)
     a, log = messages_of(rigid_fmu, parameters=THETA0)
     for inst in (a, b):
         inst.step(1e-3)
@@ -262,10 +262,10 @@ def test_wrong_guid_is_refused_at_instantiation(rigid_fmu):
     log = []
     slave = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=unzipdir,
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
-    from delta_cosim.fmu_build.slave import _callbacks
+    from delta_cosim.fmi.instance import fmi_callbacks
 
     with pytest.raises(Exception, match="Failed to instantiate"):
-        slave.instantiate(callbacks=_callbacks(lambda *m: log.append(m)))
+        slave.instantiate(callbacks=fmi_callbacks(lambda *m: log.append(m)))
     assert any("GUID" in message and md.guid in message for _, _, message in log)
     shutil.rmtree(unzipdir, ignore_errors=True)
 
@@ -285,7 +285,7 @@ def test_model_exchange_with_cvode_agrees_with_co_simulation(name, request):
     result = fmpy.simulate_fmu(str(path), fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-10,
                                stop_time=0.3, output_interval=1e-3, start_values=THETA0,
                                output=["theta[1]", "theta[2]", "theta[3]"])
-    inst = FmuInstance(path, {**THETA0, **DOPRI})
+    inst = Instance(path, {**THETA0, **DOPRI})
     cs = []
     for _ in range(300):  # free fall: later, the lumped robot reaches a pose its forearms cannot close
         inst.step(1e-3)
@@ -299,7 +299,7 @@ def test_model_exchange_with_cvode_agrees_with_co_simulation(name, request):
 
 @pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
 def test_directional_derivatives_match_finite_differences(name, request):
-    inst = FmuInstance(request.getfixturevalue(name), THETA0, kind="ModelExchange")
+    inst = Instance(request.getfixturevalue(name), THETA0, kind="ModelExchange")
     fmu = inst.fmu
     fmu.enterContinuousTimeMode()
     der_vr = [d.variable.valueReference for d in inst.md.derivatives]
@@ -333,7 +333,7 @@ def test_directional_derivatives_match_finite_differences(name, request):
 def test_output_derivatives_are_the_rates(name, request):
     # theta is a state in both FMUs; p is a state of the rigid one but forward kinematics in the
     # lumped one, where its rate comes from the directional derivative along the state rates.
-    inst = FmuInstance(request.getfixturevalue(name), THETA0)
+    inst = Instance(request.getfixturevalue(name), THETA0)
     for _ in range(5):
         inst.step(1e-3)
     vr = inst.vr(["theta[1]", "theta[2]", "theta[3]", "p[1]", "p[2]", "p[3]"])
@@ -344,8 +344,8 @@ def test_output_derivatives_are_the_rates(name, request):
 
 
 def test_variable_communication_steps_reach_the_same_state(rigid_fmu):
-    even = FmuInstance(rigid_fmu, {**THETA0, **DOPRI})
-    uneven = FmuInstance(rigid_fmu, {**THETA0, **DOPRI})
+    even = Instance(rigid_fmu, {**THETA0, **DOPRI})
+    uneven = Instance(rigid_fmu, {**THETA0, **DOPRI})
     run(even, 100, 1e-3)
     for h in [1e-3, 3e-3, 0.5e-3, 2.5e-3, 3e-3] * 10:  # 100 ms in uneven pieces
         uneven.step(h)
@@ -356,7 +356,7 @@ def test_variable_communication_steps_reach_the_same_state(rigid_fmu):
 
 @pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
 def test_declared_dependencies_match_the_directional_derivatives(name, request):
-    inst = FmuInstance(request.getfixturevalue(name), THETA0)
+    inst = Instance(request.getfixturevalue(name), THETA0)
     for _ in range(20):  # moving, so velocity couplings are non-zero
         inst.step(1e-3)
     md = inst.md

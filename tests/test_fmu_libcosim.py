@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from delta_cosim import DeltaGeometry, NominalModel
-from delta_cosim.fmu_build.slave import FmuInstance
+from delta_cosim.fmi import Instance
 
 libcosim = pytest.importorskip("libcosimpy", reason="libcosimpy comes with the test extra")
 from libcosimpy.CosimExecution import CosimExecution  # noqa: E402
@@ -40,7 +40,7 @@ def run_libcosim(fmu):
 
 
 def run_fmpy(fmu):
-    inst = FmuInstance(fmu, start_values(), instance_name="plant")
+    inst = Instance(fmu, start_values(), name="plant")
     for _ in range(STEPS):
         inst.step(H)
     out = inst.get(*OUTPUTS)

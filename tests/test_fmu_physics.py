@@ -11,7 +11,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from delta_cosim import DeltaGeometry, NominalModel, forward_kinematics, jacobian
-from delta_cosim.fmu_build.slave import FmuInstance
+from delta_cosim.fmi import Instance
 
 GEO = DeltaGeometry.paper()
 POSES = [np.array([0.5, 0.5, 0.5]), np.array([0.2, 0.7, 0.4]), np.array([-0.1, 0.3, 0.9])]
@@ -22,7 +22,7 @@ TIGHT = {"solver": 1, "rtol": 1e-12, "atol": 1e-12}
 
 def start(path, theta0, **parameters):
     parameters.update({f"theta0[{k + 1}]": float(v) for k, v in enumerate(theta0)})
-    return FmuInstance(path, parameters)
+    return Instance(path, parameters)
 
 
 def record(fmu, seconds, h=1e-3, torque=None, extra=()):

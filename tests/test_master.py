@@ -7,7 +7,7 @@ import pytest
 from delta_cosim import DeltaGeometry, forward_kinematics
 from delta_cosim.cosim import run, simulate
 from delta_cosim.cosim.manipulators import DisturbanceSchedule, SensorModel
-from delta_cosim.cosim.setup import prepare
+from delta_cosim.cosim.preparation import prepare
 from delta_cosim.scenario import Disturbance, Sensors, with_overrides
 
 from cosim_helpers import FOREIGN_PORTS, scenario_for
@@ -79,7 +79,7 @@ def test_three_plants_swap(lumped, lumped_records, foreign, rigid_fmu):
     ours = lumped_records["PD-ASMC"]
     prep = prepare(foreign)
     prep.close()
-    assert alien.complete and prep.refs.position is None  # so p below is forward kinematics
+    assert alien.complete and prep.layout.position is None  # so p below is forward kinematics
     np.testing.assert_allclose(alien.theta, ours.theta, atol=1e-8)
     np.testing.assert_allclose(alien.p, ours.p, atol=1e-8)  # FK of θ against the FMU's own p output
     # The rigid multibody plant behind the same YAML, swapped in as with --plant.
@@ -293,12 +293,12 @@ def test_after_fmi2_fatal_the_next_instance_loads_a_fresh_copy_of_the_binary(ref
     prep = prepare(refused_input)
     try:
         first = run_controller(prep, 0, engine="python")
-        assert prep.plant.corrupted and len(prep.plant.extractions) == 1
+        assert prep.plant.binaries.corrupted and len(prep.plant.binaries.extractions) == 1
         second = run_controller(prep, 0, engine="python")
-        assert len(prep.plant.extractions) == 2 and prep.plant.extractions[0] != prep.plant.extractions[1]
+        assert len(prep.plant.binaries.extractions) == 2 and prep.plant.binaries.extractions[0] != prep.plant.binaries.extractions[1]
     finally:
         prep.close()
-    assert not prep.plant.extractions
+    assert not prep.plant.binaries.extractions
     for name, values in first.signals.items():
         assert np.array_equal(values, second.signals[name]), name
 
@@ -322,9 +322,9 @@ def test_a_refused_input_stops_both_loops_at_the_same_row(refused_input):
 def test_a_controller_that_cannot_start_keeps_the_earlier_records(lumped, tmp_path, monkeypatch):
     # Fault injection on the plant's instantiation (not the part under test): the second controller's
     # instance is refused, as a licence-limited or crashed plant would; the first one's run is kept.
-    from delta_cosim.cosim.plant import PlantError, PlantFMU
+    from delta_cosim.fmi import FMU, PlantError
 
-    real, calls = PlantFMU.instantiate, []
+    real, calls = FMU.instantiate, []
 
     def refuse_the_second(self, *args, **kwargs):
         calls.append(1)
@@ -332,7 +332,7 @@ def test_a_controller_that_cannot_start_keeps_the_earlier_records(lumped, tmp_pa
             raise PlantError("plant refused a second instance")
         return real(self, *args, **kwargs)
 
-    monkeypatch.setattr(PlantFMU, "instantiate", refuse_the_second)
+    monkeypatch.setattr(FMU, "instantiate", refuse_the_second)
     result = run(lumped, out_dir=tmp_path, controllers=["PID", "PD-SMC", "PD-ASMC"])
     assert [r.controller for r in result.records] == ["PID"] and result.records[0].complete
     assert result.status == "incomplete"

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from delta_cosim.metrics import compute_metrics, flatten_metrics, spectral_fraction_above
-from delta_cosim.records import SIGNALS, RunRecord
+from delta_cosim.records import REQUIRED_SIGNALS, RunRecord
 
 H = 1e-3  # s, sample period of the synthetic records
 N = 1000  # samples: t = n·H for n < N, i.e. exactly one second of whole periods
@@ -32,7 +32,7 @@ def make_record(controller="PD-ASMC", law="pd-asmc", n=N, has_surface=True, tau_
         "S": np.sin(w * 5.0 + 0.3 + 0 * j) if has_surface else np.zeros((n, 3)),
         "p_d": p_d, "p": p_d - POS_AMPL * np.cos(w * 3.0),
     }
-    assert set(signals) == set(SIGNALS)
+    assert set(signals) == set(REQUIRED_SIGNALS)
     return RunRecord(controller, law, t, signals, has_surface=has_surface)
 
 
@@ -67,7 +67,7 @@ def hand_record(tau_column, s_column, h=0.01):
     z = np.zeros((n, 3))
     tau = np.repeat(np.asarray(tau_column, float)[:, None], 3, axis=1)
     s = np.repeat(np.asarray(s_column, float)[:, None], 3, axis=1)
-    signals = dict.fromkeys(SIGNALS, z) | {"tau": tau, "S": s}
+    signals = dict.fromkeys(REQUIRED_SIGNALS, z) | {"tau": tau, "S": s}
     return RunRecord("SMC", "pd-smc", np.arange(n) * h, signals)
 
 
@@ -102,7 +102,7 @@ def test_incomplete_record_is_measured_over_its_finite_prefix_and_flagged():
     assert m["message"] == "plant diverged at t = 0.6 s"
     expected = np.sqrt(np.mean(full.signals["e"][:600] ** 2, axis=0))
     np.testing.assert_allclose(m["joint"]["rmse"], expected, rtol=1e-12)
-    assert compute_metrics(RunRecord("x", "pid", np.zeros(1), dict.fromkeys(SIGNALS, np.zeros((1, 3)))))["joint"] is None
+    assert compute_metrics(RunRecord("x", "pid", np.zeros(1), dict.fromkeys(REQUIRED_SIGNALS, np.zeros((1, 3)))))["joint"] is None
     # A run that ended normally with a non-finite torque (the law's): the message names its first sample.
     nan_tau = make_record()
     nan_tau.signals["tau"][600:] = np.nan

@@ -10,7 +10,7 @@ from xml.etree import ElementTree
 import pytest
 
 from delta_cosim.cli import main
-from delta_cosim.cosim.setup import build_geometry, open_plant
+from delta_cosim.cosim.preparation import build_geometry, open_plant
 from delta_cosim.scenario import ScenarioError
 
 from cosim_helpers import FOREIGN_PORTS, scenario_for, scenario_text

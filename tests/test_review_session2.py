@@ -152,7 +152,7 @@ def test_fatal_plant_errors_do_not_pile_up_extractions_with_the_cache(foreign_fm
     # disk, one per failing sample, until the worker exits (or forever, if it is killed).
     from cosim_helpers import FOREIGN_PORTS, scenario_for
     from delta_cosim.cosim import simulate
-    from delta_cosim.cosim.setup import prepare
+    from delta_cosim.cosim.preparation import prepare
     from delta_cosim.cosim.setup_cache import SetupCache
 
     refused = scenario_for(foreign_fmu, FOREIGN_PORTS, parameters="max_torque: 100.0",
@@ -162,8 +162,8 @@ def test_fatal_plant_errors_do_not_pile_up_extractions_with_the_cache(foreign_fm
         records = [simulate(refused, "PID", engine="python", cache=cache) for _ in range(3)]
         plant = prepare(refused, cache=cache).plant
         assert all(r.message.endswith("fmi2SetReal returned Fatal") and len(r.t) == 50 for r in records)
-        assert len(set(plant.extractions)) == 3  # each run after a fatal one had its own fresh copy
-        assert not any(Path(folder).exists() for folder in plant.extractions)  # each gone with its fatal error
+        assert len(set(plant.binaries.extractions)) == 3  # each run after a fatal one had its own fresh copy
+        assert not any(Path(folder).exists() for folder in plant.binaries.extractions)  # each gone with its fatal error
     finally:
         cache.clear()
 

@@ -74,8 +74,8 @@ def test_run_writes_parsable_outputs_that_match_the_csv(tmp_path, capsys, foreig
     ("{T: 2.0}", "{T: 2.0, R: 0.5}", "trajectory:", "leaves the workspace at t = "),
     ("{T: 2.0}", "{T: 2.0, radius: 0.05}", "trajectory:", "unknown parameter"),
     ("joint_angle_1,", "joint_angle_9,", "theta: [joint_angle_9", "'joint_angle_9' not found"),
-    ("theta: [joint_angle_1,", "theta: [motor_torque_1,", "theta: [motor_torque_1", "causality output"),
-    ("start: [q_start_1", "start: [joint_rate_1", "start: [joint_rate_1", "causality parameter"),
+    ("theta: [joint_angle_1,", "theta: [motor_torque_1,", "theta: [motor_torque_1", "is a Real input, need a Real output"),
+    ("start: [q_start_1", "start: [joint_rate_1", "start: [joint_rate_1", "is a Real output, need a Real parameter"),
     ("name: test\n", "name: test\nsimulation: [\n", "simulation: [", "malformed YAML"),
     ("name: test\n", "name: test\nrobot: {L: 0.01, l: 0.02}\n", "robot:", "cannot assemble"),
 ])

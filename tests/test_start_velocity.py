@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 from delta_cosim import DeltaGeometry, NominalModel
 from delta_cosim.cli import main
 from delta_cosim.cosim import simulate
-from delta_cosim.fmu_check import check_fmu, load_port_map
+from delta_cosim.fmi.check import check_fmu, load_port_map
 from delta_cosim.scenario import ScenarioError, scenario_from_text
 
 from cosim_helpers import FOREIGN_PORTS, scenario_for, scenario_text

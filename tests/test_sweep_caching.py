@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from delta_cosim.cosim import simulate
-from delta_cosim.cosim.setup import prepare
+from delta_cosim.cosim.preparation import prepare
 from delta_cosim.cosim.setup_cache import SetupCache
 from delta_cosim.robot import DeltaGeometry
 from delta_cosim.scenario import load_scenario, with_overrides
@@ -135,19 +135,19 @@ def test_cached_sweep_tasks_give_the_rows_and_records_of_uncached_ones():
     for name, values in b.signals.items():
         assert np.array_equal(a.signals[name], values), name
     plant = prepare(scenario, cache=cache).plant
-    assert len(plant.extractions) == 1 and len(plant._idle) == 1  # one extraction, one loaded binary kept
+    assert len(plant.binaries.extractions) == 1 and len(plant.binaries._idle) == 1  # one extraction, one loaded binary kept
     cache.clear()
-    assert not plant.extractions
+    assert not plant.binaries.extractions
 
 
 def test_the_next_instance_reuses_the_loaded_binary(rigid_fmu):
-    from delta_cosim.cosim.plant import PlantFMU
+    from delta_cosim.fmi import FMU
 
-    fmu = PlantFMU(rigid_fmu)
+    fmu = FMU(rigid_fmu)
     try:
-        first = fmu.take_slave("a")
-        fmu.give_back(first)
-        assert fmu.take_slave("b") is first and first.instanceName == "b"
+        first = fmu.binaries.take("a")
+        fmu.binaries.give_back(first)
+        assert fmu.binaries.take("b") is first and first.instanceName == "b"
     finally:
         fmu.close()
 
@@ -156,7 +156,7 @@ def test_a_binary_only_instantiable_once_per_process_is_reloaded_for_each_instan
     # Such a binary may keep state in globals: each instance must start from a fresh load.
     import zipfile
 
-    from delta_cosim.cosim.plant import PlantFMU
+    from delta_cosim.fmi import FMU
 
     once = tmp_path / "once.fmu"
     with zipfile.ZipFile(rigid_fmu) as src, zipfile.ZipFile(once, "w") as dst:
@@ -165,41 +165,41 @@ def test_a_binary_only_instantiable_once_per_process_is_reloaded_for_each_instan
             if item.filename == "modelDescription.xml":
                 data = data.replace(b"<CoSimulation ", b'<CoSimulation canBeInstantiatedOnlyOncePerProcess="true" ', 1)
             dst.writestr(item, data)
-    fmu = PlantFMU(once)
+    fmu = FMU(once)
     try:
         assert fmu.model_description.coSimulation.canBeInstantiatedOnlyOncePerProcess
-        first = fmu.take_slave("a")
-        fmu.give_back(first)
-        second = fmu.take_slave("b")
-        assert not fmu._idle and second is not first
-        fmu.give_back(second)
+        first = fmu.binaries.take("a")
+        fmu.binaries.give_back(first)
+        second = fmu.binaries.take("b")
+        assert not fmu.binaries._idle and second is not first
+        fmu.binaries.give_back(second)
     finally:
         fmu.close()
 
 
 def test_a_replaced_fmu_file_is_opened_afresh(tmp_path, rigid_fmu, lumped_fmu):
-    from delta_cosim.cosim.plant import PlantFMU
+    from delta_cosim.fmi import FMU
 
     cache, path = SetupCache(plants=4), tmp_path / "plant.fmu"
     shutil.copy(rigid_fmu, path)
-    first, owned = cache.plant(path, lambda: PlantFMU(path))
-    assert not owned and cache.plant(path, lambda: PlantFMU(path))[0] is first
+    first, owned = cache.plant(path, lambda: FMU(path))
+    assert not owned and cache.plant(path, lambda: FMU(path))[0] is first
     staged = tmp_path / "staged.fmu"
     shutil.copy(lumped_fmu, staged)
     os.replace(staged, path)  # as a rebuild writes it: a new file under the same name
-    second, _ = cache.plant(path, lambda: PlantFMU(path))
-    assert second is not first and second.guid == PlantFMU(lumped_fmu).guid != first.guid
+    second, _ = cache.plant(path, lambda: FMU(path))
+    assert second is not first and second.guid == FMU(lumped_fmu).guid != first.guid
     cache.clear()
 
 
 def test_the_plant_table_is_bounded_and_closes_what_it_drops(rigid_fmu, lumped_fmu):
-    from delta_cosim.cosim.plant import PlantFMU
+    from delta_cosim.fmi import FMU
 
     cache = SetupCache(plants=1)
-    rigid, _ = cache.plant(rigid_fmu, lambda: PlantFMU(rigid_fmu))
+    rigid, _ = cache.plant(rigid_fmu, lambda: FMU(rigid_fmu))
     folder = Path(rigid.unzipdir)
-    cache.plant(lumped_fmu, lambda: PlantFMU(lumped_fmu))
-    assert len(cache.plants) == 1 and not folder.exists() and not rigid.extractions
+    cache.plant(lumped_fmu, lambda: FMU(lumped_fmu))
+    assert len(cache.plants) == 1 and not folder.exists() and not rigid.binaries.extractions
     cache.clear()
 
 
@@ -211,13 +211,13 @@ def test_after_fmi2_fatal_a_cached_plant_loads_a_fresh_extraction(foreign_fmu):
     cache = SetupCache()
     first = simulate(refused, "PID", engine="python", cache=cache)
     plant = prepare(refused, cache=cache).plant
-    assert plant.corrupted and len(plant.extractions) == 1 and not plant._idle
+    assert plant.binaries.corrupted and len(plant.binaries.extractions) == 1 and not plant.binaries._idle
     second = simulate(refused, "PID", engine="python", cache=cache)
-    assert len(plant.extractions) == 2 and plant.extractions[0] != plant.extractions[1]
+    assert len(plant.binaries.extractions) == 2 and plant.binaries.extractions[0] != plant.binaries.extractions[1]
     fresh = simulate(refused, "PID", engine="python")
     assert first.message.endswith("fmi2SetReal returned Fatal") and len(first.t) == 50
     for name, values in fresh.signals.items():
         assert np.array_equal(values, first.signals[name]) and np.array_equal(values, second.signals[name]), name
-    folders = list(plant.extractions)
+    folders = list(plant.binaries.extractions)
     cache.clear()
     assert not any(Path(f).exists() for f in folders)

@@ -19,8 +19,9 @@ def register(subparsers) -> None:
                                        "functions, the mapped ports and a short smoke run; one verdict line per check. Exit 0 if all pass, else 1.")
     check.add_argument("fmu", help="the .fmu file")
     check.add_argument("--map", metavar="YAML",
-                       help="port map: a scenario file (its plant.ports) or a mapping of torque/theta/omega/"
-                            "position/start to three variable names each (default: this project's names)")
+                       help="port map: a scenario file (its plant.ports) or a mapping of torque/theta/omega/position/"
+                            "velocity/start/start_velocity to three variable names each, read as a run reads"
+                            " it (default: this project's names)")
     check.set_defaults(func=_check)
 
 
@@ -39,7 +40,7 @@ def _build(args) -> int:
 
 
 def _check(args) -> int:
-    from ..fmu_check import check_fmu, load_port_map
+    from ..fmi.check import check_fmu, load_port_map
 
     verdicts = check_fmu(args.fmu, load_port_map(args.map))
     for verdict in verdicts:

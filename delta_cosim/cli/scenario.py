@@ -21,7 +21,7 @@ def _check(args) -> int:
     prep = prepare(scenario, args.plant)
     try:
         g, plant = prep.grid, prep.plant
-        p_source = "FMU outputs" if prep.refs.position else "forward kinematics"
+        p_source = "FMU outputs" if prep.layout.position else "forward kinematics"
         print(f"{args.file}: ok")
         print(f"  plant       {plant.path} (GUID {plant.guid}; platform position from {p_source})")
         if scenario.plant.parameters:

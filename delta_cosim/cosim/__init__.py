@@ -1,4 +1,4 @@
-"""Co-simulation: the plant FMU adapter, the master loop, its manipulators and observers, and runs.
+"""Co-simulation: preparing a run, the master loop, its manipulators and observers, and runs.
 
 >>> from delta_cosim.scenario import load_scenario
 >>> from delta_cosim.cosim import simulate, run
@@ -8,9 +8,9 @@
 """
 from .master import simulate
 from .observers import DivergenceError
-from .plant import PlantError, PlantFMU, PlantStepError
+from ..fmi import FMU, PlantError, PlantStepError
 from .runner import RunResult, run
-from .setup import prepare
+from .preparation import prepare
 
-__all__ = ["simulate", "run", "RunResult", "prepare", "PlantFMU", "PlantError", "PlantStepError",
+__all__ = ["simulate", "run", "RunResult", "prepare", "FMU", "PlantError", "PlantStepError",
            "DivergenceError"]

@@ -22,7 +22,8 @@ typedef struct {
     exchange_fn get_real, set_real;
     do_step_fn do_step;
     const unsigned int *vr_out, *vr_in;
-    long n_out;
+    long n_out;           /* outputs per step, the plant layout's y */
+    long i_theta, i_omega;  /* where theta and omega start in y */
     law_fn law;
     const double **arg;   /* theta dtheta theta_d dtheta_d ddtheta_d state gains nominal dt */
     double **res;         /* tau S state_next */
@@ -47,13 +48,13 @@ typedef struct {
 
 static void copy3(double *dst, const double *src) { dst[0] = src[0]; dst[1] = src[1]; dst[2] = src[2]; }
 
-static void measure(Loop *c, const double *y, long k) {
+static void measure(Loop *c, const double *y_theta, const double *y_omega, long k) {
     double *theta = (double *)c->arg[0], *dtheta = (double *)c->arg[1];
     for (int j = 0; j < 3; j++) {
         /* The same operations in the same order as SensorModel.measure (rint: round half to even). */
-        double th = c->quantum > 0 ? rint(y[j] / c->quantum) * c->quantum : y[j];
+        double th = c->quantum > 0 ? rint(y_theta[j] / c->quantum) * c->quantum : y_theta[j];
         theta[j] = c->noise_theta ? th + c->noise_theta[3 * k + j] : th;
-        dtheta[j] = c->noise_omega ? y[3 + j] + c->noise_omega[3 * k + j] : y[3 + j];
+        dtheta[j] = c->noise_omega ? y_omega[j] + c->noise_omega[3 * k + j] : y_omega[j];
     }
 }
 
@@ -72,8 +73,9 @@ int cosim_run(Loop *c, long n0, long n1) {
         if (s > 1) return fail(c, GET_REAL, s, n);
         int update = n % c->ratio == 0;
         if (update) {
-            if (c->noise_theta || c->quantum > 0) measure(c, y, n / c->ratio);
-            else { copy3((double *)c->arg[0], y); copy3((double *)c->arg[1], y + 3); }
+            const double *y_theta = y + c->i_theta, *y_omega = y + c->i_omega;
+            if (c->noise_theta || c->quantum > 0) measure(c, y_theta, y_omega, n / c->ratio);
+            else { copy3((double *)c->arg[0], y_theta); copy3((double *)c->arg[1], y_omega); }
             copy3((double *)c->arg[2], c->ref_theta + 3 * n);
             copy3((double *)c->arg[3], c->ref_dtheta + 3 * n);
             copy3((double *)c->arg[4], c->ref_ddtheta + 3 * n);

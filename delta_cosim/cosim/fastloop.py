@@ -6,7 +6,7 @@ the same FMU function pointers and the same compiled law (through CasADi's C cal
 on the kernel's own buffers), with every table built here in Python, so it produces bit-identical
 records. It runs in chunks so progress bars move and Ctrl-C is honoured between chunks; a chunk
 also ends at each plant-event step, where Python sets the tunable parameters (the same
-``PlantInstance.set_tunable`` call as the Python loop's, at the same point of the step), so the C
+``Instance.set_tunable`` call as the Python loop's, at the same point of the step), so the C
 loop knows nothing of events.
 
 It is used when a C compiler is available and the law was compiled to a library; otherwise the
@@ -37,7 +37,7 @@ class Loop(ctypes.Structure):
 
     _fields_ = [
         ("component", _p), ("get_real", _p), ("set_real", _p), ("do_step", _p),
-        ("vr_out", _p), ("vr_in", _p), ("n_out", ctypes.c_long),
+        ("vr_out", _p), ("vr_in", _p), ("n_out", ctypes.c_long), ("i_theta", ctypes.c_long), ("i_omega", ctypes.c_long),
         ("law", _p), ("arg", _p), ("res", _p), ("iw", _p), ("w", _p), ("state_size", ctypes.c_long),
         ("h", _d), ("ratio", ctypes.c_long), ("n_steps", ctypes.c_long),
         ("ref_theta", _p), ("ref_dtheta", _p), ("ref_ddtheta", _p),
@@ -72,7 +72,8 @@ class FastLoop:
     ----------
     lib : ctypes.CDLL
         From :func:`library`.
-    plant : PlantInstance
+    plant : delta_cosim.fmi.Instance
+        Bound to the plant layout, which says where θ and θ̇ are in its outputs.
     stage : ControllerStage
         Its kernel (whose ``library_path`` must be set), sensors and reference tables are used.
     law : ControlLaw
@@ -117,7 +118,7 @@ class FastLoop:
             noise_omega=_address(sensors.omega_noise) if sensors else None,
             quantum=sensors.quantum if sensors else 0.0, bound=limits.bound.ctypes.data,
             rec_y=recorder.y.ctypes.data, rec_tau=recorder.tau.ctypes.data, rec_S=recorder.S.ctypes.data,
-            **handles)
+            i_theta=plant.layout.theta.start, i_omega=plant.layout.omega.start, **handles)
 
     def run(self, progress=None) -> None:
         """Run the whole grid in chunks; raise what the Python loop would raise, after the same rows."""
@@ -140,4 +141,4 @@ class FastLoop:
         if failed == LAW:
             raise DeltaCosimError(f"the control law failed (status {loop.status}) at t = {loop.where * self._grid.h:.6g} s")
         call = {GET_REAL: "fmi2GetReal", SET_REAL: "fmi2SetReal", DO_STEP: "fmi2DoStep"}[failed]
-        self._plant._fail(call, loop.status, loop.where * self._grid.h if failed == DO_STEP else None)
+        self._plant.raise_status(call, loop.status, loop.where * self._grid.h if failed == DO_STEP else None)

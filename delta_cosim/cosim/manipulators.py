@@ -83,7 +83,7 @@ class DisturbanceSchedule:
 
 @dataclass(frozen=True)
 class ParameterChange:
-    """One plant event resolved against the FMU (:func:`delta_cosim.cosim.setup.build_plant_events`).
+    """One plant event resolved against the FMU (:func:`delta_cosim.cosim.preparation.build_plant_events`).
 
     Attributes
     ----------

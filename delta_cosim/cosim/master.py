@@ -21,7 +21,7 @@ from ..errors import DeltaCosimError
 from ..records import RunRecord
 from .manipulators import DisturbanceSchedule, PlantEventSchedule, SensorModel
 from .observers import LimitCheck, Progress, Recorder
-from .setup import Grid, Prepared, prepare
+from .preparation import Grid, Prepared, prepare
 
 
 class ControllerStage:
@@ -35,14 +35,15 @@ class ControllerStage:
         θd, θ̇d, θ̈d at every step of the grid.
     sensors : SensorModel or None
         Measurement effects; None passes the true plant values through.
-    y : ndarray
-        The plant's live output buffer (θ then θ̇).
+    plant : delta_cosim.fmi.Instance
+        The plant instance: its live output buffer ``y``, read through its layout's θ and θ̇ slices.
     """
 
-    def __init__(self, kernel, reference, sensors: SensorModel | None, y: np.ndarray):
+    def __init__(self, kernel, reference, sensors: SensorModel | None, plant):
         self.kernel, self.sensors = kernel, sensors
         self.tau, self.S = kernel.tau, kernel.S
-        self._theta, self._omega = y[0:3], y[3:6]  # views, bound once
+        layout = plant.layout
+        self._theta, self._omega = plant.y[layout.theta.slice], plant.y[layout.omega.slice]  # views, bound once
         self._in = (kernel.theta, kernel.dtheta, kernel.theta_d, kernel.dtheta_d, kernel.ddtheta_d)
         self._state, self._state_next = kernel.state, kernel.state_next
         self._theta_d = np.ascontiguousarray(reference.theta)
@@ -89,7 +90,7 @@ def step_loop(plant, controller: ControllerStage, disturbance: DisturbanceSchedu
         for observe in observers:                        # recorder, limit check, progress
             observe(n)
         if n < last:
-            plant.step(n * h, h)                         # FMU: [t_n, t_n + h]
+            plant.do_step(n * h, h)                      # FMU: [t_n, t_n + h]
 
 
 def run_controller(prep: Prepared, index: int, progress=None, engine: str = "auto") -> RunRecord:
@@ -98,7 +99,7 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
     Parameters
     ----------
     prep : Prepared
-        From :func:`delta_cosim.cosim.setup.prepare`.
+        From :func:`delta_cosim.cosim.preparation.prepare`.
     index : int
         Which of the scenario's controllers.
     progress : callable, optional
@@ -127,10 +128,10 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
                               " the law; install gcc, or use --engine python (or auto)")
     status, message, extra = "complete", "", {"engine": "c" if lib else "python"}
     start = time.perf_counter()
-    with prep.plant.instantiate(prep.refs, prep.parameters, prep.theta0, name=ctl.name) as plant:
-        stage = ControllerStage(kernel, prep.reference, sensors, plant.y)
+    with prep.plant.instantiate(prep.layout, prep.parameters, prep.theta0, name=ctl.name) as plant:
+        stage = ControllerStage(kernel, prep.reference, sensors, plant)
         recorder = Recorder(grid.n_steps + 1, plant.y, stage.tau, stage.S)
-        limits = LimitCheck(scenario.simulation.limits, recorder, grid.h)
+        limits = LimitCheck(scenario.simulation.limits, recorder, grid.h, prep.layout)
         bar = Progress(progress(grid.n_steps, ctl.name), grid.n_steps) if progress else None
         try:
             if lib is not None:
@@ -162,15 +163,18 @@ def make_record(prep: Prepared, name: str, law, recorder: Recorder, status: str,
                 extra: dict) -> RunRecord:
     """Turn the recorder's arrays (first ``recorder.count`` rows) into a :class:`RunRecord`.
 
-    p is the plant's position output when the port map has one, else forward kinematics of θ.
+    Each plant output is read through its slice of the layout. p is the plant's position output
+    when the port map has one, else forward kinematics of θ; further mapped outputs (v) are
+    recorded under their own names.
     """
-    n, ref = recorder.count, prep.reference
-    theta, dtheta = recorder.y[:n, 0:3], recorder.y[:n, 3:6]
-    p = recorder.y[:n, 6:9] if prep.refs.position else forward_kinematics_or_nan(prep.geometry, theta)
+    n, ref, layout = recorder.count, prep.reference, prep.layout
+    outputs = {output.name: recorder.y[:n, output.slice] for output in layout.outputs}
+    theta, dtheta = outputs.pop("theta"), outputs.pop("omega")
+    p = outputs.pop("p") if "p" in outputs else forward_kinematics_or_nan(prep.geometry, theta)
     signals = {
         "theta": theta, "dtheta": dtheta, "theta_d": ref.theta[:n], "dtheta_d": ref.dtheta[:n],
         "e": ref.theta[:n] - theta, "de": ref.dtheta[:n] - dtheta, "tau": recorder.tau[:n],
-        "S": recorder.S[:n] if law.has_surface else np.zeros((n, 3)), "p": p, "p_d": ref.p[:n],
+        "S": recorder.S[:n] if law.has_surface else np.zeros((n, 3)), "p": p, "p_d": ref.p[:n], **outputs,
     }
     signals = {k: np.ascontiguousarray(v) for k, v in signals.items()}
     return RunRecord(controller=name, law=law.name, t=prep.grid.t[:n], signals=signals, status=status,

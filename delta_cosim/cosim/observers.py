@@ -52,14 +52,22 @@ class LimitCheck:
         Whose rows are checked.
     h : float
         Communication step, s, to name the time in the message.
+    layout : delta_cosim.fmi.PlantLayout
+        Where θ and θ̇ are among the recorded outputs, and the FMU variable behind each one.
     block : int
         Steps between checks.
     """
 
-    def __init__(self, limits, recorder: Recorder, h: float, block: int = 64):
-        n_outputs = recorder.y.shape[1]
-        self.bound = np.full(n_outputs, np.inf)  # inf: only finiteness is checked (positions)
-        self.bound[:3], self.bound[3:6] = limits.theta, limits.omega
+    #: The bounded outputs, by layout name, which is also their field of ``simulation.limits``.
+    LIMITED = ("theta", "omega")
+
+    def __init__(self, limits, recorder: Recorder, h: float, layout, block: int = 64):
+        self.bound = np.full(layout.n_out, np.inf)  # inf: only finiteness is checked (positions)
+        self._limit_of = [""] * layout.n_out  # the simulation.limits field of each output
+        for name in self.LIMITED:
+            self.bound[layout[name].slice] = getattr(limits, name)
+            self._limit_of[layout[name].slice] = [name] * len(layout[name].names)
+        self._names = layout.output_names
         self._recorder, self._h, self.block, self._checked = recorder, h, block, 0
 
     def check(self) -> None:
@@ -74,10 +82,11 @@ class LimitCheck:
         i = int(np.argmin(rows[n - self._checked] <= self.bound))
         rec.count = n + 1
         value, bound = abs(rec.y[n, i]), self.bound[i]
-        signal = ("theta", "omega", "p")[min(i // 3, 2)]
-        limit = f" exceeds the limit {bound:g}" if np.isfinite(bound) else " is not finite"
-        raise DivergenceError(f"the plant diverged at t = {n * self._h:.6g} s: |{signal}[{i % 3 + 1}]| ="
-                              f" {value:.4g}{limit} (simulation.limits)")
+        if np.isfinite(bound):
+            limit = f" exceeds the limit {bound:g} (simulation.limits.{self._limit_of[i]})"
+        else:
+            limit = " is not finite"
+        raise DivergenceError(f"the plant diverged at t = {n * self._h:.6g} s: |{self._names[i]}| = {value:.4g}{limit}")
 
     def observe(self, n: int) -> None:
         """Check every ``block`` steps."""

@@ -11,7 +11,7 @@ from ..errors import DeltaCosimError, one_line
 from ..records import RunRecord
 from ..scenario import Scenario, scenario_hash
 from .master import run_controller
-from .setup import Prepared, prepare
+from .preparation import Prepared, prepare
 
 #: Packages whose versions go into the run metadata.
 PACKAGES = ("delta-cosim", "numpy", "scipy", "casadi", "fmpy", "pymoca", "pydantic", "pyyaml", "matplotlib")
@@ -76,7 +76,7 @@ def run_metadata(prep: Prepared, records: list[RunRecord], wall_time: float, sta
         "packages": package_versions(),
         "plant": {"path": str(prep.plant.path), "guid": prep.plant.guid, "model_name": md.modelName,
                   "generation_tool": md.generationTool, "parameters": dict(prep.parameters),
-                  "position_outputs": prep.refs.position is not None},
+                  "position_outputs": prep.layout.position is not None},
         "plant_events": [change.as_dict(prep.grid.h) for change in prep.events.changes],
         "scenario": {"name": s.name, "source": s._source, "sha256": scenario_hash(s)},
         "grid": {"h_s": prep.grid.h, "controller_period_s": prep.grid.ratio * prep.grid.h,

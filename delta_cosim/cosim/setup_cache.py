@@ -1,7 +1,7 @@
 """What the set-up of many runs in one process can share: checked trajectories, sampled references
 and opened plant FMUs, each keyed by everything it is computed from.
 
-A sweep runs hundreds of tasks that differ in a few overrides; most of :func:`.setup.prepare` builds
+A sweep runs hundreds of tasks that differ in a few overrides; most of :func:`.preparation.prepare` builds
 the same things every time. :class:`SetupCache`, handed to ``prepare(..., cache=...)``, keeps them:
 
 - a trajectory, checked for reachability, by its type, its parameters and the robot's kinematic
@@ -22,6 +22,8 @@ import threading
 from collections import OrderedDict
 from pathlib import Path
 from typing import Callable
+
+from ..fmi.fmu import file_key
 
 
 class LRU:
@@ -83,18 +85,8 @@ def freeze(value):
     return value
 
 
-def file_key(path: Path) -> tuple | None:
-    """The identity of a file's content as the file system tells it cheaply, or None if it has none."""
-    try:
-        resolved = Path(path).resolve()
-        st = resolved.stat()
-    except OSError:
-        return None
-    return str(resolved), st.st_size, st.st_mtime_ns, st.st_ino
-
-
 class SetupCache:
-    """Per-process tables of what :func:`.setup.prepare` builds (see the module docstring).
+    """Per-process tables of what :func:`.preparation.prepare` builds (see the module docstring).
 
     Parameters
     ----------

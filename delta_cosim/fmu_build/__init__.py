@@ -6,7 +6,7 @@
 The stages, one module each: :mod:`.frontend` (Modelica → flat DAE), :mod:`.explicit` (DAE →
 explicit ODE, initial state, directional derivatives; its coupled linear blocks solved by
 :mod:`.linsolve`), :mod:`.codegen` (C and config.h), :mod:`.description` (modelDescription.xml),
-:mod:`.builder` (compile, zip, cache). :mod:`.slave` drives a built FMU by variable name.
+:mod:`.builder` (compile, zip, cache). A built FMU is opened and driven by :mod:`delta_cosim.fmi`.
 """
 from .builder import BUILD_DIR, MODELICA_DIR, FmuBuildError, build_fmu, buildable_models, ensure_fmu
 from .frontend import ModelicaError

@@ -35,9 +35,8 @@ else:  # pragma: no cover - exercised by installing a wheel, not by the test sui
 #: The shared hand-written glue copied into every FMU's sources/.
 GLUE_FILES = ["fmi2Functions.c", "solver.c", "solver.h", "model.h"]
 #: The modules whose code shapes the FMU (part of the content hash): every module of this package but
-#: the re-exports and the driver in slave.py. Found by listing, so a new build stage cannot be left out
-#: of the hash (linsolve.py once was, and an FMU built by older elimination code passed as current).
-BUILD_MODULES = sorted(p.name for p in Path(__file__).parent.glob("*.py") if p.name not in ("__init__.py", "slave.py"))
+#: the re-exports. Found by listing, so a new build stage cannot be left out of the hash.
+BUILD_MODULES = sorted(p.name for p in Path(__file__).parent.glob("*.py") if p.name != "__init__.py")
 
 
 #: The compiler's optimisation level for the FMU binary (benchmarks/bench_fmu_rhs.py builds with it too).

@@ -10,11 +10,6 @@ import numpy as np
 
 from ..records import SIGNALS
 
-#: Unit of each recorded signal, written into the CSV header as ``name_j (unit)``.
-UNITS = {"theta": "rad", "dtheta": "rad/s", "theta_d": "rad", "dtheta_d": "rad/s", "e": "rad",
-         "de": "rad/s", "tau": "N*m", "S": "surface", "p": "m", "p_d": "m"}
-
-
 def _signal_names(record) -> list[str]:
     """The record's signals in the fixed :data:`~delta_cosim.records.SIGNALS` order (the CSV's)."""
     return [name for name in SIGNALS if name in record.signals]
@@ -25,7 +20,9 @@ def csv_header(record) -> list[str]:
 
     Positions are per axis (``p_1`` = x, ``p_2`` = y, ``p_3`` = z, base frame {B}); the rest per joint.
     """
-    return ["t (s)"] + [f"{name}_{j} ({UNITS[name]})" for name in _signal_names(record) for j in (1, 2, 3)]
+    # The header stays ASCII: N·m is written N*m.
+    return ["t (s)"] + [f"{name}_{j} ({SIGNALS[name].unit.replace('·', '*')})"
+                        for name in _signal_names(record) for j in (1, 2, 3)]
 
 
 def signal_matrix(record) -> np.ndarray:

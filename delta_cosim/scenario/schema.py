@@ -1,8 +1,9 @@
 """The scenario schema (pydantic v2): what a scenario YAML may say, with units and defaults.
 
 Only structure and single-field ranges are checked here; checks that need the robot, the control-law
-registry or the plant FMU live in :mod:`delta_cosim.cosim.setup` and :mod:`delta_cosim.cosim.plant`. Every model forbids unknown keys, so a misspelt field is an error
-rather than a silently ignored default.
+registry or the plant FMU live in :mod:`delta_cosim.cosim.preparation` and :mod:`delta_cosim.fmi`.
+Every model forbids unknown keys, so a misspelt field is an error rather than a silently ignored
+default.
 """
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from typing import Annotated, Literal
 from pydantic import (BaseModel, ConfigDict, Field, PlainValidator, PrivateAttr, ValidationInfo, WithJsonSchema,
                       field_validator, model_validator)
 
-from ..ports import DEFAULT_PORTS
+from ..fmi.ports import ROLE
 from .yamlsource import ScenarioError, line_of
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -51,22 +52,28 @@ class Geometry(_Model):
 
 
 class PortMap(_Model):
-    """Names of the plant FMU's variables, three per signal (joints 1, 2, 3).
+    """Names of the plant FMU's variables, three per signal (joints 1, 2, 3; axes x, y, z).
 
-    The defaults are the names of this project's FMUs; map a foreign FMU here.
+    The defaults are the names of this project's FMUs; map a foreign FMU here. The roles and what
+    ``auto`` maps are :data:`delta_cosim.fmi.ports.ROLES`; :func:`delta_cosim.fmi.ports.resolve_layout`
+    turns a map into the plant layout.
     """
 
-    torque: Names3 = Field(DEFAULT_PORTS["torque"], description="joint torque inputs, N·m")
-    theta: Names3 = Field(DEFAULT_PORTS["theta"], description="joint angle outputs, rad")
-    omega: Names3 = Field(DEFAULT_PORTS["omega"], description="joint velocity outputs, rad/s")
+    torque: Names3 = Field(ROLE["torque"].defaults, description="joint torque inputs, N·m")
+    theta: Names3 = Field(ROLE["theta"].defaults, description="joint angle outputs, rad")
+    omega: Names3 = Field(ROLE["omega"].defaults, description="joint velocity outputs, rad/s")
     position: Names3 | Literal["auto"] | None = Field(
-        "auto",
+        ROLE["position"].default,
         description="platform position outputs, m, base frame. auto: p[1], p[2], p[3] when the FMU has"
                     " them, else forward kinematics of theta; null: always forward kinematics")
-    start: Names3 = Field(DEFAULT_PORTS["start"],
+    velocity: Names3 | Literal["auto"] | None = Field(
+        ROLE["velocity"].default,
+        description="platform velocity outputs, m/s, base frame, recorded as v when mapped. auto: v[1],"
+                    " v[2], v[3] when the FMU has them; null: not read")
+    start: Names3 = Field(ROLE["start"].defaults,
                           description="start-angle parameters, rad, set to θd(0) + initial_offset")
     start_velocity: Names3 | Literal["auto"] | None = Field(
-        "auto",
+        ROLE["start_velocity"].default,
         description="start-velocity parameters, rad/s, set to θ̇d(0) + initial_velocity_offset. auto:"
                     " omega0[1], omega0[2], omega0[3] when the FMU has them, else none; null: none (then"
                     " initial_velocity_offset must be zero)")

@@ -86,7 +86,7 @@ def prepare(scenario: Scenario, controllers: list[str]) -> Artifacts:
     """
     from ..control import get_law
 
-    from ..cosim.setup import plant_path  # builds a Modelica plant once (cached by content hash)
+    from ..cosim.preparation import plant_path  # builds a Modelica plant once (cached by content hash)
 
     fmu = plant_path(scenario)
     resolved = with_overrides(scenario, {"plant.fmu": str(fmu), "plant.modelica": None})

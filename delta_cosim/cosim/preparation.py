@@ -15,15 +15,21 @@ import math
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import DeltaCosimError, one_line
-from ..ranges import declared_range
 from ..scenario import Scenario, ScenarioError
 from ..scenario.load import dotted_path
 from .manipulators import ParameterChange, PlantEventSchedule
-from .plant import PlantError, PlantFMU, PortRefs
+
+if TYPE_CHECKING:  # the heavy modules load when a run is prepared, not when this one is imported
+    from ..control.law import ControlLaw
+    from ..robot import DeltaGeometry, NominalModel
+    from ..trajectory import QuinticFlower, TrajectorySample
+from ..fmi import FMU, PlantError, PlantLayout
+from ..fmi.ranges import declared_range
 
 
 def _located(scenario: Scenario, path: tuple, exc: Exception) -> ScenarioError:
@@ -140,14 +146,14 @@ def plant_path(scenario: Scenario, override: str | Path | None = None) -> Path:
     return Path(build_fmu(source))
 
 
-def open_plant(scenario: Scenario, geometry, path: Path, where: str, fmu: PlantFMU | None = None
-               ) -> tuple[PlantFMU, PortRefs, dict]:
+def open_plant(scenario: Scenario, geometry, path: Path, where: str, fmu: FMU | None = None
+               ) -> tuple[FMU, PlantLayout, dict]:
     """Open and check the plant FMU ``path``, named at ``where`` (or check ``fmu``, already opened from
-    it); return it, its resolved ports and the parameters to set, each checked against the FMU's
+    it); return it, its plant layout and the parameters to set, each checked against the FMU's
     declared min/max (:func:`check_range`)."""
-    fmu = PlantFMU(path, where) if fmu is None else fmu
+    fmu = FMU(path, where) if fmu is None else fmu
     ports = scenario.plant.ports
-    refs = fmu.resolve(ports, lambda field: scenario.where("plant", "ports", field))
+    layout = fmu.resolve(ports, lambda field: scenario.where("plant", "ports", field))
     settable = fmu.settable_parameters()
     # The robot's geometry goes to the plant's parameters of the same name, so plant and reference
     # agree unless the scenario says otherwise in plant.parameters.
@@ -167,10 +173,10 @@ def open_plant(scenario: Scenario, geometry, path: Path, where: str, fmu: PlantF
             at = f"{scenario.where('robot', name)}: robot.{name}{default}"
             fix = f"set robot.{name} within it, or plant.parameters.{name} for the plant alone"
         check_range(fmu, name, value, at, fix)
-    return fmu, refs, parameters
+    return fmu, layout, parameters
 
 
-def check_range(fmu: PlantFMU, name: str, value: float, at: str, fix: str) -> None:
+def check_range(fmu: FMU, name: str, value: float, at: str, fix: str) -> None:
     """Refuse ``value`` for the FMU variable ``name`` if it lies outside the variable's declared min/max.
 
     ``at`` is ``file:line: field`` of where the scenario sets it and ``fix`` what to do; an FMU that
@@ -194,7 +200,7 @@ def _start_location(scenario: Scenario, field: str) -> str:
     return scenario.where("plant", field) if offset else scenario.where("trajectory")
 
 
-def _check_starts(scenario: Scenario, fmu: PlantFMU, names, values, field: str, what: str) -> None:
+def _check_starts(scenario: Scenario, fmu: FMU, names, values, field: str, what: str) -> None:
     """Each start value (``values[k]`` for FMU parameter ``names[k]``) against its declared min/max;
     ``what`` is how messages write it, e.g. ``"start angle {k} (θd(0) + plant.initial_offset)"``."""
     at = _start_location(scenario, field)
@@ -203,13 +209,13 @@ def _check_starts(scenario: Scenario, fmu: PlantFMU, names, values, field: str, 
                     f"change plant.{field} or the trajectory's start")
 
 
-def check_start_angles(scenario: Scenario, fmu: PlantFMU, refs: PortRefs, theta0) -> None:
+def check_start_angles(scenario: Scenario, fmu: FMU, layout: PlantLayout, theta0) -> None:
     """The start angles θd(0) + ``plant.initial_offset`` (rad) against the start parameters' min/max."""
-    _check_starts(scenario, fmu, refs.start.names, theta0, "initial_offset",
+    _check_starts(scenario, fmu, layout.start.names, theta0, "initial_offset",
                   "start angle {k} (θd(0) + plant.initial_offset)")
 
 
-def start_velocity_parameters(scenario: Scenario, fmu: PlantFMU, refs: PortRefs, omega0) -> dict[str, float]:
+def start_velocity_parameters(scenario: Scenario, fmu: FMU, layout: PlantLayout, omega0) -> dict[str, float]:
     """The start-velocity parameters θ̇d(0) + ``plant.initial_velocity_offset`` (rad/s) by FMU name.
 
     Checked against their min/max like the start angles. An FMU with no start-velocity port gets
@@ -220,18 +226,18 @@ def start_velocity_parameters(scenario: Scenario, fmu: PlantFMU, refs: PortRefs,
     ScenarioError
         A nonzero offset for an FMU without ``ports.start_velocity``, or a value out of range.
     """
-    if refs.start_velocity is None:
+    if layout.start_velocity is None:
         if any(scenario.plant.initial_velocity_offset):
             raise ScenarioError(f"{_start_location(scenario, 'initial_velocity_offset')}: plant.initial_velocity_offset"
                                 f" is nonzero but {fmu.path.name} has no start-velocity parameters mapped; map them"
                                 " in plant.ports.start_velocity (three parameter names, rad/s) or leave the offset zero")
         return {}
-    _check_starts(scenario, fmu, refs.start_velocity.names, omega0, "initial_velocity_offset",
+    _check_starts(scenario, fmu, layout.start_velocity.names, omega0, "initial_velocity_offset",
                   "start velocity {k} (θ̇d(0) + plant.initial_velocity_offset)")
-    return {name: float(omega0[k]) for k, name in enumerate(refs.start_velocity.names)}
+    return {name: float(omega0[k]) for k, name in enumerate(layout.start_velocity.names)}
 
 
-def build_plant_events(scenario: Scenario, fmu: PlantFMU, grid: Grid, parameters: dict) -> PlantEventSchedule:
+def build_plant_events(scenario: Scenario, fmu: FMU, grid: Grid, parameters: dict) -> PlantEventSchedule:
     """Resolve ``plant_events`` against the FMU and the grid, each error located at its YAML line.
 
     A time snaps to step n = round(time / h), which must lie in 0 ≤ n < n_steps (a change at the
@@ -288,19 +294,32 @@ def get_controller_law(scenario: Scenario, index: int):
 
 @dataclass
 class Prepared:
-    """Everything a run of one scenario needs, built and checked once for all its controllers."""
+    """Everything a run of one scenario needs, built and checked once for all its controllers.
+
+    Attributes
+    ----------
+    reference : TrajectorySample
+        The trajectory sampled at ``grid.t`` (θd, θ̇d, θ̈d, p_d, ...).
+    plant, layout
+        The opened plant FMU and its resolved ports (what the run reads, writes and sets).
+    parameters : dict of str to float
+        The FMU parameters to set by name, the start velocities θ̇(0) (rad/s) among them when the
+        FMU has them; the start angles are ``theta0`` (rad).
+    laws : list of ControlLaw
+        One per scenario controller, in order.
+    """
 
     scenario: Scenario
-    geometry: object
-    nominal: object
-    trajectory: object
+    geometry: DeltaGeometry
+    nominal: NominalModel
+    trajectory: QuinticFlower
     grid: Grid
-    reference: object  # TrajectorySample at grid.t
-    plant: PlantFMU
-    refs: PortRefs
-    parameters: dict  # with the start velocities θ̇(0) (rad/s) when the FMU has them: they are parameters too
+    reference: TrajectorySample
+    plant: FMU
+    layout: PlantLayout
+    parameters: dict[str, float]
     theta0: np.ndarray
-    laws: list
+    laws: list[ControlLaw]
     events: PlantEventSchedule = field(default_factory=PlantEventSchedule)
     owns_plant: bool = True  # False when a SetupCache holds the plant FMU for later runs
 
@@ -324,19 +343,19 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
     reference = sample_reference(scenario, trajectory, grid, cache)
     laws = [get_controller_law(scenario, i) for i in range(len(scenario.controllers))]
     path, (_, where) = plant_path(scenario, plant), plant_source(scenario, plant)
-    opened, owned = (None, True) if cache is None else cache.plant(path, lambda: PlantFMU(path, where))
-    fmu, refs, parameters = open_plant(scenario, geometry, path, where, opened)
+    opened, owned = (None, True) if cache is None else cache.plant(path, lambda: FMU(path, where))
+    fmu, layout, parameters = open_plant(scenario, geometry, path, where, opened)
     theta0 = reference.theta[0] + np.asarray(scenario.plant.initial_offset, dtype=float)
     omega0 = reference.dtheta[0] + np.asarray(scenario.plant.initial_velocity_offset, dtype=float)
     try:
-        check_start_angles(scenario, fmu, refs, theta0)
+        check_start_angles(scenario, fmu, layout, theta0)
         # Set with the other parameters before initialization; the scenario's value wins over a
         # plant.parameters entry of the same name, as θd(0) + initial_offset does for the angles.
-        parameters = {**parameters, **start_velocity_parameters(scenario, fmu, refs, omega0)}
+        parameters = {**parameters, **start_velocity_parameters(scenario, fmu, layout, omega0)}
         events = build_plant_events(scenario, fmu, grid, parameters)
     except DeltaCosimError:
         if owned:
             fmu.close()
         raise
-    return Prepared(scenario, geometry, nominal, trajectory, grid, reference, fmu, refs, parameters, theta0, laws,
+    return Prepared(scenario, geometry, nominal, trajectory, grid, reference, fmu, layout, parameters, theta0, laws,
                     events, owns_plant=owned)

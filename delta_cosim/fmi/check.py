@@ -3,7 +3,8 @@
 Five checks, each giving a one-line verdict: the XML is valid (fmpy), each start value lies within
 its variable's declared min/max (which fmpy's validation does not check), the binary exports every
 function FMI 2.0 requires for the interfaces it declares, the ports a scenario maps exist with the
-right causality, and a short Co-Simulation smoke run succeeds with finite outputs.
+right causality (resolved exactly as a run resolves them), and a short Co-Simulation smoke run
+succeeds with finite outputs.
 """
 from __future__ import annotations
 
@@ -13,8 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DeltaCosimError, one_line
-from .ports import DEFAULT_PORTS, DEFAULT_START_VELOCITY, PORT_CAUSALITY, auto_names
+from ..errors import DeltaCosimError, one_line
+from .description import PlantError
+from .fmu import FMU
+from .instance import Instance
+from .ports import PORT_CAUSALITY, PlantLayout, PortsDoNotFit, resolve_layout
 from .ranges import declared_range
 
 #: Functions every FMI 2.0 binary exports, and those per interface (FMI 2.0 spec, 2.1, 3.2, 4.2).
@@ -65,42 +69,45 @@ def missing_exports(library: Path, names) -> list[str]:
     return [n for n in names if not hasattr(lib, n)]
 
 
-def load_port_map(path: Path | str | None) -> dict[str, tuple[str, ...]]:
-    """Port roles → variable names: the defaults, updated from a YAML file.
+def load_port_map(path: Path | str | None):
+    """The port map a scenario would use: its ``plant.ports``, read and validated as the scenario
+    schema does (so ``position: auto`` and ``start_velocity: auto`` mean what they mean in a run).
 
     The file is either a scenario (its ``plant.ports`` section is used) or a mapping of roles
-    (``torque``, ``theta``, ``omega``, ``position``, ``start``, ``start_velocity``) to lists of three
-    variable names. ``position: auto`` or ``null`` is not checked (the master falls back to forward
-    kinematics). ``start_velocity: auto`` (or no entry) is resolved by :func:`check_fmu` as the master
-    does; ``null`` maps none, kept as an empty tuple so that it stays unchecked.
+    (``torque``, ``theta``, ``omega``, ``position``, ``velocity``, ``start``, ``start_velocity``) to
+    lists of three variable names. None gives this project's names.
+
+    Raises
+    ------
+    FmuCheckError
+        The file cannot be read, or the map is malformed (naming the file:line of the field).
     """
-    ports = dict(DEFAULT_PORTS)
+    from ..scenario.schema import PortMap
+
     if path is None:
-        return ports
-    import yaml
+        return PortMap()
+    from pydantic import ValidationError
+
+    from ..scenario.yamlsource import ScenarioError, line_of, parse_yaml
 
     try:
-        data = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
-    except (OSError, yaml.YAMLError) as exc:
+        data, lines = parse_yaml(Path(path).read_text(encoding="utf-8"), str(path))
+    except (OSError, ScenarioError) as exc:
         raise FmuCheckError(f"{path}: cannot read the port map: {one_line(exc)}; "
                             "pass a readable YAML file (a scenario or a mapping of port roles)") from None
+    prefix: tuple = ()
     if isinstance(data, dict) and isinstance(data.get("plant"), dict):
-        data = data["plant"].get("ports") or {}
+        data, prefix = data["plant"].get("ports") or {}, ("plant", "ports")
     if not isinstance(data, dict):
         raise FmuCheckError(f"{path}: the port map must be a mapping of roles to variable names")
-    for role, names in data.items():
-        if role not in PORT_CAUSALITY:
-            raise FmuCheckError(f"{path}: unknown port role {role!r}; use one of {', '.join(PORT_CAUSALITY)}")
-        if role == "start_velocity" and names is None:
-            ports[role] = ()
-            continue
-        if names in (None, "auto"):
-            ports.pop(role, None)
-            continue
-        if not (isinstance(names, (list, tuple)) and len(names) == 3 and all(isinstance(n, str) for n in names)):
-            raise FmuCheckError(f"{path}: port {role!r} needs a list of three variable names")
-        ports[role] = tuple(names)
-    return ports
+    try:
+        return PortMap.model_validate(data)
+    except ValidationError as exc:
+        error = exc.errors()[0]
+        field = prefix + tuple(error["loc"][:1])
+        raise FmuCheckError(f"{path}:{line_of(lines, field) or 1}: port {'.'.join(map(str, error['loc']))}:"
+                            f" {error['msg']}; roles: {', '.join(PORT_CAUSALITY)}, each three variable names"
+                            " (position, velocity, start_velocity also auto or null)") from None
 
 
 def check_xml(fmu: Path) -> Verdict:
@@ -170,41 +177,32 @@ def check_exports(md, unzipdir: Path) -> Verdict:
     return Verdict("exports", True, f"{libraries} {verb} all {len(required_functions(md))} required FMI 2.0 functions")
 
 
-def check_ports(md, ports: dict[str, tuple[str, ...]]) -> Verdict:
-    """Each mapped variable exists and is a Real of the causality its role needs (:data:`PORT_CAUSALITY`)."""
-    variables = {v.name: v for v in md.modelVariables}
-    problems = []
-    for role, names in ports.items():
-        for name in names:
-            var = variables.get(name)
-            want = PORT_CAUSALITY[role]
-            if var is None:
-                problems.append(f"{role}: {name!r} not found")
-            elif var.causality != want or var.type != "Real":
-                problems.append(f"{role}: {name!r} is a {var.type} {var.causality}, need a Real {want}")
-    if problems:
-        return Verdict("ports", False, "; ".join(problems))
-    return Verdict("ports", True, f"{sum(map(len, ports.values()))} mapped variables exist with the right "
-                                  f"causality ({', '.join(ports)})")
-
-
-def check_smoke(fmu: Path, md, ports: dict[str, tuple[str, ...]], steps: int = 10, h: float = 1e-3) -> Verdict:
-    """Instantiate, initialize with default parameters and take ``steps`` Co-Simulation steps of ``h``
-    seconds with zero inputs; the mapped outputs must stay finite. Any failure becomes the verdict."""
-    from .fmu_build.slave import FmuInstance
-
-    if md.coSimulation is None:
-        return Verdict("smoke", False, "the FMU has no Co-Simulation interface, which the master needs")
-    messages = []
+def check_ports(fmu, ports) -> tuple[Verdict, PlantLayout | None]:
+    """The port map resolved as a run resolves it (:func:`.ports.resolve_layout`): each mapped
+    variable exists and is a Real of the causality its role needs. Returns the verdict and the
+    layout (None when the map does not fit)."""
     try:
-        inst = FmuInstance(fmu, logger=lambda status, category, message: messages.append(message))
-        outputs = [n for role in ("theta", "omega", "position") for n in ports.get(role, ())]
-        try:
+        layout = resolve_layout(ports, fmu.variables, fmu.path.name)
+    except PortsDoNotFit as exc:
+        return Verdict("ports", False, str(exc)), None
+    mapped = len(layout.torque.names) + len(layout.start.names) + layout.n_out + (
+        len(layout.start_velocity.names) if layout.start_velocity else 0)
+    return Verdict("ports", True, f"{mapped} mapped variables exist with the right causality"
+                                  f" ({', '.join(layout.roles)})"), layout
+
+
+def check_smoke(fmu, layout: PlantLayout | None, steps: int = 10, h: float = 1e-3) -> Verdict:
+    """Instantiate, initialize with default parameters and take ``steps`` Co-Simulation steps of ``h``
+    seconds with zero inputs; the mapped outputs (all of ``layout``'s; none without one) must stay
+    finite. Any failure becomes the verdict."""
+    if fmu.model_description.coSimulation is None:
+        return Verdict("smoke", False, "the FMU has no Co-Simulation interface, which the master needs")
+    messages: list[str] = []
+    try:
+        with Instance(fmu, name="smoke", logger=lambda status, category, message: messages.append(message)) as inst:
             for _ in range(steps):
                 inst.step(h)
-            values = inst.get(*outputs) if outputs else np.zeros(0)
-        finally:
-            inst.close()
+            values = inst.get(*layout.output_names) if layout else np.zeros(0)
     except Exception as exc:  # any failure of a foreign binary is a verdict, not a crash
         detail = messages[-1] if messages else one_line(exc)
         return Verdict("smoke", False, f"{type(exc).__name__}: {detail}")
@@ -213,39 +211,26 @@ def check_smoke(fmu: Path, md, ports: dict[str, tuple[str, ...]], steps: int = 1
     return Verdict("smoke", True, f"{steps} steps of {h} s with zero torque, outputs finite")
 
 
-def resolve_start_velocity(md, ports: dict[str, tuple[str, ...]]) -> dict[str, tuple[str, ...]]:
-    """``ports`` with ``start_velocity`` as the master maps it: given names are kept; with no entry
-    (``auto``) the defaults when the FMU has all three; an empty entry (``null``) is dropped."""
-    ports = dict(ports)
-    if "start_velocity" not in ports:
-        ports["start_velocity"] = auto_names(DEFAULT_START_VELOCITY, {v.name for v in md.modelVariables}) or ()
-    if not ports["start_velocity"]:
-        del ports["start_velocity"]
-    return ports
-
-
-def check_fmu(fmu: Path | str, ports: dict[str, tuple[str, ...]] | None = None) -> list[Verdict]:
-    """Run every check on ``fmu``; ``ports`` defaults to :data:`DEFAULT_PORTS`.
+def check_fmu(path: Path | str, ports=None) -> list[Verdict]:
+    """Run every check on the FMU at ``path`` with port map ``ports`` (a ``PortMap``,
+    :func:`load_port_map`; None: this project's names).
 
     Raises
     ------
     FmuCheckError
         The file is missing or is not an FMI 2.0 FMU at all (then no check can run).
     """
-    from .fmu_build.slave import unpacked
-
-    fmu = Path(fmu)
-    if not fmu.is_file():
-        raise FmuCheckError(f"{fmu}: no such FMU file; check the path")
+    path = Path(path)
+    if not path.is_file():
+        raise FmuCheckError(f"{path}: no such FMU file; check the path")
     try:
-        md, unzipdir = unpacked(fmu)  # the smoke run's instance reuses this extraction
-    except Exception as exc:
-        raise FmuCheckError(f"{fmu}: not a readable FMU: {one_line(exc)}; "
+        fmu = FMU(path, co_simulation=False)
+    except PlantError as exc:
+        raise FmuCheckError(f"{path}: {str(exc).removeprefix(f'{path} ')}; "
                             "pass an FMI 2.0 .fmu (a zip holding modelDescription.xml)") from None
-    if md.fmiVersion != "2.0":
-        raise FmuCheckError(f"{fmu}: FMI version {md.fmiVersion}; the plant must be an FMI 2.0 FMU")
-    ports = resolve_start_velocity(md, DEFAULT_PORTS if ports is None else ports)
-    verdicts = [check_xml(fmu), check_ranges(md), check_exports(md, Path(unzipdir)), check_ports(md, ports)]
-    ports_ok = verdicts[-1].ok
-    verdicts.append(check_smoke(fmu, md, ports if ports_ok else {}))
-    return verdicts
+    try:
+        ports_verdict, layout = check_ports(fmu, ports)
+        return [check_xml(path), check_ranges(fmu.model_description), check_exports(fmu.model_description,
+                Path(fmu.unzipdir)), ports_verdict, check_smoke(fmu, layout)]
+    finally:
+        fmu.close()

@@ -3,8 +3,8 @@
 Any FMU may declare them, on the variable or on its ``declaredType`` (FMI 2.0 §2.2.3: a variable's
 own attribute overrides its type's). fmpy reads both as strings, or None when absent, and does not
 merge them; :func:`declared_range` does. The master checks every value a run sets against these
-ranges before instantiating (:mod:`delta_cosim.cosim.setup`), and ``fmu check`` checks each start
-value (:mod:`delta_cosim.fmu_check`). Bounds are inclusive, as in FMI and Modelica.
+ranges before instantiating (:mod:`delta_cosim.cosim.preparation`), and ``fmu check`` checks each start
+value (:mod:`.check`). Bounds are inclusive, as in FMI and Modelica.
 """
 from __future__ import annotations
 

@@ -1,0 +1,66 @@
+"""An FMU's model description: read once, with its variables and the parameters a run may set.
+
+fmpy reads the XML (``fmpy.read_model_description``); here it is checked to be FMI 2.0 (with
+Co-Simulation when the plant needs it) and indexed by name. The declared ranges of its variables
+are :mod:`.ranges`' job.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import DeltaCosimError, one_line
+
+#: FMI variable types a scenario's number can set (a String parameter cannot be).
+NUMBER_TYPES = ("Real", "Integer", "Boolean")
+
+
+class PlantError(DeltaCosimError):
+    """The plant FMU is missing, of the wrong kind, does not match the port map, or failed at run time."""
+
+
+def read_description(path: Path, where: str = "", co_simulation: bool = True):
+    """The fmpy model description of the FMU at ``path``, checked to be FMI 2.0.
+
+    Parameters
+    ----------
+    path : Path
+        The ``.fmu`` file.
+    where : str
+        ``file:line`` (or ``--plant``) of what named it, for messages.
+    co_simulation : bool
+        Require a Co-Simulation interface (the master steps the plant in Co-Simulation).
+
+    Raises
+    ------
+    PlantError
+        The file is missing, not an FMU, not FMI 2.0, or lacks a required Co-Simulation interface.
+    """
+    import fmpy
+
+    prefix = f"{where}: " if where else ""
+    if not path.is_file():
+        raise PlantError(f"{prefix}plant FMU {path} not found; build it (`delta-cosim fmu build`) or fix the path")
+    try:
+        md = fmpy.read_model_description(str(path), validate=False)
+    except Exception as exc:  # fmpy raises plain exceptions for a bad zip or XML
+        raise PlantError(f"{prefix}{path} is not a readable FMU ({one_line(exc)})") from None
+    if md.fmiVersion != "2.0":
+        raise PlantError(f"{prefix}{path} is FMI {md.fmiVersion}; an FMI 2.0 Co-Simulation FMU is needed")
+    if co_simulation and md.coSimulation is None:
+        raise PlantError(f"{prefix}{path} has no Co-Simulation interface (Model Exchange only);"
+                         " export it as FMI 2.0 Co-Simulation")
+    return md
+
+
+def settable_parameters(variables: dict) -> set[str]:
+    """Names of the parameters a scenario may set before initialisation: fixed or tunable ones of a
+    type a number sets (so a scenario naming a String parameter fails at check time, located)."""
+    return {n for n, v in variables.items() if v.causality == "parameter"
+            and v.variability in ("fixed", "tunable") and v.type in NUMBER_TYPES}
+
+
+def tunable_parameters(variables: dict) -> set[str]:
+    """Names of the Real parameters the FMU declares ``tunable``: an importer may set them between
+    communication steps (FMI 2.0 §2.2.7), so a scenario's plant events may change them mid-run."""
+    return {n for n, v in variables.items()
+            if v.causality == "parameter" and v.variability == "tunable" and v.type == "Real"}

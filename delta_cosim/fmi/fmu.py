@@ -1,0 +1,147 @@
+"""An FMI 2.0 FMU, opened once and instantiable many times: the importer's entry point.
+
+:class:`FMU` reads and checks the model description (:mod:`.description`), resolves a port map into
+the named plant layout (:mod:`.ports`), keeps the extracted binary for reuse (:mod:`.binary`) and
+makes instances (:mod:`.instance`): the plant's, initialised with parameters and start angles, or
+one driven by variable name for checks and tests.
+
+Call order of a plant instance (FMI 2.0 §4.2.4): instantiate → setupExperiment → set parameters and
+start angles → enterInitializationMode → exitInitializationMode → {read, write, step}* → terminate →
+freeInstance.
+"""
+from __future__ import annotations
+
+import atexit
+import threading
+from collections import deque
+from pathlib import Path
+
+from ..errors import one_line
+from .binary import Binaries
+from .description import PlantError, read_description, settable_parameters, tunable_parameters
+from .instance import Instance, status_name
+from .ports import PlantLayout, PortsDoNotFit, resolve_layout
+
+
+class FMU:
+    """An FMI 2.0 FMU file, opened and checked once.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.fmu`` file.
+    where : str
+        ``file:line`` of the scenario field that named it, for error messages.
+    co_simulation : bool
+        Require a Co-Simulation interface (the plant's; ``fmu check`` reads any FMI 2.0 FMU).
+
+    Raises
+    ------
+    PlantError
+        The file is missing, not an FMU, not FMI 2.0, or has no Co-Simulation interface.
+    """
+
+    def __init__(self, path: str | Path, where: str = "", co_simulation: bool = True):
+        self.path = Path(path)
+        self.model_description = md = read_description(self.path, where, co_simulation)
+        self.guid = md.guid
+        self.variables = {v.name: v for v in md.modelVariables}
+        self.binaries = Binaries(self.path, md)
+
+    @property
+    def unzipdir(self) -> str:
+        """The folder of the current extraction (see :class:`.binary.Binaries`)."""
+        return self.binaries.unzipdir
+
+    def resolve(self, ports, where) -> PlantLayout:
+        """Check a scenario port map against the FMU's variables and return the plant layout.
+
+        Parameters
+        ----------
+        ports : delta_cosim.scenario.PortMap
+            The names to look up (:func:`.ports.resolve_layout`).
+        where : callable
+            ``where(field)`` returns ``file:line`` of ``plant.ports.<field>``.
+
+        Raises
+        ------
+        PlantError
+            Naming the first variable that is missing or of the wrong kind, at its YAML line.
+        """
+        try:
+            return resolve_layout(ports, self.variables, self.path.name)
+        except PortsDoNotFit as exc:
+            problem = exc.problems[0]
+            raise PlantError(f"{where(problem.role)}: plant.ports.{problem.role}: {problem.text}") from None
+
+    def settable_parameters(self) -> set[str]:
+        """Names of the parameters a scenario may set (:func:`.description.settable_parameters`)."""
+        return settable_parameters(self.variables)
+
+    def tunable_parameters(self) -> set[str]:
+        """Names of the tunable Real parameters (:func:`.description.tunable_parameters`)."""
+        return tunable_parameters(self.variables)
+
+    def instantiate(self, layout: PlantLayout, parameters: dict, theta0, name: str = "plant") -> Instance:
+        """A new initialised plant instance with ``parameters`` and start angles ``theta0`` (rad) set,
+        bound to ``layout`` for the hot loop.
+
+        The start velocities, when the FMU has them, are among ``parameters``
+        (:func:`delta_cosim.cosim.prepare.start_velocity_parameters`).
+
+        Raises
+        ------
+        PlantError
+            The FMU refused to instantiate or initialise, with its last log message.
+        """
+        starts = {start: float(value) for start, value in zip(layout.start.names, theta0)}
+        said: deque[str] = deque(maxlen=1)  # the FMU's last word, should it refuse
+
+        def log(status, category, message):
+            said.append(f"[{status_name(status)}] {message.strip()}")
+
+        try:
+            return Instance(self, {**parameters, **starts}, name=name, layout=layout, logger=log)
+        except PlantError:
+            raise
+        except Exception as exc:
+            last = f"; FMU says: {said[-1]}" if said else ""
+            raise PlantError(f"plant {self.path.name} failed to initialise ({one_line(exc)}){last};"
+                             " check its parameters with `delta-cosim fmu check`") from None
+
+    def close(self) -> None:
+        """Unload the idle binaries and remove the extracted folders."""
+        self.binaries.close()
+
+
+def file_key(path: Path) -> tuple | None:
+    """The identity of a file's content as the file system tells it cheaply, or None if it has none."""
+    try:
+        resolved = Path(path).resolve()
+        st = resolved.stat()
+    except OSError:
+        return None
+    return str(resolved), st.st_size, st.st_mtime_ns, st.st_ino
+
+
+_OPENED: dict[tuple, FMU] = {}
+_OPENED_LOCK = threading.Lock()
+
+
+def opened(path: str | Path) -> FMU:
+    """The FMU at ``path`` opened once per file version in this process (any FMI 2.0 FMU, for
+    checks and tests); its extractions are removed at exit."""
+    key = file_key(Path(path)) or (str(path),)
+    with _OPENED_LOCK:
+        fmu = _OPENED.get(key)
+    if fmu is None:
+        fmu = FMU(path, co_simulation=False)
+        with _OPENED_LOCK:
+            fmu = _OPENED.setdefault(key, fmu)
+    return fmu
+
+
+@atexit.register
+def _close_opened() -> None:
+    for fmu in _OPENED.values():
+        fmu.close()
