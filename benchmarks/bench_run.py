@@ -21,8 +21,7 @@ with timers wrapped around the functions it calls, so every second lands in exac
 - ``other``: the rest of the command (argument parsing, printing the table).
 
 Side by side, in interleaved repeats, the same run the naive way (``serial``): figures drawn in the
-run's own process after its files, and CSV rows formatted by ``numpy.savetxt`` instead of the C
-writer (the same bytes). The ratio serial / ours is what the output pool and the C writer buy.
+run's own process after its files. The ratio serial / ours is what the output pool buys.
 
 The parent also times the plain command (``python -m delta_cosim run ...``) and a bare interpreter
 start, so the phases can be checked against the real end-to-end wall time. One untimed run first
@@ -82,8 +81,7 @@ class PhaseTimer:
 def child(scenario: str, out: str, overrides: dict, serial: bool = False) -> dict:
     """Run the command line once with every phase timed; return the phase times (s).
 
-    ``serial`` runs the naive way for comparison: figures drawn in this process after the files,
-    and the CSV rows formatted by ``numpy.savetxt`` (same bytes).
+    ``serial`` runs the naive way for comparison: figures drawn in this process after the files.
     """
     if serial:
         import os
@@ -96,11 +94,9 @@ def child(scenario: str, out: str, overrides: dict, serial: bool = False) -> dic
     from delta_cosim.cosim import fastloop, master, runner, setup
     from delta_cosim.cosim.plant import PlantFMU
     import delta_cosim.report as report
-    from delta_cosim.report import figures, pool, timeseries, writer
+    from delta_cosim.report import figures, pool, writer
 
     imported = time.perf_counter()
-    if serial:
-        timeseries._csv_library = lambda: None  # write_csv falls back to numpy.savetxt
     timer = PhaseTimer()
     load = scenario_pkg.load_scenario
     if overrides:  # e.g. a shorter run of the same scenario (quick mode), or no figures

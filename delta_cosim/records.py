@@ -1,8 +1,9 @@
-"""What one co-simulated controller run records: the data contract between the master, the metrics,
-the report writers and the sweeps."""
+"""What a co-simulated run records: the data contract between the master, the metrics, the report
+writers, saved run folders and the sweeps."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -58,3 +59,90 @@ class RunRecord:
     def complete(self) -> bool:
         """True when the run reached its final time."""
         return self.status == "complete"
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The record as named 1-D columns in CSV order: ``t``, ``theta_1``, …, ``p_d_3``.
+
+        A three-channel signal ``name`` gives ``name_1``, ``name_2``, ``name_3`` (joints 1–3, or the
+        x, y, z axes of {B} for ``p`` and ``p_d``).
+        """
+        cols = {"t": np.asarray(self.t)}
+        for name in SIGNALS:
+            if name in self.signals:
+                cols.update({f"{name}_{j + 1}": self.signals[name][:, j] for j in range(3)})
+        return cols
+
+    def to_dataframe(self):
+        """The record as a pandas DataFrame, one column per :meth:`columns` entry (SI units, listed in
+        ``DataFrame.attrs["units"]``); needs pandas (``pip install "delta-cosim[dataframe]"``)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            from .errors import DeltaCosimError
+            raise DeltaCosimError('to_dataframe needs pandas: pip install "delta-cosim[dataframe]"') from None
+        from .report.timeseries import column_unit
+
+        frame = pd.DataFrame(self.columns())
+        frame.attrs.update(controller=self.controller, law=self.law, status=self.status,
+                           units={c: column_unit(c) for c in frame.columns})
+        return frame
+
+
+@dataclass
+class RunResult:
+    """A run: what :func:`delta_cosim.cosim.run` produced, or :func:`delta_cosim.load_run` read back.
+
+    Attributes
+    ----------
+    records : list of RunRecord
+        One per controller run, in scenario order (a Ctrl-C leaves the remaining ones out).
+    metrics : dict
+        ``compute_metrics`` output per controller name (as stored in ``summary.json`` when loaded:
+        non-finite numbers read back as None).
+    metadata : dict
+        As written to ``summary.json``.
+    out_dir : Path
+        The run folder.
+    paths : list of Path
+        Every file written (empty for a loaded run).
+    scenario : dict or None
+        The scenario as run (``Scenario.model_dump(mode="json")``).
+    """
+
+    records: list[RunRecord]
+    metrics: dict
+    metadata: dict
+    out_dir: Path
+    paths: list[Path] = field(default_factory=list)
+    scenario: dict | None = None
+
+    @property
+    def status(self) -> str:
+        """``"complete"`` when every selected controller ran to the end."""
+        return self.metadata["status"]
+
+    @property
+    def interrupted(self) -> bool:
+        """Whether Ctrl-C stopped the run."""
+        return any(r.extra.get("interrupted") for r in self.records)
+
+    def record(self, controller: str) -> RunRecord:
+        """The record of the controller named ``controller``."""
+        for rec in self.records:
+            if rec.controller == controller:
+                return rec
+        raise KeyError(f"no controller {controller!r} in this run; it has {', '.join(self.controllers)}")
+
+    @property
+    def controllers(self) -> list[str]:
+        """The controller names, in run order."""
+        return [rec.controller for rec in self.records]
+
+    def to_dataframe(self, controller: str):
+        """:meth:`RunRecord.to_dataframe` of one controller's record."""
+        return self.record(controller).to_dataframe()
+
+    def table(self) -> str:
+        """The plain-text summary table (controllers side by side)."""
+        from .report import summary_table
+        return summary_table(self.metrics)

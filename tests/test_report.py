@@ -184,19 +184,16 @@ def test_decimated_path_keeps_its_ends_and_only_original_points():
     assert np.all(np.diff(kept[:, 0]) > 0) and np.all(np.isin(kept[:, 0], points[:, 0]))
 
 
-def test_compiled_csv_writer_matches_numpy_savetxt_byte_for_byte(tmp_path):
-    from delta_cosim.report.timeseries import _csv_library, csv_header, signal_matrix, write_csv
+def test_csv_export_reads_back_exactly_including_special_values(tmp_path):
+    from delta_cosim.report.timeseries import signal_matrix, write_csv
 
-    assert _csv_library() is not None  # gcc is on every machine here: the C path is the one tested
     rec = records()[1]
     specials = [np.nan, -np.nan, np.inf, -np.inf, -0.0, 5e-324, 1e308, 0.1, 1.0 / 3.0]
     rec.signals["theta"][: len(specials), 0] = specials
     write_csv(tmp_path / "c.csv", rec)
-    np.savetxt(tmp_path / "numpy.csv", signal_matrix(rec), delimiter=",", header=",".join(csv_header(rec)),
-               comments="", fmt="%.17g", encoding="utf-8")
-    assert (tmp_path / "c.csv").read_bytes() == (tmp_path / "numpy.csv").read_bytes()
     back = np.loadtxt(tmp_path / "c.csv", delimiter=",", skiprows=1)
     np.testing.assert_array_equal(back, signal_matrix(rec))  # exact: every double reads back to itself
+    assert np.signbit(back[4, 1]) and back[5, 1] == 5e-324
 
 
 def test_only_chattering_signals_are_drawn_as_bands_smooth_ones_sample_by_sample():
@@ -237,6 +234,6 @@ def test_ctrl_c_while_the_files_are_written_leaves_an_incomplete_summary(tmp_pat
         write_run(tmp_path, records(), {"status": "complete"}, SCENARIO, figures=False)
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["status"] == "incomplete"
-    assert "written: summary.json, summary.md, PID.csv" in summary["metadata"]["output_interrupted"]
+    assert "written: PID.npz, PD-SMC.npz, PD-ASMC.npz, summary.json, summary.md, PID.csv" in summary["metadata"]["output_interrupted"]
     assert "interrupted (Ctrl-C) while the run's files were written" in (tmp_path / "summary.md").read_text()
     assert (tmp_path / "PID.csv").exists() and not (tmp_path / "PD-SMC.csv").exists()

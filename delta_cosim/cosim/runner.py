@@ -3,58 +3,17 @@ from __future__ import annotations
 
 import platform
 import time
-from dataclasses import dataclass, field
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 
 from ..errors import DeltaCosimError, one_line
-from ..records import RunRecord
+from ..records import RunRecord, RunResult
 from ..scenario import Scenario, scenario_hash
 from .master import run_controller
 from .setup import Prepared, prepare
 
 #: Packages whose versions go into the run metadata.
 PACKAGES = ("delta-cosim", "numpy", "scipy", "casadi", "fmpy", "pymoca", "pydantic", "pyyaml", "matplotlib")
-
-
-@dataclass
-class RunResult:
-    """What :func:`run` produced.
-
-    Attributes
-    ----------
-    records : list of RunRecord
-        One per controller run, in scenario order (a Ctrl-C leaves the remaining ones out).
-    metrics : dict
-        ``compute_metrics`` output per controller name.
-    metadata : dict
-        As written to ``summary.json``.
-    out_dir : Path
-        The run folder.
-    paths : list of Path
-        Every file written.
-    """
-
-    records: list[RunRecord]
-    metrics: dict
-    metadata: dict
-    out_dir: Path
-    paths: list[Path] = field(default_factory=list)
-
-    @property
-    def status(self) -> str:
-        """``"complete"`` when every selected controller ran to the end."""
-        return self.metadata["status"]
-
-    @property
-    def interrupted(self) -> bool:
-        """Whether Ctrl-C stopped the run."""
-        return any(r.extra.get("interrupted") for r in self.records)
-
-    def table(self) -> str:
-        """The plain-text summary table (controllers side by side)."""
-        from ..report import summary_table
-        return summary_table(self.metrics)
 
 
 def package_versions() -> dict[str, str]:
@@ -147,6 +106,7 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
     out = Path(out_dir) if out_dir is not None else default_out_dir(scenario)
     o = scenario.output
     metrics = {r.controller: compute_metrics(r) for r in records}
-    paths = write_run(out, records, metadata, scenario.model_dump(mode="json"), formats=tuple(o.formats),
+    scenario_dict = scenario.model_dump(mode="json")
+    paths = write_run(out, records, metadata, scenario_dict, formats=tuple(o.formats),
                       figures=o.figures, mat=o.mat, metrics=metrics)
-    return RunResult(records, metrics, metadata, out, paths)
+    return RunResult(records, metrics, metadata, out, paths, scenario_dict)

@@ -1,23 +1,25 @@
-"""Time series of one controller run as CSV (and as a MATLAB ``.mat`` file on request)."""
+"""Time series of one controller run as exports: CSV (and a MATLAB ``.mat`` file on request).
+
+The run's primary record is the exact binary file of :mod:`delta_cosim.report.saved`; these files are
+for other tools, with every value still exact.
+"""
 from __future__ import annotations
 
-import ctypes
-import os
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
 from ..records import SIGNALS
 
-#: Unit of each recorded signal, written into the CSV header as ``name_j (unit)``.
-UNITS = {"theta": "rad", "dtheta": "rad/s", "theta_d": "rad", "dtheta_d": "rad/s", "e": "rad",
-         "de": "rad/s", "tau": "N*m", "S": "surface", "p": "m", "p_d": "m"}
+#: Unit of each recorded signal, written into the CSV header as ``name_j (unit)``. S is in the law's
+#: surface unit (N·m for PD-SMC/PD-ASMC, rad/s for ISMC).
+UNITS = {"t": "s", "theta": "rad", "dtheta": "rad/s", "theta_d": "rad", "dtheta_d": "rad/s", "e": "rad",
+         "de": "rad/s", "tau": "N*m", "S": "surface", "p": "m", "p_d": "m", "disturbance": "N*m"}
 
 
-def _signal_names(record) -> list[str]:
-    """The record's signals in the fixed :data:`~delta_cosim.records.SIGNALS` order (the CSV's)."""
-    return [name for name in SIGNALS if name in record.signals]
+def column_unit(column: str) -> str:
+    """Unit of a :meth:`~delta_cosim.records.RunRecord.columns` name (``theta_2`` → ``rad``)."""
+    return UNITS[column if column in UNITS else column.rsplit("_", 1)[0]]
 
 
 def csv_header(record) -> list[str]:
@@ -25,47 +27,55 @@ def csv_header(record) -> list[str]:
 
     Positions are per axis (``p_1`` = x, ``p_2`` = y, ``p_3`` = z, base frame {B}); the rest per joint.
     """
-    return ["t (s)"] + [f"{name}_{j} ({UNITS[name]})" for name in _signal_names(record) for j in (1, 2, 3)]
+    return [f"{name} ({column_unit(name)})" for name in record.columns()]
 
 
 def signal_matrix(record) -> np.ndarray:
     """The record as one (N, 1 + 3k) array in :func:`csv_header` column order."""
-    return np.column_stack([np.asarray(record.t, dtype=float)] + [record.signals[n] for n in _signal_names(record)])
-
-
-@lru_cache(maxsize=1)
-def _csv_library():
-    """``csvwrite.c`` compiled (cached like the laws), or None without a compiler."""
-    from ..control.codegen import load_c_source
-
-    lib = load_c_source("csvwrite", Path(__file__).with_name("csvwrite.c"))
-    if lib is not None:
-        lib.csv_append_rows.argtypes = [ctypes.c_char_p, ctypes.c_void_p, ctypes.c_long, ctypes.c_long]
-        lib.csv_append_rows.restype = ctypes.c_int
-    return lib
+    return np.column_stack(list(record.columns().values())).astype(float, copy=False)
 
 
 def write_csv(path: Path, record) -> Path:
-    """Write the record's time series; ``%.17g`` floats, exact, so the file reproduces the metrics.
-
-    The rows are formatted in C (``csvwrite.c``), byte for byte what ``numpy.savetxt`` with the same
-    format writes in 2.5× the time; without a compiler numpy writes them.
-    """
-    data = np.ascontiguousarray(signal_matrix(record), dtype=float)
-    Path(path).write_text(",".join(csv_header(record)) + "\n", encoding="utf-8")
-    lib = _csv_library()
-    if lib is None or lib.csv_append_rows(os.fsencode(path), data.ctypes.data, *data.shape) != 0:
-        with open(path, "w", encoding="utf-8") as handle:  # numpy's way, from the start again
-            np.savetxt(handle, data, delimiter=",", header=",".join(csv_header(record)), comments="", fmt="%.17g")
+    """Write the record's time series as CSV with the shortest text that reads back to each double
+    (Python's ``repr``: 0.06 is written ``0.06``, yet every value round-trips exactly)."""
+    rows = signal_matrix(record).tolist()
+    with open(path, "w", encoding="utf-8", newline="") as handle:
+        handle.write(",".join(csv_header(record)) + "\n")
+        handle.writelines(",".join(map(float.__repr__, row)) + "\n" for row in rows)
     return path
 
 
-def write_mat(path: Path, record) -> Path:
-    """Write the record as a MATLAB file: ``t`` (N×1) and one N×3 matrix per signal, plus names."""
+def _mat_safe(value):
+    """``value`` with None left out (MATLAB files have no null), dicts and lists kept as structs/cells."""
+    if isinstance(value, dict):
+        return {k: _mat_safe(v) for k, v in value.items() if v is not None}
+    if isinstance(value, (list, tuple)) and value and all(isinstance(v, dict) for v in value):
+        cells = np.empty(len(value), dtype=object)
+        cells[:] = [_mat_safe(v) for v in value]
+        return cells
+    return value
+
+
+def write_mat(path: Path, record, metadata: dict | None = None, scenario: dict | None = None) -> Path:
+    """Write the record as a MATLAB file.
+
+    It holds ``t`` (N×1) and one N×3 matrix per signal (plus ``disturbance``, the applied pulse
+    torque, when the run had one), the names (``controller``, ``law``, ``status``, ``message``), and
+    what a reader needs to interpret them: ``units`` (a struct, signal name → unit), ``gains`` (the
+    controller's gains as run), ``plant_events`` (cell array of structs: ``parameter``, ``time_s``,
+    ``value``, ``before``) and ``disturbances`` (cell array of the scenario's disturbance entries).
+    """
     from scipy.io import savemat  # scipy.io only when .mat output is asked for
 
     data = {name: np.asarray(value, dtype=float) for name, value in record.signals.items()}
+    if isinstance(record.extra.get("disturbance"), np.ndarray):
+        data["disturbance"] = record.extra["disturbance"]
+    controllers = {c.get("name"): c for c in (scenario or {}).get("controllers", [])}
     data.update(t=np.asarray(record.t, dtype=float)[:, None], controller=record.controller,
-                law=record.law, status=record.status, message=record.message)
+                law=record.law, status=record.status, message=record.message,
+                units={name: UNITS[name] for name in ("t", *data) if name in UNITS},
+                gains=_mat_safe(controllers.get(record.controller, {}).get("gains") or {}),
+                plant_events=_mat_safe((metadata or {}).get("plant_events") or []) or np.empty(0, dtype=object),
+                disturbances=_mat_safe((scenario or {}).get("disturbances") or []) or np.empty(0, dtype=object))
     savemat(path, data, do_compression=True)
     return path

@@ -5,6 +5,7 @@ from pathlib import Path
 
 from ..metrics import DEFAULT_CUTOFF_HZ, compute_metrics
 from . import pool
+from .saved import RECORD_SUFFIX, record_index, write_record
 from .style import controller_colours, safe_filename
 from .summary import write_summary_json, write_summary_md
 from .timeseries import write_csv, write_mat
@@ -33,7 +34,8 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
         One per controller, in display order. Incomplete records are written too, flagged.
     metadata : dict
         Run metadata (package versions, plant FMU GUID and path, scenario hash, wall time, …),
-        stored as given in ``summary.json``.
+        stored in ``summary.json`` with the list of record files added (``metadata["records"]``,
+        set in the caller's dict too).
     scenario_dict : dict or None
         The scenario as run (JSON-serialisable), stored in ``summary.json``; its controllers' gains
         are quoted in ``summary.md``.
@@ -65,12 +67,16 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
         colours = controller_colours([(r.controller, r.law) for r in records])
         collect = submit_figures(figure_jobs(records, metrics, colours), out, formats)
     paths: list[Path] = []
+    stems = unique_stems(records)
+    metadata["records"] = record_index([stem + RECORD_SUFFIX for stem in stems])
     try:
+        # The exact records first: they are what `load_run`, `plot` and `compare` read.
+        paths += [write_record(out / f"{stem}{RECORD_SUFFIX}", rec) for rec, stem in zip(records, stems)]
         paths += write_summaries(out, metrics, metadata, scenario_dict)
-        for rec, stem in zip(records, unique_stems(records)):
+        for rec, stem in zip(records, stems):
             paths.append(write_csv(out / f"{stem}.csv", rec))
             if mat:
-                paths.append(write_mat(out / f"{stem}.mat", rec))
+                paths.append(write_mat(out / f"{stem}.mat", rec, metadata, scenario_dict))
     except BaseException as exc:
         pool.stop()  # Ctrl-C or a failed write: no worker goes on drawing after we return
         if isinstance(exc, KeyboardInterrupt) and paths:
