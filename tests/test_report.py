@@ -9,7 +9,7 @@ from scipy.io import loadmat
 
 from delta_cosim.report import summary_table, write_run
 from delta_cosim.report.paper import ranking_holds
-from delta_cosim.report.style import ROLE_COLOURS, controller_colours, role_of
+from delta_cosim.report.style import ROLE_COLOURS, controller_colours, controller_styles, role_of
 from test_metrics import make_record
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -159,19 +159,22 @@ def test_envelope_keeps_every_extreme_of_a_dense_signal():
 
 def test_path_figure_draws_the_whole_desired_path_when_the_first_run_stopped_early():
     from delta_cosim.records import RunRecord
-    from delta_cosim.report.figures import draw_path_3d, path_lines
+    from delta_cosim.report.drawing import draw_path_3d
+    from delta_cosim.report.figures import path_lines
 
     full = records()
     short = full[0]
     full[0] = RunRecord(short.controller, short.law, short.t[:100], {k: v[:100] for k, v in short.signals.items()},
                         status="incomplete", message="stopped")
-    data = path_lines(full, controller_colours([(r.controller, r.law) for r in full]))
+    data = path_lines(full, controller_styles([(r.controller, r.law) for r in full]))
     desired = data["desired"]
     # the whole desired path, from the complete run, first and last point included
     np.testing.assert_array_equal(desired[0], 1e3 * full[1].signals["p_d"][0])
     np.testing.assert_array_equal(desired[-1], 1e3 * full[1].signals["p_d"][-1])
     fig = draw_path_3d(**data)
-    assert fig.axes[0].lines[0].get_label() == "desired"
+    desired = fig.axes[0].lines[-1]  # drawn last and highest: on top of the actual paths
+    np.testing.assert_array_equal(desired.get_data_3d()[0], data["desired"][:, 0])
+    assert desired.get_zorder() == max(line.get_zorder() for line in fig.axes[0].lines if line.get_marker() == "None")
 
 
 def test_decimated_path_keeps_its_ends_and_only_original_points():
@@ -205,7 +208,8 @@ def test_only_chattering_signals_are_drawn_as_bands_smooth_ones_sample_by_sample
     chatter = smooth + 0.2 * (-1.0) ** np.arange(t.size)  # switches every step: a 0.4-wide band
     recs = [RunRecord(name, "x", t, {"tau": np.column_stack([y, y, y])})
             for name, y in (("smooth", smooth), ("chatter", chatter))]
-    for smooth_line, chatter_line in channel_lines(recs, {"smooth": "k", "chatter": "r"}, lambda r: r.signals["tau"]):
+    styles = controller_styles([("smooth", "x"), ("chatter", "x")])
+    for smooth_line, chatter_line in channel_lines(recs, styles, lambda r: r.signals["tau"]):
         np.testing.assert_array_equal(smooth_line["y"], smooth)  # every sample, unchanged
         assert "y" not in chatter_line and len(chatter_line["t"]) == 1000
         assert chatter_line["zorder"] < smooth_line["zorder"]  # the chattering band is drawn lowest

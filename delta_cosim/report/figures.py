@@ -1,11 +1,16 @@
-"""Run figures in the manner of the paper's figs. 5–15.
+"""Run figures in the manner of the paper's figs. 5–15, made to be read where controllers overlap.
 
 Drawing is split in two so it can run in another process (:mod:`delta_cosim.report.pool`):
 :func:`figure_jobs` turns records into small, picklable drawing data here (envelopes of the time
 series, a few thousand points per line), and :func:`draw_and_save` draws and saves one figure from
-that data wherever it runs. Matplotlib is imported in the drawing functions only, and only through
-its object-oriented API (``Figure`` with the Agg canvas), so importing the package stays fast and no
-GUI backend or pyplot global state is touched.
+that data wherever it runs (the drawing functions are in :mod:`delta_cosim.report.drawing`).
+Matplotlib is imported in the drawing functions only, so importing the package stays fast.
+
+What the figures promise: every controller keeps one colour and one dash pattern, and the most
+chattering line is drawn lowest, so lines of equal values stay visible; errors that differ between
+controllers by more than :data:`LOG_RATIO` are drawn as |e| on a log axis; a controller that stopped
+early is drawn to where it stopped, marked there, and left out of the other lines' axis limits;
+plant events and disturbances are marked on every time axis.
 """
 from __future__ import annotations
 
@@ -13,37 +18,27 @@ from pathlib import Path
 
 import numpy as np
 
+from .style import controller_styles
+
 JOINT_LABELS = ("joint 1", "joint 2", "joint 3")
-AXIS_LABELS = ("X", "Y", "Z")
+AXIS_LABELS = ("x", "y", "z")
 
 #: Time-series plots keep at most this many min/max pairs per line, about one per pixel column.
 ENVELOPE_BUCKETS = 1000
 
+#: On a log axis |e| is drawn as its maximum over this many buckets (a sign change is a dip to
+#: zero that a log axis would draw as a spike down to nothing).
+LOG_BUCKETS = 500
+
+#: Errors whose RMS differ between controllers by more than this factor are drawn on a log axis.
+LOG_RATIO = 10.0
+
 #: The 3-D path figure draws at most this many points per path (a smooth curve at any zoom).
 PATH_POINTS = 2000
 
-
-def _figure(rows: int = 1, cols: int = 1, height: float = 2.4, **kwargs):
-    """A new figure and its axes as a flat array (row-major)."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(8.0, 0.6 + height * rows))
-    # Fixed margins: constrained layout re-measures every tick label on each draw, about a third
-    # of the figure time (benchmarks/bench_run.py).
-    fig.subplots_adjust(left=0.12, right=0.98, top=0.93, bottom=0.08, hspace=0.25, wspace=0.3)
-    return fig, fig.subplots(rows, cols, squeeze=False, **kwargs).ravel()
-
-
-def save(fig, out_dir: Path, stem: str, formats) -> list[Path]:
-    """Save ``fig`` as ``stem.<fmt>`` for each format, return the paths."""
-    paths = []
-    for fmt in formats:
-        path = out_dir / f"{stem}.{fmt}"
-        # zlib level 1: a third of the PNG time of the default 6, for files a quarter larger.
-        options = {"pil_kwargs": {"compress_level": 1}} if fmt == "png" else {}
-        fig.savefig(path, dpi=150, **options)
-        paths.append(path)
-    return paths
+#: The top views draw a path with its error from the desired path magnified so that the error's
+#: RMS norm is about this fraction of the path's size.
+PATH_ERROR_SHARE = 0.02
 
 
 def envelope(t: np.ndarray, y: np.ndarray, buckets: int = ENVELOPE_BUCKETS):
@@ -85,42 +80,90 @@ def line_data(t: np.ndarray, y: np.ndarray) -> dict:
     return {"t": mid, "lo": lo, "hi": hi} if lo is not hi and chatters(lo, hi) else {"t": t, "y": y}
 
 
-def channel_lines(records, colours, signal, scale: float = 1.0) -> list[list[dict]]:
+def abs_peaks(t: np.ndarray, y: np.ndarray, buckets: int = LOG_BUCKETS) -> dict:
+    """|y| for a log axis: its maximum per bucket (every sample of a short signal); zeros are NaN."""
+    a = np.abs(y)
+    if len(t) > 2 * buckets:
+        edges = np.linspace(0, len(t), buckets + 1).astype(int)
+        t, a = 0.5 * (t[edges[:-1]] + t[edges[1:] - 1]), np.maximum.reduceat(a, edges[:-1])
+    return {"t": t, "y": np.where(a > 0, a, np.nan)}
+
+
+def log_scale_wanted(records, signal) -> bool:
+    """Whether the complete records' RMS of ``signal(record)`` differ by more than :data:`LOG_RATIO`."""
+    rms = [float(np.sqrt(np.nanmean(np.asarray(signal(r)) ** 2))) for r in _limit_setters(records)]
+    rms = [v for v in rms if np.isfinite(v) and v > 0]
+    return len(rms) > 1 and max(rms) > LOG_RATIO * min(rms)
+
+
+def _limit_setters(records) -> list:
+    """The records that set axis limits: the complete ones (all of them if none is complete)."""
+    complete = [r for r in records if r.complete and len(r.t)]
+    return complete or [r for r in records if len(r.t)]
+
+
+def _stop_note(rec) -> str:
+    """Legend suffix of a record that stopped early."""
+    return "" if rec.complete or not len(rec.t) else f" (stopped at {rec.t[-1]:.3g} s)"
+
+
+def channel_lines(records, styles, signal, scale: float = 1.0, log: bool = False) -> list[list[dict]]:
     """Drawing data of a three-channel signal: per channel, one dict per controller.
 
-    ``signal(record)`` is an (N, 3) array. Each dict holds the label, colour, :func:`line_data`
-    (scaled by ``scale``) and a z-order: the most chattering line is drawn lowest, so its band does
-    not hide the smooth ones.
+    ``signal(record)`` is an (N, 3) array. Each dict holds the label, colour, dashes, whether it
+    sets the axis limits, where it stopped if it stopped early, its :func:`line_data` (or
+    :func:`abs_peaks` with ``log``) scaled by ``scale``, and a z-order: the most chattering record
+    (summed over the channels) is drawn lowest in every panel, so its band does not hide the
+    smooth ones, and the order is the same in every panel.
     """
+    ys = [scale * np.asarray(signal(rec)) for rec in records]
+    roughness = [-np.nansum(np.abs(np.diff(y, axis=0))) for y in ys]
+    rank = np.argsort(np.argsort(roughness, kind="stable"), kind="stable")
+    setters = {id(r) for r in _limit_setters(records)}
     channels = []
     for j in range(3):
-        ys = [scale * np.asarray(signal(rec))[:, j] for rec in records]
-        rank = np.argsort(np.argsort([-np.nansum(np.abs(np.diff(y))) for y in ys]))
-        channels.append([line_data(np.asarray(rec.t), y) | {"label": rec.controller, "colour": colours[rec.controller],
-                                                            "zorder": 2 + int(z)}
-                         for rec, y, z in zip(records, ys, rank)])
+        lines = []
+        for rec, y, z in zip(records, ys, rank):
+            t = np.asarray(rec.t)
+            data = abs_peaks(t, y[:, j]) if log else line_data(t, y[:, j])
+            stop = None if rec.complete or not len(t) else (float(t[-1]), float(abs(y[-1, j]) if log else y[-1, j]))
+            # A smooth line drawn under others is wider, so it shows on both sides of one on top;
+            # the roughest, lowest line is thin and solid: its own jaggedness tells it apart.
+            style = styles[rec.controller] | ({"dashes": "-", "lw": 0.7} if z == 0 and len(records) > 1 else
+                                              {"lw": min(0.8 + 0.4 * (len(records) - 1 - int(z)), 1.6)})
+            lines.append(data | style | {"label": rec.controller + _stop_note(rec), "zorder": 2 + int(z),
+                                         "sets_limits": id(rec) in setters, "stop": stop})
+        channels.append(lines)
     return channels
 
 
-def draw_channels(channels, ylabel: str, labels, title: str):
-    """One axes per channel (joint or axis), every controller on each, from :func:`channel_lines`."""
-    from matplotlib.lines import Line2D
+def zoom_window(records, zoom) -> tuple[float, float]:
+    """``(start, end)`` of the zoomed figure, s: ``zoom.start`` (default the middle of the longest
+    record) for ``zoom.length``, kept inside the records."""
+    t = max((np.asarray(r.t) for r in records), key=len)
+    length = min(float(zoom["length"]), float(t[-1] - t[0]))
+    start = float(zoom["start"]) if zoom.get("start") is not None else 0.5 * (t[0] + t[-1] - length)
+    start = min(max(start, float(t[0])), float(t[-1]) - length)
+    return start, start + length
 
-    fig, axes = _figure(3, 1, sharex=True)
-    for ax, lines, label in zip(axes, channels, labels):
-        for line in lines:
-            if "y" in line:
-                ax.plot(line["t"], line["y"], color=line["colour"], lw=1.0, zorder=line["zorder"])
-            else:  # min to max per bucket, with a thin edge
-                ax.fill_between(line["t"], line["lo"], line["hi"], facecolor=line["colour"],
-                                edgecolor=line["colour"], lw=0.8, zorder=line["zorder"])
-        ax.set_ylabel(f"{label}\n{ylabel}")
-        ax.grid(True, alpha=0.3)
-    axes[0].set_title(title)
-    handles = [Line2D([], [], color=line["colour"], lw=1.0, label=line["label"]) for line in channels[0]]
-    axes[0].legend(handles=handles, loc="upper right", fontsize="small", ncols=max(len(handles), 1))
-    axes[-1].set_xlabel("time t (s)")
-    return fig
+
+def zoom_lines(records, styles, signal, window) -> list[list[dict]]:
+    """Every sample of ``signal(record)`` inside ``window`` (and the one before, where a held value
+    starts), per channel and controller; controllers without the signal are left out."""
+    channels = [[], [], []]
+    for rec in records:
+        if signal(rec) is None:
+            continue
+        t = np.asarray(rec.t)
+        keep = slice(max(int(np.searchsorted(t, window[0], "right")) - 1, 0), int(np.searchsorted(t, window[1], "right")))
+        if keep.stop - keep.start < 1:
+            continue
+        y = np.asarray(signal(rec))[keep]
+        for j in range(3):
+            channels[j].append({"t": t[keep], "y": y[:, j], "label": rec.controller + _stop_note(rec),
+                                **styles[rec.controller], "dashes": "-", "sets_limits": True, "stop": None,
+                                "zorder": 2, "lw": 0.8})
+    return channels
 
 
 def _decimated(points: np.ndarray, n: int = PATH_POINTS) -> np.ndarray:
@@ -132,63 +175,71 @@ def _decimated(points: np.ndarray, n: int = PATH_POINTS) -> np.ndarray:
     return kept if (len(points) - 1) % step == 0 else np.vstack([kept, points[-1:]])
 
 
-def path_lines(records, colours) -> dict:
-    """Drawing data of the 3-D path figure: the desired path and each controller's, mm, base frame {B}."""
-    desired = max(records, key=lambda rec: len(rec.t)).signals["p_d"]  # whole, if the first stopped early
-    return {"desired": _decimated(1e3 * desired),
-            "paths": [(rec.controller, colours[rec.controller], _decimated(1e3 * rec.signals["p"])) for rec in records]}
+def error_gain(desired: np.ndarray, errors: list[np.ndarray]) -> float:
+    """A round magnification (1, 2, 5 × 10^k, at least 1) that makes the largest RMS error norm
+    about :data:`PATH_ERROR_SHARE` of the desired path's largest extent."""
+    worst = max((float(np.sqrt(np.nanmean(np.sum(e ** 2, axis=1)))) for e in errors if len(e)), default=0.0)
+    size = float(np.max(np.ptp(desired, axis=0))) if len(desired) else 0.0
+    if not (worst > 0 and size > 0) or worst >= PATH_ERROR_SHARE * size:
+        return 1.0
+    raw = PATH_ERROR_SHARE * size / worst
+    decade = 10.0 ** np.floor(np.log10(raw))
+    return float(max(m for m in (1.0, 2.0, 5.0) if m * decade <= raw) * decade)
 
 
-def draw_path_3d(desired, paths):
-    """Desired and actual platform paths in the base frame {B}, mm."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(7.5, 6.5))
-    ax = fig.add_subplot(projection="3d")
-    fig.subplots_adjust(left=0.02, right=0.9, bottom=0.05, top=0.93)
-    ax.plot(*desired.T, color="black", ls="--", lw=1.2, label="desired")
-    for label, colour, points in paths:
-        ax.plot(*points.T, color=colour, lw=1.0, label=label)
-    ax.set_xlabel("x (mm)")
-    ax.set_ylabel("y (mm)")
-    ax.set_zlabel("z (mm)", labelpad=14)
-    ax.tick_params(axis="z", pad=8)
-    ax.set_title("Platform path, desired vs actual (base frame)")
-    ax.legend(fontsize="small")
-    return fig
+def path_lines(records, styles) -> dict:
+    """Drawing data of the path figure, mm in the base frame {B}: the desired path, each
+    controller's path as it is, and, for a top view per controller, p_d + gain·(p − p_d) with the
+    controller's own :func:`error_gain`."""
+    desired = 1e3 * max(records, key=lambda rec: len(rec.t)).signals["p_d"]  # whole, if the first stopped early
+    setters = {id(r) for r in _limit_setters(records)}
+    paths = []
+    for rec in records:
+        p, p_d = 1e3 * rec.signals["p"], 1e3 * rec.signals["p_d"]
+        gain = error_gain(desired, [p - p_d])
+        paths.append({"label": rec.controller + _stop_note(rec), **styles[rec.controller], "gain": gain,
+                      "sets_limits": id(rec) in setters, "stopped": not rec.complete, "points": _decimated(p),
+                      "magnified": _decimated(p_d + gain * (p - p_d))})
+    return {"desired": _decimated(desired), "paths": paths}
 
 
-def rmse_values(metrics_by_controller, colours) -> dict:
-    """Drawing data of the RMSE bars: per controller its colour and joint / Cartesian RMSE (×1000)."""
+def rmse_values(metrics_by_controller, styles, window: str) -> dict:
+    """Drawing data of the RMSE bars: per controller its style and joint / Cartesian RMSE (×1000)."""
     bars = {}
     for name, metrics in metrics_by_controller.items():
-        bars[name] = {"colour": colours[name]}
+        bars[name] = {"colour": styles[name]["colour"], "complete": bool(metrics.get("complete", True))}
         for group in ("joint", "cartesian"):
             values = metrics.get(group)
-            bars[name][group] = None if not values else 1e3 * np.array([*values["rmse"], values["rmse_total"]])
-    return {"bars": bars}
+            bars[name][group] = None if not values else 1e3 * np.array([*values["rmse"], values["rmse_total"]], dtype=float)
+    return {"bars": bars, "window": window}
 
 
-def draw_rmse_bars(bars):
-    """Grouped bars: joint RMSE per joint and total (mrad), Cartesian RMSE per axis and total (mm)."""
-    fig, axes = _figure(1, 2, height=3.6)
-    width = 0.8 / max(len(bars), 1)
-    panels = (("joint", "RMSE (mrad)", [*JOINT_LABELS, "total"]),
-              ("cartesian", "RMSE (mm)", [*AXIS_LABELS, "total"]))
-    for ax, (group, ylabel, ticks) in zip(axes, panels):
-        for k, (name, bar) in enumerate(bars.items()):
-            if bar[group] is not None:
-                ax.bar(np.arange(4) + (k - (len(bars) - 1) / 2) * width, bar[group], width,
-                       color=bar["colour"], label=name)
-        ax.set_xticks(np.arange(4), ticks)
-        ax.set_ylabel(ylabel)
-        ax.set_title(f"{group.capitalize()} RMSE")
-        ax.grid(True, axis="y", alpha=0.3)
-    axes[0].legend(fontsize="small")
-    return fig
+def event_marks(metadata: dict | None, scenario: dict | None) -> list[dict]:
+    """Plant events (instants) and disturbances (spans) of a run, for the time axes:
+    ``{"t0": s, "t1": s or None, "text": ...}``."""
+    from .summary import event_text
+
+    marks = [{"t0": float(ev["time_s"]), "t1": None, "text": event_text(ev)}
+             for ev in (metadata or {}).get("plant_events") or []]
+    for d in (scenario or {}).get("disturbances") or []:
+        start, duration = float(d.get("time", 0.0)), d.get("duration")
+        rest = {k: v for k, v in d.items() if k not in ("time", "duration")}
+        if set(rest) == {"joint", "value"}:
+            text = f"{rest['value']:g} N·m pulse on joint {rest['joint']}"
+        else:  # another kind of disturbance: say what it is in its own words
+            text = "disturbance " + ", ".join(f"{k} {v}" for k, v in rest.items())
+        marks.append({"t0": start, "t1": None if duration is None else start + float(duration), "text": text})
+    return marks
 
 
-def figure_jobs(records, metrics_by_controller, colours) -> dict[str, tuple]:
+def time_window(records) -> str:
+    """The span the records cover, in words: ``t = 0–10 s``."""
+    t = [np.asarray(r.t) for r in records if len(r.t)]
+    return f"t = {min(x[0] for x in t):.4g}–{max(x[-1] for x in t):.4g} s" if t else "no samples"
+
+
+def figure_jobs(records, metrics_by_controller, styles=None, metadata: dict | None = None,
+                scenario: dict | None = None) -> dict[str, tuple]:
     """Every run figure as ``stem -> (draw function, keyword arguments)``, small enough to pickle.
 
     Parameters
@@ -197,39 +248,126 @@ def figure_jobs(records, metrics_by_controller, colours) -> dict[str, tuple]:
         Runs in display order.
     metrics_by_controller : dict
         :func:`delta_cosim.metrics.compute_metrics` results keyed by controller name.
-    colours : dict
-        Colour per controller name (:func:`delta_cosim.report.style.controller_colours`).
+    styles : dict, optional
+        Colour and dashes per controller name (:func:`delta_cosim.report.style.controller_styles`).
+    metadata, scenario : dict, optional
+        The run metadata (for plant events) and the scenario as run (disturbances, ``output.zoom``).
     """
+    from . import drawing
+
+    styles = styles or controller_styles([(r.controller, r.law) for r in records])
+    marks = event_marks(metadata, scenario)
+    zoom = zoom_window(records, ((scenario or {}).get("output") or {}).get("zoom") or {"length": 0.05})
+    error = lambda r: r.signals["e"]
+    log = log_scale_wanted(records, error)
     jobs = {
-        "joint_errors": (draw_channels, dict(channels=channel_lines(records, colours, lambda r: r.signals["e"], 1e3),
-                                             ylabel="e = θd − θ (mrad)", labels=JOINT_LABELS,
-                                             title="Joint tracking errors")),
-        "torques": (draw_channels, dict(channels=channel_lines(records, colours, lambda r: r.signals["tau"]),
-                                        ylabel="τ (N·m)", labels=JOINT_LABELS, title="Joint torques")),
-        "rmse": (draw_rmse_bars, rmse_values(metrics_by_controller, colours)),
+        "joint_errors": (drawing.draw_channels, dict(
+            channels=channel_lines(records, styles, error, 1e3, log), log=log, marks=marks,
+            ylabel=_error_label("e = θd − θ", "mrad", log, records), labels=JOINT_LABELS, title="Joint tracking errors")),
+        "torques": (drawing.draw_channels, dict(
+            channels=channel_lines(records, styles, lambda r: r.signals["tau"]), log=False, marks=marks, span=zoom,
+            split=True,
+            ylabel="τ (N·m)", labels=JOINT_LABELS, title="Joint torques (shaded: the zoomed window)")),
+        "chattering_zoom": (drawing.draw_zoom, dict(
+            columns=[("τ (N·m)", zoom_lines(records, styles, lambda r: r.signals["tau"], zoom)),
+                     (f"S ({surface_unit(records)})", zoom_lines(records, styles, lambda r: r.signals["S"]
+                                                                 if r.has_surface else None, zoom))],
+            window=zoom, marks=marks)),
+        "rmse": (drawing.draw_rmse_bars, rmse_values(metrics_by_controller, styles, time_window(records))),
     }
-    with_p = [r for r in records if "p" in r.signals and np.all(np.isfinite(r.signals["p"]))]
+    with_p = [r for r in records if "p" in r.signals and np.any(np.isfinite(r.signals["p"]))]
     if with_p:
-        jobs["cartesian_errors"] = (draw_channels, dict(
-            channels=channel_lines(with_p, colours, lambda r: r.signals["p_d"] - r.signals["p"], 1e3),
-            ylabel="p_d − p (mm)", labels=AXIS_LABELS, title="Cartesian tracking errors"))
-        jobs["path_3d"] = (draw_path_3d, path_lines(with_p, colours))
+        cart = lambda r: r.signals["p_d"] - r.signals["p"]
+        log_p = log_scale_wanted(with_p, cart)
+        jobs["cartesian_errors"] = (drawing.draw_channels, dict(
+            channels=channel_lines(with_p, styles, cart, 1e3, log_p), log=log_p, marks=marks,
+            ylabel=_error_label("p_d − p", "mm", log_p, with_p), labels=AXIS_LABELS,
+            title="Cartesian tracking errors (base frame {B})"))
+        jobs["path_3d"] = (drawing.draw_path_3d, path_lines(with_p, styles))
     return jobs
 
 
-def draw_and_save(draw, kwargs: dict, out_dir: Path, stem: str, formats) -> list[Path]:
-    """Draw one figure with ``draw(**kwargs)`` and save it in every format; returns the paths."""
-    return save(draw(**kwargs), Path(out_dir), stem, formats)
+def surface_unit(records) -> str:
+    """The unit of S of the sliding laws among ``records`` (each law's own, when they differ)."""
+    from ..control import get_law
+
+    units = {}
+    for rec in records:
+        if rec.has_surface:
+            try:
+                units[rec.controller] = get_law(rec.law).surface_unit
+            except Exception:  # noqa: BLE001 - a law no longer registered (an old or plugin run)
+                units[rec.controller] = "law's surface unit"
+    if len(set(units.values())) == 1:
+        return next(iter(units.values()))
+    return ", ".join(f"{u}: {name}" for name, u in units.items())
 
 
-def submit_figures(jobs: dict[str, tuple], out_dir: Path, formats):
+def _error_label(name: str, unit: str, log: bool, records) -> str:
+    """Axis label of an error: the signal, or on a log axis its peak magnitude per bucket."""
+    if not log:
+        return f"{name} ({unit})"
+    longest = max(records, key=lambda r: len(r.t))
+    n = len(longest.t)
+    if n <= 2 * LOG_BUCKETS:
+        return f"|{name}| ({unit})"
+    bucket_ms = 1e3 * (longest.t[-1] - longest.t[0]) / LOG_BUCKETS
+    return f"|{name}| ({unit}), peak per {bucket_ms:.2g} ms"
+
+
+def draw_and_save(draw, kwargs: dict, out_dir: Path, stem: str, formats, look: dict | None = None) -> list[Path]:
+    """Draw one figure with ``draw(**kwargs)`` and save it in every format; returns the paths.
+
+    ``look`` holds ``size`` (``output.figure_size``, None for the drawing's own size) and ``style``
+    (a matplotlib style file applied over :data:`~delta_cosim.report.style.BASE_RC`, or None).
+    """
+    import contextlib
+
+    import matplotlib
+    import matplotlib.style
+
+    from .style import BASE_RC, FONT_EMBEDDING
+
+    look = look or {}
+    rc = (BASE_RC if look.get("size") is not None else FONT_EMBEDDING) | (
+        {"font.size": 7.0, "axes.titlesize": 7.5} if look.get("size") == "single" else {})
+    with matplotlib.rc_context(rc):
+        with matplotlib.style.context(look["style"]) if look.get("style") else contextlib.nullcontext():
+            fig = draw(**kwargs, **({"size": look["size"]} if look.get("size") is not None else {}))
+            return save(fig, Path(out_dir), stem, formats)
+
+
+def save(fig, out_dir: Path, stem: str, formats) -> list[Path]:
+    """Save ``fig`` as ``stem.<fmt>`` for each format, return the paths."""
+    paths = []
+    for fmt in formats:
+        path = out_dir / f"{stem}.{fmt}"
+        # zlib level 1: a third of the PNG time of the default 6, for files a quarter larger.
+        options = {"pil_kwargs": {"compress_level": 1}} if fmt == "png" else {}
+        fig.savefig(path, dpi=150, **options)
+        paths.append(path)
+    return paths
+
+
+def submit_figures(jobs: dict[str, tuple], out_dir: Path, formats, look: dict | None = None):
     """Hand every figure of ``jobs`` (``stem -> (draw, kwargs)``) to the output pool to be drawn into
     ``out_dir``; returns ``collect()``, which waits for them and returns their paths (in ``out_dir``
-    as given). The caller writes its other files meanwhile.
+    as given). The caller writes its other files meanwhile. ``look`` as in :func:`draw_and_save`.
     """
     from . import pool
 
     folder = Path(out_dir).absolute()  # a worker keeps the working directory it started in
-    calls = [(draw_and_save, (draw, kwargs, folder, stem, tuple(formats))) for stem, (draw, kwargs) in jobs.items()]
+    calls = [(draw_and_save, (draw, kwargs, folder, stem, tuple(formats), look)) for stem, (draw, kwargs) in jobs.items()]
     futures = pool.submit_all(calls)
     return lambda: [Path(out_dir) / path.name for drawn in pool.gather(futures, calls) for path in drawn]
+
+
+def run_look(scenario: dict | None) -> dict:
+    """The ``look`` of a run's figures from its scenario's ``output`` section."""
+    output = (scenario or {}).get("output") or {}
+    style = output.get("style")
+    if style and not Path(style).is_file():  # a saved run moved away from its style file
+        import warnings
+        warnings.warn(f"style file {style} not found; figures drawn without it", stacklevel=2)
+        style = None
+    return {"size": output.get("figure_size") or "double", "style": style}

@@ -51,3 +51,42 @@ def safe_filename(name: str) -> str:
     """A controller name made safe as a file stem (letters, digits, ``-``, ``_``, ``.``)."""
     stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._")
     return stem or "controller"
+
+
+#: Dash patterns given to controllers in display order: the first solid, the next ones broken, so
+#: a line drawn over another of the same values leaves the lower one visible between its dashes.
+LINE_STYLES = ("-", (0, (5, 2)), (0, (1.5, 1.5)), (0, (6, 2, 1.5, 2)), (0, (3, 1, 1, 1, 1, 1)))
+
+#: Hollow markers given to controllers in the same order, for plots of single samples.
+MARKERS = ("o", "s", "^", "D", "v", "P")
+
+
+def controller_styles(controllers: list[tuple[str, str]]) -> dict[str, dict]:
+    """Colour, dash pattern and marker per controller name from ``[(controller, law), ...]`` in
+    display order: ``{"colour": ..., "dashes": ..., "marker": ...}``, the same in every figure of a run."""
+    colours = controller_colours(controllers)
+    return {name: {"colour": colours[name], "dashes": LINE_STYLES[k % len(LINE_STYLES)],
+                   "marker": MARKERS[k % len(MARKERS)]} for k, (name, _) in enumerate(controllers)}
+
+
+#: Figure widths, inches: one column and the full text width of a two-column journal page.
+COLUMN_WIDTHS = {"single": 3.5, "double": 7.16}
+
+#: Fonts kept as fonts in every figure: TrueType (Type 42) embedded in PDF, where matplotlib's
+#: default Type 3 fonts fail common publishers' PDF checks, and text as <text> in SVG, editable.
+FONT_EMBEDDING = {"pdf.fonttype": 42, "ps.fonttype": 42, "svg.fonttype": "none"}
+
+#: matplotlib settings every run figure is drawn with, before a scenario's own style file: font
+#: sizes for print at the :data:`COLUMN_WIDTHS`.
+BASE_RC = FONT_EMBEDDING | {"font.size": 8.0, "axes.titlesize": 8.5, "axes.labelsize": 8.0, "legend.fontsize": 7.0,
+                            "xtick.labelsize": 7.0, "ytick.labelsize": 7.0, "lines.linewidth": 1.0}
+
+
+def figure_size(size, aspect: float) -> tuple[float, float]:
+    """(width, height) in inches for ``output.figure_size``: ``"single"`` or ``"double"`` column (the
+    height is ``aspect`` × width) or an explicit ``[width, height]``."""
+    if isinstance(size, str):
+        width = COLUMN_WIDTHS[size]
+        return width, aspect * width
+    width, height = size
+    return float(width), float(height)

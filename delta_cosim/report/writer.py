@@ -6,7 +6,7 @@ from pathlib import Path
 from ..metrics import DEFAULT_CUTOFF_HZ, compute_metrics
 from . import pool
 from .saved import RECORD_SUFFIX, record_index, write_record
-from .style import controller_colours, safe_filename
+from .style import safe_filename
 from .summary import write_summary_json, write_summary_md
 from .timeseries import write_csv, write_mat
 
@@ -62,10 +62,10 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
     # writes the summaries and time series, so the two cores work side by side.
     collect = list
     if figures and records:
-        from .figures import figure_jobs, submit_figures
+        from .figures import figure_jobs, run_look, submit_figures
 
-        colours = controller_colours([(r.controller, r.law) for r in records])
-        collect = submit_figures(figure_jobs(records, metrics, colours), out, formats)
+        collect = submit_figures(figure_jobs(records, metrics, None, metadata, scenario_dict), out, formats,
+                                 run_look(scenario_dict))
     paths: list[Path] = []
     stems = unique_stems(records)
     metadata["records"] = record_index([stem + RECORD_SUFFIX for stem in stems])

@@ -233,6 +233,13 @@ class PlantEvent(_Model):
     value: Finite = Field(description="its new value, in the parameter's own unit (payload: kg)")
 
 
+class Zoom(_Model):
+    """The time window of the zoomed torque and surface figure (``chattering_zoom``)."""
+
+    start: NonNegative | None = Field(None, description="s; null: the middle of the run")
+    length: Positive = Field(0.05, description="s; 50 ms shows single controller updates at 1 kHz")
+
+
 class Output(_Model):
     """What ``run`` writes."""
 
@@ -241,6 +248,23 @@ class Output(_Model):
     formats: list[Literal["png", "svg", "pdf"]] = Field(default_factory=lambda: ["png"])
     figures: bool = True
     mat: bool = Field(False, description="also write MATLAB .mat time series")
+    figure_size: Literal["single", "double"] | tuple[Positive, Positive] = Field(
+        "double", description="figure width: single (3.5 in) or double (7.16 in) journal column, or [width, height]"
+                              " in inches")
+    style: Path | None = Field(None, description="a matplotlib style file (.mplstyle) applied to every figure after"
+                                                 " the package's own settings; relative to the scenario file")
+    zoom: Zoom = Field(default_factory=Zoom)
+
+    @field_validator("style")
+    @classmethod
+    def _style_file(cls, value: Path | None, info: ValidationInfo) -> Path | None:
+        base = (info.context or {}).get("base_dir")
+        if value is None:
+            return None
+        path = value if value.is_absolute() or base is None else (Path(base) / value).resolve()
+        if not path.is_file():
+            raise ValueError(f"style file {path} not found; give a matplotlib .mplstyle file, relative to the scenario")
+        return path
 
 
 class Scenario(_Model):
