@@ -5,6 +5,8 @@ from __future__ import annotations
 import textwrap
 from pathlib import Path
 
+import numpy as np
+
 from delta_cosim.scenario import scenario_from_text
 
 #: The port map of the foreign (pythonfmu) FMU: its own names, no platform position output.
@@ -37,3 +39,38 @@ def scenario_text(fmu: Path, ports: str = "", duration: float = 0.3, extra: str 
 def scenario_for(fmu: Path, ports: str = "", **kwargs):
     """The validated scenario of :func:`scenario_text` (source name ``test.yaml``)."""
     return scenario_from_text(scenario_text(fmu, ports, **kwargs), source="test.yaml")
+
+
+class Slave:
+    """A Co-Simulation FMU driven by variable name through fmpy's own binding (an importer we did not
+    write), for tests of the FMUs we export: ``set(theta=[...])`` writes ``theta[1..3]``."""
+
+    def __init__(self, fmu: Path, start: dict | None = None, name: str = "slave"):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        self.md = read_model_description(str(fmu))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(str(fmu)),
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self.fmu.instantiate()
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        for key, values in (start or {}).items():
+            self.set(**{key: values})
+        self.fmu.exitInitializationMode()
+
+    def names(self, base: str) -> list[str]:
+        return [n for n in self.vr if n == base or n.startswith(base + "[")]
+
+    def set(self, **values) -> None:
+        for base, value in values.items():
+            names = self.names(base)
+            self.fmu.setReal([self.vr[n] for n in names], [float(v) for v in np.broadcast_to(value, len(names))])
+
+    def get(self, base: str) -> np.ndarray:
+        return np.array(self.fmu.getReal([self.vr[n] for n in self.names(base)]))
+
+    def close(self) -> None:
+        self.fmu.terminate()
+        self.fmu.freeInstance()

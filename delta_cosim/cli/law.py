@@ -1,4 +1,4 @@
-"""``delta-cosim law list|show|verify|margins``: inspect, verify and analyse the control laws."""
+"""``delta-cosim law list|show|verify|margins|export``: inspect, verify, analyse and export the control laws."""
 from __future__ import annotations
 
 import argparse
@@ -35,6 +35,20 @@ def register(subparsers) -> None:
     margins.add_argument("--out", default=None, help="Bode plot PNG (default runs/law-margins/NAME-bode.png)")
     _gain_option(margins)
     margins.set_defaults(func=_margins)
+
+    export = sub.add_parser("export", help="write the law as an FMI 2.0 Co-Simulation FMU (the same generated C)",
+                            description="Write NAME as a controller FMU: inputs theta, theta_dot, theta_d, "
+                                        "theta_dot_d, theta_ddot_d; outputs tau, S; gains and nominal model as "
+                                        "parameters; one step per controller period.")
+    export.add_argument("name", help="law name (see 'law list')")
+    export.add_argument("--gains", nargs="+", metavar="NAME=V[,V,V]",
+                        help="every gain of the law (one value, or three for joints 1..3); default: the law's defaults")
+    export.add_argument("--scenario", metavar="FILE", help="take gains, nominal model and period from this scenario")
+    export.add_argument("--controller", metavar="NAME", help="the scenario's controller to export (with --scenario)")
+    export.add_argument("--period", type=float, default=None, metavar="S",
+                        help="controller period, s (default 0.001, or the scenario's)")
+    export.add_argument("--out", required=True, metavar="DIR", help="folder for NAME.fmu")
+    export.set_defaults(func=_export)
 
 
 def _gain_option(parser: argparse.ArgumentParser) -> None:
@@ -99,4 +113,28 @@ def _margins(args) -> int:
     print(report.text())
     path = report.plot(Path(args.out) if args.out else Path("runs") / "law-margins" / f"{law.name}-bode.png")
     print(f"Bode plot: {path}")
+    return 0
+
+
+def _export(args) -> int:
+    from ..control import get_law
+    from ..export.block import ExportError
+    from ..export.controller import export_law, parse_gains, scenario_controller
+
+    law = get_law(args.name)
+    gains, nominal, dt, name = parse_gains(law, args.gains), None, args.period or 1e-3, None
+    if (args.scenario is None) != (args.controller is None):
+        raise ExportError("law export: --scenario and --controller go together (the scenario's controller to export)")
+    if args.scenario:
+        from ..scenario import load_scenario
+
+        scenario = load_scenario(args.scenario)
+        ctl_law, ctl_gains, nominal, ctl_dt, name = scenario_controller(scenario, args.controller)
+        if ctl_law.name != law.name:
+            raise ExportError(f"law export {law.name}: controller {name!r} of {args.scenario} uses law "
+                              f"{ctl_law.name!r}; export that law, or name another controller")
+        gains = ctl_gains if gains is None else gains
+        dt = args.period or ctl_dt
+    path = export_law(law, args.out, gains=gains, nominal=nominal, dt=dt, name=name)
+    print(f"{path} (controller FMU of {law.name}, period {dt:g} s)")
     return 0
