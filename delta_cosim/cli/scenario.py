@@ -1,4 +1,4 @@
-"""``delta-cosim scenario schema`` and ``delta-cosim scenario check FILE``."""
+"""``delta-cosim scenario schema``, ``scenario check FILE`` and ``scenario export FILE --controller NAME --ssp OUT``."""
 from __future__ import annotations
 
 import json
@@ -39,6 +39,16 @@ def _check(args) -> int:
     return 0
 
 
+def _export(args) -> int:
+    from ..export.ssp import export_ssp
+    from ..scenario import load_scenario
+
+    scenario = load_scenario(args.file)
+    path = export_ssp(scenario, args.controller, args.ssp, args.plant)
+    print(f"{path} (SSP 1.0: plant, controller {args.controller}, reference; run it in any SSP importer)")
+    return 0
+
+
 def register(sub) -> None:
     """Add the ``scenario`` subcommand group."""
     parser = sub.add_parser("scenario", help="scenario files: print the JSON Schema, validate a file")
@@ -49,3 +59,11 @@ def register(sub) -> None:
     check.add_argument("file", help="scenario YAML file")
     check.add_argument("--plant", metavar="FMU", help="check against this plant FMU instead of the scenario's")
     check.set_defaults(func=_check)
+    export = group.add_parser("export", help="write the closed loop of one controller as an SSP 1.0 archive",
+                              description="Write plant, controller and reference FMUs, their connections, "
+                                          "parameter values and step into an SSP 1.0 archive.")
+    export.add_argument("file", help="scenario YAML file")
+    export.add_argument("--controller", required=True, metavar="NAME", help="the scenario's controller to export")
+    export.add_argument("--ssp", required=True, metavar="OUT.ssp", help="the archive to write")
+    export.add_argument("--plant", metavar="FMU", help="use this plant FMU instead of the scenario's")
+    export.set_defaults(func=_export)

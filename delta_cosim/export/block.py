@@ -228,8 +228,9 @@ def block_guid(spec: BlockSpec) -> str:
     return "{" + f"{h[:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}" + "}"
 
 
-def writable_folder(out_dir: Path | str, what: str) -> Path:
-    """``out_dir``, created if needed; a one-line :class:`ExportError` if it cannot be written."""
+def writable_folder(out_dir: Path | str, what: str, option: str = "--out") -> Path:
+    """``out_dir``, created if needed; a one-line :class:`ExportError` (naming the command-line
+    ``option`` that chose it) if it cannot be written."""
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -237,7 +238,7 @@ def writable_folder(out_dir: Path | str, what: str) -> Path:
             pass
     except OSError as exc:
         raise ExportError(f"cannot write the {what} to {out}: {exc.strerror or one_line(exc)}; "
-                          "choose a writable folder with --out") from None
+                          f"choose a writable folder with {option}") from None
     return out
 
 
