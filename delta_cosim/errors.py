@@ -25,3 +25,21 @@ class GeometryError(DeltaCosimError, ValueError):
 def one_line(message) -> str:
     """``message`` (text or an exception) folded onto one line: user-facing errors are one line."""
     return " ".join(str(message).split())
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``kill``, ``timeout``, a batch scheduler, a container stop), raised by the CLI's handler.
+
+    A :class:`KeyboardInterrupt`, so everything that keeps what was recorded on Ctrl-C does so on
+    SIGTERM too; only the exit status (143) and the wording differ.
+    """
+
+
+def interruption(exc: BaseException) -> str:
+    """How messages name the interruption ``exc``: ``"SIGTERM"`` or ``"Ctrl-C"``."""
+    return "SIGTERM" if isinstance(exc, Terminated) else "Ctrl-C"
+
+
+def interrupt_exit_code(exc: BaseException) -> int:
+    """The exit status a shell reports for the signal: 128 + 15 (SIGTERM) or 128 + 2 (SIGINT)."""
+    return 143 if isinstance(exc, Terminated) else 130

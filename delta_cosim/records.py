@@ -35,7 +35,7 @@ class RunRecord:
         Whether ``S`` is a sliding surface (False for PID, whose S is zeros).
     extra : dict
         Run metadata set by the master: ``engine`` (``"c"`` or ``"python"``), ``wall_time_s`` (s),
-        ``interrupted`` (True after Ctrl-C) and, with disturbances, ``disturbance`` ((N, 3), N·m).
+        ``interrupted`` ("Ctrl-C" or "SIGTERM" when one stopped the run) and, with disturbances, ``disturbance`` ((N, 3), N·m).
     """
 
     controller: str

@@ -282,7 +282,7 @@ def test_after_a_fatal_plant_error_the_next_controller_still_runs(refused_input,
     # one anyway crashed the process once the next controller's instance was made.
     result = run(refused_input, out_dir=tmp_path / "run", engine="python")
     assert [len(r.t) for r in result.records] == [50, 50, 50]  # the input of step 50 was refused
-    assert all(r.message.endswith("fmi2SetReal returned Fatal") for r in result.records)
+    assert all(r.message.endswith("fmi2SetReal returned Fatal at t = 0.05 s") for r in result.records)
 
 
 def test_after_fmi2_fatal_the_next_instance_loads_a_fresh_copy_of_the_binary(refused_input):
@@ -314,7 +314,8 @@ def test_a_refused_input_stops_both_loops_at_the_same_row(refused_input):
     finally:
         prep.close()
     assert fast.extra["engine"] == "c" and (slow.status, slow.message) == (fast.status, fast.message)
-    assert "fmi2SetReal returned Fatal" in slow.message and len(slow.t) == len(fast.t) == 50
+    # Both name the time of the refused write (the pulse's start), as fmi2DoStep failures do.
+    assert slow.message.endswith("fmi2SetReal returned Fatal at t = 0.05 s") and len(slow.t) == len(fast.t) == 50
     for name, values in slow.signals.items():
         assert np.array_equal(values, fast.signals[name]), name
 

@@ -161,7 +161,7 @@ def test_fatal_plant_errors_do_not_pile_up_extractions_with_the_cache(foreign_fm
     try:
         records = [simulate(refused, "PID", engine="python", cache=cache) for _ in range(3)]
         plant = prepare(refused, cache=cache).plant
-        assert all(r.message.endswith("fmi2SetReal returned Fatal") and len(r.t) == 50 for r in records)
+        assert all(r.message.endswith("fmi2SetReal returned Fatal at t = 0.05 s") and len(r.t) == 50 for r in records)
         assert len(set(plant.extractions)) == 3  # each run after a fatal one had its own fresh copy
         assert not any(Path(folder).exists() for folder in plant.extractions)  # each gone with its fatal error
     finally:

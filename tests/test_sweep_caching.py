@@ -215,7 +215,7 @@ def test_after_fmi2_fatal_a_cached_plant_loads_a_fresh_extraction(foreign_fmu):
     second = simulate(refused, "PID", engine="python", cache=cache)
     assert len(plant.extractions) == 2 and plant.extractions[0] != plant.extractions[1]
     fresh = simulate(refused, "PID", engine="python")
-    assert first.message.endswith("fmi2SetReal returned Fatal") and len(first.t) == 50
+    assert first.message.endswith("fmi2SetReal returned Fatal at t = 0.05 s") and len(first.t) == 50
     for name, values in fresh.signals.items():
         assert np.array_equal(values, first.signals[name]) and np.array_equal(values, second.signals[name]), name
     folders = list(plant.extractions)

@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 import traceback
 
-from ..errors import DeltaCosimError, one_line
+from ..errors import DeltaCosimError, Terminated, interrupt_exit_code, interruption, one_line
 
 #: Subcommand modules, in the order ``--help`` lists them.
 SUBCOMMAND_MODULES = ["kinematics", "fmu", "law", "scenario", "run", "sweep"]
@@ -48,12 +49,13 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 1
+    previous = _handle_sigterm()
     try:
         return int(args.func(args) or 0)
-    except KeyboardInterrupt:  # 130 = 128 + SIGINT, as a shell reports it (README: exit status)
+    except KeyboardInterrupt as exc:  # 130 = 128 + SIGINT, 143 = 128 + SIGTERM, as a shell reports them
         if debug:
             traceback.print_exc()
-        return fail("interrupted (Ctrl-C)", code=130)
+        return fail(f"interrupted ({interruption(exc)})", code=interrupt_exit_code(exc))
     except DeltaCosimError as exc:
         if debug:
             traceback.print_exc()
@@ -62,6 +64,23 @@ def main(argv: list[str] | None = None) -> int:
         if debug:
             raise
         return fail(f"{type(exc).__name__}: {exc} (internal error; rerun with --debug for a traceback)")
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated()
+
+
+def _handle_sigterm():
+    """Make SIGTERM raise :class:`Terminated`, handled as Ctrl-C is (what was recorded is written, temporary
+    files go), unless something else already handles it; return the handler to restore, or None."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGTERM) != signal.SIG_DFL:
+        return None
+    return signal.signal(signal.SIGTERM, _raise_terminated)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -57,8 +57,8 @@ def _run(args) -> int:
           f"{', figures' if scenario.output.figures else ''})")
     for message in result.metadata["incomplete"].values():
         print(f"delta-cosim: warning: incomplete: {message}", file=sys.stderr)
-    if result.interrupted:
-        return 130
+    if result.interrupted:  # 128 + the signal, as a shell reports it
+        return 143 if result.interrupted == "SIGTERM" else 130
     return 0 if result.status == "complete" else 1
 
 

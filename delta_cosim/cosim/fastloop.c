@@ -6,8 +6,15 @@
  * measure (quantize, add noise), set the references, evaluate the compiled law (CasADi's C calling
  * convention) and advance its state; on updates and disturbance edges write u = tau + d[n]; record
  * tau and S; check the limits; advance the FMU by h.
+ *
+ * A SIGINT or SIGTERM arriving while C runs is noticed at the next step: while cosim_watch_signals
+ * is on, a handler in front of Python's own (which it still calls, so Python's handler runs once C
+ * returns) sets a flag that the loop reads at the top of every step, and cosim_run returns STOPPED
+ * with every row before that step recorded. Python then decides, exactly as between two bytecodes.
  */
+#define _XOPEN_SOURCE 700  /* sigaction, siginfo_t, SA_ONSTACK */
 #include <math.h>
+#include <signal.h>
 #include <stddef.h>
 #include <string.h>
 
@@ -15,7 +22,7 @@ typedef int (*exchange_fn)(void *c, const unsigned int *vr, size_t nvr, double *
 typedef int (*do_step_fn)(void *c, double t, double h, int no_prior_state);
 typedef int (*law_fn)(const double **arg, double **res, long long *iw, double *w, int mem);
 
-enum { OK = 0, GET_REAL = 1, SET_REAL = 2, DO_STEP = 3, LIMIT = 4, LAW = 5 };
+enum { OK = 0, GET_REAL = 1, SET_REAL = 2, DO_STEP = 3, LIMIT = 4, LAW = 5, STOPPED = 6 };
 
 typedef struct {
     void *component;
@@ -64,9 +71,55 @@ static int fail(Loop *c, int failed, int status, long where) {
     return failed;
 }
 
+static volatile sig_atomic_t pending_signal = 0;
+static const int watched[2] = {SIGINT, SIGTERM};
+static struct sigaction previous[2];
+static int installed[2];
+
+static void on_signal(int sig, siginfo_t *info, void *context) {
+    pending_signal = sig;
+    for (int i = 0; i < 2; i++) {
+        if (watched[i] != sig) continue;
+        if (previous[i].sa_flags & SA_SIGINFO) previous[i].sa_sigaction(sig, info, context);
+        else previous[i].sa_handler(sig);  /* Python's C-level handler: marks the signal pending */
+    }
+}
+
+/* on = 1: put on_signal in front of every watched signal that has a handler (not default/ignored:
+ * those keep their meaning); on = 0: restore what was there. Returns how many are watched. */
+int cosim_watch_signals(int on) {
+    int count = 0;
+    for (int i = 0; i < 2; i++) {
+        if (on && !installed[i]) {
+            struct sigaction now;
+            if (sigaction(watched[i], NULL, &now) != 0) continue;
+            int has_handler = (now.sa_flags & SA_SIGINFO) ? now.sa_sigaction != NULL
+                              : (now.sa_handler != SIG_DFL && now.sa_handler != SIG_IGN);
+            if (!has_handler) continue;
+            struct sigaction ours;
+            memset(&ours, 0, sizeof ours);
+            ours.sa_sigaction = on_signal;
+            ours.sa_flags = SA_SIGINFO | (now.sa_flags & (SA_ONSTACK | SA_RESTART));  /* as Python's */
+            sigemptyset(&ours.sa_mask);
+            previous[i] = now;
+            if (sigaction(watched[i], &ours, NULL) == 0) installed[i] = 1;
+        } else if (!on && installed[i]) {
+            sigaction(watched[i], &previous[i], NULL);
+            installed[i] = 0;
+        }
+        count += installed[i];
+    }
+    pending_signal = 0;
+    return count;
+}
+
 /* Run steps n0 .. n1-1 (n1 <= n_steps + 1). Returns OK, or the failed call (details in c). */
 int cosim_run(Loop *c, long n0, long n1) {
     for (long n = n0; n < n1; n++) {
+        if (pending_signal) {  /* rows 0 .. n-1 are recorded; Python's handler runs on return */
+            pending_signal = 0;
+            return fail(c, STOPPED, 0, n);
+        }
         double *y = c->rec_y + n * c->n_out;
         int s = c->get_real(c->component, c->vr_out, (size_t)c->n_out, y);
         if (s > 1) return fail(c, GET_REAL, s, n);

@@ -4,10 +4,12 @@ The Python loop costs about 7 µs per step, nearly all of it interpreter overhea
 the law kernel call, a dozen small array copies); the FMU's own step is about 1.2 µs. The C loop calls
 the same FMU function pointers and the same compiled law (through CasADi's C calling convention,
 on the kernel's own buffers), with every table built here in Python, so it produces bit-identical
-records. It runs in chunks so progress bars move and Ctrl-C is honoured between chunks; a chunk
+records. It runs in chunks so progress bars move; a chunk
 also ends at each plant-event step, where Python sets the tunable parameters (the same
 ``PlantInstance.set_tunable`` call as the Python loop's, at the same point of the step), so the C
-loop knows nothing of events.
+loop knows nothing of events. A SIGINT or SIGTERM stops C at the next step with every row
+before it kept (``cosim_watch_signals`` in ``fastloop.c``), and Python's handler then runs as it
+would in the Python loop: Ctrl-C (and the CLI's SIGTERM) raise, another handler lets C go on.
 
 It is used when a C compiler is available and the law was compiled to a library; otherwise the
 Python loop runs. The library is built once and cached by the hash of its source.
@@ -15,6 +17,7 @@ Python loop runs. The library is built once and cached by the hash of its source
 from __future__ import annotations
 
 import ctypes
+import threading
 from functools import lru_cache
 from pathlib import Path
 
@@ -23,11 +26,10 @@ import numpy as np
 from ..errors import DeltaCosimError
 
 SOURCE = Path(__file__).with_name("fastloop.c")
-#: Steps per call into C: a few ms of work on our FMUs (about 1 µs a step), so progress and Ctrl-C
-#: stay responsive.
+#: Steps per call into C: a few ms of work on our FMUs (about 1 µs a step), so progress bars move.
 CHUNK = 2048
 #: Which call failed, as ``fastloop.c`` reports it.
-GET_REAL, SET_REAL, DO_STEP, LIMIT, LAW = 1, 2, 3, 4, 5
+GET_REAL, SET_REAL, DO_STEP, LIMIT, LAW, STOPPED = 1, 2, 3, 4, 5, 6
 
 _p, _d = ctypes.c_void_p, ctypes.c_double
 
@@ -58,6 +60,8 @@ def library() -> ctypes.CDLL | None:
         return None  # no compiler, or it failed: the Python loop runs
     lib.cosim_run.argtypes = [ctypes.POINTER(Loop), ctypes.c_long, ctypes.c_long]
     lib.cosim_run.restype = ctypes.c_int
+    lib.cosim_watch_signals.argtypes = [ctypes.c_int]
+    lib.cosim_watch_signals.restype = ctypes.c_int
     return lib
 
 
@@ -123,15 +127,35 @@ class FastLoop:
         """Run the whole grid in chunks; raise what the Python loop would raise, after the same rows."""
         last, changes = self._grid.n_steps, self._changes
         bounds = sorted({*range(0, last + 1, CHUNK), *changes, last + 1})  # chunk starts, and the end
-        for n0, n1 in zip(bounds, bounds[1:]):
-            if n0 in changes:  # plant events, before the FMU steps from t_n0 (as in step_loop)
-                self._plant.set_tunable(*changes[n0], n0 * self._grid.h)
-            failed = self._lib.cosim_run(ctypes.byref(self.loop), n0, n1)
-            self._recorder.count = self.loop.count
-            if failed:
+        # Python runs signal handlers in the main thread only: elsewhere (a Dask worker) C is not stopped.
+        watch = threading.current_thread() is threading.main_thread()
+        if watch:
+            self._lib.cosim_watch_signals(1)
+        try:
+            for n0, n1 in zip(bounds, bounds[1:]):
+                if n0 in changes:  # plant events, before the FMU steps from t_n0 (as in step_loop)
+                    self._plant.set_tunable(*changes[n0], n0 * self._grid.h)
+                self._steps(n0, n1)
+                if progress is not None:
+                    progress.finish(n1 - 1)
+        finally:
+            if watch:
+                self._lib.cosim_watch_signals(0)
+
+    def _steps(self, n0: int, n1: int) -> None:
+        """Steps ``n0 .. n1 - 1`` in C, resumed where a signal whose handler did not raise stopped it."""
+        n = n0
+        while n < n1:
+            try:
+                failed = self._lib.cosim_run(ctypes.byref(self.loop), n, n1)
+            finally:  # a handler's KeyboardInterrupt comes as the call returns: the rows are kept
+                self._recorder.count = self.loop.count
+            if failed == STOPPED:
+                n = self.loop.where
+            elif failed:
                 self._raise(failed)
-            if progress is not None:
-                progress.finish(n1 - 1)
+            else:
+                n = n1
 
     def _raise(self, failed: int) -> None:
         loop = self.loop
@@ -140,4 +164,4 @@ class FastLoop:
         if failed == LAW:
             raise DeltaCosimError(f"the control law failed (status {loop.status}) at t = {loop.where * self._grid.h:.6g} s")
         call = {GET_REAL: "fmi2GetReal", SET_REAL: "fmi2SetReal", DO_STEP: "fmi2DoStep"}[failed]
-        self._plant._fail(call, loop.status, loop.where * self._grid.h if failed == DO_STEP else None)
+        self._plant._fail(call, loop.status, loop.where * self._grid.h)

@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from ..errors import DeltaCosimError
+from ..errors import DeltaCosimError, Terminated, interruption
 from ..records import RunRecord
 from .manipulators import DisturbanceSchedule, PlantEventSchedule, SensorModel
 from .observers import LimitCheck, Progress, Recorder
@@ -77,19 +77,20 @@ def step_loop(plant, controller: ControllerStage, disturbance: DisturbanceSchedu
     torque, edges, u = disturbance.torque, disturbance.edges, plant.u
     changes = events.at if events else {}
     for n in range(last + 1):
+        t = n * h                                        # t_n = n·h, never accumulated
         if n in changes:
-            plant.set_tunable(*changes[n], n * h)        # plant events: tunable parameters, from t_n on
-        plant.read()                                     # y(t_n), t_n = n·h (never accumulated)
+            plant.set_tunable(*changes[n], t)            # plant events: tunable parameters, from t_n on
+        plant.read(t)                                    # y(t_n)
         update = n % ratio == 0
         if update:
             controller.update(n // ratio, n)             # sensors → law → τ, held until the next update
         if update or edges[n]:
             np.add(controller.tau, torque[n], out=u)     # plant input = τ + disturbance pulses
-            plant.write()
+            plant.write(t)
         for observe in observers:                        # recorder, limit check, progress
             observe(n)
         if n < last:
-            plant.step(n * h, h)                         # FMU: [t_n, t_n + h]
+            plant.step(t, h)                             # FMU: [t_n, t_n + h]
 
 
 def run_controller(prep: Prepared, index: int, progress=None, engine: str = "auto") -> RunRecord:
@@ -111,7 +112,7 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
     -------
     RunRecord
         A plant error, divergence or Ctrl-C ends the run early: the record then holds the steps
-        done, with ``status="incomplete"`` and the reason in ``message`` (Ctrl-C also sets
+        done, with ``status="incomplete"`` and the reason in ``message`` (Ctrl-C or SIGTERM also set
         ``extra["interrupted"]``).
     """
     from . import fastloop
@@ -145,9 +146,9 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
                     limits.check()
         except DeltaCosimError as exc:
             status, message = "incomplete", f"controller {ctl.name}: {exc}"
-        except KeyboardInterrupt:
-            status, message = "incomplete", f"controller {ctl.name}: interrupted (Ctrl-C) at t = {recorder.count * grid.h:.6g} s"
-            extra["interrupted"] = True
+        except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM through the CLI's handler
+            status, message = "incomplete", f"controller {ctl.name}: {stopped_at(interruption(exc), recorder.count, grid.h)}"
+            extra["interrupted"] = interruption(exc)
         finally:
             if bar:
                 bar.finish(max(0, recorder.count - 1))
@@ -156,6 +157,12 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
     if scenario.disturbances:
         extra["disturbance"] = disturbance.torque[:recorder.count]
     return make_record(prep, ctl.name, law, recorder, status, message, extra)
+
+
+def stopped_at(how: str, count: int, h: float) -> str:
+    """``interrupted (Ctrl-C) at t = ... s``: the time of the last of the ``count`` rows recorded."""
+    return f"interrupted ({how}) " + (f"at t = {(count - 1) * h:.6g} s, the last step recorded" if count
+                                      else "before the first step")
 
 
 def make_record(prep: Prepared, name: str, law, recorder: Recorder, status: str, message: str,
@@ -222,7 +229,8 @@ def simulate(scenario, controller_name: str, plant=None, progress=None, engine: 
     Raises
     ------
     KeyboardInterrupt
-        On Ctrl-C, after the plant instance is released (use :func:`run` to keep partial records).
+        On Ctrl-C (:class:`~delta_cosim.errors.Terminated` on the CLI's SIGTERM), after the plant
+        instance is released (use :func:`run` to keep partial records).
     """
     names = [c.name for c in scenario.controllers]
     index = names.index(scenario.controller(controller_name).name)
@@ -232,5 +240,5 @@ def simulate(scenario, controller_name: str, plant=None, progress=None, engine: 
     finally:
         prep.close()
     if record.extra.get("interrupted"):
-        raise KeyboardInterrupt(record.message)
+        raise (Terminated if record.extra["interrupted"] == "SIGTERM" else KeyboardInterrupt)(record.message)
     return record

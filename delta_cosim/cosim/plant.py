@@ -339,18 +339,20 @@ class PlantInstance:
                 "n_out": self._n_out, "u": self._u}
 
     # -- the hot loop ------------------------------------------------------------------------------
-    def read(self) -> int:
-        """Fill :attr:`y` from the FMU; returns the FMI status (raises :class:`PlantStepError` unless OK/Warning)."""
+    def read(self, t: float | None = None) -> int:
+        """Fill :attr:`y` from the FMU at time ``t`` (s, for the message); returns the FMI status
+        (raises :class:`PlantStepError` unless OK/Warning)."""
         status = self._get_real(self._c, self._vr_out, self._n_out, self._y)
         if status > WARNING:
-            self._fail("fmi2GetReal", status, None)
+            self._fail("fmi2GetReal", status, t)
         return status
 
-    def write(self) -> int:
-        """Send :attr:`u` to the FMU's torque inputs; returns the FMI status (raises unless OK/Warning)."""
+    def write(self, t: float | None = None) -> int:
+        """Send :attr:`u` to the FMU's torque inputs at time ``t`` (s, for the message); returns the FMI
+        status (raises unless OK/Warning)."""
         status = self._set_real(self._c, self._vr_in, 3, self._u)
         if status > WARNING:
-            self._fail("fmi2SetReal", status, None)
+            self._fail("fmi2SetReal", status, t)
         return status
 
     def step(self, t: float, h: float) -> int:

@@ -47,9 +47,9 @@ class RunResult:
         return self.metadata["status"]
 
     @property
-    def interrupted(self) -> bool:
-        """Whether Ctrl-C stopped the run."""
-        return any(r.extra.get("interrupted") for r in self.records)
+    def interrupted(self) -> str | None:
+        """What stopped the run, ``"Ctrl-C"`` or ``"SIGTERM"``; None when nothing did."""
+        return next((r.extra["interrupted"] for r in self.records if r.extra.get("interrupted")), None)
 
     def table(self) -> str:
         """The plain-text summary table (controllers side by side)."""

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..errors import interruption
 from ..metrics import DEFAULT_CUTOFF_HZ, compute_metrics
 from . import pool
 from .style import controller_colours, safe_filename
@@ -74,12 +75,12 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
     except BaseException as exc:
         pool.stop()  # Ctrl-C or a failed write: no worker goes on drawing after we return
         if isinstance(exc, KeyboardInterrupt) and paths:
-            mark_interrupted(out, metrics, metadata, scenario_dict, paths)
+            mark_interrupted(out, metrics, metadata, scenario_dict, paths, interruption(exc))
         raise
     try:
         return paths + collect()
-    except KeyboardInterrupt:
-        mark_interrupted(out, metrics, metadata, scenario_dict, paths)
+    except KeyboardInterrupt as exc:
+        mark_interrupted(out, metrics, metadata, scenario_dict, paths, interruption(exc))
         raise
 
 
@@ -89,10 +90,11 @@ def write_summaries(out: Path, metrics: dict, metadata: dict, scenario_dict: dic
             write_summary_md(out / "summary.md", metrics, metadata, scenario_dict)]
 
 
-def mark_interrupted(out: Path, metrics: dict, metadata: dict, scenario_dict: dict | None, written: list[Path]) -> None:
-    """Rewrite the summaries of a run whose files were being written when Ctrl-C came: incomplete,
-    saying which files were written (a reader must not take the folder for a whole run)."""
+def mark_interrupted(out: Path, metrics: dict, metadata: dict, scenario_dict: dict | None, written: list[Path],
+                     how: str = "Ctrl-C") -> None:
+    """Rewrite the summaries of a run whose files were being written when Ctrl-C (``how``) came:
+    incomplete, saying which files were written (a reader must not take the folder for a whole run)."""
     names = ", ".join(p.name for p in written)
     note = {**metadata, "status": "incomplete",
-            "output_interrupted": f"interrupted (Ctrl-C) while the run's files were written; written: {names}"}
+            "output_interrupted": f"interrupted ({how}) while the run's files were written; written: {names}"}
     write_summaries(out, metrics, note, scenario_dict)
