@@ -15,7 +15,7 @@ from .robot import (
     singularity_measure,
 )
 
-__version__ = "0.1.0"
+__version__ = "0.1.0"  # the package version (pyproject.toml reads it from here)
 
 __all__ = [
     "DeltaGeometry", "NominalModel", "inverse_kinematics", "forward_kinematics", "jacobian",

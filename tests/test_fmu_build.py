@@ -157,3 +157,31 @@ def test_an_array_valued_function_is_refused_at_its_own_line(tmp_path):
     source.write_text("model UsesPair\n  Real x[2];\nequation\n  x = Pair(1.0);\nend UsesPair;\n")
     with pytest.raises(ModelicaError, match=r"Pair\.mo:3: unsupported Modelica construct: array-valued output"):
         build_fmu(source, tmp_path)
+
+
+@pytest.mark.parametrize("line, used", [
+    ("  import Modelica.Constants.pi;", "import Modelica.Constants.pi"),
+    ("  constant Real g = Modelica.Constants.g_n;", "Modelica.Constants.g_n"),
+    ("  extends Modelica.Icons.Example;", "Modelica.Icons.Example"),
+])
+def test_the_modelica_standard_library_is_refused_with_the_fmu_route(tmp_path, capsys, line, used):
+    from delta_cosim.cli import main
+
+    source = tmp_path / "Pendulum.mo"
+    source.write_text(f'model Pendulum\n{line}\n  Real x(start = 1);\nequation\n  der(x) = -x;\nend Pendulum;\n')
+    assert main(["fmu", "build", str(source), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"delta-cosim: error: {source}:2: '{used}' uses the Modelica"
+                                                    " Standard Library, which is outside the subset")
+    assert "OpenModelica or Dymola" in err and "(plant: {fmu: Pendulum.fmu})" in err
+
+
+def test_a_model_that_only_mentions_the_standard_library_builds(tmp_path):
+    source = tmp_path / "Decay.mo"
+    source.write_text('model Decay "as Modelica.Blocks.Continuous.FirstOrder"\n'
+                      '  parameter Real k = 1 "rate (cf. Modelica.Constants)"; // Modelica.Constants.pi\n'
+                      "  Real x(start = 1);\nequation\n  der(x) = -k*x;\n"
+                      '  annotation(uses(Modelica(version = "4.0.0")));\nend Decay;\n')
+    fmu = build_fmu(source, tmp_path)
+    result = fmpy.simulate_fmu(str(fmu), stop_time=1.0, output_interval=1e-3, output=["x"])
+    assert abs(result["x"][-1] - np.exp(-1.0)) < 1e-9

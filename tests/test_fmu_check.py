@@ -67,6 +67,15 @@ def test_user_errors_are_one_line_with_exit_2(argv, fragment, capsys):
     assert code == 2 and fragment in err and err.count("\n") == 1
 
 
-def test_build_prints_the_cached_fmu(rigid_fmu, capsys):
+def test_build_says_a_cached_fmu_is_up_to_date(rigid_fmu, capsys):
     code, lines, _ = cli(capsys, "fmu", "build", str(MODELICA_DIR / "DeltaRobotRigid.mo"))
-    assert code == 0 and lines == [str(rigid_fmu)]
+    assert code == 0 and lines == [f"{rigid_fmu}: up to date"]
+
+
+def test_build_says_what_it_built_and_leaves_only_fmus_in_the_folder(tmp_path, capsys):
+    model = MODELICA_DIR / "DeltaRobotLumped.mo"
+    _, first, _ = cli(capsys, "fmu", "build", str(model), "--out", str(tmp_path))
+    _, second, _ = cli(capsys, "fmu", "build", str(model), "--out", str(tmp_path))
+    fmu = tmp_path / "DeltaRobotLumped.fmu"
+    assert first == [f"{fmu}: built from {model}"] and second == [f"{fmu}: up to date"]
+    assert [p.name for p in tmp_path.iterdir()] == [fmu.name]  # no lock file, no build folder

@@ -212,3 +212,26 @@ def test_a_sweep_varies_a_plant_events_value_and_time(tmp_path):
     sweep = sweep_from_text("name: pickup\nbase: base.yaml\ngrid:\n  m: {path: plant_events.0.value, values: [0.1, 0.3]}\n",
                             "sweep.yaml", tmp_path)
     assert [s.overrides for s in expand(sweep)] == [{"plant_events.0.value": 0.1}, {"plant_events.0.value": 0.3}]
+
+
+def test_per_joint_gains_run_without_warnings_and_as_the_equal_scalar(tmp_path, capsys, rigid_fmu):
+    """README: a gain is a scalar (all joints) or three numbers; ``Kp: [375, 375, 375]`` is ``Kp: 375``."""
+    import json
+    import warnings
+
+    from cosim_helpers import scenario_text
+
+    scalar = scenario_text(rigid_fmu, duration=0.05)
+    per_joint = scalar.replace("{Kp: 375.0, KI", "{Kp: [375, 375, 375], KI")
+    assert per_joint != scalar
+    summaries = []
+    for name, text in (("scalar", scalar), ("per_joint", per_joint)):
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(text)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # a pydantic serializer warning would fail the run
+            assert main(["run", str(path), "--out", str(tmp_path / name), "--controller", "PID"]) == 0
+        assert capsys.readouterr().err == ""
+        summaries.append(json.loads((tmp_path / name / "summary.json").read_text()))
+    assert summaries[1]["scenario"]["controllers"][0]["gains"]["Kp"] == [375.0, 375.0, 375.0]
+    assert summaries[0]["controllers"]["PID"] == summaries[1]["controllers"]["PID"]

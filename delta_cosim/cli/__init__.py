@@ -3,7 +3,8 @@
 Each subcommand lives in its own module of this package and exposes ``register(subparsers)``, which
 adds its parser and sets ``func`` (called with the parsed namespace, returns an exit code). Modules
 are imported here, but each keeps its heavy imports inside its ``func`` so ``delta-cosim --help``
-stays fast.
+stays fast. The options every command accepts (``--debug``, ``-v``, ``-q``) are added to each
+parser by :func:`build_parser`, so they work before or after the subcommand.
 """
 from __future__ import annotations
 
@@ -13,25 +14,58 @@ import sys
 import traceback
 
 from ..errors import DeltaCosimError, one_line
+from .logs import cli_logging
 
 #: Subcommand modules, in the order ``--help`` lists them.
 SUBCOMMAND_MODULES = ["kinematics", "fmu", "law", "scenario", "run", "sweep"]
+#: Exit status of a usage error (argparse's, and every bad-input error of ours).
+USAGE = 2
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line: what is wrong and where help is."""
+
+    def error(self, message: str):
+        self.exit(USAGE, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
+
+
+def _common_options(parser: argparse.ArgumentParser) -> None:
+    # SUPPRESS: a subcommand's parser must not reset what was given before the subcommand.
+    parser.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                        help="show tracebacks for errors")
+    parser.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS,
+                        help="say more: progress messages (-v), debug messages (-vv); dependencies' warnings")
+    parser.add_argument("-q", "--quiet", action="count", default=argparse.SUPPRESS,
+                        help="say less: errors only")
+
+
+def _all_parsers(parser: argparse.ArgumentParser):
+    """``parser`` and every subcommand parser below it."""
+    yield parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in dict.fromkeys(action.choices.values()):  # aliases map to the same parser
+                yield from _all_parsers(sub)
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the top-level parser with every available subcommand registered."""
-    parser = argparse.ArgumentParser(
-        prog="delta-cosim",
-        description="Delta-robot co-simulation: plant FMUs, symbolic control laws, scenarios, sweeps.",
-    )
-    parser.add_argument("--debug", action="store_true", help="show tracebacks for errors (accepted anywhere on the line)")
+    import platform
+
+    from .. import __version__
+
+    parser = Parser(prog="delta-cosim",
+                    description="Delta-robot co-simulation: plant FMUs, symbolic control laws, scenarios, sweeps.")
+    parser.add_argument("--version", action="version", version=f"delta-cosim {__version__} (Python {platform.python_version()})")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMAND_MODULES:
         importlib.import_module(f"{__name__}.{name}").register(sub)
+    for each in _all_parsers(parser):
+        _common_options(each)
     return parser
 
 
-def fail(message: str, code: int = 2) -> int:
+def fail(message: str, code: int = USAGE) -> int:
     """Print a one-line error to stderr and return ``code`` (the CLI's error exit code, 2)."""
     print(f"delta-cosim: error: {one_line(message)}", file=sys.stderr)
     return code
@@ -39,29 +73,27 @@ def fail(message: str, code: int = 2) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``delta-cosim`` console script; returns the process exit code."""
-    argv = sys.argv[1:] if argv is None else list(argv)
-    # --debug is accepted anywhere on the line (before or after the subcommand).
-    debug = "--debug" in argv
-    argv = [a for a in argv if a != "--debug"]
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(sys.argv[1:] if argv is None else list(argv))
     if not getattr(args, "func", None):
-        parser.print_help()
-        return 1
-    try:
-        return int(args.func(args) or 0)
-    except KeyboardInterrupt:  # 130 = 128 + SIGINT, as a shell reports it (README: exit status)
-        if debug:
-            traceback.print_exc()
-        return fail("interrupted (Ctrl-C)", code=130)
-    except DeltaCosimError as exc:
-        if debug:
-            traceback.print_exc()
-        return fail(str(exc))
-    except Exception as exc:  # a bug, or an error of a dependency we did not anticipate
-        if debug:
-            raise
-        return fail(f"{type(exc).__name__}: {exc} (internal error; rerun with --debug for a traceback)")
+        commands = ", ".join(parser._subparsers._group_actions[0].choices)
+        return fail(f"give a command, one of: {commands} (see delta-cosim --help)")
+    debug = getattr(args, "debug", False)
+    with cli_logging(getattr(args, "verbose", 0) - getattr(args, "quiet", 0)):
+        try:
+            return int(args.func(args) or 0)
+        except KeyboardInterrupt:  # 130 = 128 + SIGINT, as a shell reports it (README: exit status)
+            if debug:
+                traceback.print_exc()
+            return fail("interrupted (Ctrl-C)", code=130)
+        except DeltaCosimError as exc:
+            if debug:
+                traceback.print_exc()
+            return fail(str(exc))
+        except Exception as exc:  # a bug, or an error of a dependency we did not anticipate
+            if debug:
+                raise
+            return fail(f"{type(exc).__name__}: {exc} (internal error; rerun with --debug for a traceback)")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -28,13 +28,14 @@ def _build(args) -> int:
     from pathlib import Path
 
     from ..errors import DeltaCosimError
-    from ..fmu_build import build_fmu, buildable_models
+    from ..fmu_build import buildable_models, update_fmu
 
     if args.all == bool(args.model):
         raise DeltaCosimError("fmu build: give either MODEL.mo or --all")
     models = buildable_models() if args.all else [Path(args.model)]
     for model in models:
-        print(build_fmu(model, args.out))
+        fmu, built = update_fmu(model, args.out)
+        print(f"{fmu}: {'built from ' + str(model) if built else 'up to date'}")
     return 0
 
 

@@ -24,7 +24,7 @@ def _finite_floats(texts, names: str, unit: str) -> list[float]:
 def _ik(args) -> int:
     from .. import DeltaGeometry, inverse_kinematics
 
-    p = _finite_floats(args.xyz, "X Y Z", "m")
+    p = _finite_floats((args.x, args.y, args.z), "X Y Z", "m")
     theta = inverse_kinematics(DeltaGeometry.paper(), p)
     _print({"p_m": p, "theta_rad": theta.tolist(), "theta_deg": [math.degrees(t) for t in theta]}, args.json,
            f"theta = {_vec(theta)} rad = {_vec([math.degrees(t) for t in theta])} deg")
@@ -34,7 +34,7 @@ def _ik(args) -> int:
 def _fk(args) -> int:
     from .. import DeltaGeometry, forward_kinematics
 
-    theta = _finite_floats(args.theta, "T1 T2 T3", "deg" if args.deg else "rad")
+    theta = _finite_floats((args.t1, args.t2, args.t3), "T1 T2 T3", "deg" if args.deg else "rad")
     if args.deg:
         theta = [math.radians(t) for t in theta]
     p = forward_kinematics(DeltaGeometry.paper(), theta)
@@ -54,11 +54,15 @@ def _print(data: dict, as_json: bool, text: str) -> None:
 def register(sub) -> None:
     """Add the ``ik`` and ``fk`` subcommands."""
     ik = sub.add_parser("ik", help="inverse kinematics of the paper's robot: platform position (m) → joint angles")
-    ik.add_argument("xyz", nargs=3, metavar=("X", "Y", "Z"), help="platform-centre position in the base frame, m (z < 0)")
+    # One positional per coordinate: argparse cannot print a tuple metavar for a positional's help.
+    for axis in "XYZ":
+        ik.add_argument(axis.lower(), metavar=axis, help=f"platform-centre {axis.lower()} in the base frame, m"
+                        + (" (z < 0: below the base)" if axis == "Z" else ""))
     ik.add_argument("--json", action="store_true", help="print JSON")
     ik.set_defaults(func=_ik)
     fk = sub.add_parser("fk", help="forward kinematics of the paper's robot: joint angles → platform position (m)")
-    fk.add_argument("theta", nargs=3, metavar=("T1", "T2", "T3"), help="joint angles, rad (positive downward)")
+    for joint in (1, 2, 3):
+        fk.add_argument(f"t{joint}", metavar=f"T{joint}", help=f"angle of joint {joint}, rad (positive downward)")
     fk.add_argument("--deg", action="store_true", help="angles are in degrees")
     fk.add_argument("--json", action="store_true", help="print JSON")
     fk.set_defaults(func=_fk)

@@ -14,7 +14,8 @@ def register(subparsers) -> None:
 
     show = sub.add_parser("show", help="inputs/outputs with units, surface, equivalent control, C location")
     show.add_argument("name", help="law name (see 'law list')")
-    show.add_argument("--c", action="store_true", help="also print the generated C")
+    show.add_argument("--c", action="store_true",
+                      help="print only the generated C (a compilable file: law show NAME --c > law.c)")
     show.set_defaults(func=_show)
 
     verify = sub.add_parser("verify", help="check the equivalent control and S'dS/dt < 0 at random states")
@@ -68,7 +69,11 @@ def _list(args) -> int:
 def _show(args) -> int:
     from ..control import get_law
 
-    print(get_law(args.name).show(c=args.c))
+    law = get_law(args.name)
+    if args.c:  # the C alone, so that `law show NAME --c > law.c` compiles
+        print(law.compiled().c_path.read_text(encoding="utf-8"), end="")
+    else:
+        print(law.show())
     return 0
 
 

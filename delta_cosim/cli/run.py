@@ -1,6 +1,7 @@
 """``delta-cosim run SCENARIO``: co-simulate a scenario's controllers and write the run folder."""
 from __future__ import annotations
 
+import logging
 import sys
 
 
@@ -56,7 +57,7 @@ def _run(args) -> int:
     print(f"\nwritten to {result.out_dir}/ (summary.json, summary.md, time series"
           f"{', figures' if scenario.output.figures else ''})")
     for message in result.metadata["incomplete"].values():
-        print(f"delta-cosim: warning: incomplete: {message}", file=sys.stderr)
+        logging.getLogger("delta_cosim").warning("incomplete: %s", message)
     if result.interrupted:
         return 130
     return 0 if result.status == "complete" else 1

@@ -8,8 +8,8 @@ explicit ODE, initial state, directional derivatives; its coupled linear blocks 
 :mod:`.linsolve`), :mod:`.codegen` (C and config.h), :mod:`.description` (modelDescription.xml),
 :mod:`.builder` (compile, zip, cache). :mod:`.slave` drives a built FMU by variable name.
 """
-from .builder import BUILD_DIR, MODELICA_DIR, FmuBuildError, build_fmu, buildable_models, ensure_fmu
+from .builder import BUILD_DIR, MODELICA_DIR, FmuBuildError, build_fmu, buildable_models, ensure_fmu, update_fmu
 from .frontend import ModelicaError
 
 __all__ = ["BUILD_DIR", "MODELICA_DIR", "FmuBuildError", "ModelicaError", "build_fmu", "buildable_models",
-           "ensure_fmu"]
+           "ensure_fmu", "update_fmu"]

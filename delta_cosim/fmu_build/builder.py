@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import hashlib
+import logging
 import os
 import re
 import shutil
@@ -44,6 +45,8 @@ BUILD_MODULES = sorted(p.name for p in Path(__file__).parent.glob("*.py") if p.n
 #: -O1: the generated code is straight-line arithmetic; -O2 made it no faster here but compiled ~40 % slower.
 OPTIMIZATION = "-O1"
 
+logger = logging.getLogger(__name__)
+
 
 class FmuBuildError(DeltaCosimError):
     """Building an FMU failed (compiler error, missing tool)."""
@@ -75,14 +78,17 @@ def fmu_guid(fmu: Path) -> str | None:
 
 @contextlib.contextmanager
 def _build_lock(out_dir: Path):
-    """Serialise builds across processes (parallel test sessions share fmu/build/)."""
+    """Serialise builds across processes (parallel test sessions share fmu/build/).
+
+    The lock is taken on the folder itself, so no lock file is left among the FMUs.
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
-    with open(out_dir / ".lock", "w") as handle:
+    handle = os.open(out_dir, os.O_RDONLY | os.O_DIRECTORY)
+    try:
         fcntl.flock(handle, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
+        yield
+    finally:
+        os.close(handle)  # closing releases the lock
 
 
 def _compile(sources: Path, library: Path) -> None:
@@ -108,6 +114,8 @@ def _compile(sources: Path, library: Path) -> None:
 def build_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None) -> Path:
     """Build ``<out_dir>/<Model>.fmu`` from a Modelica file, unless an up-to-date one exists.
 
+    :func:`update_fmu` does the same and also says whether it built.
+
     Parameters
     ----------
     path_to_mo : path
@@ -128,16 +136,22 @@ def build_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None) -> Path
     FmuBuildError
         The C compiler failed or is missing.
     """
+    return update_fmu(path_to_mo, out_dir)[0]
+
+
+def update_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None) -> tuple[Path, bool]:
+    """As :func:`build_fmu`; returns the ``.fmu`` path and whether it was built now (False: up to date)."""
     path = Path(path_to_mo).resolve()
     out_dir = Path(out_dir) if out_dir is not None else BUILD_DIR
     files = source_files(path)
     guid = content_guid(files)
     target = out_dir / f"{path.stem}.fmu"
     if fmu_guid(target) == guid:
-        return target
+        return target, False
     with _build_lock(out_dir):
         if fmu_guid(target) == guid:  # built by another process while we waited
-            return target
+            return target, False
+        logger.info("building %s from %s", target, path)
         # Imported only for a real build: a cache hit stays fast (no XML, codegen or pymoca imports).
         import fmpy
 
@@ -164,7 +178,7 @@ def build_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None) -> Path
                     if item.is_file():
                         z.write(item, item.relative_to(root).as_posix())
             os.replace(archive, target)  # atomic: readers never see a half-written FMU
-    return target
+    return target, True
 
 
 def buildable_models(folder: Path = MODELICA_DIR) -> list[Path]:

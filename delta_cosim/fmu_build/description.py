@@ -139,10 +139,13 @@ def model_description(model: ExplicitModel, guid: str, source_files: list[str]) 
     files = "\n".join(f'      <File name="{f}"/>' for f in source_files)
     flags = ('needsExecutionTool="false" canGetAndSetFMUstate="true" canSerializeFMUstate="true" '
              'providesDirectionalDerivative="true" canNotUseMemoryManagementFunctions="true"')
-    structure = "\n".join(
-        ["    <Outputs>", *[unknown(i) for i in outputs], "    </Outputs>",
-         "    <Derivatives>", *[unknown(i) for i in derivatives], "    </Derivatives>",
-         "    <InitialUnknowns>", *[unknown(i, False) for i in initial], "    </InitialUnknowns>"])
+
+    def section(tag: str, indices: list[int], with_deps: bool = True) -> list[str]:
+        # The schema wants at least one Unknown in a list that is present: an empty one is left out.
+        return [f"    <{tag}>", *[unknown(i, with_deps) for i in indices], f"    </{tag}>"] if indices else []
+
+    structure = "\n".join([*section("Outputs", outputs), *section("Derivatives", derivatives),
+                            *section("InitialUnknowns", initial, False)])
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{name}" guid="{guid}"
   description={quoteattr(dae.description)}

@@ -99,6 +99,9 @@ _UNSUPPORTED = [
 _UNSUPPORTED_IN_FUNCTIONS = [
     (re.compile(r"^\s*output\s+\w+\s+\w+\s*\["), "array-valued output (functions must return a scalar)"),
 ]
+# A use of the Modelica Standard Library (`import Modelica.Constants.pi;`, `Modelica.Units.SI.Angle`,
+# `extends Modelica.Icons.Example;`); `annotation(uses(Modelica(version=...)))` names no class and passes.
+_MSL = re.compile(r"\bimport\s+Modelica\b[\w.]*|(?<![\w.])Modelica(?:\s*\.\s*\w+)+")
 _FOR_OPEN = re.compile(r"^\s*for\b.*\bloop\b")
 _FOR_CLOSE = re.compile(r"^\s*end\s+for\s*;")
 
@@ -111,6 +114,12 @@ def check_subset(path: Path) -> None:
     unsupported = _UNSUPPORTED + (_UNSUPPORTED_IN_FUNCTIONS if is_function else [])
     for number, line in enumerate(text.splitlines(), start=1):
         code = line.split("//", 1)[0]
+        if msl := _MSL.search(_STRING.sub('""', code)):
+            raise ModelicaError(
+                f"{path}:{number}: '{' '.join(msl.group(0).split())}' uses the Modelica Standard Library, which is"
+                " outside the subset delta-cosim compiles; write what it provides into the model (e.g. a constant"
+                " such as pi), or export the model as an FMU with OpenModelica or Dymola and use that as the plant"
+                f" (plant: {{fmu: {path.stem}.fmu}})")
         for pattern, construct in unsupported:
             if match := pattern.search(code):
                 construct = construct.format(*match.groups())

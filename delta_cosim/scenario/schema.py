@@ -10,8 +10,8 @@ import math
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import (BaseModel, ConfigDict, Field, PlainValidator, PrivateAttr, ValidationInfo, WithJsonSchema,
-                      field_validator, model_validator)
+from pydantic import (BaseModel, ConfigDict, Field, PlainSerializer, PlainValidator, PrivateAttr, ValidationInfo,
+                      WithJsonSchema, field_validator, model_validator)
 
 from ..ports import DEFAULT_PORTS
 from .yamlsource import ScenarioError, line_of
@@ -179,9 +179,15 @@ def _gain_value(value):
     return float(values[0]) if len(values) == 1 else tuple(float(v) for v in values)
 
 
-GainValue = Annotated[float | tuple[float, float, float], PlainValidator(_gain_value), WithJsonSchema({
-    "anyOf": [{"type": "number", "minimum": 0},
-              {"type": "array", "items": {"type": "number", "minimum": 0}, "minItems": 3, "maxItems": 3}]})]
+def _dump_gain(value: float | tuple[float, float, float]) -> float | list[float]:
+    # Without it pydantic serializes the union member by member and warns for a per-joint tuple.
+    return value if isinstance(value, float) else list(value)
+
+
+_GAIN_SCHEMA = {"anyOf": [{"type": "number", "minimum": 0},
+                          {"type": "array", "items": {"type": "number", "minimum": 0}, "minItems": 3, "maxItems": 3}]}
+GainValue = Annotated[float | tuple[float, float, float], PlainValidator(_gain_value), PlainSerializer(_dump_gain),
+                      WithJsonSchema(_GAIN_SCHEMA)]
 
 
 class Controller(_Model):
