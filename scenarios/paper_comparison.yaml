@@ -1,7 +1,8 @@
-# The paper's comparison (seed/paper.md §4): PID, PD-SMC and PD-ASMC on the rigid-body plant,
-# following the quintic flower. Gains are paper Table 2; the controllers use the lumped nominal
-# model (PHYSICS.md §3) while the plant is the rigid multibody model (§4), as in the paper, where
-# the plant was a SOLIDWORKS/Simscape model.
+# The comparison of the journal article "A comparative study between PID and PD-SMC and PD-ASMC
+# control applied on a delta robot" (its section "Simulation and results"): PID, PD-SMC and
+# PD-ASMC on the rigid-body plant, following the quintic flower. Gains are paper Table 2; the
+# controllers use the lumped nominal model (PHYSICS.md §3) while the plant is the rigid multibody
+# model (§4), as in the paper, where the plant was a SOLIDWORKS/Simscape model.
 # Run it:  delta-cosim run scenarios/paper_comparison.yaml
 name: paper_comparison
 description: PID vs PD-SMC vs PD-ASMC, rigid-body plant, flower trajectory, paper Table 2 gains

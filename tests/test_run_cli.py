@@ -204,3 +204,16 @@ def test_output_switches_on_the_command_line(tmp_path, capsys, foreign_fmu):
     with pytest.raises(SystemExit) as exit_info:
         main(["run", str(path), "--formats", "gif"])
     assert exit_info.value.code == 2 and "expected a comma-separated list" in capsys.readouterr().err
+
+
+def test_summary_md_names_the_plant_given_on_the_command_line(tmp_path, capsys, rigid_fmu, lumped_fmu):
+    from fmpy import read_model_description
+
+    path = write(tmp_path, scenario_text(rigid_fmu, duration=0.02))
+    out = tmp_path / "run"
+    assert main(["run", str(path), "--out", str(out), "--plant", str(lumped_fmu), "--controller", "PID"]) == 0
+    md = read_model_description(str(lumped_fmu))
+    lines = (out / "summary.md").read_text().splitlines()
+    assert lines[0] == f"# Summary: test on {md.modelName}" and md.modelName == "DeltaRobotLumped"
+    plant_line = next(line for line in lines if line.startswith("Plant: "))
+    assert f"`{lumped_fmu}`" in plant_line and md.guid in plant_line and str(rigid_fmu) not in plant_line

@@ -102,12 +102,20 @@ def event_text(event: dict) -> str:
     return f"{event['parameter']}{before} → {event['value']:g} at t = {event['time_s']:g} s"
 
 
+def plant_text(plant: dict) -> str:
+    """The plant of the run metadata in words: its FMU file, model name, GUID and the tool that built it."""
+    tool = f", built by {plant['generation_tool']}" if plant.get("generation_tool") else ""
+    return f"Plant: `{plant['path']}` (model {plant.get('model_name') or '?'}, GUID {plant.get('guid') or '?'}{tool})."
+
+
 def write_summary_md(path: Path, metrics_by_controller: dict[str, dict], metadata: dict,
                      scenario: dict | None) -> Path:
     """Write ``summary.md``: controllers side by side, then the paper's claims next to ours."""
     status = run_status(metrics_by_controller, metadata)
     title = (scenario or {}).get("name") or "run"
-    parts = [f"# Summary: {title}", "", f"Status: **{status}**."]
+    plant = (metadata or {}).get("plant") or {}
+    parts = [f"# Summary: {title}" + (f" on {plant['model_name']}" if plant.get("model_name") else ""), "",
+             *([plant_text(plant), ""] if plant else []), f"Status: **{status}**."]
     for name, m in metrics_by_controller.items():
         if not m["complete"]:
             parts.append(f"- {name} is incomplete ({m['n_samples']} samples, {m['duration_s']:.3g} s): "
