@@ -58,8 +58,8 @@ def _run(args) -> int:
           f"{', figures' if scenario.output.figures else ''})")
     for message in result.metadata["incomplete"].values():
         logging.getLogger("delta_cosim").warning("incomplete: %s", message)
-    if result.interrupted:
-        return 130
+    if result.interrupted:  # 128 + the signal, as a shell reports it
+        return 143 if result.interrupted == "SIGTERM" else 130
     return 0 if result.status == "complete" else 1
 
 
