@@ -36,7 +36,7 @@ class RunRecord:
         Whether ``S`` is a sliding surface (False for PID, whose S is zeros).
     extra : dict
         Run metadata set by the master: ``engine`` (``"c"`` or ``"python"``), ``wall_time_s`` (s),
-        ``interrupted`` (True after Ctrl-C) and, with disturbances, ``disturbance`` ((N, 3), N·m).
+        ``interrupted`` ("Ctrl-C" or "SIGTERM" when one stopped the run) and, with disturbances, ``disturbance`` ((N, 3), N·m).
     """
 
     controller: str
@@ -122,9 +122,9 @@ class RunResult:
         return self.metadata["status"]
 
     @property
-    def interrupted(self) -> bool:
-        """Whether Ctrl-C stopped the run."""
-        return any(r.extra.get("interrupted") for r in self.records)
+    def interrupted(self) -> str | None:
+        """What stopped the run, ``"Ctrl-C"`` or ``"SIGTERM"``; None when nothing did."""
+        return next((r.extra["interrupted"] for r in self.records if r.extra.get("interrupted")), None)
 
     def record(self, controller: str) -> RunRecord:
         """The record of the controller named ``controller``."""
