@@ -60,6 +60,14 @@ class RunRecord:
         """True when the run reached its final time."""
         return self.status == "complete"
 
+    def window(self, start: float, end: float) -> "RunRecord":
+        """The samples with ``start <= t <= end`` (s) as a record of their own (the run's extras
+        that are time series, e.g. ``disturbance``, cut the same way)."""
+        keep = (self.t >= start) & (self.t <= end)
+        extra = {k: v[keep] if isinstance(v, np.ndarray) and len(v) == len(self.t) else v for k, v in self.extra.items()}
+        return RunRecord(self.controller, self.law, self.t[keep], {k: v[keep] for k, v in self.signals.items()},
+                         self.status, self.message, self.has_surface, extra)
+
     def columns(self) -> dict[str, np.ndarray]:
         """The record as named 1-D columns in CSV order: ``t``, ``theta_1``, …, ``p_d_3``.
 

@@ -13,7 +13,7 @@ from delta_cosim.cosim import run
 from delta_cosim.errors import DeltaCosimError
 from delta_cosim.records import SIGNALS
 
-from cosim_helpers import scenario_for
+from cosim_helpers import scenario_for, scenario_text
 
 EXTRA = """\
 disturbances: [{time: 0.05, joint: 2, value: 0.5, duration: 0.02}]
@@ -116,3 +116,71 @@ def test_a_missing_partial_or_older_run_folder_is_a_one_line_error(saved, tmp_pa
     with pytest.raises(DeltaCosimError, match="older delta-cosim .*metadata.records") as info:
         delta_cosim.load_run(older)
     assert "\n" not in str(info.value)
+
+
+@pytest.fixture(scope="module")
+def drawn(tmp_path_factory, rigid_fmu):
+    """A short real run with its figures, written by the command line."""
+    from delta_cosim.cli import main
+
+    folder = tmp_path_factory.mktemp("drawn")
+    text = scenario_text(rigid_fmu, duration=0.2, extra=EXTRA).replace("output: {figures: false}", "output: {figures: true}")
+    (folder / "s.yaml").write_text(text)
+    assert main(["run", str(folder / "s.yaml"), "--out", str(folder / "run")]) == 0
+    return folder / "run"
+
+
+def test_plot_redraws_the_figures_of_a_saved_run_byte_for_byte(drawn, tmp_path, capsys):
+    from delta_cosim.cli import main
+
+    assert main(["plot", str(drawn), "--out", str(tmp_path)]) == 0
+    assert "6 figures" in capsys.readouterr().out
+    for stem in ("joint_errors", "cartesian_errors", "torques", "chattering_zoom", "path_3d", "rmse"):
+        assert (tmp_path / f"{stem}.png").read_bytes() == (drawn / f"{stem}.png").read_bytes(), stem
+
+
+def test_plot_over_a_window_draws_and_measures_only_that_window(drawn, tmp_path):
+    from delta_cosim.report.replot import in_window
+
+    result = delta_cosim.load_run(drawn)
+    records, metrics = in_window(result, (0.05, 0.15))
+    for rec, whole in zip(records, result.records):
+        keep = (whole.t >= 0.05) & (whole.t <= 0.15)
+        assert rec.t[0] == pytest.approx(0.05) and rec.t[-1] == pytest.approx(0.15) and len(rec.t) == 101
+        rms = np.sqrt(np.mean(whole.signals["e"][keep] ** 2, axis=0))
+        np.testing.assert_allclose(metrics[rec.controller]["joint"]["rmse"], rms, rtol=1e-12)
+    from delta_cosim.cli import main
+    assert main(["plot", str(drawn), "--window", "0.05", "0.15", "--out", str(tmp_path), "--formats", "svg"]) == 0
+    svg = (tmp_path / "rmse.svg").read_text()
+    assert "t = 0.05–0.15 s" in svg
+
+
+def test_plot_of_a_missing_folder_or_an_empty_window_is_a_one_line_error(drawn, tmp_path, capsys):
+    from delta_cosim.cli import main
+
+    assert main(["plot", str(tmp_path / "gone")]) == 2
+    assert capsys.readouterr().err.strip().endswith("no such run folder")
+    assert main(["plot", str(drawn), "--window", "5", "6"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "has no samples there (it covers t = 0–0.2 s)" in err and "\n" not in err
+
+
+def test_compare_puts_two_runs_in_one_table_and_one_set_of_figures(drawn, saved, tmp_path, capsys):
+    from delta_cosim.cli import main
+
+    out = tmp_path / "cmp"
+    assert main(["compare", str(drawn), str(saved[1]), "--labels", "short,shorter", "--out", str(out),
+                 "--formats", "svg"]) == 0
+    printed = capsys.readouterr().out
+    header = next(line for line in printed.splitlines() if line.startswith("| metric"))
+    assert header.split(" | ")[1:4] == ["short: PID", "short: PD-SMC", "short: PD-ASMC"]
+    assert "shorter: PD-ASMC" in header
+    short, shorter = delta_cosim.load_run(drawn), delta_cosim.load_run(saved[1])
+    row = next(line for line in printed.splitlines() if line.startswith("| RMSE θ total"))
+    cells = row.strip("| \n").split(" | ")[1:]
+    assert cells[0] == f"{short.metrics['PID']['joint']['rmse_total']:.4g}"
+    assert cells[5] == f"{shorter.metrics['PD-ASMC']['joint']['rmse_total']:.4g}"
+    for stem in ("joint_errors", "torques", "rmse", "path_3d"):
+        svg = (out / f"{stem}.svg").read_text()
+        assert "short: PID" in svg and "shorter: PD-SMC" in svg, stem
+    assert (out / "compare.md").read_text().count("status complete") == 2

@@ -18,7 +18,7 @@ from ..errors import DeltaCosimError, Terminated, interrupt_exit_code, interrupt
 from .logs import cli_logging
 
 #: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMAND_MODULES = ["kinematics", "fmu", "law", "scenario", "run", "sweep"]
+SUBCOMMAND_MODULES = ["kinematics", "fmu", "law", "scenario", "run", "saved", "sweep"]
 #: Exit status of a usage error (argparse's, and every bad-input error of ours).
 USAGE = 2
 

@@ -231,7 +231,7 @@ def draw_rmse_bars(bars, window: str, size="double"):
             if bar[group] is None:
                 continue
             drawn = ax.bar(np.arange(4) + (k - (len(bars) - 1) / 2) * width, bar[group], width, color=bar["colour"],
-                           hatch=None if bar["complete"] else "///", edgecolor="black", lw=0.3,
+                           hatch=bar.get("hatch") if bar["complete"] else "xx", edgecolor="black", lw=0.3,
                            label=name + ("" if bar["complete"] else " (incomplete)"))
             ax.bar_label(drawn, fmt="%.3g", fontsize=5.5, rotation=90, padding=2)
             values += list(bar[group])
@@ -244,7 +244,8 @@ def draw_rmse_bars(bars, window: str, size="double"):
         ax.set_xticks(np.arange(4), ticks)
         ax.set_ylabel(ylabel)
         ax.set_title(f"{group.capitalize()} RMSE, {window}")
-        ax.grid(True, axis="y", alpha=0.3, which="both" if ax.get_yscale() == "log" else "major")
+        ax.grid(True, axis="y", alpha=0.3)
+        ax.grid(True, axis="y", which="minor", alpha=0.1)
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 3), frameon=False)
     return fig

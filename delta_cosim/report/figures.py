@@ -207,7 +207,8 @@ def rmse_values(metrics_by_controller, styles, window: str) -> dict:
     """Drawing data of the RMSE bars: per controller its style and joint / Cartesian RMSE (×1000)."""
     bars = {}
     for name, metrics in metrics_by_controller.items():
-        bars[name] = {"colour": styles[name]["colour"], "complete": bool(metrics.get("complete", True))}
+        bars[name] = {"colour": styles[name]["colour"], "hatch": styles[name].get("hatch"),
+                      "complete": bool(metrics.get("complete", True))}
         for group in ("joint", "cartesian"):
             values = metrics.get(group)
             bars[name][group] = None if not values else 1e3 * np.array([*values["rmse"], values["rmse_total"]], dtype=float)
@@ -239,7 +240,7 @@ def time_window(records) -> str:
 
 
 def figure_jobs(records, metrics_by_controller, styles=None, metadata: dict | None = None,
-                scenario: dict | None = None) -> dict[str, tuple]:
+                scenario: dict | None = None, marks: list | None = None) -> dict[str, tuple]:
     """Every run figure as ``stem -> (draw function, keyword arguments)``, small enough to pickle.
 
     Parameters
@@ -252,11 +253,13 @@ def figure_jobs(records, metrics_by_controller, styles=None, metadata: dict | No
         Colour and dashes per controller name (:func:`delta_cosim.report.style.controller_styles`).
     metadata, scenario : dict, optional
         The run metadata (for plant events) and the scenario as run (disturbances, ``output.zoom``).
+    marks : list, optional
+        Event marks replacing the ones of ``metadata`` and ``scenario`` (:func:`event_marks`).
     """
     from . import drawing
 
     styles = styles or controller_styles([(r.controller, r.law) for r in records])
-    marks = event_marks(metadata, scenario)
+    marks = event_marks(metadata, scenario) if marks is None else marks
     zoom = zoom_window(records, ((scenario or {}).get("output") or {}).get("zoom") or {"length": 0.05})
     error = lambda r: r.signals["e"]
     log = log_scale_wanted(records, error)

@@ -72,7 +72,8 @@ def table_value(metrics: dict, group: str, key: str, scale: float) -> float | No
     return None if value is None else value * scale
 
 
-def _cells(metrics_by_controller: dict[str, dict]) -> tuple[list[str], list[list[str]]]:
+def summary_cells(metrics_by_controller: dict[str, dict]) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of the summary table: a column per controller, a row per headline metric."""
     names = list(metrics_by_controller)
     rows = [["status", *[m["status"] for m in metrics_by_controller.values()]]]
     for heading, group, key, scale, unit in TABLE_ROWS:
@@ -83,7 +84,7 @@ def _cells(metrics_by_controller: dict[str, dict]) -> tuple[list[str], list[list
 
 def summary_table(metrics_by_controller: dict[str, dict]) -> str:
     """Plain-text table, one column per controller, one row per headline metric."""
-    header, rows = _cells(metrics_by_controller)
+    header, rows = summary_cells(metrics_by_controller)
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
     line = lambda cells: "  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(cells, widths)))
     return "\n".join([line(header), "  ".join("-" * w for w in widths), *map(line, rows)])
@@ -129,7 +130,7 @@ def write_summary_md(path: Path, metrics_by_controller: dict[str, dict], metadat
     if events:
         parts += ["", "Plant parameters changed during the run (the controllers were not told): "
                   + "; ".join(map(event_text, events)) + "."]
-    parts += ["", "## Controllers side by side", "", markdown_table(*_cells(metrics_by_controller)), "",
+    parts += ["", "## Controllers side by side", "", markdown_table(*summary_cells(metrics_by_controller)), "",
               f"Per-joint values show the largest joint; the spectrum cutoff is "
               f"{next(iter(metrics_by_controller.values()))['cutoff_hz']:g} Hz. Full numbers: `summary.json`.",
               "", "## The paper's claims against this run", "",
