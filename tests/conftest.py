@@ -28,3 +28,19 @@ def foreign_fmu(tmp_path_factory):
     from foreign_fmu import build_foreign_fmu
 
     return build_foreign_fmu(tmp_path_factory.mktemp("foreign"))
+
+
+@pytest.fixture(scope="session")
+def rigid_fmu3():
+    """Path of the FMI 3.0 rigid-body plant FMU (``fmu/build/fmi3/DeltaRobotRigid.fmu``)."""
+    from delta_cosim.fmu_build import MODELICA_DIR, build_fmu
+
+    return build_fmu(MODELICA_DIR / "DeltaRobotRigid.mo", fmi=3)
+
+
+@pytest.fixture(scope="session")
+def lumped_fmu3():
+    """Path of the FMI 3.0 lumped-mass plant FMU (``fmu/build/fmi3/DeltaRobotLumped.fmu``)."""
+    from delta_cosim.fmu_build import MODELICA_DIR, build_fmu
+
+    return build_fmu(MODELICA_DIR / "DeltaRobotLumped.mo", fmi=3)

@@ -7,11 +7,13 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser("fmu", help="build plant FMUs from Modelica; check an FMU for use as a plant")
     sub = parser.add_subparsers(dest="fmu_command", metavar="ACTION", required=True)
 
-    build = sub.add_parser("build", help="Modelica model -> FMI 2.0 FMU (Co-Simulation + Model Exchange)",
+    build = sub.add_parser("build", help="Modelica model -> FMI 2.0 or 3.0 FMU (Co-Simulation + Model Exchange)",
                            description="Build MODEL.mo into OUT/<Model>.fmu; unchanged sources are not rebuilt.")
     build.add_argument("model", nargs="?", help="the .mo file (class named as the file)")
     build.add_argument("--all", action="store_true", help="build every model in the project's modelica/ folder")
-    build.add_argument("--out", help="output folder (default: fmu/build/)")
+    build.add_argument("--out", help="output folder (default: fmu/build/, fmu/build/fmi3/ with --fmi 3)")
+    build.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                       help="FMI version: 2 (default) or 3 (FMI 3.0 Co-Simulation + Model Exchange, same glue)")
     build.set_defaults(func=_build)
 
     check = sub.add_parser("check", help="check that an FMU can serve as the plant",
@@ -34,7 +36,7 @@ def _build(args) -> int:
         raise DeltaCosimError("fmu build: give either MODEL.mo or --all")
     models = buildable_models() if args.all else [Path(args.model)]
     for model in models:
-        fmu, built = update_fmu(model, args.out)
+        fmu, built = update_fmu(model, args.out, args.fmi)
         print(f"{fmu}: {'built from ' + str(model) if built else 'up to date'}")
     return 0
 

@@ -20,7 +20,7 @@ from xml.sax.saxutils import quoteattr
 
 from ..errors import DeltaCosimError, one_line
 from ..fmu_build.builder import GLUE_DIR, _compile
-from ..fmu_build.description import _unit_definitions, base_exponents
+from ..fmu_build.description import LOG_CATEGORIES, base_exponents, unit_definitions
 
 BLOCK_GLUE_DIR = GLUE_DIR / "block"
 #: The glue every block FMU carries, beside its implementation (``law_block.c`` or ``table_block.c``).
@@ -190,14 +190,8 @@ def model_description(spec: BlockSpec, guid: str, c_files: list[str]) -> str:
 {files}
     </SourceFiles>
   </CoSimulation>
-  <UnitDefinitions>
-{_unit_definitions(units)}
-  </UnitDefinitions>
-  <LogCategories>
-    <Category name="logEvents" description="Lifecycle transitions and resets"/>
-    <Category name="logStatusWarning" description="Warnings"/>
-    <Category name="logStatusError" description="Errors: wrong calls, bad values"/>
-  </LogCategories>
+{unit_definitions(units)}
+{LOG_CATEGORIES}
   <DefaultExperiment startTime="0" stopTime="{spec.stop_time!r}" stepSize="{spec.step_size!r}"/>
   <ModelVariables>
 {chr(10).join(variables)}

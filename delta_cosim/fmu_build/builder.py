@@ -48,18 +48,29 @@ OPTIMIZATION = "-O1"
 logger = logging.getLogger(__name__)
 
 
+def glue_files(fmi: int) -> list[str]:
+    """The glue files an FMI ``fmi`` (2 or 3) plant carries."""
+    return FMI3_GLUE_FILES if fmi == 3 else GLUE_FILES
+
+
 class FmuBuildError(DeltaCosimError):
     """Building an FMU failed (compiler error, missing tool)."""
 
 
-def content_guid(model_files: list[Path]) -> str:
+#: FMI 3.0 plants carry the FMI 2.0 glue and, on top of it, the FMI 3.0 layer that forwards to it.
+FMI3_GLUE_FILES = [*GLUE_FILES, "fmi3Functions.c"]
+
+
+def content_guid(model_files: list[Path], fmi: int = 2) -> str:
     """A GUID (in UUID text form) that changes whenever anything the FMU is built from changes."""
     import casadi
     import pymoca
 
     digest = hashlib.sha256(f"casadi {casadi.__version__} pymoca {pymoca.__version__}".encode())
+    if fmi == 3:
+        digest.update(b"FMI 3.0")
     builder_files = [Path(__file__).parent / name for name in BUILD_MODULES]
-    for path in [*model_files, *(GLUE_DIR / f for f in GLUE_FILES), *builder_files]:
+    for path in [*model_files, *(GLUE_DIR / f for f in glue_files(fmi)), *builder_files]:
         digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     h = digest.hexdigest()
     return "{" + f"{h[:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}" + "}"
@@ -72,7 +83,7 @@ def fmu_guid(fmu: Path) -> str | None:
             xml = z.read("modelDescription.xml").decode("utf-8", "replace")
     except (OSError, KeyError, zipfile.BadZipFile):
         return None
-    match = re.search(r'\bguid="([^"]+)"', xml)
+    match = re.search(r'\b(?:guid|instantiationToken)="([^"]+)"', xml)  # FMI 2.0 or 3.0
     return match.group(1) if match else None
 
 
@@ -111,7 +122,7 @@ def _compile(sources: Path, library: Path) -> None:
                             "check that the compiler works, or set CC to another C compiler")
 
 
-def build_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None) -> Path:
+def build_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None, fmi: int = 2) -> Path:
     """Build ``<out_dir>/<Model>.fmu`` from a Modelica file, unless an up-to-date one exists.
 
     :func:`update_fmu` does the same and also says whether it built.
@@ -122,7 +133,9 @@ def build_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None) -> Path
         The model's ``.mo`` file; the class inside is named as the file, and the classes it uses
         live in files beside it.
     out_dir : path, optional
-        Where the FMU goes; default ``fmu/build/`` of the project.
+        Where the FMU goes; default ``fmu/build/`` of the project (``fmu/build/fmi3/`` for FMI 3.0).
+    fmi : {2, 3}
+        The FMI version of the FMU.
 
     Returns
     -------
@@ -136,15 +149,17 @@ def build_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None) -> Path
     FmuBuildError
         The C compiler failed or is missing.
     """
-    return update_fmu(path_to_mo, out_dir)[0]
+    return update_fmu(path_to_mo, out_dir, fmi)[0]
 
 
-def update_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None) -> tuple[Path, bool]:
+def update_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None, fmi: int = 2) -> tuple[Path, bool]:
     """As :func:`build_fmu`; returns the ``.fmu`` path and whether it was built now (False: up to date)."""
+    if fmi not in (2, 3):
+        raise FmuBuildError(f"FMI version {fmi!r}: fmu build makes FMI 2.0 and 3.0 FMUs; use --fmi 2 or --fmi 3")
     path = Path(path_to_mo).resolve()
-    out_dir = Path(out_dir) if out_dir is not None else BUILD_DIR
+    out_dir = Path(out_dir) if out_dir is not None else (BUILD_DIR / "fmi3" if fmi == 3 else BUILD_DIR)
     files = source_files(path)
-    guid = content_guid(files)
+    guid = content_guid(files, fmi)
     target = out_dir / f"{path.stem}.fmu"
     if fmu_guid(target) == guid:
         return target, False
@@ -157,6 +172,7 @@ def update_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None) -> tup
 
         from .codegen import write_sources
         from .description import model_description
+        from .description3 import model_description3
         from .explicit import explicit_model
         from .frontend import load_modelica
 
@@ -166,12 +182,14 @@ def update_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None) -> tup
             sources = root / "sources"
             sources.mkdir(parents=True)
             write_sources(model, guid, sources)
-            for name in GLUE_FILES:
+            for name in glue_files(fmi):
                 shutil.copy(GLUE_DIR / name, sources / name)
-            library = root / "binaries" / fmpy.platform / f"{path.stem}{fmpy.sharedLibraryExtension}"
+            platform = fmpy.platform_tuple if fmi == 3 else fmpy.platform  # FMI 3.0 names x86_64-linux etc.
+            library = root / "binaries" / platform / f"{path.stem}{fmpy.sharedLibraryExtension}"
             _compile(sources, library)
             c_files = sorted(p.name for p in sources.glob("*.c"))
-            (root / "modelDescription.xml").write_text(model_description(model, guid, c_files), encoding="utf-8")
+            xml = model_description3(model, guid) if fmi == 3 else model_description(model, guid, c_files)
+            (root / "modelDescription.xml").write_text(xml, encoding="utf-8")
             archive = Path(tmp) / target.name
             with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as z:
                 for item in sorted(root.rglob("*")):

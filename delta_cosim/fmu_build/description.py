@@ -38,6 +38,19 @@ def base_exponents(unit: str) -> dict[str, int]:
     return {k: v for k, v in exps.items() if v}
 
 
+#: The log categories of every FMU we build, in the order the glue numbers them (fmu/*.c).
+LOG_CATEGORIES = """  <LogCategories>
+    <Category name="logEvents" description="Lifecycle transitions and resets"/>
+    <Category name="logStatusWarning" description="Warnings"/>
+    <Category name="logStatusError" description="Errors: wrong calls, failed evaluations"/>
+  </LogCategories>"""
+
+
+def unit_definitions(units: set[str]) -> str:
+    """The ``UnitDefinitions`` element (FMI 2.0 and 3.0 alike) of the units used."""
+    return "  <UnitDefinitions>\n" + _unit_definitions(units) + "\n  </UnitDefinitions>"
+
+
 def _unit_definitions(units: set[str]) -> str:
     rows = []
     for unit in sorted(units):
@@ -67,7 +80,9 @@ def _bounds(low, high) -> str:
     return "".join(f' {key}="{value!r}"' for key, value in (("min", low), ("max", high)) if value is not None)
 
 
-def _real_variable(slot: RealSlot, bounds: tuple) -> str:
+def variable_attributes(slot: RealSlot) -> str:
+    """The attributes FMI 2.0 ScalarVariable and FMI 3.0 Float64 share: name, value reference,
+    description, causality, variability and initial."""
     causality, variability, initial = _ROLE[slot.kind]
     if slot.tunable:
         variability = "tunable"
@@ -77,8 +92,11 @@ def _real_variable(slot: RealSlot, bounds: tuple) -> str:
     if slot.description:
         attrs += f" description={quoteattr(slot.description)}"
     attrs += f' causality="{causality}" variability="{variability}"'
-    if initial:
-        attrs += f' initial="{initial}"'
+    return attrs + (f' initial="{initial}"' if initial else "")
+
+
+def _real_variable(slot: RealSlot, bounds: tuple) -> str:
+    attrs = variable_attributes(slot)
     real = ""
     if slot.unit:
         real += f" unit={quoteattr(slot.unit)}"
@@ -162,14 +180,8 @@ def model_description(model: ExplicitModel, guid: str, source_files: list[str]) 
 {files}
     </SourceFiles>
   </CoSimulation>
-  <UnitDefinitions>
-{_unit_definitions(units)}
-  </UnitDefinitions>
-  <LogCategories>
-    <Category name="logEvents" description="Lifecycle transitions and resets"/>
-    <Category name="logStatusWarning" description="Warnings"/>
-    <Category name="logStatusError" description="Errors: wrong calls, solver failures"/>
-  </LogCategories>
+{unit_definitions(units)}
+{LOG_CATEGORIES}
   <DefaultExperiment startTime="0" stopTime="1" stepSize="0.001"/>
   <ModelVariables>
 {chr(10).join(variables)}
