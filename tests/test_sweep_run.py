@@ -159,3 +159,12 @@ def test_sweep_figures_drawn_by_the_pool_equal_those_drawn_here(serial, sweep_fi
     assert paths and all(p.parent == tmp_path for p in paths)
     for path in paths:  # `serial` drew its figures in the output pool's workers
         assert path.read_bytes() == (serial.out_dir / path.name).read_bytes(), path.name
+
+
+def test_a_sweep_writes_a_self_contained_report_with_its_summary_and_figures(serial):
+    page = (serial.out_dir / "report.html").read_text()
+    figures = sorted(p.stem for p in serial.out_dir.glob("*.png"))
+    assert figures and all(f'<figure id="{stem}">' in page for stem in figures)
+    assert page.count("data:image/png;base64,") == len(figures)
+    heading = (serial.out_dir / "sweep_summary.md").read_text().splitlines()[0].lstrip("# ")
+    assert f"<h1>{heading}</h1>" in page.replace("&#x27;", "'") and "<table>" in page

@@ -6,6 +6,7 @@ from pathlib import Path
 from ..errors import interruption
 from ..metrics import DEFAULT_CUTOFF_HZ, compute_metrics
 from . import pool
+from .html import REPORT_NAME, write_report
 from .saved import RECORD_SUFFIX, record_index, write_record
 from .style import safe_filename
 from .summary import write_summary_json, write_summary_md
@@ -84,10 +85,12 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
             mark_interrupted(out, metrics, metadata, scenario_dict, paths, interruption(exc))
         raise
     try:
-        return paths + collect()
+        drawn = collect()
     except KeyboardInterrupt as exc:
         mark_interrupted(out, metrics, metadata, scenario_dict, paths, interruption(exc))
         raise
+    return paths + drawn + [write_report(out / REPORT_NAME, (scenario_dict or {}).get("name") or "run",
+                                         (out / "summary.md").read_text(encoding="utf-8"), metadata, drawn)]
 
 
 def write_summaries(out: Path, metrics: dict, metadata: dict, scenario_dict: dict | None) -> list[Path]:

@@ -181,4 +181,9 @@ def write_outputs(sweep: Sweep, rows: list[dict], out: Path, figures: bool = Tru
         from .figures import write_sweep_figures  # matplotlib only when figures are drawn
 
         paths += write_sweep_figures(sweep, rows, out, formats)
-    return paths
+    from ..report.html import REPORT_NAME, write_report
+
+    meta = {"sweep": sweep.name, "source": sweep.source, "base scenario": sweep.scenario.name,
+            "controllers": list(sweep.controllers), "rows": len(rows)}
+    return paths + [write_report(out / REPORT_NAME, f"sweep {sweep.name}", summary.read_text(encoding="utf-8"),
+                                 meta, paths)]
