@@ -79,15 +79,19 @@ def build_dir() -> Path:
 
 def build_c(name: str, sources: list[Path], flags: tuple[str, ...] = ("-O2",), shared: bool = False,
             includes: tuple[Path, ...] = ()) -> Path:
-    """Compile ``sources`` with gcc into ``<build_dir>/<name>-<hash>`` (cached by content and flags).
+    """Compile ``sources`` with the package's C compiler (``$CC``, default gcc:
+    :func:`delta_cosim.native.compiler_command`) into ``<build_dir>/<name>-<hash>``, cached by
+    content, command and flags; an executable unless ``shared``.
 
     The FMI 2.0 headers come from fmpy (``fmpy/c-code``); the ``.h`` and ``.c`` files of the
-    ``includes`` folders are part of the hash too. Raises RuntimeError with gcc's first error.
+    ``includes`` folders are part of the hash too. Raises RuntimeError with the compiler's first error.
     """
     import fmpy
 
+    from delta_cosim.native import compiler_command
+
     headers = Path(fmpy.__file__).parent / "c-code"
-    command = ["gcc", *flags, *(["-shared", "-fPIC"] if shared else []), f"-I{headers}",
+    command = [*compiler_command(), *flags, *(["-shared", "-fPIC"] if shared else []), f"-I{headers}",
                *(f"-I{p}" for p in includes)]
     # Hashed by content, not by folder: sources copied to a fresh temporary folder still hit the cache.
     digest = hashlib.sha256("\0".join(command[:-len(includes)] if includes else command).encode())
@@ -102,7 +106,7 @@ def build_c(name: str, sources: list[Path], flags: tuple[str, ...] = ("-O2",), s
         done = subprocess.run([*command, *map(str, sources), "-o", str(tmp), "-ldl", "-lm"],
                               capture_output=True, text=True)
         if done.returncode != 0:
-            raise RuntimeError(f"gcc failed on {name}: {done.stderr.strip().splitlines()[0]}")
+            raise RuntimeError(f"{' '.join(compiler_command())} failed on {name}: {done.stderr.strip().splitlines()[0]}")
         os.replace(tmp, target)
     return target
 
@@ -456,8 +460,10 @@ def main(argv=None) -> int:
                         help="per-variant figure the ratios use (default best: least disturbed by other load)")
     add_output_options(parser, "a few hundred steps, to prove the script runs")
     args = parser.parse_args(argv)
-    if shutil.which("gcc") is None:
-        raise SystemExit("bench_step: gcc is needed to build the C loop")
+    from delta_cosim.native import compiler_command
+
+    if shutil.which(compiler_command()[0]) is None:
+        raise SystemExit("bench_step: a C compiler (gcc, or $CC) is needed to build the C loop")
     steps, repeats, slow = (300, 2, 1) if args.quick else (args.steps, args.repeats, args.repeats)
     result = run_benchmark(steps, repeats, slow, statistic=args.statistic)
     return report(result, table(result), args)

@@ -4,6 +4,9 @@
  * Modelica Reference-FMUs, every FMI function declares the lifecycle states it may be called in and
  * checks them on entry; a call in the wrong state logs a message and returns fmi2Error.
  */
+/* strdup is POSIX: a strict ISO C compiler (CC="gcc -std=c11") declares it only with this; undeclared,
+ * it returns a truncated int and the instance name crashes fmi2FreeInstance. */
+#define _POSIX_C_SOURCE 200809L
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>

@@ -122,7 +122,7 @@ def test_damaged_cached_library_is_rebuilt(tmp_path, monkeypatch):
     monkeypatch.setenv("DELTA_COSIM_CACHE", str(tmp_path))
     x = ca.SX.sym("x", 2)
     f = ca.Function("damaged_probe", [x], [x + 1.0])
-    stem = codegen.cache_stem(f.name(), codegen.generate_c(f), codegen.compiler_command())
+    stem = codegen.law_stem(f, codegen.generate_c(f))
     stem.with_suffix(".so").write_bytes(b"not a shared library")
     compiled = codegen.compile_function(f)
     assert compiled.library_path == stem.with_suffix(".so")

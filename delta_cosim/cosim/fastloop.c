@@ -22,20 +22,32 @@ typedef int (*exchange_fn)(void *c, const unsigned int *vr, size_t nvr, double *
 typedef int (*do_step_fn)(void *c, double t, double h, int no_prior_state);
 typedef int (*law_fn)(const double **arg, double **res, long long *iw, double *w, int mem);
 
-enum { OK = 0, GET_REAL = 1, SET_REAL = 2, DO_STEP = 3, LIMIT = 4, LAW = 5, STOPPED = 6 };
+/* Why cosim_run returned: the one list of codes, each with the name Python reads (cosim_failure). */
+#define FAILURES(X) X(OK, "ok") X(GET_REAL, "fmi2GetReal") X(SET_REAL, "fmi2SetReal") \
+    X(DO_STEP, "fmi2DoStep") X(LIMIT, "limit") X(LAW, "law") X(STOPPED, "stopped")
+#define AS_CODE(code, name) code,
+#define AS_NAME(code, name) name,
+enum { FAILURES(AS_CODE) N_FAILURES };
+static const char *const failure_names[] = {FAILURES(AS_NAME)};
 
+/* The name of failure `code` ("fmi2DoStep", "limit", ...); NULL for no such code. */
+const char *cosim_failure(int code) { return code >= 0 && code < N_FAILURES ? failure_names[code] : NULL; }
+
+/* Mirrored field by field in fastloop.py (Loop), which checks it against cosim_field at load. */
 typedef struct {
     void *component;
     exchange_fn get_real, set_real;
     do_step_fn do_step;
     const unsigned int *vr_out, *vr_in;
-    long n_out;           /* outputs per step, the plant layout's y */
+    long n_out, n_in;       /* outputs (the plant layout's y) and torque inputs per step */
     long i_theta, i_omega;  /* where theta and omega start in y */
     law_fn law;
-    const double **arg;   /* theta dtheta theta_d dtheta_d ddtheta_d state gains nominal dt */
-    double **res;         /* tau S state_next */
+    const double **arg;   /* the law's inputs, in its declared order */
+    double **res;         /* the law's outputs, in its declared order */
     long long *iw;
     double *w;
+    double *theta, *dtheta, *theta_d, *dtheta_d, *ddtheta_d, *state;  /* law inputs this loop writes */
+    const double *tau, *S, *state_next;                                /* law outputs it reads */
     long state_size;
     double h;
     long ratio, n_steps;
@@ -45,7 +57,7 @@ typedef struct {
     const double *noise_theta, *noise_omega;              /* n_updates x 3, or NULL */
     double quantum;                                       /* rad, 0: no quantization */
     const double *bound;                                  /* n_out */
-    double *u;                                            /* 3, the plant input buffer */
+    double *u;                                            /* n_in, the plant input buffer */
     double *rec_y, *rec_tau, *rec_S;                      /* (n_steps+1) x n_out, x 3, x 3 */
     long count;                                           /* rows recorded */
     int failed;                                           /* OK or which call failed */
@@ -53,15 +65,34 @@ typedef struct {
     long where;                                           /* step of the failure */
 } Loop;
 
+#define LOOP_FIELDS(X) X(component) X(get_real) X(set_real) X(do_step) X(vr_out) X(vr_in) X(n_out) X(n_in) \
+    X(i_theta) X(i_omega) X(law) X(arg) X(res) X(iw) X(w) X(theta) X(dtheta) X(theta_d) X(dtheta_d) \
+    X(ddtheta_d) X(state) X(tau) X(S) X(state_next) X(state_size) X(h) X(ratio) X(n_steps) X(ref_theta) \
+    X(ref_dtheta) X(ref_ddtheta) X(disturbance) X(edges) X(noise_theta) X(noise_omega) X(quantum) X(bound) \
+    X(u) X(rec_y) X(rec_tau) X(rec_S) X(count) X(failed) X(status) X(where)
+#define FIELD_NAME(field) #field,
+#define FIELD_OFFSET(field) (long)offsetof(Loop, field),
+static const char *const field_names[] = {LOOP_FIELDS(FIELD_NAME)};
+static const long field_offsets[] = {LOOP_FIELDS(FIELD_OFFSET)};
+
+/* Field i of Loop: its name, and its offset in *offset; NULL past the last. */
+const char *cosim_field(long i, long *offset) {
+    if (i < 0 || i >= (long)(sizeof field_offsets / sizeof field_offsets[0])) return NULL;
+    *offset = field_offsets[i];
+    return field_names[i];
+}
+
+/* sizeof(Loop), for the same check. */
+long cosim_loop_size(void) { return (long)sizeof(Loop); }
+
 static void copy3(double *dst, const double *src) { dst[0] = src[0]; dst[1] = src[1]; dst[2] = src[2]; }
 
 static void measure(Loop *c, const double *y_theta, const double *y_omega, long k) {
-    double *theta = (double *)c->arg[0], *dtheta = (double *)c->arg[1];
     for (int j = 0; j < 3; j++) {
         /* The same operations in the same order as SensorModel.measure (rint: round half to even). */
         double th = c->quantum > 0 ? rint(y_theta[j] / c->quantum) * c->quantum : y_theta[j];
-        theta[j] = c->noise_theta ? th + c->noise_theta[3 * k + j] : th;
-        dtheta[j] = c->noise_omega ? y_omega[j] + c->noise_omega[3 * k + j] : y_omega[j];
+        c->theta[j] = c->noise_theta ? th + c->noise_theta[3 * k + j] : th;
+        c->dtheta[j] = c->noise_omega ? y_omega[j] + c->noise_omega[3 * k + j] : y_omega[j];
     }
 }
 
@@ -128,21 +159,21 @@ int cosim_run(Loop *c, long n0, long n1) {
         if (update) {
             const double *y_theta = y + c->i_theta, *y_omega = y + c->i_omega;
             if (c->noise_theta || c->quantum > 0) measure(c, y_theta, y_omega, n / c->ratio);
-            else { copy3((double *)c->arg[0], y_theta); copy3((double *)c->arg[1], y_omega); }
-            copy3((double *)c->arg[2], c->ref_theta + 3 * n);
-            copy3((double *)c->arg[3], c->ref_dtheta + 3 * n);
-            copy3((double *)c->arg[4], c->ref_ddtheta + 3 * n);
+            else { copy3(c->theta, y_theta); copy3(c->dtheta, y_omega); }
+            copy3(c->theta_d, c->ref_theta + 3 * n);
+            copy3(c->dtheta_d, c->ref_dtheta + 3 * n);
+            copy3(c->ddtheta_d, c->ref_ddtheta + 3 * n);
             s = c->law(c->arg, c->res, c->iw, c->w, 0);
             if (s) return fail(c, LAW, s, n);
-            if (c->state_size) memcpy((double *)c->arg[5], c->res[2], sizeof(double) * c->state_size);
+            if (c->state_size) memcpy(c->state, c->state_next, sizeof(double) * c->state_size);
         }
         if (update || c->edges[n]) {
-            for (int j = 0; j < 3; j++) c->u[j] = c->res[0][j] + c->disturbance[3 * n + j];
-            s = c->set_real(c->component, c->vr_in, 3, c->u);
+            for (int j = 0; j < 3; j++) c->u[j] = c->tau[j] + c->disturbance[3 * n + j];
+            s = c->set_real(c->component, c->vr_in, (size_t)c->n_in, c->u);
             if (s > 1) return fail(c, SET_REAL, s, n);
         }
-        copy3(c->rec_tau + 3 * n, c->res[0]);
-        copy3(c->rec_S + 3 * n, c->res[1]);
+        copy3(c->rec_tau + 3 * n, c->tau);
+        copy3(c->rec_S + 3 * n, c->S);
         c->count = n + 1;  /* row n is complete: as the Python Recorder, which a SetReal failure precedes */
         for (long i = 0; i < c->n_out; i++)  /* after recording, as the Python loop's LimitCheck */
             if (!(fabs(y[i]) <= c->bound[i])) return fail(c, LIMIT, 0, n);  /* NaN fails too */

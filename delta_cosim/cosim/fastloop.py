@@ -28,41 +28,92 @@ from ..errors import DeltaCosimError
 SOURCE = Path(__file__).with_name("fastloop.c")
 #: Steps per call into C: a few ms of work on our FMUs (about 1 µs a step), so progress bars move.
 CHUNK = 2048
-#: Which call failed, as ``fastloop.c`` reports it.
-GET_REAL, SET_REAL, DO_STEP, LIMIT, LAW, STOPPED = 1, 2, 3, 4, 5, 6
 
-_p, _d = ctypes.c_void_p, ctypes.c_double
+_p, _d, _l = ctypes.c_void_p, ctypes.c_double, ctypes.c_long
 
 
 class Loop(ctypes.Structure):
-    """Mirror of ``Loop`` in ``fastloop.c`` (same field order and types)."""
+    """Mirror of ``Loop`` in ``fastloop.c``; :func:`check_mirror` holds it against the C at load."""
 
     _fields_ = [
         ("component", _p), ("get_real", _p), ("set_real", _p), ("do_step", _p),
-        ("vr_out", _p), ("vr_in", _p), ("n_out", ctypes.c_long), ("i_theta", ctypes.c_long), ("i_omega", ctypes.c_long),
-        ("law", _p), ("arg", _p), ("res", _p), ("iw", _p), ("w", _p), ("state_size", ctypes.c_long),
-        ("h", _d), ("ratio", ctypes.c_long), ("n_steps", ctypes.c_long),
+        ("vr_out", _p), ("vr_in", _p), ("n_out", _l), ("n_in", _l), ("i_theta", _l), ("i_omega", _l),
+        ("law", _p), ("arg", _p), ("res", _p), ("iw", _p), ("w", _p),
+        ("theta", _p), ("dtheta", _p), ("theta_d", _p), ("dtheta_d", _p), ("ddtheta_d", _p), ("state", _p),
+        ("tau", _p), ("S", _p), ("state_next", _p), ("state_size", _l),
+        ("h", _d), ("ratio", _l), ("n_steps", _l),
         ("ref_theta", _p), ("ref_dtheta", _p), ("ref_ddtheta", _p),
         ("disturbance", _p), ("edges", _p), ("noise_theta", _p), ("noise_omega", _p),
         ("quantum", _d), ("bound", _p), ("u", _p), ("rec_y", _p), ("rec_tau", _p), ("rec_S", _p),
-        ("count", ctypes.c_long), ("failed", ctypes.c_int), ("status", ctypes.c_int), ("where", ctypes.c_long),
+        ("count", _l), ("failed", ctypes.c_int), ("status", ctypes.c_int), ("where", _l),
     ]
+
+
+#: The kernel buffers the C loop writes (law inputs) and reads (law outputs), by Loop field.
+LAW_BUFFERS = ("theta", "dtheta", "theta_d", "dtheta_d", "ddtheta_d", "state", "tau", "S", "state_next")
+
+
+def c_layout(lib) -> tuple[int, dict[str, int]]:
+    """``sizeof(Loop)`` and each field's offset as the compiled ``fastloop.c`` has them."""
+    fields, offset, i = {}, _l(), 0
+    while (name := lib.cosim_field(i, ctypes.byref(offset))) is not None:
+        fields[name.decode()] = offset.value
+        i += 1
+    return lib.cosim_loop_size(), fields
+
+
+def check_mirror(lib) -> None:
+    """Refuse a ``Loop`` mirror that disagrees with the C struct (a mismatch would corrupt memory).
+
+    Raises
+    ------
+    RuntimeError
+        Naming the size or the fields that differ: a bug in this package, not in the input.
+    """
+    size, c_fields = c_layout(lib)
+    py_fields = {name: getattr(Loop, name).offset for name, _ in Loop._fields_}
+    if size != ctypes.sizeof(Loop) or c_fields != py_fields:
+        differ = sorted(set(c_fields.items()) ^ set(py_fields.items()))
+        raise RuntimeError(f"fastloop.py's Loop does not mirror fastloop.c's: sizeof {ctypes.sizeof(Loop)} vs {size},"
+                           f" differing (field, offset): {differ[:6]}; make both list the same fields in one order")
 
 
 @lru_cache(maxsize=1)
 def library() -> ctypes.CDLL | None:
-    """The compiled loop (built on first use, cached on disk), or None without a working compiler."""
-    # Built and cached exactly as the control laws are: same compiler, flags and atomic replace.
-    from ..control.codegen import load_c_source
+    """The compiled loop (built on first use, cached on disk, its struct checked against
+    :class:`Loop`), or None without a working compiler."""
+    # Cached beside the control laws it calls, built by the same compiler.
+    from ..control.codegen import CFLAGS, cache_dir
+    from ..native import load_library
 
-    lib = load_c_source("fastloop", SOURCE)
+    lib = load_library(cache_dir(), "fastloop", SOURCE, CFLAGS)
     if lib is None:
         return None  # no compiler, or it failed: the Python loop runs
-    lib.cosim_run.argtypes = [ctypes.POINTER(Loop), ctypes.c_long, ctypes.c_long]
+    lib.cosim_field.argtypes = [_l, ctypes.POINTER(_l)]
+    lib.cosim_field.restype = ctypes.c_char_p
+    lib.cosim_loop_size.restype = _l
+    lib.cosim_failure.argtypes = [ctypes.c_int]
+    lib.cosim_failure.restype = ctypes.c_char_p
+    check_mirror(lib)
+    lib.cosim_run.argtypes = [ctypes.POINTER(Loop), _l, _l]
     lib.cosim_run.restype = ctypes.c_int
     lib.cosim_watch_signals.argtypes = [ctypes.c_int]
     lib.cosim_watch_signals.restype = ctypes.c_int
     return lib
+
+
+def law_arguments(law_lib, c_name: str, kernel) -> tuple[list[int], list[int]]:
+    """Addresses of the kernel's buffers in the order the compiled law declares its inputs and
+    outputs (``<c_name>_name_in``/``_name_out`` of CasADi's generated C)."""
+    for suffix in ("_n_in", "_n_out"):
+        getattr(law_lib, c_name + suffix).restype = ctypes.c_longlong
+    names = []
+    for kind in ("in", "out"):
+        name_of = getattr(law_lib, f"{c_name}_name_{kind}")
+        name_of.argtypes, name_of.restype = [ctypes.c_longlong], ctypes.c_char_p
+        count = getattr(law_lib, f"{c_name}_n_{kind}")()
+        names.append([name_of(i).decode() for i in range(count)])
+    return tuple([getattr(kernel, name).ctypes.data for name in group] for group in names)
 
 
 def _address(array: np.ndarray | None) -> int | None:
@@ -101,11 +152,9 @@ class FastLoop:
         sizes = [ctypes.c_longlong() for _ in range(4)]
         getattr(law_lib, law.c_name + "_work")(*[ctypes.byref(size) for size in sizes])
         n_arg, n_res, n_iw, n_w = (max(1, size.value) for size in sizes)
-        inputs = [kernel.theta, kernel.dtheta, kernel.theta_d, kernel.dtheta_d, kernel.ddtheta_d,
-                  kernel.state, kernel.gains, kernel.nominal, kernel.dt]
-        outputs = [kernel.tau, kernel.S, kernel.state_next]
-        arg = (_p * max(n_arg, len(inputs)))(*[a.ctypes.data for a in inputs])
-        res = (_p * max(n_res, len(outputs)))(*[a.ctypes.data for a in outputs])
+        inputs, outputs = law_arguments(law_lib, law.c_name, kernel)
+        arg = (_p * max(n_arg, len(inputs)))(*inputs)
+        res = (_p * max(n_res, len(outputs)))(*outputs)
         iw, w = np.zeros(n_iw, dtype=np.int64), np.zeros(n_w)
         edges = disturbance.edges.astype(np.uint8)
         refs = stage.references()
@@ -122,7 +171,8 @@ class FastLoop:
             noise_omega=_address(sensors.omega_noise) if sensors else None,
             quantum=sensors.quantum if sensors else 0.0, bound=limits.bound.ctypes.data,
             rec_y=recorder.y.ctypes.data, rec_tau=recorder.tau.ctypes.data, rec_S=recorder.S.ctypes.data,
-            i_theta=plant.layout.theta.start, i_omega=plant.layout.omega.start, **handles)
+            i_theta=plant.layout.theta.start, i_omega=plant.layout.omega.start,
+            **{name: getattr(kernel, name).ctypes.data for name in LAW_BUFFERS}, **handles)
 
     def run(self, progress=None) -> None:
         """Run the whole grid in chunks; raise what the Python loop would raise, after the same rows."""
@@ -151,18 +201,18 @@ class FastLoop:
                 failed = self._lib.cosim_run(ctypes.byref(self.loop), n, n1)
             finally:  # a handler's KeyboardInterrupt comes as the call returns: the rows are kept
                 self._recorder.count = self.loop.count
-            if failed == STOPPED:
+            failure = self._lib.cosim_failure(failed).decode()
+            if failure == "stopped":
                 n = self.loop.where
-            elif failed:
-                self._raise(failed)
+            elif failure != "ok":
+                self._raise(failure)
             else:
                 n = n1
 
-    def _raise(self, failed: int) -> None:
+    def _raise(self, failure: str) -> None:
         loop = self.loop
-        if failed == LIMIT:
+        if failure == "limit":
             self._limits.check()  # raises DivergenceError naming the first bad step, as in Python
-        if failed == LAW:
+        if failure == "law":
             raise DeltaCosimError(f"the control law failed (status {loop.status}) at t = {loop.where * self._grid.h:.6g} s")
-        call = {GET_REAL: "fmi2GetReal", SET_REAL: "fmi2SetReal", DO_STEP: "fmi2DoStep"}[failed]
-        self._plant.raise_status(call, loop.status, loop.where * self._grid.h)
+        self._plant.raise_status(failure, loop.status, loop.where * self._grid.h)  # the FMI call's name

@@ -19,7 +19,7 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 from ..errors import DeltaCosimError, one_line
-from ..fmu_build.builder import GLUE_DIR, _compile
+from ..fmu_build.builder import GLUE_DIR, compile_fmu_binary
 from ..fmu_build.description import LOG_CATEGORIES, base_exponents, unit_definitions
 
 BLOCK_GLUE_DIR = GLUE_DIR / "block"
@@ -264,7 +264,7 @@ def build_block_fmu(spec: BlockSpec, out_dir: Path | str) -> Path:
         for name, data in spec.resources.items():
             (root / "resources").mkdir(exist_ok=True)
             (root / "resources" / name).write_bytes(data)
-        _compile(sources, root / "binaries" / fmpy.platform / f"{spec.name}{fmpy.sharedLibraryExtension}")
+        compile_fmu_binary(sources, root / "binaries" / fmpy.platform / f"{spec.name}{fmpy.sharedLibraryExtension}")
         c_files = sorted(p.name for p in sources.glob("*.c"))
         (root / "modelDescription.xml").write_text(model_description(spec, guid, c_files), encoding="utf-8")
         archive = out / f".{spec.name}.fmu.tmp"

@@ -250,7 +250,7 @@ class Instance:
         address = lambda f: ctypes.cast(f, ctypes.c_void_p).value  # noqa: E731
         return {"component": self._c, "get_real": address(self._get_real), "set_real": address(self._set_real),
                 "do_step": address(self._do_step), "vr_out": self._vr_out, "vr_in": self._vr_in,
-                "n_out": self._n_out, "u": self._u}
+                "n_out": self._n_out, "n_in": self._n_in, "u": self._u}
 
     def read(self, t: float | None = None) -> int:
         """Fill :attr:`y` from the FMU at time ``t`` (s, for the message); returns the FMI status

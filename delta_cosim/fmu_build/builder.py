@@ -13,7 +13,6 @@ import logging
 import os
 import re
 import shutil
-import subprocess
 import tempfile
 import zipfile
 from pathlib import Path
@@ -101,24 +100,19 @@ def _build_lock(out_dir: Path):
         os.close(handle)  # closing releases the lock
 
 
-def _compile(sources: Path, library: Path) -> None:
+def compile_fmu_binary(sources: Path, library: Path) -> None:
+    """Compile every C file in ``sources`` (the model's and the glue) into the FMU's binary."""
     import fmpy
 
-    compiler = shutil.which(os.environ.get("CC", "gcc"))
-    if compiler is None:
-        raise FmuBuildError("no C compiler found (gcc); install gcc or set CC to a C compiler")
+    from ..native import CompilerError, compile_shared
+
     headers = Path(fmpy.__file__).parent / "c-code"
-    command = [compiler, "-shared", "-fPIC", OPTIMIZATION, "-fvisibility=hidden",
-               # CasADi marks its functions exported; only the fmi2* functions should be.
-               "-DCASADI_SYMBOL_EXPORT=", f"-I{sources}", f"-I{headers}",
-               *(str(p) for p in sorted(sources.glob("*.c"))), "-o", str(library), "-lm"]
-    library.parent.mkdir(parents=True, exist_ok=True)
-    result = subprocess.run(command, capture_output=True, text=True)
-    if result.returncode != 0:
-        lines = [line.strip() for line in result.stderr.splitlines() if line.strip()] or ["(no message)"]
-        first = next((line for line in lines if "error" in line), lines[0])  # one line, even without "error"
-        raise FmuBuildError(f"{compiler} failed to compile the FMU sources: {first}; "
-                            "check that the compiler works, or set CC to another C compiler")
+    # CasADi marks its functions exported; only the fmi2* (fmi3*) functions should be.
+    flags = [OPTIMIZATION, "-fvisibility=hidden", "-DCASADI_SYMBOL_EXPORT=", f"-I{sources}", f"-I{headers}"]
+    try:
+        compile_shared(sorted(sources.glob("*.c")), library, flags, what="the FMU sources")
+    except CompilerError as exc:
+        raise FmuBuildError(str(exc)) from None
 
 
 def build_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None, fmi: int = 2) -> Path:
@@ -185,7 +179,7 @@ def update_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None, fmi: i
                 shutil.copy(GLUE_DIR / name, sources / name)
             platform = fmpy.platform_tuple if fmi == 3 else fmpy.platform  # FMI 3.0 names x86_64-linux etc.
             library = root / "binaries" / platform / f"{path.stem}{fmpy.sharedLibraryExtension}"
-            _compile(sources, library)
+            compile_fmu_binary(sources, library)
             c_files = sorted(p.name for p in sources.glob("*.c"))
             xml = model_description3(model, guid) if fmi == 3 else model_description(model, guid, c_files)
             (root / "modelDescription.xml").write_text(xml, encoding="utf-8")

@@ -15,6 +15,9 @@
  * that sets inputs, reads outputs, then steps (Gauss-Seidel) gets each sample at once, and one
  * that sets, steps, then reads (Jacobi) gets it one communication step later.
  */
+/* strdup is POSIX: a strict ISO C compiler (CC="gcc -std=c11") declares it only with this; undeclared,
+ * it returns a truncated int and the instance name crashes fmi2FreeInstance. */
+#define _POSIX_C_SOURCE 200809L
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
