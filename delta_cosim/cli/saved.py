@@ -32,7 +32,7 @@ def _compare(args) -> int:
 
 
 def register(sub) -> None:
-    """Add the ``plot`` and ``compare`` subcommands."""
+    """Add the ``plot``, ``compare`` and ``animate`` subcommands."""
     plot = sub.add_parser("plot", help="re-draw every figure of a saved run folder (no rerun)",
                           description="Read RUN_DIR's records (its .npz files) and draw its figures again.")
     plot.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `delta-cosim run`")
@@ -51,3 +51,35 @@ def register(sub) -> None:
     compare.add_argument("--formats", metavar="LIST", type=_formats, help="png, svg, pdf, comma-separated")
     compare.add_argument("--no-figures", action="store_true", help="write only the table")
     compare.set_defaults(func=_compare)
+    register_animate(sub)
+
+
+def _animate(args) -> int:
+    from ..report.animation import animate
+    from ..report.saved import load_run, run_geometry
+
+    result = load_run(args.run_dir)
+    record = result.record(args.controller) if args.controller else result.records[0]
+    out = args.out or None
+    if out is None:
+        from ..report.animation import writer_for
+        from ..report.style import safe_filename
+
+        out = result.out_dir / f"{safe_filename(record.controller)}{writer_for(None)[1]}"
+    path, writer = animate(record, run_geometry(result), out, speed=args.speed)
+    print(f"written {path} ({record.controller}, {args.speed:g}x speed) with the {writer} writer")
+    return 0
+
+
+def register_animate(sub) -> None:
+    """Add the ``animate`` subcommand."""
+    parser = sub.add_parser("animate", help="an animation of the robot from a saved run (mp4 with ffmpeg, else gif)",
+                            description="Draw the base, upper arms, forearm parallelograms and platform from the"
+                                        " recorded joint angles (forward kinematics), with the desired path,"
+                                        " the platform's trace and the time.")
+    parser.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `delta-cosim run`")
+    parser.add_argument("--controller", metavar="NAME", help="which controller's run (default: the first)")
+    parser.add_argument("--speed", type=float, default=1.0, metavar="S", help="playback speed, 1 = real time")
+    parser.add_argument("--out", metavar="FILE", help="FILE.mp4 (needs ffmpeg) or FILE.gif (default:"
+                                                      " RUN_DIR/<controller>.mp4 with ffmpeg, else .gif)")
+    parser.set_defaults(func=_animate)

@@ -110,3 +110,13 @@ def load_run(run_dir) -> RunResult:
     stored = summary.get("controllers") or {}
     metrics = {rec.controller: stored[rec.controller] for rec in records if rec.controller in stored}
     return RunResult(records, metrics, metadata, out, [], summary.get("scenario"))
+
+
+def run_geometry(result: RunResult):
+    """The robot geometry a loaded run used (its scenario's ``robot`` over the paper's Table 1)."""
+    from dataclasses import replace
+
+    from ..robot import DeltaGeometry
+
+    given = ((result.scenario or {}).get("robot") or {})
+    return replace(DeltaGeometry.paper(), **{k: v for k, v in given.items() if v is not None})
