@@ -79,21 +79,21 @@ def plant_values(prep, md) -> dict[str, tuple[str, object]]:
     """The plant's parameter set: what our master sets before initialising it, with FMI types."""
     types = {v.name: v.type for v in md.modelVariables}
     values = {name: (_SSV_TYPES.get(types.get(name, "Real"), "Real"), value) for name, value in prep.parameters.items()}
-    values.update({name: ("Real", float(v)) for name, v in zip(prep.refs.start.names, prep.theta0)})
+    values.update({name: ("Real", float(v)) for name, v in zip(prep.layout.start.names, prep.theta0)})
     return values
 
 
 def system_description(name: str, prep, plant_source: str, h: float, dt: float, duration: float) -> str:
     """SystemStructure.ssd of the closed loop (plant, controller, reference)."""
-    refs = prep.refs
+    layout = prep.layout
     ctl_inputs = [n for port, _, _, _ in CONTROLLER_INPUTS for n in joint_names(port)]
-    plant_out = [*refs.theta.names, *refs.omega.names]
+    plant_out = [*layout.theta.names, *layout.omega.names]
     ref_out = [n for port, _, _, _ in REFERENCE_OUTPUTS for n in joint_names(port)]
     links = [(PLANT, p, CONTROLLER, c) for p, c in zip(plant_out, ctl_inputs[:6])]
     links += [(REFERENCE, r, CONTROLLER, c) for r, c in zip(ref_out[:9], ctl_inputs[6:])]
-    links += [(CONTROLLER, c, PLANT, p) for c, p in zip(joint_names("tau"), refs.torque.names)]
+    links += [(CONTROLLER, c, PLANT, p) for c, p in zip(joint_names("tau"), layout.torque.names)]
     components = [
-        _component(PLANT, plant_source, [*((n, "input") for n in refs.torque.names), *((n, "output") for n in plant_out)],
+        _component(PLANT, plant_source, [*((n, "input") for n in layout.torque.names), *((n, "output") for n in plant_out)],
                    "resources/plant.ssv", None),
         _component(CONTROLLER, "resources/Controller.fmu",
                    [*((n, "input") for n in ctl_inputs), *((n, "output") for n in joint_names("tau") + joint_names("S"))],
@@ -148,7 +148,7 @@ def export_ssp(scenario, controller: str, out: Path | str, plant=None) -> Path:
     """
     import fmpy
 
-    from ..cosim.setup import prepare
+    from ..cosim.preparation import prepare
 
     out = Path(out)
     if out.suffix != ".ssp":
