@@ -45,7 +45,7 @@ from bench_step import (C_DIR, ROOT, add_output_options, build_c, machine, prepa
 
 MODEL = ROOT / "modelica" / "DeltaRobotRigid.mo"
 LAW = "pd-asmc"
-#: The builder's compiler flags for the FMU (delta_cosim.fmu_build.builder._compile), but the FMU's
+#: The builder's compiler flags for the FMU (delta_cosim.fmu_build.builder.compile_fmu_binary), but the FMU's
 #: default symbol visibility: the evaluation counter of rhs_counter.c must stay visible to dlsym.
 BUILT_FLAGS = (OPTIMIZATION, "-DCASADI_SYMBOL_EXPORT=")
 NATIVE_FLAGS = ("-O3", "-march=native", "-DCASADI_SYMBOL_EXPORT=")
