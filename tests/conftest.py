@@ -24,6 +24,9 @@ def foreign_fmu(tmp_path_factory):
     import sys
     from pathlib import Path
 
+    from cosim_helpers import require_extra
+
+    require_extra("pythonfmu")
     sys.path.insert(0, str(Path(__file__).with_name("fixtures")))
     from foreign_fmu import build_foreign_fmu
 

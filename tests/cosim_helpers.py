@@ -34,6 +34,15 @@ def scenario_text(fmu: Path, ports: str = "", duration: float = 0.3, extra: str 
             "output: {figures: false}\n" + CONTROLLERS + textwrap.dedent(extra))
 
 
+def require_extra(module: str):
+    """Import the optional dependency ``module``, or skip the test, naming the extra that installs it."""
+    import pytest
+
+    from delta_cosim.extras import missing
+
+    return pytest.importorskip(module, reason=missing(module))
+
+
 def scenario_for(fmu: Path, ports: str = "", **kwargs):
     """The validated scenario of :func:`scenario_text` (source name ``test.yaml``)."""
     return scenario_from_text(scenario_text(fmu, ports, **kwargs), source="test.yaml")

@@ -7,7 +7,9 @@ import pytest
 from delta_cosim import DeltaGeometry, NominalModel
 from delta_cosim.fmu_build.slave import FmuInstance
 
-libcosim = pytest.importorskip("libcosimpy", reason="libcosimpy comes with the test extra")
+from cosim_helpers import require_extra
+
+libcosim = require_extra("libcosimpy")
 from libcosimpy.CosimExecution import CosimExecution  # noqa: E402
 from libcosimpy.CosimLogging import CosimLogLevel, log_output_level  # noqa: E402
 from libcosimpy.CosimObserver import CosimObserver  # noqa: E402

@@ -13,6 +13,8 @@ import pytest
 
 from delta_cosim.sweep import load_sweep, run_sweep
 
+from cosim_helpers import require_extra
+
 ROOT = Path(__file__).resolve().parents[1]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -68,6 +70,7 @@ def test_failing_sample_is_recorded_and_the_rest_run(serial):
 
 
 def test_local_cluster_with_two_workers_equals_serial(sweep_file, serial, tmp_path):
+    require_extra("distributed")
     cluster = run_sweep(load_sweep(sweep_file), tmp_path, workers=2, figures=False)
     assert cluster.ran == 6 and comparable(cluster.rows) == comparable(serial.rows)
 
@@ -88,6 +91,7 @@ def kill_a_busy_worker(client, killed: list, timeout: float = 60.0) -> None:
 
 
 def test_tasks_of_a_lost_worker_are_retried(sweep_file, serial, tmp_path):
+    require_extra("distributed")
     from distributed import Client, LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=":0",
@@ -121,13 +125,7 @@ def test_outputs_parse(serial):
     for row in table:
         if row["status"] == "ok":
             assert float(row["joint_rmse_total"]) == by_key[row["key"]]["joint_rmse_total"]
-    # the Parquet table (pyarrow comes with the `cluster` extra) holds the same rows as the CSV
-    import pyarrow.parquet as pq
-    parquet = pq.read_table(serial.out_dir / "sweep_results.parquet").to_pylist()
-    assert [r["key"] for r in parquet] == [r["key"] for r in table]
-    for row, back in zip(table, parquet):
-        if row["status"] == "ok":
-            assert back["joint_rmse_total"] == float(row["joint_rmse_total"]) and back["param.R"] == float(row["param.R"])
+    assert not (serial.out_dir / "sweep_results.parquet").exists()  # the CSV is the table; Parquet on request
     stored = [json.loads(line) for line in (serial.out_dir / "results.jsonl").read_text().splitlines()]
     assert {r["key"] for r in stored} == set(by_key)
     summary = (serial.out_dir / "sweep_summary.md").read_text()
@@ -135,6 +133,21 @@ def test_outputs_parse(serial):
     assert "paper's ranking" in summary
     for stem in ("distributions", "wins", "metrics_vs_R"):
         assert (serial.out_dir / f"{stem}.png").read_bytes()[:8] == PNG_MAGIC
+
+
+def test_parquet_on_request_holds_the_rows_of_the_csv(sweep_file, serial, tmp_path):
+    require_extra("pyarrow")
+    import pyarrow.parquet as pq
+    (tmp_path / "results.jsonl").write_text((serial.out_dir / "results.jsonl").read_text())
+    again = run_sweep(load_sweep(sweep_file), tmp_path, serial=True, figures=False, parquet=True)
+    assert again.ran == 0 and tmp_path / "sweep_results.parquet" in again.files
+    with open(tmp_path / "sweep_results.csv", newline="") as f:
+        table = list(csv.DictReader(f))
+    parquet = pq.read_table(tmp_path / "sweep_results.parquet").to_pylist()
+    assert list(parquet[0]) == list(table[0]) and [r["key"] for r in parquet] == [r["key"] for r in table]
+    for row, back in zip(table, parquet):
+        if row["status"] == "ok":
+            assert back["joint_rmse_total"] == float(row["joint_rmse_total"]) and back["param.R"] == float(row["param.R"])
 
 
 def test_batches_cover_every_task_once_in_order():

@@ -20,6 +20,8 @@ def register(subparsers) -> None:
     parser.add_argument("--retries", type=int, default=None, metavar="N",
                         help="resubmissions of a task whose worker died (default 2)")
     parser.add_argument("--no-figures", action="store_true", help="skip the figures")
+    parser.add_argument("--parquet", action="store_true",
+                        help="also write the results table as sweep_results.parquet (needs the parquet extra)")
     parser.add_argument("--check", action="store_true", help="validate the sweep file, print its size, run nothing")
     parser.set_defaults(func=main)
 
@@ -42,7 +44,7 @@ def main(args: argparse.Namespace) -> int:
         print(f"{args.sweep_file}: OK, {samples} samples x {len(sweep.controllers)} controllers = {len(tasks)} tasks")
         return 0
     result = run_sweep(sweep, out_dir=args.out, workers=args.workers, scheduler=args.scheduler,
-                       serial=args.serial, figures=not args.no_figures,
+                       serial=args.serial, figures=not args.no_figures, parquet=args.parquet,
                        retries=DEFAULT_RETRIES if args.retries is None else args.retries)
     good = len(ok_rows(result.rows))
     print(f"sweep {sweep.name}: {len(result.rows)} of {len(tasks)} tasks stored ({result.ran} run now, "

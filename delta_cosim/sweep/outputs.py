@@ -1,4 +1,4 @@
-"""Sweep outputs: the results table (CSV, and Parquet with pyarrow), ``sweep_summary.md`` and the figures."""
+"""Sweep outputs: the results table (CSV; Parquet too on request), ``sweep_summary.md`` and the figures."""
 from __future__ import annotations
 
 import csv
@@ -38,13 +38,11 @@ def table_columns(sweep: Sweep) -> list[str]:
             *METRIC_COLUMNS, "wall_s", "key"]
 
 
-def write_parquet(path: Path, sweep: Sweep, rows: list[dict]) -> Path | None:
-    """The results table as Parquet (typed columns), when pyarrow is installed; else None."""
-    try:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-    except ImportError:
-        return None
+def write_parquet(path: Path, sweep: Sweep, rows: list[dict]) -> Path:
+    """The results table as Parquet (typed columns); needs pyarrow (the ``parquet`` extra)."""
+    from ..extras import require
+
+    pa, pq = require("pyarrow"), require("pyarrow.parquet")
     columns = table_columns(sweep)
     data = {c: [r.get(c) for r in rows] for c in columns}
     # A column that mixes numbers with None stays numeric (None becomes null); the rest is text.
@@ -169,11 +167,11 @@ def _failures(rows, most: int = 10) -> list[str]:
     return lines + [""]
 
 
-def write_outputs(sweep: Sweep, rows: list[dict], out: Path, figures: bool = True, formats=("png",)) -> list[Path]:
-    """Write the table, the summary and (optionally) the figures; return their paths."""
+def write_outputs(sweep: Sweep, rows: list[dict], out: Path, figures: bool = True, formats=("png",),
+                  parquet: bool = False) -> list[Path]:
+    """Write the table (CSV; with ``parquet`` also as Parquet), the summary and optionally the figures."""
     paths = [write_table(out / TABLE_NAME, sweep, rows)]
-    parquet = write_parquet(out / PARQUET_NAME, sweep, rows)  # needs the `cluster` extra's pyarrow
-    paths += [parquet] if parquet else []
+    paths += [write_parquet(out / PARQUET_NAME, sweep, rows)] if parquet else []
     summary = out / SUMMARY_NAME
     summary.write_text(summary_text(sweep, rows), encoding="utf-8")
     paths.append(summary)

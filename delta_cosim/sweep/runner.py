@@ -53,7 +53,7 @@ def default_out_dir(sweep: Sweep) -> Path:
 
 def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler: str | None = None,
               serial: bool = False, progress: bool | None = None, retries: int = DEFAULT_RETRIES,
-              figures: bool = True, formats=("png",)) -> SweepResult:
+              figures: bool = True, formats=("png",), parquet: bool = False) -> SweepResult:
     """Run every unfinished task of ``sweep`` and write its outputs.
 
     Parameters
@@ -76,8 +76,21 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
         Draw the sweep figures.
     formats : sequence of str
         Figure formats.
+    parquet : bool
+        Also write the results table as Parquet (needs pyarrow, the ``parquet`` extra).
+
+    Raises
+    ------
+    MissingExtraError
+        Dask (unless ``serial``) or pyarrow (with ``parquet``) is not installed; checked before anything runs.
     """
+    from ..extras import require
     from ..report import pool
+
+    if not serial:
+        require("distributed", instead="run the sweep in this process with --serial")
+    if parquet:
+        require("pyarrow")
 
     # Figure workers forked now, before the Dask client starts threads; they import matplotlib
     # while the tasks run and then draw the figures side by side (the cluster is gone by then).
@@ -102,19 +115,19 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
                     ran += 1
                     bar.update(1)
     finally:  # on Ctrl-C too: the table and summary then show what finished, and a rerun resumes
-        result = _finish(sweep, tasks, store, out, ran, len(tasks) - len(todo), figures, formats)
+        result = _finish(sweep, tasks, store, out, ran, len(tasks) - len(todo), figures, formats, parquet)
     return result
 
 
 def _finish(sweep: Sweep, tasks, store: ResultStore, out: Path, ran: int, skipped: int, figures: bool,
-            formats) -> SweepResult:
+            formats, parquet: bool) -> SweepResult:
     """Collect this sweep's stored rows in table order and write the outputs from them."""
     from .outputs import write_outputs
 
     stored = store.load()
     rows = [stored[t.key] for t in tasks if t.key in stored]
     result = SweepResult(out, rows, ran, skipped)
-    result.files = write_outputs(sweep, rows, out, figures=figures, formats=formats)
+    result.files = write_outputs(sweep, rows, out, figures=figures, formats=formats, parquet=parquet)
     return result
 
 
