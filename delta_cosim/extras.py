@@ -15,6 +15,7 @@ from .errors import DeltaCosimError
 EXTRAS = {
     "distributed": ("cluster", "a sweep on Dask (--workers, --scheduler)"),
     "pyarrow": ("parquet", "writing the sweep table as Parquet (--parquet)"),
+    "pandas": ("dataframe", "RunRecord.to_dataframe"),
     "pythonfmu": ("test", "building the foreign test plant FMU (tests/fixtures/ForeignDelta.py)"),
     "libcosimpy": ("test", "running the FMUs in libcosim"),
 }

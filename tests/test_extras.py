@@ -16,7 +16,8 @@ from delta_cosim.extras import EXTRAS
 
 ROOT = Path(__file__).resolve().parents[1]
 #: What each extra installs, as the modules that a lean install lacks.
-EXTRA_MODULES = {"cluster": ["distributed", "dask"], "parquet": ["pyarrow"], "test": ["pythonfmu", "libcosimpy"]}
+EXTRA_MODULES = {"cluster": ["distributed", "dask"], "parquet": ["pyarrow"], "dataframe": ["pandas"],
+                 "test": ["pythonfmu", "libcosimpy"]}
 
 SHORT = f"""\
 name: lean
