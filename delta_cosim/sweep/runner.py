@@ -22,6 +22,7 @@ from .spec import Sweep
 from .store import ResultStore
 from .tasks import Task, blank_row, execute, failure_reason
 
+_log = logging.getLogger(__name__)
 #: Times a task is resubmitted when the worker running it dies (dask's ``retries=``).
 DEFAULT_RETRIES = 2
 #: Most runs in one Dask task (see :func:`batches`).
@@ -167,8 +168,11 @@ def _run_dask(tasks, artifacts, workers, scheduler, retries):
     else:
         n = workers or os.cpu_count() or 1
         cluster = LocalCluster(n_workers=min(n, len(tasks)), threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.ERROR)  # any free port: never clash
+                               dashboard_address=":0",  # any free port: never clash
+                               # the workers' own logs (a heartbeat lost while the cluster closes) only with -v
+                               silence_logs=logging.ERROR if _log.isEnabledFor(logging.INFO) else logging.CRITICAL)
         client = Client(cluster)
+        _log.info("sweep on a LocalCluster of %d workers (dashboard %s)", len(cluster.workers), cluster.dashboard_link)
     try:
         # The artifacts (~0.2 MB) as the result of a task, not scattered data: a worker fetches them
         # once from another, and if every worker holding them dies the scheduler recomputes them
