@@ -14,7 +14,7 @@ from delta_cosim.control import get_law
 from delta_cosim.export.controller import CONTROLLER_INPUTS, export_law
 from delta_cosim.export.reference import export_reference
 from delta_cosim.fmu_build.builder import MODELICA_DIR
-from delta_cosim.fmu_check import check_exports
+from delta_cosim.fmi.check import check_exports
 from delta_cosim.scenario import load_scenario
 
 LAWS = ["pid", "pd-smc", "pd-asmc", "ismc"]
@@ -149,7 +149,7 @@ def test_law_export_bad_input_is_one_line(args, says):
 def test_reference_fmu_gives_the_masters_samples(tmp_path):
     """At the grid times the FMU's outputs are the master's reference, bit for bit; between two grid
     times the linear interpolation of its neighbours."""
-    from delta_cosim.cosim.setup import build_geometry, build_grid, build_trajectory, sample_reference
+    from delta_cosim.cosim.preparation import build_geometry, build_grid, build_trajectory, sample_reference
 
     scenario = load_scenario("scenarios/paper_comparison.yaml")
     trajectory = build_trajectory(scenario, build_geometry(scenario))

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from delta_cosim import DeltaGeometry, NominalModel
-from delta_cosim.fmu_build.slave import FmuInstance
+from delta_cosim.fmi import Instance
 
 from cosim_helpers import require_extra
 
@@ -42,7 +42,7 @@ def run_libcosim(fmu):
 
 
 def run_fmpy(fmu):
-    inst = FmuInstance(fmu, start_values(), instance_name="plant")
+    inst = Instance(fmu, start_values(), name="plant")
     for _ in range(STEPS):
         inst.step(H)
     out = inst.get(*OUTPUTS)
