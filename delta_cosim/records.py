@@ -114,12 +114,10 @@ class RunRecord:
     def to_dataframe(self):
         """The record as a pandas DataFrame, one column per :meth:`columns` entry (SI units, listed in
         ``DataFrame.attrs["units"]``); needs pandas (``pip install "delta-cosim[dataframe]"``)."""
-        try:
-            import pandas as pd
-        except ImportError:
-            from .errors import DeltaCosimError
-            raise DeltaCosimError('to_dataframe needs pandas: pip install "delta-cosim[dataframe]"') from None
+        from .extras import require
         from .report.timeseries import column_unit
+
+        pd = require("pandas")
 
         frame = pd.DataFrame(self.columns())
         frame.attrs.update(controller=self.controller, law=self.law, status=self.status,
