@@ -56,10 +56,12 @@ class PhaseTimer:
         self._stack: list[list] = []  # [phase, start, time spent in nested timed calls]
 
     def wrap(self, owner, name: str, phase: str) -> None:
-        """Replace ``owner.name`` (function, method or property) with a timed version of itself."""
+        """Replace ``owner.name`` (function, method, class method or property) with a timed version of itself."""
         original = owner.__dict__[name] if isinstance(owner, type) else getattr(owner, name)
         if isinstance(original, property):
             setattr(owner, name, property(self._timed(original.fget, phase)))
+        elif isinstance(original, classmethod):
+            setattr(owner, name, classmethod(self._timed(original.__func__, phase)))
         else:
             setattr(owner, name, self._timed(original, phase))
 
@@ -92,7 +94,7 @@ def child(scenario: str, out: str, overrides: dict, serial: bool = False) -> dic
     import delta_cosim.scenario as scenario_pkg
     from delta_cosim.control.law import ControlLaw
     from delta_cosim.cosim import fastloop, master, preparation, runner
-    from delta_cosim.fmi import FMU
+    from delta_cosim.fmi import Instance
     from delta_cosim.fmi.binary import Binaries
     import delta_cosim.report as report
     from delta_cosim.report import figures, pool, writer
@@ -108,7 +110,7 @@ def child(scenario: str, out: str, overrides: dict, serial: bool = False) -> dic
         (scenario_pkg, "load_scenario", "scenario"),
         (runner, "prepare", "prepare"),
         (preparation, "plant_path", "fmu"), (preparation, "open_plant", "fmu"),
-        (Binaries, "unzipdir", "fmu"), (FMU, "instantiate", "fmu"),
+        (Binaries, "unzipdir", "fmu"), (Instance, "plant", "fmu"),
         (preparation, "get_controller_law", "laws"), (ControlLaw, "compile", "laws"),
         (fastloop, "library", "laws"), (fastloop.FastLoop, "__init__", "laws"),
         (master, "step_loop", "stepping"), (fastloop.FastLoop, "run", "stepping"),

@@ -46,7 +46,7 @@ def timed_phases():
     from bench_run import PhaseTimer
     from delta_cosim.control.law import ControlLaw
     from delta_cosim.cosim import fastloop, master, preparation
-    from delta_cosim.fmi import FMU, Instance
+    from delta_cosim.fmi import Instance
     from delta_cosim.cosim.setup_cache import SetupCache
 
     timer, saved = PhaseTimer(), []
@@ -54,7 +54,7 @@ def timed_phases():
         (scenario_pkg, "with_overrides", "overrides"),
         (master, "prepare", "prepare"),
         (preparation, "build_trajectory", "trajectory"), (preparation, "sample_reference", "trajectory"),
-        (preparation, "open_plant", "fmu"), (SetupCache, "plant", "fmu"), (FMU, "instantiate", "fmu"),
+        (preparation, "open_plant", "fmu"), (SetupCache, "plant", "fmu"), (Instance, "plant", "fmu"),
         (Instance, "close", "fmu"), (preparation.Prepared, "close", "fmu"),
         (preparation, "get_controller_law", "laws"), (ControlLaw, "compile", "laws"),
         (fastloop.FastLoop, "__init__", "laws"),

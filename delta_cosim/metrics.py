@@ -1,7 +1,8 @@
 """Tracking and chattering metrics of one recorded controller run (PHYSICS.md §7).
 
 Everything here is plain NumPy on a :class:`~delta_cosim.records.RunRecord`; the result is a nested
-dict of floats, lists and ``None`` that serialises to JSON as it is. :func:`flatten_metrics` turns it
+dict of floats, lists and ``None`` that serialises to JSON as it is; :mod:`delta_cosim.metric_table`
+declares each metric (unit, per joint or not, where it is shown). :func:`flatten_metrics` turns it
 into one flat row for sweep tables.
 
 Conventions: joint errors e = θd − θ (rad), Cartesian errors p_d − p (m, base frame {B}), torque τ
@@ -219,30 +220,20 @@ def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ)
 def flatten_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
     """One flat row of a metrics dict: ``joint_rmse_total``, ``joint_rmse_1``, ``torque_max_abs_2``…
 
-    Per-joint lists become ``_1``, ``_2``, ``_3`` columns; missing groups and None values become NaN
-    so that every row of a sweep table has the same columns.
+    The columns are those of :data:`delta_cosim.metric_table.METRICS`: per-joint lists become
+    ``_1``, ``_2``, ``_3`` columns; missing groups and None values become NaN so that every row of a
+    sweep table has the same columns.
     """
+    from .metric_table import METRICS
+
     row: dict[str, Any] = {}
     for key in ("controller", "law", "status", "message", "n_samples", "duration_s"):
         row[key] = metrics.get(key)
-    for group, fields in _FLAT_FIELDS.items():
-        values = metrics.get(group) or {}
-        for name in fields:
-            value = values.get(name)
-            if name in _PER_JOINT:
-                items = value if value is not None else [math.nan] * 3
-                row.update({f"{group}_{name}_{i + 1}": float(v) for i, v in enumerate(items)})
-            else:
-                row[f"{group}_{name}"] = math.nan if value is None else float(value)
+    for m in METRICS:
+        value = (metrics.get(m.group) or {}).get(m.key)
+        if m.per_joint:
+            items = value if value is not None else [math.nan] * 3
+            row.update({column: float(v) for column, v in zip(m.columns(), items)})
+        else:
+            row[m.column] = math.nan if value is None else float(value)
     return row
-
-
-_PER_JOINT = {"rmse", "max_abs_error", "max_abs", "rms", "effort", "total_variation", "mean_abs_rate",
-              "hf_power_fraction", "surface_sign_change_rate"}
-_FLAT_FIELDS = {
-    "joint": ("rmse", "rmse_total", "max_abs_error", "max_abs_error_total"),
-    "cartesian": ("rmse", "rmse_total", "max_abs_error", "max_abs_error_total"),
-    "torque": ("max_abs", "max_abs_total", "rms", "effort", "effort_total"),
-    "chattering": ("total_variation", "total_variation_total", "mean_abs_rate", "hf_power_fraction",
-                   "surface_sign_change_rate"),
-}

@@ -41,6 +41,15 @@ SIGNALS = {signal.name: signal for signal in (
 )}
 #: The signals every record holds.
 REQUIRED_SIGNALS = tuple(name for name, signal in SIGNALS.items() if not signal.optional)
+#: Unit of each exported series, as headers and files write it (ASCII: N·m is ``N*m``): time, every
+#: signal (S in the law's surface unit), and the applied disturbance torque of a run that had one.
+UNITS = {"t": "s", **{name: signal.unit.replace("·", "*") for name, signal in SIGNALS.items()},
+         "disturbance": SIGNALS["tau"].unit.replace("·", "*")}
+
+
+def column_unit(column: str) -> str:
+    """Unit of a :meth:`RunRecord.columns` name (``theta_2`` → ``rad``)."""
+    return UNITS[column if column in UNITS else column.rsplit("_", 1)[0]]
 
 
 @dataclass
@@ -115,7 +124,6 @@ class RunRecord:
         """The record as a pandas DataFrame, one column per :meth:`columns` entry (SI units, listed in
         ``DataFrame.attrs["units"]``); needs pandas (``pip install "delta-cosim[dataframe]"``)."""
         from .extras import require
-        from .report.timeseries import column_unit
 
         pd = require("pandas")
 
@@ -178,8 +186,3 @@ class RunResult:
     def to_dataframe(self, controller: str):
         """:meth:`RunRecord.to_dataframe` of one controller's record."""
         return self.record(controller).to_dataframe()
-
-    def table(self) -> str:
-        """The plain-text summary table (controllers side by side)."""
-        from .report import summary_table
-        return summary_table(self.metrics)

@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 
 import delta_cosim
 from delta_cosim.cosim import run
+from delta_cosim.report import summary_table
 from delta_cosim.scenario import load_scenario, with_overrides
 
 SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "paper_comparison.yaml"
@@ -29,7 +30,7 @@ def main() -> None:
 
     scenario = with_overrides(load_scenario(SCENARIO), {"simulation.duration": args.duration, "output.figures": False})
     result = run(scenario, out_dir=args.out)                  # co-simulate, write the run folder
-    print(result.table())
+    print(summary_table(result.metrics))                       # the table `delta-cosim run` prints
 
     record = result.record("PD-ASMC")                         # arrays: t (N,), each signal (N, 3), SI units
     rmse = np.sqrt(np.mean(record.signals["e"] ** 2, axis=0))

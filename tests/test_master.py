@@ -323,9 +323,9 @@ def test_a_refused_input_stops_both_loops_at_the_same_row(refused_input):
 def test_a_controller_that_cannot_start_keeps_the_earlier_records(lumped, tmp_path, monkeypatch):
     # Fault injection on the plant's instantiation (not the part under test): the second controller's
     # instance is refused, as a licence-limited or crashed plant would; the first one's run is kept.
-    from delta_cosim.fmi import FMU, PlantError
+    from delta_cosim.fmi import Instance, PlantError
 
-    real, calls = FMU.instantiate, []
+    real, calls = Instance.plant.__func__, []
 
     def refuse_the_second(self, *args, **kwargs):
         calls.append(1)
@@ -333,7 +333,7 @@ def test_a_controller_that_cannot_start_keeps_the_earlier_records(lumped, tmp_pa
             raise PlantError("plant refused a second instance")
         return real(self, *args, **kwargs)
 
-    monkeypatch.setattr(FMU, "instantiate", refuse_the_second)
+    monkeypatch.setattr(Instance, "plant", classmethod(refuse_the_second))
     result = run(lumped, out_dir=tmp_path, controllers=["PID", "PD-SMC", "PD-ASMC"])
     assert [r.controller for r in result.records] == ["PID"] and result.records[0].complete
     assert result.status == "incomplete"

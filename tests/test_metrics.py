@@ -5,35 +5,9 @@ import numpy as np
 import pytest
 
 from delta_cosim.metrics import compute_metrics, flatten_metrics, spectral_fraction_above
+from cosim_helpers import ERR_AMPL, H, N, POS_AMPL, make_record
 from delta_cosim.records import REQUIRED_SIGNALS, RunRecord
 
-H = 1e-3  # s, sample period of the synthetic records
-N = 1000  # samples: t = n·H for n < N, i.e. exactly one second of whole periods
-ERR_AMPL = np.array([0.002, 0.004, 0.001])  # rad, joint error amplitudes
-POS_AMPL = np.array([0.0005, 0.001, 0.0002])  # m, Cartesian error amplitudes
-
-
-def make_record(controller="PD-ASMC", law="pd-asmc", n=N, has_surface=True, tau_scale=1.0):
-    """A record whose errors are sines of whole periods, so their RMSEs are amplitude/√2.
-
-    Torque is a 5 Hz sine (amplitude 2 N·m) plus a 200 Hz one (amplitude ``tau_scale`` N·m), joint j
-    phase-shifted by j; S is a 5 Hz sine that changes sign ten times per second.
-    """
-    t = np.arange(n) * H
-    w = 2 * np.pi * t[:, None]
-    j = np.arange(3)[None, :]
-    theta_d = 0.3 + 0.2 * np.sin(w * 0.5 + j)
-    e = ERR_AMPL * np.sin(w * 2.0 + j)
-    p_d = np.column_stack([0.05 * np.cos(w[:, 0]), 0.05 * np.sin(w[:, 0]), np.full(n, -0.25)])
-    signals = {
-        "theta_d": theta_d, "theta": theta_d - e, "e": e,
-        "dtheta_d": np.zeros((n, 3)), "dtheta": np.zeros((n, 3)), "de": np.zeros((n, 3)),
-        "tau": 2.0 * np.sin(w * 5.0 + j) + tau_scale * np.sin(w * 200.0 + j),
-        "S": np.sin(w * 5.0 + 0.3 + 0 * j) if has_surface else np.zeros((n, 3)),
-        "p_d": p_d, "p": p_d - POS_AMPL * np.cos(w * 3.0),
-    }
-    assert set(signals) == set(REQUIRED_SIGNALS)
-    return RunRecord(controller, law, t, signals, has_surface=has_surface)
 
 
 def test_rmse_per_joint_and_total_equal_amplitude_over_root_two():

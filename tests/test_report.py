@@ -10,7 +10,7 @@ from scipy.io import loadmat
 from delta_cosim.report import summary_table, write_run
 from delta_cosim.report.paper import ranking_holds
 from delta_cosim.report.style import ROLE_COLOURS, controller_colours, controller_styles, role_of
-from test_metrics import make_record
+from cosim_helpers import make_record
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 SCENARIO = {"name": "synthetic", "controllers": [

@@ -12,6 +12,7 @@ import delta_cosim
 from delta_cosim.cosim import run
 from delta_cosim.errors import DeltaCosimError
 from delta_cosim.records import REQUIRED_SIGNALS
+from delta_cosim.report import summary_table
 
 from cosim_helpers import scenario_for, scenario_text
 
@@ -48,7 +49,7 @@ def test_load_run_gives_back_bit_identical_records_metrics_and_metadata(saved):
     assert loaded.metadata["plant_events"] == json.loads(json.dumps(result.metadata["plant_events"]))
     # The metrics read back are the ones computed from the records (summary.json holds them).
     assert loaded.metrics["PD-SMC"]["joint"]["rmse"] == result.metrics["PD-SMC"]["joint"]["rmse"]
-    assert loaded.table() == result.table()
+    assert summary_table(loaded.metrics) == summary_table(result.metrics)
 
 
 def test_to_dataframe_has_every_column_with_units(saved):
@@ -65,7 +66,7 @@ def test_to_dataframe_has_every_column_with_units(saved):
 
 def test_to_dataframe_without_pandas_names_the_extra(saved, monkeypatch):
     monkeypatch.setitem(sys.modules, "pandas", None)  # import pandas raises ImportError
-    with pytest.raises(DeltaCosimError, match=r'pip install "delta-cosim\[dataframe\]"'):
+    with pytest.raises(DeltaCosimError, match=r"needs the package 'pandas'.*dataframe extra"):
         saved[0].records[0].to_dataframe()
 
 

@@ -26,7 +26,7 @@ def _formats(text: str) -> list[str]:
 
 
 def _run(args) -> int:
-    from ..report import pool
+    from ..report import pool, summary_table
 
     if not args.no_figures:
         # Fork the drawing worker before the heavy imports below (~0.13 s), so its own import of
@@ -53,7 +53,7 @@ def _run(args) -> int:
     progress = _tqdm_bar if sys.stderr.isatty() else None
     result = run(scenario, out_dir=args.out, controllers=args.controller or None, plant=args.plant,
                  progress=progress, engine=args.engine)
-    print(result.table())
+    print(summary_table(result.metrics))
     print(f"\nwritten to {result.out_dir}/ (summary.json, summary.md, time series"
           f"{', figures' if scenario.output.figures else ''})")
     for message in result.metadata["incomplete"].values():

@@ -21,6 +21,7 @@ from ..errors import DeltaCosimError, Terminated, interruption
 from ..records import RunRecord
 from .manipulators import DisturbanceSchedule, PlantEventSchedule, SensorModel
 from .observers import LimitCheck, Progress, Recorder
+from ..fmi import Instance
 from .preparation import Grid, Prepared, prepare
 
 
@@ -129,7 +130,7 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
                               " the law; install gcc, or use --engine python (or auto)")
     status, message, extra = "complete", "", {"engine": "c" if lib else "python"}
     start = time.perf_counter()
-    with prep.plant.instantiate(prep.layout, prep.parameters, prep.theta0, name=ctl.name) as plant:
+    with Instance.plant(prep.plant, prep.layout, prep.parameters, prep.theta0, name=ctl.name) as plant:
         stage = ControllerStage(kernel, prep.reference, sensors, plant)
         recorder = Recorder(grid.n_steps + 1, plant.y, stage.tau, stage.S)
         limits = LimitCheck(scenario.simulation.limits, recorder, grid.h, prep.layout)

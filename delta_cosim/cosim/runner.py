@@ -37,7 +37,7 @@ def run_metadata(prep: Prepared, records: list[RunRecord], wall_time: float, sta
                   "generation_tool": md.generationTool, "parameters": dict(prep.parameters),
                   "position_outputs": prep.layout.position is not None},
         "plant_events": [change.as_dict(prep.grid.h) for change in prep.events.changes],
-        "scenario": {"name": s.name, "source": s._source, "sha256": scenario_hash(s)},
+        "scenario": {"name": s.name, "source": s.source, "sha256": scenario_hash(s)},
         "grid": {"h_s": prep.grid.h, "controller_period_s": prep.grid.ratio * prep.grid.h,
                  "n_steps": prep.grid.n_steps},
         "incomplete": {r.controller: r.message for r in records if not r.complete},

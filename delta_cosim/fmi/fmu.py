@@ -2,8 +2,7 @@
 
 :class:`FMU` reads and checks the model description (:mod:`.description`), resolves a port map into
 the named plant layout (:mod:`.ports`), keeps the extracted binary for reuse (:mod:`.binary`) and
-makes instances (:mod:`.instance`): the plant's, initialised with parameters and start angles, or
-one driven by variable name for checks and tests.
+is what instances (:mod:`.instance`) are made from.
 
 Call order of a plant instance (FMI 2.0 §4.2.4): instantiate → setupExperiment → set parameters and
 start angles → enterInitializationMode → exitInitializationMode → {read, write, step}* → terminate →
@@ -13,13 +12,10 @@ from __future__ import annotations
 
 import atexit
 import threading
-from collections import deque
 from pathlib import Path
 
-from ..errors import one_line
 from .binary import Binaries
 from .description import PlantError, read_description, settable_parameters, tunable_parameters
-from .instance import Instance, status_name
 from .ports import PlantLayout, PortsDoNotFit, resolve_layout
 
 
@@ -81,33 +77,6 @@ class FMU:
     def tunable_parameters(self) -> set[str]:
         """Names of the tunable Real parameters (:func:`.description.tunable_parameters`)."""
         return tunable_parameters(self.variables)
-
-    def instantiate(self, layout: PlantLayout, parameters: dict, theta0, name: str = "plant") -> Instance:
-        """A new initialised plant instance with ``parameters`` and start angles ``theta0`` (rad) set,
-        bound to ``layout`` for the hot loop.
-
-        The start velocities, when the FMU has them, are among ``parameters``
-        (:func:`delta_cosim.cosim.prepare.start_velocity_parameters`).
-
-        Raises
-        ------
-        PlantError
-            The FMU refused to instantiate or initialise, with its last log message.
-        """
-        starts = {start: float(value) for start, value in zip(layout.start.names, theta0)}
-        said: deque[str] = deque(maxlen=1)  # the FMU's last word, should it refuse
-
-        def log(status, category, message):
-            said.append(f"[{status_name(status)}] {message.strip()}")
-
-        try:
-            return Instance(self, {**parameters, **starts}, name=name, layout=layout, logger=log)
-        except PlantError:
-            raise
-        except Exception as exc:
-            last = f"; FMU says: {said[-1]}" if said else ""
-            raise PlantError(f"plant {self.path.name} failed to initialise ({one_line(exc)}){last};"
-                             " check its parameters with `delta-cosim fmu check`") from None
 
     def close(self) -> None:
         """Unload the idle binaries and remove the extracted folders."""

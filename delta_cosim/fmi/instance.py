@@ -20,6 +20,7 @@ from collections import deque
 
 import numpy as np
 
+from ..errors import one_line
 from .description import PlantError
 from .ports import PlantLayout
 
@@ -148,6 +149,34 @@ class Instance:
                 self._lose()
             self.close()
             raise
+
+    @classmethod
+    def plant(cls, fmu, layout: PlantLayout, parameters: dict, theta0, name: str = "plant") -> "Instance":
+        """A new initialised plant instance of ``fmu`` with ``parameters`` and start angles ``theta0``
+        (rad) set, bound to ``layout`` for the hot loop.
+
+        The start velocities, when the FMU has them, are among ``parameters``
+        (:func:`delta_cosim.cosim.preparation.start_velocity_parameters`).
+
+        Raises
+        ------
+        PlantError
+            The FMU refused to instantiate or initialise, with its last log message.
+        """
+        starts = {start: float(value) for start, value in zip(layout.start.names, theta0)}
+        said: deque[str] = deque(maxlen=1)  # the FMU's last word, should it refuse
+
+        def log(status, category, message):
+            said.append(f"[{status_name(status)}] {message.strip()}")
+
+        try:
+            return cls(fmu, {**parameters, **starts}, name=name, layout=layout, logger=log)
+        except PlantError:
+            raise
+        except Exception as exc:
+            last = f"; FMU says: {said[-1]}" if said else ""
+            raise PlantError(f"plant {fmu.path.name} failed to initialise ({one_line(exc)}){last};"
+                             " check its parameters with `delta-cosim fmu check`") from None
 
     def _log(self, status: int, category: str, message: str) -> None:
         self.messages.append(f"[{status_name(status)}] {message.strip()}")

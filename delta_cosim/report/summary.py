@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from ..metric_table import SUMMARY_METRICS
 from . import paper
 
 
@@ -48,20 +49,9 @@ def write_summary_json(path: Path, metrics_by_controller: dict[str, dict], metad
     return path
 
 
-# (heading, group, key, scale, unit) of the rows of summary tables; scale converts SI to the unit.
-TABLE_ROWS = (
-    ("RMSE θ total", "joint", "rmse_total", 1.0, "rad"),
-    ("max |e|", "joint", "max_abs_error_total", 1.0, "rad"),
-    ("RMSE p total", "cartesian", "rmse_total", 1e3, "mm"),
-    ("max |p_d − p|", "cartesian", "max_abs_error_total", 1e3, "mm"),
-    ("max |τ|", "torque", "max_abs_total", 1.0, "N·m"),
-    ("RMS τ (max joint)", "torque", "rms", 1.0, "N·m"),
-    ("effort ∫τ²dt", "torque", "effort_total", 1.0, "N²·m²·s"),
-    ("TV(τ)", "chattering", "total_variation_total", 1.0, "N·m"),
-    ("mean |dτ/dt| (max joint)", "chattering", "mean_abs_rate", 1.0, "N·m/s"),
-    ("power above cutoff (max joint)", "chattering", "hf_power_fraction", 100.0, "%"),
-    ("S sign changes (max joint)", "chattering", "surface_sign_change_rate", 1.0, "1/s"),
-)
+#: (heading, group, key, scale, unit) of the rows of summary tables, from the metric table;
+#: ``value × scale`` is in ``unit``.
+TABLE_ROWS = tuple((m.summary.heading, m.group, m.key, m.summary.scale, m.summary.unit) for m in SUMMARY_METRICS)
 
 
 def table_value(metrics: dict, group: str, key: str, scale: float) -> float | None:

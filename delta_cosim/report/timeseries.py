@@ -9,19 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..records import SIGNALS
-
-#: Unit of each exported series, as written into headers and files (ASCII: N·m is ``N*m``): time,
-#: every signal of :data:`~delta_cosim.records.SIGNALS` (S in the law's surface unit), and the
-#: applied disturbance torque of a run that had one.
-UNITS = {"t": "s", **{name: signal.unit.replace("·", "*") for name, signal in SIGNALS.items()},
-         "disturbance": SIGNALS["tau"].unit.replace("·", "*")}
-
-
-def column_unit(column: str) -> str:
-    """Unit of a :meth:`~delta_cosim.records.RunRecord.columns` name (``theta_2`` → ``rad``)."""
-    return UNITS[column if column in UNITS else column.rsplit("_", 1)[0]]
-
+from ..records import UNITS, column_unit
 
 def csv_header(record) -> list[str]:
     """Column names with units: ``t (s)``, ``theta_1 (rad)``, …, ``p_d_3 (m)``.

@@ -49,9 +49,7 @@ def scenario_from_text(text: str, source: str = "<scenario>", base_dir: str | Pa
     if not isinstance(data, dict):
         raise ScenarioError(f"{source}:1: a scenario is a YAML mapping (name:, plant:, controllers:, ...),"
                             f" not a {type(data).__name__}")
-    scenario = _validate(data, lines, source, base_dir)
-    scenario._text = text
-    return scenario
+    return _validate(data, lines, source, base_dir).with_origin(source, lines, text)
 
 
 def _validate(data: dict, lines: dict, source: str, base_dir: str | Path | None) -> Scenario:
@@ -59,8 +57,7 @@ def _validate(data: dict, lines: dict, source: str, base_dir: str | Path | None)
         scenario = Scenario.model_validate(data, context={"base_dir": base_dir})
     except ValidationError as exc:
         raise ScenarioError(describe_validation_error(exc, lines, source)) from None
-    scenario._source, scenario._lines = source, lines
-    return scenario
+    return scenario.with_origin(source, lines)
 
 
 def describe_validation_error(exc: ValidationError, lines: dict, source: str) -> str:
@@ -124,9 +121,8 @@ def with_overrides(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario
         new = Scenario.model_validate(data, context={"base_dir": None})
     except ValidationError as exc:
         raise ScenarioError(f"override {dict(overrides)!r}: "
-                            + describe_validation_error(exc, scenario._lines, scenario._source)) from None
-    new._source, new._lines, new._text = scenario._source, scenario._lines, scenario._text
-    return new
+                            + describe_validation_error(exc, scenario.lines, scenario.source)) from None
+    return new.with_origin(scenario.source, scenario.lines, scenario.text)
 
 
 def _assign(data: dict, dotted: str, value: Any, scenario: Scenario) -> None:
@@ -161,5 +157,5 @@ def _list_index(items: list, key: str) -> int | None:
 
 def scenario_hash(scenario: Scenario) -> str:
     """sha256 of the scenario file's text (of its validated content when it has no text)."""
-    text = scenario._text or scenario.model_dump_json()
+    text = scenario.text or scenario.model_dump_json()
     return hashlib.sha256(text.encode("utf-8")).hexdigest()

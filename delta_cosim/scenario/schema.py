@@ -312,6 +312,27 @@ class Scenario(_Model):
             raise ValueError(f"controller names must be unique; repeated: {', '.join(duplicates)}")
         return value
 
+    def with_origin(self, source: str, lines: dict, text: str = "") -> "Scenario":
+        """Mark this scenario as read from ``source``: its line map (key path → line) for located
+        errors and its text for the hash. Returns the scenario."""
+        self._source, self._lines, self._text = source, lines, text
+        return self
+
+    @property
+    def source(self) -> str:
+        """Where the scenario was read from (a file name, or ``<scenario>``)."""
+        return self._source
+
+    @property
+    def lines(self) -> dict:
+        """The line of every field written in its file, by key path."""
+        return self._lines
+
+    @property
+    def text(self) -> str:
+        """The file's text ("" for a scenario not read from text)."""
+        return self._text
+
     def where(self, *path) -> str:
         """``file:line`` of the field at ``path`` (or its nearest written ancestor), for messages."""
         line = line_of(self._lines, tuple(path))

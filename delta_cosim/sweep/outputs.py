@@ -5,32 +5,18 @@ import csv
 import math
 from pathlib import Path
 
+from ..metric_table import SWEEP_METRICS, metric
 from ..report.paper import CAVEATS, gains_text, ranking_holds
 from ..report.style import role_of
 from ..report.summary import markdown_table
 from .samples import expand
-from .spec import Sweep
+from .spec import Sweep, param_columns
 from .stats import ok_rows, pair_counts, ranking_counts, spread, win_fractions
 from .tasks import METRIC_COLUMNS
 
 TABLE_NAME = "sweep_results.csv"
 PARQUET_NAME = "sweep_results.parquet"
 SUMMARY_NAME = "sweep_summary.md"
-
-#: (column, heading, scale, unit) of the metrics summarised per controller.
-SUMMARY_METRICS = (
-    ("joint_rmse_total", "total joint RMSE", 1e3, "mrad"),
-    ("cartesian_rmse_total", "total Cartesian RMSE", 1e3, "mm"),
-    ("torque_max_abs_total", "max |τ|", 1.0, "N·m"),
-    ("chattering_total_variation_total", "TV(τ)", 1.0, "N·m"),
-)
-
-
-def param_columns(sweep: Sweep) -> list[str]:
-    """``param.<name>`` columns, grid parameters first, in the sweep file's order."""
-    mc = list(sweep.spec.monte_carlo.parameters) if sweep.spec.monte_carlo else []
-    return [f"param.{n}" for n in [*sweep.spec.grid, *mc]]
-
 
 def table_columns(sweep: Sweep) -> list[str]:
     """Columns of the results table: identity, status and reason, parameters, metrics (SI), wall time, key."""
@@ -86,14 +72,14 @@ def summary_text(sweep: Sweep, rows: list[dict]) -> str:
              f" = {planned} runs, {finished}. Values are the median and, in brackets, the 90% interval"
              " (5th–95th percentile) over the complete runs.", ""]
     header = ["controller", "complete", "incomplete", "failed/lost",
-              *[f"{h} ({u})" for _, h, _, u in SUMMARY_METRICS]]
+              *[m.sweep.label() for m in SWEEP_METRICS]]
     table = []
     for c in controllers:
         mine = [r for r in rows if r["controller"] == c]
         good = ok_rows(mine)
         table.append([c, len(good), sum(r["status"] == "incomplete" for r in mine),
                       sum(r["status"] in ("failed", "lost") for r in mine),
-                      *[_fmt_spread(spread(r.get(col) for r in good), s) for col, _, s, _ in SUMMARY_METRICS]])
+                      *[_fmt_spread(spread(r.get(m.column) for r in good), m.sweep.scale) for m in SWEEP_METRICS]])
     parts += [markdown_table(header, table), ""]
     parts += _by_grid_value(sweep, rows)
     parts += _wins_and_ranking(rows, controllers, metric)
@@ -110,7 +96,8 @@ def summary_text(sweep: Sweep, rows: list[dict]) -> str:
 
 def _by_grid_value(sweep: Sweep, rows: list[dict]) -> list[str]:
     """Per grid parameter: median total joint RMSE of each controller at each of its values."""
-    column, heading, scale, unit = SUMMARY_METRICS[0]
+    rmse = metric("joint_rmse_total")
+    column, heading, scale, unit = rmse.column, rmse.sweep.heading, rmse.sweep.scale, rmse.sweep.unit
     good = ok_rows(rows)
     lines = []
     for name, param in sweep.spec.grid.items():

@@ -189,6 +189,12 @@ class Sweep:
         return f"{self.source}:{line}" if line else self.source
 
 
+def param_columns(sweep: Sweep) -> list[str]:
+    """``param.<name>`` columns of the results table, grid parameters first, in the sweep file's order."""
+    mc = list(sweep.spec.monte_carlo.parameters) if sweep.spec.monte_carlo else []
+    return [f"param.{n}" for n in [*sweep.spec.grid, *mc]]
+
+
 def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file and its base scenario.
 
