@@ -1,7 +1,7 @@
 """delta-cosim: co-simulation of delta parallel robots with Modelica plant FMUs and CasADi laws.
 
 The public names for geometry, kinematics and the nominal model live here; the trajectory, control
-laws, FMU build, co-simulation and sweeps are in their subpackages (``delta_cosim.trajectory``,
+laws, FMU build, co-simulation and sweeps are in their subpackages (``delta_cosim.trajectories``,
 ``delta_cosim.control``, ``delta_cosim.fmu_build``, ``delta_cosim.cosim``, ``delta_cosim.sweep``).
 """
 from .errors import DeltaCosimError, GeometryError, SingularityError, UnreachableError

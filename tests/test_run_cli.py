@@ -72,7 +72,7 @@ def test_run_writes_parsable_outputs_that_match_the_csv(tmp_path, capsys, foreig
     ("duration: 0.3", "duration: 0.0001", "duration: 0.0001", "shorter than the step"),
     ("controller_period: 0.001", "controller_period: 0.0015", "controller_period", "integer multiple"),
     ("{T: 2.0}", "{T: 2.0, R: 0.5}", "trajectory:", "leaves the workspace at t = "),
-    ("{T: 2.0}", "{T: 2.0, radius: 0.05}", "trajectory:", "unknown parameter"),
+    ("{T: 2.0}", "{T: 2.0, radius: 0.05}", "trajectory:", "trajectory.radius: unknown field"),
     ("joint_angle_1,", "joint_angle_9,", "theta: [joint_angle_9", "'joint_angle_9' not found"),
     ("theta: [joint_angle_1,", "theta: [motor_torque_1,", "theta: [motor_torque_1", "causality output"),
     ("start: [q_start_1", "start: [joint_rate_1", "start: [joint_rate_1", "causality parameter"),

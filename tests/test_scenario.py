@@ -137,17 +137,17 @@ def test_with_overrides_returns_a_validated_copy():
     assert new.plant.parameters["payload"] == 0.1
     assert new.controller("PD-SMC").gains["K"] == 5.0
     assert new.controller("PID").gains == {"Kp": 375.0, "Kd": 7.5}
-    assert new.trajectory.parameters() == {"T": 8.0}
+    assert new.trajectory.parameters()["T"] == 8.0 and base.trajectory.parameters()["T"] != 8.0
     assert new.simulation.ratio == 1
     # the original is untouched, and the copy still locates fields in the file
     assert base.controller("PD-SMC").gains["K"] == 1.0 and base.plant.parameters["payload"] == 0.0
     assert new.where("controllers", 1, "gains", "K") == f"s.yaml:{line_of(BASE, 'K: 1.0')}"
     assert new.model_dump() == with_overrides(new, {}).model_dump()
-    # An item of a list inside a trajectory parameter (a pydantic extra) is replaced in the copy only.
+    # An item of a list inside a trajectory parameter is replaced in the copy only.
     centred = with_overrides(base, {"trajectory.centre": [0.0, 0.0, -0.3]})
     lower = with_overrides(centred, {"trajectory.centre.2": -0.35})
-    assert lower.trajectory.parameters()["centre"] == [0.0, 0.0, -0.35]
-    assert centred.trajectory.parameters()["centre"] == [0.0, 0.0, -0.3]
+    assert tuple(lower.trajectory.parameters()["centre"]) == (0.0, 0.0, -0.35)
+    assert tuple(centred.trajectory.parameters()["centre"]) == (0.0, 0.0, -0.3)
 
 
 @pytest.mark.parametrize("overrides, expected", [
@@ -212,3 +212,34 @@ def test_a_sweep_varies_a_plant_events_value_and_time(tmp_path):
     sweep = sweep_from_text("name: pickup\nbase: base.yaml\ngrid:\n  m: {path: plant_events.0.value, values: [0.1, 0.3]}\n",
                             "sweep.yaml", tmp_path)
     assert [s.overrides for s in expand(sweep)] == [{"plant_events.0.value": 0.1}, {"plant_events.0.value": 0.3}]
+
+
+def test_flower_h_is_refused_at_its_line_naming_z_amplitude():
+    text = BASE.replace("  T: 4.0\n", "  T: 4.0\n  h: 0.01\n")
+    message = error_of(text)
+    assert message.startswith(f"s.yaml:{line_of(text, 'h: 0.01')}: trajectory.h: ")
+    assert "z_amplitude" in message and "z_amplitude: 0.01" in message
+
+
+def test_schema_describes_each_trajectory_type_with_units_and_ranges():
+    schema = Scenario.model_json_schema()
+    members = schema["properties"]["trajectory"]["oneOf"]
+    defs = {ref["$ref"].split("/")[-1]: schema["$defs"][ref["$ref"].split("/")[-1]] for ref in members}
+    types = {d["properties"]["type"].get("const"): d for d in defs.values() if "const" in d["properties"]["type"]}
+    assert set(types) == {"quintic_flower", "adept_cycle", "point_to_point", "csv_spline"}
+    adept = types["adept_cycle"]["properties"]
+    assert adept["cycle_time"]["exclusiveMinimum"] == 0 and ", s" in adept["cycle_time"]["description"]
+    assert adept["width"]["default"] == 0.305 and adept["height"]["default"] == 0.025
+    assert "h" not in types["quintic_flower"]["properties"]
+    assert "m" in types["quintic_flower"]["properties"]["z_amplitude"]["description"]
+    # each parameter of each type says its unit (or "1" for a pure number), in its description
+    for kind, d in types.items():
+        for name, prop in d["properties"].items():
+            assert name == "type" or prop.get("description"), (kind, name)
+
+
+def test_trajectory_type_errors_are_located():
+    text = BASE.replace("  T: 4.0\n", "  type: adept_cycle\n  cycle_time: -1\n")
+    assert error_of(text).startswith(f"s.yaml:{line_of(text, 'cycle_time')}: trajectory.cycle_time: ")
+    text = BASE.replace("  T: 4.0\n", "  type: spiral\n")
+    assert "unknown trajectory type 'spiral'" in error_of(text) and "adept_cycle" in error_of(text)

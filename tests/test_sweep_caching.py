@@ -22,7 +22,7 @@ from delta_cosim.scenario import load_scenario, with_overrides
 from delta_cosim.sweep import load_sweep, plan
 from delta_cosim.sweep import artifacts as sweep_artifacts
 from delta_cosim.sweep.tasks import execute
-from delta_cosim.trajectory import KINEMATIC_FIELDS, QuinticFlower, TrajectorySample
+from delta_cosim.trajectories import KINEMATIC_FIELDS, QuinticFlower, TrajectorySample
 
 from cosim_helpers import FOREIGN_PORTS, scenario_for
 

@@ -138,32 +138,89 @@ class ISMC(SlidingModeLaw):
         return g.K * ca.fmin(1, ca.fmax(-1, S / g.phi))
 
 
-_LAWS: dict[str, ControlLaw] = {law.name: law for law in (PID(), PDSMC(), PDASMC(), ISMC())}
+_BUILT_IN = (PID(), PDSMC(), PDASMC(), ISMC())
+_LAWS: dict[str, ControlLaw] = {law.name: law for law in _BUILT_IN}
+#: Where each plugin law came from (``class NAME (file:line)``), for clash messages.
+_ORIGIN: dict[str, str] = {law.name: "built-in" for law in _BUILT_IN}
+_NAME = re.compile(r"[a-z][a-z0-9-]*")
 
 
 def available_laws() -> list[str]:
-    """Names of the registered laws, in registry order."""
+    """Names of the registered laws, built-in first, then plugins (entry points included)."""
+    from ..plugins import LAW_GROUP, load_entry_points
+
+    load_entry_points(LAW_GROUP)
     return list(_LAWS)
 
 
 def get_law(name: str) -> ControlLaw:
     """The law registered as ``name`` (one shared, stateless object per name).
 
+    A name not registered yet is looked for in the installed packages' ``delta_cosim.laws``
+    entry points (:mod:`delta_cosim.plugins`).
+
     Raises
     ------
     LawError
         If no law has that name; the message lists the known ones.
     """
+    if name not in _LAWS:
+        available_laws()
     try:
         return _LAWS[name]
     except KeyError:
-        raise LawError(f"unknown control law {name!r}; known laws: {', '.join(_LAWS)}") from None
+        raise LawError(f"unknown control law {name!r}; known laws: {', '.join(_LAWS)}. A law of your own needs"
+                       " its module in the scenario's plugins: list (or --plugin FILE), see docs/laws.md") from None
 
 
 def register_law(law: ControlLaw) -> ControlLaw:
-    """Add a user-defined law to the registry (see docs/laws.md); returns it."""
-    if not re.fullmatch(r"[a-z][a-z0-9-]*", law.name or "") or law.name in _LAWS:
-        raise LawError(f"cannot register law {law.name!r}: a name is lower-case letters, digits and '-', "
-                       f"starting with a letter, and not taken ({', '.join(_LAWS)})")
-    _LAWS[law.name] = law
-    return law
+    """Add a user-defined law to the registry (see docs/laws.md); returns it.
+
+    Registering the same class again returns the law registered first.
+    """
+    return register_plugin_law(law, f"class {type(law).__name__}")
+
+
+def missing_part(cls: type) -> str | None:
+    """What a law class lacks to define a law, in words, or None when it is complete."""
+    if not isinstance(getattr(cls, "name", None), str) or not _NAME.fullmatch(cls.name):
+        return (f"a `name` (lower-case letters, digits and '-', starting with a letter; it has"
+                f" {getattr(cls, 'name', None)!r})")
+    gains = getattr(cls, "gains", ())
+    if not isinstance(gains, tuple) or not all(isinstance(g, Gain) for g in gains):
+        return "`gains` as a tuple of Gain(name, default, unit, meaning)"
+    needed = (("surface", "surface(self, e, de, z, g), the sliding surface S"),
+              ("switching", "switching(self, S, g), the switching term τd")) if issubclass(cls, SlidingModeLaw) \
+        else (("torque", "torque(self, s) returning (τ, S)"),)
+    base = SlidingModeLaw if issubclass(cls, SlidingModeLaw) else ControlLaw
+    for attr, words in needed:
+        if getattr(cls, attr) is getattr(base, attr):
+            return f"the method {words}"
+    if cls.state_size and cls.state_rate is ControlLaw.state_rate:
+        return f"the method state_rate(self, e, de, z, g) (its state_size is {cls.state_size})"
+    return None
+
+
+def register_plugin_law(law, origin: str) -> ControlLaw:
+    """Register a law class (instantiated here) or instance from a plugin; ``origin`` names it in messages.
+
+    Raises
+    ------
+    LawError
+        A class missing a part it needs (naming the part), or a name another law has.
+    """
+    cls = law if isinstance(law, type) else type(law)
+    problem = missing_part(cls)
+    if problem:
+        raise LawError(f"law {origin} lacks {problem}; add it (docs/laws.md, 'Defining a new law')")
+    existing = _LAWS.get(cls.name)
+    if existing is not None:
+        if type(existing) is cls or (type(existing).__qualname__ == cls.__qualname__
+                                     and _ORIGIN[cls.name] == origin):
+            return existing  # the same plugin loaded twice
+        owner = "the built-in law" if _ORIGIN[cls.name] == "built-in" else f"the law of {_ORIGIN[cls.name]}"
+        raise LawError(f"law {origin} is named {cls.name!r}, which clashes with {owner} {cls.name!r};"
+                       " give it another name")
+    instance = law if not isinstance(law, type) else cls()
+    _LAWS[cls.name], _ORIGIN[cls.name] = instance, origin
+    return instance

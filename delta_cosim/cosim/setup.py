@@ -10,10 +10,8 @@ FMU declares.
 """
 from __future__ import annotations
 
-import inspect
 import math
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -69,34 +67,22 @@ def build_nominal(scenario: Scenario, geometry):
         raise _located(scenario, ("nominal",), exc) from None
 
 
-@lru_cache(maxsize=1)
-def _trajectory_parameters() -> list[str]:
-    """The keyword parameters a scenario's trajectory may give (QuinticFlower's, geometry aside)."""
-    from ..trajectory import QuinticFlower
-    return [p for p in inspect.signature(QuinticFlower).parameters if p != "geometry"]
-
-
 def build_trajectory(scenario: Scenario, geometry, cache=None):
-    """The reference trajectory; raises a located error if it leaves the workspace (naming the time).
+    """The reference trajectory; raises a located error if it leaves the workspace (naming the time and pose).
 
     With ``cache`` (a :class:`.setup_cache.SetupCache`) one checked before from the same parameters
     and kinematics is reused, put on ``geometry``.
     """
-    from ..trajectory import QuinticFlower
-    kwargs = scenario.trajectory.parameters()
-    accepted = _trajectory_parameters()
-    for name in kwargs:
-        if name not in accepted:
-            raise _located(scenario, ("trajectory", name), f"unknown parameter of {scenario.trajectory.type};"
-                                                           f" expected one of {', '.join(accepted)}")
+    from ..trajectories import make_trajectory
+    kind, kwargs = scenario.trajectory.type, scenario.trajectory.parameters()
 
     def make():
         try:
-            return QuinticFlower(geometry, **kwargs)
+            return make_trajectory(kind, geometry, kwargs)
         except (DeltaCosimError, TypeError, ValueError) as exc:
             raise _located(scenario, ("trajectory",), exc) from None
 
-    return make() if cache is None else cache.trajectory(scenario.trajectory.type, kwargs, geometry, make)
+    return make() if cache is None else cache.trajectory(kind, kwargs, geometry, make)
 
 
 def build_grid(scenario: Scenario, trajectory) -> Grid:

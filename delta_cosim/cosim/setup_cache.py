@@ -5,7 +5,7 @@ A sweep runs hundreds of tasks that differ in a few overrides; most of :func:`.s
 the same things every time. :class:`SetupCache`, handed to ``prepare(..., cache=...)``, keeps them:
 
 - a trajectory, checked for reachability, by its type, its parameters and the robot's kinematic
-  fields (:data:`delta_cosim.trajectory.KINEMATIC_FIELDS`); another robot with the same kinematics
+  fields (:data:`delta_cosim.trajectories.KINEMATIC_FIELDS`); another robot with the same kinematics
   gets the same path on its own geometry;
 - its reference sampled on the grid, by that key and the grid's h and n_steps (read-only arrays);
 - an opened plant FMU (model description read, extracted, its loaded binaries kept for new
@@ -110,7 +110,7 @@ class SetupCache:
     def trajectory(self, kind: str, parameters: dict, geometry, make: Callable):
         """The trajectory ``make()`` builds on ``geometry``, or the one checked before from the same
         ``kind``, ``parameters`` and kinematics, put on ``geometry``."""
-        from ..trajectory import kinematic_key
+        from ..trajectories import kinematic_key
 
         key = (kind, freeze(parameters), kinematic_key(geometry))
         try:

@@ -238,6 +238,17 @@ def singularity_measure(geometry, theta):
     return measure[0] if single else measure
 
 
+def singularity_signs(geometry, theta) -> np.ndarray:
+    """Signs of det A and of each li·di at joint angles θ (N, 3): shape (N, 4), entries ±1 (or 0).
+
+    Between two poses where a sign differs the motion crossed a singularity, however far from it
+    both poses are; a path check compares consecutive samples with it.
+    """
+    th, _ = _as_points(theta, "theta")
+    _, legs, _ = _measured_pose(geometry, th)
+    return np.sign(np.column_stack([legs.detA, *legs.Bd]))
+
+
 def _measured_pose(geometry, th):
     """Components of numeric θ (N, 3), their leg terms (p from FK) and the singularity measure (N,)."""
     thc = tuple(th.T)

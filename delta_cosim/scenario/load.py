@@ -7,7 +7,7 @@ from typing import Any, Mapping
 
 from pydantic import ValidationError
 
-from .schema import Scenario
+from .schema import TRAJECTORY_TAGS, Scenario
 from .yamlsource import ScenarioError, line_of, parse_yaml
 
 #: At most this many schema problems are listed in one error line.
@@ -55,6 +55,7 @@ def scenario_from_text(text: str, source: str = "<scenario>", base_dir: str | Pa
 
 
 def _validate(data: dict, lines: dict, source: str, base_dir: str | Path | None) -> Scenario:
+    load_plugins(data.get("plugins"), lines, source, base_dir)
     try:
         scenario = Scenario.model_validate(data, context={"base_dir": base_dir})
     except ValidationError as exc:
@@ -63,11 +64,30 @@ def _validate(data: dict, lines: dict, source: str, base_dir: str | Path | None)
     return scenario
 
 
+def load_plugins(entries, lines: dict, source: str, base_dir: str | Path | None) -> None:
+    """Load a scenario's ``plugins:`` (before the rest is validated: they may define its trajectory type).
+
+    Raises
+    ------
+    ScenarioError
+        ``plugins`` not a list; :class:`~delta_cosim.plugins.PluginError` for an entry, located at its line.
+    """
+    if entries is None:
+        return
+    if not isinstance(entries, list):
+        raise ScenarioError(f"{source}:{line_of(lines, ('plugins',))}: plugins: a list of modules (mypkg.laws) or"
+                            f" Python files (./my_laws.py), not {type(entries).__name__}")
+    from ..plugins import load_all
+    load_all(entries, lambda i: f"{source}:{line_of(lines, ('plugins', i))}: plugins[{i}]", base_dir)
+
+
 def describe_validation_error(exc: ValidationError, lines: dict, source: str) -> str:
     """One line naming ``file:line``, the field and what was expected, for each of the first problems."""
     parts = []
     for err in exc.errors(include_url=False)[:MAX_LISTED]:
         loc = tuple(err["loc"])
+        if loc[:1] == ("trajectory",) and len(loc) > 1 and loc[1] in TRAJECTORY_TAGS:
+            loc = loc[:1] + loc[2:]  # the union member pydantic tried, not a key of the file
         field = dotted_path(loc) or "(top level)"
         line = line_of(lines, loc)
         where = f"{source}:{line}" if line else source
@@ -117,7 +137,7 @@ def with_overrides(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario
     """
     # model_dump builds a new tree down to the leaves (trajectory parameters, pydantic extras,
     # included), so assigning into it leaves the scenario as it was.
-    data = scenario.model_dump(mode="python")
+    data = _lists(scenario.model_dump(mode="python"))
     for dotted, value in overrides.items():
         _assign(data, dotted, value, scenario)
     try:
@@ -127,6 +147,15 @@ def with_overrides(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario
                             + describe_validation_error(exc, scenario._lines, scenario._source)) from None
     new._source, new._lines, new._text = scenario._source, scenario._lines, scenario._text
     return new
+
+
+def _lists(value):
+    """A dumped tree with its tuples as lists, so an override can index into a vector (``centre.2``)."""
+    if isinstance(value, dict):
+        return {k: _lists(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_lists(v) for v in value]
+    return value
 
 
 def _assign(data: dict, dotted: str, value: Any, scenario: Scenario) -> None:

@@ -8,12 +8,14 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Literal, Union
 
-from pydantic import (BaseModel, ConfigDict, Field, PlainValidator, PrivateAttr, ValidationInfo, WithJsonSchema,
-                      field_validator, model_validator)
+from pydantic import (BaseModel, ConfigDict, Discriminator, Field, PlainValidator, PrivateAttr, Tag, ValidationInfo,
+                      WithJsonSchema, create_model, field_validator, model_validator)
+from pydantic.json_schema import SkipJsonSchema
 
 from ..ports import DEFAULT_PORTS
+from ..trajectories import BUILT_IN as TRAJECTORY_TYPES, QuinticFlower, trajectory_class
 from .yamlsource import ScenarioError, line_of
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -113,15 +115,67 @@ class Nominal(_Model):
     kr: Positive = Field(1.0, description="gear ratio")
 
 
-class Trajectory(_Model):
-    """The reference path. Fields other than ``type`` are the trajectory's own parameters (SI)."""
-
-    model_config = ConfigDict(extra="allow")
-    type: Literal["quintic_flower"] = "quintic_flower"
+class _TrajectorySpec:
+    """What the scenario's trajectory specs share: their parameters, without ``type``."""
 
     def parameters(self) -> dict:
         """The trajectory's own parameters (every field but ``type``)."""
-        return dict(self.model_extra or {})
+        extra = dict(self.model_extra or {})
+        return {**{k: v for k, v in self.model_dump(exclude={"type"}).items() if k not in extra}, **extra}
+
+
+def _spec(cls, name: str = "") -> type:
+    """A built-in type's spec: its parameter model (units, ranges, defaults) with ``type`` added."""
+    return create_model(name or f"{cls.__name__}Trajectory", __base__=(cls.Parameters, _TrajectorySpec),
+                        __doc__=f"Trajectory `{cls.type}`: {cls.__doc__}",
+                        type=(Literal[cls.type], Field(cls.type, description="trajectory type")))
+
+
+class QuinticFlowerTrajectory(_spec(QuinticFlower, "_QuinticFlowerSpec")):
+    # The old name of z_amplitude: a clear error at its line rather than "unknown field".
+    h: SkipJsonSchema[float | None] = Field(None, exclude=True)
+
+    @field_validator("h")
+    @classmethod
+    def _renamed(cls, value):
+        if value is not None:
+            raise ValueError("the flower's vertical oscillation amplitude is now called z_amplitude (m), so that h"
+                             f" means only the simulation step; write z_amplitude: {value!r}")
+        return value
+
+
+class PluginTrajectory(_Model, _TrajectorySpec):
+    """A trajectory type of a plugin (``plugins:``); its own parameters are checked when it is built."""
+
+    model_config = ConfigDict(extra="allow")
+    type: str = Field(description="a type registered by a plugin")
+
+    @field_validator("type")
+    @classmethod
+    def _registered(cls, value: str) -> str:
+        from ..errors import DeltaCosimError
+        try:
+            trajectory_class(value)
+        except DeltaCosimError as exc:  # pydantic locates a ValueError at the field
+            raise ValueError(str(exc)) from None
+        return value
+
+
+#: The built-in specs by type; anything else must be a plugin's type.
+_SPECS = {QuinticFlower.type: QuinticFlowerTrajectory, **{c.type: _spec(c) for c in TRAJECTORY_TYPES if c is not QuinticFlower}}
+
+
+def _trajectory_tag(value) -> str:
+    kind = value.get("type", QuinticFlower.type) if isinstance(value, dict) else getattr(value, "type", None)
+    return kind if kind in _SPECS else "plugin"
+
+
+TrajectorySpec = Annotated[
+    Union[tuple(Annotated[spec, Tag(kind)] for kind, spec in _SPECS.items()) + (Annotated[PluginTrajectory, Tag("plugin")],)],
+    Discriminator(_trajectory_tag)]
+
+#: Tags pydantic puts into error locations of the trajectory union (dropped for messages).
+TRAJECTORY_TAGS = frozenset(_SPECS) | {"plugin"}
 
 
 class Limits(_Model):
@@ -251,7 +305,11 @@ class Scenario(_Model):
     robot: Geometry = Field(default_factory=Geometry, description="the robot: trajectory IK, FK for p, plant")
     plant: Plant
     nominal: Nominal = Field(default_factory=Nominal)
-    trajectory: Trajectory = Field(default_factory=Trajectory)
+    plugins: list[str] = Field(
+        default_factory=list,
+        description="modules (mypkg.laws) or Python files (./my_laws.py, relative to this file) defining control"
+                    " laws and trajectory types; loaded before the rest is read")
+    trajectory: TrajectorySpec = Field(default_factory=QuinticFlowerTrajectory, description="the reference path; `type` picks its kind")
     simulation: Simulation = Field(default_factory=Simulation)
     controllers: Annotated[list[Controller], Field(min_length=1)]
     sensors: Sensors = Field(default_factory=Sensors)
@@ -265,6 +323,15 @@ class Scenario(_Model):
     _source: str = PrivateAttr("<scenario>")
     _lines: dict = PrivateAttr(default_factory=dict)
     _text: str = PrivateAttr("")
+
+    @field_validator("plugins")
+    @classmethod
+    def _plugin_files_absolute(cls, value: list[str], info: ValidationInfo) -> list[str]:
+        # A file is named relative to the scenario; kept absolute so copies (sweeps) find it too.
+        from ..plugins import is_file_entry
+        base = (info.context or {}).get("base_dir")
+        return [str((Path(base) / e).resolve()) if base is not None and is_file_entry(e) and not Path(e).is_absolute()
+                else e for e in value]
 
     @field_validator("controllers")
     @classmethod
