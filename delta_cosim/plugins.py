@@ -161,8 +161,11 @@ def install(plugins) -> None:
                 raise PluginError(f"{plugin.where}: plugin {plugin.entry} needs the {what}, which is not installed"
                                   f" on worker {socket.gethostname()} ({type(exc).__name__}: {one_line(exc)});"
                                   f" install it on every worker of the cluster") from None
-        _register_module(module, plugin)
-        _LOADED[plugin.module] = plugin
+        if plugin.distribution is None:  # an installed package registers through its own entry points
+            _register_module(module, plugin)
+            _LOADED[plugin.module] = plugin
+    for group in (LAW_GROUP, TRAJECTORY_GROUP):
+        load_entry_points(group)
 
 
 def _exec_source(plugin: PluginSource) -> types.ModuleType:
@@ -210,7 +213,16 @@ def _origin(exc: BaseException, path: str | None = None) -> str:
 
 
 def _register_module(module: types.ModuleType, plugin: PluginSource) -> None:
-    """Register every law and trajectory class defined in ``module``."""
+    """Register every law and trajectory class defined in ``module``; errors say where it was named."""
+    try:
+        _register_classes(module, plugin)
+    except PluginError:
+        raise
+    except DeltaCosimError as exc:
+        raise PluginError(f"{plugin.where}: plugin {plugin.entry}: {one_line(exc)}") from None
+
+
+def _register_classes(module: types.ModuleType, plugin: PluginSource) -> None:
     from .control import ControlLaw
     from .control.laws import register_plugin_law
     from .trajectories import Trajectory, register_trajectory
@@ -265,5 +277,10 @@ def load_entry_points(group: str) -> None:
             value = ep.load()
         except Exception as exc:  # noqa: BLE001 - user code
             raise PluginError(f"{where}: failed to load: {_origin(exc)}; fix or uninstall the package") from None
-        register_object(value, plugin)
+        try:
+            register_object(value, plugin)
+        except PluginError:
+            raise
+        except DeltaCosimError as exc:
+            raise PluginError(f"{where}: {one_line(exc)}") from None
         _LOADED.setdefault(module, plugin)

@@ -10,11 +10,14 @@ def register(subparsers) -> None:
                                    description="Inspect the CasADi control laws and their generated C.")
     sub = parser.add_subparsers(dest="law_command", metavar="ACTION", required=True)
 
-    sub.add_parser("list", help="list the available laws").set_defaults(func=_list)
+    listing = sub.add_parser("list", help="list the available laws (built-in, installed plugins, --plugin)")
+    _plugin_option(listing)
+    listing.set_defaults(func=_list)
 
     show = sub.add_parser("show", help="inputs/outputs with units, surface, equivalent control, C location")
     show.add_argument("name", help="law name (see 'law list')")
     show.add_argument("--c", action="store_true", help="also print the generated C")
+    _plugin_option(show)
     show.set_defaults(func=_show)
 
     verify = sub.add_parser("verify", help="check the equivalent control and S'dS/dt < 0 at random states")
@@ -26,6 +29,7 @@ def register(subparsers) -> None:
     verify.add_argument("--z", nargs=2, type=float, default=None, metavar=("ZMIN", "ZMAX"),
                         help="sampling cylinder heights, m (-0.36 -0.24)")
     _gain_option(verify)
+    _plugin_option(verify)
     verify.set_defaults(func=_verify)
 
     margins = sub.add_parser("margins", help="gain/phase margins and poles of the decoupled joint loop")
@@ -34,12 +38,34 @@ def register(subparsers) -> None:
                          help="platform position in the base frame, m (default 0 0 -0.30)")
     margins.add_argument("--out", default=None, help="Bode plot PNG (default runs/law-margins/NAME-bode.png)")
     _gain_option(margins)
+    _plugin_option(margins)
     margins.set_defaults(func=_margins)
 
 
 def _gain_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gain", action="append", default=[], metavar="NAME=VALUE",
                         help="override a gain (repeatable), e.g. --gain K=2")
+
+
+def _plugin_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--plugin", action="append", default=[], metavar="MODULE|FILE.py",
+                        help="load laws from a module or a Python file first (repeatable), e.g. --plugin my_laws.py")
+
+
+def _law(args):
+    """The law ``args.name``, after loading the ``--plugin`` modules."""
+    from ..control import get_law
+
+    load_plugins(args)
+    return get_law(args.name)
+
+
+def load_plugins(args) -> None:
+    """Load the ``--plugin`` entries (files relative to the working directory)."""
+    from ..plugins import load
+
+    for entry in args.plugin:
+        load(entry, "--plugin")
 
 
 def _gains(args) -> dict[str, float]:
@@ -58,6 +84,7 @@ def _gains(args) -> dict[str, float]:
 def _list(args) -> int:
     from ..control import available_laws, get_law
 
+    load_plugins(args)
     for name in available_laws():
         law = get_law(name)
         gains = ", ".join(f"{g.name}={g.default:g}" for g in law.gains)
@@ -66,19 +93,17 @@ def _list(args) -> int:
 
 
 def _show(args) -> int:
-    from ..control import get_law
-
-    print(get_law(args.name).show(c=args.c))
+    print(_law(args).show(c=args.c))
     return 0
 
 
 def _verify(args) -> int:
-    from ..control import LawError, get_law
+    from ..control import LawError
     from ..control.verify import RADIUS, Z_RANGE, verify_law
 
     if args.states < 1:
         raise LawError(f"--states {args.states} must be at least 1")
-    law = get_law(args.name)
+    law = _law(args)
     radius = RADIUS if args.radius is None else args.radius
     z_range = Z_RANGE if args.z is None else tuple(sorted(args.z))
     if not radius >= 0:
@@ -91,10 +116,9 @@ def _verify(args) -> int:
 def _margins(args) -> int:
     from pathlib import Path
 
-    from ..control import get_law
     from ..control.margins import margins
 
-    law = get_law(args.name)
+    law = _law(args)
     report = margins(law, pose=args.pose, gains=_gains(args))
     print(report.text())
     path = report.plot(Path(args.out) if args.out else Path("runs") / "law-margins" / f"{law.name}-bode.png")

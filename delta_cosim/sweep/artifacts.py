@@ -4,7 +4,9 @@ The client builds (or finds in the caches) everything a run needs and packs the 
 one :class:`Artifacts` object, which reaches every worker once (the result of one Dask task). A worker on the same machine
 finds the files at their paths and uses them as they are; a worker elsewhere (a remote scheduler)
 writes the bytes into its own caches under the same content-hashed names, so the law cache and the
-FMU path hit there too. No worker compiles or builds anything.
+FMU path hit there too. No worker compiles or builds anything. The plugins loaded in the client
+travel too: a plugin file as its source, loaded on the worker under the same module name; a module
+or an installed package by name, which the worker must be able to import.
 """
 from __future__ import annotations
 
@@ -54,6 +56,7 @@ class Artifacts:
     scenario: Scenario
     fmu: Blob
     laws: tuple[Blob, ...]
+    plugins: tuple = ()  # PluginSource: the plugins loaded in the client, file plugins with their source
 
     def local_fmu(self) -> Path:
         """Path of the FMU on this machine: the client's file if identical, else an installed copy."""
@@ -62,6 +65,16 @@ class Artifacts:
             _installed[self.fmu.sha256] = client if self.fmu.matches(client) else self.fmu.install(
                 Path(tempfile.gettempdir()) / "delta-cosim-sweep" / self.fmu.sha256[:16])
         return _installed[self.fmu.sha256]
+
+    def install_plugins(self) -> None:
+        """Load the client's plugins here: file plugins from their shipped source, modules by import.
+
+        Raises :class:`~delta_cosim.plugins.PluginError` naming this worker when a module plugin or
+        an installed package is not installed on it.
+        """
+        from ..plugins import install
+
+        install(self.plugins)
 
     def install_laws(self) -> None:
         """Put the compiled laws into this machine's law cache under their content-hashed names.
@@ -85,7 +98,6 @@ def prepare(scenario: Scenario, controllers: list[str]) -> Artifacts:
     Returns the artifacts with the scenario's plant replaced by the built FMU, so no task builds.
     """
     from ..control import get_law
-
     from ..cosim.setup import plant_path  # builds a Modelica plant once (cached by content hash)
 
     fmu = plant_path(scenario)
@@ -96,4 +108,5 @@ def prepare(scenario: Scenario, controllers: list[str]) -> Artifacts:
         laws.append(Blob.of(compiled.c_path))
         if compiled.library_path is not None:  # None: no compiler, the law runs as a CasADi Function
             laws.append(Blob.of(compiled.library_path))
-    return Artifacts(resolved, Blob.of(fmu), tuple(laws))
+    from ..plugins import loaded
+    return Artifacts(resolved, Blob.of(fmu), tuple(laws), tuple(loaded()))

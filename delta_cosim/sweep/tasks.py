@@ -75,6 +75,7 @@ def execute(task: Task, artifacts, cache: SetupCache | None = PROCESS_CACHE) -> 
 
     start = time.perf_counter()
     try:
+        artifacts.install_plugins()  # before the scenario is validated again: it may name a plugin's types
         artifacts.install_laws()
         overrides = dict(task.sample.overrides) | {"plant.fmu": str(artifacts.local_fmu())}
         record = simulate(with_overrides(artifacts.scenario, overrides), task.controller, cache=cache)
