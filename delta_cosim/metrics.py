@@ -213,6 +213,11 @@ def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ)
         "hf_power_fraction": spectral_fraction_above(t, tau, cutoff_hz),
         "surface_sign_change_rate": sign_change_rate(t, record.signals["S"][:n]) if record.has_surface else None,
     }
+    if "tau_dist" in record.signals:  # what the disturbances applied, joint by joint (N·m) and as force (N)
+        applied = record.signals["tau_dist"][:n]
+        out["disturbance"] = {"max_abs_torque": _listed(np.max(np.abs(columns(applied)), axis=1)),
+                              "rms_torque": _listed(rmse(applied)),
+                              "max_abs_force": float(np.max(np.linalg.norm(record.signals["force"][:n], axis=1)))}
     return out
 
 

@@ -71,9 +71,11 @@ class PluginSource:
     distribution: str | None = None
 
 
-#: Plugins loaded in this process, by module name.
+#: Plugins loaded in this process, by module name; entry points loaded, by (group, name, value).
 _LOADED: dict[str, PluginSource] = {}
-_entry_points_loaded: set[str] = set()
+_entry_points_loaded: set[tuple[str, str, str]] = set()
+#: The plugin sets :func:`install` has loaded (a sweep's tasks all carry the same one).
+_INSTALLED: set[tuple] = set()
 
 
 def is_file_entry(entry: str) -> bool:
@@ -148,6 +150,9 @@ def install(plugins) -> None:
         A module plugin or installed package that this worker cannot import: the message names the
         worker's host and says to install the package on every worker.
     """
+    plugins = tuple(plugins)
+    if plugins in _INSTALLED:  # once per worker process, not per task
+        return
     for plugin in plugins:
         if plugin.module in _LOADED:
             continue
@@ -164,8 +169,10 @@ def install(plugins) -> None:
         if plugin.distribution is None:  # an installed package registers through its own entry points
             _register_module(module, plugin)
             _LOADED[plugin.module] = plugin
-    for group in (LAW_GROUP, TRAJECTORY_GROUP):
-        load_entry_points(group)
+    if any(plugin.distribution for plugin in plugins):
+        for group in (LAW_GROUP, TRAJECTORY_GROUP):
+            load_entry_points(group)
+    _INSTALLED.add(plugins)
 
 
 def _exec_source(plugin: PluginSource) -> types.ModuleType:
@@ -264,11 +271,15 @@ def _describe(value, plugin: PluginSource) -> str:
 
 
 def load_entry_points(group: str) -> None:
-    """Load every entry point of ``group`` once per process (:data:`LAW_GROUP`, :data:`TRAJECTORY_GROUP`)."""
-    if group in _entry_points_loaded:
-        return
-    _entry_points_loaded.add(group)
+    """Load the entry points of ``group`` (:data:`LAW_GROUP`, :data:`TRAJECTORY_GROUP`) not loaded yet.
+
+    The installed packages are looked up afresh on each call (a package installed meanwhile is
+    found); each entry point is loaded once per process.
+    """
     for ep in importlib.metadata.entry_points(group=group):
+        if (group, ep.name, ep.value) in _entry_points_loaded:
+            continue
+        _entry_points_loaded.add((group, ep.name, ep.value))
         dist = getattr(ep.dist, "name", None)
         where = f"entry point {ep.name} = {ep.value} ({group}, package {dist or '?'})"
         module = ep.value.split(":")[0].strip()

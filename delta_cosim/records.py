@@ -8,8 +8,9 @@ import numpy as np
 
 #: Per-step signals, each an (N, 3) array, in the order they are written to CSV.
 #: θ, θd, e in rad; θ̇, θ̇d, ė in rad/s; τ in N·m; S in the law's surface unit (N·m for PD-SMC/PD-ASMC,
-#: rad/s for ISMC); ``p`` and ``p_d`` in m, base frame {B}.
-SIGNALS = ("theta", "dtheta", "theta_d", "dtheta_d", "e", "de", "tau", "S", "p", "p_d")
+#: rad/s for ISMC); ``p`` and ``p_d`` in m, base frame {B}. With disturbances also ``tau_dist``, the
+#: disturbance torque applied to the plant input (N·m), and ``force``, the force on the platform (N, {B}).
+SIGNALS = ("theta", "dtheta", "theta_d", "dtheta_d", "e", "de", "tau", "S", "p", "p_d", "tau_dist", "force")
 
 
 @dataclass
@@ -26,7 +27,8 @@ class RunRecord:
         Sample times, s (``t[n] = n·h``).
     signals : dict of str to ndarray, shape (N, 3)
         One array per name in :data:`SIGNALS`: θ, θ̇, θd, θ̇d, e = θd − θ, ė, τ, S (zeros for laws
-        without a sliding surface), platform position p and its reference p_d.
+        without a sliding surface), platform position p and its reference p_d; with disturbances
+        ``tau_dist`` and ``force``.
     status : str
         ``"complete"``, or ``"incomplete"`` when the run stopped early (FMU error, divergence, Ctrl-C).
     message : str
@@ -35,7 +37,7 @@ class RunRecord:
         Whether ``S`` is a sliding surface (False for PID, whose S is zeros).
     extra : dict
         Run metadata set by the master: ``engine`` (``"c"`` or ``"python"``), ``wall_time_s`` (s),
-        ``interrupted`` (True after Ctrl-C) and, with disturbances, ``disturbance`` ((N, 3), N·m).
+        ``interrupted`` (True after Ctrl-C).
     """
 
     controller: str

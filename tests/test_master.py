@@ -104,8 +104,9 @@ def test_disturbance_pulse_acts_from_its_start(lumped, lumped_records):
     n0 = 100
     np.testing.assert_array_equal(hit.theta[:n0 + 1], calm.theta[:n0 + 1])  # causal: nothing before t0
     assert np.abs(hit.e[n0 + 5:150, 1]).max() > 10 * np.abs(calm.e[n0 + 5:150, 1]).max()
-    table = hit.extra["disturbance"]
+    table = hit.tau_dist
     assert table[:, 1].sum() * 0.001 == pytest.approx(0.5 * 0.05) and not table[:, [0, 2]].any()
+    assert not hit.force.any()
 
 
 def test_disturbance_schedule_and_sensor_model():

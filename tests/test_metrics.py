@@ -32,7 +32,7 @@ def make_record(controller="PD-ASMC", law="pd-asmc", n=N, has_surface=True, tau_
         "S": np.sin(w * 5.0 + 0.3 + 0 * j) if has_surface else np.zeros((n, 3)),
         "p_d": p_d, "p": p_d - POS_AMPL * np.cos(w * 3.0),
     }
-    assert set(signals) == set(SIGNALS)
+    assert set(signals) == set(SIGNALS) - {"tau_dist", "force"}  # those two only with disturbances
     return RunRecord(controller, law, t, signals, has_surface=has_surface)
 
 

@@ -7,6 +7,7 @@ import shlex
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
@@ -206,7 +207,7 @@ from delta_cosim.control import ControlLaw, Gain
 
 
 class EPLaw(ControlLaw):
-    name = "ep-pd"
+    name = "{law}"
     title = "PD from an installed package"
     gains = (Gain("Kp", 375.0, "N·m/rad", "proportional"), Gain("Kd", 7.5, "N·m·s/rad", "derivative"))
 
@@ -215,16 +216,16 @@ class EPLaw(ControlLaw):
 """
 
 
-def installed_package(site: Path, module: str = "ep_laws_pkg") -> Path:
+def installed_package(site: Path, module: str = "ep_laws_pkg", law: str = "ep-pd", kind: str = "ep_line") -> Path:
     """A package as pip leaves it in site-packages: the module and its ``*.dist-info`` with
     ``entry_points.txt`` (what importlib.metadata reads), without running pip."""
     (site / module).mkdir(parents=True)
-    (site / module / "__init__.py").write_text(PACKAGE + "\n\n" + TRAJECTORY_PLUGIN.format(type="ep_line"))
+    (site / module / "__init__.py").write_text(PACKAGE.format(law=law) + "\n\n" + TRAJECTORY_PLUGIN.format(type=kind))
     info = site / f"{module}-0.1.dist-info"
     info.mkdir()
     (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {module.replace('_', '-')}\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text(f"[delta_cosim.laws]\nep-pd = {module}:EPLaw\n\n"
-                                           f"[delta_cosim.trajectories]\nep_line = {module}:Line\n")
+    (info / "entry_points.txt").write_text(f"[delta_cosim.laws]\n{law} = {module}:EPLaw\n\n"
+                                           f"[delta_cosim.trajectories]\n{kind} = {module}:Line\n")
     return site
 
 
@@ -255,3 +256,93 @@ def test_an_entry_point_that_fails_to_import_names_its_package_and_line(tmp_path
     assert done.returncode == 2 and len(done.stderr.splitlines()) == 1
     assert "entry point ep-pd = ep_broken_pkg:EPLaw (delta_cosim.laws, package ep-broken-pkg)" in done.stderr
     assert "ep_broken_pkg/__init__.py:2: RuntimeError: boom" in done.stderr
+
+
+# ---- sweeps: a plugin file travels with the tasks; an installed package must be on the workers ----
+SWEEP_BASE = f"""\
+name: plugin_sweep
+plugins: [./sweep_plugin.py]
+plant: {{modelica: {ROOT / 'modelica' / 'DeltaRobotLumped.mo'}}}
+trajectory: {{type: sweep_line, length: 0.03, T: 0.3}}
+simulation: {{duration: 0.2}}
+controllers:
+  - {{name: SP, law: sweep-pd}}
+  - {{name: PID, law: pid}}
+output: {{figures: false}}
+"""
+
+SWEEP = """\
+name: plugin_sweep
+base: base.yaml
+grid:
+  length: {path: trajectory.length, values: [0.02, 0.04]}
+"""
+
+
+@pytest.fixture(scope="module")
+def remote_scheduler(tmp_path_factory):
+    """A scheduler and one worker started as separate ``dask`` processes, in another folder and with
+    a plain environment (no test paths): a remote cluster as far as the sweep can tell."""
+    from distributed import Client
+
+    folder = tmp_path_factory.mktemp("cluster")
+    file = folder / "scheduler.json"
+    dask = str(Path(sys.executable).with_name("dask"))
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    procs = [subprocess.Popen([dask, "scheduler", "--scheduler-file", str(file), "--port", "0",
+                               "--dashboard-address", ":0"], cwd=folder, env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        for _ in range(600):
+            if file.exists() and file.stat().st_size:
+                break
+            time.sleep(0.05)
+        procs.append(subprocess.Popen([dask, "worker", "--scheduler-file", str(file), "--nworkers", "1",
+                                       "--nthreads", "1", "--no-dashboard"], cwd=folder, env=env,
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        with Client(scheduler_file=str(file), timeout=60) as client:
+            client.wait_for_workers(1, timeout=120)
+            address = client.scheduler.address
+        yield address
+    finally:
+        for proc in reversed(procs):
+            proc.terminate()
+            proc.wait(timeout=30)
+
+
+def comparable(rows):
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+
+def test_a_sweep_ships_a_plugin_file_to_local_and_remote_workers(tmp_path, remote_scheduler):
+    from delta_cosim.sweep import load_sweep, run_sweep
+
+    write_plugin(tmp_path, TRAJECTORY_PLUGIN.format(type="sweep_line") + "\n\n" + PACKAGE.format(law="sweep-pd"),
+                 "sweep_plugin.py")
+    (tmp_path / "base.yaml").write_text(SWEEP_BASE)
+    (tmp_path / "sweep.yaml").write_text(SWEEP)
+    sweep = load_sweep(tmp_path / "sweep.yaml")
+    serial = run_sweep(sweep, tmp_path / "serial", serial=True, figures=False)
+    assert [r["status"] for r in serial.rows] == ["ok"] * 4
+    # Gone from disk: the workers can only have the plugin from the source the sweep ships.
+    (tmp_path / "sweep_plugin.py").rename(tmp_path / "moved.py")
+    local = run_sweep(sweep, tmp_path / "local", workers=2, figures=False)
+    remote = run_sweep(sweep, tmp_path / "remote", scheduler=remote_scheduler, figures=False)
+    assert comparable(local.rows) == comparable(serial.rows) == comparable(remote.rows)
+
+
+def test_a_worker_without_an_installed_plugin_package_fails_its_tasks_saying_so(tmp_path, remote_scheduler, monkeypatch):
+    from delta_cosim.sweep import load_sweep, run_sweep
+
+    # Installed here (on the client's path) but not on the remote worker.
+    site = installed_package(tmp_path / "site", "ep_sweep_pkg", law="ep-sweep-pd", kind="ep_sweep_line")
+    monkeypatch.syspath_prepend(str(site))
+    (tmp_path / "base.yaml").write_text(SWEEP_BASE.replace("plugins: [./sweep_plugin.py]\n", "")
+                                        .replace("sweep_line", "ep_sweep_line").replace("sweep-pd", "ep-sweep-pd"))
+    (tmp_path / "sweep.yaml").write_text(SWEEP)
+    sweep = load_sweep(tmp_path / "sweep.yaml")
+    result = run_sweep(sweep, tmp_path / "remote", scheduler=remote_scheduler, figures=False)
+    assert {r["status"] for r in result.rows} == {"failed"}
+    reason = result.rows[0]["reason"]
+    assert "needs the package 'ep-sweep-pkg', which is not installed on worker" in reason
+    assert "install it on every worker" in reason

@@ -5,7 +5,8 @@
  * Per step n (t = n*h): read the plant outputs straight into record row n; every `ratio` steps
  * measure (quantize, add noise), set the references, evaluate the compiled law (CasADi's C calling
  * convention) and advance its state; on updates and disturbance edges write u = tau + d[n]; record
- * tau and S; check the limits; advance the FMU by h.
+ * tau and S; check the limits; advance the FMU by h. A force on the platform adds J(theta)^T F, from
+ * its own compiled function, to u whenever u is written.
  */
 #include <math.h>
 #include <stddef.h>
@@ -43,6 +44,13 @@ typedef struct {
     int failed;                                           /* OK or which call failed */
     int status;                                           /* its FMI status (or law return) */
     long where;                                           /* step of the failure */
+    law_fn force_fn;      /* tau_f = J(theta)^T F of a platform force, or NULL (same calling convention) */
+    const double **force_arg;                             /* theta force kinematics */
+    double **force_res;                                   /* tau_f */
+    long long *force_iw;
+    double *force_w;
+    const double *force;                                  /* (n_steps+1) x 3, N */
+    double *rec_force_tau;                                /* (n_steps+1) x 3 */
 } Loop;
 
 static void copy3(double *dst, const double *src) { dst[0] = src[0]; dst[1] = src[1]; dst[2] = src[2]; }
@@ -83,11 +91,19 @@ int cosim_run(Loop *c, long n0, long n1) {
         }
         if (update || c->edges[n]) {
             for (int j = 0; j < 3; j++) c->u[j] = c->res[0][j] + c->disturbance[3 * n + j];
+            if (c->force_fn) {  /* + J(theta_n)^T F_n at the plant's true angles, as PlatformForce.add */
+                copy3((double *)c->force_arg[0], y);
+                copy3((double *)c->force_arg[1], c->force + 3 * n);
+                s = c->force_fn(c->force_arg, c->force_res, c->force_iw, c->force_w, 0);
+                if (s) return fail(c, LAW, s, n);
+                for (int j = 0; j < 3; j++) c->u[j] += c->force_res[0][j];
+            }
             s = c->set_real(c->component, c->vr_in, 3, c->u);
             if (s > 1) return fail(c, SET_REAL, s, n);
         }
         copy3(c->rec_tau + 3 * n, c->res[0]);
         copy3(c->rec_S + 3 * n, c->res[1]);
+        if (c->force_fn) copy3(c->rec_force_tau + 3 * n, c->force_res[0]);
         c->count = n + 1;  /* row n is complete: as the Python Recorder, which a SetReal failure precedes */
         for (long i = 0; i < c->n_out; i++)  /* after recording, as the Python loop's LimitCheck */
             if (!(fabs(y[i]) <= c->bound[i])) return fail(c, LIMIT, 0, n);  /* NaN fails too */

@@ -44,6 +44,8 @@ class Loop(ctypes.Structure):
         ("disturbance", _p), ("edges", _p), ("noise_theta", _p), ("noise_omega", _p),
         ("quantum", _d), ("bound", _p), ("u", _p), ("rec_y", _p), ("rec_tau", _p), ("rec_S", _p),
         ("count", ctypes.c_long), ("failed", ctypes.c_int), ("status", ctypes.c_int), ("where", ctypes.c_long),
+        ("force_fn", _p), ("force_arg", _p), ("force_res", _p), ("force_iw", _p), ("force_w", _p),
+        ("force", _p), ("rec_force_tau", _p),
     ]
 
 
@@ -59,6 +61,22 @@ def library() -> ctypes.CDLL | None:
     lib.cosim_run.argtypes = [ctypes.POINTER(Loop), ctypes.c_long, ctypes.c_long]
     lib.cosim_run.restype = ctypes.c_int
     return lib
+
+
+def _c_call(library_path, c_name: str, inputs, outputs) -> dict:
+    """The ``law``, ``arg``, ``res``, ``iw`` and ``w`` fields that call the CasADi-generated function
+    ``c_name`` of ``library_path`` on the given buffers (its C calling convention), and ``keep``:
+    what must outlive the loop."""
+    library = ctypes.CDLL(str(library_path))
+    function = getattr(library, c_name)
+    sizes = [ctypes.c_longlong() for _ in range(4)]
+    getattr(library, c_name + "_work")(*[ctypes.byref(size) for size in sizes])
+    n_arg, n_res, n_iw, n_w = (max(1, size.value) for size in sizes)
+    arg = (_p * max(n_arg, len(inputs)))(*[a.ctypes.data for a in inputs])
+    res = (_p * max(n_res, len(outputs)))(*[a.ctypes.data for a in outputs])
+    iw, w = np.zeros(n_iw, dtype=np.int64), np.zeros(n_w)
+    return {"law": ctypes.cast(function, _p).value, "arg": ctypes.addressof(arg), "res": ctypes.addressof(res),
+            "iw": iw.ctypes.data, "w": w.ctypes.data, "keep": (library, function, arg, res, iw, w)}
 
 
 def _address(array: np.ndarray | None) -> int | None:
@@ -85,31 +103,30 @@ class FastLoop:
     grid : Grid
     events : PlantEventSchedule, optional
         Tunable-parameter changes, set from Python at the start of their steps.
+    force : PlatformForce, optional
+        Jᵀ(θ)·F of a force on the platform, called from C on its own buffers.
     """
 
-    def __init__(self, lib, plant, stage, law, disturbance, recorder, limits, grid, events=None):
+    def __init__(self, lib, plant, stage, law, disturbance, recorder, limits, grid, events=None, force=None):
         kernel, sensors = stage.kernel, stage.sensors
         self._lib, self._plant, self._limits, self._recorder, self._grid = lib, plant, limits, recorder, grid
         self._changes = events.at if events else {}
-        law_lib = ctypes.CDLL(str(kernel.library_path))
-        function = getattr(law_lib, law.c_name)
-        sizes = [ctypes.c_longlong() for _ in range(4)]
-        getattr(law_lib, law.c_name + "_work")(*[ctypes.byref(size) for size in sizes])
-        n_arg, n_res, n_iw, n_w = (max(1, size.value) for size in sizes)
         inputs = [kernel.theta, kernel.dtheta, kernel.theta_d, kernel.dtheta_d, kernel.ddtheta_d,
                   kernel.state, kernel.gains, kernel.nominal, kernel.dt]
-        outputs = [kernel.tau, kernel.S, kernel.state_next]
-        arg = (_p * max(n_arg, len(inputs)))(*[a.ctypes.data for a in inputs])
-        res = (_p * max(n_res, len(outputs)))(*[a.ctypes.data for a in outputs])
-        iw, w = np.zeros(n_iw, dtype=np.int64), np.zeros(n_w)
+        law_call = _c_call(kernel.library_path, law.c_name, inputs, [kernel.tau, kernel.S, kernel.state_next])
+        force_call = {}
+        if force is not None:  # J(θ)ᵀF of a platform force: the same convention, fields prefixed force_
+            raw = _c_call(force.library_path, force.c_name, force.inputs, [force.tau])
+            force_call = {f"force_{key}": value for key, value in raw.items()}
+            force_call.update(force_fn=force_call.pop("force_law"), force=force.table.ctypes.data,
+                              rec_force_tau=recorder.force_tau.ctypes.data)
         edges = disturbance.edges.astype(np.uint8)
         refs = stage.references()
         # Everything C points into must outlive the loop.
-        self._keep = [law_lib, function, arg, res, iw, w, edges, refs]
+        self._keep = [law_call.pop("keep"), force_call.pop("force_keep", None), edges, refs, force]
         handles = plant.c_handles()
         self.loop = Loop(
-            law=ctypes.cast(function, _p).value, arg=ctypes.addressof(arg), res=ctypes.addressof(res),
-            iw=iw.ctypes.data, w=w.ctypes.data, state_size=kernel.state.size,
+            **law_call, **force_call, state_size=kernel.state.size,
             h=grid.h, ratio=grid.ratio, n_steps=grid.n_steps,
             ref_theta=refs[0].ctypes.data, ref_dtheta=refs[1].ctypes.data, ref_ddtheta=refs[2].ctypes.data,
             disturbance=disturbance.torque.ctypes.data, edges=edges.ctypes.data,

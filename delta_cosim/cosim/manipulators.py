@@ -2,7 +2,8 @@
 
 - :class:`SensorModel` turns the plant's true θ, θ̇ into what the controller measures (encoder
   quantization, Gaussian noise with a seed). The record keeps the true values.
-- :class:`DisturbanceSchedule` adds scenario torque pulses to the plant input.
+- :class:`DisturbanceSchedule` adds scenario joint torques and platform forces (pulses, steps,
+  sines) to the plant input; a platform force becomes joint torques Jᵀ(θ)·F (:mod:`.platform_force`).
 - :class:`PlantEventSchedule` changes tunable plant parameters mid-run (a payload picked up).
 
 All precompute per-step tables before the loop, so the loop only indexes and copies.
@@ -50,35 +51,78 @@ class SensorModel:
 
 
 class DisturbanceSchedule:
-    """Torque pulses on the plant input, tabulated per communication step.
+    """Joint torques and platform forces on the plant input, tabulated per communication step.
 
     Parameters
     ----------
     events : list of delta_cosim.scenario.Disturbance
-        ``value`` N·m on joint ``joint`` (1..3) from ``time`` for ``duration`` s; overlapping pulses add.
+        Pulses, steps and sines, each on a joint (N·m) or on the platform (N, {B}); they add. Start
+        and end snap to the nearest step; a sine is value·sin(2πf(t_n − t_0) + phase) at each
+        step t_n of its window, t_0 its snapped start.
     n_steps : int
         Number of communication steps in the run.
     h : float
-        Communication step, s. Event edges snap to the nearest step.
+        Communication step, s.
 
     Attributes
     ----------
     torque : ndarray, shape (n_steps + 1, 3)
-        Disturbance torque held over step n (N·m).
+        Joint disturbance torque held over step n (N·m).
+    force : ndarray, shape (n_steps + 1, 3), or None
+        Force on the platform held over step n (N, {B}); None without platform forces.
     edges : ndarray of bool, shape (n_steps + 1,)
-        Steps where the disturbance changes, so the plant input must be rewritten.
+        Steps where the plant input must be rewritten: where a pulse or step begins or ends, every
+        step of a sine, and every step of a platform force (its Jᵀ(θ) changes as the robot moves).
     """
 
     def __init__(self, events, n_steps: int, h: float):
         self.torque = np.zeros((n_steps + 1, 3))
+        self.force = np.zeros((n_steps + 1, 3)) if any(ev.on_platform for ev in events) else None
         self.edges = np.zeros(n_steps + 1, dtype=bool)
         for ev in events:
             start = min(n_steps + 1, int(round(ev.time / h)))
-            stop = min(n_steps + 1, max(start + 1, int(round((ev.time + ev.duration) / h))))
-            self.torque[start:stop, ev.joint - 1] += ev.value
+            end = n_steps + 1 if ev.duration is None else int(round((ev.time + ev.duration) / h))
+            stop = min(n_steps + 1, max(start + 1, end))
+            if ev.shape == "sine":
+                steps = np.arange(start, stop)
+                weight = np.sin(2 * math.pi * ev.frequency * (steps - start) * h + ev.phase)
+            else:
+                weight = np.ones(stop - start)
+            if ev.on_platform:
+                self.force[start:stop] += weight[:, None] * np.asarray(ev.force, dtype=float)
+            else:
+                self.torque[start:stop, ev.joint - 1] += ev.value * weight
+            if ev.shape == "sine" or ev.on_platform:
+                self.edges[start:stop] = True
             for edge in (start, stop):
                 if edge <= n_steps:
                     self.edges[edge] = True
+
+
+def disturbance_metadata(events, n_steps: int, h: float) -> list[dict]:
+    """The disturbances as the run metadata records them: what, where, shape, and the snapped times (s)."""
+    out = []
+    for ev in events:
+        start = min(n_steps, int(round(ev.time / h)))
+        end = None if ev.duration is None else min(n_steps, max(start + 1, int(round((ev.time + ev.duration) / h))))
+        item = {"shape": ev.shape, "start_s": start * h, "end_s": None if end is None else end * h}
+        item |= {"force_N": list(ev.force)} if ev.on_platform else {"joint": ev.joint, "value_Nm": ev.value}
+        if ev.shape == "sine":
+            item |= {"frequency_Hz": ev.frequency, "phase_rad": ev.phase}
+        out.append(item)
+    return out
+
+
+def disturbance_text(item: dict) -> str:
+    """One disturbance of the metadata in words: ``force (0, 0, -5) N on the platform, step from t = 2 s``."""
+    if "force_N" in item:
+        what = "force (" + ", ".join(f"{v:g}" for v in item["force_N"]) + ") N on the platform"
+    else:
+        what = f"{item['value_Nm']:g} N·m on joint {item['joint']}"
+    if item["shape"] == "sine":
+        what = f"sine of amplitude {what} at {item['frequency_Hz']:g} Hz"
+    until = "" if item["end_s"] is None else f" to {item['end_s']:g} s"
+    return f"{what}, {item['shape']} from t = {item['start_s']:g} s{until}"
 
 
 @dataclass(frozen=True)

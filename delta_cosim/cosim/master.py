@@ -3,8 +3,8 @@
 Each step n (t = n·h) reads as manipulators → algorithm → observers: plant events due at step n set
 tunable FMU parameters (the FMU then steps from t_n with them); read the plant outputs; every
 ``ratio`` steps the sensors turn them into measurements and the compiled law computes τ, which is
-then held (zero-order hold); disturbances add to the plant input; the observers record; the FMU
-advances by h. Recording is an observer, so the stepping knows nothing of what is kept.
+then held (zero-order hold); disturbances add to the plant input (joint torques, and Jᵀ(θ)·F of a
+force on the platform at the true θ); the observers record; the FMU advances by h. Recording is an observer, so the stepping knows nothing of what is kept.
 
 :func:`step_loop` is the reference implementation, readable on one screen. ``delta-cosim run`` uses
 its compiled twin (:mod:`.fastloop`, ``fastloop.c``) when a C compiler exists: the same algorithm
@@ -21,6 +21,7 @@ from ..errors import DeltaCosimError
 from ..records import RunRecord
 from .manipulators import DisturbanceSchedule, PlantEventSchedule, SensorModel
 from .observers import LimitCheck, Progress, Recorder
+from .platform_force import PlatformForce
 from .setup import Grid, Prepared, prepare
 
 
@@ -71,10 +72,10 @@ class ControllerStage:
 
 
 def step_loop(plant, controller: ControllerStage, disturbance: DisturbanceSchedule, observers: tuple,
-              grid: Grid, events: PlantEventSchedule | None = None) -> None:
+              grid: Grid, events: PlantEventSchedule | None = None, force: PlatformForce | None = None) -> None:
     """Run the grid: the whole master algorithm. Raises on plant failure or divergence."""
     h, ratio, last = grid.h, grid.ratio, grid.n_steps
-    torque, edges, u = disturbance.torque, disturbance.edges, plant.u
+    torque, edges, u, theta = disturbance.torque, disturbance.edges, plant.u, plant.y[0:3]
     changes = events.at if events else {}
     for n in range(last + 1):
         if n in changes:
@@ -84,7 +85,9 @@ def step_loop(plant, controller: ControllerStage, disturbance: DisturbanceSchedu
         if update:
             controller.update(n // ratio, n)             # sensors → law → τ, held until the next update
         if update or edges[n]:
-            np.add(controller.tau, torque[n], out=u)     # plant input = τ + disturbance pulses
+            np.add(controller.tau, torque[n], out=u)     # plant input = τ + joint disturbances
+            if force is not None:
+                force.add(n, theta, u)                   # + Jᵀ(θ_n)·F_n, a force on the platform
             plant.write()
         for observe in observers:                        # recorder, limit check, progress
             observe(n)
@@ -121,7 +124,9 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
     kernel = law.compile(gains=ctl.gains, nominal=prep.nominal, dt=grid.ratio * grid.h)
     sensors = SensorModel(scenario.sensors, grid.n_updates) if scenario.sensors.active else None
     disturbance = DisturbanceSchedule(scenario.disturbances, grid.n_steps, grid.h)
-    lib = fastloop.library() if engine != "python" and kernel.library_path is not None else None
+    force = PlatformForce(prep.geometry, disturbance.force) if disturbance.force is not None else None
+    compiled = kernel.library_path is not None and (force is None or force.library_path is not None)
+    lib = fastloop.library() if engine != "python" and compiled else None
     if engine == "c" and lib is None:
         raise DeltaCosimError("engine 'c': the compiled master loop needs a C compiler ($CC or gcc) that builds it and"
                               " the law; install gcc, or use --engine python (or auto)")
@@ -129,16 +134,17 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
     start = time.perf_counter()
     with prep.plant.instantiate(prep.refs, prep.parameters, prep.theta0, name=ctl.name) as plant:
         stage = ControllerStage(kernel, prep.reference, sensors, plant.y)
-        recorder = Recorder(grid.n_steps + 1, plant.y, stage.tau, stage.S)
+        recorder = Recorder(grid.n_steps + 1, plant.y, stage.tau, stage.S, None if force is None else force.tau)
         limits = LimitCheck(scenario.simulation.limits, recorder, grid.h)
         bar = Progress(progress(grid.n_steps, ctl.name), grid.n_steps) if progress else None
         try:
             if lib is not None:
-                fastloop.FastLoop(lib, plant, stage, law, disturbance, recorder, limits, grid, prep.events).run(bar)
+                fastloop.FastLoop(lib, plant, stage, law, disturbance, recorder, limits, grid, prep.events,
+                                  force).run(bar)
             else:
                 observers = (recorder.observe, limits.observe) + ((bar.observe,) if bar else ())
                 try:
-                    step_loop(plant, stage, disturbance, observers, grid, prep.events)
+                    step_loop(plant, stage, disturbance, observers, grid, prep.events, force)
                 finally:
                     # The rows after the last block check: a divergence there came before any plant
                     # error it caused, and is reported instead (as the C loop, which checks every step).
@@ -153,16 +159,16 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
                 bar.finish(max(0, recorder.count - 1))
                 bar.bar.close()
     extra["wall_time_s"] = time.perf_counter() - start
-    if scenario.disturbances:
-        extra["disturbance"] = disturbance.torque[:recorder.count]
-    return make_record(prep, ctl.name, law, recorder, status, message, extra)
+    return make_record(prep, ctl.name, law, recorder, status, message, extra, disturbance)
 
 
 def make_record(prep: Prepared, name: str, law, recorder: Recorder, status: str, message: str,
-                extra: dict) -> RunRecord:
+                extra: dict, disturbance: DisturbanceSchedule | None = None) -> RunRecord:
     """Turn the recorder's arrays (first ``recorder.count`` rows) into a :class:`RunRecord`.
 
-    p is the plant's position output when the port map has one, else forward kinematics of θ.
+    p is the plant's position output when the port map has one, else forward kinematics of θ. With
+    disturbances, ``tau_dist`` is the disturbance torque applied at each step (joint torques plus
+    Jᵀ(θ)·F of platform forces, N·m) and ``force`` the platform force (N, {B}).
     """
     n, ref = recorder.count, prep.reference
     theta, dtheta = recorder.y[:n, 0:3], recorder.y[:n, 3:6]
@@ -172,6 +178,10 @@ def make_record(prep: Prepared, name: str, law, recorder: Recorder, status: str,
         "e": ref.theta[:n] - theta, "de": ref.dtheta[:n] - dtheta, "tau": recorder.tau[:n],
         "S": recorder.S[:n] if law.has_surface else np.zeros((n, 3)), "p": p, "p_d": ref.p[:n],
     }
+    if prep.scenario.disturbances and disturbance is not None:
+        applied = disturbance.torque[:n] if recorder.force_tau is None else disturbance.torque[:n] + recorder.force_tau[:n]
+        signals["tau_dist"] = applied
+        signals["force"] = disturbance.force[:n] if disturbance.force is not None else np.zeros((n, 3))
     signals = {k: np.ascontiguousarray(v) for k, v in signals.items()}
     return RunRecord(controller=name, law=law.name, t=prep.grid.t[:n], signals=signals, status=status,
                      message=message, has_surface=law.has_surface, extra=extra)

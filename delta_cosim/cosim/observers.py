@@ -19,13 +19,16 @@ class Recorder:
         Steps in the run, t = 0 included.
     y, tau, S : ndarray
         The live buffers to copy from: plant outputs (θ, θ̇ and possibly p), the law's τ (N·m) and S.
+    force_tau : ndarray, optional
+        The live Jᵀ(θ)·F of a platform force (N·m), when the run has one.
     """
 
-    def __init__(self, n_rows: int, y: np.ndarray, tau: np.ndarray, S: np.ndarray):
-        self._y_live, self._tau_live, self._S_live = y, tau, S
+    def __init__(self, n_rows: int, y: np.ndarray, tau: np.ndarray, S: np.ndarray, force_tau: np.ndarray | None = None):
+        self._y_live, self._tau_live, self._S_live, self._force_live = y, tau, S, force_tau
         self.y = np.full((n_rows, y.size), np.nan)
         self.tau = np.full((n_rows, 3), np.nan)
         self.S = np.full((n_rows, 3), np.nan)
+        self.force_tau = None if force_tau is None else np.full((n_rows, 3), np.nan)
         self.count = 0  # rows written: the record's length if the run stops early
 
     def observe(self, n: int) -> None:
@@ -34,6 +37,8 @@ class Recorder:
         self.y[n] = self._y_live
         self.tau[n] = self._tau_live
         self.S[n] = self._S_live
+        if self.force_tau is not None:
+            self.force_tau[n] = self._force_live
         self.count = n + 1
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 from ..errors import DeltaCosimError, one_line
 from ..records import RunRecord
 from ..scenario import Scenario, scenario_hash
+from .manipulators import disturbance_metadata
 from .master import run_controller
 from .setup import Prepared, prepare
 
@@ -78,6 +79,7 @@ def run_metadata(prep: Prepared, records: list[RunRecord], wall_time: float, sta
                   "generation_tool": md.generationTool, "parameters": dict(prep.parameters),
                   "position_outputs": prep.refs.position is not None},
         "plant_events": [change.as_dict(prep.grid.h) for change in prep.events.changes],
+        "disturbances": disturbance_metadata(s.disturbances, prep.grid.n_steps, prep.grid.h),
         "scenario": {"name": s.name, "source": s._source, "sha256": scenario_hash(s)},
         "grid": {"h_s": prep.grid.h, "controller_period_s": prep.grid.ratio * prep.grid.h,
                  "n_steps": prep.grid.n_steps},

@@ -121,6 +121,11 @@ def write_summary_md(path: Path, metrics_by_controller: dict[str, dict], metadat
     if events:
         parts += ["", "Plant parameters changed during the run (the controllers were not told): "
                   + "; ".join(map(event_text, events)) + "."]
+    disturbances = (metadata or {}).get("disturbances") or []
+    if disturbances:
+        from ..cosim.manipulators import disturbance_text
+        parts += ["", "Disturbances on the plant input (platform forces as Jᵀ(θ)·F at the true angles): "
+                  + "; ".join(map(disturbance_text, disturbances)) + "."]
     parts += ["", "## Controllers side by side", "", markdown_table(*_cells(metrics_by_controller)), "",
               f"Per-joint values show the largest joint; the spectrum cutoff is "
               f"{next(iter(metrics_by_controller.values()))['cutoff_hz']:g} Hz. Full numbers: `summary.json`.",

@@ -12,7 +12,7 @@ from ..records import SIGNALS
 
 #: Unit of each recorded signal, written into the CSV header as ``name_j (unit)``.
 UNITS = {"theta": "rad", "dtheta": "rad/s", "theta_d": "rad", "dtheta_d": "rad/s", "e": "rad",
-         "de": "rad/s", "tau": "N*m", "S": "surface", "p": "m", "p_d": "m"}
+         "de": "rad/s", "tau": "N*m", "S": "surface", "p": "m", "p_d": "m", "tau_dist": "N*m", "force": "N"}
 
 
 def _signal_names(record) -> list[str]:

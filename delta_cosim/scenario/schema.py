@@ -265,12 +265,46 @@ class Sensors(_Model):
 
 
 class Disturbance(_Model):
-    """A torque pulse added to one joint's plant input: ``value`` N·m from ``time`` for ``duration`` s."""
+    """A disturbance added to the plant input: a joint torque or a Cartesian force on the platform.
 
-    time: NonNegative
-    joint: Annotated[int, Field(ge=1, le=3)]
-    value: Finite
-    duration: Positive
+    On a joint: ``value`` N·m on joint ``joint``. On the platform: ``force`` N in {B}, applied as the
+    joint torques τ = Jᵀ(θ)·F at the plant's true angles θ at every step (virtual work: Fᵀṗ = τᵀθ̇).
+    Its time course (``shape``): ``pulse`` from ``time`` for ``duration`` s; ``step`` from ``time`` on;
+    ``sine``: amplitude·sin(2π·frequency·(t − time) + phase) from ``time`` for ``duration`` s (null: to
+    the end). Times snap to the grid; disturbances add.
+    """
+
+    shape: Literal["pulse", "step", "sine"] = Field("pulse", description="time course: pulse, step or sine")
+    time: NonNegative = Field(description="start, s")
+    duration: Positive | None = Field(None, description="s; pulse: required; sine: null runs to the end; step: none")
+    joint: Annotated[int, Field(ge=1, le=3)] | None = Field(None, description="joint 1..3 of a torque disturbance")
+    value: Finite | None = Field(None, description="torque on `joint`, N·m (a sine's amplitude)")
+    force: Vector3 | None = Field(None, description="force on the platform in {B}, N (a sine's amplitude), instead"
+                                                     " of joint and value")
+    frequency: Positive | None = Field(None, description="sine frequency, Hz")
+    phase: Finite = Field(0.0, description="sine phase at `time`, rad")
+
+    @model_validator(mode="after")
+    def _complete(self) -> "Disturbance":
+        if (self.force is None) == (self.joint is None):
+            raise ValueError("give either joint and value (a torque, N·m) or force (three numbers, N, on the platform)")
+        if self.joint is not None and self.value is None:
+            raise ValueError(f"a torque disturbance on joint {self.joint} needs value (N·m)")
+        if self.force is not None and self.value is not None:
+            raise ValueError("value is a joint torque; a force disturbance gives only force (N)")
+        if self.shape == "pulse" and self.duration is None:
+            raise ValueError("a pulse needs its duration (s)")
+        if self.shape == "step" and self.duration is not None:
+            raise ValueError("a step lasts to the end and takes no duration; use shape: pulse for a limited one")
+        if (self.shape == "sine") != (self.frequency is not None):
+            raise ValueError("a sine needs frequency (Hz)" if self.shape == "sine" else
+                             "frequency is only for shape: sine")
+        return self
+
+    @property
+    def on_platform(self) -> bool:
+        """Whether this is a Cartesian force on the platform (else a joint torque)."""
+        return self.force is not None
 
 
 class PlantEvent(_Model):
@@ -313,7 +347,9 @@ class Scenario(_Model):
     simulation: Simulation = Field(default_factory=Simulation)
     controllers: Annotated[list[Controller], Field(min_length=1)]
     sensors: Sensors = Field(default_factory=Sensors)
-    disturbances: list[Disturbance] = Field(default_factory=list)
+    disturbances: list[Disturbance] = Field(
+        default_factory=list, description="joint torques and platform forces added to the plant input: pulses,"
+                                          " steps and sines")
     plant_events: list[PlantEvent] = Field(
         default_factory=list, description="plant parameter changes during the run, applied in time order"
                                           " (same step: in list order)")
