@@ -243,3 +243,26 @@ def test_trajectory_type_errors_are_located():
     assert error_of(text).startswith(f"s.yaml:{line_of(text, 'cycle_time')}: trajectory.cycle_time: ")
     text = BASE.replace("  T: 4.0\n", "  type: spiral\n")
     assert "unknown trajectory type 'spiral'" in error_of(text) and "adept_cycle" in error_of(text)
+
+
+def test_per_joint_gains_run_without_warnings_and_as_the_equal_scalar(tmp_path, capsys, rigid_fmu):
+    """README: a gain is a scalar (all joints) or three numbers; ``Kp: [375, 375, 375]`` is ``Kp: 375``."""
+    import json
+    import warnings
+
+    from cosim_helpers import scenario_text
+
+    scalar = scenario_text(rigid_fmu, duration=0.05)
+    per_joint = scalar.replace("{Kp: 375.0, KI", "{Kp: [375, 375, 375], KI")
+    assert per_joint != scalar
+    summaries = []
+    for name, text in (("scalar", scalar), ("per_joint", per_joint)):
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(text)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # a pydantic serializer warning would fail the run
+            assert main(["run", str(path), "--out", str(tmp_path / name), "--controller", "PID"]) == 0
+        assert capsys.readouterr().err == ""
+        summaries.append(json.loads((tmp_path / name / "summary.json").read_text()))
+    assert summaries[1]["scenario"]["controllers"][0]["gains"]["Kp"] == [375.0, 375.0, 375.0]
+    assert summaries[0]["controllers"]["PID"] == summaries[1]["controllers"]["PID"]
