@@ -74,6 +74,8 @@ class PluginSource:
 #: Plugins loaded in this process, by module name; entry points loaded, by (group, name, value).
 _LOADED: dict[str, PluginSource] = {}
 _entry_points_loaded: set[tuple[str, str, str]] = set()
+#: Which plugin registered a law or trajectory type: ("law", name) or ("trajectory", type) -> plugin.
+_PROVIDER: dict[tuple[str, str], PluginSource] = {}
 #: The plugin sets :func:`install` has loaded (a sweep's tasks all carry the same one).
 _INSTALLED: set[tuple] = set()
 
@@ -93,6 +95,15 @@ def module_name_for(path: Path) -> str:
 def loaded() -> list[PluginSource]:
     """The plugins loaded in this process, in load order."""
     return list(_LOADED.values())
+
+
+def needed(entries, laws, trajectory_type: str) -> tuple[PluginSource, ...]:
+    """The loaded plugins a scenario needs: its ``plugins:`` entries (as loaded) and the plugins that
+    provide its laws and its trajectory type (entry points included), in load order."""
+    modules = {module_name_for(Path(e).resolve()) if is_file_entry(e) else e for e in entries}
+    modules |= {_PROVIDER[key].module for key in [("law", name) for name in laws] + [("trajectory", trajectory_type)]
+                if key in _PROVIDER}
+    return tuple(plugin for plugin in _LOADED.values() if plugin.module in modules)
 
 
 def load(entry: str, where: str, base_dir: str | Path | None = None) -> PluginSource:
@@ -238,9 +249,9 @@ def _register_classes(module: types.ModuleType, plugin: PluginSource) -> None:
         if not inspect.isclass(value) or value.__module__ != module.__name__:
             continue
         if issubclass(value, ControlLaw):
-            register_plugin_law(value, _describe(value, plugin))
+            _PROVIDER[("law", register_plugin_law(value, _describe(value, plugin)).name)] = plugin
         elif issubclass(value, Trajectory):
-            register_trajectory(value, _describe(value, plugin))
+            _PROVIDER[("trajectory", register_trajectory(value, _describe(value, plugin)).type)] = plugin
 
 
 def register_object(value, plugin: PluginSource) -> None:
@@ -252,9 +263,9 @@ def register_object(value, plugin: PluginSource) -> None:
     if inspect.ismodule(value):
         _register_module(value, plugin)
     elif inspect.isclass(value) and issubclass(value, ControlLaw) or isinstance(value, ControlLaw):
-        register_plugin_law(value, _describe(value, plugin))
+        _PROVIDER[("law", register_plugin_law(value, _describe(value, plugin)).name)] = plugin
     elif inspect.isclass(value) and issubclass(value, Trajectory):
-        register_trajectory(value, _describe(value, plugin))
+        _PROVIDER[("trajectory", register_trajectory(value, _describe(value, plugin)).type)] = plugin
     else:
         raise PluginError(f"{plugin.where}: {value!r} is neither a ControlLaw nor a Trajectory subclass nor a module;"
                           " point the entry point at one")

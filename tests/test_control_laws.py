@@ -75,30 +75,35 @@ def test_cli_errors_are_one_line(capsys):
     assert err.count("\n") == 1 and "known laws" in err
 
 
-def test_docs_example_law_is_the_registered_fourth_law():
-    """The law definition shown in docs/laws.md builds the same Function as the registered ``ismc``."""
+def test_docs_example_law_is_pd_smc_with_a_saturated_switching_term():
+    """The plugin law of docs/laws.md: τ = τc of PD-SMC (the same surface) + K·sat(S/φ)."""
     import pathlib
     import re
 
     text = (pathlib.Path(__file__).parents[1] / "docs" / "laws.md").read_text()
-    block = next(b for b in re.findall(r"```python\n(.*?)```", text, re.S) if "class ISMC" in b)
+    block = re.search(r"<!-- example:my_laws.py -->\n```python\n(.*?)```", text, re.S).group(1)
     namespace = {}
     exec(block, namespace)  # noqa: S102 - our own documentation
-    documented, registered = namespace["ISMC"](), get_law("ismc")
-    assert documented.gains == registered.gains
+    documented, smc = namespace["PDSat"](), get_law("pd-smc")
     rng = np.random.default_rng(4)
     theta_d = np.full(3, 0.5)  # a pose inside the workspace
-    args = [theta_d + rng.normal(0, 0.01, 3), rng.normal(size=3), theta_d, rng.normal(size=3), rng.normal(size=3),
-            rng.normal(0, 1e-3, 3), registered.gain_vector(), registered.nominal_vector(), 1e-3]
-    for a, b in zip(documented.function(*args), registered.function(*args)):
-        np.testing.assert_array_equal(np.array(a), np.array(b))
+    K, phi = 1.0, 2.0
+    for _ in range(5):
+        state = [theta_d + rng.normal(0, 0.01, 3), rng.normal(size=3), theta_d, rng.normal(size=3), rng.normal(size=3)]
+        ours = documented.function(*state, [], documented.gain_vector({"K": K, "phi": phi}),
+                                   documented.nominal_vector(), 1e-3)
+        tau_c, S = smc.equivalent_function(*state, [], smc.gain_vector({"K": K}), smc.nominal_vector(), 1e-3)[:2]
+        S = np.array(S).ravel()
+        np.testing.assert_allclose(np.array(ours[1]).ravel(), S, rtol=1e-13)
+        np.testing.assert_allclose(np.array(ours[0]).ravel(), np.array(tau_c).ravel() + K * np.clip(S / phi, -1, 1),
+                                   rtol=1e-12, atol=1e-12)
 
 
 def test_register_law_rejects_bad_or_taken_names():
     from delta_cosim.control import register_law
     from delta_cosim.control.laws import PDSMC
 
-    with pytest.raises(LawError, match="not taken"):
+    with pytest.raises(LawError, match="clashes with the built-in law 'pd-smc'"):
         register_law(PDSMC())
     bad = PDSMC()
     bad.name = "My Law"

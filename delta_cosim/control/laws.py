@@ -181,12 +181,13 @@ def register_law(law: ControlLaw) -> ControlLaw:
     return register_plugin_law(law, f"class {type(law).__name__}")
 
 
-def missing_part(cls: type) -> str | None:
-    """What a law class lacks to define a law, in words, or None when it is complete."""
-    if not isinstance(getattr(cls, "name", None), str) or not _NAME.fullmatch(cls.name):
+def missing_part(law) -> str | None:
+    """What a law class (or instance) lacks to define a law, in words, or None when it is complete."""
+    cls = law if isinstance(law, type) else type(law)
+    if not isinstance(getattr(law, "name", None), str) or not _NAME.fullmatch(law.name):
         return (f"a `name` (lower-case letters, digits and '-', starting with a letter; it has"
-                f" {getattr(cls, 'name', None)!r})")
-    gains = getattr(cls, "gains", ())
+                f" {getattr(law, 'name', None)!r})")
+    gains = getattr(law, "gains", ())
     if not isinstance(gains, tuple) or not all(isinstance(g, Gain) for g in gains):
         return "`gains` as a tuple of Gain(name, default, unit, meaning)"
     needed = (("surface", "surface(self, e, de, z, g), the sliding surface S"),
@@ -210,17 +211,18 @@ def register_plugin_law(law, origin: str) -> ControlLaw:
         A class missing a part it needs (naming the part), or a name another law has.
     """
     cls = law if isinstance(law, type) else type(law)
-    problem = missing_part(cls)
+    problem = missing_part(law)
     if problem:
         raise LawError(f"law {origin} lacks {problem}; add it (docs/laws.md, 'Defining a new law')")
-    existing = _LAWS.get(cls.name)
+    name = law.name
+    existing = _LAWS.get(name)
     if existing is not None:
-        if type(existing) is cls or (type(existing).__qualname__ == cls.__qualname__
-                                     and _ORIGIN[cls.name] == origin):
+        built_in = _ORIGIN[name] == "built-in"
+        if not built_in and (type(existing) is cls or (type(existing).__qualname__ == cls.__qualname__
+                                                      and _ORIGIN[name] == origin)):
             return existing  # the same plugin loaded twice
-        owner = "the built-in law" if _ORIGIN[cls.name] == "built-in" else f"the law of {_ORIGIN[cls.name]}"
-        raise LawError(f"law {origin} is named {cls.name!r}, which clashes with {owner} {cls.name!r};"
-                       " give it another name")
+        owner = "the built-in law" if built_in else f"the law of {_ORIGIN[name]}"
+        raise LawError(f"law {origin} is named {name!r}, which clashes with {owner} {name!r}; give it another name")
     instance = law if not isinstance(law, type) else cls()
-    _LAWS[cls.name], _ORIGIN[cls.name] = instance, origin
+    _LAWS[name], _ORIGIN[name] = instance, origin
     return instance

@@ -4,7 +4,7 @@ The client builds (or finds in the caches) everything a run needs and packs the 
 one :class:`Artifacts` object, which reaches every worker once (the result of one Dask task). A worker on the same machine
 finds the files at their paths and uses them as they are; a worker elsewhere (a remote scheduler)
 writes the bytes into its own caches under the same content-hashed names, so the law cache and the
-FMU path hit there too. No worker compiles or builds anything. The plugins loaded in the client
+FMU path hit there too. No worker compiles or builds anything. The plugins the scenario needs
 travel too: a plugin file as its source, loaded on the worker under the same module name; a module
 or an installed package by name, which the worker must be able to import.
 """
@@ -56,7 +56,7 @@ class Artifacts:
     scenario: Scenario
     fmu: Blob
     laws: tuple[Blob, ...]
-    plugins: tuple = ()  # PluginSource: the plugins loaded in the client, file plugins with their source
+    plugins: tuple = ()  # PluginSource: the plugins the scenario needs, file plugins with their source
 
     def local_fmu(self) -> Path:
         """Path of the FMU on this machine: the client's file if identical, else an installed copy."""
@@ -108,5 +108,6 @@ def prepare(scenario: Scenario, controllers: list[str]) -> Artifacts:
         laws.append(Blob.of(compiled.c_path))
         if compiled.library_path is not None:  # None: no compiler, the law runs as a CasADi Function
             laws.append(Blob.of(compiled.library_path))
-    from ..plugins import loaded
-    return Artifacts(resolved, Blob.of(fmu), tuple(laws), tuple(loaded()))
+    from ..plugins import needed
+    plugins = needed(scenario.plugins, [scenario.controller(c).law for c in controllers], scenario.trajectory.type)
+    return Artifacts(resolved, Blob.of(fmu), tuple(laws), plugins)
