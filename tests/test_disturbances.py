@@ -79,7 +79,7 @@ FORCES = {"disturbances": [
 
 def test_both_loops_apply_platform_forces_bit_for_bit(lumped_fmu):
     from delta_cosim.cosim.master import run_controller
-    from delta_cosim.cosim.setup import prepare
+    from delta_cosim.cosim.preparation import prepare
 
     prep = prepare(with_overrides(scenario_for(lumped_fmu), {**FORCES, "simulation.controller_period": 0.002}))
     try:

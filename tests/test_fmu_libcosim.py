@@ -5,9 +5,11 @@ import numpy as np
 import pytest
 
 from delta_cosim import DeltaGeometry, NominalModel
-from delta_cosim.fmu_build.slave import FmuInstance
+from delta_cosim.fmi import Instance
 
-libcosim = pytest.importorskip("libcosimpy", reason="libcosimpy comes with the test extra")
+from cosim_helpers import require_extra
+
+libcosim = require_extra("libcosimpy")
 from libcosimpy.CosimExecution import CosimExecution  # noqa: E402
 from libcosimpy.CosimLogging import CosimLogLevel, log_output_level  # noqa: E402
 from libcosimpy.CosimObserver import CosimObserver  # noqa: E402
@@ -40,7 +42,7 @@ def run_libcosim(fmu):
 
 
 def run_fmpy(fmu):
-    inst = FmuInstance(fmu, start_values(), instance_name="plant")
+    inst = Instance(fmu, start_values(), name="plant")
     for _ in range(STEPS):
         inst.step(H)
     out = inst.get(*OUTPUTS)

@@ -11,7 +11,7 @@ from ..records import RunRecord, RunResult
 from ..scenario import Scenario, scenario_hash
 from .manipulators import disturbance_metadata
 from .master import run_controller
-from .setup import Prepared, prepare
+from .preparation import Prepared, prepare
 
 #: Packages whose versions go into the run metadata.
 PACKAGES = ("delta-cosim", "numpy", "scipy", "casadi", "fmpy", "pymoca", "pydantic", "pyyaml", "matplotlib")
@@ -36,7 +36,7 @@ def run_metadata(prep: Prepared, records: list[RunRecord], wall_time: float, sta
         "packages": package_versions(),
         "plant": {"path": str(prep.plant.path), "guid": prep.plant.guid, "model_name": md.modelName,
                   "generation_tool": md.generationTool, "parameters": dict(prep.parameters),
-                  "position_outputs": prep.refs.position is not None},
+                  "position_outputs": prep.layout.position is not None},
         "plant_events": [change.as_dict(prep.grid.h) for change in prep.events.changes],
         "disturbances": disturbance_metadata(s.disturbances, prep.grid.n_steps, prep.grid.h),
         "scenario": {"name": s.name, "source": s._source, "sha256": scenario_hash(s)},

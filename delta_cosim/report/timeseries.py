@@ -11,11 +11,9 @@ import numpy as np
 
 from ..records import SIGNALS
 
-#: Unit of each recorded signal, written into the CSV header as ``name_j (unit)``. S is in the law's
-#: surface unit (N·m for PD-SMC/PD-ASMC, rad/s for ISMC).
-UNITS = {"t": "s", "theta": "rad", "dtheta": "rad/s", "theta_d": "rad", "dtheta_d": "rad/s", "e": "rad",
-         "de": "rad/s", "tau": "N*m", "S": "surface", "p": "m", "p_d": "m", "tau_dist": "N*m",
-         "force": "N"}
+#: Unit of each exported series, as written into headers and files (ASCII: N·m is ``N*m``): time and
+#: every signal of :data:`~delta_cosim.records.SIGNALS` (S in the law's surface unit).
+UNITS = {"t": "s", **{name: signal.unit.replace("·", "*") for name, signal in SIGNALS.items()}}
 
 
 def column_unit(column: str) -> str:
@@ -61,8 +59,8 @@ def write_mat(path: Path, record, metadata: dict | None = None, scenario: dict |
     """Write the record as a MATLAB file.
 
     It holds ``t`` (N×1) and one N×3 matrix per signal (with disturbances ``tau_dist``, the applied
-    disturbance torque, and ``force``, the platform force), the names (``controller``, ``law``, ``status``, ``message``), and
-    what a reader needs to interpret them: ``units`` (a struct, signal name → unit), ``gains`` (the
+    disturbance torque, and ``force``, the platform force), the names (``controller``, ``law``,
+    ``status``, ``message``), and what a reader needs to interpret them: ``units`` (a struct, signal name → unit), ``gains`` (the
     controller's gains as run), ``plant_events`` (cell array of structs: ``parameter``, ``time_s``,
     ``value``, ``before``) and ``disturbances`` (cell array of the scenario's disturbance entries).
     """

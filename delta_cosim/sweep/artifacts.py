@@ -98,7 +98,7 @@ def prepare(scenario: Scenario, controllers: list[str]) -> Artifacts:
     Returns the artifacts with the scenario's plant replaced by the built FMU, so no task builds.
     """
     from ..control import get_law
-    from ..cosim.setup import plant_path  # builds a Modelica plant once (cached by content hash)
+    from ..cosim.preparation import plant_path  # builds a Modelica plant once (cached by content hash)
 
     fmu = plant_path(scenario)
     resolved = with_overrides(scenario, {"plant.fmu": str(fmu), "plant.modelica": None})
