@@ -28,59 +28,112 @@ from ..errors import DeltaCosimError
 SOURCE = Path(__file__).with_name("fastloop.c")
 #: Steps per call into C: a few ms of work on our FMUs (about 1 µs a step), so progress bars move.
 CHUNK = 2048
-#: Which call failed, as ``fastloop.c`` reports it.
-GET_REAL, SET_REAL, DO_STEP, LIMIT, LAW, STOPPED = 1, 2, 3, 4, 5, 6
 
-_p, _d = ctypes.c_void_p, ctypes.c_double
+_p, _d, _l = ctypes.c_void_p, ctypes.c_double, ctypes.c_long
 
 
 class Loop(ctypes.Structure):
-    """Mirror of ``Loop`` in ``fastloop.c`` (same field order and types)."""
+    """Mirror of ``Loop`` in ``fastloop.c``; :func:`check_mirror` holds it against the C at load."""
 
     _fields_ = [
         ("component", _p), ("get_real", _p), ("set_real", _p), ("do_step", _p),
-        ("vr_out", _p), ("vr_in", _p), ("n_out", ctypes.c_long), ("i_theta", ctypes.c_long), ("i_omega", ctypes.c_long),
-        ("law", _p), ("arg", _p), ("res", _p), ("iw", _p), ("w", _p), ("state_size", ctypes.c_long),
-        ("h", _d), ("ratio", ctypes.c_long), ("n_steps", ctypes.c_long),
+        ("vr_out", _p), ("vr_in", _p), ("n_out", _l), ("n_in", _l), ("i_theta", _l), ("i_omega", _l),
+        ("law", _p), ("arg", _p), ("res", _p), ("iw", _p), ("w", _p),
+        ("theta", _p), ("dtheta", _p), ("theta_d", _p), ("dtheta_d", _p), ("ddtheta_d", _p), ("state", _p),
+        ("tau", _p), ("S", _p), ("state_next", _p), ("state_size", _l),
+        ("h", _d), ("ratio", _l), ("n_steps", _l),
         ("ref_theta", _p), ("ref_dtheta", _p), ("ref_ddtheta", _p),
         ("disturbance", _p), ("edges", _p), ("noise_theta", _p), ("noise_omega", _p),
         ("quantum", _d), ("bound", _p), ("u", _p), ("rec_y", _p), ("rec_tau", _p), ("rec_S", _p),
-        ("count", ctypes.c_long), ("failed", ctypes.c_int), ("status", ctypes.c_int), ("where", ctypes.c_long),
+        ("count", _l), ("failed", ctypes.c_int), ("status", ctypes.c_int), ("where", _l),
         ("force_fn", _p), ("force_arg", _p), ("force_res", _p), ("force_iw", _p), ("force_w", _p),
-        ("force", _p), ("rec_force_tau", _p),
+        ("force_theta", _p), ("force_in", _p), ("force_tau", _p), ("force", _p), ("rec_force_tau", _p),
     ]
+
+
+#: The kernel buffers the C loop writes (law inputs) and reads (law outputs), by Loop field.
+LAW_BUFFERS = ("theta", "dtheta", "theta_d", "dtheta_d", "ddtheta_d", "state", "tau", "S", "state_next")
+
+
+def c_layout(lib) -> tuple[int, dict[str, int]]:
+    """``sizeof(Loop)`` and each field's offset as the compiled ``fastloop.c`` has them."""
+    fields, offset, i = {}, _l(), 0
+    while (name := lib.cosim_field(i, ctypes.byref(offset))) is not None:
+        fields[name.decode()] = offset.value
+        i += 1
+    return lib.cosim_loop_size(), fields
+
+
+def check_mirror(lib) -> None:
+    """Refuse a ``Loop`` mirror that disagrees with the C struct (a mismatch would corrupt memory).
+
+    Raises
+    ------
+    RuntimeError
+        Naming the size or the fields that differ: a bug in this package, not in the input.
+    """
+    size, c_fields = c_layout(lib)
+    py_fields = {name: getattr(Loop, name).offset for name, _ in Loop._fields_}
+    if size != ctypes.sizeof(Loop) or c_fields != py_fields:
+        differ = sorted(set(c_fields.items()) ^ set(py_fields.items()))
+        raise RuntimeError(f"fastloop.py's Loop does not mirror fastloop.c's: sizeof {ctypes.sizeof(Loop)} vs {size},"
+                           f" differing (field, offset): {differ[:6]}; make both list the same fields in one order")
 
 
 @lru_cache(maxsize=1)
 def library() -> ctypes.CDLL | None:
-    """The compiled loop (built on first use, cached on disk), or None without a working compiler."""
-    # Built and cached exactly as the control laws are: same compiler, flags and atomic replace.
-    from ..control.codegen import load_c_source
+    """The compiled loop (built on first use, cached on disk, its struct checked against
+    :class:`Loop`), or None without a working compiler."""
+    # Cached beside the control laws it calls, built by the same compiler.
+    from ..control.codegen import CFLAGS, cache_dir
+    from ..native import load_library
 
-    lib = load_c_source("fastloop", SOURCE)
+    lib = load_library(cache_dir(), "fastloop", SOURCE, CFLAGS)
     if lib is None:
         return None  # no compiler, or it failed: the Python loop runs
-    lib.cosim_run.argtypes = [ctypes.POINTER(Loop), ctypes.c_long, ctypes.c_long]
+    lib.cosim_field.argtypes = [_l, ctypes.POINTER(_l)]
+    lib.cosim_field.restype = ctypes.c_char_p
+    lib.cosim_loop_size.restype = _l
+    lib.cosim_failure.argtypes = [ctypes.c_int]
+    lib.cosim_failure.restype = ctypes.c_char_p
+    check_mirror(lib)
+    lib.cosim_run.argtypes = [ctypes.POINTER(Loop), _l, _l]
     lib.cosim_run.restype = ctypes.c_int
     lib.cosim_watch_signals.argtypes = [ctypes.c_int]
     lib.cosim_watch_signals.restype = ctypes.c_int
     return lib
 
 
-def _c_call(library_path, c_name: str, inputs, outputs) -> dict:
-    """The ``law``, ``arg``, ``res``, ``iw`` and ``w`` fields that call the CasADi-generated function
-    ``c_name`` of ``library_path`` on the given buffers (its C calling convention), and ``keep``:
-    what must outlive the loop."""
+def law_arguments(law_lib, c_name: str, kernel) -> tuple[list[int], list[int]]:
+    """Addresses of the kernel's buffers in the order the compiled law declares its inputs and
+    outputs (``<c_name>_name_in``/``_name_out`` of CasADi's generated C); any object with one
+    buffer attribute per port name serves (a law kernel, a :class:`~.platform_force.PlatformForce`)."""
+    for suffix in ("_n_in", "_n_out"):
+        getattr(law_lib, c_name + suffix).restype = ctypes.c_longlong
+    names = []
+    for kind in ("in", "out"):
+        name_of = getattr(law_lib, f"{c_name}_name_{kind}")
+        name_of.argtypes, name_of.restype = [ctypes.c_longlong], ctypes.c_char_p
+        count = getattr(law_lib, f"{c_name}_n_{kind}")()
+        names.append([name_of(i).decode() for i in range(count)])
+    return tuple([getattr(kernel, name).ctypes.data for name in group] for group in names)
+
+
+def compiled_call(library_path, c_name: str, buffers) -> tuple[dict, tuple]:
+    """The ``law``, ``arg``, ``res``, ``iw``, ``w`` Loop fields that call the CasADi-generated ``c_name``
+    of ``library_path`` on the buffers of ``buffers`` (by port name, :func:`law_arguments`), and what
+    must outlive the loop."""
     library = ctypes.CDLL(str(library_path))
     function = getattr(library, c_name)
     sizes = [ctypes.c_longlong() for _ in range(4)]
     getattr(library, c_name + "_work")(*[ctypes.byref(size) for size in sizes])
     n_arg, n_res, n_iw, n_w = (max(1, size.value) for size in sizes)
-    arg = (_p * max(n_arg, len(inputs)))(*[a.ctypes.data for a in inputs])
-    res = (_p * max(n_res, len(outputs)))(*[a.ctypes.data for a in outputs])
+    inputs, outputs = law_arguments(library, c_name, buffers)
+    arg, res = (_p * max(n_arg, len(inputs)))(*inputs), (_p * max(n_res, len(outputs)))(*outputs)
     iw, w = np.zeros(n_iw, dtype=np.int64), np.zeros(n_w)
-    return {"law": ctypes.cast(function, _p).value, "arg": ctypes.addressof(arg), "res": ctypes.addressof(res),
-            "iw": iw.ctypes.data, "w": w.ctypes.data, "keep": (library, function, arg, res, iw, w)}
+    fields = {"law": ctypes.cast(function, _p).value, "arg": ctypes.addressof(arg), "res": ctypes.addressof(res),
+              "iw": iw.ctypes.data, "w": w.ctypes.data}
+    return fields, (library, function, arg, res, iw, w)
 
 
 def _address(array: np.ndarray | None) -> int | None:
@@ -116,22 +169,21 @@ class FastLoop:
         kernel, sensors = stage.kernel, stage.sensors
         self._lib, self._plant, self._limits, self._recorder, self._grid = lib, plant, limits, recorder, grid
         self._changes = events.at if events else {}
-        inputs = [kernel.theta, kernel.dtheta, kernel.theta_d, kernel.dtheta_d, kernel.ddtheta_d,
-                  kernel.state, kernel.gains, kernel.nominal, kernel.dt]
-        law_call = _c_call(kernel.library_path, law.c_name, inputs, [kernel.tau, kernel.S, kernel.state_next])
-        force_call = {}
-        if force is not None:  # J(θ)ᵀF of a platform force: the same convention, fields prefixed force_
-            raw = _c_call(force.library_path, force.c_name, force.inputs, [force.tau])
-            force_call = {f"force_{key}": value for key, value in raw.items()}
-            force_call.update(force_fn=force_call.pop("force_law"), force=force.table.ctypes.data,
-                              rec_force_tau=recorder.force_tau.ctypes.data)
+        law_call, law_keep = compiled_call(kernel.library_path, law.c_name, kernel)
         edges = disturbance.edges.astype(np.uint8)
         refs = stage.references()
+        force_fields, force_keep = {}, ()
+        if force is not None:  # J(θ)ᵀF of a platform force: the same convention, fields force_*
+            force_call, force_keep = compiled_call(force.library_path, force.c_name, force)
+            force_fields = {f"force_{key}": value for key, value in force_call.items()}
+            force_fields.update(force_fn=force_fields.pop("force_law"), force_theta=force.theta.ctypes.data,
+                                force_in=force.force.ctypes.data, force_tau=force.tau.ctypes.data,
+                                force=force.table.ctypes.data, rec_force_tau=recorder.force_tau.ctypes.data)
         # Everything C points into must outlive the loop.
-        self._keep = [law_call.pop("keep"), force_call.pop("force_keep", None), edges, refs, force]
+        self._keep = [law_keep, edges, refs, force_keep]
         handles = plant.c_handles()
         self.loop = Loop(
-            **law_call, **force_call, state_size=kernel.state.size,
+            **law_call, state_size=kernel.state.size,
             h=grid.h, ratio=grid.ratio, n_steps=grid.n_steps,
             ref_theta=refs[0].ctypes.data, ref_dtheta=refs[1].ctypes.data, ref_ddtheta=refs[2].ctypes.data,
             disturbance=disturbance.torque.ctypes.data, edges=edges.ctypes.data,
@@ -139,7 +191,8 @@ class FastLoop:
             noise_omega=_address(sensors.omega_noise) if sensors else None,
             quantum=sensors.quantum if sensors else 0.0, bound=limits.bound.ctypes.data,
             rec_y=recorder.y.ctypes.data, rec_tau=recorder.tau.ctypes.data, rec_S=recorder.S.ctypes.data,
-            i_theta=plant.layout.theta.start, i_omega=plant.layout.omega.start, **handles)
+            i_theta=plant.layout.theta.start, i_omega=plant.layout.omega.start,
+            **{name: getattr(kernel, name).ctypes.data for name in LAW_BUFFERS}, **force_fields, **handles)
 
     def run(self, progress=None) -> None:
         """Run the whole grid in chunks; raise what the Python loop would raise, after the same rows."""
@@ -168,18 +221,18 @@ class FastLoop:
                 failed = self._lib.cosim_run(ctypes.byref(self.loop), n, n1)
             finally:  # a handler's KeyboardInterrupt comes as the call returns: the rows are kept
                 self._recorder.count = self.loop.count
-            if failed == STOPPED:
+            failure = self._lib.cosim_failure(failed).decode()
+            if failure == "stopped":
                 n = self.loop.where
-            elif failed:
-                self._raise(failed)
+            elif failure != "ok":
+                self._raise(failure)
             else:
                 n = n1
 
-    def _raise(self, failed: int) -> None:
+    def _raise(self, failure: str) -> None:
         loop = self.loop
-        if failed == LIMIT:
+        if failure == "limit":
             self._limits.check()  # raises DivergenceError naming the first bad step, as in Python
-        if failed == LAW:
+        if failure == "law":
             raise DeltaCosimError(f"the control law failed (status {loop.status}) at t = {loop.where * self._grid.h:.6g} s")
-        call = {GET_REAL: "fmi2GetReal", SET_REAL: "fmi2SetReal", DO_STEP: "fmi2DoStep"}[failed]
-        self._plant.raise_status(call, loop.status, loop.where * self._grid.h)
+        self._plant.raise_status(failure, loop.status, loop.where * self._grid.h)  # the FMI call's name
