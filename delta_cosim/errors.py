@@ -22,6 +22,10 @@ class GeometryError(DeltaCosimError, ValueError):
     """A robot geometry or mass parameter is invalid; the message names the field."""
 
 
+class OutputError(DeltaCosimError, OSError):
+    """The results cannot be written where they should go; the message names the folder and why."""
+
+
 def one_line(message) -> str:
     """``message`` (text or an exception) folded onto one line: user-facing errors are one line."""
     return " ".join(str(message).split())

@@ -48,6 +48,10 @@ class TrajectorySample:
         return self
 
 
+#: Most petals of a flower: far beyond any the robot can follow, and n·φ stays an exact float.
+MAX_PETALS = 10_000
+
+
 def quintic(tau):
     """Quintic time law s(τ) and its derivatives ds/dτ, d²s/dτ², with τ clipped to [0, 1]."""
     tau = np.clip(tau, 0.0, 1.0)
@@ -56,8 +60,8 @@ def quintic(tau):
 
 def _finite(name: str, value) -> float:
     """``value`` as a float, or a one-line error naming the trajectory parameter."""
-    try:
-        number = float(value)
+    try:  # true/false and text are not numbers, though float() would take them
+        number = math.nan if isinstance(value, (bool, str)) else float(value)
     except (TypeError, ValueError):
         number = math.nan
     if not math.isfinite(number):
@@ -99,7 +103,7 @@ class QuinticFlower:
                  n: int = 5, k: float = 1.0, T: float = 10.0, h: float = 0.0):
         self.geometry = geometry
         try:
-            self.centre = tuple(float(c) for c in centre)
+            self.centre = tuple(_finite("centre", c) for c in centre)
         except (TypeError, ValueError):
             self.centre = ()
         if len(self.centre) != 3 or not np.all(np.isfinite(self.centre)):
@@ -107,8 +111,9 @@ class QuinticFlower:
         self.R, self.a, self.k, self.T, self.h = (
             _finite(name, value) for name, value in (("R", R), ("a", a), ("k", k), ("T", T), ("h", h)))
         petals = _finite("n", n)
-        if petals != round(petals):
-            raise DeltaCosimError(f"trajectory n={n!r} must be a whole number of petals")
+        if petals != round(petals) or not 0 <= petals <= MAX_PETALS:
+            raise DeltaCosimError(f"trajectory n={n!r} must be a whole number of petals, 0 to {MAX_PETALS}"
+                                  " (more is no path a robot can follow)")
         self.n = int(petals)
         for name in ("R", "T"):
             if not getattr(self, name) > 0:

@@ -37,3 +37,14 @@ def scenario_text(fmu: Path, ports: str = "", duration: float = 0.3, extra: str 
 def scenario_for(fmu: Path, ports: str = "", **kwargs):
     """The validated scenario of :func:`scenario_text` (source name ``test.yaml``)."""
     return scenario_from_text(scenario_text(fmu, ports, **kwargs), source="test.yaml")
+
+
+def one_line_error(capsys, argv) -> str:
+    """Run the CLI, require exit code 2 and a single-line message without traceback; return it."""
+    from delta_cosim.cli import main
+
+    code = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert err.startswith("delta-cosim: error: ") and "\n" not in err and "Traceback" not in err
+    return err

@@ -99,20 +99,24 @@ def test_an_out_of_range_plant_event_is_refused_before_any_step(tmp_path, capsys
     assert not out.exists()  # refused while preparing: nothing stepped, nothing written
 
 
-def outside(bound: float, side: str) -> float:
-    """The nearest value a check must refuse just beyond ``bound`` on ``side`` ("min" or "max")."""
-    nudge = max(abs(bound) * 1e-9, 1e-12)
+def outside(bound: float, side: str, whole: bool = False) -> float:
+    """The nearest value a check must refuse just beyond ``bound`` on ``side`` ("min" or "max"); for an
+    Integer variable (``whole``) the next whole number, as a fraction is refused for being one."""
+    nudge = 1.0 if whole else max(abs(bound) * 1e-9, 1e-12)
     return bound - nudge if side == "min" else bound + nudge
 
 
 @pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
 def test_each_declared_bound_is_accepted_and_a_hair_beyond_it_refused(name, request):
     fmu = request.getfixturevalue(name)
+    with zipfile.ZipFile(fmu) as z:
+        root = ElementTree.fromstring(z.read("modelDescription.xml"))
+    integers = {sv.get("name") for sv in root.iter("ScalarVariable") if sv[0].tag == "Integer"}
     bounds = [(var, side, float(attributes[side])) for var, attributes in declared(fmu).items()
               for side in ("min", "max") if side in attributes]
     assert len(bounds) >= len(NON_NEGATIVE) + len(POSITIVE)
     for var, side, bound in bounds:
-        for value, ok in ((bound, True), (outside(bound, side), False)):
+        for value, ok in ((bound, True), (outside(bound, side, var in integers), False)):
             scenario = scenario_for(fmu, parameters=f"{var}: {value!r}")
             opened = lambda: open_plant(scenario, build_geometry(scenario), fmu, "test.yaml")  # noqa: E731
             if ok:

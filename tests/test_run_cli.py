@@ -8,7 +8,7 @@ import pytest
 
 from delta_cosim.cli import main
 
-from cosim_helpers import FOREIGN_PORTS, scenario_text
+from cosim_helpers import FOREIGN_PORTS, one_line_error, scenario_text
 from test_scenario import line_of
 
 
@@ -16,15 +16,6 @@ def write(tmp_path, text, name="s.yaml"):
     path = tmp_path / name
     path.write_text(text)
     return path
-
-
-def one_line_error(capsys, argv) -> str:
-    """Run the CLI, require exit code 2 and a single-line message without traceback; return it."""
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code == 2, err
-    assert err.startswith("delta-cosim: error: ") and "\n" not in err and "Traceback" not in err
-    return err
 
 
 def test_run_writes_parsable_outputs_that_match_the_csv(tmp_path, capsys, foreign_fmu):

@@ -13,10 +13,13 @@ def _schema(args) -> int:
 
 def _check(args) -> int:
     from ..cosim import prepare
+    from ..cosim.runner import out_folder
+    from ..report.writer import check_folder
     from ..report.summary import event_text
     from ..scenario import load_scenario
 
     scenario = load_scenario(args.file)
+    check_folder(*out_folder(scenario))  # as `run` does before the work, without creating it
     # Builds every piece (and the plant FMU from Modelica if needed) without stepping anything.
     prep = prepare(scenario, args.plant)
     try:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 
 def register(subparsers) -> None:
@@ -27,7 +28,10 @@ def register(subparsers) -> None:
 def main(args: argparse.Namespace) -> int:
     """Load, check and run the sweep; print where the results went."""
     from ..errors import DeltaCosimError
-    from ..sweep import load_sweep, plan, run_sweep
+    from ..sweep import load_sweep, run_sweep
+    from ..report.writer import check_folder
+    from ..sweep.check import check_sweep
+    from ..sweep.runner import out_folder
     from ..sweep.runner import DEFAULT_RETRIES
     from ..sweep.stats import ok_rows
 
@@ -36,16 +40,22 @@ def main(args: argparse.Namespace) -> int:
     if args.retries is not None and args.retries < 0:
         raise DeltaCosimError(f"--retries {args.retries}: give 0 or more resubmissions")
     sweep = load_sweep(args.sweep_file)
-    tasks = plan(sweep)
-    samples = len(tasks) // max(len(sweep.controllers), 1)
-    if args.check:
-        print(f"{args.sweep_file}: OK, {samples} samples x {len(sweep.controllers)} controllers = {len(tasks)} tasks")
+    if args.check:  # counted, not built; the base set up and the paths checked as a run would
+        check_sweep(sweep)
+        check_folder(*out_folder(sweep, args.out))
+        print(f"{args.sweep_file}: OK, {sweep.n_samples} samples x {len(sweep.controllers)} controllers"
+              f" = {sweep.n_tasks} tasks")
         return 0
     result = run_sweep(sweep, out_dir=args.out, workers=args.workers, scheduler=args.scheduler,
                        serial=args.serial, figures=not args.no_figures,
                        retries=DEFAULT_RETRIES if args.retries is None else args.retries)
     good = len(ok_rows(result.rows))
-    print(f"sweep {sweep.name}: {len(result.rows)} of {len(tasks)} tasks stored ({result.ran} run now, "
+    print(f"sweep {sweep.name}: {len(result.rows)} of {sweep.n_tasks} tasks stored ({result.ran} run now, "
           f"{result.skipped} resumed), {good} complete, {len(result.rows) - good} not")
     print(f"results: {result.out_dir / 'sweep_summary.md'}")
+    ran = [r for r in result.rows if r["status"] not in ("failed", "lost")]
+    if result.rows and not ran:
+        print(f"delta-cosim: error: every task of sweep {sweep.name} failed; the reasons are in"
+              f" {result.out_dir / 'sweep_results.csv'} (first: {result.rows[0]['reason']})", file=sys.stderr)
+        return 1
     return 0

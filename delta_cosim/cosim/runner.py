@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 
-from ..errors import DeltaCosimError, one_line
+from ..errors import DeltaCosimError, OutputError, one_line
 from ..records import RunRecord
 from ..scenario import Scenario, scenario_hash
 from .master import run_controller
@@ -92,6 +92,14 @@ def default_out_dir(scenario: Scenario) -> Path:
     return Path(scenario.output.folder) if scenario.output.folder else Path("runs") / scenario.name
 
 
+def out_folder(scenario: Scenario, out_dir=None) -> tuple[Path, str]:
+    """The run folder (``out_dir``, else :func:`default_out_dir`) and who chose it, for messages."""
+    if out_dir is not None:
+        return Path(out_dir), "--out"
+    field = ("output", "folder") if scenario.output.folder else ("name",)
+    return default_out_dir(scenario), f"{scenario.where(*field)}: {'.'.join(field)}"
+
+
 def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress=None, engine: str = "auto") -> RunResult:
     """Co-simulate the scenario's controllers one after another and write the run folder.
 
@@ -119,15 +127,18 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
     """
     from ..metrics import compute_metrics
     from ..report import pool, write_run
+    from ..report.writer import check_folder, ensure_folder
 
     selected = [scenario.controller(name).name for name in controllers] if controllers else None
     indices = [i for i, c in enumerate(scenario.controllers) if selected is None or c.name in selected]
+    check_folder(*out_folder(scenario, out_dir))  # before the set-up, without creating anything
     start = time.perf_counter()
     pool.start(scenario.output.figures)  # forks before any FMU is loaded; imports matplotlib meanwhile
     prep = prepare(scenario, plant)
     records: list[RunRecord] = []
     not_started = {}  # controllers that could not start (e.g. the plant refused a new instance)
     try:
+        out = ensure_folder(*out_folder(scenario, out_dir))  # made once the input is known good
         for i in indices:
             try:
                 records.append(run_controller(prep, i, progress, engine))
@@ -144,9 +155,13 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
         metadata["incomplete"].update(not_started)
     finally:
         prep.close()
-    out = Path(out_dir) if out_dir is not None else default_out_dir(scenario)
     o = scenario.output
     metrics = {r.controller: compute_metrics(r) for r in records}
-    paths = write_run(out, records, metadata, scenario.model_dump(mode="json"), formats=tuple(o.formats),
-                      figures=o.figures, mat=o.mat, metrics=metrics)
+    try:
+        paths = write_run(out, records, metadata, scenario.model_dump(mode="json"), formats=tuple(o.formats),
+                          figures=o.figures, mat=o.mat, metrics=metrics)
+    except OSError as exc:  # the folder was writable at the start: a full disk, or it was taken away
+        raise OutputError(f"the run finished, but its results could not be written to {out}/ ({exc.strerror or exc}"
+                          f"{f': {exc.filename}' if exc.filename else ''}); free the space or fix the folder and"
+                          " run again") from None
     return RunResult(records, metrics, metadata, out, paths)

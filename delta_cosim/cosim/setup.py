@@ -30,6 +30,12 @@ def _located(scenario: Scenario, path: tuple, exc: Exception) -> ScenarioError:
     return ScenarioError(f"{scenario.where(*path)}: {dotted_path(path)}: {one_line(exc)}")
 
 
+#: Most steps a run may have: the reference, the recorder and the record hold about
+#: :data:`BYTES_PER_STEP` bytes per step, so this bounds a run's memory before anything is allocated.
+MAX_STEPS = 5_000_000
+BYTES_PER_STEP = 600
+
+
 @dataclass(frozen=True)
 class Grid:
     """The run's time grid: t = n·h for n = 0..n_steps; the controller runs when n % ratio == 0."""
@@ -106,8 +112,15 @@ def build_grid(scenario: Scenario, trajectory) -> Grid:
     if duration < sim.h:  # only the trajectory's T can be: the schema checks a given duration
         raise _located(scenario, ("simulation", "duration"), f"duration {duration} s (the trajectory's T) is shorter"
                                                              f" than h = {sim.h} s; set simulation.duration or a longer T")
+    steps = duration / sim.h
+    if not steps <= MAX_STEPS:  # before any array of the run is allocated (inf and NaN fail too)
+        field = ("simulation", "duration") if sim.duration is not None else ("trajectory", "T")
+        raise _located(scenario, field, f"duration / h = {duration:g} s / {sim.h:g} s is more than"
+                                                        f" {MAX_STEPS:,} steps; a run keeps about {BYTES_PER_STEP} bytes"
+                                                        f" a step in memory (≈ {MAX_STEPS * BYTES_PER_STEP / 1e9:.0f} GB"
+                                                        " at the limit), so shorten the duration or lengthen h")
     # The small slack keeps 10.0/0.001 from flooring to 9999 through rounding.
-    return Grid(h=sim.h, n_steps=int(math.floor(duration / sim.h + 1e-9)), ratio=sim.ratio)
+    return Grid(h=sim.h, n_steps=int(math.floor(steps + 1e-9)), ratio=sim.ratio)
 
 
 def sample_reference(scenario: Scenario, trajectory, grid: Grid, cache=None):
@@ -166,8 +179,37 @@ def open_plant(scenario: Scenario, geometry, path: Path, where: str, fmu: PlantF
             default = "" if name in scenario.robot.overrides() else " (the paper's value)"
             at = f"{scenario.where('robot', name)}: robot.{name}{default}"
             fix = f"set robot.{name} within it, or plant.parameters.{name} for the plant alone"
+        check_type(fmu, name, value, at)
         check_range(fmu, name, value, at, fix)
     return fmu, refs, parameters
+
+
+#: Range of an FMI 2.0 Integer (fmi2Integer is a C int, 32 bits).
+FMI_INTEGER_RANGE = (-2**31, 2**31 - 1)
+
+
+def check_type(fmu: PlantFMU, name: str, value, at: str) -> None:
+    """Refuse ``value`` for the FMU parameter ``name`` unless it is of the variable's type: a Real takes a
+    number, an Integer a whole number within 32 bits, a Boolean true or false. ``at`` is ``file:line: field``.
+
+    Raises
+    ------
+    ScenarioError
+        One line: where, the variable and its type, the value, and what to give instead.
+    """
+    kind = fmu.variables[name].type
+    what = f"{at}: {name!r} is {'an' if kind == 'Integer' else 'a'} {kind} parameter of {fmu.path.name}"
+    if kind == "Boolean":
+        if not isinstance(value, bool):
+            raise ScenarioError(f"{what}; give true or false, not {value!r}")
+    elif isinstance(value, bool):
+        raise ScenarioError(f"{what}; give a number, not {str(value).lower()}")
+    elif kind == "Integer":
+        if not float(value).is_integer():
+            raise ScenarioError(f"{what}; {value:g} is not a whole number")
+        low, high = FMI_INTEGER_RANGE
+        if not low <= value <= high:
+            raise ScenarioError(f"{what}; {value:g} is outside what an FMI Integer holds ({low}..{high})")
 
 
 def check_range(fmu: PlantFMU, name: str, value: float, at: str, fix: str) -> None:

@@ -1,9 +1,11 @@
 """Write a run folder: summary files, time series and figures for a set of controller runs."""
 from __future__ import annotations
 
+import os
+import tempfile
 from pathlib import Path
 
-from ..errors import interruption
+from ..errors import OutputError, interruption
 from ..metrics import DEFAULT_CUTOFF_HZ, compute_metrics
 from . import pool
 from .style import controller_colours, safe_filename
@@ -19,6 +21,44 @@ def unique_stems(records) -> list[str]:
         seen[stem] = seen.get(stem, 0) + 1
         stems.append(stem if seen[stem] == 1 else f"{stem}_{seen[stem]}")
     return stems
+
+
+def check_folder(out, where: str) -> Path:
+    """Refuse an output folder ``out`` that could not be made or written, without creating anything:
+    it is a file, lies under a file, or the nearest folder that exists is not writable. ``where``
+    says who chose it (the scenario's ``file:line: field`` or ``--out``).
+
+    Raises
+    ------
+    OutputError
+        One line naming the folder and why.
+    """
+    out = Path(out)
+    for folder in (out, *out.parents):
+        if folder.exists() or folder.is_symlink():
+            if not folder.is_dir():
+                _refuse(out, where, f"{folder} is a file" if folder == out else f"{folder}, on its path, is a file")
+            if not os.access(folder, os.W_OK | os.X_OK):
+                _refuse(out, where, f"no permission to write in {folder}")
+            break
+    return out
+
+
+def ensure_folder(out, where: str) -> Path:
+    """:func:`check_folder`, then create ``out`` and write a probe file in it, so that a run or a sweep
+    whose results could not be saved fails before the work, not after (a read-only file system too)."""
+    out = check_folder(out, where)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as exc:
+        _refuse(out, where, f"{exc.strerror or exc}" + (f" ({exc.filename})" if exc.filename else ""))
+    return out
+
+
+def _refuse(out: Path, where: str, why: str):
+    raise OutputError(f"{where}: the results cannot be written to {out}/: {why}; choose another folder (--out DIR)")
 
 
 def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, formats=("png",),

@@ -8,7 +8,7 @@ from typing import Any, Mapping
 from pydantic import ValidationError
 
 from .schema import Scenario
-from .yamlsource import ScenarioError, line_of, parse_yaml
+from .yamlsource import ScenarioError, line_of, parse_yaml, read_source
 
 #: At most this many schema problems are listed in one error line.
 MAX_LISTED = 3
@@ -34,13 +34,7 @@ def load_scenario(path: str | Path) -> Scenario:
         the line, the field and what was expected.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: scenario file not found; check the path") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: cannot read the scenario file ({exc})") from None
-    return scenario_from_text(text, source=str(path), base_dir=path.resolve().parent)
+    return scenario_from_text(read_source(path, "scenario"), source=str(path), base_dir=path.resolve().parent)
 
 
 def scenario_from_text(text: str, source: str = "<scenario>", base_dir: str | Path | None = None) -> Scenario:

@@ -14,11 +14,9 @@ from pydantic import (BaseModel, ConfigDict, Field, PlainValidator, PrivateAttr,
                       field_validator, model_validator)
 
 from ..ports import DEFAULT_PORTS
+from .fieldtypes import Finite, Flag, FolderName, NonNegative, ParameterValue, Positive, Whole
 from .yamlsource import ScenarioError, line_of
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
-Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 Vector3 = tuple[Finite, Finite, Finite]
 Names3 = tuple[str, str, str]
 
@@ -77,7 +75,7 @@ class Plant(_Model):
 
     fmu: Path | None = Field(None, description="FMI 2.0 Co-Simulation FMU; relative to the scenario file")
     modelica: Path | None = Field(None, description="Modelica model to build; relative to the scenario file")
-    parameters: dict[str, Finite] = Field(
+    parameters: dict[str, ParameterValue] = Field(
         default_factory=dict,
         description="FMU parameters by name (payload, bv, tau_c, ...). Geometry fields of `robot` are"
                     " written too, to the parameters of the same name the FMU has; these win")
@@ -107,7 +105,7 @@ class Nominal(_Model):
     """The model the controllers believe in; it may differ from the plant (mismatch studies)."""
 
     geometry: Geometry | None = Field(None, description="null: the same as `robot`")
-    r: Annotated[float, Field(ge=0.0, le=1.0)] = Field(2.0 / 3.0, description="forearm mass split to the elbow")
+    r: Annotated[NonNegative, Field(le=1.0)] = Field(2.0 / 3.0, description="forearm mass split to the elbow")
     payload: NonNegative = Field(0.0, description="payload the controllers assume, kg")
     Im: NonNegative = Field(0.0, description="motor rotor inertia, kg·m²")
     kr: Positive = Field(1.0, description="gear ratio")
@@ -198,11 +196,11 @@ class Controller(_Model):
 class Sensors(_Model):
     """Measurement effects applied to what the controllers see (the record keeps the true values)."""
 
-    encoder_counts_per_rev: Annotated[int, Field(gt=0)] | None = Field(
+    encoder_counts_per_rev: Annotated[Whole, Field(gt=0)] | None = Field(
         None, description="quantizes θ to 2π/counts rad; null: no quantization")
     noise_std: NonNegative = Field(0.0, description="Gaussian noise on θ, rad (standard deviation)")
     velocity_noise_std: NonNegative = Field(0.0, description="Gaussian noise on θ̇, rad/s")
-    seed: int = Field(0, description="noise seed; every controller sees the same noise")
+    seed: Annotated[Whole, Field(ge=0)] = Field(0, description="noise seed, ≥ 0; every controller sees the same noise")
 
     @property
     def active(self) -> bool:
@@ -214,7 +212,7 @@ class Disturbance(_Model):
     """A torque pulse added to one joint's plant input: ``value`` N·m from ``time`` for ``duration`` s."""
 
     time: NonNegative
-    joint: Annotated[int, Field(ge=1, le=3)]
+    joint: Annotated[Whole, Field(ge=1, le=3)]
     value: Finite
     duration: Positive
 
@@ -239,14 +237,14 @@ class Output(_Model):
     folder: str | None = Field(None, description="run folder, relative to the working directory (not to the scenario"
                                                  " file, unlike the plant paths); null: runs/<name>")
     formats: list[Literal["png", "svg", "pdf"]] = Field(default_factory=lambda: ["png"])
-    figures: bool = True
-    mat: bool = Field(False, description="also write MATLAB .mat time series")
+    figures: Flag = True
+    mat: Flag = Field(False, description="also write MATLAB .mat time series")
 
 
 class Scenario(_Model):
     """A complete co-simulation scenario. Load one with :func:`delta_cosim.scenario.load_scenario`."""
 
-    name: Annotated[str, Field(min_length=1)]
+    name: FolderName
     description: str = ""
     robot: Geometry = Field(default_factory=Geometry, description="the robot: trajectory IK, FK for p, plant")
     plant: Plant

@@ -51,6 +51,13 @@ def default_out_dir(sweep: Sweep) -> Path:
     return Path("runs") / "sweeps" / sweep.name
 
 
+def out_folder(sweep: Sweep, out_dir=None) -> tuple[Path, str]:
+    """The sweep's output folder (``out_dir``, else :func:`default_out_dir`) and who chose it, for messages."""
+    if out_dir is not None:
+        return Path(out_dir), "--out"
+    return default_out_dir(sweep), f"{sweep.where('name')}: name"
+
+
 def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler: str | None = None,
               serial: bool = False, progress: bool | None = None, retries: int = DEFAULT_RETRIES,
               figures: bool = True, formats=("png",)) -> SweepResult:
@@ -82,13 +89,18 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
     # Figure workers forked now, before the Dask client starts threads; they import matplotlib
     # while the tasks run and then draw the figures side by side (the cluster is gone by then).
     pool.start(figures, workers=min(2, os.cpu_count() or 1))
-    out = Path(out_dir) if out_dir is not None else default_out_dir(sweep)
-    out.mkdir(parents=True, exist_ok=True)
+    from ..report.writer import ensure_folder
+
+    out = ensure_folder(*out_folder(sweep, out_dir))  # before the work: results that cannot be saved fail now
     store = ResultStore(out)
     tasks = plan(sweep)
     done = store.finished_keys()
     todo = [t for t in tasks if t.key not in done]
     ran = 0
+    if todo:  # a path every task would fail on stops the sweep here, at the sweep file's line
+        from .check import check_sweep
+
+        check_sweep(sweep)
     try:
         if todo:
             from .artifacts import prepare

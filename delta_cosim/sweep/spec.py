@@ -18,6 +18,7 @@ misspelt path fails before anything runs::
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -26,9 +27,12 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from ..scenario import Scenario, ScenarioError, load_scenario, with_overrides
 from ..scenario.load import describe_validation_error
-from ..scenario.yamlsource import line_of, parse_yaml
+from ..scenario.fieldtypes import Finite, FolderName, NonNegative, Whole
+from ..scenario.yamlsource import line_of, parse_yaml, read_source
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
+#: Most tasks (samples × controllers) of one sweep: each is a run of its own, and the plan and the
+#: rows of every task are held in memory. Counted from the file, before a sample is built.
+MAX_TASKS = 1_000_000
 
 
 class SweepError(ScenarioError):
@@ -64,7 +68,7 @@ class Linspace(_Model):
 
     start: Finite
     stop: Finite
-    num: Annotated[int, Field(ge=1)]
+    num: Annotated[Whole, Field(ge=1)]
 
 
 class GridParameter(_Targets):
@@ -78,6 +82,14 @@ class GridParameter(_Targets):
         if (self.values is None) == (self.linspace is None):
             raise ValueError("give exactly one of `values` (a list) or `linspace` ({start, stop, num})")
         return self
+
+    def count(self) -> int:
+        """Number of values on the axis (a linspace is not built to count it)."""
+        return len(self.values) if self.values is not None else self.linspace.num
+
+    def first_value(self) -> Any:
+        """The axis' first value, without building the axis."""
+        return self.values[0] if self.values is not None else self.linspace.start
 
     def grid_values(self) -> list[Any]:
         """The axis' values in order."""
@@ -99,7 +111,7 @@ class Distribution(_Targets):
     low: Finite | None = None
     high: Finite | None = None
     mean: Finite | None = None
-    std: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] | None = None
+    std: NonNegative | None = None
     values: list[Any] | None = Field(None, min_length=1)
 
     @model_validator(mode="after")
@@ -129,15 +141,15 @@ class Distribution(_Targets):
 class MonteCarlo(_Model):
     """``samples`` seeded draws of every parameter (sample k is the same whatever ``samples`` is)."""
 
-    samples: Annotated[int, Field(ge=1)]
-    seed: int = 0
+    samples: Annotated[Whole, Field(ge=1)]
+    seed: Annotated[Whole, Field(ge=0)] = 0
     parameters: dict[str, Distribution] = Field(min_length=1)
 
 
 class SweepFile(_Model):
     """A sweep: base scenario, fixed overrides, grid and/or Monte Carlo parameters."""
 
-    name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")]
+    name: FolderName
     description: str = ""
     base: Path = Field(description="the scenario file to vary, relative to this sweep file")
     controllers: list[str] | None = Field(None, min_length=1, description="subset of the base's controllers")
@@ -183,6 +195,17 @@ class Sweep:
         """Controllers to run, in the base scenario's order unless the sweep lists them."""
         return self.spec.controllers or [c.name for c in self.scenario.controllers]
 
+    @property
+    def n_samples(self) -> int:
+        """Grid points × Monte Carlo draws, counted without building them."""
+        mc = self.spec.monte_carlo
+        return math.prod(p.count() for p in self.spec.grid.values()) * (mc.samples if mc else 1)
+
+    @property
+    def n_tasks(self) -> int:
+        """Samples × controllers: the runs of the sweep."""
+        return self.n_samples * len(self.controllers)
+
     def where(self, *path) -> str:
         """``file:line`` of a field of the sweep file."""
         line = line_of(self.lines, tuple(path))
@@ -201,9 +224,9 @@ def load_sweep(path: str | Path) -> Sweep:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SweepError(f"{path}: sweep file not found; check the path") from None
+        text = read_source(path, "sweep")
+    except ScenarioError as exc:  # re-typed so callers catch one sweep error
+        raise SweepError(str(exc)) from None
     return sweep_from_text(text, str(path), path.resolve().parent)
 
 
@@ -226,8 +249,22 @@ def sweep_from_text(text: str, source: str = "<sweep>", base_dir: str | Path = "
     except ScenarioError as exc:
         raise SweepError(f"{sweep.where('base')}: base scenario does not load: {exc}") from None
     _check_controllers(sweep)
+    _check_size(sweep)
     _check_paths(sweep)
     return sweep
+
+
+def _check_size(sweep: Sweep) -> None:
+    """Refuse a sweep of more than :data:`MAX_TASKS` tasks, counted without building a sample,
+    naming the line of its largest factor (a grid axis or ``monte_carlo.samples``)."""
+    spec = sweep.spec
+    factors = [(p.count(), ("grid", n)) for n, p in spec.grid.items()]
+    factors += [(spec.monte_carlo.samples, ("monte_carlo", "samples"))] if spec.monte_carlo else []
+    if sweep.n_tasks > MAX_TASKS:
+        count, loc = max(factors, key=lambda f: f[0])
+        raise SweepError(f"{sweep.where(*loc)}: {'.'.join(loc)}: the sweep has {sweep.n_tasks:,} tasks (samples x"
+                         f" controllers), more than {MAX_TASKS:,}; each task is a run and its plan and row are"
+                         f" kept in memory, so use fewer values (this one gives {count:,}) or split the sweep")
 
 
 def _check_controllers(sweep: Sweep) -> None:
@@ -244,7 +281,7 @@ def _check_paths(sweep: Sweep) -> None:
     for key, value in spec.overrides.items():
         _try(sweep, {key: value}, ("overrides", key), f"overrides.{key}")
     mc = spec.monte_carlo.parameters if spec.monte_carlo else {}
-    checks = [("grid", n, p, p.grid_values()[0]) for n, p in spec.grid.items()]
+    checks = [("grid", n, p, p.first_value()) for n, p in spec.grid.items()]
     checks += [("monte_carlo", n, p, p.representative()) for n, p in mc.items()]
     for group, name, param, value in checks:
         loc = (group, name) if group == "grid" else (group, "parameters", name)
