@@ -3,7 +3,7 @@ parameters, tasks of a sweep (counted, not built), each refused at its line with
 import pytest
 
 from cosim_helpers import one_line_error, scenario_text
-from delta_cosim.cosim.setup import MAX_STEPS
+from delta_cosim.cosim.preparation import MAX_STEPS
 from delta_cosim.sweep.spec import MAX_TASKS
 from delta_cosim.trajectory import MAX_PETALS
 

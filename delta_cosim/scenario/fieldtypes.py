@@ -38,7 +38,7 @@ Flag = Annotated[bool, Strict()]
 
 def _parameter_value(value):
     # A plant parameter is a finite number or a boolean; which one the FMU wants is checked against
-    # the variable's declared type when the FMU is opened (delta_cosim.cosim.setup.check_type).
+    # the variable's declared type when the FMU is opened (delta_cosim.cosim.preparation.check_type).
     if isinstance(value, bool):
         return value
     if not isinstance(value, numbers.Real) or not math.isfinite(value):

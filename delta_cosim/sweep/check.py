@@ -16,7 +16,7 @@ from .spec import Sweep, SweepError
 
 
 def check_sweep(sweep: Sweep) -> None:
-    """Set up the base scenario with the fixed overrides (:func:`delta_cosim.cosim.setup.prepare`, the
+    """Set up the base scenario with the fixed overrides (:func:`delta_cosim.cosim.preparation.prepare`, the
     run's own checks: FMU, ports, ranges, laws, trajectory) and check every varied path's names.
 
     Raises
@@ -25,7 +25,7 @@ def check_sweep(sweep: Sweep) -> None:
         The base does not set up, or a path names a parameter or gain that does not exist; the message
         names the sweep file's line.
     """
-    from ..cosim.setup import prepare
+    from ..cosim.preparation import prepare
 
     spec = sweep.spec
     base = with_overrides(sweep.scenario, spec.overrides) if spec.overrides else sweep.scenario
