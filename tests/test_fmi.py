@@ -82,7 +82,7 @@ def test_a_boolean_parameter_is_set_as_a_boolean(foreign_fmu):
     free.close()
     held.close()
     # The plant path sets it the same way: a braked plant stays at its start angles.
-    record = simulate(scenario_for(foreign_fmu, FOREIGN_PORTS, parameters="brake: 1"), "PID", engine="python")
+    record = simulate(scenario_for(foreign_fmu, FOREIGN_PORTS, parameters="brake: true"), "PID", engine="python")
     assert np.array_equal(record.theta, np.repeat(record.theta[:1], len(record.t), axis=0))
 
 
