@@ -22,6 +22,7 @@ from .spec import Sweep
 from .store import ResultStore
 from .tasks import Task, blank_row, execute, failure_reason
 
+_log = logging.getLogger(__name__)
 #: Times a task is resubmitted when the worker running it dies (dask's ``retries=``).
 DEFAULT_RETRIES = 2
 #: Most runs in one Dask task (see :func:`batches`).
@@ -60,7 +61,7 @@ def out_folder(sweep: Sweep, out_dir=None) -> tuple[Path, str]:
 
 def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler: str | None = None,
               serial: bool = False, progress: bool | None = None, retries: int = DEFAULT_RETRIES,
-              figures: bool = True, formats=("png",)) -> SweepResult:
+              figures: bool = True, formats=("png",), parquet: bool = False) -> SweepResult:
     """Run every unfinished task of ``sweep`` and write its outputs.
 
     Parameters
@@ -83,8 +84,21 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
         Draw the sweep figures.
     formats : sequence of str
         Figure formats.
+    parquet : bool
+        Also write the results table as Parquet (needs pyarrow, the ``parquet`` extra).
+
+    Raises
+    ------
+    MissingExtraError
+        Dask (unless ``serial``) or pyarrow (with ``parquet``) is not installed; checked before anything runs.
     """
+    from ..extras import require
     from ..report import pool
+
+    if not serial:
+        require("distributed", instead="run the sweep in this process with --serial")
+    if parquet:
+        require("pyarrow")
 
     # Figure workers forked now, before the Dask client starts threads; they import matplotlib
     # while the tasks run and then draw the figures side by side (the cluster is gone by then).
@@ -114,19 +128,19 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
                     ran += 1
                     bar.update(1)
     finally:  # on Ctrl-C too: the table and summary then show what finished, and a rerun resumes
-        result = _finish(sweep, tasks, store, out, ran, len(tasks) - len(todo), figures, formats)
+        result = _finish(sweep, tasks, store, out, ran, len(tasks) - len(todo), figures, formats, parquet)
     return result
 
 
 def _finish(sweep: Sweep, tasks, store: ResultStore, out: Path, ran: int, skipped: int, figures: bool,
-            formats) -> SweepResult:
+            formats, parquet: bool) -> SweepResult:
     """Collect this sweep's stored rows in table order and write the outputs from them."""
     from .outputs import write_outputs
 
     stored = store.load()
     rows = [stored[t.key] for t in tasks if t.key in stored]
     result = SweepResult(out, rows, ran, skipped)
-    result.files = write_outputs(sweep, rows, out, figures=figures, formats=formats)
+    result.files = write_outputs(sweep, rows, out, figures=figures, formats=formats, parquet=parquet)
     return result
 
 
@@ -166,8 +180,11 @@ def _run_dask(tasks, artifacts, workers, scheduler, retries):
     else:
         n = workers or os.cpu_count() or 1
         cluster = LocalCluster(n_workers=min(n, len(tasks)), threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.ERROR)  # any free port: never clash
+                               dashboard_address=":0",  # any free port: never clash
+                               # the workers' own logs (a heartbeat lost while the cluster closes) only with -v
+                               silence_logs=logging.ERROR if _log.isEnabledFor(logging.INFO) else logging.CRITICAL)
         client = Client(cluster)
+        _log.info("sweep on a LocalCluster of %d workers (dashboard %s)", len(cluster.workers), cluster.dashboard_link)
     try:
         # The artifacts (~0.2 MB) as the result of a task, not scattered data: a worker fetches them
         # once from another, and if every worker holding them dies the scheduler recomputes them
