@@ -23,6 +23,7 @@ import numpy as np
 from pydantic import Field
 
 from ..errors import DeltaCosimError
+from ..fieldtypes import Finite, Whole
 from .base import Parameters, Trajectory, Vector3
 from .profiles import PROFILES, peak, profile
 
@@ -33,16 +34,16 @@ class AdeptParameters(Parameters):
     centre: Vector3 = Field(
         (0.0, 0.0, -0.29),
         description="midpoint of the pick and place points in {B}, m (their height is the pick height)")
-    width: float = Field(0.305, gt=0, allow_inf_nan=False, description="horizontal distance pick to place, m, > 0")
-    height: float = Field(0.025, gt=0, allow_inf_nan=False, description="lift above the pick height, m, > 0")
-    direction: float = Field(0.0, allow_inf_nan=False, description="direction of the traverse from the x axis, degrees")
-    cycle_time: float = Field(1.0, gt=0, allow_inf_nan=False, description="time of one cycle there and back, s, > 0")
-    cycles: int = Field(1, ge=1, description="number of cycles; the duration is cycles · cycle_time")
-    overlap: float = Field(0.5, ge=0, lt=1, description="share of the lift (and descent) overlapped by the traverse,"
+    width: Finite = Field(0.305, gt=0, description="horizontal distance pick to place, m, > 0")
+    height: Finite = Field(0.025, gt=0, description="lift above the pick height, m, > 0")
+    direction: Finite = Field(0.0, description="direction of the traverse from the x axis, degrees")
+    cycle_time: Finite = Field(1.0, gt=0, description="time of one cycle there and back, s, > 0")
+    cycles: Whole = Field(1, ge=1, description="number of cycles; the duration is cycles · cycle_time")
+    overlap: Finite = Field(0.5, ge=0, lt=1, description="share of the lift (and descent) overlapped by the traverse,"
                                                          " 1, in [0, 1); 0 stops at the corners")
     profile: str = Field("quintic", description=f"time law of each axis: one of {', '.join(PROFILES)}",
                          json_schema_extra={"enum": list(PROFILES)})
-    jerk_max: float | None = Field(None, gt=0, allow_inf_nan=False,
+    jerk_max: Finite | None = Field(None, gt=0,
                                    description="bound on |jerk| of each axis, m/s³; null: none. A cycle faster"
                                                " than the bound allows is refused, naming the shortest one that meets it")
 

@@ -12,12 +12,12 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
-from typing import Annotated
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, ValidationError
 
 from ..errors import DeltaCosimError, SingularityError, UnreachableError
+from ..fieldtypes import Finite
 from ..robot import DeltaGeometry, forward_kinematics, inverse_kinematics, jacobian, jacobian_dot
 from ..robot.kinematics import singularity_signs
 
@@ -54,8 +54,7 @@ class TrajectorySample:
         return self
 
 
-#: A finite float, and three of them (a point in {B}, m, or joint angles, rad).
-Finite = Annotated[float, Field(allow_inf_nan=False)]
+#: Three finite numbers (a point in {B}, m, or joint angles, rad); booleans and text are refused.
 Vector3 = tuple[Finite, Finite, Finite]
 
 

@@ -12,8 +12,13 @@ import math
 import numpy as np
 from pydantic import Field
 
+from ..fieldtypes import Finite, Whole
 from .base import Parameters, Trajectory, Vector3
 from .profiles import quintic
+
+
+#: Most petals of a flower: far beyond any the robot can follow, and n·φ stays an exact float.
+MAX_PETALS = 10_000
 
 
 class FlowerParameters(Parameters):
@@ -21,12 +26,13 @@ class FlowerParameters(Parameters):
 
     centre: Vector3 = Field(
         (0.0, 0.0, -0.30), description="flower centre (xc, yc, zc) in {B}, m; default mid-workspace")
-    R: float = Field(0.06, gt=0, allow_inf_nan=False, description="outer radius of the petals, m, > 0")
-    a: float = Field(0.3, ge=0, le=1, description="petal depth, 1, in [0, 1] (0: a circle of radius R)")
-    n: int = Field(5, ge=0, description="number of petals, a whole number ≥ 0")
-    k: float = Field(1.0, allow_inf_nan=False, description="number of turns about the centre, 1")
-    T: float = Field(10.0, gt=0, allow_inf_nan=False, description="duration, s, > 0; at rest at the end point after T")
-    z_amplitude: float = Field(0.0, allow_inf_nan=False,
+    R: Finite = Field(0.06, gt=0, description="outer radius of the petals, m, > 0")
+    a: Finite = Field(0.3, ge=0, le=1, description="petal depth, 1, in [0, 1] (0: a circle of radius R)")
+    n: Whole = Field(5, ge=0, le=MAX_PETALS, description=f"number of petals, a whole number from 0 to {MAX_PETALS}"
+                                                         " (more is no path a robot can follow)")
+    k: Finite = Field(1.0, description="number of turns about the centre, 1")
+    T: Finite = Field(10.0, gt=0, description="duration, s, > 0; at rest at the end point after T")
+    z_amplitude: Finite = Field(0.0,
                                description="amplitude of the vertical oscillation z_amplitude·sin(nφ), m")
 
 

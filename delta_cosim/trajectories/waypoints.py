@@ -10,6 +10,7 @@ import numpy as np
 from pydantic import Field
 
 from ..errors import DeltaCosimError
+from ..fieldtypes import Finite
 from .base import Parameters, Trajectory, Vector3
 from .profiles import PROFILES, profile
 
@@ -20,9 +21,9 @@ class PointToPointParameters(Parameters):
                                                 " straight lines; joint: waypoints are joint angles, rad",
                        json_schema_extra={"enum": ["cartesian", "joint"]})
     waypoints: list[Vector3] = Field(min_length=2, description="at least two points, each three finite numbers (m or rad)")
-    move_time: float | list[float] = Field(
+    move_time: Finite | list[Finite] = Field(
         1.0, description="duration of each move, s, > 0: one number for every move, or one per move")
-    dwell: float = Field(0.0, ge=0, allow_inf_nan=False, description="rest at each waypoint reached, s, ≥ 0")
+    dwell: Finite = Field(0.0, ge=0, description="rest at each waypoint reached, s, ≥ 0")
     profile: str = Field("quintic", description=f"time law of each move: one of {', '.join(PROFILES)}",
                          json_schema_extra={"enum": list(PROFILES)})
 
