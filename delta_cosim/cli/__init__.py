@@ -37,7 +37,7 @@ def _common_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS,
                         help="say more: progress messages (-v), debug messages (-vv); dependencies' warnings")
     parser.add_argument("-q", "--quiet", action="count", default=argparse.SUPPRESS,
-                        help="say less: errors only")
+                        help="say less: no warnings, only errors")
 
 
 def _all_parsers(parser: argparse.ArgumentParser):
