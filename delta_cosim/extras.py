@@ -29,7 +29,8 @@ def missing(module: str, instead: str = "") -> str:
     """The one-line message for a missing ``module``: what needs it, the extra that installs it, ``instead``."""
     extra, what = EXTRAS[module]
     return (f"{what} needs the package {module!r}, which is not installed; install the {extra} extra"
-            f" (pip install -e \".[{extra}]\" in a clone)" + (f", or {instead}" if instead else ""))
+            f" (pip install -e \".[{extra}]\" in a clone, pip install \"delta-cosim[{extra}]\" otherwise)"
+            + (f", or {instead}" if instead else ""))
 
 
 def require(module: str, instead: str = "") -> ModuleType:

@@ -65,7 +65,7 @@ def test_to_dataframe_has_every_column_with_units(saved):
 
 def test_to_dataframe_without_pandas_names_the_extra(saved, monkeypatch):
     monkeypatch.setitem(sys.modules, "pandas", None)  # import pandas raises ImportError
-    with pytest.raises(DeltaCosimError, match=r'pip install "delta-cosim\[dataframe\]"'):
+    with pytest.raises(DeltaCosimError, match=r'the dataframe extra \(pip install -e "\.\[dataframe\]"'):
         saved[0].records[0].to_dataframe()
 
 
