@@ -8,7 +8,7 @@ import pytest
 
 from delta_cosim.cli import main
 
-from cosim_helpers import FOREIGN_PORTS, scenario_text
+from cosim_helpers import FOREIGN_PORTS, one_line_error, scenario_text
 from test_scenario import line_of
 
 
@@ -16,15 +16,6 @@ def write(tmp_path, text, name="s.yaml"):
     path = tmp_path / name
     path.write_text(text)
     return path
-
-
-def one_line_error(capsys, argv) -> str:
-    """Run the CLI, require exit code 2 and a single-line message without traceback; return it."""
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code == 2, err
-    assert err.startswith("delta-cosim: error: ") and "\n" not in err and "Traceback" not in err
-    return err
 
 
 def test_run_writes_parsable_outputs_that_match_the_csv(tmp_path, capsys, foreign_fmu):
@@ -72,7 +63,7 @@ def test_run_writes_parsable_outputs_that_match_the_csv(tmp_path, capsys, foreig
     ("duration: 0.3", "duration: 0.0001", "duration: 0.0001", "shorter than the step"),
     ("controller_period: 0.001", "controller_period: 0.0015", "controller_period", "integer multiple"),
     ("{T: 2.0}", "{T: 2.0, R: 0.5}", "trajectory:", "leaves the workspace at t = "),
-    ("{T: 2.0}", "{T: 2.0, radius: 0.05}", "trajectory:", "unknown parameter"),
+    ("{T: 2.0}", "{T: 2.0, radius: 0.05}", "trajectory:", "trajectory.radius: unknown field"),
     ("joint_angle_1,", "joint_angle_9,", "theta: [joint_angle_9", "'joint_angle_9' not found"),
     ("theta: [joint_angle_1,", "theta: [motor_torque_1,", "theta: [motor_torque_1", "is a Real input, need a Real output"),
     ("start: [q_start_1", "start: [joint_rate_1", "start: [joint_rate_1", "is a Real output, need a Real parameter"),

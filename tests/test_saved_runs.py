@@ -38,11 +38,10 @@ def test_load_run_gives_back_bit_identical_records_metrics_and_metadata(saved):
     assert loaded.controllers == result.controllers == ["PID", "PD-SMC", "PD-ASMC"]
     for rec, back in zip(result.records, loaded.records):
         assert back.t.tobytes() == rec.t.tobytes()
-        assert set(back.signals) == set(REQUIRED_SIGNALS)
-        for name in REQUIRED_SIGNALS:
+        assert set(back.signals) == set(REQUIRED_SIGNALS) | {"tau_dist", "force"}  # the run has a disturbance
+        for name in back.signals:
             assert back.signals[name].dtype == rec.signals[name].dtype
             assert back.signals[name].tobytes() == rec.signals[name].tobytes(), name
-        assert back.extra["disturbance"].tobytes() == rec.extra["disturbance"].tobytes()
         assert (back.law, back.status, back.has_surface) == (rec.law, rec.status, rec.has_surface)
         assert back.extra["engine"] == rec.extra["engine"]
     assert loaded.status == "complete" and loaded.scenario["name"] == "test"
@@ -66,7 +65,7 @@ def test_to_dataframe_has_every_column_with_units(saved):
 
 def test_to_dataframe_without_pandas_names_the_extra(saved, monkeypatch):
     monkeypatch.setitem(sys.modules, "pandas", None)  # import pandas raises ImportError
-    with pytest.raises(DeltaCosimError, match=r"needs the package 'pandas'.*dataframe extra"):
+    with pytest.raises(DeltaCosimError, match=r'the dataframe extra \(pip install -e "\.\[dataframe\]"'):
         saved[0].records[0].to_dataframe()
 
 
@@ -93,7 +92,7 @@ def test_mat_carries_units_gains_events_and_disturbances(saved):
     assert mat["gains"]["beta"] == 4.0 and mat["gains"]["phi"] == 1.0
     assert mat["plant_events"]["parameter"] == "payload" and mat["plant_events"]["value"] == 0.2
     assert mat["disturbances"]["joint"] == 2 and mat["disturbances"]["value"] == 0.5
-    np.testing.assert_array_equal(mat["disturbance"], result.record("PD-ASMC").extra["disturbance"])
+    np.testing.assert_array_equal(mat["tau_dist"], result.record("PD-ASMC").signals["tau_dist"])
     np.testing.assert_array_equal(mat["tau"], result.record("PD-ASMC").signals["tau"])
 
 
