@@ -204,14 +204,17 @@ def test_same_scenario_twice_gives_the_same_summary(lumped, tmp_path):
     assert set(first["controllers"]) == {"PID", "PD-SMC", "PD-ASMC"}
 
 
-@pytest.mark.parametrize("overrides", [
-    {"sensors": {"encoder_counts_per_rev": 4096, "noise_std": 1e-4, "velocity_noise_std": 1e-3, "seed": 2},
-     "disturbances": [{"time": 0.1, "joint": 2, "value": 0.3, "duration": 0.05}],
-     "simulation.controller_period": 0.002},
+MANIPULATORS = {"sensors": {"encoder_counts_per_rev": 4096, "noise_std": 1e-4, "velocity_noise_std": 1e-3, "seed": 2},
+                "disturbances": [{"time": 0.1, "joint": 2, "value": 0.3, "duration": 0.05}]}
+
+
+@pytest.mark.parametrize("overrides, pid_status", [
+    ({**MANIPULATORS, "simulation.controller_period": 0.002}, "incomplete"),
     # PID at 500 Hz is unstable on this arm (Kd·T/M ≈ 3 > 2): both loops must stop at the same row.
-    {"simulation.controller_period": 0.002, "controllers.PID.gains.KI": 0.0},
-], ids=["manipulators", "plain"])
-def test_compiled_loop_gives_the_python_loops_records_bit_for_bit(lumped, overrides):
+    ({"simulation.controller_period": 0.002, "controllers.PID.gains.KI": 0.0}, "incomplete"),
+    ({**MANIPULATORS, "simulation.coupling": "jacobi", "controllers.PID.gains.Kd": 3.75}, "complete"),
+], ids=["manipulators", "plain", "jacobi"])
+def test_compiled_loop_gives_the_python_loops_records_bit_for_bit(lumped, overrides, pid_status):
     from delta_cosim.cosim.master import run_controller
 
     prep = prepare(with_overrides(lumped, overrides))
@@ -228,7 +231,39 @@ def test_compiled_loop_gives_the_python_loops_records_bit_for_bit(lumped, overri
     finally:
         prep.close()
     # PID (no model) at 500 Hz diverges in both cases; the model-based laws do not.
-    assert statuses == ["incomplete", "complete", "complete"]
+    assert statuses == [pid_status, "complete", "complete"]
+
+
+@pytest.mark.parametrize("period", [0.001, 0.002])
+def test_jacobi_coupling_applies_the_previous_updates_torque(lumped, period):
+    """With Jacobi coupling the torque the plant gets at update k is the law evaluated, independently
+    here, on what the record holds at update k − 1 (θ, θ̇, references); at t_0 it is update 0's."""
+    from delta_cosim.control import get_law
+
+    scenario = with_overrides(lumped, {"simulation.coupling": "jacobi", "simulation.controller_period": period})
+    record = simulate(scenario, "PD-SMC")
+    assert record.status == "complete" and record.extra["coupling"] == "jacobi"
+    ratio = round(period / 1e-3)
+    prep = prepare(scenario)
+    prep.close()
+    ctl = scenario.controller("PD-SMC")
+    kernel = get_law("pd-smc").compile(gains=ctl.gains, nominal=prep.nominal, dt=period)
+    s, ref = record.signals, prep.reference
+
+    def law_at(n):
+        kernel.theta[:], kernel.dtheta[:] = s["theta"][n], s["dtheta"][n]
+        kernel.theta_d[:], kernel.dtheta_d[:], kernel.ddtheta_d[:] = ref.theta[n], ref.dtheta[n], ref.ddtheta[n]
+        kernel()
+        return kernel.tau.copy()
+
+    updates = range(0, len(record.t), ratio)
+    assert np.array_equal(s["tau"][0], law_at(0))
+    for n in list(updates)[1:]:
+        assert np.array_equal(s["tau"][n], law_at(n - ratio)), n
+        assert np.array_equal(s["tau"][n + ratio - 1 if n + ratio - 1 < len(record.t) else n], s["tau"][n])  # held
+    gauss = simulate(lumped if period == 0.001 else with_overrides(lumped, {"simulation.controller_period": period}),
+                     "PD-SMC")
+    assert gauss.extra["coupling"] == "gauss-seidel" and not np.array_equal(gauss.signals["theta"], s["theta"])
 
 
 @pytest.mark.parametrize("name", ["paper_comparison", "no_mismatch", "payload_mismatch", "friction"])

@@ -4,8 +4,9 @@
  *
  * Per step n (t = n*h): read the plant outputs straight into record row n; every `ratio` steps
  * measure (quantize, add noise), set the references, evaluate the compiled law (CasADi's C calling
- * convention) and advance its state; on updates and disturbance edges write u = tau + d[n]; record
- * tau and S; check the limits; advance the FMU by h.
+ * convention) and advance its state; on updates and disturbance edges write u = tau + d[n] (tau as
+ * coupled: this update's, or with Jacobi coupling the previous one's); record that tau and S; check
+ * the limits; advance the FMU by h.
  *
  * A SIGINT or SIGTERM arriving while C runs is noticed at the next step: while cosim_watch_signals
  * is on, a handler in front of Python's own (which it still calls, so Python's handler runs once C
@@ -48,6 +49,8 @@ typedef struct {
     double *w;
     double *theta, *dtheta, *theta_d, *dtheta_d, *ddtheta_d, *state;  /* law inputs this loop writes */
     const double *tau, *S, *state_next;                                /* law outputs it reads */
+    double *applied;      /* 3: the tau the plant receives; == tau for Gauss-Seidel coupling */
+    int jacobi;           /* 1: the plant receives the previous update's tau (master.ControllerStage) */
     long state_size;
     double h;
     long ratio, n_steps;
@@ -67,7 +70,7 @@ typedef struct {
 
 #define LOOP_FIELDS(X) X(component) X(get_real) X(set_real) X(do_step) X(vr_out) X(vr_in) X(n_out) X(n_in) \
     X(i_theta) X(i_omega) X(law) X(arg) X(res) X(iw) X(w) X(theta) X(dtheta) X(theta_d) X(dtheta_d) \
-    X(ddtheta_d) X(state) X(tau) X(S) X(state_next) X(state_size) X(h) X(ratio) X(n_steps) X(ref_theta) \
+    X(ddtheta_d) X(state) X(tau) X(S) X(state_next) X(applied) X(jacobi) X(state_size) X(h) X(ratio) X(n_steps) X(ref_theta) \
     X(ref_dtheta) X(ref_ddtheta) X(disturbance) X(edges) X(noise_theta) X(noise_omega) X(quantum) X(bound) \
     X(u) X(rec_y) X(rec_tau) X(rec_S) X(count) X(failed) X(status) X(where)
 #define FIELD_NAME(field) #field,
@@ -163,16 +166,18 @@ int cosim_run(Loop *c, long n0, long n1) {
             copy3(c->theta_d, c->ref_theta + 3 * n);
             copy3(c->dtheta_d, c->ref_dtheta + 3 * n);
             copy3(c->ddtheta_d, c->ref_ddtheta + 3 * n);
+            if (c->jacobi && n) copy3(c->applied, c->tau);  /* Jacobi: the previous update's tau */
             s = c->law(c->arg, c->res, c->iw, c->w, 0);
             if (s) return fail(c, LAW, s, n);
             if (c->state_size) memcpy(c->state, c->state_next, sizeof(double) * c->state_size);
+            if (c->jacobi && !n) copy3(c->applied, c->tau);  /* the first update's tau from t_0 */
         }
         if (update || c->edges[n]) {
-            for (int j = 0; j < 3; j++) c->u[j] = c->tau[j] + c->disturbance[3 * n + j];
+            for (int j = 0; j < 3; j++) c->u[j] = c->applied[j] + c->disturbance[3 * n + j];
             s = c->set_real(c->component, c->vr_in, (size_t)c->n_in, c->u);
             if (s > 1) return fail(c, SET_REAL, s, n);
         }
-        copy3(c->rec_tau + 3 * n, c->tau);
+        copy3(c->rec_tau + 3 * n, c->applied);
         copy3(c->rec_S + 3 * n, c->S);
         c->count = n + 1;  /* row n is complete: as the Python Recorder, which a SetReal failure precedes */
         for (long i = 0; i < c->n_out; i++)  /* after recording, as the Python loop's LimitCheck */

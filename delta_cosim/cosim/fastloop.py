@@ -40,7 +40,7 @@ class Loop(ctypes.Structure):
         ("vr_out", _p), ("vr_in", _p), ("n_out", _l), ("n_in", _l), ("i_theta", _l), ("i_omega", _l),
         ("law", _p), ("arg", _p), ("res", _p), ("iw", _p), ("w", _p),
         ("theta", _p), ("dtheta", _p), ("theta_d", _p), ("dtheta_d", _p), ("ddtheta_d", _p), ("state", _p),
-        ("tau", _p), ("S", _p), ("state_next", _p), ("state_size", _l),
+        ("tau", _p), ("S", _p), ("state_next", _p), ("applied", _p), ("jacobi", ctypes.c_int), ("state_size", _l),
         ("h", _d), ("ratio", _l), ("n_steps", _l),
         ("ref_theta", _p), ("ref_dtheta", _p), ("ref_ddtheta", _p),
         ("disturbance", _p), ("edges", _p), ("noise_theta", _p), ("noise_omega", _p),
@@ -172,6 +172,7 @@ class FastLoop:
             quantum=sensors.quantum if sensors else 0.0, bound=limits.bound.ctypes.data,
             rec_y=recorder.y.ctypes.data, rec_tau=recorder.tau.ctypes.data, rec_S=recorder.S.ctypes.data,
             i_theta=plant.layout.theta.start, i_omega=plant.layout.omega.start,
+            applied=stage.applied.ctypes.data, jacobi=int(stage.jacobi),
             **{name: getattr(kernel, name).ctypes.data for name in LAW_BUFFERS}, **handles)
 
     def run(self, progress=None) -> None:

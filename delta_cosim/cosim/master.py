@@ -37,11 +37,18 @@ class ControllerStage:
         Measurement effects; None passes the true plant values through.
     plant : delta_cosim.fmi.Instance
         The plant instance: its live output buffer ``y``, read through its layout's θ and θ̇ slices.
+    coupling : {"gauss-seidel", "jacobi"}
+        What the plant receives: ``applied`` is the τ of this update (Gauss–Seidel: ``applied`` is
+        ``tau`` itself) or of the previous one (Jacobi, as a fixed-step FMI master such as libcosim
+        couples a controller FMU: it reads each FMU's outputs after all have stepped; the first
+        update's τ goes to the plant from t_0, as that master's initialisation passes it on).
     """
 
-    def __init__(self, kernel, reference, sensors: SensorModel | None, plant):
+    def __init__(self, kernel, reference, sensors: SensorModel | None, plant, coupling: str = "gauss-seidel"):
         self.kernel, self.sensors = kernel, sensors
         self.tau, self.S = kernel.tau, kernel.S
+        self.jacobi = coupling == "jacobi"
+        self.applied = self.tau.copy() if self.jacobi else self.tau
         layout = plant.layout
         self._theta, self._omega = plant.y[layout.theta.slice], plant.y[layout.omega.slice]  # views, bound once
         self._in = (kernel.theta, kernel.dtheta, kernel.theta_d, kernel.dtheta_d, kernel.ddtheta_d)
@@ -66,9 +73,13 @@ class ControllerStage:
         theta_d[:] = self._theta_d[n]
         dtheta_d[:] = self._dtheta_d[n]
         ddtheta_d[:] = self._ddtheta_d[n]
+        if self.jacobi and k:
+            self.applied[:] = self.tau  # Jacobi: the plant gets the previous update's τ
         self.kernel()
         if self._stateful:
             self._state[:] = self._state_next  # the law is stateless: the run holds its state
+        if self.jacobi and not k:
+            self.applied[:] = self.tau  # the first update's τ drives the plant from t_0
 
 
 def step_loop(plant, controller: ControllerStage, disturbance: DisturbanceSchedule, observers: tuple,
@@ -86,7 +97,7 @@ def step_loop(plant, controller: ControllerStage, disturbance: DisturbanceSchedu
         if update:
             controller.update(n // ratio, n)             # sensors → law → τ, held until the next update
         if update or edges[n]:
-            np.add(controller.tau, torque[n], out=u)     # plant input = τ + disturbance pulses
+            np.add(controller.applied, torque[n], out=u)  # plant input = τ (as coupled) + disturbance pulses
             plant.write(t)
         for observe in observers:                        # recorder, limit check, progress
             observe(n)
@@ -127,11 +138,11 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
     if engine == "c" and lib is None:
         raise DeltaCosimError("engine 'c': the compiled master loop needs a C compiler ($CC or gcc) that builds it and"
                               " the law; install gcc, or use --engine python (or auto)")
-    status, message, extra = "complete", "", {"engine": "c" if lib else "python"}
+    status, message, extra = "complete", "", {"engine": "c" if lib else "python", "coupling": scenario.simulation.coupling}
     start = time.perf_counter()
     with prep.plant.instantiate(prep.layout, prep.parameters, prep.theta0, name=ctl.name) as plant:
-        stage = ControllerStage(kernel, prep.reference, sensors, plant)
-        recorder = Recorder(grid.n_steps + 1, plant.y, stage.tau, stage.S)
+        stage = ControllerStage(kernel, prep.reference, sensors, plant, scenario.simulation.coupling)
+        recorder = Recorder(grid.n_steps + 1, plant.y, stage.applied, stage.S)  # τ as the plant receives it
         limits = LimitCheck(scenario.simulation.limits, recorder, grid.h, prep.layout)
         bar = Progress(progress(grid.n_steps, ctl.name), grid.n_steps) if progress else None
         try:

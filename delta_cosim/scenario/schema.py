@@ -146,6 +146,10 @@ class Simulation(_Model):
     duration: Positive | None = Field(None, description="s; null: the trajectory's duration")
     controller_period: Positive | None = Field(None, description="s, an integer multiple of h; null: h")
     limits: Limits = Field(default_factory=Limits)
+    coupling: Literal["gauss-seidel", "jacobi"] = Field(
+        "gauss-seidel", description="gauss-seidel: the law at t_n sees the plant at t_n and its τ drives the plant "
+        "from t_n; jacobi: as a fixed-step FMI master (libcosim), the plant gets the τ of the previous "
+        "controller update (one update of delay; the first update's τ from t_0)")
 
     @field_validator("duration")
     @classmethod
