@@ -50,6 +50,17 @@ def scenario_for(fmu: Path, ports: str = "", **kwargs):
     return scenario_from_text(scenario_text(fmu, ports, **kwargs), source="test.yaml")
 
 
+def one_line_error(capsys, argv) -> str:
+    """Run the CLI, require exit code 2 and a single-line message without traceback; return it."""
+    from delta_cosim.cli import main
+
+    code = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert err.startswith("delta-cosim: error: ") and "\n" not in err and "Traceback" not in err
+    return err
+
+
 class Slave:
     """A Co-Simulation FMU driven by variable name through fmpy's own binding (an importer we did not
     write), for tests of the FMUs we export: ``set(theta=[...])`` writes ``theta[1..3]``."""
