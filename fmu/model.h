@@ -6,7 +6,8 @@
  *
  * Every function has CasADi's calling convention: arg[] and res[] point to column vectors
  * (t, x, u, p, ...), iw/w are caller-owned work arrays of at least SZ_IW/SZ_W elements, the return
- * value is 0 on success.
+ * value is 0 on success. They are static: fmi2Functions.c includes model.c, and the generated code
+ * is made private to it (see delta_cosim/fmu_build/codegen.py).
  */
 #ifndef DELTA_COSIM_MODEL_H
 #define DELTA_COSIM_MODEL_H
@@ -27,12 +28,14 @@
 #define N_INTEGERS 2
 
 /* (t, x, u, p) -> dx */
-int model_ode(const double** arg, double** res, long long int* iw, double* w, int mem);
+static int model_ode(const double** arg, double** res, long long int* iw, double* w, int mem);
 /* (t, x, u, p) -> y */
-int model_outputs(const double** arg, double** res, long long int* iw, double* w, int mem);
+static int model_outputs(const double** arg, double** res, long long int* iw, double* w, int mem);
 /* (t, u, p) -> x0: the consistent initial state */
-int model_initial(const double** arg, double** res, long long int* iw, double* w, int mem);
+static int model_initial(const double** arg, double** res, long long int* iw, double* w, int mem);
 /* (t, x, u, p, seed_x, seed_u) -> (d dx, d y): forward directional derivatives */
-int model_directional(const double** arg, double** res, long long int* iw, double* w, int mem);
+static int model_directional(const double** arg, double** res, long long int* iw, double* w, int mem);
+/* (t, u, p, seed_u, seed_p) -> (d x0, d dx, d y): the same at the start, x0 = x0(t, u, p) included */
+static int model_initial_directional(const double** arg, double** res, long long int* iw, double* w, int mem);
 
 #endif

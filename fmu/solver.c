@@ -1,10 +1,10 @@
 /* Fixed-step RK4 and adaptive Dormand-Prince 5(4) (Hairer, Norsett & Wanner, "Solving ODEs I",
- * II.5 and II.4: tableau, error estimate and step-size control). */
+ * II.5 and II.4: tableau, error estimate and step-size control). Included by fmi2Functions.c. */
 #include <math.h>
 #include <string.h>
 #include "solver.h"
 
-int rk4_advance(solver_rhs f, void* ctx, int n, double t, double* x, double H, int nsub, double* work)
+static int rk4_advance(solver_rhs f, void* ctx, int n, double t, double* x, double H, int nsub, double* work)
 {
     double *k1 = work, *k2 = work + n, *k3 = work + 2 * n, *k4 = work + 3 * n, *xt = work + 4 * n;
     const double h = H / nsub;
@@ -37,8 +37,8 @@ static const double B1 = 35.0 / 384, B3 = 500.0 / 1113, B4 = 125.0 / 192, B5 = -
 static const double E1 = 71.0 / 57600, E3 = -71.0 / 16695, E4 = 71.0 / 1920, E5 = -17253.0 / 339200,
                     E6 = 22.0 / 525, E7 = -1.0 / 40;
 
-int dopri_advance(solver_rhs f, void* ctx, int n, double t, double* x, double H, double rtol,
-                  double atol, double* h, long max_steps, double* work)
+static int dopri_advance(solver_rhs f, void* ctx, int n, double t, double* x, double H, double rtol,
+                         double atol, double* h, long max_steps, double* work)
 {
     double *k1 = work, *k2 = work + n, *k3 = work + 2 * n, *k4 = work + 3 * n, *k5 = work + 4 * n,
            *k6 = work + 5 * n, *k7 = work + 6 * n, *xt = work + 7 * n, *xn = work + 8 * n;

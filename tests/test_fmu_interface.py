@@ -140,29 +140,49 @@ def messages_of(path, **kwargs):
     return inst, log
 
 
-@pytest.mark.parametrize("misuse, fragment", [
-    (lambda i: i.fmu.doStep(0.0, 1e-3), "fmi2DoStep must not be called in state Instantiated"),
-    (lambda i: (i.initialize(), i.fmu.getReal([100000])), "unknown value reference 100000"),
-    (lambda i: (i.initialize(), i.fmu.doStep(0.0, -1e-3)), "communicationStepSize = -0.001"),
-    (lambda i: (i.initialize(), i.set(L=0.2)), "L can only be set before fmi2ExitInitializationMode"),
-    (lambda i: (i.initialize(), i.set(**{"theta0[1]": 0.3})), "theta0[1] can only be set before fmi2ExitInitializationMode"),
-    (lambda i: (i.initialize(), i.set(**{"theta[1]": 1.0})), "theta[1] is computed by the model"),
-    (lambda i: i.set(solver=7), "solver = 7"),
-    (lambda i: (i.initialize(), i.fmu.doStep(0.5, 1e-3)), "currentCommunicationPoint = 0.5"),
-    (lambda i: i.fmu.setDebugLogging(True, ["noSuchCategory"]), "unknown log category"),
-    (lambda i: (i.set_vector("theta0", [0.0, 0.0, 3.0]), i.initialize()), "no consistent start for these parameters"),
+ERROR, DISCARD = 3, 2  # fmi2Status
+
+
+@pytest.mark.parametrize("misuse, status, fragment", [
+    (lambda i: (i.initialize(), i.fmu.getReal([100000])), ERROR, "unknown value reference 100000"),
+    (lambda i: (i.initialize(), i.fmu.doStep(0.0, -1e-3)), ERROR, "communicationStepSize = -0.001"),
+    (lambda i: (i.initialize(), i.set(L=0.2)), ERROR, "L can only be set before fmi2ExitInitializationMode"),
+    (lambda i: (i.initialize(), i.set(**{"theta0[1]": 0.3})), ERROR,
+     "theta0[1] can only be set before fmi2ExitInitializationMode"),
+    (lambda i: (i.initialize(), i.set(**{"theta[1]": 1.0})), ERROR, "theta[1] is computed by the model"),
+    (lambda i: (i.initialize(), i.fmu.doStep(0.5, 1e-3)), ERROR, "currentCommunicationPoint = 0.5"),
+    (lambda i: i.fmu.setDebugLogging(True, ["noSuchCategory"]), ERROR, "unknown log category"),
+    (lambda i: (i.set_vector("theta0", [0.0, 0.0, 3.0]), i.initialize()), ERROR,
+     "no consistent start for these parameters"),
+    # Values a variable cannot take: fmi2Discard, as FMI 2.0 §2.2.7 prescribes for parameters.
+    (lambda i: i.set(solver=7), DISCARD, "solver = 7 is outside its declared range [0, 1]"),
+    (lambda i: i.set(n_substeps=0), DISCARD, "n_substeps = 0 is outside its declared range >= 1"),
+    (lambda i: i.set(payload=-0.1), DISCARD, "payload = -0.1 is outside its declared range >= 0"),
+    (lambda i: (i.initialize(), i.set(bv=-1.0)), DISCARD, "bv = -1 is outside its declared range >= 0"),
+    (lambda i: i.set(rtol=0.0), DISCARD, "rtol = 0, must be > 0"),
+    (lambda i: i.set(**{"tau[1]": float("nan")}), DISCARD, "tau[1] = nan, must be a finite number"),
 ])
-def test_wrong_use_returns_error_with_a_message_and_the_process_survives(rigid_fmu, misuse, fragment):
+def test_a_refused_call_returns_its_status_with_a_message_and_the_process_survives(rigid_fmu, misuse, status,
+                                                                                   fragment):
     inst, log = messages_of(rigid_fmu, initialize=False)
     with pytest.raises(FMICallException) as info:
         misuse(inst)
-    assert "error" in str(info.value)
-    assert any(status == 3 and category == "logStatusError" and fragment in message for status, category, message in log)
+    assert info.value.status == status
+    category = {ERROR: "logStatusError", DISCARD: "logStatusDiscard"}[status]
+    assert any(s == status and c == category and fragment in message for s, c, message in log), log
     inst.fmu.freeInstance()
     healthy = FmuInstance(rigid_fmu)  # the process and the library still work
     healthy.step(1e-3)
     assert np.all(np.isfinite(outputs(healthy)))
     healthy.close()
+
+
+def test_a_refused_value_is_not_taken(rigid_fmu):
+    inst = FmuInstance(rigid_fmu, THETA0)
+    with pytest.raises(FMICallException):
+        inst.set(payload=-1.0)
+    np.testing.assert_array_equal(inst.get("payload"), [0.0])
+    inst.close()
 
 
 @pytest.mark.parametrize("name, tunable", [("rigid_fmu", TUNABLE_RIGID), ("lumped_fmu", TUNABLE)])

@@ -34,6 +34,8 @@ else:  # pragma: no cover - exercised by installing a wheel, not by the test sui
     BUILD_DIR = cache_root() / "fmu"
 #: The shared hand-written glue copied into every FMU's sources/.
 GLUE_FILES = ["fmi2Functions.c", "solver.c", "solver.h", "model.h"]
+#: The one file to compile: it includes solver.c and the generated model.c (see fmu/README.md).
+TRANSLATION_UNIT = "fmi2Functions.c"
 #: The modules whose code shapes the FMU (part of the content hash): every module of this package but
 #: the re-exports and the driver in slave.py. Found by listing, so a new build stage cannot be left out
 #: of the hash (linsolve.py once was, and an FMU built by older elimination code passed as current).
@@ -92,10 +94,9 @@ def _compile(sources: Path, library: Path) -> None:
     if compiler is None:
         raise FmuBuildError("no C compiler found (gcc); install gcc or set CC to a C compiler")
     headers = Path(fmpy.__file__).parent / "c-code"
-    command = [compiler, "-shared", "-fPIC", OPTIMIZATION, "-fvisibility=hidden",
-               # CasADi marks its functions exported; only the fmi2* functions should be.
-               "-DCASADI_SYMBOL_EXPORT=", f"-I{sources}", f"-I{headers}",
-               *(str(p) for p in sorted(sources.glob("*.c"))), "-o", str(library), "-lm"]
+    # fmu/README.md's recipe plus the optimisation level: everything but the fmi2 functions is static.
+    command = [compiler, "-shared", "-fPIC", OPTIMIZATION, f"-I{sources}", f"-I{headers}",
+               str(sources / TRANSLATION_UNIT), "-o", str(library), "-lm"]
     library.parent.mkdir(parents=True, exist_ok=True)
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
@@ -156,8 +157,8 @@ def build_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None) -> Path
                 shutil.copy(GLUE_DIR / name, sources / name)
             library = root / "binaries" / fmpy.platform / f"{path.stem}{fmpy.sharedLibraryExtension}"
             _compile(sources, library)
-            c_files = sorted(p.name for p in sources.glob("*.c"))
-            (root / "modelDescription.xml").write_text(model_description(model, guid, c_files), encoding="utf-8")
+            (root / "modelDescription.xml").write_text(model_description(model, guid, [TRANSLATION_UNIT]),
+                                                       encoding="utf-8")
             archive = Path(tmp) / target.name
             with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as z:
                 for item in sorted(root.rglob("*")):

@@ -4,7 +4,8 @@ Variables appear in value-reference order (see :func:`codegen.real_slots`), each
 variability, initial, unit, description, start and, where the Modelica source declares them (or the
 glue enforces them, for its Integers), min and max. ModelStructure lists outputs, derivatives and
 initial unknowns; the dependencies of derivatives and outputs come from the sparsity of CasADi
-Jacobians with respect to states and inputs.
+Jacobians with respect to states and inputs, those of the initial unknowns (states, derivatives and
+outputs at the start) from the Jacobian of the initialization with respect to inputs and parameters.
 """
 from __future__ import annotations
 
@@ -57,17 +58,12 @@ _ROLE = {
 }
 
 
-#: Bounds of the glue's Integer parameters, as fmi2SetInteger in fmu/fmi2Functions.c enforces them,
-#: declared so an importer can refuse a bad value before instantiating (None: unbounded).
-_GLUE_INTEGER_BOUNDS = {"solver": (0, 1), "n_substeps": (1, None)}
-
-
 def _bounds(low, high) -> str:
     """The ``min``/``max`` attributes of a Real or Integer element (FMI 2.0 §2.2.7), empty when unbounded."""
     return "".join(f' {key}="{value!r}"' for key, value in (("min", low), ("max", high)) if value is not None)
 
 
-def _real_variable(slot: RealSlot, bounds: tuple) -> str:
+def _real_variable(slot: RealSlot) -> str:
     causality, variability, initial = _ROLE[slot.kind]
     if slot.tunable:
         variability = "tunable"
@@ -82,7 +78,7 @@ def _real_variable(slot: RealSlot, bounds: tuple) -> str:
     real = ""
     if slot.unit:
         real += f" unit={quoteattr(slot.unit)}"
-    real += _bounds(*bounds)
+    real += _bounds(slot.min, slot.max)
     if slot.state_vr is not None:
         real += f' derivative="{slot.state_vr + 1}"'
     if slot.start is not None and slot.kind in ("parameter", "glue", "input"):
@@ -113,25 +109,39 @@ def _dependencies(model: ExplicitModel, slots: list[RealSlot]) -> dict[int, list
     return deps
 
 
+def _initial_dependencies(model: ExplicitModel, slots: list[RealSlot]) -> dict[int, list[int]]:
+    """Index lists (1-based) of the inputs and parameters each initial unknown depends on: the
+    knowns of initialization mode (FMI 2.0 §2.2.8: inputs and variables with initial="exact")."""
+    import casadi as ca
+
+    dae = model.dae
+    start = ca.vertcat(*model.start())  # x0, der(x) and the algebraic outputs at the start
+    sparsity = ca.jacobian(start, ca.vertcat(dae.u, dae.p)).sparsity()
+    known = [s.vr + 1 for s in slots if s.kind == "input"] + [s.vr + 1 for s in slots if s.kind == "parameter"]
+    rows = [s for kind in ("state", "derivative", "output") for s in slots if s.kind == kind]
+    return {slot.vr + 1: sorted(known[c] for c in range(len(known)) if sparsity.has_nz(r, c))
+            for r, slot in enumerate(rows)}
+
+
 def model_description(model: ExplicitModel, guid: str, source_files: list[str]) -> str:
     """Return the modelDescription.xml text of the FMU (both Co-Simulation and Model Exchange)."""
     dae = model.dae
     slots = real_slots(model)
     name = dae.name
     units = {s.unit for s in slots if s.unit}
-    declared = {v.name: (v.min, v.max) for v in (*dae.parameters, *dae.inputs, *dae.states, *dae.algebraics)}
-    variables = [_real_variable(s, declared.get(s.name, (None, None))) for s in slots]
-    for k, (iname, start, description) in enumerate(GLUE_INTEGERS):
-        bounds = _bounds(*_GLUE_INTEGER_BOUNDS.get(iname, (None, None)))
+    variables = [_real_variable(s) for s in slots]
+    # The glue's Integers carry the bounds fmi2SetInteger enforces, so an importer can refuse a bad
+    # value before instantiating.
+    for k, (iname, start, low, high, description) in enumerate(GLUE_INTEGERS):
+        bounds = _bounds(low, high)
         variables.append(
             f'    <ScalarVariable name="{iname}" valueReference="{len(slots) + k}" description={quoteattr(description)}'
             f' causality="parameter" variability="fixed" initial="exact">\n      <Integer{bounds} start="{start}"/>\n'
             "    </ScalarVariable>")
-    deps = _dependencies(model, slots)
+    deps, initial_deps = _dependencies(model, slots), _initial_dependencies(model, slots)
 
-    def unknown(index: int, with_deps: bool = True) -> str:
-        dep = f' dependencies="{" ".join(map(str, deps[index]))}"' if with_deps else ""
-        return f'      <Unknown index="{index}"{dep}/>'
+    def unknown(index: int, dependencies: dict) -> str:
+        return f'      <Unknown index="{index}" dependencies="{" ".join(map(str, dependencies[index]))}"/>'
 
     outputs = [s.vr + 1 for s in slots if s.output]
     derivatives = [s.vr + 1 for s in slots if s.kind == "derivative"]
@@ -140,9 +150,9 @@ def model_description(model: ExplicitModel, guid: str, source_files: list[str]) 
     flags = ('needsExecutionTool="false" canGetAndSetFMUstate="true" canSerializeFMUstate="true" '
              'providesDirectionalDerivative="true" canNotUseMemoryManagementFunctions="true"')
     structure = "\n".join(
-        ["    <Outputs>", *[unknown(i) for i in outputs], "    </Outputs>",
-         "    <Derivatives>", *[unknown(i) for i in derivatives], "    </Derivatives>",
-         "    <InitialUnknowns>", *[unknown(i, False) for i in initial], "    </InitialUnknowns>"])
+        ["    <Outputs>", *[unknown(i, deps) for i in outputs], "    </Outputs>",
+         "    <Derivatives>", *[unknown(i, deps) for i in derivatives], "    </Derivatives>",
+         "    <InitialUnknowns>", *[unknown(i, initial_deps) for i in initial], "    </InitialUnknowns>"])
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{name}" guid="{guid}"
   description={quoteattr(dae.description)}
@@ -165,6 +175,7 @@ def model_description(model: ExplicitModel, guid: str, source_files: list[str]) 
   <LogCategories>
     <Category name="logEvents" description="Lifecycle transitions and resets"/>
     <Category name="logStatusWarning" description="Warnings"/>
+    <Category name="logStatusDiscard" description="Values refused with fmi2Discard: out of range, not finite; status kinds not provided"/>
     <Category name="logStatusError" description="Errors: wrong calls, solver failures"/>
   </LogCategories>
   <DefaultExperiment startTime="0" stopTime="1" stepSize="0.001"/>

@@ -9,6 +9,7 @@ how). For the delta plants this yields many 1×1 explicit assignments and one co
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 from .frontend import FlatDae, ModelicaError
@@ -69,6 +70,26 @@ class ExplicitModel:
     initial: object   # (t, u, p) -> x0
     directional: object  # (t, x, u, p, seed_x, seed_u) -> (d dx, d y)
     output_index: list[int]  # indices of the output algebraics within dae.algebraics
+
+    def start(self) -> list:
+        """What initialization computes, as SX expressions of (t, u, p): the consistent start x0,
+        der(x) there and the outputs there (the InitialUnknowns of the FMU)."""
+        dae = self.dae
+        x0 = self.initial(dae.t, dae.u, dae.p)
+        return [x0, self.ode(dae.t, x0, dae.u, dae.p), self.outputs(dae.t, x0, dae.u, dae.p)]
+
+    @functools.cached_property
+    def initial_directional(self):
+        """(t, u, p, seed_u, seed_p) -> (d x0, d dx, d y): the initialization Jacobian times a seed.
+        In initialization mode the knowns are the inputs and the parameters (FMI 2.0 §2.2.8)."""
+        import casadi as ca
+
+        dae = self.dae
+        seed_u, seed_p = ca.SX.sym("seed_u", dae.u.numel()), ca.SX.sym("seed_p", dae.p.numel())
+        known, seed = ca.vertcat(dae.u, dae.p), ca.vertcat(seed_u, seed_p)
+        return ca.Function("model_initial_directional", [dae.t, dae.u, dae.p, seed_u, seed_p],
+                           ca.cse([ca.jtimes(e, known, seed) for e in self.start()]),
+                           ["t", "u", "p", "seed_u", "seed_p"], ["dx0", "ddx", "dy"])
 
 
 def explicit_model(dae: FlatDae) -> ExplicitModel:
