@@ -36,8 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
-from delta_cosim.fmu_build.builder import OPTIMIZATION
-from delta_cosim.fmu_build.codegen import GLUE_REALS
+from delta_cosim.fmu_build.builder import OPTIMIZATION, TRANSLATION_UNIT
+from delta_cosim.fmu_build.codegen import GLUE_REALS, private_definitions
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_step import (C_DIR, ROOT, add_output_options, build_c, machine, prepared_paper,  # noqa: E402
@@ -45,10 +45,9 @@ from bench_step import (C_DIR, ROOT, add_output_options, build_c, machine, prepa
 
 MODEL = ROOT / "modelica" / "DeltaRobotRigid.mo"
 LAW = "pd-asmc"
-#: The builder's compiler flags for the FMU (delta_cosim.fmu_build.builder._compile), but the FMU's
-#: default symbol visibility: the evaluation counter of rhs_counter.c must stay visible to dlsym.
-BUILT_FLAGS = (OPTIMIZATION, "-DCASADI_SYMBOL_EXPORT=")
-NATIVE_FLAGS = ("-O3", "-march=native", "-DCASADI_SYMBOL_EXPORT=")
+#: The builder's compiler flags for the FMU (delta_cosim.fmu_build.builder._compile).
+BUILT_FLAGS = (OPTIMIZATION,)
+NATIVE_FLAGS = ("-O3", "-march=native")
 
 
 def config_sizes(sources: Path) -> dict[str, int]:
@@ -63,12 +62,10 @@ def counted_fmu(sources: Path) -> Path:
         folder = Path(tmp)
         for item in sources.iterdir():
             shutil.copy(item, folder / item.name)
-        # model.c defines model_ode; renamed here, rhs_counter.c defines the counting model_ode.
-        generated = folder / "model.c"
-        generated.rename(folder / "model_generated.inc")
-        generated.write_text('#define model_ode model_ode_counted\n#include "model_generated.inc"\n')
-        sources_c = [folder / "fmi2Functions.c", folder / "solver.c", generated, C_DIR / "rhs_counter.c"]
-        return build_c("fmu_counted", sources_c, BUILT_FLAGS, shared=True, includes=(folder,))
+        # fmi2Functions.c includes model.c: the counter takes its place and includes the generated code.
+        (folder / "model.c").rename(folder / "model_generated.c")
+        shutil.copy(C_DIR / "rhs_counter.c", folder / "model.c")
+        return build_c("fmu_counted", [folder / TRANSLATION_UNIT], BUILT_FLAGS, shared=True, includes=(folder,))
 
 
 def closed_loop(prep, binary: Path, state_refs: tuple[int, ...]) -> tuple[dict, np.ndarray]:
@@ -122,17 +119,18 @@ def qr_model_c(folder: Path, cse: bool) -> int:
     dx = solve_blocks(dae.residual, ca.vertcat(dae.dx, dae.z), names, "the model equations")[:dae.x.numel()]
     ode = ca.Function("model_ode", [dae.t, dae.x, dae.u, dae.p], [ca.cse(dx) if cse else dx],
                       ["t", "x", "u", "p"], ["dx"])
-    # The same generator options as delta_cosim.fmu_build.codegen.write_sources.
-    gen = ca.CodeGenerator("model.c", {"casadi_real": "double", "casadi_int": "long long int"})
+    # The same generator options and static definitions as delta_cosim.fmu_build.codegen.write_sources.
+    gen = ca.CodeGenerator("model.c", {"casadi_real": "double", "casadi_int": "long long int", "with_export": False})
     gen.add(ode)
     gen.generate(str(folder) + "/")
+    (folder / "model.c").write_text(private_definitions((folder / "model.c").read_text()))
     return ode.n_instructions()
 
 
 def rhs_time_binary(name: str, folder: Path, flags: tuple[str, ...]) -> Path:
-    """``rhs_time`` built against ``folder/model.c`` with ``flags`` (cached)."""
+    """``rhs_time`` built against ``folder/model.c`` (which it includes) with ``flags`` (cached)."""
     stem = "rhs_time_" + re.sub(r"\W+", "_", name)
-    return build_c(stem, [C_DIR / "rhs_time.c", folder / "model.c"], flags, includes=(folder, C_DIR))
+    return build_c(stem, [C_DIR / "rhs_time.c"], flags, includes=(folder, C_DIR))
 
 
 def time_once(binary: Path, params: Path, states: Path, out: Path) -> tuple[float, np.ndarray]:

@@ -215,6 +215,8 @@ static int initialize_states(Instance* c)
 static fmi2Status update(Instance* c)
 {
     int k;
+    /* In the Error state values are for debugging only (FMI 2.0 tables, condition 7): read as they are. */
+    if (c->d.state == Error) return fmi2OK;
     if (c->d.state == InitializationMode && c->d.init_pending) {
         if (initialize_states(c)) return FAIL("the initial equations failed to evaluate");
         for (k = VR_X; k < VR_X + NX; k++)

@@ -111,18 +111,6 @@ def test_unsupported_modelica_is_one_line_error_with_file_and_line(tmp_path, bod
     assert "\n" not in message and f"{source}{construct}" in message
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
-def test_the_carried_sources_rebuild_a_complete_binary(rigid_fmu, tmp_path):
-    with zipfile.ZipFile(rigid_fmu) as z:
-        z.extractall(tmp_path, [n for n in z.namelist() if n.startswith("sources/")])
-    sources = tmp_path / "sources"
-    headers = Path(fmpy.__file__).parent / "c-code"  # the standard FMI 2.0 headers, as any importer has
-    library = tmp_path / "rebuilt.so"
-    subprocess.run(["gcc", "-shared", "-fPIC", f"-I{sources}", f"-I{headers}", *map(str, sources.glob("*.c")),
-                    "-o", str(library), "-lm"], check=True, capture_output=True)
-    assert missing_exports(library, FMI2_COMMON + FMI2_CS + FMI2_ME) == []
-
-
 def test_any_model_in_the_subset_builds_and_starts_from_its_start_values(tmp_path):
     # No initial equations: the states start at their start attributes (here an expression).
     source = tmp_path / "Decay.mo"

@@ -1,9 +1,10 @@
-"""The FMI 2.0 interface of the plant FMUs: exports, state handling, lifecycle checks, ME, derivatives.
+"""The FMI 2.0 interface of the plant FMUs beyond the standard's tables: exports, replays, refused
+values, tunable parameters, logging, output derivatives (the tables, directional derivatives,
+serialized states and Model Exchange are in test_fmu_conformance.py).
 
-References: ``nm`` for the exports, a second run of the same FMU for replays, fmpy's CVODE for
-Model Exchange, central finite differences for directional derivatives.
+References: ``nm`` for the exports, a second run of the same FMU for replays and parameter changes,
+the state rates for the output derivatives.
 """
-import ctypes
 import shutil
 import subprocess
 import zipfile
@@ -65,37 +66,6 @@ def test_get_set_state_replays_bit_identically(rigid_fmu, solver):
     inst.close()
     assert np.array_equal(first, second)
     assert np.max(np.abs(first[-1, :3] - first[0, :3])) > 1e-3
-
-
-def test_serialized_state_round_trips_into_another_instance(rigid_fmu):
-    a = FmuInstance(rigid_fmu, {**THETA0, **DOPRI}, instance_name="a")
-    run(a, 30)
-    blob, t = a.fmu.serializeFMUstate(a.fmu.getFMUstate()), a.time
-    expected = run(a, 40)
-    b = FmuInstance(rigid_fmu, instance_name="b")  # different parameters: all come from the blob
-    b.fmu.setFMUstate(b.fmu.deSerializeFMUstate(blob))
-    b.time = t  # the same communication points, to the last bit
-    assert np.array_equal(run(b, 40), expected)
-    with pytest.raises(FMICallException):
-        b.fmu.deSerializeFMUstate(blob[:-1])
-    a.close()
-    b.close()
-
-
-def test_a_state_of_another_build_is_refused(rigid_fmu, lumped_fmu):
-    rigid, log = messages_of(rigid_fmu)
-    lumped = FmuInstance(lumped_fmu)
-    own = rigid.fmu.serializeFMUstate(rigid.fmu.getFMUstate())
-    guid = rigid.md.guid.encode()
-    other = guid[:-2] + (b"1" if guid[-2:-1] != b"1" else b"2") + b"}"
-    other_build = own.replace(guid, other)  # same layout, another GUID
-    assert other_build != own
-    for blob in (other_build, lumped.fmu.serializeFMUstate(lumped.fmu.getFMUstate())):
-        with pytest.raises(FMICallException):
-            rigid.fmu.deSerializeFMUstate(blob)
-    assert sum("not a state of this FMU" in message or "this FMU writes" in message for _, _, message in log) == 2
-    rigid.close()
-    lumped.close()
 
 
 def test_two_instances_stay_independent(rigid_fmu):
@@ -290,63 +260,30 @@ def test_wrong_guid_is_refused_at_instantiation(rigid_fmu):
     shutil.rmtree(unzipdir, ignore_errors=True)
 
 
-def test_log_categories_reach_the_logger(rigid_fmu):
-    inst, log = messages_of(rigid_fmu, initialize=False)
-    inst.fmu.setDebugLogging(True, ["logEvents"])
-    inst.initialize()
-    inst.close()
-    events = [m for _, category, m in log if category == "logEvents"]
-    assert any("InitializationMode -> StepComplete" in m for m in events)
+@pytest.mark.parametrize("logging_on, categories, expected", [
+    (False, None, set()),  # errors only, and there are none
+    (True, None, {"logEvents"}),  # loggingOn at instantiation switches every category on
+    (False, ["logEvents"], {"logEvents"}),  # fmi2SetDebugLogging(True, [logEvents]) after it
+])
+def test_log_categories_reach_the_logger(rigid_fmu, logging_on, categories, expected):
+    from fmpy.fmi2 import FMU2Slave
 
+    from delta_cosim.fmu_build.slave import _callbacks, unpacked
 
-@pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
-def test_model_exchange_with_cvode_agrees_with_co_simulation(name, request):
-    path = request.getfixturevalue(name)
-    result = fmpy.simulate_fmu(str(path), fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-10,
-                               stop_time=0.3, output_interval=1e-3, start_values=THETA0,
-                               output=["theta[1]", "theta[2]", "theta[3]"])
-    inst = FmuInstance(path, {**THETA0, **DOPRI})
-    cs = []
-    for _ in range(300):  # free fall: later, the lumped robot reaches a pose its forearms cannot close
-        inst.step(1e-3)
-        cs.append(inst.vector("theta"))
-    inst.close()
-    cs = np.array(cs)
-    me = np.column_stack([result[f"theta[{k}]"] for k in (1, 2, 3)])[1:]
-    assert np.max(np.abs(me - cs)) < 1e-6
-    assert np.max(np.abs(cs[-1] - cs[0])) > 0.1
-
-
-@pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
-def test_directional_derivatives_match_finite_differences(name, request):
-    inst = FmuInstance(request.getfixturevalue(name), THETA0, kind="ModelExchange")
-    fmu = inst.fmu
-    fmu.enterContinuousTimeMode()
-    der_vr = [d.variable.valueReference for d in inst.md.derivatives]
-    state_vr = [d.variable.derivative.valueReference for d in inst.md.derivatives]
-    tau_vr = inst.vr(["tau[1]", "tau[2]", "tau[3]"])
-    nx = len(der_vr)
-    x0 = np.zeros(nx)
-    fmu.getContinuousStates(x0.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), nx)
-    x0 += 0.01 * np.arange(nx)  # away from rest, so the velocity terms count too
-
-    def derivatives(x, tau=np.zeros(3)):
-        x = np.ascontiguousarray(x, dtype=float)
-        fmu.setContinuousStates(x.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), nx)
-        fmu.setReal(tau_vr, list(tau))
-        return np.array(fmu.getReal(der_vr))
-
-    eps = 1e-6
-    for j, known in enumerate(state_vr + tau_vr):
-        dx = eps * np.eye(nx)[j] if j < nx else np.zeros(nx)
-        dtau = eps * np.eye(3)[j - nx] if j >= nx else np.zeros(3)
-        central = (derivatives(x0 + dx, dtau) - derivatives(x0 - dx, -dtau)) / (2 * eps)
-        derivatives(x0)
-        ad = np.array(fmu.getDirectionalDerivative(der_vr, [known], [1.0]))
-        # Central differences are good to ~1e-8 of the column's scale (rounding, eps^2 truncation).
-        np.testing.assert_allclose(ad, central, rtol=1e-6, atol=1e-7 * max(1.0, np.abs(ad).max()))
-    fmu.terminate()
-    fmu.freeInstance()
+    md, unzipdir = unpacked(rigid_fmu)
+    log = []
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="x")
+    slave.instantiate(callbacks=_callbacks(lambda *m: log.append(m)), loggingOn=logging_on)
+    if categories:
+        slave.setDebugLogging(True, categories)
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    slave.terminate()
+    slave.freeInstance()
+    assert {category for _, category, _ in log} == expected
+    assert not expected or any("InitializationMode -> StepComplete" in m for _, _, m in log)
 
 
 @pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
@@ -372,19 +309,3 @@ def test_variable_communication_steps_reach_the_same_state(rigid_fmu):
     np.testing.assert_allclose(outputs(uneven)[:12], outputs(even)[:12], rtol=0, atol=1e-8)
     even.close()
     uneven.close()
-
-
-@pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
-def test_declared_dependencies_match_the_directional_derivatives(name, request):
-    inst = FmuInstance(request.getfixturevalue(name), THETA0)
-    for _ in range(20):  # moving, so velocity couplings are non-zero
-        inst.step(1e-3)
-    md = inst.md
-    knowns = [v for v in md.modelVariables if v.causality == "input"] + [d.variable.derivative for d in md.derivatives]
-    for unknown in md.derivatives + md.outputs:
-        declared = {v.name for v in unknown.dependencies}
-        for known in knowns:
-            value = inst.fmu.getDirectionalDerivative([unknown.variable.valueReference], [known.valueReference], [1.0])[0]
-            if known.name not in declared:
-                assert value == 0.0, f"{unknown.variable.name} depends on {known.name} but does not declare it"
-    inst.close()

@@ -5,7 +5,8 @@
  *   STATES  rows of NX + NU doubles (x then u), recorded along a real closed-loop run
  *   OUT     written: one row of NX doubles (dx) per state row, from the last loop
  * Every loop evaluates every row once; prints {"ns_per_evaluation": [...per loop...], "rows": N}.
- * Built once per variant of model.c (bench_fmu_rhs.py), against that variant's config.h.
+ * Built once per variant of model.c (bench_fmu_rhs.py), which it includes (its functions are static),
+ * against that variant's config.h.
  */
 #define _POSIX_C_SOURCE 200809L
 #include <stdio.h>
@@ -48,3 +49,6 @@ int main(int argc, char** argv)
     fclose(out);
     return 0;
 }
+
+/* The model variant under test, compiled into this translation unit as in fmi2Functions.c. */
+#include "model.c"
