@@ -39,6 +39,20 @@ def base_exponents(unit: str) -> dict[str, int]:
     return {k: v for k, v in exps.items() if v}
 
 
+#: The log categories of every FMU we build, in the order the glue numbers them (fmu/*.c).
+LOG_CATEGORIES = """  <LogCategories>
+    <Category name="logEvents" description="Lifecycle transitions and resets"/>
+    <Category name="logStatusWarning" description="Warnings"/>
+    <Category name="logStatusDiscard" description="Values refused with fmi2Discard: out of range, not finite; status kinds not provided"/>
+    <Category name="logStatusError" description="Errors: wrong calls, failed evaluations"/>
+  </LogCategories>"""
+
+
+def unit_definitions(units: set[str]) -> str:
+    """The ``UnitDefinitions`` element (FMI 2.0 and 3.0 alike) of the units used."""
+    return "  <UnitDefinitions>\n" + _unit_definitions(units) + "\n  </UnitDefinitions>"
+
+
 def _unit_definitions(units: set[str]) -> str:
     rows = []
     for unit in sorted(units):
@@ -63,7 +77,9 @@ def _bounds(low, high) -> str:
     return "".join(f' {key}="{value!r}"' for key, value in (("min", low), ("max", high)) if value is not None)
 
 
-def _real_variable(slot: RealSlot) -> str:
+def variable_attributes(slot: RealSlot) -> str:
+    """The attributes FMI 2.0 ScalarVariable and FMI 3.0 Float64 share: name, value reference,
+    description, causality, variability and initial."""
     causality, variability, initial = _ROLE[slot.kind]
     if slot.tunable:
         variability = "tunable"
@@ -73,8 +89,11 @@ def _real_variable(slot: RealSlot) -> str:
     if slot.description:
         attrs += f" description={quoteattr(slot.description)}"
     attrs += f' causality="{causality}" variability="{variability}"'
-    if initial:
-        attrs += f' initial="{initial}"'
+    return attrs + (f' initial="{initial}"' if initial else "")
+
+
+def _real_variable(slot: RealSlot) -> str:
+    attrs = variable_attributes(slot)
     real = ""
     if slot.unit:
         real += f" unit={quoteattr(slot.unit)}"
@@ -149,10 +168,13 @@ def model_description(model: ExplicitModel, guid: str, source_files: list[str]) 
     files = "\n".join(f'      <File name="{f}"/>' for f in source_files)
     flags = ('needsExecutionTool="false" canGetAndSetFMUstate="true" canSerializeFMUstate="true" '
              'providesDirectionalDerivative="true" canNotUseMemoryManagementFunctions="true"')
-    structure = "\n".join(
-        ["    <Outputs>", *[unknown(i, deps) for i in outputs], "    </Outputs>",
-         "    <Derivatives>", *[unknown(i, deps) for i in derivatives], "    </Derivatives>",
-         "    <InitialUnknowns>", *[unknown(i, initial_deps) for i in initial], "    </InitialUnknowns>"])
+
+    def section(tag: str, indices: list[int], dependencies: dict) -> list[str]:
+        # The schema wants at least one Unknown in a list that is present: an empty one is left out.
+        return [f"    <{tag}>", *[unknown(i, dependencies) for i in indices], f"    </{tag}>"] if indices else []
+
+    structure = "\n".join([*section("Outputs", outputs, deps), *section("Derivatives", derivatives, deps),
+                            *section("InitialUnknowns", initial, initial_deps)])
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{name}" guid="{guid}"
   description={quoteattr(dae.description)}
@@ -169,15 +191,8 @@ def model_description(model: ExplicitModel, guid: str, source_files: list[str]) 
 {files}
     </SourceFiles>
   </CoSimulation>
-  <UnitDefinitions>
-{_unit_definitions(units)}
-  </UnitDefinitions>
-  <LogCategories>
-    <Category name="logEvents" description="Lifecycle transitions and resets"/>
-    <Category name="logStatusWarning" description="Warnings"/>
-    <Category name="logStatusDiscard" description="Values refused with fmi2Discard: out of range, not finite; status kinds not provided"/>
-    <Category name="logStatusError" description="Errors: wrong calls, solver failures"/>
-  </LogCategories>
+{unit_definitions(units)}
+{LOG_CATEGORIES}
   <DefaultExperiment startTime="0" stopTime="1" stepSize="0.001"/>
   <ModelVariables>
 {chr(10).join(variables)}

@@ -72,7 +72,8 @@ def table_value(metrics: dict, group: str, key: str, scale: float) -> float | No
     return None if value is None else value * scale
 
 
-def _cells(metrics_by_controller: dict[str, dict]) -> tuple[list[str], list[list[str]]]:
+def summary_cells(metrics_by_controller: dict[str, dict]) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of the summary table: a column per controller, a row per headline metric."""
     names = list(metrics_by_controller)
     rows = [["status", *[m["status"] for m in metrics_by_controller.values()]]]
     for heading, group, key, scale, unit in TABLE_ROWS:
@@ -83,7 +84,7 @@ def _cells(metrics_by_controller: dict[str, dict]) -> tuple[list[str], list[list
 
 def summary_table(metrics_by_controller: dict[str, dict]) -> str:
     """Plain-text table, one column per controller, one row per headline metric."""
-    header, rows = _cells(metrics_by_controller)
+    header, rows = summary_cells(metrics_by_controller)
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
     line = lambda cells: "  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(cells, widths)))
     return "\n".join([line(header), "  ".join("-" * w for w in widths), *map(line, rows)])
@@ -102,12 +103,20 @@ def event_text(event: dict) -> str:
     return f"{event['parameter']}{before} → {event['value']:g} at t = {event['time_s']:g} s"
 
 
+def plant_text(plant: dict) -> str:
+    """The plant of the run metadata in words: its FMU file, model name, GUID and the tool that built it."""
+    tool = f", built by {plant['generation_tool']}" if plant.get("generation_tool") else ""
+    return f"Plant: `{plant['path']}` (model {plant.get('model_name') or '?'}, GUID {plant.get('guid') or '?'}{tool})."
+
+
 def write_summary_md(path: Path, metrics_by_controller: dict[str, dict], metadata: dict,
                      scenario: dict | None) -> Path:
     """Write ``summary.md``: controllers side by side, then the paper's claims next to ours."""
     status = run_status(metrics_by_controller, metadata)
     title = (scenario or {}).get("name") or "run"
-    parts = [f"# Summary: {title}", "", f"Status: **{status}**."]
+    plant = (metadata or {}).get("plant") or {}
+    parts = [f"# Summary: {title}" + (f" on {plant['model_name']}" if plant.get("model_name") else ""), "",
+             *([plant_text(plant), ""] if plant else []), f"Status: **{status}**."]
     for name, m in metrics_by_controller.items():
         if not m["complete"]:
             parts.append(f"- {name} is incomplete ({m['n_samples']} samples, {m['duration_s']:.3g} s): "
@@ -121,7 +130,7 @@ def write_summary_md(path: Path, metrics_by_controller: dict[str, dict], metadat
     if events:
         parts += ["", "Plant parameters changed during the run (the controllers were not told): "
                   + "; ".join(map(event_text, events)) + "."]
-    parts += ["", "## Controllers side by side", "", markdown_table(*_cells(metrics_by_controller)), "",
+    parts += ["", "## Controllers side by side", "", markdown_table(*summary_cells(metrics_by_controller)), "",
               f"Per-joint values show the largest joint; the spectrum cutoff is "
               f"{next(iter(metrics_by_controller.values()))['cutoff_hz']:g} Hz. Full numbers: `summary.json`.",
               "", "## The paper's claims against this run", "",
