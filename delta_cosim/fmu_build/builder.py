@@ -105,17 +105,24 @@ def _build_lock(out_dir: Path):
         os.close(handle)  # closing releases the lock
 
 
-def _compile(sources: Path, library: Path, fmi: int = 2) -> None:
+#: Flags that keep generated code out of the export table of a binary compiled from several translation
+#: units (the exported blocks, :mod:`delta_cosim.export.block`). A plant needs none: everything but its
+#: fmi2 functions is static, so fmu/README.md's recipe is the whole command.
+HIDE_GENERATED = ["-fvisibility=hidden", "-DCASADI_SYMBOL_EXPORT="]
+
+
+def _compile(sources: Path, library: Path, units: list[str] | None = None) -> None:
+    """Compile the translation units ``units`` of ``sources`` (default: every ``.c`` file there, with
+    :data:`HIDE_GENERATED`) into the shared library ``library``."""
     import fmpy
 
     compiler = shutil.which(os.environ.get("CC", "gcc"))
     if compiler is None:
         raise FmuBuildError("no C compiler found (gcc); install gcc or set CC to a C compiler")
     headers = Path(fmpy.__file__).parent / "c-code"
-    # fmu/README.md's recipe plus the optimisation level: everything but the fmi2 functions is static.
-    units = [TRANSLATION_UNIT, *(["fmi3Functions.c"] if fmi == 3 else [])]
-    command = [compiler, "-shared", "-fPIC", OPTIMIZATION, f"-I{sources}", f"-I{headers}",
-               *(str(sources / unit) for unit in units), "-o", str(library), "-lm"]
+    files = [sources / unit for unit in units] if units is not None else sorted(sources.glob("*.c"))
+    command = [compiler, "-shared", "-fPIC", OPTIMIZATION, *(HIDE_GENERATED if units is None else []),
+               f"-I{sources}", f"-I{headers}", *map(str, files), "-o", str(library), "-lm"]
     library.parent.mkdir(parents=True, exist_ok=True)
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
@@ -189,7 +196,7 @@ def update_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None, fmi: i
                 shutil.copy(GLUE_DIR / name, sources / name)
             platform = fmpy.platform_tuple if fmi == 3 else fmpy.platform  # FMI 3.0 names x86_64-linux etc.
             library = root / "binaries" / platform / f"{path.stem}{fmpy.sharedLibraryExtension}"
-            _compile(sources, library, fmi)
+            _compile(sources, library, [TRANSLATION_UNIT, *(["fmi3Functions.c"] if fmi == 3 else [])])
             xml = model_description3(model, guid) if fmi == 3 else model_description(model, guid, [TRANSLATION_UNIT])
             (root / "modelDescription.xml").write_text(xml, encoding="utf-8")
             archive = Path(tmp) / target.name
