@@ -17,7 +17,9 @@ instances of one loaded library. Only after an ``fmi2Fatal`` is the binary given
 from __future__ import annotations
 
 import ctypes
+import itertools
 import threading
+import weakref
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
@@ -247,6 +249,26 @@ class PlantFMU:
         return PlantInstance(self, refs, parameters, theta0, name)
 
 
+#: Plant instances by the componentEnvironment their FMU passes to the logger.
+_INSTANCES: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
+_ENVIRONMENTS = itertools.count(1)
+_LOGGER: list = []
+
+
+def _process_logger(logger_type):
+    """The one FMU logger of all plant instances. fmpy's C proxy, which formats the FMU's printf-style
+    messages, calls the logger registered last for every FMU in the process; a logger per instance
+    would be freed with its instance while the proxy still called it (a crash at the next message of
+    any FMU). This one lives as long as the process and hands each message to its instance."""
+    if not _LOGGER:
+        def log(env, instance, status, category, message):
+            plant = _INSTANCES.get(env or 0)
+            if plant is not None:
+                plant._log(status, message)
+        _LOGGER.append(logger_type(log))
+    return _LOGGER[0]
+
+
 class PlantInstance:
     """One initialised FMU instance with the hot-loop calls ``read``, ``write`` and ``step``.
 
@@ -266,7 +288,10 @@ class PlantInstance:
         self.fmu, self.name = fmu, name
         self.messages: deque[str] = deque(maxlen=5)  # the FMU's last log lines, for error messages
         self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._env = next(_ENVIRONMENTS)
+        _INSTANCES[self._env] = self
+        self._callbacks.logger = _process_logger(fmi2CallbackLoggerTYPE)
+        self._callbacks.componentEnvironment = self._env
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         try:  # fmpy's C proxy formats the FMU's printf-style messages before they reach _log
@@ -292,7 +317,7 @@ class PlantInstance:
                              f"{self._last_message()}; check its parameters with `delta-cosim fmu check`") from None
         self._bind(refs)
 
-    def _log(self, env, instance, status, category, message) -> None:
+    def _log(self, status: int, message: bytes | None) -> None:
         self.messages.append(f"[{STATUS_NAMES[status] if 0 <= status < 6 else status}] "
                              f"{(message or b'').decode('utf-8', 'replace').strip()}")
 
