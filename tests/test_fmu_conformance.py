@@ -23,7 +23,8 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from delta_cosim.fmu_build.slave import FmuInstance, unpacked
+from cosim_helpers import messages_of
+from delta_cosim.fmi import Instance, opened
 
 OK, DISCARD, ERROR = 0, 2, 3  # fmi2Status
 THETA0 = {"theta0[1]": 0.2, "theta0[2]": 0.7, "theta0[3]": 0.4}
@@ -169,13 +170,14 @@ def expectations(interface: str) -> dict[tuple[str, str], int]:
 
 def cells_config(path: Path, interface: str, solver: int, cells) -> dict:
     """The driver's input for one FMU, interface and solver (see tests/fixtures/fmi2_cells.py)."""
-    md, unzipdir = unpacked(path)
+    fmu = opened(path)
+    md, unzipdir = fmu.model_description, fmu.unzipdir
     variables = {v.name: v for v in md.modelVariables}
     output = next(v for v in md.modelVariables if v.causality == "output" and v.initial == "calculated"
                   and v.name not in {d.variable.derivative.name for d in md.derivatives})
     vr = {kind: variables[name].valueReference for kind, name in KINDS.items()}
     vr.update(output=output.valueReference, integer=variables["solver"].valueReference)
-    start = FmuInstance(path, THETA0, kind="ModelExchange")
+    start = Instance(path, THETA0, kind="ModelExchange")
     x = list(start.get(*(d.variable.derivative.name for d in md.derivatives)))
     theta1 = start.get("theta[1]")[0]
     start.close()
@@ -212,13 +214,6 @@ def test_every_function_in_every_state_answers_as_the_standard_tables_say(name, 
                if r["status"] == ERROR and r["probe"].split(":")[0] not in r["message"]]
     assert not unnamed, "\n".join(unnamed)
     assert all(r["alive"] == OK for r in results[3:] if r["probe"] != "fmi2FreeInstance")
-
-
-def messages_of(path, **kwargs):
-    log = []
-    inst = FmuInstance(path, logger=lambda status, category, message: log.append((status, category, message)),
-                       **kwargs)
-    return inst, log
 
 
 def test_non_finite_times_are_refused_and_the_clock_stays_checked(rigid_fmu):
@@ -281,7 +276,7 @@ def test_initialization_jacobian_matches_finite_differences(name, request):
     # In initialization mode the knowns are the inputs and the parameters; the unknowns are the
     # states (computed by the initial equations), their derivatives and the outputs at the start.
     # Parameters inside their ranges on both sides of each difference.
-    inst = FmuInstance(request.getfixturevalue(name), {**THETA0, "payload": 0.3}, kind="ModelExchange",
+    inst = Instance(request.getfixturevalue(name), {**THETA0, "payload": 0.3}, kind="ModelExchange",
                        initialize=False)
     inst.fmu.enterInitializationMode()
     md = inst.md
@@ -305,7 +300,7 @@ def test_initialization_jacobian_matches_finite_differences(name, request):
 
 @pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
 def test_declared_initial_dependencies_match_the_initialization_jacobian(name, request):
-    inst = FmuInstance(request.getfixturevalue(name), THETA0, kind="ModelExchange", initialize=False)
+    inst = Instance(request.getfixturevalue(name), THETA0, kind="ModelExchange", initialize=False)
     inst.fmu.enterInitializationMode()
     md = inst.md
     knowns = [v for v in md.modelVariables if v.type == "Real" and (v.causality == "input" or v.initial == "exact")]
@@ -319,12 +314,12 @@ def test_declared_initial_dependencies_match_the_initialization_jacobian(name, r
             if known.name not in declared:
                 assert value == 0.0, f"{unknown.variable.name} depends on {known.name} but does not declare it"
         assert np.all(np.isfinite(values))
-    inst.fmu.freeInstance()  # still in initialization mode, where fmi2Terminate is not allowed
+    inst.close()
 
 
 @pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
 def test_directional_derivatives_match_finite_differences(name, request):
-    inst = FmuInstance(request.getfixturevalue(name), THETA0, kind="ModelExchange")
+    inst = Instance(request.getfixturevalue(name), THETA0, kind="ModelExchange")
     fmu = inst.fmu
     fmu.enterContinuousTimeMode()
     der_vr = [d.variable.valueReference for d in inst.md.derivatives]
@@ -355,7 +350,7 @@ def test_directional_derivatives_match_finite_differences(name, request):
 
 @pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
 def test_declared_dependencies_match_the_directional_derivatives(name, request):
-    inst = FmuInstance(request.getfixturevalue(name), THETA0)
+    inst = Instance(request.getfixturevalue(name), THETA0)
     for _ in range(20):  # moving, so velocity couplings are non-zero
         inst.step(1e-3)
     md = inst.md
@@ -383,11 +378,11 @@ def run(inst, steps, h=1e-3):
 
 @pytest.mark.parametrize("solver", [{}, DOPRI], ids=["rk4", "dopri"])
 def test_serialized_state_round_trips_into_another_instance(rigid_fmu, solver):
-    a = FmuInstance(rigid_fmu, {**THETA0, **solver}, instance_name="a")
+    a = Instance(rigid_fmu, {**THETA0, **solver}, name="a")
     run(a, 30)
     blob, t = a.fmu.serializeFMUstate(a.fmu.getFMUstate()), a.time
     expected_rows = run(a, 40)
-    b = FmuInstance(rigid_fmu, instance_name="b")  # different parameters and solver: all come from the blob
+    b = Instance(rigid_fmu, name="b")  # different parameters and solver: all come from the blob
     b.fmu.setFMUstate(b.fmu.deSerializeFMUstate(blob))
     b.time = t  # the same communication points, to the last bit
     assert np.array_equal(run(b, 40), expected_rows)
@@ -398,10 +393,10 @@ def test_serialized_state_round_trips_into_another_instance(rigid_fmu, solver):
 
 
 def test_a_state_of_another_build_or_interface_is_refused(rigid_fmu, lumped_fmu):
-    me = FmuInstance(rigid_fmu, THETA0, kind="ModelExchange")
+    me = Instance(rigid_fmu, THETA0, kind="ModelExchange")
     me_blob = me.fmu.serializeFMUstate(me.fmu.getFMUstate())
     me_state = me.fmu.getFMUstate()
-    lumped = FmuInstance(lumped_fmu)
+    lumped = Instance(lumped_fmu)
     rigid, log = messages_of(rigid_fmu)
     own = rigid.fmu.serializeFMUstate(rigid.fmu.getFMUstate())
     guid = rigid.md.guid.encode()
@@ -426,7 +421,7 @@ def test_model_exchange_with_cvode_agrees_with_co_simulation(name, request):
     result = fmpy.simulate_fmu(str(path), fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-10,
                                stop_time=0.3, output_interval=1e-3, start_values=THETA0,
                                output=["theta[1]", "theta[2]", "theta[3]"])
-    inst = FmuInstance(path, {**THETA0, **DOPRI})
+    inst = Instance(path, {**THETA0, **DOPRI})
     cs = []
     for _ in range(300):  # free fall: later, the lumped robot reaches a pose its forearms cannot close
         inst.step(1e-3)

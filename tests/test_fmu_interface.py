@@ -14,13 +14,14 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from delta_cosim.fmu_build.slave import FmuInstance
-from delta_cosim.fmu_check import FMI2_COMMON, FMI2_CS, FMI2_ME
+from cosim_helpers import messages_of
+from delta_cosim.fmi import Instance
+from delta_cosim.fmi.check import FMI2_COMMON, FMI2_CS, FMI2_ME
 
 THETA0 = {"theta0[1]": 0.2, "theta0[2]": 0.7, "theta0[3]": 0.4}
 DOPRI = {"solver": 1, "rtol": 1e-10, "atol": 1e-12}
 STATES = [f"{n}[{k}]" for n in ("theta", "omega", "p", "v") for k in (1, 2, 3)]
-#: The plant effects an importer may change mid-run (DESIGN.md "tunable parameters"), with a changed
+#: The plant effects an importer may change mid-run (FMI 2.0 §2.2.7, `tunable`), with a changed
 #: value each; every other parameter (geometry, r, theta0, solver settings) stays fixed.
 TUNABLE = {"payload": 0.3, "bv": 0.01, "tau_c": 0.005, "omega_s": 0.02, "tau_max": 2.0, "Jm": 1e-5, "N": 2.0}
 TUNABLE_RIGID = {**TUNABLE, "alpha": 40.0}
@@ -55,7 +56,7 @@ def test_binary_exports_exactly_the_fmi2_cs_and_me_functions(name, request, tmp_
 
 @pytest.mark.parametrize("solver", [{}, DOPRI], ids=["rk4", "dopri"])
 def test_get_set_state_replays_bit_identically(rigid_fmu, solver):
-    inst = FmuInstance(rigid_fmu, {**THETA0, **solver})
+    inst = Instance(rigid_fmu, {**THETA0, **solver})
     run(inst, 20)
     state, t = inst.fmu.getFMUstate(), inst.time
     first = run(inst, 50)
@@ -69,11 +70,11 @@ def test_get_set_state_replays_bit_identically(rigid_fmu, solver):
 
 
 def test_two_instances_stay_independent(rigid_fmu):
-    solo = FmuInstance(rigid_fmu, THETA0, instance_name="solo")
+    solo = Instance(rigid_fmu, THETA0, name="solo")
     expected = run(solo, 60)
     solo.close()
-    a = FmuInstance(rigid_fmu, THETA0, instance_name="a")
-    b = FmuInstance(rigid_fmu, {**THETA0, "payload": 0.5, "bv": 0.1}, instance_name="b")
+    a = Instance(rigid_fmu, THETA0, name="a")
+    b = Instance(rigid_fmu, {**THETA0, "payload": 0.5, "bv": 0.1}, name="b")
     rows = []
     for _ in range(60):  # interleaved steps, different parameters and inputs
         b.set_vector("tau", [0.3, -0.2, 0.1])
@@ -89,7 +90,7 @@ def test_two_instances_stay_independent(rigid_fmu):
 def test_reset_restores_start_values(rigid_fmu):
     md = fmpy.read_model_description(str(rigid_fmu))
     starts = {v.name: float(v.start) for v in md.modelVariables if v.causality in ("parameter", "input")}
-    inst = FmuInstance(rigid_fmu, {**THETA0, "payload": 0.4, "solver": 1})
+    inst = Instance(rigid_fmu, {**THETA0, "payload": 0.4, "solver": 1})
     inst.set_vector("tau", [1.0, 2.0, 3.0])
     run(inst, 10)
     inst.fmu.reset()
@@ -101,13 +102,6 @@ def test_reset_restores_start_values(rigid_fmu):
     assert inst.fmu.getInteger(inst.vr(["solver"])) == [int(starts["solver"])]
     np.testing.assert_array_equal(inst.vector("theta"), [starts[f"theta0[{k}]"] for k in (1, 2, 3)])
     inst.close()
-
-
-def messages_of(path, **kwargs):
-    log = []
-    inst = FmuInstance(path, logger=lambda status, category, message: log.append((status, category, message)),
-                       **kwargs)
-    return inst, log
 
 
 ERROR, DISCARD = 3, 2  # fmi2Status
@@ -141,14 +135,14 @@ def test_a_refused_call_returns_its_status_with_a_message_and_the_process_surviv
     category = {ERROR: "logStatusError", DISCARD: "logStatusDiscard"}[status]
     assert any(s == status and c == category and fragment in message for s, c, message in log), log
     inst.fmu.freeInstance()
-    healthy = FmuInstance(rigid_fmu)  # the process and the library still work
+    healthy = Instance(rigid_fmu)  # the process and the library still work
     healthy.step(1e-3)
     assert np.all(np.isfinite(outputs(healthy)))
     healthy.close()
 
 
 def test_a_refused_value_is_not_taken(rigid_fmu):
-    inst = FmuInstance(rigid_fmu, THETA0)
+    inst = Instance(rigid_fmu, THETA0)
     with pytest.raises(FMICallException):
         inst.set(payload=-1.0)
     np.testing.assert_array_equal(inst.get("payload"), [0.0])
@@ -168,7 +162,7 @@ def test_plant_effects_are_tunable_and_the_rest_fixed(name, tunable, request):
 
 @pytest.mark.parametrize("name, tunable", [("rigid_fmu", TUNABLE_RIGID), ("lumped_fmu", TUNABLE)])
 def test_every_tunable_parameter_is_taken_between_communication_steps(name, tunable, request):
-    inst = FmuInstance(request.getfixturevalue(name), THETA0)
+    inst = Instance(request.getfixturevalue(name), THETA0)
     inst.step(1e-3)
     inst.set(**tunable)
     np.testing.assert_array_equal(inst.get(*tunable), list(tunable.values()))
@@ -181,7 +175,7 @@ def test_model_exchange_takes_a_tunable_parameter_in_event_mode_only(rigid_fmu):
     rates = [f"der({n})" for n in STATES]
     # The reference, made first (fmpy's logger proxy is one per process): payload from the start.
     # The start does not depend on the payload (theta0, omega = 0, p by kinematics, v = 0).
-    reference = FmuInstance(rigid_fmu, {**THETA0, "payload": 0.4}, kind="ModelExchange")
+    reference = Instance(rigid_fmu, {**THETA0, "payload": 0.4}, kind="ModelExchange")
     inst, log = messages_of(rigid_fmu, parameters=THETA0, kind="ModelExchange")  # now in event mode
     before = inst.get(*rates)
     inst.set(payload=0.4)
@@ -204,7 +198,7 @@ def test_model_exchange_takes_a_tunable_parameter_in_event_mode_only(rigid_fmu):
 def test_replay_across_a_mid_run_parameter_change_is_bit_identical(rigid_fmu, solver):
     # The parameters are part of the FMU state: restoring a state from before the change brings back
     # the old payload, and replaying the same change gives the same trajectory to the last bit.
-    inst = FmuInstance(rigid_fmu, {**THETA0, **solver})
+    inst = Instance(rigid_fmu, {**THETA0, **solver})
     run(inst, 20)
     state, t = inst.fmu.getFMUstate(), inst.time
 
@@ -229,7 +223,7 @@ def test_values_set_before_a_refused_one_are_not_read_stale(rigid_fmu):
     # A second instance given only the accepted value is the reference. It is made first: fmpy's
     # logger proxy is one per process, so the last instance's logger receives the messages.
     rates = ["der(omega[1])", "der(omega[2])", "der(omega[3])"]
-    b = FmuInstance(rigid_fmu, THETA0)
+    b = Instance(rigid_fmu, THETA0)
     a, log = messages_of(rigid_fmu, parameters=THETA0)
     for inst in (a, b):
         inst.step(1e-3)
@@ -252,10 +246,10 @@ def test_wrong_guid_is_refused_at_instantiation(rigid_fmu):
     log = []
     slave = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=unzipdir,
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
-    from delta_cosim.fmu_build.slave import _callbacks
+    from delta_cosim.fmi.instance import fmi_callbacks
 
     with pytest.raises(Exception, match="Failed to instantiate"):
-        slave.instantiate(callbacks=_callbacks(lambda *m: log.append(m)))
+        slave.instantiate(callbacks=fmi_callbacks(lambda *m: log.append(m)))
     assert any("GUID" in message and md.guid in message for _, _, message in log)
     shutil.rmtree(unzipdir, ignore_errors=True)
 
@@ -268,20 +262,23 @@ def test_wrong_guid_is_refused_at_instantiation(rigid_fmu):
 def test_log_categories_reach_the_logger(rigid_fmu, logging_on, categories, expected):
     from fmpy.fmi2 import FMU2Slave
 
-    from delta_cosim.fmu_build.slave import _callbacks, unpacked
+    from delta_cosim.fmi import opened
+    from delta_cosim.fmi.instance import fmi_callbacks, release_callbacks
 
-    md, unzipdir = unpacked(rigid_fmu)
+    fmu = opened(rigid_fmu)
     log = []
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+    slave = FMU2Slave(guid=fmu.guid, unzipDirectory=fmu.unzipdir, modelIdentifier=fmu.model_description.coSimulation.modelIdentifier,
                       instanceName="x")
-    slave.instantiate(callbacks=_callbacks(lambda *m: log.append(m)), loggingOn=logging_on)
+    callbacks = fmi_callbacks(lambda *m: log.append(m))
+    slave.instantiate(callbacks=callbacks, loggingOn=logging_on)
     if categories:
         slave.setDebugLogging(True, categories)
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
     slave.exitInitializationMode()
     slave.terminate()
-    slave.freeInstance()
+    slave.fmi2FreeInstance(slave.component)  # (fmpy's freeInstance would unload the shared library)
+    release_callbacks(callbacks)
     assert {category for _, category, _ in log} == expected
     assert not expected or any("InitializationMode -> StepComplete" in m for _, _, m in log)
 
@@ -290,7 +287,7 @@ def test_log_categories_reach_the_logger(rigid_fmu, logging_on, categories, expe
 def test_output_derivatives_are_the_rates(name, request):
     # theta is a state in both FMUs; p is a state of the rigid one but forward kinematics in the
     # lumped one, where its rate comes from the directional derivative along the state rates.
-    inst = FmuInstance(request.getfixturevalue(name), THETA0)
+    inst = Instance(request.getfixturevalue(name), THETA0)
     for _ in range(5):
         inst.step(1e-3)
     vr = inst.vr(["theta[1]", "theta[2]", "theta[3]", "p[1]", "p[2]", "p[3]"])
@@ -301,8 +298,8 @@ def test_output_derivatives_are_the_rates(name, request):
 
 
 def test_variable_communication_steps_reach_the_same_state(rigid_fmu):
-    even = FmuInstance(rigid_fmu, {**THETA0, **DOPRI})
-    uneven = FmuInstance(rigid_fmu, {**THETA0, **DOPRI})
+    even = Instance(rigid_fmu, {**THETA0, **DOPRI})
+    uneven = Instance(rigid_fmu, {**THETA0, **DOPRI})
     run(even, 100, 1e-3)
     for h in [1e-3, 3e-3, 0.5e-3, 2.5e-3, 3e-3] * 10:  # 100 ms in uneven pieces
         uneven.step(h)

@@ -18,8 +18,9 @@ import numpy as np
 import pytest
 
 from delta_cosim.fmu_build.builder import ROOT
-from delta_cosim.fmu_build.slave import FmuInstance, _callbacks
-from delta_cosim.fmu_check import FMI2_COMMON, FMI2_CS, FMI2_ME
+from delta_cosim.fmi import Instance
+from delta_cosim.fmi.check import FMI2_COMMON, FMI2_CS, FMI2_ME
+from delta_cosim.fmi.instance import fmi_callbacks, release_callbacks
 
 pytestmark = pytest.mark.skipif(not (shutil.which("gcc") and shutil.which("nm")), reason="needs gcc and nm")
 
@@ -89,7 +90,7 @@ def test_the_readme_recipe_alone_rebuilds_the_binary(rigid_fmu, tmp_path):
     rebuilt.with_suffix(".zip").rename(rebuilt)
     runs = []
     for path in (rigid_fmu, rebuilt):
-        inst = FmuInstance(path, {**THETA0, "solver": 1})
+        inst = Instance(path, {**THETA0, "solver": 1})
         for _ in range(30):
             inst.step(1e-3)
         runs.append(inst.get("theta[1]", "theta[2]", "theta[3]", "p[3]"))
@@ -108,7 +109,7 @@ def _prefixed_run(lib, prefix: str, guid: str, values: dict[int, float], steps: 
         return f
 
     c_void_p, c_int, c_double, c_uint = ctypes.c_void_p, ctypes.c_int, ctypes.c_double, ctypes.c_uint
-    callbacks = _callbacks(lambda *message: None)
+    callbacks = fmi_callbacks(lambda *message: None)
     c = fn("fmi2Instantiate", c_void_p, ctypes.c_char_p, c_int, ctypes.c_char_p, ctypes.c_char_p,
            ctypes.POINTER(fmi2CallbackFunctions), c_int, c_int)(b"x", 1, guid.encode(), b"", ctypes.byref(callbacks), 0, 0)
     assert c
@@ -124,6 +125,7 @@ def _prefixed_run(lib, prefix: str, guid: str, values: dict[int, float], steps: 
     assert fn("fmi2GetReal", c_int, c_void_p, ctypes.POINTER(c_uint), ctypes.c_size_t, ctypes.POINTER(c_double))(
         c, (c_uint * len(out_vr))(*out_vr), len(out_vr), out) == 0
     fn("fmi2FreeInstance", None, c_void_p)(c)
+    release_callbacks(callbacks)
     return np.array(out)
 
 
@@ -138,7 +140,7 @@ def test_two_fmus_link_into_one_binary_with_function_prefixes(rigid_fmu, lumped_
             f"-I{HEADERS[headers]}", sources / "fmi2Functions.c", "-o", obj)
         assert defined_globals(obj) == {f"{model}_{f}" for f in FMI2_FUNCTIONS}
         objects.append(obj)
-        inst = FmuInstance(path, THETA0)
+        inst = Instance(path, THETA0)
         runs[model] = (inst.md.guid, {inst.vr([n])[0]: v for n, v in THETA0.items()}, inst.vr(outputs))
         for _ in range(20):
             inst.step(1e-3)

@@ -11,7 +11,7 @@ from scipy.io import loadmat
 import delta_cosim
 from delta_cosim.cosim import run
 from delta_cosim.errors import DeltaCosimError
-from delta_cosim.records import SIGNALS
+from delta_cosim.records import REQUIRED_SIGNALS
 
 from cosim_helpers import scenario_for, scenario_text
 
@@ -37,8 +37,8 @@ def test_load_run_gives_back_bit_identical_records_metrics_and_metadata(saved):
     assert loaded.controllers == result.controllers == ["PID", "PD-SMC", "PD-ASMC"]
     for rec, back in zip(result.records, loaded.records):
         assert back.t.tobytes() == rec.t.tobytes()
-        assert set(back.signals) == set(SIGNALS)
-        for name in SIGNALS:
+        assert set(back.signals) == set(REQUIRED_SIGNALS)
+        for name in REQUIRED_SIGNALS:
             assert back.signals[name].dtype == rec.signals[name].dtype
             assert back.signals[name].tobytes() == rec.signals[name].tobytes(), name
         assert back.extra["disturbance"].tobytes() == rec.extra["disturbance"].tobytes()

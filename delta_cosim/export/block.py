@@ -128,6 +128,7 @@ def config_header(spec: BlockSpec, guid: str) -> str:
 
 
 def quote_c(text: str) -> str:
+    """``text`` as a C string literal (backslashes and double quotes escaped)."""
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 

@@ -39,9 +39,8 @@ GLUE_FILES = ["fmi2Functions.c", "solver.c", "solver.h", "model.h"]
 #: fmu/README.md). An FMI 3.0 FMU compiles the FMI 3.0 layer beside it.
 TRANSLATION_UNIT = "fmi2Functions.c"
 #: The modules whose code shapes the FMU (part of the content hash): every module of this package but
-#: the re-exports and the driver in slave.py. Found by listing, so a new build stage cannot be left out
-#: of the hash (linsolve.py once was, and an FMU built by older elimination code passed as current).
-BUILD_MODULES = sorted(p.name for p in Path(__file__).parent.glob("*.py") if p.name not in ("__init__.py", "slave.py"))
+#: the re-exports. Found by listing, so a new build stage cannot be left out of the hash.
+BUILD_MODULES = sorted(p.name for p in Path(__file__).parent.glob("*.py") if p.name != "__init__.py")
 
 
 #: The compiler's optimisation level for the FMU binary (benchmarks/bench_fmu_rhs.py builds with it too).
