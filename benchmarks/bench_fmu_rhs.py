@@ -45,7 +45,7 @@ from bench_step import (C_DIR, ROOT, add_output_options, build_c, machine, prepa
 
 MODEL = ROOT / "modelica" / "DeltaRobotRigid.mo"
 LAW = "pd-asmc"
-#: The builder's compiler flags for the FMU (delta_cosim.fmu_build.builder._compile).
+#: The builder's compiler flags for a plant FMU (delta_cosim.fmu_build.builder.compile_fmu_binary).
 BUILT_FLAGS = (OPTIMIZATION,)
 NATIVE_FLAGS = ("-O3", "-march=native")
 

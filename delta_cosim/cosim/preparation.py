@@ -10,10 +10,8 @@ FMU declares.
 """
 from __future__ import annotations
 
-import inspect
 import math
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -27,13 +25,19 @@ from .manipulators import ParameterChange, PlantEventSchedule
 if TYPE_CHECKING:  # the heavy modules load when a run is prepared, not when this one is imported
     from ..control.law import ControlLaw
     from ..robot import DeltaGeometry, NominalModel
-    from ..trajectory import QuinticFlower, TrajectorySample
+    from ..trajectories import Trajectory, TrajectorySample
 from ..fmi import FMU, PlantError, PlantLayout
 from ..fmi.ranges import declared_range
 
 
 def _located(scenario: Scenario, path: tuple, exc: Exception) -> ScenarioError:
     return ScenarioError(f"{scenario.where(*path)}: {dotted_path(path)}: {one_line(exc)}")
+
+
+#: Most steps a run may have: the reference, the recorder and the record hold about
+#: :data:`BYTES_PER_STEP` bytes per step, so this bounds a run's memory before anything is allocated.
+MAX_STEPS = 5_000_000
+BYTES_PER_STEP = 600
 
 
 @dataclass(frozen=True)
@@ -75,34 +79,22 @@ def build_nominal(scenario: Scenario, geometry):
         raise _located(scenario, ("nominal",), exc) from None
 
 
-@lru_cache(maxsize=1)
-def _trajectory_parameters() -> list[str]:
-    """The keyword parameters a scenario's trajectory may give (QuinticFlower's, geometry aside)."""
-    from ..trajectory import QuinticFlower
-    return [p for p in inspect.signature(QuinticFlower).parameters if p != "geometry"]
-
-
 def build_trajectory(scenario: Scenario, geometry, cache=None):
-    """The reference trajectory; raises a located error if it leaves the workspace (naming the time).
+    """The reference trajectory; raises a located error if it leaves the workspace (naming the time and pose).
 
     With ``cache`` (a :class:`.setup_cache.SetupCache`) one checked before from the same parameters
     and kinematics is reused, put on ``geometry``.
     """
-    from ..trajectory import QuinticFlower
-    kwargs = scenario.trajectory.parameters()
-    accepted = _trajectory_parameters()
-    for name in kwargs:
-        if name not in accepted:
-            raise _located(scenario, ("trajectory", name), f"unknown parameter of {scenario.trajectory.type};"
-                                                           f" expected one of {', '.join(accepted)}")
+    from ..trajectories import make_trajectory
+    kind, kwargs = scenario.trajectory.type, scenario.trajectory.parameters()
 
     def make():
         try:
-            return QuinticFlower(geometry, **kwargs)
+            return make_trajectory(kind, geometry, kwargs)
         except (DeltaCosimError, TypeError, ValueError) as exc:
             raise _located(scenario, ("trajectory",), exc) from None
 
-    return make() if cache is None else cache.trajectory(scenario.trajectory.type, kwargs, geometry, make)
+    return make() if cache is None else cache.trajectory(kind, kwargs, geometry, make)
 
 
 def build_grid(scenario: Scenario, trajectory) -> Grid:
@@ -112,8 +104,15 @@ def build_grid(scenario: Scenario, trajectory) -> Grid:
     if duration < sim.h:  # only the trajectory's T can be: the schema checks a given duration
         raise _located(scenario, ("simulation", "duration"), f"duration {duration} s (the trajectory's T) is shorter"
                                                              f" than h = {sim.h} s; set simulation.duration or a longer T")
+    steps = duration / sim.h
+    if not steps <= MAX_STEPS:  # before any array of the run is allocated (inf and NaN fail too)
+        field = ("simulation", "duration") if sim.duration is not None else ("trajectory", "T")
+        raise _located(scenario, field, f"duration / h = {duration:g} s / {sim.h:g} s is more than"
+                                                        f" {MAX_STEPS:,} steps; a run keeps about {BYTES_PER_STEP} bytes"
+                                                        f" a step in memory (≈ {MAX_STEPS * BYTES_PER_STEP / 1e9:.0f} GB"
+                                                        " at the limit), so shorten the duration or lengthen h")
     # The small slack keeps 10.0/0.001 from flooring to 9999 through rounding.
-    return Grid(h=sim.h, n_steps=int(math.floor(duration / sim.h + 1e-9)), ratio=sim.ratio)
+    return Grid(h=sim.h, n_steps=int(math.floor(steps + 1e-9)), ratio=sim.ratio)
 
 
 def sample_reference(scenario: Scenario, trajectory, grid: Grid, cache=None):
@@ -172,8 +171,37 @@ def open_plant(scenario: Scenario, geometry, path: Path, where: str, fmu: FMU | 
             default = "" if name in scenario.robot.overrides() else " (the paper's value)"
             at = f"{scenario.where('robot', name)}: robot.{name}{default}"
             fix = f"set robot.{name} within it, or plant.parameters.{name} for the plant alone"
+        check_type(fmu, name, value, at)
         check_range(fmu, name, value, at, fix)
     return fmu, layout, parameters
+
+
+#: Range of an FMI 2.0 Integer (fmi2Integer is a C int, 32 bits).
+FMI_INTEGER_RANGE = (-2**31, 2**31 - 1)
+
+
+def check_type(fmu: FMU, name: str, value, at: str) -> None:
+    """Refuse ``value`` for the FMU parameter ``name`` unless it is of the variable's type: a Real takes a
+    number, an Integer a whole number within 32 bits, a Boolean true or false. ``at`` is ``file:line: field``.
+
+    Raises
+    ------
+    ScenarioError
+        One line: where, the variable and its type, the value, and what to give instead.
+    """
+    kind = fmu.variables[name].type
+    what = f"{at}: {name!r} is {'an' if kind == 'Integer' else 'a'} {kind} parameter of {fmu.path.name}"
+    if kind == "Boolean":
+        if not isinstance(value, bool):
+            raise ScenarioError(f"{what}; give true or false, not {value!r}")
+    elif isinstance(value, bool):
+        raise ScenarioError(f"{what}; give a number, not {str(value).lower()}")
+    elif kind == "Integer":
+        if not float(value).is_integer():
+            raise ScenarioError(f"{what}; {value:g} is not a whole number")
+        low, high = FMI_INTEGER_RANGE
+        if not low <= value <= high:
+            raise ScenarioError(f"{what}; {value:g} is outside what an FMI Integer holds ({low}..{high})")
 
 
 def check_range(fmu: FMU, name: str, value: float, at: str, fix: str) -> None:
@@ -312,7 +340,7 @@ class Prepared:
     scenario: Scenario
     geometry: DeltaGeometry
     nominal: NominalModel
-    trajectory: QuinticFlower
+    trajectory: Trajectory
     grid: Grid
     reference: TrajectorySample
     plant: FMU

@@ -13,7 +13,6 @@ import logging
 import os
 import re
 import shutil
-import subprocess
 import tempfile
 import zipfile
 from pathlib import Path
@@ -110,25 +109,20 @@ def _build_lock(out_dir: Path):
 HIDE_GENERATED = ["-fvisibility=hidden", "-DCASADI_SYMBOL_EXPORT="]
 
 
-def _compile(sources: Path, library: Path, units: list[str] | None = None) -> None:
+def compile_fmu_binary(sources: Path, library: Path, units: list[str] | None = None) -> None:
     """Compile the translation units ``units`` of ``sources`` (default: every ``.c`` file there, with
-    :data:`HIDE_GENERATED`) into the shared library ``library``."""
+    :data:`HIDE_GENERATED`) into the FMU's binary ``library``."""
     import fmpy
 
-    compiler = shutil.which(os.environ.get("CC", "gcc"))
-    if compiler is None:
-        raise FmuBuildError("no C compiler found (gcc); install gcc or set CC to a C compiler")
+    from ..native import CompilerError, compile_shared
+
     headers = Path(fmpy.__file__).parent / "c-code"
     files = [sources / unit for unit in units] if units is not None else sorted(sources.glob("*.c"))
-    command = [compiler, "-shared", "-fPIC", OPTIMIZATION, *(HIDE_GENERATED if units is None else []),
-               f"-I{sources}", f"-I{headers}", *map(str, files), "-o", str(library), "-lm"]
-    library.parent.mkdir(parents=True, exist_ok=True)
-    result = subprocess.run(command, capture_output=True, text=True)
-    if result.returncode != 0:
-        lines = [line.strip() for line in result.stderr.splitlines() if line.strip()] or ["(no message)"]
-        first = next((line for line in lines if "error" in line), lines[0])  # one line, even without "error"
-        raise FmuBuildError(f"{compiler} failed to compile the FMU sources: {first}; "
-                            "check that the compiler works, or set CC to another C compiler")
+    flags = [OPTIMIZATION, *(HIDE_GENERATED if units is None else []), f"-I{sources}", f"-I{headers}"]
+    try:
+        compile_shared(files, library, flags, what="the FMU sources")
+    except CompilerError as exc:
+        raise FmuBuildError(str(exc)) from None
 
 
 def build_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None, fmi: int = 2) -> Path:
@@ -195,7 +189,7 @@ def update_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None, fmi: i
                 shutil.copy(GLUE_DIR / name, sources / name)
             platform = fmpy.platform_tuple if fmi == 3 else fmpy.platform  # FMI 3.0 names x86_64-linux etc.
             library = root / "binaries" / platform / f"{path.stem}{fmpy.sharedLibraryExtension}"
-            _compile(sources, library, [TRANSLATION_UNIT, *(["fmi3Functions.c"] if fmi == 3 else [])])
+            compile_fmu_binary(sources, library, [TRANSLATION_UNIT, *(["fmi3Functions.c"] if fmi == 3 else [])])
             xml = model_description3(model, guid) if fmi == 3 else model_description(model, guid, [TRANSLATION_UNIT])
             (root / "modelDescription.xml").write_text(xml, encoding="utf-8")
             archive = Path(tmp) / target.name

@@ -222,14 +222,9 @@ def event_marks(metadata: dict | None, scenario: dict | None) -> list[dict]:
 
     marks = [{"t0": float(ev["time_s"]), "t1": None, "text": event_text(ev)}
              for ev in (metadata or {}).get("plant_events") or []]
-    for d in (scenario or {}).get("disturbances") or []:
-        start, duration = float(d.get("time", 0.0)), d.get("duration")
-        rest = {k: v for k, v in d.items() if k not in ("time", "duration")}
-        if set(rest) == {"joint", "value"}:
-            text = f"{rest['value']:g} N·m pulse on joint {rest['joint']}"
-        else:  # another kind of disturbance: say what it is in its own words
-            text = "disturbance " + ", ".join(f"{k} {v}" for k, v in rest.items())
-        marks.append({"t0": start, "t1": None if duration is None else start + float(duration), "text": text})
+    from ..cosim.manipulators import disturbance_text
+    for d in (metadata or {}).get("disturbances") or []:  # with their times as snapped to the grid
+        marks.append({"t0": float(d["start_s"]), "t1": d["end_s"], "text": disturbance_text(d)})
     return marks
 
 
