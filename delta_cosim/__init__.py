@@ -2,7 +2,7 @@
 
 The public names for geometry, kinematics, the nominal model and reading run folders
 (:func:`load_run`) live here; the trajectory, control
-laws, FMU build, co-simulation and sweeps are in their subpackages (``delta_cosim.trajectory``,
+laws, FMU build, co-simulation and sweeps are in their subpackages (``delta_cosim.trajectories``,
 ``delta_cosim.control``, ``delta_cosim.fmu_build``, ``delta_cosim.cosim``, ``delta_cosim.sweep``).
 """
 from .errors import DeltaCosimError, GeometryError, SingularityError, UnreachableError

@@ -94,3 +94,13 @@ class Slave:
     def close(self) -> None:
         self.fmu.terminate()
         self.fmu.freeInstance()
+
+
+def messages_of(path, **kwargs):
+    """An :class:`~delta_cosim.fmi.Instance` of the FMU at ``path`` and the list its log messages go
+    to, as (status, category, message) tuples; ``kwargs`` go to the instance."""
+    from delta_cosim.fmi import Instance
+
+    log = []
+    inst = Instance(path, logger=lambda status, category, message: log.append((status, category, message)), **kwargs)
+    return inst, log

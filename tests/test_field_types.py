@@ -23,7 +23,7 @@ SENSORS = "output: {figures: false}\nsensors: {seed: %s, noise_std: 1e-5}"
     ("duration: 0.3", "duration: true", "simulation:",
      "simulation.duration: a number is needed here, and true/false is not one"),
     ("h: 0.001", "h: '0.001'", "simulation:", "simulation.h: a number is needed here"),
-    ("T: 2.0", "T: true", "trajectory:", "trajectory T=True is not a finite number"),
+    ("T: 2.0", "T: true", "trajectory:", "trajectory.T: a number is needed here, and true/false is not one"),
     ("Kd: 7.5}}\n  - {name: PD-SMC", "Kd: yes}}\n  - {name: PD-SMC", "{name: PID", "a gain must be a number, got True"),
     ("output: {figures: false}", "output: {figures: 0}", "output:", "output.figures: Input should be a valid boolean"),
     ("output: {figures: false}", SENSORS % 2.5, "sensors:",

@@ -89,16 +89,16 @@ def test_a_run_that_stopped_early_is_drawn_to_its_stop_marked_and_kept_out_of_th
 
 
 def test_plant_events_and_disturbances_are_marked_on_every_time_axis():
-    metadata = {"plant_events": [{"time_s": 2.0, "parameter": "payload", "value": 0.2, "before": 0.0}]}
-    scenario = {"disturbances": [{"time": 1.0, "joint": 2, "value": 0.5, "duration": 0.1}],
-                "output": {"zoom": {"start": 1.98, "length": 0.05}}}
+    metadata = {"plant_events": [{"time_s": 2.0, "parameter": "payload", "value": 0.2, "before": 0.0}],
+                "disturbances": [{"shape": "pulse", "start_s": 1.0, "end_s": 1.1, "joint": 2, "value_Nm": 0.5}]}
+    scenario = {"output": {"zoom": {"start": 1.98, "length": 0.05}}}
     marks = event_marks(metadata, scenario)
-    assert [m["text"] for m in marks] == ["payload 0 → 0.2 at t = 2 s", "0.5 N·m pulse on joint 2"]
+    assert [m["text"] for m in marks] == ["payload 0 → 0.2 at t = 2 s", "0.5 N·m on joint 2, pulse from t = 1 s to 1.1 s"]
     jobs = jobs_of(three(), metadata, scenario)
     for stem in ("joint_errors", "cartesian_errors", "torques"):
         fig = draw(jobs, stem)
         texts = " ".join(t.get_text() for t in fig.axes[0].texts)
-        assert "payload 0 → 0.2" in texts and "pulse on joint 2" in texts
+        assert "payload 0 → 0.2" in texts and "on joint 2, pulse" in texts
         for ax in fig.axes[:3]:
             assert any(np.allclose(line.get_xdata(), 2.0) for line in ax.lines if line.get_linestyle() == ":")
             spans = [p.get_x() for p in ax.patches] + [

@@ -40,12 +40,14 @@ class Loop(ctypes.Structure):
         ("vr_out", _p), ("vr_in", _p), ("n_out", _l), ("n_in", _l), ("i_theta", _l), ("i_omega", _l),
         ("law", _p), ("arg", _p), ("res", _p), ("iw", _p), ("w", _p),
         ("theta", _p), ("dtheta", _p), ("theta_d", _p), ("dtheta_d", _p), ("ddtheta_d", _p), ("state", _p),
-        ("tau", _p), ("S", _p), ("state_next", _p), ("state_size", _l),
+        ("tau", _p), ("S", _p), ("state_next", _p), ("applied", _p), ("jacobi", ctypes.c_int), ("state_size", _l),
         ("h", _d), ("ratio", _l), ("n_steps", _l),
         ("ref_theta", _p), ("ref_dtheta", _p), ("ref_ddtheta", _p),
         ("disturbance", _p), ("edges", _p), ("noise_theta", _p), ("noise_omega", _p),
         ("quantum", _d), ("bound", _p), ("u", _p), ("rec_y", _p), ("rec_tau", _p), ("rec_S", _p),
         ("count", _l), ("failed", ctypes.c_int), ("status", ctypes.c_int), ("where", _l),
+        ("force_fn", _p), ("force_arg", _p), ("force_res", _p), ("force_iw", _p), ("force_w", _p),
+        ("force_theta", _p), ("force_in", _p), ("force_tau", _p), ("force", _p), ("rec_force_tau", _p),
     ]
 
 
@@ -104,7 +106,8 @@ def library() -> ctypes.CDLL | None:
 
 def law_arguments(law_lib, c_name: str, kernel) -> tuple[list[int], list[int]]:
     """Addresses of the kernel's buffers in the order the compiled law declares its inputs and
-    outputs (``<c_name>_name_in``/``_name_out`` of CasADi's generated C)."""
+    outputs (``<c_name>_name_in``/``_name_out`` of CasADi's generated C); any object with one
+    buffer attribute per port name serves (a law kernel, a :class:`~.platform_force.PlatformForce`)."""
     for suffix in ("_n_in", "_n_out"):
         getattr(law_lib, c_name + suffix).restype = ctypes.c_longlong
     names = []
@@ -114,6 +117,23 @@ def law_arguments(law_lib, c_name: str, kernel) -> tuple[list[int], list[int]]:
         count = getattr(law_lib, f"{c_name}_n_{kind}")()
         names.append([name_of(i).decode() for i in range(count)])
     return tuple([getattr(kernel, name).ctypes.data for name in group] for group in names)
+
+
+def compiled_call(library_path, c_name: str, buffers) -> tuple[dict, tuple]:
+    """The ``law``, ``arg``, ``res``, ``iw``, ``w`` Loop fields that call the CasADi-generated ``c_name``
+    of ``library_path`` on the buffers of ``buffers`` (by port name, :func:`law_arguments`), and what
+    must outlive the loop."""
+    library = ctypes.CDLL(str(library_path))
+    function = getattr(library, c_name)
+    sizes = [ctypes.c_longlong() for _ in range(4)]
+    getattr(library, c_name + "_work")(*[ctypes.byref(size) for size in sizes])
+    n_arg, n_res, n_iw, n_w = (max(1, size.value) for size in sizes)
+    inputs, outputs = law_arguments(library, c_name, buffers)
+    arg, res = (_p * max(n_arg, len(inputs)))(*inputs), (_p * max(n_res, len(outputs)))(*outputs)
+    iw, w = np.zeros(n_iw, dtype=np.int64), np.zeros(n_w)
+    fields = {"law": ctypes.cast(function, _p).value, "arg": ctypes.addressof(arg), "res": ctypes.addressof(res),
+              "iw": iw.ctypes.data, "w": w.ctypes.data}
+    return fields, (library, function, arg, res, iw, w)
 
 
 def _address(array: np.ndarray | None) -> int | None:
@@ -141,29 +161,29 @@ class FastLoop:
     grid : Grid
     events : PlantEventSchedule, optional
         Tunable-parameter changes, set from Python at the start of their steps.
+    force : PlatformForce, optional
+        Jᵀ(θ)·F of a force on the platform, called from C on its own buffers.
     """
 
-    def __init__(self, lib, plant, stage, law, disturbance, recorder, limits, grid, events=None):
+    def __init__(self, lib, plant, stage, law, disturbance, recorder, limits, grid, events=None, force=None):
         kernel, sensors = stage.kernel, stage.sensors
         self._lib, self._plant, self._limits, self._recorder, self._grid = lib, plant, limits, recorder, grid
         self._changes = events.at if events else {}
-        law_lib = ctypes.CDLL(str(kernel.library_path))
-        function = getattr(law_lib, law.c_name)
-        sizes = [ctypes.c_longlong() for _ in range(4)]
-        getattr(law_lib, law.c_name + "_work")(*[ctypes.byref(size) for size in sizes])
-        n_arg, n_res, n_iw, n_w = (max(1, size.value) for size in sizes)
-        inputs, outputs = law_arguments(law_lib, law.c_name, kernel)
-        arg = (_p * max(n_arg, len(inputs)))(*inputs)
-        res = (_p * max(n_res, len(outputs)))(*outputs)
-        iw, w = np.zeros(n_iw, dtype=np.int64), np.zeros(n_w)
+        law_call, law_keep = compiled_call(kernel.library_path, law.c_name, kernel)
         edges = disturbance.edges.astype(np.uint8)
         refs = stage.references()
+        force_fields, force_keep = {}, ()
+        if force is not None:  # J(θ)ᵀF of a platform force: the same convention, fields force_*
+            force_call, force_keep = compiled_call(force.library_path, force.c_name, force)
+            force_fields = {f"force_{key}": value for key, value in force_call.items()}
+            force_fields.update(force_fn=force_fields.pop("force_law"), force_theta=force.theta.ctypes.data,
+                                force_in=force.force.ctypes.data, force_tau=force.tau.ctypes.data,
+                                force=force.table.ctypes.data, rec_force_tau=recorder.force_tau.ctypes.data)
         # Everything C points into must outlive the loop.
-        self._keep = [law_lib, function, arg, res, iw, w, edges, refs]
+        self._keep = [law_keep, edges, refs, force_keep]
         handles = plant.c_handles()
         self.loop = Loop(
-            law=ctypes.cast(function, _p).value, arg=ctypes.addressof(arg), res=ctypes.addressof(res),
-            iw=iw.ctypes.data, w=w.ctypes.data, state_size=kernel.state.size,
+            **law_call, state_size=kernel.state.size,
             h=grid.h, ratio=grid.ratio, n_steps=grid.n_steps,
             ref_theta=refs[0].ctypes.data, ref_dtheta=refs[1].ctypes.data, ref_ddtheta=refs[2].ctypes.data,
             disturbance=disturbance.torque.ctypes.data, edges=edges.ctypes.data,
@@ -172,7 +192,8 @@ class FastLoop:
             quantum=sensors.quantum if sensors else 0.0, bound=limits.bound.ctypes.data,
             rec_y=recorder.y.ctypes.data, rec_tau=recorder.tau.ctypes.data, rec_S=recorder.S.ctypes.data,
             i_theta=plant.layout.theta.start, i_omega=plant.layout.omega.start,
-            **{name: getattr(kernel, name).ctypes.data for name in LAW_BUFFERS}, **handles)
+            applied=stage.applied.ctypes.data, jacobi=int(stage.jacobi),
+            **{name: getattr(kernel, name).ctypes.data for name in LAW_BUFFERS}, **force_fields, **handles)
 
     def run(self, progress=None) -> None:
         """Run the whole grid in chunks; raise what the Python loop would raise, after the same rows."""

@@ -34,6 +34,9 @@ else:  # pragma: no cover - exercised by installing a wheel, not by the test sui
     BUILD_DIR = cache_root() / "fmu"
 #: The shared hand-written glue copied into every FMU's sources/.
 GLUE_FILES = ["fmi2Functions.c", "solver.c", "solver.h", "model.h"]
+#: The one file of an FMI 2.0 FMU to compile: it includes solver.c and the generated model.c (see
+#: fmu/README.md). An FMI 3.0 FMU compiles the FMI 3.0 layer beside it.
+TRANSLATION_UNIT = "fmi2Functions.c"
 #: The modules whose code shapes the FMU (part of the content hash): every module of this package but
 #: the re-exports. Found by listing, so a new build stage cannot be left out of the hash.
 BUILD_MODULES = sorted(p.name for p in Path(__file__).parent.glob("*.py") if p.name != "__init__.py")
@@ -100,17 +103,24 @@ def _build_lock(out_dir: Path):
         os.close(handle)  # closing releases the lock
 
 
-def compile_fmu_binary(sources: Path, library: Path) -> None:
-    """Compile every C file in ``sources`` (the model's and the glue) into the FMU's binary."""
+#: Flags that keep generated code out of the export table of a binary compiled from several translation
+#: units (the exported blocks, :mod:`delta_cosim.export.block`). A plant needs none: everything but its
+#: fmi2 functions is static, so fmu/README.md's recipe is the whole command.
+HIDE_GENERATED = ["-fvisibility=hidden", "-DCASADI_SYMBOL_EXPORT="]
+
+
+def compile_fmu_binary(sources: Path, library: Path, units: list[str] | None = None) -> None:
+    """Compile the translation units ``units`` of ``sources`` (default: every ``.c`` file there, with
+    :data:`HIDE_GENERATED`) into the FMU's binary ``library``."""
     import fmpy
 
     from ..native import CompilerError, compile_shared
 
     headers = Path(fmpy.__file__).parent / "c-code"
-    # CasADi marks its functions exported; only the fmi2* (fmi3*) functions should be.
-    flags = [OPTIMIZATION, "-fvisibility=hidden", "-DCASADI_SYMBOL_EXPORT=", f"-I{sources}", f"-I{headers}"]
+    files = [sources / unit for unit in units] if units is not None else sorted(sources.glob("*.c"))
+    flags = [OPTIMIZATION, *(HIDE_GENERATED if units is None else []), f"-I{sources}", f"-I{headers}"]
     try:
-        compile_shared(sorted(sources.glob("*.c")), library, flags, what="the FMU sources")
+        compile_shared(files, library, flags, what="the FMU sources")
     except CompilerError as exc:
         raise FmuBuildError(str(exc)) from None
 
@@ -179,9 +189,8 @@ def update_fmu(path_to_mo: Path | str, out_dir: Path | str | None = None, fmi: i
                 shutil.copy(GLUE_DIR / name, sources / name)
             platform = fmpy.platform_tuple if fmi == 3 else fmpy.platform  # FMI 3.0 names x86_64-linux etc.
             library = root / "binaries" / platform / f"{path.stem}{fmpy.sharedLibraryExtension}"
-            compile_fmu_binary(sources, library)
-            c_files = sorted(p.name for p in sources.glob("*.c"))
-            xml = model_description3(model, guid) if fmi == 3 else model_description(model, guid, c_files)
+            compile_fmu_binary(sources, library, [TRANSLATION_UNIT, *(["fmi3Functions.c"] if fmi == 3 else [])])
+            xml = model_description3(model, guid) if fmi == 3 else model_description(model, guid, [TRANSLATION_UNIT])
             (root / "modelDescription.xml").write_text(xml, encoding="utf-8")
             archive = Path(tmp) / target.name
             with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as z:

@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Literal, Union
 
-from pydantic import (BaseModel, ConfigDict, Field, PlainSerializer, PlainValidator, PrivateAttr, ValidationInfo,
-                      WithJsonSchema, field_validator, model_validator)
+from pydantic import (BaseModel, ConfigDict, Discriminator, Field, PlainSerializer, PlainValidator, PrivateAttr, Tag,
+                      ValidationInfo, WithJsonSchema, create_model, field_validator, model_validator)
+from pydantic.json_schema import SkipJsonSchema
 
 from ..fmi.ports import ROLE
+from ..trajectories import BUILT_IN as TRAJECTORY_TYPES, QuinticFlower, trajectory_class
 from .fieldtypes import Finite, Flag, FolderName, NonNegative, ParameterValue, Positive, Whole
 from .yamlsource import ScenarioError, line_of
 
@@ -118,15 +120,67 @@ class Nominal(_Model):
     kr: Positive = Field(1.0, description="gear ratio")
 
 
-class Trajectory(_Model):
-    """The reference path. Fields other than ``type`` are the trajectory's own parameters (SI)."""
-
-    model_config = ConfigDict(extra="allow")
-    type: Literal["quintic_flower"] = "quintic_flower"
+class _TrajectorySpec:
+    """What the scenario's trajectory specs share: their parameters, without ``type``."""
 
     def parameters(self) -> dict:
         """The trajectory's own parameters (every field but ``type``)."""
-        return dict(self.model_extra or {})
+        extra = dict(self.model_extra or {})
+        return {**{k: v for k, v in self.model_dump(exclude={"type"}).items() if k not in extra}, **extra}
+
+
+def _spec(cls, name: str = "") -> type:
+    """A built-in type's spec: its parameter model (units, ranges, defaults) with ``type`` added."""
+    return create_model(name or f"{cls.__name__}Trajectory", __base__=(cls.Parameters, _TrajectorySpec),
+                        __doc__=f"Trajectory `{cls.type}`: {cls.__doc__}",
+                        type=(Literal[cls.type], Field(cls.type, description="trajectory type")))
+
+
+class QuinticFlowerTrajectory(_spec(QuinticFlower, "_QuinticFlowerSpec")):
+    # The old name of z_amplitude: a clear error at its line rather than "unknown field".
+    h: SkipJsonSchema[float | None] = Field(None, exclude=True)
+
+    @field_validator("h")
+    @classmethod
+    def _renamed(cls, value):
+        if value is not None:
+            raise ValueError("the flower's vertical oscillation amplitude is now called z_amplitude (m), so that h"
+                             f" means only the simulation step; write z_amplitude: {value!r}")
+        return value
+
+
+class PluginTrajectory(_Model, _TrajectorySpec):
+    """A trajectory type of a plugin (``plugins:``); its own parameters are checked when it is built."""
+
+    model_config = ConfigDict(extra="allow")
+    type: str = Field(description="a type registered by a plugin")
+
+    @field_validator("type")
+    @classmethod
+    def _registered(cls, value: str) -> str:
+        from ..errors import DeltaCosimError
+        try:
+            trajectory_class(value)
+        except DeltaCosimError as exc:  # pydantic locates a ValueError at the field
+            raise ValueError(str(exc)) from None
+        return value
+
+
+#: The built-in specs by type; anything else must be a plugin's type.
+_SPECS = {QuinticFlower.type: QuinticFlowerTrajectory, **{c.type: _spec(c) for c in TRAJECTORY_TYPES if c is not QuinticFlower}}
+
+
+def _trajectory_tag(value) -> str:
+    kind = value.get("type", QuinticFlower.type) if isinstance(value, dict) else getattr(value, "type", None)
+    return kind if kind in _SPECS else "plugin"
+
+
+TrajectorySpec = Annotated[
+    Union[tuple(Annotated[spec, Tag(kind)] for kind, spec in _SPECS.items()) + (Annotated[PluginTrajectory, Tag("plugin")],)],
+    Discriminator(_trajectory_tag)]
+
+#: Tags pydantic puts into error locations of the trajectory union (dropped for messages).
+TRAJECTORY_TAGS = frozenset(_SPECS) | {"plugin"}
 
 
 class Limits(_Model):
@@ -144,6 +198,10 @@ class Simulation(_Model):
     duration: Positive | None = Field(None, description="s; null: the trajectory's duration")
     controller_period: Positive | None = Field(None, description="s, an integer multiple of h; null: h")
     limits: Limits = Field(default_factory=Limits)
+    coupling: Literal["gauss-seidel", "jacobi"] = Field(
+        "gauss-seidel", description="gauss-seidel: the law at t_n sees the plant at t_n and its τ drives the plant "
+        "from t_n; jacobi: as a fixed-step FMI master (libcosim), the plant gets the τ of the previous "
+        "controller update (one update of delay; the first update's τ from t_0)")
 
     @field_validator("duration")
     @classmethod
@@ -222,12 +280,46 @@ class Sensors(_Model):
 
 
 class Disturbance(_Model):
-    """A torque pulse added to one joint's plant input: ``value`` N·m from ``time`` for ``duration`` s."""
+    """A disturbance added to the plant input: a joint torque or a Cartesian force on the platform.
 
-    time: NonNegative
-    joint: Annotated[Whole, Field(ge=1, le=3)]
-    value: Finite
-    duration: Positive
+    On a joint: ``value`` N·m on joint ``joint``. On the platform: ``force`` N in {B}, applied as the
+    joint torques τ = Jᵀ(θ)·F at the plant's true angles θ at every step (virtual work: Fᵀṗ = τᵀθ̇).
+    Its time course (``shape``): ``pulse`` from ``time`` for ``duration`` s; ``step`` from ``time`` on;
+    ``sine``: amplitude·sin(2π·frequency·(t − time) + phase) from ``time`` for ``duration`` s (null: to
+    the end). Times snap to the grid; disturbances add.
+    """
+
+    shape: Literal["pulse", "step", "sine"] = Field("pulse", description="time course: pulse, step or sine")
+    time: NonNegative = Field(description="start, s")
+    duration: Positive | None = Field(None, description="s; pulse: required; sine: null runs to the end; step: none")
+    joint: Annotated[Whole, Field(ge=1, le=3)] | None = Field(None, description="joint 1..3 of a torque disturbance")
+    value: Finite | None = Field(None, description="torque on `joint`, N·m (a sine's amplitude)")
+    force: Vector3 | None = Field(None, description="force on the platform in {B}, N (a sine's amplitude), instead"
+                                                     " of joint and value")
+    frequency: Positive | None = Field(None, description="sine frequency, Hz")
+    phase: Finite = Field(0.0, description="sine phase at `time`, rad")
+
+    @model_validator(mode="after")
+    def _complete(self) -> "Disturbance":
+        if (self.force is None) == (self.joint is None):
+            raise ValueError("give either joint and value (a torque, N·m) or force (three numbers, N, on the platform)")
+        if self.joint is not None and self.value is None:
+            raise ValueError(f"a torque disturbance on joint {self.joint} needs value (N·m)")
+        if self.force is not None and self.value is not None:
+            raise ValueError("value is a joint torque; a force disturbance gives only force (N)")
+        if self.shape == "pulse" and self.duration is None:
+            raise ValueError("a pulse needs its duration (s)")
+        if self.shape == "step" and self.duration is not None:
+            raise ValueError("a step lasts to the end and takes no duration; use shape: pulse for a limited one")
+        if (self.shape == "sine") != (self.frequency is not None):
+            raise ValueError("a sine needs frequency (Hz)" if self.shape == "sine" else
+                             "frequency is only for shape: sine")
+        return self
+
+    @property
+    def on_platform(self) -> bool:
+        """Whether this is a Cartesian force on the platform (else a joint torque)."""
+        return self.force is not None
 
 
 class PlantEvent(_Model):
@@ -286,11 +378,17 @@ class Scenario(_Model):
     robot: Geometry = Field(default_factory=Geometry, description="the robot: trajectory IK, FK for p, plant")
     plant: Plant
     nominal: Nominal = Field(default_factory=Nominal)
-    trajectory: Trajectory = Field(default_factory=Trajectory)
+    plugins: list[str] = Field(
+        default_factory=list,
+        description="modules (mypkg.laws) or Python files (./my_laws.py, relative to this file) defining control"
+                    " laws and trajectory types; loaded before the rest is read")
+    trajectory: TrajectorySpec = Field(default_factory=QuinticFlowerTrajectory, description="the reference path; `type` picks its kind")
     simulation: Simulation = Field(default_factory=Simulation)
     controllers: Annotated[list[Controller], Field(min_length=1)]
     sensors: Sensors = Field(default_factory=Sensors)
-    disturbances: list[Disturbance] = Field(default_factory=list)
+    disturbances: list[Disturbance] = Field(
+        default_factory=list, description="joint torques and platform forces added to the plant input: pulses,"
+                                          " steps and sines")
     plant_events: list[PlantEvent] = Field(
         default_factory=list, description="plant parameter changes during the run, applied in time order"
                                           " (same step: in list order)")
@@ -300,6 +398,15 @@ class Scenario(_Model):
     _source: str = PrivateAttr("<scenario>")
     _lines: dict = PrivateAttr(default_factory=dict)
     _text: str = PrivateAttr("")
+
+    @field_validator("plugins")
+    @classmethod
+    def _plugin_files_absolute(cls, value: list[str], info: ValidationInfo) -> list[str]:
+        # A file is named relative to the scenario; kept absolute so copies (sweeps) find it too.
+        from ..plugins import is_file_entry
+        base = (info.context or {}).get("base_dir")
+        return [str((Path(base) / e).resolve()) if base is not None and is_file_entry(e) and not Path(e).is_absolute()
+                else e for e in value]
 
     @field_validator("controllers")
     @classmethod
