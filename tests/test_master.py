@@ -232,7 +232,7 @@ def test_compiled_loop_gives_the_python_loops_records_bit_for_bit(lumped, overri
     assert statuses == ["incomplete", "complete", "complete"]
 
 
-@pytest.mark.parametrize("name", ["paper_comparison", "no_mismatch", "payload_mismatch", "friction"])
+@pytest.mark.parametrize("name", ["paper_comparison", "no_mismatch", "payload_mismatch", "friction", "adept_industrial"])
 def test_shipped_scenarios_run(name, rigid_fmu, lumped_fmu):
     # Their plants are Modelica files: this goes through the build-on-first-use path (cached here).
     from pathlib import Path
