@@ -112,3 +112,34 @@ def load_library(folder: Path, name: str, source: Path, flags=()):
         return ctypes.CDLL(str(cached_library(folder, name, source.read_text(encoding="utf-8"), flags)))
     except CompilerError:
         return None
+
+
+def struct_layout(field_fn, size_fn) -> tuple[int, dict[str, int]]:
+    """A compiled struct's size and field offsets, from its library's ``field(i, &offset)`` (the name
+    of field i, NULL past the last) and ``size()`` functions (prototypes set by the caller)."""
+    import ctypes
+
+    fields, offset, i = {}, ctypes.c_long(), 0
+    while (name := field_fn(i, ctypes.byref(offset))) is not None:
+        fields[name.decode()] = offset.value
+        i += 1
+    return size_fn(), fields
+
+
+def check_struct_mirror(structure, field_fn, size_fn, what: str) -> None:
+    """Refuse a ctypes ``structure`` that disagrees with the compiled struct it mirrors
+    (:func:`struct_layout`); a mismatch would corrupt memory.
+
+    Raises
+    ------
+    RuntimeError
+        Naming the size or the fields that differ: a bug in this package, not in the input.
+    """
+    import ctypes
+
+    size, c_fields = struct_layout(field_fn, size_fn)
+    py_fields = {name: getattr(structure, name).offset for name, _ in structure._fields_}
+    if size != ctypes.sizeof(structure) or c_fields != py_fields:
+        differ = sorted(set(c_fields.items()) ^ set(py_fields.items()))
+        raise RuntimeError(f"{what} does not mirror the C struct: sizeof {ctypes.sizeof(structure)} vs {size},"
+                           f" differing (field, offset): {differ[:6]}; make both list the same fields in one order")

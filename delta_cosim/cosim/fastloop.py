@@ -57,11 +57,8 @@ LAW_BUFFERS = ("theta", "dtheta", "theta_d", "dtheta_d", "ddtheta_d", "state", "
 
 def c_layout(lib) -> tuple[int, dict[str, int]]:
     """``sizeof(Loop)`` and each field's offset as the compiled ``fastloop.c`` has them."""
-    fields, offset, i = {}, _l(), 0
-    while (name := lib.cosim_field(i, ctypes.byref(offset))) is not None:
-        fields[name.decode()] = offset.value
-        i += 1
-    return lib.cosim_loop_size(), fields
+    from ..native import struct_layout
+    return struct_layout(lib.cosim_field, lib.cosim_loop_size)
 
 
 def check_mirror(lib) -> None:
@@ -72,12 +69,8 @@ def check_mirror(lib) -> None:
     RuntimeError
         Naming the size or the fields that differ: a bug in this package, not in the input.
     """
-    size, c_fields = c_layout(lib)
-    py_fields = {name: getattr(Loop, name).offset for name, _ in Loop._fields_}
-    if size != ctypes.sizeof(Loop) or c_fields != py_fields:
-        differ = sorted(set(c_fields.items()) ^ set(py_fields.items()))
-        raise RuntimeError(f"fastloop.py's Loop does not mirror fastloop.c's: sizeof {ctypes.sizeof(Loop)} vs {size},"
-                           f" differing (field, offset): {differ[:6]}; make both list the same fields in one order")
+    from ..native import check_struct_mirror
+    check_struct_mirror(Loop, lib.cosim_field, lib.cosim_loop_size, "fastloop.py's Loop (fastloop.c)")
 
 
 @lru_cache(maxsize=1)

@@ -134,7 +134,8 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
                               " the law; install gcc, or use --engine python (or auto)")
     status, message, extra = "complete", "", {"engine": "c" if lib else "python"}
     start = time.perf_counter()
-    with prep.plant.instantiate(prep.layout, prep.parameters, prep.theta0, name=ctl.name) as plant:
+    with prep.plant.instantiate(prep.layout, prep.parameters, prep.theta0, name=ctl.name,
+                                integrator=prep.integrator) as plant:
         stage = ControllerStage(kernel, prep.reference, sensors, plant)
         recorder = Recorder(grid.n_steps + 1, plant.y, stage.tau, stage.S, None if force is None else force.tau)
         limits = LimitCheck(scenario.simulation.limits, recorder, grid.h, prep.layout)

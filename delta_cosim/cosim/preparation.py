@@ -25,6 +25,7 @@ from .manipulators import ParameterChange, PlantEventSchedule
 if TYPE_CHECKING:  # the heavy modules load when a run is prepared, not when this one is imported
     from ..control.law import ControlLaw
     from ..robot import DeltaGeometry, NominalModel
+    from ..fmi.model_exchange import Integrator
     from ..trajectories import Trajectory, TrajectorySample
 from ..fmi import FMU, PlantError, PlantLayout
 from ..fmi.ranges import declared_range
@@ -150,7 +151,7 @@ def open_plant(scenario: Scenario, geometry, path: Path, where: str, fmu: FMU | 
     """Open and check the plant FMU ``path``, named at ``where`` (or check ``fmu``, already opened from
     it); return it, its plant layout and the parameters to set, each checked against the FMU's
     declared min/max (:func:`check_range`)."""
-    fmu = FMU(path, where) if fmu is None else fmu
+    fmu = FMU(path, where, co_simulation=False) if fmu is None else fmu
     ports = scenario.plant.ports
     layout = fmu.resolve(ports, lambda field: scenario.where("plant", "ports", field))
     settable = fmu.settable_parameters()
@@ -301,6 +302,32 @@ def build_plant_events(scenario: Scenario, fmu: FMU, grid: Grid, parameters: dic
     return PlantEventSchedule(changes)
 
 
+def plant_integrator(scenario: Scenario, fmu: FMU, where: str) -> Integrator | None:
+    """The Model Exchange integrator of the plant, or None to run it as Co-Simulation.
+
+    ``plant.interface: auto`` takes Co-Simulation when the FMU offers it, else Model Exchange (so
+    ``--plant`` with an FMU of one interface runs it the way it can be run).
+
+    Raises
+    ------
+    PlantError
+        The interface asked for is one the FMU does not offer, located at ``plant.interface``.
+    """
+    from ..fmi.model_exchange import Integrator as MasterIntegrator
+
+    asked, offered = scenario.plant.interface, fmu.interfaces
+    if asked == "auto":
+        asked = "co-simulation" if "co-simulation" in offered else "model-exchange"
+    if asked not in offered:
+        at = scenario.where("plant", "interface") if scenario.plant.interface != "auto" else where
+        raise PlantError(f"{at}: plant.interface: {fmu.path.name} offers {' and '.join(offered) or 'no interface'},"
+                         f" not {asked}; set plant.interface to {offered[0] if offered else 'another FMU'}")
+    if asked == "co-simulation":
+        return None
+    spec = scenario.plant.integrator
+    return MasterIntegrator(spec.method, spec.substeps, spec.rtol, spec.atol)
+
+
 def get_controller_law(scenario: Scenario, index: int):
     """The registry law of controller ``index``, with its gains checked (name, shape, range)."""
     from ..control import get_law
@@ -350,6 +377,12 @@ class Prepared:
     laws: list[ControlLaw]
     events: PlantEventSchedule = field(default_factory=PlantEventSchedule)
     owns_plant: bool = True  # False when a SetupCache holds the plant FMU for later runs
+    integrator: Integrator | None = None  # None: Co-Simulation; else the master integrates (Model Exchange)
+
+    @property
+    def interface(self) -> str:
+        """``co-simulation`` or ``model-exchange``: how the plant is run."""
+        return "co-simulation" if self.integrator is None else "model-exchange"
 
     def close(self) -> None:
         """Release the extracted plant FMU, unless a cache keeps it."""
@@ -371,8 +404,14 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
     reference = sample_reference(scenario, trajectory, grid, cache)
     laws = [get_controller_law(scenario, i) for i in range(len(scenario.controllers))]
     path, (_, where) = plant_path(scenario, plant), plant_source(scenario, plant)
-    opened, owned = (None, True) if cache is None else cache.plant(path, lambda: FMU(path, where))
+    opened, owned = (None, True) if cache is None else cache.plant(path, lambda: FMU(path, where, co_simulation=False))
     fmu, layout, parameters = open_plant(scenario, geometry, path, where, opened)
+    try:
+        integrator = plant_integrator(scenario, fmu, where)
+    except DeltaCosimError:
+        if owned:
+            fmu.close()
+        raise
     theta0 = reference.theta[0] + np.asarray(scenario.plant.initial_offset, dtype=float)
     omega0 = reference.dtheta[0] + np.asarray(scenario.plant.initial_velocity_offset, dtype=float)
     try:
@@ -386,4 +425,4 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
             fmu.close()
         raise
     return Prepared(scenario, geometry, nominal, trajectory, grid, reference, fmu, layout, parameters, theta0, laws,
-                    events, owns_plant=owned)
+                    events, owns_plant=owned, integrator=integrator)

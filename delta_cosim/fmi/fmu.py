@@ -74,6 +74,13 @@ class FMU:
             problem = exc.problems[0]
             raise PlantError(f"{where(problem.role)}: plant.ports.{problem.role}: {problem.text}") from None
 
+    @property
+    def interfaces(self) -> tuple[str, ...]:
+        """The FMI interfaces the FMU offers: ``co-simulation`` and/or ``model-exchange``."""
+        md = self.model_description
+        return tuple(name for name, iface in (("co-simulation", md.coSimulation), ("model-exchange", md.modelExchange))
+                     if iface is not None)
+
     def settable_parameters(self) -> set[str]:
         """Names of the parameters a scenario may set (:func:`.description.settable_parameters`)."""
         return settable_parameters(self.variables)
@@ -82,9 +89,11 @@ class FMU:
         """Names of the tunable Real parameters (:func:`.description.tunable_parameters`)."""
         return tunable_parameters(self.variables)
 
-    def instantiate(self, layout: PlantLayout, parameters: dict, theta0, name: str = "plant") -> Instance:
+    def instantiate(self, layout: PlantLayout, parameters: dict, theta0, name: str = "plant",
+                    integrator=None) -> Instance:
         """A new initialised plant instance with ``parameters`` and start angles ``theta0`` (rad) set,
-        bound to ``layout`` for the hot loop.
+        bound to ``layout`` for the hot loop: Co-Simulation, or with ``integrator``
+        (:class:`.model_exchange.Integrator`) Model Exchange integrated by the master.
 
         The start velocities, when the FMU has them, are among ``parameters``
         (:func:`delta_cosim.cosim.prepare.start_velocity_parameters`).
@@ -101,6 +110,10 @@ class FMU:
             said.append(f"[{status_name(status)}] {message.strip()}")
 
         try:
+            if integrator is not None:
+                from .model_exchange import MEInstance
+                return MEInstance(self, {**parameters, **starts}, integrator=integrator, name=name, layout=layout,
+                                  logger=log)
             return Instance(self, {**parameters, **starts}, name=name, layout=layout, logger=log)
         except PlantError:
             raise

@@ -234,7 +234,7 @@ class Instance:
         self._get_real = exchange(("fmi2GetReal", lib))
         self._set_real = exchange(("fmi2SetReal", lib))
         self._do_step = ctypes.CFUNCTYPE(ctypes.c_int, ptr, ctypes.c_double, ctypes.c_double, ctypes.c_int)(
-            ("fmi2DoStep", lib))
+            ("fmi2DoStep", lib)) if self.kind == "CoSimulation" else None  # a Model Exchange FMU has none
         component = self.fmu.component
         self._c = component if isinstance(component, int) else component.value
         outputs, inputs = layout.output_refs, layout.torque.refs

@@ -79,10 +79,26 @@ class PortMap(_Model):
                     " initial_velocity_offset must be zero)")
 
 
+class Integrator(_Model):
+    """How the master integrates a Model Exchange plant (``plant.interface: model-exchange``)."""
+
+    method: Literal["rk4", "dopri"] = Field(
+        "rk4", description="rk4: fixed-step RK4, the CS FMUs' solver 0; dopri: adaptive Dormand-Prince 5(4)")
+    substeps: Annotated[Whole, Field(ge=1, le=10_000)] = Field(
+        1, description="RK4 substeps per communication step h (as the CS FMUs' n_substeps)")
+    rtol: Positive = Field(1e-8, description="Dormand-Prince relative tolerance, 1")
+    atol: Positive = Field(1e-10, description="Dormand-Prince absolute tolerance, in the states' units")
+
+
 class Plant(_Model):
     """The plant: a ready FMU, or a Modelica model built into one on first use (cached)."""
 
-    fmu: Path | None = Field(None, description="FMI 2.0 Co-Simulation FMU; relative to the scenario file")
+    fmu: Path | None = Field(None, description="FMI 2.0 FMU (Co-Simulation or Model Exchange); relative to the"
+                                               " scenario file")
+    interface: Literal["auto", "co-simulation", "model-exchange"] = Field(
+        "auto", description="co-simulation: the FMU steps itself; model-exchange: the master integrates it"
+                            " (plant.integrator); auto: co-simulation when the FMU has it, else model-exchange")
+    integrator: Integrator = Field(default_factory=Integrator)
     modelica: Path | None = Field(None, description="Modelica model to build; relative to the scenario file")
     parameters: dict[str, ParameterValue] = Field(
         default_factory=dict,
