@@ -27,6 +27,10 @@ def _check(args) -> int:
         p_source = "FMU outputs" if prep.layout.position else "forward kinematics"
         print(f"{args.file}: ok")
         print(f"  plant       {plant.path} (GUID {plant.guid}; platform position from {p_source})")
+        integ = prep.integrator
+        print(f"  interface   {prep.interface}" + ("" if integ is None else
+              f", integrated by the master: {integ.method}" + (f", {integ.substeps} substep(s) per h" if integ.method == "rk4"
+                                                               else f", rtol {integ.rtol:g}, atol {integ.atol:g}")))
         if scenario.plant.parameters:
             print("  parameters  " + " ".join(f"{k}={v:g}" for k, v in scenario.plant.parameters.items()))
         for change in prep.events.changes:  # times as snapped to the grid

@@ -3,7 +3,8 @@
 Five checks, each giving a one-line verdict: the XML is valid (fmpy), each start value lies within
 its variable's declared min/max (which fmpy's validation does not check), the binary exports every
 function FMI 2.0 requires for the interfaces it declares, the ports a scenario maps exist with the
-right causality (resolved exactly as a run resolves them), and a short Co-Simulation smoke run
+right causality (resolved exactly as a run resolves them), and a short smoke run (Co-Simulation, or
+the master integrating a Model Exchange-only FMU)
 succeeds with finite outputs.
 """
 from __future__ import annotations
@@ -192,23 +193,27 @@ def check_ports(fmu, ports) -> tuple[Verdict, PlantLayout | None]:
 
 
 def check_smoke(fmu, layout: PlantLayout | None, steps: int = 10, h: float = 1e-3) -> Verdict:
-    """Instantiate, initialize with default parameters and take ``steps`` Co-Simulation steps of ``h``
-    seconds with zero inputs; the mapped outputs (all of ``layout``'s; none without one) must stay
-    finite. Any failure becomes the verdict."""
-    if fmu.model_description.coSimulation is None:
-        return Verdict("smoke", False, "the FMU has no Co-Simulation interface, which the master needs")
+    """Instantiate, initialize with default parameters and take ``steps`` steps of ``h`` seconds with
+    zero inputs: Co-Simulation steps, or for a Model Exchange-only FMU the master's RK4 steps (as a
+    run with ``plant.interface: model-exchange`` takes them); the mapped outputs (all of
+    ``layout``'s; none without one) must stay finite. Any failure becomes the verdict."""
+    from .model_exchange import MEInstance
+
+    exchange = fmu.model_description.coSimulation is None
     messages: list[str] = []
+    log = lambda status, category, message: messages.append(message)  # noqa: E731
     try:
-        with Instance(fmu, name="smoke", logger=lambda status, category, message: messages.append(message)) as inst:
-            for _ in range(steps):
-                inst.step(h)
+        with (MEInstance(fmu, name="smoke", logger=log) if exchange else Instance(fmu, name="smoke", logger=log)) as inst:
+            for k in range(steps):
+                inst.do_step(k * h, h) if exchange else inst.step(h)
             values = inst.get(*layout.output_names) if layout else np.zeros(0)
     except Exception as exc:  # any failure of a foreign binary is a verdict, not a crash
         detail = messages[-1] if messages else one_line(exc)
         return Verdict("smoke", False, f"{type(exc).__name__}: {detail}")
     if not np.all(np.isfinite(values)):
         return Verdict("smoke", False, f"non-finite outputs after {steps} steps of {h} s")
-    return Verdict("smoke", True, f"{steps} steps of {h} s with zero torque, outputs finite")
+    how = "Model Exchange steps (the master's RK4)" if exchange else "steps"
+    return Verdict("smoke", True, f"{steps} {how} of {h} s with zero torque, outputs finite")
 
 
 def check_fmu(path: Path | str, ports=None) -> list[Verdict]:
