@@ -1,9 +1,10 @@
-"""The FMI 2.0 interface of the plant FMUs: exports, state handling, lifecycle checks, ME, derivatives.
+"""The FMI 2.0 interface of the plant FMUs beyond the standard's tables: exports, replays, refused
+values, tunable parameters, logging, output derivatives (the tables, directional derivatives,
+serialized states and Model Exchange are in test_fmu_conformance.py).
 
-References: ``nm`` for the exports, a second run of the same FMU for replays, fmpy's CVODE for
-Model Exchange, central finite differences for directional derivatives.
+References: ``nm`` for the exports, a second run of the same FMU for replays and parameter changes,
+the state rates for the output derivatives.
 """
-import ctypes
 import shutil
 import subprocess
 import zipfile
@@ -13,6 +14,7 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
+from cosim_helpers import messages_of
 from delta_cosim.fmi import Instance
 from delta_cosim.fmi.check import FMI2_COMMON, FMI2_CS, FMI2_ME
 
@@ -67,37 +69,6 @@ def test_get_set_state_replays_bit_identically(rigid_fmu, solver):
     assert np.max(np.abs(first[-1, :3] - first[0, :3])) > 1e-3
 
 
-def test_serialized_state_round_trips_into_another_instance(rigid_fmu):
-    a = Instance(rigid_fmu, {**THETA0, **DOPRI}, name="a")
-    run(a, 30)
-    blob, t = a.fmu.serializeFMUstate(a.fmu.getFMUstate()), a.time
-    expected = run(a, 40)
-    b = Instance(rigid_fmu, name="b")  # different parameters: all come from the blob
-    b.fmu.setFMUstate(b.fmu.deSerializeFMUstate(blob))
-    b.time = t  # the same communication points, to the last bit
-    assert np.array_equal(run(b, 40), expected)
-    with pytest.raises(FMICallException):
-        b.fmu.deSerializeFMUstate(blob[:-1])
-    a.close()
-    b.close()
-
-
-def test_a_state_of_another_build_is_refused(rigid_fmu, lumped_fmu):
-    rigid, log = messages_of(rigid_fmu)
-    lumped = Instance(lumped_fmu)
-    own = rigid.fmu.serializeFMUstate(rigid.fmu.getFMUstate())
-    guid = rigid.md.guid.encode()
-    other = guid[:-2] + (b"1" if guid[-2:-1] != b"1" else b"2") + b"}"
-    other_build = own.replace(guid, other)  # same layout, another GUID
-    assert other_build != own
-    for blob in (other_build, lumped.fmu.serializeFMUstate(lumped.fmu.getFMUstate())):
-        with pytest.raises(FMICallException):
-            rigid.fmu.deSerializeFMUstate(blob)
-    assert sum("not a state of this FMU" in message or "this FMU writes" in message for _, _, message in log) == 2
-    rigid.close()
-    lumped.close()
-
-
 def test_two_instances_stay_independent(rigid_fmu):
     solo = Instance(rigid_fmu, THETA0, name="solo")
     expected = run(solo, 60)
@@ -133,36 +104,49 @@ def test_reset_restores_start_values(rigid_fmu):
     inst.close()
 
 
-def messages_of(path, **kwargs):
-    log = []
-    inst = Instance(path, logger=lambda status, category, message: log.append((status, category, message)),
-                       **kwargs)
-    return inst, log
+ERROR, DISCARD = 3, 2  # fmi2Status
 
 
-@pytest.mark.parametrize("misuse, fragment", [
-    (lambda i: i.fmu.doStep(0.0, 1e-3), "fmi2DoStep must not be called in state Instantiated"),
-    (lambda i: (i.initialize(), i.fmu.getReal([100000])), "unknown value reference 100000"),
-    (lambda i: (i.initialize(), i.fmu.doStep(0.0, -1e-3)), "communicationStepSize = -0.001"),
-    (lambda i: (i.initialize(), i.set(L=0.2)), "L can only be set before fmi2ExitInitializationMode"),
-    (lambda i: (i.initialize(), i.set(**{"theta0[1]": 0.3})), "theta0[1] can only be set before fmi2ExitInitializationMode"),
-    (lambda i: (i.initialize(), i.set(**{"theta[1]": 1.0})), "theta[1] is computed by the model"),
-    (lambda i: i.set(solver=7), "solver = 7"),
-    (lambda i: (i.initialize(), i.fmu.doStep(0.5, 1e-3)), "currentCommunicationPoint = 0.5"),
-    (lambda i: i.fmu.setDebugLogging(True, ["noSuchCategory"]), "unknown log category"),
-    (lambda i: (i.set_vector("theta0", [0.0, 0.0, 3.0]), i.initialize()), "no consistent start for these parameters"),
+@pytest.mark.parametrize("misuse, status, fragment", [
+    (lambda i: (i.initialize(), i.fmu.getReal([100000])), ERROR, "unknown value reference 100000"),
+    (lambda i: (i.initialize(), i.fmu.doStep(0.0, -1e-3)), ERROR, "communicationStepSize = -0.001"),
+    (lambda i: (i.initialize(), i.set(L=0.2)), ERROR, "L can only be set before fmi2ExitInitializationMode"),
+    (lambda i: (i.initialize(), i.set(**{"theta0[1]": 0.3})), ERROR,
+     "theta0[1] can only be set before fmi2ExitInitializationMode"),
+    (lambda i: (i.initialize(), i.set(**{"theta[1]": 1.0})), ERROR, "theta[1] is computed by the model"),
+    (lambda i: (i.initialize(), i.fmu.doStep(0.5, 1e-3)), ERROR, "currentCommunicationPoint = 0.5"),
+    (lambda i: i.fmu.setDebugLogging(True, ["noSuchCategory"]), ERROR, "unknown log category"),
+    (lambda i: (i.set_vector("theta0", [0.0, 0.0, 3.0]), i.initialize()), ERROR,
+     "no consistent start for these parameters"),
+    # Values a variable cannot take: fmi2Discard, as FMI 2.0 §2.2.7 prescribes for parameters.
+    (lambda i: i.set(solver=7), DISCARD, "solver = 7 is outside its declared range [0, 1]"),
+    (lambda i: i.set(n_substeps=0), DISCARD, "n_substeps = 0 is outside its declared range >= 1"),
+    (lambda i: i.set(payload=-0.1), DISCARD, "payload = -0.1 is outside its declared range >= 0"),
+    (lambda i: (i.initialize(), i.set(bv=-1.0)), DISCARD, "bv = -1 is outside its declared range >= 0"),
+    (lambda i: i.set(rtol=0.0), DISCARD, "rtol = 0, must be > 0"),
+    (lambda i: i.set(**{"tau[1]": float("nan")}), DISCARD, "tau[1] = nan, must be a finite number"),
 ])
-def test_wrong_use_returns_error_with_a_message_and_the_process_survives(rigid_fmu, misuse, fragment):
+def test_a_refused_call_returns_its_status_with_a_message_and_the_process_survives(rigid_fmu, misuse, status,
+                                                                                   fragment):
     inst, log = messages_of(rigid_fmu, initialize=False)
     with pytest.raises(FMICallException) as info:
         misuse(inst)
-    assert "error" in str(info.value)
-    assert any(status == 3 and category == "logStatusError" and fragment in message for status, category, message in log)
+    assert info.value.status == status
+    category = {ERROR: "logStatusError", DISCARD: "logStatusDiscard"}[status]
+    assert any(s == status and c == category and fragment in message for s, c, message in log), log
     inst.fmu.freeInstance()
     healthy = Instance(rigid_fmu)  # the process and the library still work
     healthy.step(1e-3)
     assert np.all(np.isfinite(outputs(healthy)))
     healthy.close()
+
+
+def test_a_refused_value_is_not_taken(rigid_fmu):
+    inst = Instance(rigid_fmu, THETA0)
+    with pytest.raises(FMICallException):
+        inst.set(payload=-1.0)
+    np.testing.assert_array_equal(inst.get("payload"), [0.0])
+    inst.close()
 
 
 @pytest.mark.parametrize("name, tunable", [("rigid_fmu", TUNABLE_RIGID), ("lumped_fmu", TUNABLE)])
@@ -270,63 +254,33 @@ def test_wrong_guid_is_refused_at_instantiation(rigid_fmu):
     shutil.rmtree(unzipdir, ignore_errors=True)
 
 
-def test_log_categories_reach_the_logger(rigid_fmu):
-    inst, log = messages_of(rigid_fmu, initialize=False)
-    inst.fmu.setDebugLogging(True, ["logEvents"])
-    inst.initialize()
-    inst.close()
-    events = [m for _, category, m in log if category == "logEvents"]
-    assert any("InitializationMode -> StepComplete" in m for m in events)
+@pytest.mark.parametrize("logging_on, categories, expected", [
+    (False, None, set()),  # errors only, and there are none
+    (True, None, {"logEvents"}),  # loggingOn at instantiation switches every category on
+    (False, ["logEvents"], {"logEvents"}),  # fmi2SetDebugLogging(True, [logEvents]) after it
+])
+def test_log_categories_reach_the_logger(rigid_fmu, logging_on, categories, expected):
+    from fmpy.fmi2 import FMU2Slave
 
+    from delta_cosim.fmi import opened
+    from delta_cosim.fmi.instance import fmi_callbacks, release_callbacks
 
-@pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
-def test_model_exchange_with_cvode_agrees_with_co_simulation(name, request):
-    path = request.getfixturevalue(name)
-    result = fmpy.simulate_fmu(str(path), fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-10,
-                               stop_time=0.3, output_interval=1e-3, start_values=THETA0,
-                               output=["theta[1]", "theta[2]", "theta[3]"])
-    inst = Instance(path, {**THETA0, **DOPRI})
-    cs = []
-    for _ in range(300):  # free fall: later, the lumped robot reaches a pose its forearms cannot close
-        inst.step(1e-3)
-        cs.append(inst.vector("theta"))
-    inst.close()
-    cs = np.array(cs)
-    me = np.column_stack([result[f"theta[{k}]"] for k in (1, 2, 3)])[1:]
-    assert np.max(np.abs(me - cs)) < 1e-6
-    assert np.max(np.abs(cs[-1] - cs[0])) > 0.1
-
-
-@pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
-def test_directional_derivatives_match_finite_differences(name, request):
-    inst = Instance(request.getfixturevalue(name), THETA0, kind="ModelExchange")
-    fmu = inst.fmu
-    fmu.enterContinuousTimeMode()
-    der_vr = [d.variable.valueReference for d in inst.md.derivatives]
-    state_vr = [d.variable.derivative.valueReference for d in inst.md.derivatives]
-    tau_vr = inst.vr(["tau[1]", "tau[2]", "tau[3]"])
-    nx = len(der_vr)
-    x0 = np.zeros(nx)
-    fmu.getContinuousStates(x0.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), nx)
-    x0 += 0.01 * np.arange(nx)  # away from rest, so the velocity terms count too
-
-    def derivatives(x, tau=np.zeros(3)):
-        x = np.ascontiguousarray(x, dtype=float)
-        fmu.setContinuousStates(x.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), nx)
-        fmu.setReal(tau_vr, list(tau))
-        return np.array(fmu.getReal(der_vr))
-
-    eps = 1e-6
-    for j, known in enumerate(state_vr + tau_vr):
-        dx = eps * np.eye(nx)[j] if j < nx else np.zeros(nx)
-        dtau = eps * np.eye(3)[j - nx] if j >= nx else np.zeros(3)
-        central = (derivatives(x0 + dx, dtau) - derivatives(x0 - dx, -dtau)) / (2 * eps)
-        derivatives(x0)
-        ad = np.array(fmu.getDirectionalDerivative(der_vr, [known], [1.0]))
-        # Central differences are good to ~1e-8 of the column's scale (rounding, eps^2 truncation).
-        np.testing.assert_allclose(ad, central, rtol=1e-6, atol=1e-7 * max(1.0, np.abs(ad).max()))
-    fmu.terminate()
-    fmu.freeInstance()
+    fmu = opened(rigid_fmu)
+    log = []
+    slave = FMU2Slave(guid=fmu.guid, unzipDirectory=fmu.unzipdir, modelIdentifier=fmu.model_description.coSimulation.modelIdentifier,
+                      instanceName="x")
+    callbacks = fmi_callbacks(lambda *m: log.append(m))
+    slave.instantiate(callbacks=callbacks, loggingOn=logging_on)
+    if categories:
+        slave.setDebugLogging(True, categories)
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    slave.terminate()
+    slave.fmi2FreeInstance(slave.component)  # (fmpy's freeInstance would unload the shared library)
+    release_callbacks(callbacks)
+    assert {category for _, category, _ in log} == expected
+    assert not expected or any("InitializationMode -> StepComplete" in m for _, _, m in log)
 
 
 @pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
@@ -352,19 +306,3 @@ def test_variable_communication_steps_reach_the_same_state(rigid_fmu):
     np.testing.assert_allclose(outputs(uneven)[:12], outputs(even)[:12], rtol=0, atol=1e-8)
     even.close()
     uneven.close()
-
-
-@pytest.mark.parametrize("name", ["rigid_fmu", "lumped_fmu"])
-def test_declared_dependencies_match_the_directional_derivatives(name, request):
-    inst = Instance(request.getfixturevalue(name), THETA0)
-    for _ in range(20):  # moving, so velocity couplings are non-zero
-        inst.step(1e-3)
-    md = inst.md
-    knowns = [v for v in md.modelVariables if v.causality == "input"] + [d.variable.derivative for d in md.derivatives]
-    for unknown in md.derivatives + md.outputs:
-        declared = {v.name for v in unknown.dependencies}
-        for known in knowns:
-            value = inst.fmu.getDirectionalDerivative([unknown.variable.valueReference], [known.valueReference], [1.0])[0]
-            if known.name not in declared:
-                assert value == 0.0, f"{unknown.variable.name} depends on {known.name} but does not declare it"
-    inst.close()
