@@ -14,7 +14,7 @@ from delta_cosim.control import get_law
 from delta_cosim.export.controller import CONTROLLER_INPUTS, export_law
 from delta_cosim.export.reference import export_reference
 from delta_cosim.fmu_build.builder import MODELICA_DIR
-from delta_cosim.fmi.check import check_exports
+from delta_cosim.fmi.check import check_fmu
 from delta_cosim.scenario import load_scenario
 
 LAWS = ["pid", "pd-smc", "pd-asmc", "ismc"]
@@ -75,12 +75,16 @@ def test_controller_fmu_state_round_trip(controller_fmus):
 
 
 @pytest.mark.parametrize("name", LAWS)
-def test_controller_fmu_validates_and_exports_every_cs_function(controller_fmus, name):
+def test_controller_fmu_passes_fmu_check_and_validation(controller_fmus, name):
+    """fmpy's validation, and ``fmu check``, which recognises a controller: XML, ranges, every FMI 2.0
+    Co-Simulation function exported, the controller's ports, a smoke run at its period."""
     fmu = controller_fmus[name]
     assert validate_fmu(str(fmu)) == []
+    verdicts = check_fmu(fmu)
+    assert [v.check for v in verdicts] == ["xml", "ranges", "exports", "ports", "smoke"]
+    assert all(v.ok for v in verdicts), [str(v) for v in verdicts if not v.ok]
+    assert "controller FMU" in verdicts[3].message and "34 required" in verdicts[2].message
     md = fmpy.read_model_description(str(fmu))
-    verdict = check_exports(md, fmpy.extract(str(fmu)))
-    assert verdict.ok, verdict.message
     assert md.coSimulation is not None and md.modelExchange is None
     assert md.defaultExperiment.stepSize == str(DT) or float(md.defaultExperiment.stepSize) == DT
 

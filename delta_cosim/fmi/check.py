@@ -1,4 +1,4 @@
-"""``fmu check``: can this FMU (ours or anyone's) serve as the plant?
+"""``fmu check``: can this FMU (ours or anyone's) serve as the plant, or as a controller?
 
 Five checks, each giving a one-line verdict: the XML is valid (fmpy), each start value lies within
 its variable's declared min/max (which fmpy's validation does not check), the binary exports every
@@ -216,9 +216,58 @@ def check_smoke(fmu, layout: PlantLayout | None, steps: int = 10, h: float = 1e-
     return Verdict("smoke", True, f"{steps} {how} of {h} s with zero torque, outputs finite")
 
 
+def controller_ports() -> dict[str, str]:
+    """The variables of a controller FMU (``law export``), each with the causality it needs."""
+    from ..export.controller import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, joint_names
+
+    ports = {n: "input" for port, _, _, _ in CONTROLLER_INPUTS for n in joint_names(port)}
+    ports.update({n: "output" for port, _ in CONTROLLER_OUTPUTS for n in joint_names(port)})
+    return ports
+
+
+def is_controller(fmu) -> bool:
+    """Whether ``fmu`` is a controller FMU rather than a plant: it has τ as outputs and θd as inputs."""
+    variables = fmu.variables
+    return all(variables.get(n) is not None and variables[n].causality == c
+               for n, c in controller_ports().items() if n.startswith(("tau", "theta_d")))
+
+
+def check_controller_ports(fmu) -> Verdict:
+    """Each controller port (θ, θ̇, θd, θ̇d, θ̈d in; τ, S out; joints 1..3) is a Real of its causality."""
+    problems = [f"{name!r} {'not found' if fmu.variables.get(name) is None else 'is not a Real ' + causality}"
+                for name, causality in controller_ports().items()
+                if fmu.variables.get(name) is None or fmu.variables[name].causality != causality
+                or fmu.variables[name].type != "Real"]
+    if problems:
+        return Verdict("ports", False, "controller FMU: " + "; ".join(problems[:3]))
+    return Verdict("ports", True, f"controller FMU: {len(controller_ports())} ports (theta, theta_dot, theta_d, "
+                                  "theta_dot_d, theta_ddot_d in; tau, S out) exist with the right causality")
+
+
+def check_controller_smoke(fmu, steps: int = 10) -> Verdict:
+    """Instantiate, initialise and take ``steps`` steps of the FMU's own period (its DefaultExperiment
+    stepSize) with zero inputs; τ and S must stay finite."""
+    experiment = fmu.model_description.defaultExperiment
+    h = float(experiment.stepSize) if experiment is not None and experiment.stepSize else 1e-3
+    outputs = [n for n, c in controller_ports().items() if c == "output"]
+    messages: list[str] = []
+    try:
+        with Instance(fmu, name="smoke", logger=lambda status, category, message: messages.append(message)) as inst:
+            for _ in range(steps):
+                inst.step(h)
+            values = inst.get(*outputs)
+    except Exception as exc:  # any failure of a foreign binary is a verdict, not a crash
+        return Verdict("smoke", False, f"{type(exc).__name__}: {messages[-1] if messages else one_line(exc)}")
+    if not np.all(np.isfinite(values)):
+        return Verdict("smoke", False, f"non-finite tau or S after {steps} steps of {h:g} s")
+    return Verdict("smoke", True, f"{steps} steps of its period {h:g} s with zero inputs, tau and S finite")
+
+
 def check_fmu(path: Path | str, ports=None) -> list[Verdict]:
     """Run every check on the FMU at ``path`` with port map ``ports`` (a ``PortMap``,
-    :func:`load_port_map`; None: this project's names).
+    :func:`load_port_map`; None: this project's names). A controller FMU (``law export``) is
+    recognised by its ports and checked as a controller: its ports instead of a plant's, and a smoke
+    run at its own period.
 
     Raises
     ------
@@ -234,8 +283,11 @@ def check_fmu(path: Path | str, ports=None) -> list[Verdict]:
         raise FmuCheckError(f"{path}: {str(exc).removeprefix(f'{path} ')}; "
                             "pass an FMI 2.0 .fmu (a zip holding modelDescription.xml)") from None
     try:
+        common = [check_xml(path), check_ranges(fmu.model_description),
+                  check_exports(fmu.model_description, Path(fmu.unzipdir))]
+        if is_controller(fmu):
+            return [*common, check_controller_ports(fmu), check_controller_smoke(fmu)]
         ports_verdict, layout = check_ports(fmu, ports)
-        return [check_xml(path), check_ranges(fmu.model_description), check_exports(fmu.model_description,
-                Path(fmu.unzipdir)), ports_verdict, check_smoke(fmu, layout)]
+        return [*common, ports_verdict, check_smoke(fmu, layout)]
     finally:
         fmu.close()
