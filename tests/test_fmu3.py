@@ -73,3 +73,29 @@ def test_fmi3_plant_state_round_trip(rigid_fmu3):
     assert slave.getFloat64([vr["time"]]) == [pytest.approx(0.02)]
     slave.terminate()
     slave.freeInstance()
+
+
+@pytest.mark.parametrize("engine", ["c", "python"])
+def test_master_drives_an_fmi3_plant_as_the_fmi2_one(rigid_fmu, rigid_fmu3, engine):
+    """The same scenario and port map on the FMI 2.0 and the FMI 3.0 build of the rigid plant: both
+    master loops give the same records (the two builds share their equations and solvers)."""
+    from cosim_helpers import scenario_for
+    from delta_cosim.cosim import simulate
+
+    scenario = scenario_for(rigid_fmu)
+    for controller in ("PID", "PD-ASMC"):
+        two = simulate(scenario, controller, engine=engine)
+        three = simulate(scenario, controller, plant=rigid_fmu3, engine=engine)
+        assert two.status == three.status == "complete"
+        for name, values in two.signals.items():
+            assert np.max(np.abs(values - three.signals[name])) <= 1e-12, name
+        assert np.max(np.abs(three.signals["theta"][-1] - three.signals["theta"][0])) > 1e-3
+
+
+@pytest.mark.parametrize("which", ["rigid_fmu3", "lumped_fmu3"])
+def test_fmu_check_accepts_fmi3_plants(which, request):
+    from delta_cosim.fmi.check import check_fmu
+
+    verdicts = check_fmu(request.getfixturevalue(which))
+    assert all(v.ok for v in verdicts), [str(v) for v in verdicts if not v.ok]
+    assert "required FMI 3.0 functions" in verdicts[2].message

@@ -17,7 +17,7 @@ def register(subparsers) -> None:
     build.set_defaults(func=_build)
 
     check = sub.add_parser("check", help="check that an FMU can serve as the plant",
-                           description="Validate the XML, start values within min/max, the exported FMI 2.0 "
+                           description="Validate the XML, start values within min/max, the exported FMI 2.0 or 3.0 "
                                        "functions, the mapped ports and a short smoke run; one verdict line per check. Exit 0 if all pass, else 1.")
     check.add_argument("fmu", help="the .fmu file")
     check.add_argument("--map", metavar="YAML",

@@ -23,6 +23,11 @@
 typedef int (*exchange_fn)(void *c, const unsigned int *vr, size_t nvr, double *value);
 typedef int (*do_step_fn)(void *c, double t, double h, int no_prior_state);
 typedef int (*law_fn)(const double **arg, double **res, long long *iw, double *w, int mem);
+/* The same three calls of an FMI 3.0 plant (fmi3GetFloat64/fmi3SetFloat64/fmi3DoStep): one more
+ * size, and the step's four result pointers. */
+typedef int (*exchange3_fn)(void *c, const unsigned int *vr, size_t nvr, double *value, size_t nvalue);
+typedef int (*do_step3_fn)(void *c, double t, double h, _Bool no_prior_state, _Bool *event, _Bool *terminate,
+                           _Bool *early, double *last_time);
 
 /* Why cosim_run returned: the one list of codes, each with the name Python reads (cosim_failure). */
 #define FAILURES(X) X(OK, "ok") X(GET_REAL, "fmi2GetReal") X(SET_REAL, "fmi2SetReal") \
@@ -52,6 +57,7 @@ typedef struct {
     const double *tau, *S, *state_next;                                /* law outputs it reads */
     double *applied;      /* 3: the tau the plant receives; == tau for Gauss-Seidel coupling */
     int jacobi;           /* 1: the plant receives the previous update's tau (master.ControllerStage) */
+    int fmi3;             /* 1: get_real, set_real and do_step are the FMI 3.0 functions */
     long state_size;
     double h;
     long ratio, n_steps;
@@ -79,7 +85,7 @@ typedef struct {
 
 #define LOOP_FIELDS(X) X(component) X(get_real) X(set_real) X(do_step) X(vr_out) X(vr_in) X(n_out) X(n_in) \
     X(i_theta) X(i_omega) X(law) X(arg) X(res) X(iw) X(w) X(theta) X(dtheta) X(theta_d) X(dtheta_d) \
-    X(ddtheta_d) X(state) X(tau) X(S) X(state_next) X(applied) X(jacobi) X(state_size) X(h) X(ratio) X(n_steps) X(ref_theta) \
+    X(ddtheta_d) X(state) X(tau) X(S) X(state_next) X(applied) X(jacobi) X(fmi3) X(state_size) X(h) X(ratio) X(n_steps) X(ref_theta) \
     X(ref_dtheta) X(ref_ddtheta) X(disturbance) X(edges) X(noise_theta) X(noise_omega) X(quantum) X(bound) \
     X(u) X(rec_y) X(rec_tau) X(rec_S) X(count) X(failed) X(status) X(where) X(force_fn) X(force_arg) \
     X(force_res) X(force_iw) X(force_w) X(force_theta) X(force_in) X(force_tau) X(force) X(rec_force_tau)
@@ -97,6 +103,25 @@ const char *cosim_field(long i, long *offset) {
 
 /* sizeof(Loop), for the same check. */
 long cosim_loop_size(void) { return (long)sizeof(Loop); }
+
+static int get_outputs(Loop *c, double *y) {
+    size_t n = (size_t)c->n_out;
+    return c->fmi3 ? ((exchange3_fn)c->get_real)(c->component, c->vr_out, n, y, n)
+                   : c->get_real(c->component, c->vr_out, n, y);
+}
+
+static int set_inputs(Loop *c) {
+    size_t n = (size_t)c->n_in;
+    return c->fmi3 ? ((exchange3_fn)c->set_real)(c->component, c->vr_in, n, c->u, n)
+                   : c->set_real(c->component, c->vr_in, n, c->u);
+}
+
+static int step_plant(Loop *c, double t) {
+    _Bool event, terminate, early;
+    double last;
+    return c->fmi3 ? ((do_step3_fn)c->do_step)(c->component, t, c->h, 1, &event, &terminate, &early, &last)
+                   : c->do_step(c->component, t, c->h, 1);
+}
 
 static void copy3(double *dst, const double *src) { dst[0] = src[0]; dst[1] = src[1]; dst[2] = src[2]; }
 
@@ -166,7 +191,7 @@ int cosim_run(Loop *c, long n0, long n1) {
             return fail(c, STOPPED, 0, n);
         }
         double *y = c->rec_y + n * c->n_out;
-        int s = c->get_real(c->component, c->vr_out, (size_t)c->n_out, y);
+        int s = get_outputs(c, y);
         if (s > 1) return fail(c, GET_REAL, s, n);
         int update = n % c->ratio == 0;
         if (update) {
@@ -191,7 +216,7 @@ int cosim_run(Loop *c, long n0, long n1) {
                 if (s) return fail(c, LAW, s, n);
                 for (int j = 0; j < 3; j++) c->u[j] += c->force_tau[j];
             }
-            s = c->set_real(c->component, c->vr_in, (size_t)c->n_in, c->u);
+            s = set_inputs(c);
             if (s > 1) return fail(c, SET_REAL, s, n);
         }
         copy3(c->rec_tau + 3 * n, c->applied);
@@ -201,7 +226,7 @@ int cosim_run(Loop *c, long n0, long n1) {
         for (long i = 0; i < c->n_out; i++)  /* after recording, as the Python loop's LimitCheck */
             if (!(fabs(y[i]) <= c->bound[i])) return fail(c, LIMIT, 0, n);  /* NaN fails too */
         if (n < c->n_steps) {
-            s = c->do_step(c->component, n * c->h, c->h, 1);
+            s = step_plant(c, n * c->h);
             if (s > 1) return fail(c, DO_STEP, s, n);
         }
     }

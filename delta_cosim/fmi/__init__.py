@@ -1,4 +1,5 @@
-"""The FMI 2.0 importer: every way the project opens, checks and drives an FMU.
+"""The FMI importer (FMI 2.0, and FMI 3.0 Co-Simulation plants): every way the project opens, checks
+and drives an FMU.
 
 - :mod:`.description`: the model description, read and checked once; the parameters a run may set.
 - :mod:`.ranges`: the min/max each variable declares.
@@ -6,7 +7,7 @@
   :class:`PlantLayout` everything downstream reads.
 - :mod:`.binary`: extraction and reuse of the loaded binary, given up after fmi2Fatal.
 - :mod:`.instance`: one instance, by variable name for checks and tests, by raw function pointers
-  for the hot loop.
+  for the hot loop; :mod:`.instance3` the same for an FMI 3.0 Co-Simulation plant.
 - :mod:`.fmu`: :class:`FMU`, the opened file that ties these together.
 - :mod:`.check`: ``delta-cosim fmu check``.
 """

@@ -45,9 +45,13 @@ class Binaries:
         instance yet, for instance ``name``: one given back by :meth:`give_back` when there is one
         (its library loaded, its functions bound), else a new one, which loads the library."""
         from fmpy.fmi2 import FMU2Model, FMU2Slave
+        from fmpy.fmi3 import FMU3Model, FMU3Slave
 
         unzipdir = self.unzipdir  # a fresh extraction after an fmi2Fatal, and then no idle slave
-        cls = FMU2Slave if kind == "CoSimulation" else FMU2Model
+        if self.model_description.fmiVersion.startswith("3"):
+            cls = FMU3Slave if kind == "CoSimulation" else FMU3Model
+        else:
+            cls = FMU2Slave if kind == "CoSimulation" else FMU2Model
         with self._lock:
             slave = next((s for s in self._idle if type(s) is cls), None)
             if slave is not None:

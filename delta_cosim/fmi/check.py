@@ -19,6 +19,7 @@ from ..errors import DeltaCosimError, one_line
 from .description import PlantError
 from .fmu import FMU
 from .instance import Instance
+from .instance3 import instance_type
 from .ports import PORT_CAUSALITY, PlantLayout, PortsDoNotFit, resolve_layout
 from .ranges import declared_range
 
@@ -38,6 +39,24 @@ FMI2_ME = (
     "fmi2SetTime", "fmi2SetContinuousStates", "fmi2GetDerivatives", "fmi2GetEventIndicators",
     "fmi2GetContinuousStates", "fmi2GetNominalsOfContinuousStates")
 
+#: The FMI 3.0 functions (FMI 3.0 spec, 2.2 and 3–4): common to all interfaces, and per interface.
+FMI3_COMMON = tuple("fmi3" + name for name in (
+    "GetVersion SetDebugLogging FreeInstance EnterInitializationMode ExitInitializationMode EnterEventMode "
+    "Terminate Reset GetFloat32 GetFloat64 GetInt8 GetUInt8 GetInt16 GetUInt16 GetInt32 GetUInt32 GetInt64 "
+    "GetUInt64 GetBoolean GetString GetBinary GetClock SetFloat32 SetFloat64 SetInt8 SetUInt8 SetInt16 "
+    "SetUInt16 SetInt32 SetUInt32 SetInt64 SetUInt64 SetBoolean SetString SetBinary SetClock "
+    "GetNumberOfVariableDependencies GetVariableDependencies GetFMUState SetFMUState FreeFMUState "
+    "SerializedFMUStateSize SerializeFMUState DeserializeFMUState GetDirectionalDerivative "
+    "GetAdjointDerivative EnterConfigurationMode ExitConfigurationMode GetIntervalDecimal "
+    "GetIntervalFraction GetShiftDecimal GetShiftFraction SetIntervalDecimal SetIntervalFraction "
+    "SetShiftDecimal SetShiftFraction EvaluateDiscreteStates UpdateDiscreteStates").split())
+FMI3_CS = ("fmi3InstantiateCoSimulation", "fmi3EnterStepMode", "fmi3GetOutputDerivatives", "fmi3DoStep")
+FMI3_ME = tuple("fmi3" + name for name in (
+    "InstantiateModelExchange EnterContinuousTimeMode CompletedIntegratorStep SetTime SetContinuousStates "
+    "GetContinuousStateDerivatives GetEventIndicators GetContinuousStates GetNominalsOfContinuousStates "
+    "GetNumberOfEventIndicators GetNumberOfContinuousStates").split())
+
+
 class FmuCheckError(DeltaCosimError):
     """The FMU file or the port map cannot be read at all."""
 
@@ -54,13 +73,19 @@ class Verdict:
         return f"{'PASS' if self.ok else 'FAIL'} {self.check}: {self.message}"
 
 
+def function_lists(md) -> tuple[tuple, tuple, tuple]:
+    """The common, Co-Simulation and Model Exchange functions of the FMU's FMI version."""
+    return (FMI3_COMMON, FMI3_CS, FMI3_ME) if md.fmiVersion.startswith("3") else (FMI2_COMMON, FMI2_CS, FMI2_ME)
+
+
 def required_functions(md) -> list[str]:
-    """The FMI 2.0 functions a binary must export for the interfaces its model description declares."""
-    names = list(FMI2_COMMON)
+    """The FMI functions a binary must export for the interfaces its model description declares."""
+    common, cs, me = function_lists(md)
+    names = list(common)
     if md.coSimulation is not None:
-        names += FMI2_CS
+        names += cs
     if md.modelExchange is not None:
-        names += FMI2_ME
+        names += me
     return names
 
 
@@ -151,19 +176,22 @@ def check_ranges(md, shown: int = 3) -> Verdict:
 
 
 def check_exports(md, unzipdir: Path) -> Verdict:
-    """Every FMI 2.0 function the declared interfaces require is exported by this platform's binary.
+    """Every FMI function (2.0 or 3.0) the declared interfaces require is exported by this platform's binary.
 
     Each binary (one per ``modelIdentifier``) must export the common functions and those of the
     interfaces it serves; usually both interfaces share one binary, which then needs all of them.
     """
-    from fmpy import platform, sharedLibraryExtension
+    from fmpy import platform, platform_tuple, sharedLibraryExtension
 
+    common, cs, me = function_lists(md)
+    version = "3.0" if common is FMI3_COMMON else "2.0"
+    folder = platform_tuple if version == "3.0" else platform  # FMI 3.0 names x86_64-linux, ...
     needs: dict[str, list[str]] = {}
-    for iface, own in ((md.coSimulation, FMI2_CS), (md.modelExchange, FMI2_ME)):
+    for iface, own in ((md.coSimulation, cs), (md.modelExchange, me)):
         if iface is not None:
-            needs.setdefault(iface.modelIdentifier, list(FMI2_COMMON)).extend(own)
+            needs.setdefault(iface.modelIdentifier, list(common)).extend(own)
     for identifier, names in needs.items():
-        library = Path(unzipdir) / "binaries" / platform / (identifier + sharedLibraryExtension)
+        library = Path(unzipdir) / "binaries" / folder / (identifier + sharedLibraryExtension)
         if not library.is_file():
             return Verdict("exports", False, f"no binary for this platform: {library.relative_to(unzipdir)}")
         try:
@@ -175,7 +203,7 @@ def check_exports(md, unzipdir: Path) -> Verdict:
                                              f"{', '.join(missing)}")
     libraries = ", ".join(f"{identifier}{sharedLibraryExtension}" for identifier in sorted(needs))
     verb = "exports" if len(needs) == 1 else "export"
-    return Verdict("exports", True, f"{libraries} {verb} all {len(required_functions(md))} required FMI 2.0 functions")
+    return Verdict("exports", True, f"{libraries} {verb} all {len(required_functions(md))} required FMI {version} functions")
 
 
 def check_ports(fmu, ports) -> tuple[Verdict, PlantLayout | None]:
@@ -203,7 +231,8 @@ def check_smoke(fmu, layout: PlantLayout | None, steps: int = 10, h: float = 1e-
     messages: list[str] = []
     log = lambda status, category, message: messages.append(message)  # noqa: E731
     try:
-        with (MEInstance(fmu, name="smoke", logger=log) if exchange else Instance(fmu, name="smoke", logger=log)) as inst:
+        with (MEInstance(fmu, name="smoke", logger=log) if exchange
+              else instance_type(fmu)(fmu, name="smoke", logger=log)) as inst:
             for k in range(steps):
                 inst.do_step(k * h, h) if exchange else inst.step(h)
             values = inst.get(*layout.output_names) if layout else np.zeros(0)
@@ -281,7 +310,7 @@ def check_fmu(path: Path | str, ports=None) -> list[Verdict]:
         fmu = FMU(path, co_simulation=False)
     except PlantError as exc:
         raise FmuCheckError(f"{path}: {str(exc).removeprefix(f'{path} ')}; "
-                            "pass an FMI 2.0 .fmu (a zip holding modelDescription.xml)") from None
+                            "pass an FMI 2.0 or 3.0 .fmu (a zip holding modelDescription.xml)") from None
     try:
         common = [check_xml(path), check_ranges(fmu.model_description),
                   check_exports(fmu.model_description, Path(fmu.unzipdir))]

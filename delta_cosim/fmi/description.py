@@ -18,8 +18,13 @@ class PlantError(DeltaCosimError):
     """The plant FMU is missing, of the wrong kind, does not match the port map, or failed at run time."""
 
 
+#: FMI 3.0 variable types under the FMI 2.0 names the importer uses (its Instance3 calls the FMI 3.0
+#: function of each); the other FMI 3.0 types have no FMI 2.0 twin and keep their names.
+FMI3_TYPES = {"Float64": "Real", "Int32": "Integer"}
+
+
 def read_description(path: Path, where: str = "", co_simulation: bool = True):
-    """The fmpy model description of the FMU at ``path``, checked to be FMI 2.0.
+    """The fmpy model description of the FMU at ``path``, checked to be FMI 2.0 or 3.0.
 
     Parameters
     ----------
@@ -44,11 +49,13 @@ def read_description(path: Path, where: str = "", co_simulation: bool = True):
         md = fmpy.read_model_description(str(path), validate=False)
     except Exception as exc:  # fmpy raises plain exceptions for a bad zip or XML
         raise PlantError(f"{prefix}{path} is not a readable FMU ({one_line(exc)})") from None
-    if md.fmiVersion != "2.0":
-        raise PlantError(f"{prefix}{path} is FMI {md.fmiVersion}; an FMI 2.0 Co-Simulation FMU is needed")
+    if md.fmiVersion not in ("2.0", "3.0"):
+        raise PlantError(f"{prefix}{path} is FMI {md.fmiVersion}; an FMI 2.0 or 3.0 Co-Simulation FMU is needed")
     if co_simulation and md.coSimulation is None:
         raise PlantError(f"{prefix}{path} has no Co-Simulation interface (Model Exchange only);"
-                         " export it as FMI 2.0 Co-Simulation")
+                         f" export it as FMI {md.fmiVersion} Co-Simulation")
+    for variable in md.modelVariables:  # one vocabulary for both: FMI 3.0's Float64 is FMI 2.0's Real
+        variable.type = FMI3_TYPES.get(variable.type, variable.type)
     return md
 
 

@@ -1,4 +1,4 @@
-"""An FMI 2.0 FMU, opened once and instantiable many times: the importer's entry point.
+"""An FMI 2.0 (or 3.0 Co-Simulation) FMU, opened once and instantiable many times: the importer's entry point.
 
 :class:`FMU` reads and checks the model description (:mod:`.description`), resolves a port map into
 the named plant layout (:mod:`.ports`), keeps the extracted binary for reuse (:mod:`.binary`) and
@@ -20,6 +20,7 @@ from ..errors import one_line
 from .binary import Binaries
 from .description import PlantError, read_description, settable_parameters, tunable_parameters
 from .instance import Instance, status_name
+from .instance3 import instance_type
 from .ports import PlantLayout, PortsDoNotFit, resolve_layout
 
 
@@ -114,7 +115,7 @@ class FMU:
                 from .model_exchange import MEInstance
                 return MEInstance(self, {**parameters, **starts}, integrator=integrator, name=name, layout=layout,
                                   logger=log)
-            return Instance(self, {**parameters, **starts}, name=name, layout=layout, logger=log)
+            return instance_type(self)(self, {**parameters, **starts}, name=name, layout=layout, logger=log)
         except PlantError:
             raise
         except Exception as exc:

@@ -135,9 +135,8 @@ class Instance:
         self._live = self._fatal = self._returned = False
         self.time = start_time
         try:
-            self.fmu.instantiate(callbacks=self._callbacks)
+            self._instantiate(start_time)
             self._live = True
-            self.fmu.setupExperiment(startTime=start_time)
             self.set(**(parameters or {}))
             if initialize:
                 self.initialize()
@@ -148,6 +147,10 @@ class Instance:
                 self._lose()
             self.close()
             raise
+
+    def _instantiate(self, start_time: float) -> None:
+        self.fmu.instantiate(callbacks=self._callbacks)
+        self.fmu.setupExperiment(startTime=start_time)
 
     def _log(self, status: int, category: str, message: str) -> None:
         self.messages.append(f"[{status_name(status)}] {message.strip()}")
@@ -225,16 +228,7 @@ class Instance:
     # -- the hot loop ------------------------------------------------------------------------------
     def bind(self, layout: PlantLayout) -> None:
         """Prepare :meth:`read`, :meth:`write` and :meth:`do_step` for ``layout``."""
-        # Fresh prototypes (not fmpy's wrappers, which check and log every call) on the loaded library.
-        lib = self.fmu.dll
-        # Pointers travel as plain integer addresses (c_void_p argtypes): ctypes converts an int much
-        # faster than an array object, and the arrays below never move.
-        ptr = ctypes.c_void_p
-        exchange = ctypes.CFUNCTYPE(ctypes.c_int, ptr, ptr, ctypes.c_size_t, ptr)
-        self._get_real = exchange(("fmi2GetReal", lib))
-        self._set_real = exchange(("fmi2SetReal", lib))
-        self._do_step = ctypes.CFUNCTYPE(ctypes.c_int, ptr, ctypes.c_double, ctypes.c_double, ctypes.c_int)(
-            ("fmi2DoStep", lib)) if self.kind == "CoSimulation" else None  # a Model Exchange FMU has none
+        self._prototypes(self.fmu.dll)
         component = self.fmu.component
         self._c = component if isinstance(component, int) else component.value
         outputs, inputs = layout.output_refs, layout.torque.refs
@@ -244,6 +238,17 @@ class Instance:
         self._vr_out, self._y, self._vr_in, self._u = (ctypes.addressof(b) for b in self._buffers)
         self.y = np.ctypeslib.as_array(self._buffers[1])
         self.u = np.ctypeslib.as_array(self._buffers[3])
+
+    def _prototypes(self, lib) -> None:
+        """Fresh prototypes (not fmpy's wrappers, which check and log every call) on the loaded library."""
+        # Pointers travel as plain integer addresses (c_void_p argtypes): ctypes converts an int much
+        # faster than an array object, and the arrays below never move.
+        ptr = ctypes.c_void_p
+        exchange = ctypes.CFUNCTYPE(ctypes.c_int, ptr, ptr, ctypes.c_size_t, ptr)
+        self._get_real = exchange(("fmi2GetReal", lib))
+        self._set_real = exchange(("fmi2SetReal", lib))
+        self._do_step = ctypes.CFUNCTYPE(ctypes.c_int, ptr, ctypes.c_double, ctypes.c_double, ctypes.c_int)(
+            ("fmi2DoStep", lib)) if self.kind == "CoSimulation" else None  # a Model Exchange FMU has none
 
     def c_handles(self) -> dict:
         """Addresses for the compiled loop: the instance, the three FMI functions, the buffers."""
@@ -311,7 +316,7 @@ class Instance:
         if self._live:
             self._live = False
             # fmi2FreeInstance itself, not fmpy's freeInstance, which also unloads the library.
-            for call in (slave.terminate, lambda: slave.fmi2FreeInstance(slave.component)):
+            for call in (slave.terminate, lambda: self._free(slave)):
                 try:
                     call()
                 except Exception:  # an instance in the error state may refuse terminate; free it anyway
@@ -321,6 +326,10 @@ class Instance:
         if not self._fatal and not self._returned:
             self._returned = True
             self.source.binaries.give_back(slave)
+
+    @staticmethod
+    def _free(slave) -> None:
+        slave.fmi2FreeInstance(slave.component)  # itself, not fmpy's freeInstance, which also unloads the library
 
     def __enter__(self) -> "Instance":
         return self
