@@ -94,7 +94,7 @@ def child(scenario: str, out: str, overrides: dict, serial: bool = False) -> dic
     import delta_cosim.scenario as scenario_pkg
     from delta_cosim.control.law import ControlLaw
     from delta_cosim.cosim import fastloop, master, preparation, runner
-    from delta_cosim.fmi import Instance
+    from delta_cosim.fmi import FMU
     from delta_cosim.fmi.binary import Binaries
     import delta_cosim.report as report
     from delta_cosim.report import figures, pool, writer
@@ -110,7 +110,7 @@ def child(scenario: str, out: str, overrides: dict, serial: bool = False) -> dic
         (scenario_pkg, "load_scenario", "scenario"),
         (runner, "prepare", "prepare"),
         (preparation, "plant_path", "fmu"), (preparation, "open_plant", "fmu"),
-        (Binaries, "unzipdir", "fmu"), (Instance, "plant", "fmu"),
+        (Binaries, "unzipdir", "fmu"), (FMU, "instantiate", "fmu"),
         (preparation, "get_controller_law", "laws"), (ControlLaw, "compile", "laws"),
         (fastloop, "library", "laws"), (fastloop.FastLoop, "__init__", "laws"),
         (master, "step_loop", "stepping"), (fastloop.FastLoop, "run", "stepping"),

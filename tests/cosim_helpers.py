@@ -127,3 +127,13 @@ def make_record(controller="PD-ASMC", law="pd-asmc", n=N, has_surface=True, tau_
     }
     assert set(signals) == set(REQUIRED_SIGNALS)
     return RunRecord(controller, law, t, signals, has_surface=has_surface)
+
+
+def messages_of(path, **kwargs):
+    """An :class:`~delta_cosim.fmi.Instance` of the FMU at ``path`` and the list its log messages go
+    to, as (status, category, message) tuples; ``kwargs`` go to the instance."""
+    from delta_cosim.fmi import Instance
+
+    log = []
+    inst = Instance(path, logger=lambda status, category, message: log.append((status, category, message)), **kwargs)
+    return inst, log

@@ -4,9 +4,10 @@
  *
  * Per step n (t = n*h): read the plant outputs straight into record row n; every `ratio` steps
  * measure (quantize, add noise), set the references, evaluate the compiled law (CasADi's C calling
- * convention) and advance its state; on updates and disturbance edges write u = tau + d[n]; record
- * tau and S; check the limits; advance the FMU by h. A force on the platform adds J(theta)^T F, from
- * its own compiled function, to u whenever u is written.
+ * convention) and advance its state; on updates and disturbance edges write u = tau + d[n] (tau as
+ * coupled: this update's, or with Jacobi coupling the previous one's); record that tau and S; check
+ * the limits; advance the FMU by h. A force on the platform adds J(theta)^T F, from its own
+ * compiled function, to u whenever u is written.
  *
  * A SIGINT or SIGTERM arriving while C runs is noticed at the next step: while cosim_watch_signals
  * is on, a handler in front of Python's own (which it still calls, so Python's handler runs once C
@@ -22,6 +23,11 @@
 typedef int (*exchange_fn)(void *c, const unsigned int *vr, size_t nvr, double *value);
 typedef int (*do_step_fn)(void *c, double t, double h, int no_prior_state);
 typedef int (*law_fn)(const double **arg, double **res, long long *iw, double *w, int mem);
+/* The same three calls of an FMI 3.0 plant (fmi3GetFloat64/fmi3SetFloat64/fmi3DoStep): one more
+ * size, and the step's four result pointers. */
+typedef int (*exchange3_fn)(void *c, const unsigned int *vr, size_t nvr, double *value, size_t nvalue);
+typedef int (*do_step3_fn)(void *c, double t, double h, _Bool no_prior_state, _Bool *event, _Bool *terminate,
+                           _Bool *early, double *last_time);
 
 /* Why cosim_run returned: the one list of codes, each with the name Python reads (cosim_failure). */
 #define FAILURES(X) X(OK, "ok") X(GET_REAL, "fmi2GetReal") X(SET_REAL, "fmi2SetReal") \
@@ -49,6 +55,9 @@ typedef struct {
     double *w;
     double *theta, *dtheta, *theta_d, *dtheta_d, *ddtheta_d, *state;  /* law inputs this loop writes */
     const double *tau, *S, *state_next;                                /* law outputs it reads */
+    double *applied;      /* 3: the tau the plant receives; == tau for Gauss-Seidel coupling */
+    int jacobi;           /* 1: the plant receives the previous update's tau (master.ControllerStage) */
+    int fmi3;             /* 1: get_real, set_real and do_step are the FMI 3.0 functions */
     long state_size;
     double h;
     long ratio, n_steps;
@@ -76,7 +85,7 @@ typedef struct {
 
 #define LOOP_FIELDS(X) X(component) X(get_real) X(set_real) X(do_step) X(vr_out) X(vr_in) X(n_out) X(n_in) \
     X(i_theta) X(i_omega) X(law) X(arg) X(res) X(iw) X(w) X(theta) X(dtheta) X(theta_d) X(dtheta_d) \
-    X(ddtheta_d) X(state) X(tau) X(S) X(state_next) X(state_size) X(h) X(ratio) X(n_steps) X(ref_theta) \
+    X(ddtheta_d) X(state) X(tau) X(S) X(state_next) X(applied) X(jacobi) X(fmi3) X(state_size) X(h) X(ratio) X(n_steps) X(ref_theta) \
     X(ref_dtheta) X(ref_ddtheta) X(disturbance) X(edges) X(noise_theta) X(noise_omega) X(quantum) X(bound) \
     X(u) X(rec_y) X(rec_tau) X(rec_S) X(count) X(failed) X(status) X(where) X(force_fn) X(force_arg) \
     X(force_res) X(force_iw) X(force_w) X(force_theta) X(force_in) X(force_tau) X(force) X(rec_force_tau)
@@ -94,6 +103,25 @@ const char *cosim_field(long i, long *offset) {
 
 /* sizeof(Loop), for the same check. */
 long cosim_loop_size(void) { return (long)sizeof(Loop); }
+
+static int get_outputs(Loop *c, double *y) {
+    size_t n = (size_t)c->n_out;
+    return c->fmi3 ? ((exchange3_fn)c->get_real)(c->component, c->vr_out, n, y, n)
+                   : c->get_real(c->component, c->vr_out, n, y);
+}
+
+static int set_inputs(Loop *c) {
+    size_t n = (size_t)c->n_in;
+    return c->fmi3 ? ((exchange3_fn)c->set_real)(c->component, c->vr_in, n, c->u, n)
+                   : c->set_real(c->component, c->vr_in, n, c->u);
+}
+
+static int step_plant(Loop *c, double t) {
+    _Bool event, terminate, early;
+    double last;
+    return c->fmi3 ? ((do_step3_fn)c->do_step)(c->component, t, c->h, 1, &event, &terminate, &early, &last)
+                   : c->do_step(c->component, t, c->h, 1);
+}
 
 static void copy3(double *dst, const double *src) { dst[0] = src[0]; dst[1] = src[1]; dst[2] = src[2]; }
 
@@ -163,7 +191,7 @@ int cosim_run(Loop *c, long n0, long n1) {
             return fail(c, STOPPED, 0, n);
         }
         double *y = c->rec_y + n * c->n_out;
-        int s = c->get_real(c->component, c->vr_out, (size_t)c->n_out, y);
+        int s = get_outputs(c, y);
         if (s > 1) return fail(c, GET_REAL, s, n);
         int update = n % c->ratio == 0;
         if (update) {
@@ -173,12 +201,14 @@ int cosim_run(Loop *c, long n0, long n1) {
             copy3(c->theta_d, c->ref_theta + 3 * n);
             copy3(c->dtheta_d, c->ref_dtheta + 3 * n);
             copy3(c->ddtheta_d, c->ref_ddtheta + 3 * n);
+            if (c->jacobi && n) copy3(c->applied, c->tau);  /* Jacobi: the previous update's tau */
             s = c->law(c->arg, c->res, c->iw, c->w, 0);
             if (s) return fail(c, LAW, s, n);
             if (c->state_size) memcpy(c->state, c->state_next, sizeof(double) * c->state_size);
+            if (c->jacobi && !n) copy3(c->applied, c->tau);  /* the first update's tau from t_0 */
         }
         if (update || c->edges[n]) {
-            for (int j = 0; j < 3; j++) c->u[j] = c->tau[j] + c->disturbance[3 * n + j];
+            for (int j = 0; j < 3; j++) c->u[j] = c->applied[j] + c->disturbance[3 * n + j];
             if (c->force_fn) {  /* + J(theta_n)^T F_n at the plant's true angles, as PlatformForce.add */
                 copy3(c->force_theta, y + c->i_theta);
                 copy3(c->force_in, c->force + 3 * n);
@@ -186,17 +216,17 @@ int cosim_run(Loop *c, long n0, long n1) {
                 if (s) return fail(c, LAW, s, n);
                 for (int j = 0; j < 3; j++) c->u[j] += c->force_tau[j];
             }
-            s = c->set_real(c->component, c->vr_in, (size_t)c->n_in, c->u);
+            s = set_inputs(c);
             if (s > 1) return fail(c, SET_REAL, s, n);
         }
-        copy3(c->rec_tau + 3 * n, c->tau);
+        copy3(c->rec_tau + 3 * n, c->applied);
         copy3(c->rec_S + 3 * n, c->S);
         if (c->force_fn) copy3(c->rec_force_tau + 3 * n, c->force_tau);
         c->count = n + 1;  /* row n is complete: as the Python Recorder, which a SetReal failure precedes */
         for (long i = 0; i < c->n_out; i++)  /* after recording, as the Python loop's LimitCheck */
             if (!(fabs(y[i]) <= c->bound[i])) return fail(c, LIMIT, 0, n);  /* NaN fails too */
         if (n < c->n_steps) {
-            s = c->do_step(c->component, n * c->h, c->h, 1);
+            s = step_plant(c, n * c->h);
             if (s > 1) return fail(c, DO_STEP, s, n);
         }
     }

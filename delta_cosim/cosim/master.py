@@ -4,7 +4,9 @@ Each step n (t = n·h) reads as manipulators → algorithm → observers: plant 
 tunable FMU parameters (the FMU then steps from t_n with them); read the plant outputs; every
 ``ratio`` steps the sensors turn them into measurements and the compiled law computes τ, which is
 then held (zero-order hold); disturbances add to the plant input (joint torques, and Jᵀ(θ)·F of a
-force on the platform at the true θ); the observers record; the FMU advances by h. Recording is an observer, so the stepping knows nothing of what is kept.
+force on the platform at the true θ); the observers record; the FMU advances by h. Recording is an
+observer, so the stepping knows nothing of what is kept. A Model Exchange plant's step is the
+master's integrator (:mod:`delta_cosim.fmi.model_exchange`) behind the same interface.
 
 :func:`step_loop` is the reference implementation, readable on one screen. ``delta-cosim run`` uses
 its compiled twin (:mod:`.fastloop`, ``fastloop.c``) when a C compiler exists: the same algorithm
@@ -18,7 +20,6 @@ import time
 import numpy as np
 
 from ..errors import DeltaCosimError, Terminated, interruption
-from ..fmi import Instance
 from ..records import RunRecord
 from .manipulators import DisturbanceSchedule, PlantEventSchedule, SensorModel
 from .observers import LimitCheck, Progress, Recorder
@@ -39,11 +40,18 @@ class ControllerStage:
         Measurement effects; None passes the true plant values through.
     plant : delta_cosim.fmi.Instance
         The plant instance: its live output buffer ``y``, read through its layout's θ and θ̇ slices.
+    coupling : {"gauss-seidel", "jacobi"}
+        What the plant receives: ``applied`` is the τ of this update (Gauss–Seidel: ``applied`` is
+        ``tau`` itself) or of the previous one (Jacobi, as a fixed-step FMI master such as libcosim
+        couples a controller FMU: it reads each FMU's outputs after all have stepped; the first
+        update's τ goes to the plant from t_0, as that master's initialisation passes it on).
     """
 
-    def __init__(self, kernel, reference, sensors: SensorModel | None, plant):
+    def __init__(self, kernel, reference, sensors: SensorModel | None, plant, coupling: str = "gauss-seidel"):
         self.kernel, self.sensors = kernel, sensors
         self.tau, self.S = kernel.tau, kernel.S
+        self.jacobi = coupling == "jacobi"
+        self.applied = self.tau.copy() if self.jacobi else self.tau
         layout = plant.layout
         self._theta, self._omega = plant.y[layout.theta.slice], plant.y[layout.omega.slice]  # views, bound once
         self._in = (kernel.theta, kernel.dtheta, kernel.theta_d, kernel.dtheta_d, kernel.ddtheta_d)
@@ -68,9 +76,13 @@ class ControllerStage:
         theta_d[:] = self._theta_d[n]
         dtheta_d[:] = self._dtheta_d[n]
         ddtheta_d[:] = self._ddtheta_d[n]
+        if self.jacobi and k:
+            self.applied[:] = self.tau  # Jacobi: the plant gets the previous update's τ
         self.kernel()
         if self._stateful:
             self._state[:] = self._state_next  # the law is stateless: the run holds its state
+        if self.jacobi and not k:
+            self.applied[:] = self.tau  # the first update's τ drives the plant from t_0
 
 
 def step_loop(plant, controller: ControllerStage, disturbance: DisturbanceSchedule, observers: tuple,
@@ -88,7 +100,7 @@ def step_loop(plant, controller: ControllerStage, disturbance: DisturbanceSchedu
         if update:
             controller.update(n // ratio, n)             # sensors → law → τ, held until the next update
         if update or edges[n]:
-            np.add(controller.tau, torque[n], out=u)     # plant input = τ + joint disturbances
+            np.add(controller.applied, torque[n], out=u)  # plant input = τ (as coupled) + joint disturbances
             if force is not None:
                 force.add(n, theta, u)                   # + Jᵀ(θ_n)·F_n, a force on the platform
             plant.write(t)
@@ -133,11 +145,13 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
     if engine == "c" and lib is None:
         raise DeltaCosimError("engine 'c': the compiled master loop needs a C compiler ($CC or gcc) that builds it and"
                               " the law; install gcc, or use --engine python (or auto)")
-    status, message, extra = "complete", "", {"engine": "c" if lib else "python"}
+    status, message, extra = "complete", "", {"engine": "c" if lib else "python", "coupling": scenario.simulation.coupling}
     start = time.perf_counter()
-    with Instance.plant(prep.plant, prep.layout, prep.parameters, prep.theta0, name=ctl.name) as plant:
-        stage = ControllerStage(kernel, prep.reference, sensors, plant)
-        recorder = Recorder(grid.n_steps + 1, plant.y, stage.tau, stage.S, None if force is None else force.tau)
+    with prep.plant.instantiate(prep.layout, prep.parameters, prep.theta0, name=ctl.name,
+                                integrator=prep.integrator) as plant:
+        stage = ControllerStage(kernel, prep.reference, sensors, plant, scenario.simulation.coupling)
+        # τ as the plant receives it (with Jacobi coupling the previous update's)
+        recorder = Recorder(grid.n_steps + 1, plant.y, stage.applied, stage.S, None if force is None else force.tau)
         limits = LimitCheck(scenario.simulation.limits, recorder, grid.h, prep.layout)
         bar = Progress(progress(grid.n_steps, ctl.name), grid.n_steps) if progress else None
         try:

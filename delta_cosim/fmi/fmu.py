@@ -1,8 +1,9 @@
-"""An FMI 2.0 FMU, opened once and instantiable many times: the importer's entry point.
+"""An FMI 2.0 (or 3.0 Co-Simulation) FMU, opened once and instantiable many times: the importer's entry point.
 
 :class:`FMU` reads and checks the model description (:mod:`.description`), resolves a port map into
 the named plant layout (:mod:`.ports`), keeps the extracted binary for reuse (:mod:`.binary`) and
-is what instances (:mod:`.instance`) are made from.
+makes instances (:mod:`.instance`): the plant's, initialised with parameters and start angles, or
+one driven by variable name for checks and tests.
 
 Call order of a plant instance (FMI 2.0 §4.2.4): instantiate → setupExperiment → set parameters and
 start angles → enterInitializationMode → exitInitializationMode → {read, write, step}* → terminate →
@@ -12,10 +13,14 @@ from __future__ import annotations
 
 import atexit
 import threading
+from collections import deque
 from pathlib import Path
 
+from ..errors import one_line
 from .binary import Binaries
 from .description import PlantError, read_description, settable_parameters, tunable_parameters
+from .instance import Instance, status_name
+from .instance3 import instance_type
 from .ports import PlantLayout, PortsDoNotFit, resolve_layout
 
 
@@ -70,6 +75,13 @@ class FMU:
             problem = exc.problems[0]
             raise PlantError(f"{where(problem.role)}: plant.ports.{problem.role}: {problem.text}") from None
 
+    @property
+    def interfaces(self) -> tuple[str, ...]:
+        """The FMI interfaces the FMU offers: ``co-simulation`` and/or ``model-exchange``."""
+        md = self.model_description
+        return tuple(name for name, iface in (("co-simulation", md.coSimulation), ("model-exchange", md.modelExchange))
+                     if iface is not None)
+
     def settable_parameters(self) -> set[str]:
         """Names of the parameters a scenario may set (:func:`.description.settable_parameters`)."""
         return settable_parameters(self.variables)
@@ -77,6 +89,39 @@ class FMU:
     def tunable_parameters(self) -> set[str]:
         """Names of the tunable Real parameters (:func:`.description.tunable_parameters`)."""
         return tunable_parameters(self.variables)
+
+    def instantiate(self, layout: PlantLayout, parameters: dict, theta0, name: str = "plant",
+                    integrator=None) -> Instance:
+        """A new initialised plant instance with ``parameters`` and start angles ``theta0`` (rad) set,
+        bound to ``layout`` for the hot loop: Co-Simulation, or with ``integrator``
+        (:class:`.model_exchange.Integrator`) Model Exchange integrated by the master.
+
+        The start velocities, when the FMU has them, are among ``parameters``
+        (:func:`delta_cosim.cosim.prepare.start_velocity_parameters`).
+
+        Raises
+        ------
+        PlantError
+            The FMU refused to instantiate or initialise, with its last log message.
+        """
+        starts = {start: float(value) for start, value in zip(layout.start.names, theta0)}
+        said: deque[str] = deque(maxlen=1)  # the FMU's last word, should it refuse
+
+        def log(status, category, message):
+            said.append(f"[{status_name(status)}] {message.strip()}")
+
+        try:
+            if integrator is not None:
+                from .model_exchange import MEInstance
+                return MEInstance(self, {**parameters, **starts}, integrator=integrator, name=name, layout=layout,
+                                  logger=log)
+            return instance_type(self)(self, {**parameters, **starts}, name=name, layout=layout, logger=log)
+        except PlantError:
+            raise
+        except Exception as exc:
+            last = f"; FMU says: {said[-1]}" if said else ""
+            raise PlantError(f"plant {self.path.name} failed to initialise ({one_line(exc)}){last};"
+                             " check its parameters with `delta-cosim fmu check`") from None
 
     def close(self) -> None:
         """Unload the idle binaries and remove the extracted folders."""
