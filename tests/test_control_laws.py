@@ -63,10 +63,10 @@ def test_cli_list_show_verify(capsys):
 
 
 def test_cli_margins_writes_plot(tmp_path, capsys):
-    out = tmp_path / "pid.png"
-    assert main(["law", "margins", "pid", "--pose", "0.02", "0", "-0.3", "--out", str(out)]) == 0
+    assert main(["law", "margins", "pid", "--pose", "0.02", "0", "-0.3", "--out", str(tmp_path)]) == 0
     text = capsys.readouterr().out
-    assert "phase margin" in text and f"Bode plot: {out}" in text and out.exists()
+    bode = tmp_path / "pid_p0.020_0.000_-0.300_T1ms_bode.png"
+    assert "phase margin" in text and f"figure: {bode}" in text and bode.exists()
 
 
 def test_cli_errors_are_one_line(capsys):

@@ -28,11 +28,23 @@ def register(subparsers) -> None:
     _gain_option(verify)
     verify.set_defaults(func=_verify)
 
-    margins = sub.add_parser("margins", help="gain/phase margins and poles of the decoupled joint loop")
-    margins.add_argument("name")
-    margins.add_argument("--pose", nargs=3, type=float, metavar=("X", "Y", "Z"), default=(0.0, 0.0, -0.30),
+    margins = sub.add_parser("margins", help="the sampled-data joint loop: margins, poles in z, largest stable period",
+                             description="Linearise the joint loop as the master runs it (measure, compute, apply,"
+                                         " torque held for the controller period T) and report its stability, gain"
+                                         " and phase margins, closed-loop poles in z and the largest stable period.")
+    margins.add_argument("name", help="law name (see 'law list')")
+    margins.add_argument("--pose", nargs=3, type=float, metavar=("X", "Y", "Z"), default=None,
                          help="platform position in the base frame, m (default 0 0 -0.30)")
-    margins.add_argument("--out", default=None, help="Bode plot PNG (default runs/law-margins/NAME-bode.png)")
+    margins.add_argument("--period", type=float, metavar="T", default=None,
+                         help="controller period, s (default: the scenario's, else 0.001)")
+    margins.add_argument("--scenario", metavar="FILE", default=None,
+                         help="take period, gains, nominal model and plant FMU from this scenario, and search its"
+                              " trajectory for the hardest pose")
+    margins.add_argument("--controller", metavar="NAME", default=None,
+                         help="with --scenario: the controller to analyse (default: the first with this law)")
+    margins.add_argument("--out", default=None, metavar="DIR",
+                         help="folder of the Bode and Nyquist PNGs (default runs/law-margins); the file names carry"
+                              " law, pose and period")
     _gain_option(margins)
     margins.set_defaults(func=_margins)
 
@@ -91,12 +103,60 @@ def _verify(args) -> int:
 def _margins(args) -> int:
     from pathlib import Path
 
-    from ..control import get_law
-    from ..control.margins import margins
+    from ..control import LawError, get_law
+    from ..control.sampled_margins import analyse
 
     law = get_law(args.name)
-    report = margins(law, pose=args.pose, gains=_gains(args))
-    print(report.text())
-    path = report.plot(Path(args.out) if args.out else Path("runs") / "law-margins" / f"{law.name}-bode.png")
-    print(f"Bode plot: {path}")
+    if args.period is not None and not args.period > 0:
+        raise LawError(f"--period {args.period} must be a controller period in seconds > 0")
+    pose = (0.0, 0.0, -0.30) if args.pose is None else args.pose
+    if args.scenario is None:
+        if args.controller:
+            raise LawError("--controller needs --scenario FILE (it names one of that scenario's controllers)")
+        period = 1e-3 if args.period is None else args.period
+        analysis = analyse(law, period, pose, gains=_gains(args), source="--period" if args.period else "default")
+    else:
+        analysis = _scenario_margins(args, law, pose)
+    print(analysis.text())
+    for path in analysis.plot(Path(args.out) if args.out else Path("runs") / "law-margins"):
+        print(f"figure: {path}")
     return 0
+
+
+def _scenario_margins(args, law, pose):
+    """``law margins --scenario FILE``: the scenario's period, gains, nominal model, plant FMU, trajectory."""
+    import numpy as np
+
+    from ..control import LawError
+    from ..control.sampled import fmu_plant
+    from ..control.sampled_margins import analyse
+    from ..cosim.setup import prepare
+    from ..scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    ctl = (scenario.controller(args.controller) if args.controller else
+           next((c for c in scenario.controllers if c.law == law.name), None))
+    if ctl is None:
+        raise LawError(f"{scenario.where('controllers')}: no controller of {args.scenario} uses law {law.name!r};"
+                       f" its laws are {', '.join(c.law for c in scenario.controllers)}")
+    if ctl.law != law.name:
+        raise LawError(f"{scenario.where('controllers')}: controller {ctl.name!r} uses law {ctl.law!r}, not {law.name!r}")
+    prep = prepare(scenario)
+    try:
+        h = prep.grid.h
+        period, source = prep.grid.ratio * h, f"{args.scenario}"
+        if args.period is not None:
+            ratio = args.period / h
+            if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+                raise LawError(f"--period {args.period} s is not an integer multiple of the scenario's h = {h:g} s"
+                               f" ({scenario.where('simulation', 'h')}); the master runs only such periods,"
+                               f" e.g. {max(1, round(ratio)) * h:g} s")
+            period, source = args.period, "--period"
+        every = max(1, len(prep.grid.t) // 400)
+        trajectory = (prep.grid.t[::every], np.asarray(prep.reference.theta)[::every])
+        fmu = (lambda theta, tau, label: fmu_plant(prep, theta, tau, f"{label} ({prep.plant.path.name}, h = {h:g} s)")) \
+            if prep.refs.start_velocity is not None else None
+        return analyse(law, period, pose, gains={**ctl.gains, **_gains(args)}, nominal=prep.nominal,
+                       fmu=fmu, trajectory=trajectory, source=source)
+    finally:
+        prep.close()
