@@ -189,6 +189,8 @@ def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ)
         "n_samples": n,
         "duration_s": float(t[-1] - t[0]) if n else 0.0,
         "cutoff_hz": float(cutoff_hz),
+        "gains": record.extra.get("gains"),   # what ran, defaults included (None for a synthetic record)
+        "start": record.extra.get("start"),
     }
     if n < 2:  # nothing to measure: keep the flags, leave the numbers out
         out.update(joint=None, cartesian=None, torque=None, chattering=None)

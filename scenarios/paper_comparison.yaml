@@ -45,6 +45,9 @@ controllers:
     # pulls S back at Kd·K/(φ·M) ≈ 700–1700 1/s: smooth torque, small error.
     gains: {Kp: 375.0, Kd: 7.5, beta: 4.0, delta: 2.0, K: 1.0, phi: 1.0}
 
+report:
+  paper_claims: true                         # summary.md sets the paper's claims against this run
+
 output:
   folder: runs/paper_comparison
   formats: [png]

@@ -13,7 +13,7 @@ from delta_cosim.report.style import ROLE_COLOURS, controller_colours, role_of
 from test_metrics import make_record
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-SCENARIO = {"name": "synthetic", "controllers": [
+SCENARIO = {"name": "synthetic", "report": {"paper_claims": True}, "controllers": [
     {"name": "PID", "law": "pid", "gains": {"Kp": 375.0, "KI": 6250.0, "Kd": 7.5}},
     {"name": "PD-SMC", "law": "pd-smc", "gains": {"Kp": 10.0, "Kd": 1.0, "K": 2.0}},
     {"name": "PD-ASMC", "law": "pd-asmc", "gains": {"Kp": 10.0, "Kd": 1.0, "K": 2.0, "phi": 1.0}}]}
@@ -240,3 +240,30 @@ def test_ctrl_c_while_the_files_are_written_leaves_an_incomplete_summary(tmp_pat
     assert "written: summary.json, summary.md, PID.csv" in summary["metadata"]["output_interrupted"]
     assert "interrupted (Ctrl-C) while the run's files were written" in (tmp_path / "summary.md").read_text()
     assert (tmp_path / "PID.csv").exists() and not (tmp_path / "PD-SMC.csv").exists()
+
+
+def test_summary_records_effective_gains_and_judges_only_completed_controllers(tmp_path):
+    """A diverged PID (2 ms period) is "not judged"; the gains that ran include the defaults."""
+    from pathlib import Path
+
+    from delta_cosim.cosim import run
+    from delta_cosim.scenario import load_scenario, with_overrides
+
+    paper = Path(__file__).resolve().parents[1] / "scenarios" / "paper_comparison.yaml"
+    scenario = with_overrides(load_scenario(paper), {
+        "simulation.duration": 0.1, "simulation.controller_period": 0.002, "output.figures": False,
+        "controllers.PD-SMC.gains": {"Kp": 375.0}})
+    result = run(scenario, out_dir=tmp_path)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["controllers"]["PD-SMC"]["gains"] == pytest.approx({"Kp": 375.0, "Kd": 7.5, "K": 1.0})  # defaults included
+    assert summary["controllers"]["PID"]["start"] == {"mode": "zero", "initial_state": [0.0, 0.0, 0.0]}
+    assert not result.metrics["PID"]["complete"]
+    text = (tmp_path / "summary.md").read_text()
+    assert "| PID torque exceeds 100 N·m |" in text
+    for line in text.splitlines():
+        if line.startswith("| PID torque exceeds") or line.startswith("| Ranking by total RMSE"):
+            assert line.endswith("not judged (PID did not complete) |"), line
+    assert "- PD-SMC (pd-smc): Kp = 375, Kd = 7.5, K = 1; start zero" in text
+    # Without report.paper_claims there is no claims table.
+    run(with_overrides(scenario, {"report.paper_claims": False}), out_dir=tmp_path / "plain")
+    assert "paper's claims" not in (tmp_path / "plain" / "summary.md").read_text()

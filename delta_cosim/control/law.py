@@ -153,6 +153,11 @@ class ControlLaw:
             columns.append(value)
         return np.concatenate(columns) if columns else np.zeros(0)
 
+    def effective_gains(self, gains: Mapping[str, object] | None = None) -> dict[str, float | list[float]]:
+        """The gains a run uses, defaults included: one number when all joints share it, else three."""
+        values = self.gain_vector(gains).reshape(len(self.gains), 3) if self.gains else np.zeros((0, 3))
+        return {g.name: float(v[0]) if np.all(v == v[0]) else [float(x) for x in v] for g, v in zip(self.gains, values)}
+
     @staticmethod
     def nominal_vector(nominal=None) -> np.ndarray:
         """The ``nominal`` input vector from a NominalModel, a 13-vector, or None (paper geometry)."""

@@ -283,6 +283,4 @@ def analyse(law, period: float, pose=(0.0, 0.0, -0.30), gains=None, nominal=None
             loops.append(SampledLoop(fmu(theta_w, nominal.G(theta_w), "plant FMU at the hardest pose"),
                                      law_at_worst, period))
             ladder.append(("+ the plant FMU at the hardest pose", loops[-1].limit))
-    effective = {g.name: v for g, v in zip(law.gains, np.split(law.gain_vector(gains), len(law.gains)))}
-    effective = {k: float(v[0]) if np.all(v == v[0]) else tuple(map(float, v)) for k, v in effective.items()}
-    return MarginsAnalysis(law.name, effective, pose, theta, period, source, loops, worst, ladder)
+    return MarginsAnalysis(law.name, law.effective_gains(gains), pose, theta, period, source, loops, worst, ladder)

@@ -119,13 +119,16 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
     scenario, grid = prep.scenario, prep.grid
     ctl, law = scenario.controllers[index], prep.laws[index]
     kernel = law.compile(gains=ctl.gains, nominal=prep.nominal, dt=grid.ratio * grid.h)
+    kernel.state[:] = prep.starts[index]  # zero, or preloaded for a bumpless start
     sensors = SensorModel(scenario.sensors, grid.n_updates) if scenario.sensors.active else None
     disturbance = DisturbanceSchedule(scenario.disturbances, grid.n_steps, grid.h)
     lib = fastloop.library() if engine != "python" and kernel.library_path is not None else None
     if engine == "c" and lib is None:
         raise DeltaCosimError("engine 'c': the compiled master loop needs a C compiler ($CC or gcc) that builds it and"
                               " the law; install gcc, or use --engine python (or auto)")
-    status, message, extra = "complete", "", {"engine": "c" if lib else "python"}
+    status, message = "complete", ""
+    extra = {"engine": "c" if lib else "python", "gains": law.effective_gains(ctl.gains),
+             "start": {"mode": ctl.start, "initial_state": kernel.state.tolist()}}
     start = time.perf_counter()
     with prep.plant.instantiate(prep.refs, prep.parameters, prep.theta0, name=ctl.name) as plant:
         stage = ControllerStage(kernel, prep.reference, sensors, plant.y)

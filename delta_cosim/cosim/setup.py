@@ -286,6 +286,17 @@ def get_controller_law(scenario: Scenario, index: int):
     return law
 
 
+def controller_start(scenario: Scenario, index: int, law, nominal, reference, grid: Grid) -> np.ndarray:
+    """The law state at t = 0 of controller ``index`` for its ``start`` (:mod:`delta_cosim.control.start`)."""
+    from ..control.start import initial_state
+    ctl = scenario.controllers[index]
+    try:
+        return initial_state(law, ctl.start, ctl.gains, nominal, reference.theta[0], reference.dtheta[0],
+                             reference.ddtheta[0], grid.ratio * grid.h)
+    except DeltaCosimError as exc:
+        raise _located(scenario, ("controllers", index, "start"), exc) from None
+
+
 @dataclass
 class Prepared:
     """Everything a run of one scenario needs, built and checked once for all its controllers."""
@@ -302,6 +313,7 @@ class Prepared:
     theta0: np.ndarray
     laws: list
     events: PlantEventSchedule = field(default_factory=PlantEventSchedule)
+    starts: list = field(default_factory=list)  # each controller's law state at t = 0 (controllers[i].start)
     owns_plant: bool = True  # False when a SetupCache holds the plant FMU for later runs
 
     def close(self) -> None:
@@ -323,6 +335,7 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
     grid = build_grid(scenario, trajectory)
     reference = sample_reference(scenario, trajectory, grid, cache)
     laws = [get_controller_law(scenario, i) for i in range(len(scenario.controllers))]
+    starts = [controller_start(scenario, i, law, nominal, reference, grid) for i, law in enumerate(laws)]
     path, (_, where) = plant_path(scenario, plant), plant_source(scenario, plant)
     opened, owned = (None, True) if cache is None else cache.plant(path, lambda: PlantFMU(path, where))
     fmu, refs, parameters = open_plant(scenario, geometry, path, where, opened)
@@ -339,4 +352,4 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
             fmu.close()
         raise
     return Prepared(scenario, geometry, nominal, trajectory, grid, reference, fmu, refs, parameters, theta0, laws,
-                    events, owns_plant=owned)
+                    events, starts, owns_plant=owned)

@@ -1,8 +1,10 @@
 """The paper's claims (PHYSICS.md §8) set against measured metrics, stated honestly.
 
 Each claim becomes one row: what the paper says, what our numbers are, and whether it holds here by a
-criterion written in the row. A claim about a controller that was not run says so instead of
-guessing.
+criterion written in the row. A claim about a controller that was not run says so, and one about a
+controller that did not complete (diverged, failed, interrupted) is "not judged": a diverged run's
+numbers say nothing about the paper's claims. Summaries show the table only for scenarios that ask
+for it (``report: {paper_claims: true}``), since the claims are about the paper's own study.
 """
 from __future__ import annotations
 
@@ -24,6 +26,11 @@ CAVEATS = (
     "layer, tanh(S), i.e. φ = 1); the ranking of PD-SMC against PD-ASMC depends on it, so the gains "
     "used are listed in this summary.",
 )
+
+
+def wants_claims(scenario: dict | None) -> bool:
+    """Whether the scenario asks for the paper-claims table (``report.paper_claims``)."""
+    return bool(((scenario or {}).get("report") or {}).get("paper_claims"))
 
 
 def by_role(metrics_by_controller: dict[str, dict]) -> dict[str, dict]:
@@ -62,11 +69,20 @@ def _verdict(flag: bool | None) -> str:
     return {True: "yes", False: "**no**", None: "n/a"}[flag]
 
 
+def _unjudged(*metrics) -> str | None:
+    """"not judged (…)" when one of the controllers a claim is about did not complete, else None."""
+    stopped = [m["controller"] for m in metrics if m is not None and not m.get("complete", True)]
+    return f"not judged ({' and '.join(stopped)} did not complete)" if stopped else None
+
+
 def _improvement_row(roles, better: str, worse: str, claimed: float) -> tuple[str, str, str]:
     claim = f"{better.upper()} lowers total joint RMSE by ~{claimed:g}% vs {worse.upper()}"
     a, b = _get(roles.get(better), "joint", "rmse_total"), _get(roles.get(worse), "joint", "rmse_total")
     if a is None or b is None or b == 0:
         return claim, "not run", "n/a"
+    unjudged = _unjudged(roles.get(better), roles.get(worse))
+    if unjudged:
+        return claim, f"{a:.3g} vs {b:.3g} rad", unjudged
     ours = improvement_percent(a, b)
     # "Holds" asks for the same direction and a size within 10 points of the claim, said in the row.
     return (claim, f"{ours:.1f}% ({a:.3g} vs {b:.3g} rad)",
@@ -86,33 +102,57 @@ def claim_rows(metrics_by_controller: dict[str, dict]) -> list[tuple[str, str, s
     roles = by_role(metrics_by_controller)
     pid, smc, asmc = (roles.get(r) for r in ("pid", "pd-smc", "pd-asmc"))
     rows = [_improvement_row(roles, "pd-asmc", "pid", 95.0), _improvement_row(roles, "pd-asmc", "pd-smc", 30.0)]
+    rows += _role_rows(pid, smc, asmc)
+    holds = ranking_holds({role: _get(m, "joint", "rmse_total") for role, m in roles.items()})
+    rmse_of = {n: _get(m, "joint", "rmse_total") for n, m in metrics_by_controller.items()}
+    order = sorted(rmse_of, key=lambda n: float("inf") if rmse_of[n] is None else rmse_of[n])  # unmeasured last
+    unjudged = _unjudged(*(roles.get(r) for r in PAPER_RANKING))
+    rows.append(("Ranking by total RMSE: PD-ASMC < PD-SMC < PID", " < ".join(order), unjudged or _verdict(holds)))
+    return rows
+
+
+def _role_rows(pid, smc, asmc) -> list[tuple[str, str, str]]:
+    """The claims about one or two controllers' torque, error and chattering."""
+    rows = []
     if pid:
         e_max, t_max = _get(pid, "joint", "max_abs_error_total"), _get(pid, "torque", "max_abs_total")
         rows.append(("PID joint error stays within 0.005 rad", f"max |e| = {e_max:.3g} rad",
-                     _verdict(e_max <= 0.005)))
-        rows.append(("PID torque exceeds 100 N·m", f"max |τ| = {t_max:.3g} N·m", _verdict(t_max > 100.0)))
+                     _unjudged(pid) or _verdict(e_max <= 0.005)))
+        rows.append(("PID torque exceeds 100 N·m", f"max |τ| = {t_max:.3g} N·m",
+                     _unjudged(pid) or _verdict(t_max > 100.0)))
     else:
         rows += [("PID joint error stays within 0.005 rad", "not run", "n/a"),
                  ("PID torque exceeds 100 N·m", "not run", "n/a")]
     tv_smc, tv_asmc = _get(smc, "chattering", "total_variation_total"), _get(asmc, "chattering", "total_variation_total")
     if smc:
         t_max = _get(smc, "torque", "max_abs_total")
-        rows.append(("PD-SMC torque within ±15 N·m", f"max |τ| = {t_max:.3g} N·m", _verdict(t_max <= 15.0)))
+        rows.append(("PD-SMC torque within ±15 N·m", f"max |τ| = {t_max:.3g} N·m",
+                     _unjudged(smc) or _verdict(t_max <= 15.0)))
         rows.append(("PD-SMC chatters strongly (more than PD-ASMC)", _chatter(smc),
-                     "n/a (PD-ASMC not run)" if tv_asmc is None else
+                     "n/a (PD-ASMC not run)" if tv_asmc is None else _unjudged(smc, asmc) or
                      f"{_verdict(tv_smc > 2.0 * tv_asmc)} (criterion: TV over 2× PD-ASMC's)"))
     if asmc:
         t_max = _get(asmc, "torque", "max_abs_total")
         rows.append(("PD-ASMC torque ~20 N·m", f"max |τ| = {t_max:.3g} N·m",
-                     f"{_verdict(10.0 <= t_max <= 30.0)} (criterion: 10–30 N·m)"))
+                     _unjudged(asmc) or f"{_verdict(10.0 <= t_max <= 30.0)} (criterion: 10–30 N·m)"))
         rows.append(("PD-ASMC does not chatter", _chatter(asmc),
-                     "n/a (PD-SMC not run)" if tv_smc is None else
+                     "n/a (PD-SMC not run)" if tv_smc is None else _unjudged(smc, asmc) or
                      f"{_verdict(tv_asmc < 0.5 * tv_smc)} (criterion: TV under half PD-SMC's)"))
-    holds = ranking_holds({role: _get(m, "joint", "rmse_total") for role, m in roles.items()})
-    rmse_of = {n: _get(m, "joint", "rmse_total") for n, m in metrics_by_controller.items()}
-    order = sorted(rmse_of, key=lambda n: float("inf") if rmse_of[n] is None else rmse_of[n])  # unmeasured last
-    rows.append(("Ranking by total RMSE: PD-ASMC < PD-SMC < PID", " < ".join(order), _verdict(holds)))
     return rows
+
+
+def gains_lines(metrics_by_controller: dict[str, dict]) -> list[str]:
+    """One line per controller with its law, the gains it ran with (defaults included) and its start."""
+    lines = []
+    for name, m in metrics_by_controller.items():
+        gains = m.get("gains") or {}
+        text = ", ".join(f"{k} = {v:g}" if not isinstance(v, list) else f"{k} = ({', '.join(f'{x:g}' for x in v)})"
+                         for k, v in gains.items()) or "none"
+        start = m.get("start") or {}
+        state = start.get("initial_state") or []
+        preload = f", state z(0) = ({', '.join(f'{x:.4g}' for x in state)})" if any(state) else ""
+        lines.append(f"- {name} ({m.get('law', '?')}): {text}; start {start.get('mode', 'zero')}{preload}")
+    return lines
 
 
 def gains_text(scenario: dict[str, Any] | None) -> list[str]:

@@ -123,13 +123,15 @@ def write_summary_md(path: Path, metrics_by_controller: dict[str, dict], metadat
                   + "; ".join(map(event_text, events)) + "."]
     parts += ["", "## Controllers side by side", "", markdown_table(*_cells(metrics_by_controller)), "",
               f"Per-joint values show the largest joint; the spectrum cutoff is "
-              f"{next(iter(metrics_by_controller.values()))['cutoff_hz']:g} Hz. Full numbers: `summary.json`.",
-              "", "## The paper's claims against this run", "",
-              markdown_table(["paper's claim", "this run", "holds here?"],
-                             [list(r) for r in paper.claim_rows(metrics_by_controller)]),
-              "", *[f"- {c}" for c in paper.CAVEATS]]
-    gains = paper.gains_text(scenario)
+              f"{next(iter(metrics_by_controller.values()))['cutoff_hz']:g} Hz. Full numbers: `summary.json`."]
+    if paper.wants_claims(scenario):
+        parts += ["", "## The paper's claims against this run", "",
+                  markdown_table(["paper's claim", "this run", "holds here?"],
+                                 [list(r) for r in paper.claim_rows(metrics_by_controller)]),
+                  "", *[f"- {c}" for c in paper.CAVEATS]]
+    ran = any(m.get("gains") is not None for m in metrics_by_controller.values())
+    gains = paper.gains_lines(metrics_by_controller) if ran else paper.gains_text(scenario)
     if gains:
-        parts += ["", "## Gains used", "", *gains]
+        parts += ["", "## Gains used" + (" (defaults included) and starts" if ran else ""), "", *gains]
     path.write_text("\n".join(parts) + "\n")
     return path

@@ -193,6 +193,12 @@ class Controller(_Model):
         default_factory=dict,
         description="gains by name, one number (all joints) or three (joints 1..3); omitted ones take the"
                     " law's defaults (`delta-cosim law show NAME` lists them)")
+    start: Literal["zero", "bumpless"] = Field(
+        "zero",
+        description="the law's state at t = 0. zero: the paper's (a PID starts with τ(0) = 0). bumpless: preloaded"
+                    " so that τ(0) at zero error equals the nominal model's torque holding the reference start"
+                    " (its gravity torque G(θd(0)) for a start at rest); changes only laws whose state reaches τ"
+                    " (the PID)")
 
 
 class Sensors(_Model):
@@ -243,6 +249,13 @@ class Output(_Model):
     mat: bool = Field(False, description="also write MATLAB .mat time series")
 
 
+class Report(_Model):
+    """What the summaries add beyond the metrics."""
+
+    paper_claims: bool = Field(False, description="set the paper's claims (PHYSICS.md §8) against this run in"
+                                                  " summary.md; for scenarios that reproduce the paper's study")
+
+
 class Scenario(_Model):
     """A complete co-simulation scenario. Load one with :func:`delta_cosim.scenario.load_scenario`."""
 
@@ -260,6 +273,7 @@ class Scenario(_Model):
         default_factory=list, description="plant parameter changes during the run, applied in time order"
                                           " (same step: in list order)")
     output: Output = Field(default_factory=Output)
+    report: Report = Field(default_factory=Report)
 
     # Where the scenario came from, for located errors; not part of the schema.
     _source: str = PrivateAttr("<scenario>")
