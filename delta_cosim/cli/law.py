@@ -1,4 +1,4 @@
-"""``delta-cosim law list|show|verify|margins``: inspect, verify and analyse the control laws."""
+"""``delta-cosim law list|show|verify|margins|export``: inspect, verify, analyse and export the control laws."""
 from __future__ import annotations
 
 import argparse
@@ -14,7 +14,8 @@ def register(subparsers) -> None:
 
     show = sub.add_parser("show", help="inputs/outputs with units, surface, equivalent control, C location")
     show.add_argument("name", help="law name (see 'law list')")
-    show.add_argument("--c", action="store_true", help="also print the generated C")
+    show.add_argument("--c", action="store_true",
+                      help="print only the generated C (a compilable file: law show NAME --c > law.c)")
     show.set_defaults(func=_show)
 
     verify = sub.add_parser("verify", help="check the equivalent control and S'dS/dt < 0 at random states")
@@ -48,6 +49,20 @@ def register(subparsers) -> None:
     _gain_option(margins)
     margins.set_defaults(func=_margins)
 
+    export = sub.add_parser("export", help="write the law as an FMI 2.0 Co-Simulation FMU (the same generated C)",
+                            description="Write NAME as a controller FMU: inputs theta, theta_dot, theta_d, "
+                                        "theta_dot_d, theta_ddot_d; outputs tau, S; gains and nominal model as "
+                                        "parameters; one step per controller period.")
+    export.add_argument("name", help="law name (see 'law list')")
+    export.add_argument("--gains", nargs="+", metavar="NAME=V[,V,V]",
+                        help="every gain of the law (one value, or three for joints 1..3); default: the law's defaults")
+    export.add_argument("--scenario", metavar="FILE", help="take gains, nominal model and period from this scenario")
+    export.add_argument("--controller", metavar="NAME", help="the scenario's controller to export (with --scenario)")
+    export.add_argument("--period", type=float, default=None, metavar="S",
+                        help="controller period, s (default 0.001, or the scenario's)")
+    export.add_argument("--out", required=True, metavar="DIR", help="folder for NAME.fmu")
+    export.set_defaults(func=_export)
+
 
 def _gain_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gain", action="append", default=[], metavar="NAME=VALUE",
@@ -80,7 +95,11 @@ def _list(args) -> int:
 def _show(args) -> int:
     from ..control import get_law
 
-    print(get_law(args.name).show(c=args.c))
+    law = get_law(args.name)
+    if args.c:  # the C alone, so that `law show NAME --c > law.c` compiles
+        print(law.compiled().c_path.read_text(encoding="utf-8"), end="")
+    else:
+        print(law.show())
     return 0
 
 
@@ -160,3 +179,27 @@ def _scenario_margins(args, law, pose):
                        fmu=fmu, trajectory=trajectory, source=source)
     finally:
         prep.close()
+
+
+def _export(args) -> int:
+    from ..control import get_law
+    from ..export.block import ExportError
+    from ..export.controller import export_law, parse_gains, scenario_controller
+
+    law = get_law(args.name)
+    gains, nominal, dt, name = parse_gains(law, args.gains), None, args.period or 1e-3, None
+    if (args.scenario is None) != (args.controller is None):
+        raise ExportError("law export: --scenario and --controller go together (the scenario's controller to export)")
+    if args.scenario:
+        from ..scenario import load_scenario
+
+        scenario = load_scenario(args.scenario)
+        ctl_law, ctl_gains, nominal, ctl_dt, name = scenario_controller(scenario, args.controller)
+        if ctl_law.name != law.name:
+            raise ExportError(f"law export {law.name}: controller {name!r} of {args.scenario} uses law "
+                              f"{ctl_law.name!r}; export that law, or name another controller")
+        gains = ctl_gains if gains is None else gains
+        dt = args.period or ctl_dt
+    path = export_law(law, args.out, gains=gains, nominal=nominal, dt=dt, name=name)
+    print(f"{path} (controller FMU of {law.name}, period {dt:g} s)")
+    return 0

@@ -10,8 +10,8 @@ import math
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import (BaseModel, ConfigDict, Field, PlainValidator, PrivateAttr, ValidationInfo, WithJsonSchema,
-                      field_validator, model_validator)
+from pydantic import (BaseModel, ConfigDict, Field, PlainSerializer, PlainValidator, PrivateAttr, ValidationInfo,
+                      WithJsonSchema, field_validator, model_validator)
 
 from ..ports import DEFAULT_PORTS
 from .yamlsource import ScenarioError, line_of
@@ -179,9 +179,15 @@ def _gain_value(value):
     return float(values[0]) if len(values) == 1 else tuple(float(v) for v in values)
 
 
-GainValue = Annotated[float | tuple[float, float, float], PlainValidator(_gain_value), WithJsonSchema({
-    "anyOf": [{"type": "number", "minimum": 0},
-              {"type": "array", "items": {"type": "number", "minimum": 0}, "minItems": 3, "maxItems": 3}]})]
+def _dump_gain(value: float | tuple[float, float, float]) -> float | list[float]:
+    # Without it pydantic serializes the union member by member and warns for a per-joint tuple.
+    return value if isinstance(value, float) else list(value)
+
+
+_GAIN_SCHEMA = {"anyOf": [{"type": "number", "minimum": 0},
+                          {"type": "array", "items": {"type": "number", "minimum": 0}, "minItems": 3, "maxItems": 3}]}
+GainValue = Annotated[float | tuple[float, float, float], PlainValidator(_gain_value), PlainSerializer(_dump_gain),
+                      WithJsonSchema(_GAIN_SCHEMA)]
 
 
 class Controller(_Model):
@@ -239,6 +245,13 @@ class PlantEvent(_Model):
     value: Finite = Field(description="its new value, in the parameter's own unit (payload: kg)")
 
 
+class Zoom(_Model):
+    """The time window of the zoomed torque and surface figure (``chattering_zoom``)."""
+
+    start: NonNegative | None = Field(None, description="s; null: the middle of the run")
+    length: Positive = Field(0.05, description="s; 50 ms shows single controller updates at 1 kHz")
+
+
 class Output(_Model):
     """What ``run`` writes."""
 
@@ -247,6 +260,23 @@ class Output(_Model):
     formats: list[Literal["png", "svg", "pdf"]] = Field(default_factory=lambda: ["png"])
     figures: bool = True
     mat: bool = Field(False, description="also write MATLAB .mat time series")
+    figure_size: Literal["single", "double"] | tuple[Positive, Positive] = Field(
+        "double", description="figure width: single (3.5 in) or double (7.16 in) journal column, or [width, height]"
+                              " in inches")
+    style: Path | None = Field(None, description="a matplotlib style file (.mplstyle) applied to every figure after"
+                                                 " the package's own settings; relative to the scenario file")
+    zoom: Zoom = Field(default_factory=Zoom)
+
+    @field_validator("style")
+    @classmethod
+    def _style_file(cls, value: Path | None, info: ValidationInfo) -> Path | None:
+        base = (info.context or {}).get("base_dir")
+        if value is None:
+            return None
+        path = value if value.is_absolute() or base is None else (Path(base) / value).resolve()
+        if not path.is_file():
+            raise ValueError(f"style file {path} not found; give a matplotlib .mplstyle file, relative to the scenario")
+        return path
 
 
 class Report(_Model):
