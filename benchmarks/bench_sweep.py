@@ -41,7 +41,7 @@ def timed_phases():
     """A PhaseTimer wrapped around what one task calls (attributes looked up at call time), for the
     ``with`` block only: the originals are put back after it, so a caller in the same process (the
     test suite) is left as it was."""
-    import delta_cosim.metrics as metrics
+    import delta_cosim.metric_windows as metric_windows
     import delta_cosim.scenario as scenario_pkg
     from bench_run import PhaseTimer
     from delta_cosim.control.law import ControlLaw
@@ -60,7 +60,7 @@ def timed_phases():
         (fastloop.FastLoop, "__init__", "laws"),
         (master, "step_loop", "stepping"), (fastloop.FastLoop, "run", "stepping"),
         (master, "make_record", "record"),
-        (metrics, "compute_metrics", "metrics"),
+        (metric_windows, "measure", "metrics"),
     ]:
         saved.append((owner, name, owner.__dict__[name] if isinstance(owner, type) else getattr(owner, name)))
         timer.wrap(owner, name, phase)
@@ -113,6 +113,7 @@ def per_task(sweep_path: str, n: int, duration: float | None) -> dict:
             identical &= same_row(rows["uncached"], rows["cached"])
             statuses.append(rows["cached"]["status"])
     cache.clear()
+    windows = windows_cost([execute_record(task, artifacts) for task in timed[:10]])
     count = len(timed)
     ms = {way: {p: 1e3 * totals[way][p] / count for p in PHASES} for way in WAYS}
     summary = {}
@@ -127,7 +128,34 @@ def per_task(sweep_path: str, n: int, duration: float | None) -> dict:
     return {"benchmark": "bench_sweep", "mode": "per_task", "machine": machine(), "sweep": sweep.name,
             "tasks": count, "duration_s": duration if duration is not None else grid.duration, "h_s": grid.h,
             "statuses": statuses, "rows_identical": identical, "ms_per_task": ms, "summary": summary,
-            "ratios_uncached_over_cached": ratios}
+            "ratios_uncached_over_cached": ratios, "windows": windows,
+            "windows_share_of_cached_task": windows["overhead_ms"] / summary["cached"]["total_ms"]}
+
+
+def execute_record(task, artifacts):
+    """The record one task computes (the same run as :func:`execute`'s)."""
+    from delta_cosim.cosim import simulate
+    from delta_cosim.scenario import with_overrides
+
+    overrides = dict(task.sample.overrides) | {"plant.fmu": str(artifacts.local_fmu())}
+    return simulate(with_overrides(artifacts.scenario, overrides), task.controller)
+
+
+def windows_cost(records, rounds: int = 5) -> dict:
+    """ms per record of the whole-run metrics alone and of the windowed ones, timed alternately on the
+    same records (side by side, so machine load hits both): what the metric windows add to a task."""
+    from delta_cosim.metric_windows import measure
+    from delta_cosim.metrics import compute_metrics
+
+    ways = [("whole_run_only_ms", compute_metrics), ("windowed_ms", measure)]
+    best = dict.fromkeys(dict(ways), math.inf)
+    for r in range(rounds):
+        for name, fun in ways if r % 2 else ways[::-1]:
+            start = time.perf_counter()
+            for record in records:
+                fun(record)
+            best[name] = min(best[name], 1e3 * (time.perf_counter() - start) / len(records))
+    return best | {"overhead_ms": best["windowed_ms"] - best["whole_run_only_ms"]}
 
 
 def per_task_table(result: dict) -> str:
@@ -146,6 +174,10 @@ def per_task_table(result: dict) -> str:
     lines.append(f"stepping share of a task: {100 * s['uncached']['stepping_share']:.0f} % uncached,"
                  f" {100 * s['cached']['stepping_share']:.0f} % cached;"
                  f" rows identical: {'yes' if result['rows_identical'] else 'NO'}")
+    w = result["windows"]
+    lines.append(f"metrics of a record, best of 5 side by side: whole run only {w['whole_run_only_ms']:.2f} ms,"
+                 f" with the metric windows {w['windowed_ms']:.2f} ms: the windows add {w['overhead_ms']:.2f} ms,"
+                 f" {100 * result['windows_share_of_cached_task']:.1f} % of a cached task")
     return "\n".join(lines)
 
 

@@ -10,9 +10,11 @@ Conventions: joint errors e = θd − θ (rad), Cartesian errors p_d − p (m, b
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
+import scipy.fft
 
 #: Default cutoff of the chattering spectrum fraction, Hz (PHYSICS.md §7).
 DEFAULT_CUTOFF_HZ = 50.0
@@ -75,16 +77,28 @@ def spectral_fraction_above(t: np.ndarray, x: np.ndarray, cutoff_hz: float) -> l
     cutoff_hz : float
         Cutoff frequency, Hz.
     """
+    return _spectral_rows(np.asarray(t, float), columns(x), cutoff_hz)
+
+
+@lru_cache(maxsize=16)
+def _hann(n: int) -> np.ndarray:
+    return np.hanning(n)
+
+
+def _spectral_rows(t: np.ndarray, c: np.ndarray, cutoff_hz: float) -> list[float] | None:
+    """:func:`spectral_fraction_above` of the rows of ``c`` (shape (k, N))."""
     n = len(t)
     if n < 4:
         return None
-    dt = float(np.median(np.diff(t)))
+    dt = float(t[-1] - t[0]) / (n - 1)  # the grid is uniform
     if 0.5 / dt <= cutoff_hz:
         return None
-    c = columns(x)
-    spectrum = np.fft.rfft((c - c.mean(axis=1, keepdims=True)) * np.hanning(n), axis=1)
+    # Zero-padded to a length with small prime factors: an FFT of an awkward length (a window of
+    # 9501 samples is 3·3167) costs several times more, and a sweep computes one per window and run.
+    n_fft = scipy.fft.next_fast_len(n, real=True)
+    spectrum = scipy.fft.rfft((c - c.mean(axis=1, keepdims=True)) * _hann(n), n=n_fft, axis=1)
     power = spectrum.real ** 2 + spectrum.imag ** 2
-    high = np.fft.rfftfreq(n, dt) > cutoff_hz
+    high = np.fft.rfftfreq(n_fft, dt) > cutoff_hz
     total = power.sum(axis=1)
     # A constant signal has no fluctuation power at all, hence no chattering.
     return [float(h / s) if s > 0 else 0.0 for h, s in zip(power[:, high].sum(axis=1), total)]
@@ -97,8 +111,7 @@ def sign_change_rate(t: np.ndarray, s: np.ndarray) -> list[float]:
     """
     duration = float(t[-1] - t[0])
     rates = []
-    for column in np.asarray(s).T:
-        signs = np.sign(column)
+    for signs in np.sign(columns(s)):
         signs = signs[signs != 0]
         changes = int(np.count_nonzero(signs[1:] != signs[:-1]))
         rates.append(changes / duration if duration > 0 else 0.0)
@@ -138,18 +151,96 @@ def _listed(a: np.ndarray) -> list[float]:
     return [float(v) for v in a]
 
 
-def _error_metrics(err: np.ndarray) -> dict[str, Any]:
-    per = rmse(err)
-    largest = np.max(np.abs(columns(err)), axis=1)
+class _Columns:
+    """A record's first ``n`` samples with every signal the metrics reduce transposed once (one row per
+    joint or axis, contiguous), so the metrics of any range of samples are reductions of row slices:
+    the whole run and each metric window share this one pass over the record."""
+
+    def __init__(self, record, n: int, geometry):
+        self.t = np.asarray(record.t, dtype=float)[:n]
+        self.e = columns(record.signals["e"][:n])
+        positions = _positions(record, geometry, n)
+        self.ep = columns(positions[1] - positions[0]) if positions else None
+        self.tau = columns(record.signals["tau"][:n])
+        self.squares = {"e": self.e * self.e, "tau": self.tau * self.tau,
+                        "ep": None if self.ep is None else self.ep * self.ep}
+        self.magnitude = {"e": np.abs(self.e), "tau": np.abs(self.tau), "ep": None if self.ep is None else np.abs(self.ep)}
+        dt = np.diff(self.t)
+        self.held = self.squares["tau"][:, :-1] * dt  # τ² dt of each held interval: held_integral_of_square
+        self.steps = np.abs(np.diff(self.tau, axis=1))  # |Δτ|: total_variation
+        self.rates = self.steps / dt  # |Δτ|/Δt: mean_abs_rate
+        self.signs = _sign_flips(columns(record.signals["S"][:n])) if record.has_surface else None
+
+    def error(self, name: str, i0: int, i1: int) -> dict[str, Any] | None:
+        """RMSE per row, total RMSE (eq. 23) and max |error| of ``e`` or ``ep`` over samples i0..i1."""
+        if getattr(self, name) is None:
+            return None
+        per = np.sqrt(np.mean(self.squares[name][:, i0:i1 + 1], axis=1))  # rmse
+        largest = np.max(self.magnitude[name][:, i0:i1 + 1], axis=1)
+        return {"rmse": _listed(per), "rmse_total": total_rmse(per), "max_abs_error": _listed(largest),
+                "max_abs_error_total": float(np.max(largest))}
+
+    def measure(self, i0: int, i1: int, cutoff_hz: float) -> dict[str, Any]:
+        """Every metric of PHYSICS.md §7 over samples i0..i1 (inclusive, i1 > i0)."""
+        effort = np.sum(self.held[:, i0:i1], axis=1)
+        largest = np.max(self.magnitude["tau"][:, i0:i1 + 1], axis=1)
+        tv = np.sum(self.steps[:, i0:i1], axis=1)
+        t = self.t[i0:i1 + 1]
+        return {
+            "joint": self.error("e", i0, i1),
+            "cartesian": self.error("ep", i0, i1),
+            "torque": {"max_abs": _listed(largest), "max_abs_total": float(np.max(largest)),
+                       "rms": _listed(np.sqrt(np.mean(self.squares["tau"][:, i0:i1 + 1], axis=1))),  # rmse
+                       "effort": _listed(effort), "effort_total": float(np.sum(effort))},
+            "chattering": {
+                "total_variation": _listed(tv), "total_variation_total": float(np.sum(tv)),
+                "mean_abs_rate": _listed(np.mean(self.rates[:, i0:i1], axis=1)),
+                "hf_power_fraction": _spectral_rows(t, self.tau[:, i0:i1 + 1], cutoff_hz),
+                "surface_sign_change_rate": None if self.signs is None else _flip_rates(self.signs, t, i0, i1),
+            },
+        }
+
+
+def _sign_flips(rows: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per row of S: the sample indices of its nonzero values and, for each consecutive pair of them,
+    whether the sign flips (exact zeros carry no sign, as in :func:`sign_change_rate`)."""
+    out = []
+    for signs in np.sign(rows):
+        where = np.flatnonzero(signs)
+        out.append((where, signs[where][1:] != signs[where][:-1]))
+    return out
+
+
+def _flip_rates(flips, t: np.ndarray, i0: int, i1: int) -> list[float]:
+    """Sign changes per second of S within samples i0..i1 (:func:`sign_change_rate` of that range)."""
+    duration = float(t[-1] - t[0])
+    rates = []
+    for where, flip in flips:
+        a, b = np.searchsorted(where, i0), np.searchsorted(where, i1, side="right")  # nonzeros in range
+        changes = int(np.count_nonzero(flip[a:max(a, b - 1)]))
+        rates.append(changes / duration if duration > 0 else 0.0)
+    return rates
+
+
+def _header(record, n: int, cutoff_hz: float) -> dict[str, Any]:
+    t = record.t
+    complete = record.complete and n == len(t)
+    cut = f"non-finite values from t = {t[n]:g} s" if n < len(t) else ""  # the first left out
     return {
-        "rmse": _listed(per),
-        "rmse_total": total_rmse(per),
-        "max_abs_error": _listed(largest),
-        "max_abs_error_total": float(np.max(largest)),
+        "controller": record.controller,
+        "law": record.law,
+        "status": "complete" if complete else "incomplete",
+        "complete": complete,
+        "message": record.message or cut,
+        "n_samples": n,
+        "duration_s": float(t[n - 1] - t[0]) if n else 0.0,
+        "cutoff_hz": float(cutoff_hz),
+        "gains": record.extra.get("gains"),   # what ran, defaults included (None for a synthetic record)
+        "start": record.extra.get("start"),
     }
 
 
-def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ) -> dict[str, Any]:
+def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ, ranges=()) -> dict[str, Any]:
     """Every metric of PHYSICS.md §7 for one controller run.
 
     Parameters
@@ -162,6 +253,10 @@ def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ)
         kinematics of the measured joint angles.
     cutoff_hz : float
         Cutoff of the torque spectrum fraction, Hz.
+    ranges : sequence of (i0, i1)
+        Sample ranges (inclusive) also to measure, from the same transposed signals; their metrics
+        are returned in ``"ranges"``, one dict each (``n_samples``, ``complete`` and the four
+        metric groups; groups None where fewer than two finite samples lie in the range).
 
     Returns
     -------
@@ -175,46 +270,25 @@ def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ)
         ``surface_sign_change_rate`` in 1/s or None for laws without a sliding surface).
     """
     n = _finite_prefix(record)
-    t = np.asarray(record.t, dtype=float)[:n]
-    e = record.signals["e"][:n]
-    tau = record.signals["tau"][:n]
-    complete = record.complete and n == len(record.t)
-    cut = f"non-finite values from t = {record.t[n]:g} s" if n < len(record.t) else ""  # the first left out
-    out: dict[str, Any] = {
-        "controller": record.controller,
-        "law": record.law,
-        "status": "complete" if complete else "incomplete",
-        "complete": complete,
-        "message": record.message or cut,
-        "n_samples": n,
-        "duration_s": float(t[-1] - t[0]) if n else 0.0,
-        "cutoff_hz": float(cutoff_hz),
-        "gains": record.extra.get("gains"),   # what ran, defaults included (None for a synthetic record)
-        "start": record.extra.get("start"),
-    }
+    out = _header(record, n, cutoff_hz)
+    empty = dict(joint=None, cartesian=None, torque=None, chattering=None)
     if n < 2:  # nothing to measure: keep the flags, leave the numbers out
-        out.update(joint=None, cartesian=None, torque=None, chattering=None)
+        out.update(empty)
+        if ranges:
+            out["ranges"] = [{"n_samples": 0, "complete": False, **empty} for _ in ranges]
         return out
-    out["joint"] = _error_metrics(e)
-    positions = _positions(record, geometry, n)
-    out["cartesian"] = _error_metrics(positions[1] - positions[0]) if positions else None
-    effort = held_integral_of_square(t, tau)
-    largest = np.max(np.abs(columns(tau)), axis=1)
-    out["torque"] = {
-        "max_abs": _listed(largest),
-        "max_abs_total": float(np.max(largest)),
-        "rms": _listed(rmse(tau)),
-        "effort": _listed(effort),
-        "effort_total": float(np.sum(effort)),
-    }
-    tv = total_variation(tau)
-    out["chattering"] = {
-        "total_variation": _listed(tv),
-        "total_variation_total": float(np.sum(tv)),
-        "mean_abs_rate": _listed(mean_abs_rate(t, tau)),
-        "hf_power_fraction": spectral_fraction_above(t, tau, cutoff_hz),
-        "surface_sign_change_rate": sign_change_rate(t, record.signals["S"][:n]) if record.has_surface else None,
-    }
+    cols = _Columns(record, n, geometry)
+    whole = cols.measure(0, n - 1, cutoff_hz)
+    out.update(whole)
+    if ranges:
+        out["ranges"] = []
+        for i0, i1 in ranges:
+            last = min(i1, n - 1)
+            part = whole if (i0, last) == (0, n - 1) else cols.measure(i0, last, cutoff_hz) if last > i0 else empty
+            # A window counts as complete only in a complete run: a diverged run's earlier window is
+            # no evidence about the controller.
+            out["ranges"].append({"n_samples": max(0, last - i0 + 1), "complete": last == i1 and out["complete"],
+                                  **part})
     return out
 
 

@@ -115,7 +115,7 @@ def test_a_controller_stopped_at_its_first_sample_is_reported(tmp_path):
     text = (tmp_path / "summary.md").read_text()
     assert "PID is incomplete (1 samples" in text
     assert "| PID joint error stays within 0.005 rad | not run | n/a |" in text
-    assert "| PD-ASMC < PD-SMC < PID | n/a |" in text  # the unmeasured PID sorts last
+    assert "| PD-ASMC < PD-SMC < PID | not judged (PID did not complete) |" in text  # the unmeasured PID sorts last
     assert (tmp_path / "joint_errors.png").read_bytes()[:8] == PNG_MAGIC
 
 

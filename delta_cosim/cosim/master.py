@@ -129,7 +129,9 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
                               " the law; install gcc, or use --engine python (or auto)")
     status, message = "complete", ""
     extra = {"engine": "c" if lib else "python", "gains": law.effective_gains(ctl.gains),
-             "start": {"mode": ctl.start, "initial_state": kernel.state.tolist()}}
+             "start": {"mode": ctl.start, "initial_state": kernel.state.tolist()},
+             "windows": [w.as_list() for w in prep.windows.values()],
+             "settling_band": scenario.metrics.settling_band}
     start = time.perf_counter()
     with prep.plant.instantiate(prep.refs, prep.parameters, prep.theta0, name=ctl.name) as plant:
         stage = ControllerStage(kernel, prep.reference, sensors, plant.y)

@@ -76,7 +76,7 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
         Records, metrics, metadata and written paths. A controller that fails or diverges gives an
         incomplete record and the others still run; Ctrl-C stops after writing what was recorded.
     """
-    from ..metrics import compute_metrics
+    from ..metric_windows import measure
     from ..report import pool, write_run
 
     selected = [scenario.controller(name).name for name in controllers] if controllers else None
@@ -105,7 +105,7 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
         prep.close()
     out = Path(out_dir) if out_dir is not None else default_out_dir(scenario)
     o = scenario.output
-    metrics = {r.controller: compute_metrics(r) for r in records}
+    metrics = {r.controller: measure(r) for r in records}
     scenario_dict = scenario.model_dump(mode="json")
     paths = write_run(out, records, metadata, scenario_dict, formats=tuple(o.formats),
                       figures=o.figures, mat=o.mat, metrics=metrics)

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DeltaCosimError, one_line
+from ..metric_windows import resolve_windows
 from ..ranges import declared_range
 from ..scenario import Scenario, ScenarioError
 from ..scenario.load import dotted_path
@@ -314,6 +315,7 @@ class Prepared:
     laws: list
     events: PlantEventSchedule = field(default_factory=PlantEventSchedule)
     starts: list = field(default_factory=list)  # each controller's law state at t = 0 (controllers[i].start)
+    windows: dict = field(default_factory=dict)  # metric windows by name (metric_windows.TimeWindow)
     owns_plant: bool = True  # False when a SetupCache holds the plant FMU for later runs
 
     def close(self) -> None:
@@ -336,6 +338,8 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
     reference = sample_reference(scenario, trajectory, grid, cache)
     laws = [get_controller_law(scenario, i) for i in range(len(scenario.controllers))]
     starts = [controller_start(scenario, i, law, nominal, reference, grid) for i, law in enumerate(laws)]
+    windows = resolve_windows(scenario.metrics.windows, grid.h, grid.n_steps,
+                              lambda name: f"{scenario.where('metrics', 'windows', name)}: metrics.windows.{name}")
     path, (_, where) = plant_path(scenario, plant), plant_source(scenario, plant)
     opened, owned = (None, True) if cache is None else cache.plant(path, lambda: PlantFMU(path, where))
     fmu, refs, parameters = open_plant(scenario, geometry, path, where, opened)
@@ -352,4 +356,4 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
             fmu.close()
         raise
     return Prepared(scenario, geometry, nominal, trajectory, grid, reference, fmu, refs, parameters, theta0, laws,
-                    events, starts, owns_plant=owned)
+                    events, starts, windows, owns_plant=owned)

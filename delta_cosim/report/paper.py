@@ -75,14 +75,24 @@ def _unjudged(*metrics) -> str | None:
     return f"not judged ({' and '.join(stopped)} did not complete)" if stopped else None
 
 
-def _improvement_row(roles, better: str, worse: str, claimed: float) -> tuple[str, str, str]:
+def role_entries(metrics_by_controller: dict[str, dict]) -> dict[str, dict]:
+    """The first controller of each paper role, measured or not (for "not judged")."""
+    roles: dict[str, dict] = {}
+    for name, metrics in metrics_by_controller.items():
+        role = role_of(metrics.get("law"), name)
+        if role and role not in roles:
+            roles[role] = {"controller": name, **metrics}
+    return roles
+
+
+def _improvement_row(roles, better: str, worse: str, claimed: float, entries=None) -> tuple[str, str, str]:
     claim = f"{better.upper()} lowers total joint RMSE by ~{claimed:g}% vs {worse.upper()}"
     a, b = _get(roles.get(better), "joint", "rmse_total"), _get(roles.get(worse), "joint", "rmse_total")
+    unjudged = _unjudged((entries or roles).get(better), (entries or roles).get(worse))
+    if unjudged:
+        return claim, "—" if a is None or b is None else f"{a:.3g} vs {b:.3g} rad", unjudged
     if a is None or b is None or b == 0:
         return claim, "not run", "n/a"
-    unjudged = _unjudged(roles.get(better), roles.get(worse))
-    if unjudged:
-        return claim, f"{a:.3g} vs {b:.3g} rad", unjudged
     ours = improvement_percent(a, b)
     # "Holds" asks for the same direction and a size within 10 points of the claim, said in the row.
     return (claim, f"{ours:.1f}% ({a:.3g} vs {b:.3g} rad)",
@@ -98,17 +108,34 @@ def _chatter(metrics) -> str:
 
 
 def claim_rows(metrics_by_controller: dict[str, dict]) -> list[tuple[str, str, str]]:
-    """Rows (paper's claim, this run, holds here?) for every claim of PHYSICS.md §8."""
+    """Rows (paper's claim, this run, holds here?) for every claim of PHYSICS.md §8, on the whole run,
+    then the RMSE claims and the ranking again in each other metric window (the paper does not say
+    over which part of the run its RMSE is taken)."""
     roles = by_role(metrics_by_controller)
     pid, smc, asmc = (roles.get(r) for r in ("pid", "pd-smc", "pd-asmc"))
-    rows = [_improvement_row(roles, "pd-asmc", "pid", 95.0), _improvement_row(roles, "pd-asmc", "pd-smc", 30.0)]
-    rows += _role_rows(pid, smc, asmc)
+    rows = _rmse_rows(metrics_by_controller, "")
+    rows[2:2] = _role_rows(pid, smc, asmc)
+    first = next(iter(metrics_by_controller.values()), {})
+    for window, w in (first.get("windows") or {}).items():
+        if window == "whole":
+            continue
+        view = {name: {**m["windows"][window], "controller": name, "law": m.get("law")}
+                for name, m in metrics_by_controller.items()}
+        rows += _rmse_rows(view, f" [window {window}, {w['t0_s']:g}–{w['t1_s']:g} s]")
+    return rows
+
+
+def _rmse_rows(metrics_by_controller: dict[str, dict], where: str) -> list[tuple[str, str, str]]:
+    """The two RMSE-improvement claims and the ranking claim, on the metrics given."""
+    roles, entries = by_role(metrics_by_controller), role_entries(metrics_by_controller)
+    rows = [_improvement_row(roles, "pd-asmc", "pid", 95.0, entries),
+            _improvement_row(roles, "pd-asmc", "pd-smc", 30.0, entries)]
     holds = ranking_holds({role: _get(m, "joint", "rmse_total") for role, m in roles.items()})
     rmse_of = {n: _get(m, "joint", "rmse_total") for n, m in metrics_by_controller.items()}
     order = sorted(rmse_of, key=lambda n: float("inf") if rmse_of[n] is None else rmse_of[n])  # unmeasured last
-    unjudged = _unjudged(*(roles.get(r) for r in PAPER_RANKING))
+    unjudged = _unjudged(*(entries.get(r) for r in PAPER_RANKING))
     rows.append(("Ranking by total RMSE: PD-ASMC < PD-SMC < PID", " < ".join(order), unjudged or _verdict(holds)))
-    return rows
+    return [(claim + where, ours, verdict) for claim, ours, verdict in rows]
 
 
 def _role_rows(pid, smc, asmc) -> list[tuple[str, str, str]]:

@@ -72,10 +72,14 @@ def table_value(metrics: dict, group: str, key: str, scale: float) -> float | No
     return None if value is None else value * scale
 
 
-def _cells(metrics_by_controller: dict[str, dict]) -> tuple[list[str], list[list[str]]]:
+#: The row of the whole-run table only: the settling time of the total joint error.
+SETTLING_ROW = ("settling time of ‖e‖ into the band", "settling", "time_s", 1.0, "s")
+
+
+def _cells(metrics_by_controller: dict[str, dict], rows_spec=TABLE_ROWS) -> tuple[list[str], list[list[str]]]:
     names = list(metrics_by_controller)
     rows = [["status", *[m["status"] for m in metrics_by_controller.values()]]]
-    for heading, group, key, scale, unit in TABLE_ROWS:
+    for heading, group, key, scale, unit in rows_spec:
         values = [table_value(m, group, key, scale) for m in metrics_by_controller.values()]
         rows.append([f"{heading} ({unit})", *["—" if v is None else f"{v:.4g}" for v in values]])
     return ["metric", *names], rows
@@ -94,6 +98,40 @@ def markdown_table(header: list[str], rows: list[list[str]]) -> str:
     def fmt(cells):
         return "| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |"
     return "\n".join([fmt(header), fmt(["---"] * len(header)), *map(fmt, rows)])
+
+
+def window_sections(metrics_by_controller: dict[str, dict]) -> list[str]:
+    """A table per window other than ``whole``, then the ranking in each window and whether they agree."""
+    from ..metric_windows import rankings, ranking_text, strict_order
+    from ..scenario.schema import WHOLE
+
+    first = next(iter(metrics_by_controller.values()))
+    windows = first.get("windows") or {}
+    parts = []
+    for name, w in windows.items():
+        if name == WHOLE:
+            continue
+        view = {c: {"status": _window_status(m["windows"][name]), **m["windows"][name]}
+                for c, m in metrics_by_controller.items()}
+        parts += ["", f"## Window `{name}`: t = {w['t0_s']:g} to {w['t1_s']:g} s", "", markdown_table(*_cells(view))]
+    order = rankings(metrics_by_controller)
+    if not order:
+        return parts
+    parts += ["", "## Ranking by total joint RMSE (rad), per window", "",
+              *[f"- {name} ({windows[name]['t0_s']:g}–{windows[name]['t1_s']:g} s): "
+                f"{ranking_text(o, metrics_by_controller, name) or 'no controller measured in full'}"
+                for name, o in order.items()], ""]
+    distinct = {tuple(strict_order(o, metrics_by_controller, w)) for w, o in order.items() if o}
+    if len(distinct) > 1:
+        parts.append("**The windows rank the controllers differently**: which controller is best depends on the"
+                     " part of the run measured, so a whole-run ranking alone does not say which tracks better.")
+    else:
+        parts.append("Every window ranks the controllers the same way.")
+    return parts
+
+
+def _window_status(w: dict) -> str:
+    return "complete" if w.get("complete") else ("not reached" if not w.get("n_samples") else "incomplete")
 
 
 def event_text(event: dict) -> str:
@@ -129,11 +167,19 @@ def write_summary_md(path: Path, metrics_by_controller: dict[str, dict], metadat
     if events:
         parts += ["", "Plant parameters changed during the run (the controllers were not told): "
                   + "; ".join(map(event_text, events)) + "."]
-    parts += ["", "## Controllers side by side", "", markdown_table(*_cells(metrics_by_controller)), "",
-              f"Per-joint values show the largest joint; the spectrum cutoff is "
-              f"{next(iter(metrics_by_controller.values()))['cutoff_hz']:g} Hz. Full numbers: `summary.json`."]
+    first = next(iter(metrics_by_controller.values()))
+    band = (first.get("settling") or {}).get("band_rad")
+    parts += ["", "## Controllers side by side: the whole run", "",
+              markdown_table(*_cells(metrics_by_controller, TABLE_ROWS + ((SETTLING_ROW,) if band else ()))), "",
+              f"Per-joint values show the largest joint; the spectrum cutoff is {first['cutoff_hz']:g} Hz."
+              + (f" Settling time: the last time ‖e‖ = sqrt(Σ e_i²) leaves ±{band:g} rad (— : never inside it"
+                 " at the end)." if band else "") + " Full numbers: `summary.json`."]
+    parts += window_sections(metrics_by_controller)
     if paper.wants_claims(scenario):
+        starts = ", ".join(f"{n} {(m.get('start') or {}).get('mode', 'zero')}" for n, m in metrics_by_controller.items())
         parts += ["", "## The paper's claims against this run", "",
+                  f"On the whole run unless a row names a window; starts: {starts}. A claim about a controller"
+                  " that did not complete is not judged.", "",
                   markdown_table(["paper's claim", "this run", "holds here?"],
                                  [list(r) for r in paper.claim_rows(metrics_by_controller)]),
                   "", *[f"- {c}" for c in paper.CAVEATS]]

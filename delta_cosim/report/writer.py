@@ -4,7 +4,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import interruption
-from ..metrics import DEFAULT_CUTOFF_HZ, compute_metrics
+from ..metric_windows import measure
+from ..metrics import DEFAULT_CUTOFF_HZ
 from . import pool
 from .saved import RECORD_SUFFIX, record_index, write_record
 from .style import safe_filename
@@ -52,13 +53,13 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
     cutoff_hz : float
         Cutoff of the torque spectrum fraction, Hz.
     metrics : dict, optional
-        :func:`~delta_cosim.metrics.compute_metrics` of each record keyed by controller name, when the
+        :func:`~delta_cosim.metric_windows.measure` of each record keyed by controller name, when the
         caller has them already; computed here (with ``geometry`` and ``cutoff_hz``) otherwise.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if metrics is None:
-        metrics = {rec.controller: compute_metrics(rec, geometry, cutoff_hz) for rec in records}
+        metrics = {rec.controller: measure(rec, geometry, cutoff_hz) for rec in records}
     # Figures go to the output pool's process (drawing is the longest job); meanwhile this process
     # writes the summaries and time series, so the two cores work side by side.
     collect = list

@@ -7,10 +7,11 @@ rather than a silently ignored default.
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import (BaseModel, ConfigDict, Field, PlainSerializer, PlainValidator, PrivateAttr, ValidationInfo,
+from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, PlainSerializer, PlainValidator, PrivateAttr, ValidationInfo,
                       WithJsonSchema, field_validator, model_validator)
 
 from ..ports import DEFAULT_PORTS
@@ -279,6 +280,42 @@ class Output(_Model):
         return path
 
 
+#: Name of the window that always covers the whole run.
+WHOLE = "whole"
+
+
+def _window_order(value):
+    t0, t1 = value
+    if t1 is not None and t1 <= t0:
+        raise ValueError(f"the window [{t0:g}, {t1:g}] s ends before it starts (or is empty); give t0 < t1")
+    return value
+
+
+Window = Annotated[tuple[NonNegative, NonNegative | None], AfterValidator(_window_order)]
+
+
+class MetricOptions(_Model):
+    """Where in time the metrics are computed, and the settling band."""
+
+    windows: dict[str, Window] | None = Field(
+        None,
+        description="named time windows [t0, t1] in s (t1 null: the end of the run); every metric is computed in"
+                    " each, and the controllers are ranked in each. `whole` ([0, null]) is always added. null: whole,"
+                    " transient [0, ts] and settled [ts, null] with ts = 0.5 s (half the run if it is shorter than 1 s)")
+    settling_band: Positive = Field(1e-4, description="settling time: the last time the total joint error ‖e‖ = sqrt(Σ"
+                                                      " e_i²) leaves this band, rad")
+
+    @field_validator("windows")
+    @classmethod
+    def _ordered(cls, value):
+        for name, (t0, t1) in (value or {}).items():
+            if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_-]*", name):
+                raise ValueError(f"window name {name!r} must start with a letter and hold only letters, digits, '_', '-'")
+            if name == WHOLE and (t0 != 0 or t1 is not None):
+                raise ValueError(f"window {WHOLE!r} is always [0, null] (the whole run); name yours otherwise")
+        return value
+
+
 class Report(_Model):
     """What the summaries add beyond the metrics."""
 
@@ -303,6 +340,7 @@ class Scenario(_Model):
         default_factory=list, description="plant parameter changes during the run, applied in time order"
                                           " (same step: in list order)")
     output: Output = Field(default_factory=Output)
+    metrics: MetricOptions = Field(default_factory=MetricOptions)
     report: Report = Field(default_factory=Report)
 
     # Where the scenario came from, for located errors; not part of the schema.

@@ -11,7 +11,7 @@ from ..report.summary import markdown_table
 from .samples import expand
 from .spec import Sweep
 from .stats import ok_rows, pair_counts, ranking_counts, spread, win_fractions
-from .tasks import METRIC_COLUMNS
+from ..metric_windows import metric_columns, window_names
 
 TABLE_NAME = "sweep_results.csv"
 PARQUET_NAME = "sweep_results.parquet"
@@ -35,7 +35,7 @@ def param_columns(sweep: Sweep) -> list[str]:
 def table_columns(sweep: Sweep) -> list[str]:
     """Columns of the results table: identity, status and reason, parameters, metrics (SI), wall time, key."""
     return ["sample", "index", "controller", "law", "status", "reason", *param_columns(sweep),
-            *METRIC_COLUMNS, "wall_s", "key"]
+            *metric_columns(window_names(sweep.scenario)), "wall_s", "key"]
 
 
 def write_parquet(path: Path, sweep: Sweep, rows: list[dict]) -> Path | None:

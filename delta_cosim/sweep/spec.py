@@ -144,17 +144,20 @@ class SweepFile(_Model):
     overrides: dict[str, Any] = Field(default_factory=dict, description="fixed overrides for every sample")
     grid: dict[str, GridParameter] = Field(default_factory=dict)
     monte_carlo: MonteCarlo | None = None
-    metric: str = Field("joint_rmse_total", description="metric column that decides which controller wins")
+    metric: str = Field("joint_rmse_total", description="metric column that decides which controller wins; a"
+                                                        " window's column is <window>.<column>, e.g."
+                                                        " settled.joint_rmse_total")
 
     @field_validator("metric")
     @classmethod
     def _known_metric(cls, value: str) -> str:
-        from ..metrics import flatten_metrics
+        from ..metric_windows import metric_columns
 
-        columns = [k for k, v in flatten_metrics({}).items() if not isinstance(v, str) and v is not None]
-        if value not in columns:
+        column = value.rpartition(".")[2]
+        if column not in metric_columns([]):
             raise ValueError(f"unknown metric {value!r}; use a metric column such as joint_rmse_total,"
-                             " cartesian_rmse_total, torque_max_abs_total, chattering_total_variation_total")
+                             " cartesian_rmse_total, torque_max_abs_total, chattering_total_variation_total,"
+                             " or <window>.<column> such as settled.joint_rmse_total")
         return value
 
     @model_validator(mode="after")
@@ -227,7 +230,20 @@ def sweep_from_text(text: str, source: str = "<sweep>", base_dir: str | Path = "
         raise SweepError(f"{sweep.where('base')}: base scenario does not load: {exc}") from None
     _check_controllers(sweep)
     _check_paths(sweep)
+    _check_metric_window(sweep)
     return sweep
+
+
+def _check_metric_window(sweep: Sweep) -> None:
+    """The window of ``metric`` (``settled.joint_rmse_total``) must be one the base scenario measures."""
+    from ..metric_windows import window_names
+
+    window, dot, _ = sweep.spec.metric.rpartition(".")
+    names = window_names(with_overrides(sweep.scenario, sweep.spec.overrides))
+    if dot and window not in names[1:]:
+        raise SweepError(f"{sweep.where('metric')}: metric: {sweep.spec.metric!r} names window {window!r}, which the"
+                         f" base scenario does not measure; its windows are {', '.join(names)} (the whole run's"
+                         " columns have no prefix), or add it under the scenario's metrics.windows")
 
 
 def _check_controllers(sweep: Sweep) -> None:

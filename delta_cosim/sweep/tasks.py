@@ -13,7 +13,7 @@ from typing import Any
 
 from ..cosim.setup_cache import SetupCache
 from ..errors import DeltaCosimError, one_line
-from ..metrics import flatten_metrics
+from ..metric_windows import flatten_measured, metric_columns
 from .samples import Sample
 
 #: Row statuses: ``ok`` (complete run), ``incomplete`` (the run stopped early, metrics over what was
@@ -21,8 +21,9 @@ from .samples import Sample
 #: e.g. its workers died more often than the retries allow; resuming reruns these).
 STATUSES = ("ok", "incomplete", "failed", "lost")
 
-#: Metric columns of every row (from :func:`flatten_metrics`), in table order.
-METRIC_COLUMNS = [k for k in flatten_metrics({}) if k not in ("controller", "law", "status", "message")]
+#: Metric columns of every row for the whole run (from :func:`flatten_metrics`), in table order; the
+#: columns of the other metric windows (``settled.joint_rmse_total``, ...) follow them.
+METRIC_COLUMNS = metric_columns([])
 
 
 @dataclass(frozen=True)
@@ -70,7 +71,7 @@ def execute(task: Task, artifacts, cache: SetupCache | None = PROCESS_CACHE) -> 
         Set-up shared between tasks; None builds everything afresh (same row, slower).
     """
     from ..cosim import simulate
-    from ..metrics import compute_metrics
+    from ..metric_windows import measure
     from ..scenario import with_overrides
 
     start = time.perf_counter()
@@ -78,9 +79,8 @@ def execute(task: Task, artifacts, cache: SetupCache | None = PROCESS_CACHE) -> 
         artifacts.install_laws()
         overrides = dict(task.sample.overrides) | {"plant.fmu": str(artifacts.local_fmu())}
         record = simulate(with_overrides(artifacts.scenario, overrides), task.controller, cache=cache)
-        flat = flatten_metrics(compute_metrics(record))
         row = blank_row(task, "ok" if record.complete else "incomplete", record.message)
-        row |= {column: flat[column] for column in METRIC_COLUMNS}
+        row |= {k: v for k, v in flatten_measured(measure(record)).items() if k not in row or k in METRIC_COLUMNS}
     except Exception as exc:  # any failure is this sample's result, not the sweep's end
         row = blank_row(task, "failed", failure_reason(exc))
     row["wall_s"] = time.perf_counter() - start
