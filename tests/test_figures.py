@@ -6,7 +6,7 @@ import re
 import numpy as np
 import pytest
 
-from delta_cosim.records import SIGNALS, RunRecord
+from delta_cosim.records import REQUIRED_SIGNALS, RunRecord
 from delta_cosim.report.drawing import draw_channels, draw_rmse_bars
 from delta_cosim.report.figures import (LOG_RATIO, channel_lines, draw_and_save, event_marks, figure_jobs,
                                         zoom_window)
@@ -20,7 +20,7 @@ def record(name, law, err, n=4001, tau_chatter=0.0, status="complete"):
     ``tau_chatter`` switching every step."""
     t = np.arange(n) * H
     w = np.sin(2 * np.pi * t)[:, None] * np.ones(3)
-    signals = {name_: np.zeros((n, 3)) for name_ in SIGNALS}
+    signals = {name_: np.zeros((n, 3)) for name_ in REQUIRED_SIGNALS}
     signals["e"] = err * (w + 0.1)
     signals["tau"] = 0.3 * w + tau_chatter * (-1.0) ** np.arange(n)[:, None]
     signals["S"] = 0.01 * w

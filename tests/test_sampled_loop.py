@@ -44,7 +44,7 @@ def _rigid_inertia(geometry, theta):
 
 
 def _paper_prepared(h, duration=0.3, period=None):
-    from delta_cosim.cosim.setup import prepare
+    from delta_cosim.cosim.preparation import prepare
     from delta_cosim.scenario import load_scenario, with_overrides
 
     scenario = with_overrides(load_scenario(PAPER), {

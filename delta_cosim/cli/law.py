@@ -149,7 +149,7 @@ def _scenario_margins(args, law, pose):
     from ..control import LawError
     from ..control.sampled import fmu_plant
     from ..control.sampled_margins import analyse
-    from ..cosim.setup import prepare
+    from ..cosim.preparation import prepare
     from ..scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
@@ -174,7 +174,7 @@ def _scenario_margins(args, law, pose):
         every = max(1, len(prep.grid.t) // 400)
         trajectory = (prep.grid.t[::every], np.asarray(prep.reference.theta)[::every])
         fmu = (lambda theta, tau, label: fmu_plant(prep, theta, tau, f"{label} ({prep.plant.path.name}, h = {h:g} s)")) \
-            if prep.refs.start_velocity is not None else None
+            if prep.layout.start_velocity is not None else None
         return analyse(law, period, pose, gains={**ctl.gains, **_gains(args)}, nominal=prep.nominal,
                        fmu=fmu, trajectory=trajectory, source=source)
     finally:

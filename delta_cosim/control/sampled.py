@@ -135,12 +135,13 @@ def fmu_plant(prep, theta, tau_guess, label: str = "plant FMU") -> JointPlant:
 
     Parameters
     ----------
-    prep : delta_cosim.cosim.setup.Prepared
-        The scenario's plant, port map, parameters and step.
+    prep : delta_cosim.cosim.preparation.Prepared
+        The scenario's plant, its layout, parameters and step.
     """
     h = prep.grid.h
     theta = np.asarray(theta, float)
-    velocity_names = prep.refs.start_velocity.names if prep.refs.start_velocity else None
+    layout = prep.layout
+    velocity_names = layout.start_velocity.names if layout.start_velocity else None
 
     def step(x, u):
         parameters = dict(prep.parameters)
@@ -148,12 +149,12 @@ def fmu_plant(prep, theta, tau_guess, label: str = "plant FMU") -> JointPlant:
             parameters.update({n: float(v) for n, v in zip(velocity_names, x[3:])})
         elif np.any(x[3:]):
             raise ValueError("the plant FMU has no start-velocity parameters to linearise about")
-        with prep.plant.instantiate(prep.refs, parameters, theta + x[:3], name="linearise") as plant:
+        with prep.plant.instantiate(layout, parameters, theta + x[:3], name="linearise") as plant:
             plant.u[:] = u
             plant.write()
-            plant.step(0.0, h)
+            plant.do_step(0.0, h)
             plant.read()
-            return np.concatenate([plant.y[0:3] - theta, plant.y[3:6]])
+            return np.concatenate([plant.y[layout.theta.slice] - theta, plant.y[layout.omega.slice]])
 
     def jacobian(fun, x0, deltas):
         cols = []

@@ -153,7 +153,7 @@ def scenario_controller(scenario, controller: str):
         ``(law, gains, nominal, dt, name)``: the law object, the scenario's gain mapping, its
         NominalModel, the controller period in s and the controller's name.
     """
-    from ..cosim.setup import build_geometry, build_nominal, get_controller_law
+    from ..cosim.preparation import build_geometry, build_nominal, get_controller_law
 
     ctl = scenario.controller(controller)
     law = get_controller_law(scenario, scenario.controllers.index(ctl))

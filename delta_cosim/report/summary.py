@@ -76,7 +76,8 @@ def table_value(metrics: dict, group: str, key: str, scale: float) -> float | No
 SETTLING_ROW = ("settling time of ‖e‖ into the band", "settling", "time_s", 1.0, "s")
 
 
-def _cells(metrics_by_controller: dict[str, dict], rows_spec=TABLE_ROWS) -> tuple[list[str], list[list[str]]]:
+def summary_cells(metrics_by_controller: dict[str, dict], rows_spec=TABLE_ROWS) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of the summary table: a column per controller, a row per headline metric."""
     names = list(metrics_by_controller)
     rows = [["status", *[m["status"] for m in metrics_by_controller.values()]]]
     for heading, group, key, scale, unit in rows_spec:
@@ -87,7 +88,7 @@ def _cells(metrics_by_controller: dict[str, dict], rows_spec=TABLE_ROWS) -> tupl
 
 def summary_table(metrics_by_controller: dict[str, dict]) -> str:
     """Plain-text table, one column per controller, one row per headline metric."""
-    header, rows = _cells(metrics_by_controller)
+    header, rows = summary_cells(metrics_by_controller)
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
     line = lambda cells: "  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(cells, widths)))
     return "\n".join([line(header), "  ".join("-" * w for w in widths), *map(line, rows)])
@@ -113,7 +114,7 @@ def window_sections(metrics_by_controller: dict[str, dict]) -> list[str]:
             continue
         view = {c: {"status": _window_status(m["windows"][name]), **m["windows"][name]}
                 for c, m in metrics_by_controller.items()}
-        parts += ["", f"## Window `{name}`: t = {w['t0_s']:g} to {w['t1_s']:g} s", "", markdown_table(*_cells(view))]
+        parts += ["", f"## Window `{name}`: t = {w['t0_s']:g} to {w['t1_s']:g} s", "", markdown_table(*summary_cells(view))]
     order = rankings(metrics_by_controller)
     if not order:
         return parts
@@ -170,7 +171,7 @@ def write_summary_md(path: Path, metrics_by_controller: dict[str, dict], metadat
     first = next(iter(metrics_by_controller.values()))
     band = (first.get("settling") or {}).get("band_rad")
     parts += ["", "## Controllers side by side: the whole run", "",
-              markdown_table(*_cells(metrics_by_controller, TABLE_ROWS + ((SETTLING_ROW,) if band else ()))), "",
+              markdown_table(*summary_cells(metrics_by_controller, TABLE_ROWS + ((SETTLING_ROW,) if band else ()))), "",
               f"Per-joint values show the largest joint; the spectrum cutoff is {first['cutoff_hz']:g} Hz."
               + (f" Settling time: the last time ‖e‖ = sqrt(Σ e_i²) leaves ±{band:g} rad (— : never inside it"
                  " at the end)." if band else "") + " Full numbers: `summary.json`."]

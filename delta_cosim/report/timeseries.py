@@ -11,10 +11,11 @@ import numpy as np
 
 from ..records import SIGNALS
 
-#: Unit of each recorded signal, written into the CSV header as ``name_j (unit)``. S is in the law's
-#: surface unit (N·m for PD-SMC/PD-ASMC, rad/s for ISMC).
-UNITS = {"t": "s", "theta": "rad", "dtheta": "rad/s", "theta_d": "rad", "dtheta_d": "rad/s", "e": "rad",
-         "de": "rad/s", "tau": "N*m", "S": "surface", "p": "m", "p_d": "m", "disturbance": "N*m"}
+#: Unit of each exported series, as written into headers and files (ASCII: N·m is ``N*m``): time,
+#: every signal of :data:`~delta_cosim.records.SIGNALS` (S in the law's surface unit), and the
+#: applied disturbance torque of a run that had one.
+UNITS = {"t": "s", **{name: signal.unit.replace("·", "*") for name, signal in SIGNALS.items()},
+         "disturbance": SIGNALS["tau"].unit.replace("·", "*")}
 
 
 def column_unit(column: str) -> str:
