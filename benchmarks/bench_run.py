@@ -88,7 +88,7 @@ def child(scenario: str, out: str, overrides: dict, serial: bool = False) -> dic
 
         os.environ["DELTA_COSIM_OUTPUT_WORKERS"] = "0"
     import delta_cosim.cli as cli
-    import delta_cosim.metrics as metrics
+    import delta_cosim.metric_windows as metric_windows
     import delta_cosim.scenario as scenario_pkg
     from delta_cosim.control.law import ControlLaw
     from delta_cosim.cosim import fastloop, master, preparation, runner
@@ -113,7 +113,7 @@ def child(scenario: str, out: str, overrides: dict, serial: bool = False) -> dic
         (fastloop, "library", "laws"), (fastloop.FastLoop, "__init__", "laws"),
         (master, "step_loop", "stepping"), (fastloop.FastLoop, "run", "stepping"),
         (master, "make_record", "record"),
-        (metrics, "compute_metrics", "metrics"), (writer, "compute_metrics", "metrics"),
+        (metric_windows, "measure", "metrics"), (writer, "measure", "metrics"),
         (runner, "run_metadata", "metadata"),
         (report, "write_run", "files"),
         (pool, "start", "figures"), (figures, "figure_jobs", "figures"),

@@ -38,6 +38,7 @@ class TimeWindow:
     i1: int
 
     def as_list(self) -> list:
+        """``[name, t0, t1, i0, i1]``, as a run record's ``extra["windows"]`` holds it (JSON-friendly)."""
         return [self.name, self.t0, self.t1, self.i0, self.i1]
 
 

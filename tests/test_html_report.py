@@ -15,7 +15,7 @@ from cosim_helpers import scenario_text
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed"
                                                              " (.ci/run installs it: apt-get install -y chromium)")
-WIDTH, HEIGHT = 1200, 2400
+WIDTH, HEIGHT = 1200, 4800  # tall enough to reach the figures below the per-window tables
 
 
 def render(page, tmp_path):
@@ -47,7 +47,7 @@ def run_folder(tmp_path_factory, rigid_fmu):
     from delta_cosim.scenario import scenario_from_text
 
     out = tmp_path_factory.mktemp("html")
-    text = scenario_text(rigid_fmu, duration=0.2).replace("output: {figures: false}",
+    text = scenario_text(rigid_fmu, duration=0.2, extra="report: {paper_claims: true}\n").replace("output: {figures: false}",
                                                           "output: {figures: true}")
     run(scenario_from_text(text, source="test.yaml"), out_dir=out)
     return out

@@ -130,7 +130,7 @@ def test_outputs_parse(serial):
     assert {r["key"] for r in stored} == set(by_key)
     summary = (serial.out_dir / "sweep_summary.md").read_text()
     assert "90% interval" in summary and "s00001 PID (failed)" in summary
-    assert "paper's ranking" in summary
+    assert "Paired comparisons" in summary and (serial.out_dir / "sweep_statistics.json").exists()
     for stem in ("distributions", "wins", "metrics_vs_R"):
         assert (serial.out_dir / f"{stem}.png").read_bytes()[:8] == PNG_MAGIC
 

@@ -20,14 +20,14 @@ def run_status(metrics_by_controller: dict[str, dict], metadata: dict | None = N
     return "complete" if records_complete and said == "complete" else "incomplete"
 
 
-def _clean(value: Any) -> Any:
+def clean_json(value: Any) -> Any:
     """Replace NaN and ±inf by None recursively: JSON has no such numbers."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
+        return {k: clean_json(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
+        return [clean_json(v) for v in value]
     return value
 
 
@@ -44,7 +44,7 @@ def write_summary_json(path: Path, metrics_by_controller: dict[str, dict], metad
         "scenario": scenario,
         "controllers": metrics_by_controller,
     }
-    path.write_text(json.dumps(_clean(document), indent=2, sort_keys=True, default=str) + "\n")
+    path.write_text(json.dumps(clean_json(document), indent=2, sort_keys=True, default=str) + "\n")
     return path
 
 

@@ -80,7 +80,7 @@ def _log_if_wide(ax) -> None:
 
 def wins(rows, controllers, colours, metric: str):
     """Bar chart: fraction of samples each controller wins."""
-    fractions, counted = win_fractions(rows, controllers, metric)
+    fractions, counted, tied = win_fractions(rows, controllers, metric)
     fig, axes = _figure(1, width=5.0)
     ax = axes[0]
     ax.bar(range(len(controllers)), [100 * np.nan_to_num(fractions[c]) for c in controllers],
@@ -88,7 +88,7 @@ def wins(rows, controllers, colours, metric: str):
     ax.set_xticks(range(len(controllers)), controllers)
     ax.set_ylabel("samples won (%)")
     ax.set_ylim(0, 100)
-    ax.set_title(f"Lowest {metric}, {counted} samples")
+    ax.set_title(f"Lowest {metric}, {counted} samples ({tied} ties, won by none)")
     ax.grid(True, axis="y", alpha=0.3)
     return fig
 

@@ -5,17 +5,20 @@ import csv
 import math
 from pathlib import Path
 
-from ..report.paper import CAVEATS, gains_text, ranking_holds
+from ..metric_windows import metric_columns, window_names
+from ..report.paper import CAVEATS, gains_text, ranking_holds, wants_claims
 from ..report.style import role_of
 from ..report.summary import markdown_table
+from ..scenario.schema import WHOLE
 from .samples import expand
 from .spec import Sweep
-from .stats import ok_rows, pair_counts, ranking_counts, spread, win_fractions
-from ..metric_windows import metric_columns, window_names
+from .stats import (ALPHA, BOOTSTRAP_RESAMPLES, common_random_numbers, compare_pairs, ok_rows, pair_counts,
+                    ranking_counts, spread, win_fractions)
 
 TABLE_NAME = "sweep_results.csv"
 PARQUET_NAME = "sweep_results.parquet"
 SUMMARY_NAME = "sweep_summary.md"
+STATISTICS_NAME = "sweep_statistics.json"
 
 #: (column, heading, scale, unit) of the metrics summarised per controller.
 SUMMARY_METRICS = (
@@ -96,7 +99,10 @@ def summary_text(sweep: Sweep, rows: list[dict]) -> str:
                       *[_fmt_spread(spread(r.get(col) for r in good), s) for col, _, s, _ in SUMMARY_METRICS]])
     parts += [markdown_table(header, table), ""]
     parts += _by_grid_value(sweep, rows)
-    parts += _wins_and_ranking(rows, controllers, metric)
+    parts += _wins(rows, controllers, metric)
+    parts += statistics_text(statistics(sweep, rows))
+    if wants_claims(sweep.scenario.model_dump(mode="json")):
+        parts += _paper_ranking(rows)
     parts += _failures(rows)
     gains = gains_text(sweep.scenario.model_dump(mode="json"))
     if gains:
@@ -129,12 +135,19 @@ def _fmt_median(s, scale: float) -> str:
     return "—" if s is None else f"{s['median'] * scale:.4g}"
 
 
-def _wins_and_ranking(rows, controllers, metric) -> list[str]:
-    fractions, counted = win_fractions(rows, controllers, metric)
+def _wins(rows, controllers, metric) -> list[str]:
+    fractions, counted, tied = win_fractions(rows, controllers, metric)
     lines = ["## Which controller wins", "",
-             f"Lowest `{metric}` per sample, over the {counted} samples in which every controller completed:", ""]
+             f"Lowest `{metric}` per sample, over the {counted} samples in which every controller completed"
+             f" (a sample where two or more share the lowest value is a tie, won by none):", ""]
     lines += [f"- {c}: —" if math.isnan(f) else f"- {c}: {round(f * counted)} of {counted} ({f:.1%})"
               for c, f in fractions.items()]
+    if counted:
+        lines.append(f"- ties: {tied} of {counted}")
+    return lines + [""]
+
+
+def _paper_ranking(rows) -> list[str]:
     holds, n = ranking_counts(rows)
     medians = {}
     for r in ok_rows(rows):
@@ -142,7 +155,7 @@ def _wins_and_ranking(rows, controllers, metric) -> list[str]:
         if role:
             medians.setdefault(role, []).append(r.get("joint_rmse_total"))
     median_rank = ranking_holds({role: (spread(v) or {}).get("median") for role, v in medians.items()})
-    lines += ["", "## The paper's ranking (PD-ASMC < PD-SMC < PID in total joint RMSE)", ""]
+    lines = ["## The paper's ranking (PD-ASMC < PD-SMC < PID in total joint RMSE, whole run)", ""]
     if n == 0:
         lines.append("Not measurable here: the sweep does not run all of PID, PD-SMC and PD-ASMC to completion"
                      " in any sample.")
@@ -151,9 +164,57 @@ def _wins_and_ranking(rows, controllers, metric) -> list[str]:
         lines += [f"It {verdict}: in {holds} of {n} samples ({holds / n:.0%}).",
                   f"For the medians it {'holds' if median_rank else 'does not hold'}.", "", "Link by link:", ""]
         for better, worse in (("pd-asmc", "pd-smc"), ("pd-smc", "pid"), ("pd-asmc", "pid")):
-            wins, both = pair_counts(rows, better, worse)
-            lines.append(f"- {better.upper()} < {worse.upper()}: {wins} of {both} samples")
+            wins, ties, both = pair_counts(rows, better, worse)
+            lines.append(f"- {better.upper()} < {worse.upper()}: {wins} of {both} samples"
+                         + (f" ({ties} ties)" if ties else ""))
     return lines + [""]
+
+
+def statistics(sweep: Sweep, rows: list[dict]) -> dict:
+    """Paired comparisons per metric, window and pair of controllers (:func:`.stats.compare_pairs`),
+    with the check that every sample ran all controllers on the same parameters."""
+    controllers = sweep.controllers
+    paired_ok, broken = common_random_numbers(rows, controllers)
+    comparisons = []
+    for window in window_names(sweep.scenario):
+        prefix = "" if window == WHOLE else f"{window}."
+        for column, heading, scale, unit in SUMMARY_METRICS:
+            for entry in compare_pairs(rows, controllers, prefix + column):
+                comparisons.append({"window": window, "column": column, "heading": heading, "unit": unit, **entry})
+    return {"controllers": list(controllers), "common_random_numbers": {"samples": paired_ok, "broken": broken},
+            "alpha": ALPHA, "bootstrap_resamples": BOOTSTRAP_RESAMPLES, "holm_family": "the pairs of one metric"
+            " and window", "comparisons": comparisons}
+
+
+def statistics_text(stats: dict) -> list[str]:
+    """The paired comparisons as Markdown, one table per metric and window."""
+    crn = stats["common_random_numbers"]
+    lines = ["## Paired comparisons (common random numbers)", "",
+             f"Each sample runs every controller on the same parameters and sensor-noise seed ({crn['samples']}"
+             " samples checked" + (f"; parameters differ between controllers in {', '.join(crn['broken'])}, so"
+                                   " those pairs are not paired" if crn["broken"] else "") + "), so the controllers"
+             " are compared sample by sample: wins, ties, the probability of winning a sample (a tie counts"
+             " half), the median ratio a/b with a 95 % bootstrap interval, and a two-sided sign test Holm-corrected"
+             f" over the pairs of one metric and window; a verdict needs p_Holm < {stats['alpha']:g}. Full numbers:"
+             f" `{STATISTICS_NAME}`.", ""]
+    groups: dict[tuple, list] = {}
+    for entry in stats["comparisons"]:
+        groups.setdefault((entry["window"], entry["heading"], entry["unit"]), []).append(entry)
+    for (window, heading, unit), entries in groups.items():
+        table = [[f"{e['a']} vs {e['b']}", e["n"], f"{e['wins_a']} / {e['ties']} / {e['wins_b']}",
+                  "—" if math.isnan(e["p_a_wins"]) else f"{e['p_a_wins']:.2f}",
+                  "—" if math.isnan(e["median_ratio"]) else
+                  f"{e['median_ratio']:.3g} [{e['ratio_ci95'][0]:.3g}, {e['ratio_ci95'][1]:.3g}]",
+                  f"{e['p_holm']:.2g}", _verdict_text(e)] for e in entries]
+        lines += [f"### {heading}, window `{window}`", "",
+                  markdown_table(["a vs b", "samples", "a wins / ties / b wins", "P(a wins)", "median a/b [95 % CI]",
+                                  "p (Holm)", "verdict"], table), ""]
+    return lines
+
+
+def _verdict_text(entry: dict) -> str:
+    verdict = entry["verdict"]
+    return verdict if verdict == "not distinguishable" else f"{verdict} with 95 % confidence"
 
 
 def _failures(rows, most: int = 10) -> list[str]:
@@ -167,6 +228,15 @@ def _failures(rows, most: int = 10) -> list[str]:
     return lines + [""]
 
 
+def write_statistics(path: Path, sweep: Sweep, rows: list[dict]) -> Path:
+    """``sweep_statistics.json``: every paired comparison (NaN as null)."""
+    import json
+
+    from ..report.summary import clean_json
+    path.write_text(json.dumps(clean_json(statistics(sweep, rows)), indent=2) + "\n", encoding="utf-8")
+    return path
+
+
 def write_outputs(sweep: Sweep, rows: list[dict], out: Path, figures: bool = True, formats=("png",),
                   parquet: bool = False) -> list[Path]:
     """Write the table (CSV; with ``parquet`` also as Parquet), the summary and optionally the figures."""
@@ -175,6 +245,7 @@ def write_outputs(sweep: Sweep, rows: list[dict], out: Path, figures: bool = Tru
     summary = out / SUMMARY_NAME
     summary.write_text(summary_text(sweep, rows), encoding="utf-8")
     paths.append(summary)
+    paths.append(write_statistics(out / STATISTICS_NAME, sweep, rows))
     if figures and ok_rows(rows):
         from .figures import write_sweep_figures  # matplotlib only when figures are drawn
 
