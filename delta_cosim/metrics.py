@@ -289,6 +289,11 @@ def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
             # no evidence about the controller.
             out["ranges"].append({"n_samples": max(0, last - i0 + 1), "complete": last == i1 and out["complete"],
                                   **part})
+    if "tau_dist" in record.signals:  # what the disturbances applied, joint by joint (N·m) and as force (N)
+        applied = record.signals["tau_dist"][:n]
+        out["disturbance"] = {"max_abs_torque": _listed(np.max(np.abs(columns(applied)), axis=1)),
+                              "rms_torque": _listed(rmse(applied)),
+                              "max_abs_force": float(np.max(np.linalg.norm(record.signals["force"][:n], axis=1)))}
     return out
 
 

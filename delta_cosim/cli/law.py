@@ -10,12 +10,15 @@ def register(subparsers) -> None:
                                    description="Inspect the CasADi control laws and their generated C.")
     sub = parser.add_subparsers(dest="law_command", metavar="ACTION", required=True)
 
-    sub.add_parser("list", help="list the available laws").set_defaults(func=_list)
+    listing = sub.add_parser("list", help="list the available laws (built-in, installed plugins, --plugin)")
+    _plugin_option(listing)
+    listing.set_defaults(func=_list)
 
     show = sub.add_parser("show", help="inputs/outputs with units, surface, equivalent control, C location")
     show.add_argument("name", help="law name (see 'law list')")
     show.add_argument("--c", action="store_true",
                       help="print only the generated C (a compilable file: law show NAME --c > law.c)")
+    _plugin_option(show)
     show.set_defaults(func=_show)
 
     verify = sub.add_parser("verify", help="check the equivalent control and S'dS/dt < 0 at random states")
@@ -27,6 +30,7 @@ def register(subparsers) -> None:
     verify.add_argument("--z", nargs=2, type=float, default=None, metavar=("ZMIN", "ZMAX"),
                         help="sampling cylinder heights, m (-0.36 -0.24)")
     _gain_option(verify)
+    _plugin_option(verify)
     verify.set_defaults(func=_verify)
 
     margins = sub.add_parser("margins", help="the sampled-data joint loop: margins, poles in z, largest stable period",
@@ -47,6 +51,7 @@ def register(subparsers) -> None:
                          help="folder of the Bode and Nyquist PNGs (default runs/law-margins); the file names carry"
                               " law, pose and period")
     _gain_option(margins)
+    _plugin_option(margins)
     margins.set_defaults(func=_margins)
 
     export = sub.add_parser("export", help="write the law as an FMI 2.0 Co-Simulation FMU (the same generated C)",
@@ -61,12 +66,34 @@ def register(subparsers) -> None:
     export.add_argument("--period", type=float, default=None, metavar="S",
                         help="controller period, s (default 0.001, or the scenario's)")
     export.add_argument("--out", required=True, metavar="DIR", help="folder for NAME.fmu")
+    _plugin_option(export)
     export.set_defaults(func=_export)
 
 
 def _gain_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gain", action="append", default=[], metavar="NAME=VALUE",
                         help="override a gain (repeatable), e.g. --gain K=2")
+
+
+def _plugin_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--plugin", action="append", default=[], metavar="MODULE|FILE.py",
+                        help="load laws from a module or a Python file first (repeatable), e.g. --plugin my_laws.py")
+
+
+def _law(args):
+    """The law ``args.name``, after loading the ``--plugin`` modules."""
+    from ..control import get_law
+
+    load_plugins(args)
+    return get_law(args.name)
+
+
+def load_plugins(args) -> None:
+    """Load the ``--plugin`` entries (files relative to the working directory)."""
+    from ..plugins import load
+
+    for entry in args.plugin:
+        load(entry, "--plugin")
 
 
 def _gains(args) -> dict[str, float]:
@@ -85,6 +112,7 @@ def _gains(args) -> dict[str, float]:
 def _list(args) -> int:
     from ..control import available_laws, get_law
 
+    load_plugins(args)
     for name in available_laws():
         law = get_law(name)
         gains = ", ".join(f"{g.name}={g.default:g}" for g in law.gains)
@@ -93,9 +121,7 @@ def _list(args) -> int:
 
 
 def _show(args) -> int:
-    from ..control import get_law
-
-    law = get_law(args.name)
+    law = _law(args)
     if args.c:  # the C alone, so that `law show NAME --c > law.c` compiles
         print(law.compiled().c_path.read_text(encoding="utf-8"), end="")
     else:
@@ -104,12 +130,12 @@ def _show(args) -> int:
 
 
 def _verify(args) -> int:
-    from ..control import LawError, get_law
+    from ..control import LawError
     from ..control.verify import RADIUS, Z_RANGE, verify_law
 
     if args.states < 1:
         raise LawError(f"--states {args.states} must be at least 1")
-    law = get_law(args.name)
+    law = _law(args)
     radius = RADIUS if args.radius is None else args.radius
     z_range = Z_RANGE if args.z is None else tuple(sorted(args.z))
     if not radius >= 0:
@@ -122,10 +148,10 @@ def _verify(args) -> int:
 def _margins(args) -> int:
     from pathlib import Path
 
-    from ..control import LawError, get_law
+    from ..control import LawError
     from ..control.sampled_margins import analyse
 
-    law = get_law(args.name)
+    law = _law(args)
     if args.period is not None and not args.period > 0:
         raise LawError(f"--period {args.period} must be a controller period in seconds > 0")
     pose = (0.0, 0.0, -0.30) if args.pose is None else args.pose
@@ -182,18 +208,16 @@ def _scenario_margins(args, law, pose):
 
 
 def _export(args) -> int:
-    from ..control import get_law
     from ..export.block import ExportError
     from ..export.controller import export_law, parse_gains, scenario_controller
+    from ..scenario import load_scenario
 
-    law = get_law(args.name)
-    gains, nominal, dt, name = parse_gains(law, args.gains), None, args.period or 1e-3, None
     if (args.scenario is None) != (args.controller is None):
         raise ExportError("law export: --scenario and --controller go together (the scenario's controller to export)")
-    if args.scenario:
-        from ..scenario import load_scenario
-
-        scenario = load_scenario(args.scenario)
+    scenario = load_scenario(args.scenario) if args.scenario else None  # loads its plugins, too
+    law = _law(args)
+    gains, nominal, dt, name = parse_gains(law, args.gains), None, args.period or 1e-3, None
+    if scenario is not None:
         ctl_law, ctl_gains, nominal, ctl_dt, name = scenario_controller(scenario, args.controller)
         if ctl_law.name != law.name:
             raise ExportError(f"law export {law.name}: controller {name!r} of {args.scenario} uses law "

@@ -13,10 +13,13 @@ def _schema(args) -> int:
 
 def _check(args) -> int:
     from ..cosim import prepare
+    from ..cosim.runner import out_folder
+    from ..report.writer import check_folder
     from ..report.summary import event_text
     from ..scenario import load_scenario
 
     scenario = load_scenario(args.file)
+    check_folder(*out_folder(scenario))  # as `run` does before the work, without creating it
     # Builds every piece (and the plant FMU from Modelica if needed) without stepping anything.
     prep = prepare(scenario, args.plant)
     try:
@@ -24,6 +27,10 @@ def _check(args) -> int:
         p_source = "FMU outputs" if prep.layout.position else "forward kinematics"
         print(f"{args.file}: ok")
         print(f"  plant       {plant.path} (GUID {plant.guid}; platform position from {p_source})")
+        integ = prep.integrator
+        print(f"  interface   {prep.interface}" + ("" if integ is None else
+              f", integrated by the master: {integ.method}" + (f", {integ.substeps} substep(s) per h" if integ.method == "rk4"
+                                                               else f", rtol {integ.rtol:g}, atol {integ.atol:g}")))
         if scenario.plant.parameters:
             print("  parameters  " + " ".join(f"{k}={v:g}" for k, v in scenario.plant.parameters.items()))
         for change in prep.events.changes:  # times as snapped to the grid

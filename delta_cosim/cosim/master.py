@@ -3,8 +3,10 @@
 Each step n (t = n·h) reads as manipulators → algorithm → observers: plant events due at step n set
 tunable FMU parameters (the FMU then steps from t_n with them); read the plant outputs; every
 ``ratio`` steps the sensors turn them into measurements and the compiled law computes τ, which is
-then held (zero-order hold); disturbances add to the plant input; the observers record; the FMU
-advances by h. Recording is an observer, so the stepping knows nothing of what is kept.
+then held (zero-order hold); disturbances add to the plant input (joint torques, and Jᵀ(θ)·F of a
+force on the platform at the true θ); the observers record; the FMU advances by h. Recording is an
+observer, so the stepping knows nothing of what is kept. A Model Exchange plant's step is the
+master's integrator (:mod:`delta_cosim.fmi.model_exchange`) behind the same interface.
 
 :func:`step_loop` is the reference implementation, readable on one screen. ``delta-cosim run`` uses
 its compiled twin (:mod:`.fastloop`, ``fastloop.c``) when a C compiler exists: the same algorithm
@@ -21,6 +23,7 @@ from ..errors import DeltaCosimError, Terminated, interruption
 from ..records import RunRecord
 from .manipulators import DisturbanceSchedule, PlantEventSchedule, SensorModel
 from .observers import LimitCheck, Progress, Recorder
+from .platform_force import PlatformForce
 from .preparation import Grid, Prepared, prepare
 
 
@@ -37,11 +40,18 @@ class ControllerStage:
         Measurement effects; None passes the true plant values through.
     plant : delta_cosim.fmi.Instance
         The plant instance: its live output buffer ``y``, read through its layout's θ and θ̇ slices.
+    coupling : {"gauss-seidel", "jacobi"}
+        What the plant receives: ``applied`` is the τ of this update (Gauss–Seidel: ``applied`` is
+        ``tau`` itself) or of the previous one (Jacobi, as a fixed-step FMI master such as libcosim
+        couples a controller FMU: it reads each FMU's outputs after all have stepped; the first
+        update's τ goes to the plant from t_0, as that master's initialisation passes it on).
     """
 
-    def __init__(self, kernel, reference, sensors: SensorModel | None, plant):
+    def __init__(self, kernel, reference, sensors: SensorModel | None, plant, coupling: str = "gauss-seidel"):
         self.kernel, self.sensors = kernel, sensors
         self.tau, self.S = kernel.tau, kernel.S
+        self.jacobi = coupling == "jacobi"
+        self.applied = self.tau.copy() if self.jacobi else self.tau
         layout = plant.layout
         self._theta, self._omega = plant.y[layout.theta.slice], plant.y[layout.omega.slice]  # views, bound once
         self._in = (kernel.theta, kernel.dtheta, kernel.theta_d, kernel.dtheta_d, kernel.ddtheta_d)
@@ -66,16 +76,20 @@ class ControllerStage:
         theta_d[:] = self._theta_d[n]
         dtheta_d[:] = self._dtheta_d[n]
         ddtheta_d[:] = self._ddtheta_d[n]
+        if self.jacobi and k:
+            self.applied[:] = self.tau  # Jacobi: the plant gets the previous update's τ
         self.kernel()
         if self._stateful:
             self._state[:] = self._state_next  # the law is stateless: the run holds its state
+        if self.jacobi and not k:
+            self.applied[:] = self.tau  # the first update's τ drives the plant from t_0
 
 
 def step_loop(plant, controller: ControllerStage, disturbance: DisturbanceSchedule, observers: tuple,
-              grid: Grid, events: PlantEventSchedule | None = None) -> None:
+              grid: Grid, events: PlantEventSchedule | None = None, force: PlatformForce | None = None) -> None:
     """Run the grid: the whole master algorithm. Raises on plant failure or divergence."""
     h, ratio, last = grid.h, grid.ratio, grid.n_steps
-    torque, edges, u = disturbance.torque, disturbance.edges, plant.u
+    torque, edges, u, theta = disturbance.torque, disturbance.edges, plant.u, plant.y[plant.layout.theta.slice]
     changes = events.at if events else {}
     for n in range(last + 1):
         t = n * h                                        # t_n = n·h, never accumulated
@@ -86,7 +100,9 @@ def step_loop(plant, controller: ControllerStage, disturbance: DisturbanceSchedu
         if update:
             controller.update(n // ratio, n)             # sensors → law → τ, held until the next update
         if update or edges[n]:
-            np.add(controller.tau, torque[n], out=u)     # plant input = τ + disturbance pulses
+            np.add(controller.applied, torque[n], out=u)  # plant input = τ (as coupled) + joint disturbances
+            if force is not None:
+                force.add(n, theta, u)                   # + Jᵀ(θ_n)·F_n, a force on the platform
             plant.write(t)
         for observe in observers:                        # recorder, limit check, progress
             observe(n)
@@ -124,28 +140,34 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
     kernel.state[:] = prep.starts[index]  # zero, or preloaded for a bumpless start
     sensors = SensorModel(scenario.sensors, grid.n_updates) if scenario.sensors.active else None
     disturbance = DisturbanceSchedule(scenario.disturbances, grid.n_steps, grid.h)
-    lib = fastloop.library() if engine != "python" and kernel.library_path is not None else None
+    force = PlatformForce(prep.geometry, disturbance.force) if disturbance.force is not None else None
+    compiled = kernel.library_path is not None and (force is None or force.library_path is not None)
+    lib = fastloop.library() if engine != "python" and compiled else None
     if engine == "c" and lib is None:
         raise DeltaCosimError("engine 'c': the compiled master loop needs a C compiler ($CC or gcc) that builds it and"
                               " the law; install gcc, or use --engine python (or auto)")
     status, message = "complete", ""
-    extra = {"engine": "c" if lib else "python", "gains": law.effective_gains(ctl.gains),
+    extra = {"engine": "c" if lib else "python", "coupling": scenario.simulation.coupling,
+             "gains": law.effective_gains(ctl.gains),
              "start": {"mode": ctl.start, "initial_state": kernel.state.tolist()},
              "windows": [w.as_list() for w in prep.windows.values()],
              "settling_band": scenario.metrics.settling_band}
     start = time.perf_counter()
-    with prep.plant.instantiate(prep.layout, prep.parameters, prep.theta0, name=ctl.name) as plant:
-        stage = ControllerStage(kernel, prep.reference, sensors, plant)
-        recorder = Recorder(grid.n_steps + 1, plant.y, stage.tau, stage.S)
+    with prep.plant.instantiate(prep.layout, prep.parameters, prep.theta0, name=ctl.name,
+                                integrator=prep.integrator) as plant:
+        stage = ControllerStage(kernel, prep.reference, sensors, plant, scenario.simulation.coupling)
+        # τ as the plant receives it (with Jacobi coupling the previous update's)
+        recorder = Recorder(grid.n_steps + 1, plant.y, stage.applied, stage.S, None if force is None else force.tau)
         limits = LimitCheck(scenario.simulation.limits, recorder, grid.h, prep.layout)
         bar = Progress(progress(grid.n_steps, ctl.name), grid.n_steps) if progress else None
         try:
             if lib is not None:
-                fastloop.FastLoop(lib, plant, stage, law, disturbance, recorder, limits, grid, prep.events).run(bar)
+                fastloop.FastLoop(lib, plant, stage, law, disturbance, recorder, limits, grid, prep.events,
+                                  force).run(bar)
             else:
                 observers = (recorder.observe, limits.observe) + ((bar.observe,) if bar else ())
                 try:
-                    step_loop(plant, stage, disturbance, observers, grid, prep.events)
+                    step_loop(plant, stage, disturbance, observers, grid, prep.events, force)
                 finally:
                     # The rows after the last block check: a divergence there came before any plant
                     # error it caused, and is reported instead (as the C loop, which checks every step).
@@ -160,9 +182,7 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
                 bar.finish(max(0, recorder.count - 1))
                 bar.bar.close()
     extra["wall_time_s"] = time.perf_counter() - start
-    if scenario.disturbances:
-        extra["disturbance"] = disturbance.torque[:recorder.count]
-    return make_record(prep, ctl.name, law, recorder, status, message, extra)
+    return make_record(prep, ctl.name, law, recorder, status, message, extra, disturbance)
 
 
 def stopped_at(how: str, count: int, h: float) -> str:
@@ -172,12 +192,14 @@ def stopped_at(how: str, count: int, h: float) -> str:
 
 
 def make_record(prep: Prepared, name: str, law, recorder: Recorder, status: str, message: str,
-                extra: dict) -> RunRecord:
+                extra: dict, disturbance: DisturbanceSchedule | None = None) -> RunRecord:
     """Turn the recorder's arrays (first ``recorder.count`` rows) into a :class:`RunRecord`.
 
     Each plant output is read through its slice of the layout. p is the plant's position output
     when the port map has one, else forward kinematics of θ; further mapped outputs (v) are
-    recorded under their own names.
+    recorded under their own names. With disturbances, ``tau_dist`` is the disturbance torque applied
+    at each step (joint torques plus Jᵀ(θ)·F of platform forces, N·m) and ``force`` the platform
+    force (N, {B}).
     """
     n, ref, layout = recorder.count, prep.reference, prep.layout
     outputs = {output.name: recorder.y[:n, output.slice] for output in layout.outputs}
@@ -188,6 +210,10 @@ def make_record(prep: Prepared, name: str, law, recorder: Recorder, status: str,
         "e": ref.theta[:n] - theta, "de": ref.dtheta[:n] - dtheta, "tau": recorder.tau[:n],
         "S": recorder.S[:n] if law.has_surface else np.zeros((n, 3)), "p": p, "p_d": ref.p[:n], **outputs,
     }
+    if prep.scenario.disturbances and disturbance is not None:
+        applied = disturbance.torque[:n] if recorder.force_tau is None else disturbance.torque[:n] + recorder.force_tau[:n]
+        signals["tau_dist"] = applied
+        signals["force"] = disturbance.force[:n] if disturbance.force is not None else np.zeros((n, 3))
     signals = {k: np.ascontiguousarray(v) for k, v in signals.items()}
     return RunRecord(controller=name, law=law.name, t=prep.grid.t[:n], signals=signals, status=status,
                      message=message, has_surface=law.has_surface, extra=extra)
