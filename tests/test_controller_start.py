@@ -8,7 +8,7 @@ from delta_cosim import DeltaGeometry, NominalModel
 from delta_cosim.cosim import simulate
 from delta_cosim.robot import inverse_kinematics
 from delta_cosim.scenario import ScenarioError, load_scenario, scenario_from_text, with_overrides
-from delta_cosim.trajectory import QuinticFlower
+from delta_cosim.trajectories import QuinticFlower
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
