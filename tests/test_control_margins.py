@@ -70,3 +70,4 @@ def test_ismc_on_its_own_model_places_double_pole():
     report = margins(get_law("ismc"), gains={"K": 0.0})
     pose = next(loop for loop in report.loops if loop.label == "pose model")
     np.testing.assert_allclose(np.sort(pose.poles.real), [-50.0, -50.0], atol=1e-3)
+

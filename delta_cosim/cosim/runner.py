@@ -87,7 +87,7 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
         Records, metrics, metadata and written paths. A controller that fails or diverges gives an
         incomplete record and the others still run; Ctrl-C stops after writing what was recorded.
     """
-    from ..metrics import compute_metrics
+    from ..metric_windows import measure
     from ..report import pool, write_run
     from ..report.writer import check_folder, ensure_folder
 
@@ -118,7 +118,7 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
     finally:
         prep.close()
     o = scenario.output
-    metrics = {r.controller: compute_metrics(r) for r in records}
+    metrics = {r.controller: measure(r) for r in records}
     scenario_dict = scenario.model_dump(mode="json")
     try:
         paths = write_run(out, records, metadata, scenario_dict, formats=tuple(o.formats),
