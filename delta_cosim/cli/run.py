@@ -28,31 +28,26 @@ def _formats(text: str) -> list[str]:
 def _run(args) -> int:
     from ..report import pool, summary_table
 
-    if not args.no_figures:
-        # Fork the drawing worker before the heavy imports below (~0.13 s), so its own import of
-        # matplotlib is over by the time the figures are wanted; stopped again if the scenario
-        # turns figures off.
-        pool.start(figures=True)
-    from ..cosim import run
-    from ..scenario import load_scenario, with_overrides
+    # The command owns the drawing worker: forked before the heavy imports below (~0.13 s), so its
+    # own import of matplotlib is over by the time the figures are wanted; stopped as soon as the
+    # scenario turns figures off, and in any case when the command ends.
+    with pool.drawing_workers(figures=not args.no_figures):
+        from ..cosim import run
+        from ..scenario import load_scenario, with_overrides
 
-    try:
         scenario = load_scenario(args.scenario)
-    except BaseException:
-        pool.stop()
-        raise
-    # Output switches on the command line win over the scenario's `output` section.
-    output = {"output.figures": False} if args.no_figures else {}
-    output.update({"output.mat": True} if args.mat else {})
-    if args.formats and not args.no_figures:  # asking for formats asks for figures
-        output.update({"output.formats": args.formats, "output.figures": True})
-    scenario = with_overrides(scenario, output) if output else scenario
-    if not scenario.output.figures:
-        pool.stop()
-    # A progress bar only on a terminal: logs and CI stay clean.
-    progress = _tqdm_bar if sys.stderr.isatty() else None
-    result = run(scenario, out_dir=args.out, controllers=args.controller or None, plant=args.plant,
-                 progress=progress, engine=args.engine)
+        # Output switches on the command line win over the scenario's `output` section.
+        output = {"output.figures": False} if args.no_figures else {}
+        output.update({"output.mat": True} if args.mat else {})
+        if args.formats and not args.no_figures:  # asking for formats asks for figures
+            output.update({"output.formats": args.formats, "output.figures": True})
+        scenario = with_overrides(scenario, output) if output else scenario
+        if not scenario.output.figures:
+            pool.stop()
+        # A progress bar only on a terminal: logs and CI stay clean.
+        progress = _tqdm_bar if sys.stderr.isatty() else None
+        result = run(scenario, out_dir=args.out, controllers=args.controller or None, plant=args.plant,
+                     progress=progress, engine=args.engine)
     print(summary_table(result.metrics))
     print(f"\nwritten to {result.out_dir}/ (summary.json, summary.md, time series"
           f"{', figures' if scenario.output.figures else ''})")

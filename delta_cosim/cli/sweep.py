@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 
@@ -30,6 +31,7 @@ def register(subparsers) -> None:
 def main(args: argparse.Namespace) -> int:
     """Load, check and run the sweep; print where the results went."""
     from ..errors import DeltaCosimError
+    from ..report.pool import drawing_workers
     from ..sweep import load_sweep, run_sweep
     from ..report.writer import check_folder
     from ..sweep.check import check_sweep
@@ -48,9 +50,12 @@ def main(args: argparse.Namespace) -> int:
         print(f"{args.sweep_file}: OK, {sweep.n_samples} samples x {len(sweep.controllers)} controllers"
               f" = {sweep.n_tasks} tasks")
         return 0
-    result = run_sweep(sweep, out_dir=args.out, workers=args.workers, scheduler=args.scheduler,
-                       serial=args.serial, figures=not args.no_figures, parquet=args.parquet,
-                       retries=DEFAULT_RETRIES if args.retries is None else args.retries)
+    # The command owns the figure workers: forked now, before the Dask client starts threads, they
+    # import matplotlib while the tasks run and draw the figures side by side once the cluster is gone.
+    with drawing_workers(not args.no_figures, workers=min(2, os.cpu_count() or 1)):
+        result = run_sweep(sweep, out_dir=args.out, workers=args.workers, scheduler=args.scheduler,
+                           serial=args.serial, figures=not args.no_figures, parquet=args.parquet,
+                           retries=DEFAULT_RETRIES if args.retries is None else args.retries)
     good = len(ok_rows(result.rows))
     print(f"sweep {sweep.name}: {len(result.rows)} of {sweep.n_tasks} tasks stored ({result.ran} run now, "
           f"{result.skipped} resumed), {good} complete, {len(result.rows) - good} not")

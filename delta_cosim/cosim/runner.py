@@ -88,14 +88,13 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
         incomplete record and the others still run; Ctrl-C stops after writing what was recorded.
     """
     from ..metric_windows import measure
-    from ..report import pool, write_run
+    from ..report import write_run
     from ..report.writer import check_folder, ensure_folder
 
     selected = [scenario.controller(name).name for name in controllers] if controllers else None
     indices = [i for i, c in enumerate(scenario.controllers) if selected is None or c.name in selected]
     check_folder(*out_folder(scenario, out_dir))  # before the set-up, without creating anything
     start = time.perf_counter()
-    pool.start(scenario.output.figures)  # forks before any FMU is loaded; imports matplotlib meanwhile
     prep = prepare(scenario, plant)
     records: list[RunRecord] = []
     not_started = {}  # controllers that could not start (e.g. the plant refused a new instance)

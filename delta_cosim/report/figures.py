@@ -350,14 +350,20 @@ def save(fig, out_dir: Path, stem: str, formats) -> list[Path]:
 def submit_figures(jobs: dict[str, tuple], out_dir: Path, formats, look: dict | None = None):
     """Hand every figure of ``jobs`` (``stem -> (draw, kwargs)``) to the output pool to be drawn into
     ``out_dir``; returns ``collect()``, which waits for them and returns their paths (in ``out_dir``
-    as given). The caller writes its other files meanwhile. ``look`` as in :func:`draw_and_save`.
+    as given), and whose ``cancel()`` drops those not begun. The caller writes its other files
+    meanwhile. ``look`` as in :func:`draw_and_save`.
     """
     from . import pool
 
     folder = Path(out_dir).absolute()  # a worker keeps the working directory it started in
     calls = [(draw_and_save, (draw, kwargs, folder, stem, tuple(formats), look)) for stem, (draw, kwargs) in jobs.items()]
     futures = pool.submit_all(calls)
-    return lambda: [Path(out_dir) / path.name for drawn in pool.gather(futures, calls) for path in drawn]
+
+    def collect() -> list[Path]:
+        return [Path(out_dir) / path.name for drawn in pool.gather(futures, calls) for path in drawn]
+
+    collect.cancel = lambda: pool.cancel(futures)
+    return collect
 
 
 def run_look(scenario: dict | None) -> dict:

@@ -1,11 +1,13 @@
 """Background processes that draw a run's (and a sweep's) figures while the run steps and writes.
 
 A run's stepping is tens of milliseconds; drawing its figures (matplotlib's import alone is ~0.35 s)
-takes a second. So :func:`start` starts worker processes as a run (or the ``run`` command, or a
-sweep) begins; they import matplotlib while the plant is loaded and stepped, and
-:func:`~delta_cosim.report.write_run` then hands them one job per figure while it writes the
-summaries and time series itself. The pool lives as long as the process, so a second run in the
-same process (tests, notebooks) reuses it.
+takes a second. So the command line opens :func:`drawing_workers` as a ``run`` or ``sweep``
+begins: worker processes that import matplotlib while the plant is loaded and stepped, to which
+:func:`~delta_cosim.report.write_run` then hands one job per figure while it writes the summaries
+and time series itself. The pool belongs to whoever opened it, and lives until that block ends:
+the library's ``run()`` and ``run_sweep()`` start no process of their own (without a pool, their
+figures are drawn in the calling process), so a script or notebook that wants the workers opens
+``with drawing_workers():`` around its runs.
 
 Set ``DELTA_COSIM_OUTPUT_WORKERS=0`` to draw everything in the calling process (as inside a Dask
 worker, whose daemonic processes may not have children). If a worker dies, its jobs are redone in
@@ -19,6 +21,7 @@ import signal
 import sys
 import threading
 from concurrent.futures import Future, ProcessPoolExecutor
+from contextlib import contextmanager
 from concurrent.futures.process import BrokenProcessPool
 
 #: Environment variable: number of output worker processes (0: write in the calling process).
@@ -93,6 +96,17 @@ def start_method() -> str | None:
     return "spawn"
 
 
+@contextmanager
+def drawing_workers(figures: bool = True, workers: int | None = None):
+    """The drawing workers for the duration of the block: started on entry (:func:`start`), stopped
+    on exit however the block ends (pending jobs are dropped), so none outlives its owner."""
+    start(figures, workers)
+    try:
+        yield
+    finally:
+        stop()
+
+
 def start(figures: bool, workers: int | None = None) -> None:
     """Start the drawing workers when ``figures`` are on and none run yet; they import matplotlib now.
 
@@ -150,14 +164,21 @@ def submit_all(calls) -> list[Future]:
 def gather(futures: list[Future], calls) -> list:
     """The results of :func:`submit_all`'s Futures, in order (lost jobs redone here, see :func:`result`).
 
-    On any failure or Ctrl-C the pool is stopped before the exception goes on, so no worker goes
-    on writing files after the caller has given up.
+    On any failure or Ctrl-C the jobs not yet begun are cancelled before the exception goes on, so
+    no worker starts another of the caller's files after it has given up; the pool itself is its
+    owner's to stop.
     """
     try:
         return [result(future, function, *args) for future, (function, args) in zip(futures, calls)]
     except BaseException:
-        stop()
+        cancel(futures)
         raise
+
+
+def cancel(futures: list[Future]) -> None:
+    """Cancel those of ``futures`` that no worker has begun."""
+    for future in futures:
+        future.cancel()
 
 
 def stop() -> None:

@@ -8,7 +8,6 @@ from pathlib import Path
 from ..errors import OutputError, interruption
 from ..metric_windows import measure
 from ..metrics import DEFAULT_CUTOFF_HZ
-from . import pool
 from .html import REPORT_NAME, write_report
 from .saved import RECORD_SUFFIX, record_index, write_record
 from .style import safe_filename
@@ -121,7 +120,7 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
             if mat:
                 paths.append(write_mat(out / f"{stem}.mat", rec, metadata, scenario_dict))
     except BaseException as exc:
-        pool.stop()  # Ctrl-C or a failed write: no worker goes on drawing after we return
+        getattr(collect, "cancel", lambda: None)()  # Ctrl-C or a failed write: no figure begun after we return
         if isinstance(exc, KeyboardInterrupt) and paths:
             mark_interrupted(out, metrics, metadata, scenario_dict, paths, interruption(exc))
         raise

@@ -93,16 +93,11 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
         Dask (unless ``serial``) or pyarrow (with ``parquet``) is not installed; checked before anything runs.
     """
     from ..extras import require
-    from ..report import pool
-
     if not serial:
         require("distributed", instead="run the sweep in this process with --serial")
     if parquet:
         require("pyarrow")
 
-    # Figure workers forked now, before the Dask client starts threads; they import matplotlib
-    # while the tasks run and then draw the figures side by side (the cluster is gone by then).
-    pool.start(figures, workers=min(2, os.cpu_count() or 1))
     from ..report.writer import ensure_folder
 
     out = ensure_folder(*out_folder(sweep, out_dir))  # before the work: results that cannot be saved fail now
