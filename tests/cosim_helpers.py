@@ -1,17 +1,20 @@
 """Shared pieces of the tests: scenario text for any plant FMU (the FMUs themselves are the fixtures
-``rigid_fmu``, ``lumped_fmu`` and ``foreign_fmu`` of ``conftest.py``) and synthetic run records
-whose metrics are known in closed form."""
+``rigid_fmu``, ``lumped_fmu`` and ``foreign_fmu`` of ``conftest.py``), the CLI's one-line errors and
+YAML line lookups, edited FMU copies, synthetic run records whose metrics are known in closed form,
+and the short sweep scenario."""
 from __future__ import annotations
 
 import textwrap
+import zipfile
 from pathlib import Path
-
-import numpy as np
+from xml.etree import ElementTree
 
 import numpy as np
 
 from delta_cosim.records import REQUIRED_SIGNALS, RunRecord
 from delta_cosim.scenario import scenario_from_text
+
+ROOT = Path(__file__).resolve().parents[1]
 
 #: The port map of the foreign (pythonfmu) FMU: its own names, no platform position output.
 FOREIGN_PORTS = """\
@@ -137,3 +140,70 @@ def messages_of(path, **kwargs):
     log = []
     inst = Instance(path, logger=lambda status, category, message: log.append((status, category, message)), **kwargs)
     return inst, log
+
+
+def line_of(text: str, needle: str) -> int:
+    """1-based line of the first occurrence of ``needle``: the reference the loader must agree with."""
+    return next(i for i, line in enumerate(text.splitlines(), 1) if needle in line)
+
+
+def write(tmp_path, text, name="s.yaml"):
+    """Write ``text`` to ``tmp_path/name``; returns the path."""
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+#: A plant event a few steps into the short scenario.
+EVENT = "plant_events:\n  - time: 0.1\n    parameter: payload\n    value: 0.2\n"
+
+
+def edited_fmu(source, target, edit):
+    """A copy of the FMU zip ``source`` at ``target`` whose modelDescription.xml root ``edit`` changed."""
+    with zipfile.ZipFile(source) as z:
+        files = {name: z.read(name) for name in z.namelist()}
+    root = ElementTree.fromstring(files["modelDescription.xml"])
+    edit(root)
+    files["modelDescription.xml"] = ElementTree.tostring(root, encoding="utf-8", xml_declaration=True)
+    with zipfile.ZipFile(target, "w") as z:
+        for name, data in files.items():
+            z.writestr(name, data)
+    return target
+
+
+def set_attributes(root, name, **attributes):
+    """Set attributes of variable ``name``'s type element (``min``, ``max``, ``start``, ``declaredType``)."""
+    element = next(sv for sv in root.iter("ScalarVariable") if sv.get("name") == name)[0]
+    for key, value in attributes.items():
+        element.set(key, value)
+
+
+#: The synthetic run's scenario (as a run folder stores it) and its records.
+REPORT_SCENARIO = {"name": "synthetic", "report": {"paper_claims": True}, "controllers": [
+    {"name": "PID", "law": "pid", "gains": {"Kp": 375.0, "KI": 6250.0, "Kd": 7.5}},
+    {"name": "PD-SMC", "law": "pd-smc", "gains": {"Kp": 10.0, "Kd": 1.0, "K": 2.0}},
+    {"name": "PD-ASMC", "law": "pd-asmc", "gains": {"Kp": 10.0, "Kd": 1.0, "K": 2.0, "phi": 1.0}}]}
+
+
+def synthetic_records():
+    """Three controllers with errors scaled so the paper's ranking holds (ASMC best)."""
+    recs = []
+    for (name, law), err_scale, tau_scale in zip([("PID", "pid"), ("PD-SMC", "pd-smc"), ("PD-ASMC", "pd-asmc")],
+                                                 (10.0, 2.0, 1.0), (0.1, 3.0, 0.2)):
+        rec = make_record(name, law, has_surface=law != "pid", tau_scale=tau_scale)
+        rec.signals["e"] = rec.signals["e"] * err_scale
+        recs.append(rec)
+    return recs
+
+
+# A short flower (0.3 s of a 0.5 s trajectory) keeps each task to a few hundred steps.
+SWEEP_SCENARIO = f"""
+name: sweep_test
+plant: {{modelica: {ROOT / 'modelica' / 'DeltaRobotLumped.mo'}}}
+trajectory: {{type: quintic_flower, centre: [0.0, 0.0, -0.30], R: 0.03, a: 0.3, n: 5, k: 1.0, T: 0.5}}
+simulation: {{h: 0.001, controller_period: 0.001, duration: 0.3}}
+controllers:
+  - {{name: PID, law: pid, gains: {{Kp: 375.0, KI: 6250.0, Kd: 7.5}}}}
+  - {{name: PD-ASMC, law: pd-asmc, gains: {{Kp: 375.0, Kd: 7.5, beta: 4.0, delta: 2.0, K: 1.0, phi: 1.0}}}}
+output: {{figures: false}}
+"""

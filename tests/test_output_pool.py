@@ -1,11 +1,15 @@
 """The output pool draws the same figures as the calling process would, and loses none to a dead worker."""
 import os
 import signal
+import subprocess
+import sys
+import time
 
 import pytest
 
 from delta_cosim.report import pool, write_run
-from test_report import SCENARIO, records
+
+from cosim_helpers import REPORT_SCENARIO, ROOT, synthetic_records
 
 STEMS = ("joint_errors", "torques", "rmse", "cartesian_errors", "path_3d")
 
@@ -14,7 +18,7 @@ def write(out, workers, monkeypatch):
     monkeypatch.setenv(pool.WORKERS_ENV, str(workers))
     pool.stop()
     pool.start(figures=True)
-    return write_run(out, records(), {"plant_guid": "{synthetic}"}, SCENARIO)
+    return write_run(out, synthetic_records(), {"plant_guid": "{synthetic}"}, REPORT_SCENARIO)
 
 
 @pytest.fixture(autouse=True)
@@ -45,7 +49,7 @@ def test_a_killed_worker_loses_no_file(tmp_path, monkeypatch, workers_possible):
     pool.start(figures=True)
     pid = pool.submit(os.getpid).result(timeout=30)
     os.kill(pid, signal.SIGKILL)
-    paths = write_run(tmp_path / "run", records(), {"plant_guid": "{synthetic}"}, SCENARIO)
+    paths = write_run(tmp_path / "run", synthetic_records(), {"plant_guid": "{synthetic}"}, REPORT_SCENARIO)
     for stem in STEMS:
         assert (tmp_path / "run" / f"{stem}.png").read_bytes() == (tmp_path / "ref" / f"{stem}.png").read_bytes()
     assert all(p.exists() for p in paths)
@@ -84,6 +88,42 @@ def test_the_command_line_starts_no_worker_for_a_run_without_figures(tmp_path, m
     assert pool._pool is None and not list((tmp_path / "b").glob("*.png"))
 
 
+def test_the_library_run_starts_no_process_unless_its_caller_opens_the_workers(tmp_path, monkeypatch, rigid_fmu,
+                                                                              workers_possible):
+    import multiprocessing
+
+    from cosim_helpers import scenario_for
+    from delta_cosim.cosim import run
+    from delta_cosim.scenario import with_overrides
+
+    monkeypatch.setenv(pool.WORKERS_ENV, "1")
+    pool.stop()
+    scenario = with_overrides(scenario_for(rigid_fmu, duration=0.05), {"output.figures": True})
+    before = set(multiprocessing.active_children())
+    here = run(scenario, out_dir=tmp_path / "here")
+    assert pool._pool is None and set(multiprocessing.active_children()) == before  # drawn in this process
+    with pool.drawing_workers():  # asked for: the caller's workers, for this block only
+        assert pool._pool is not None
+        pooled = run(scenario, out_dir=tmp_path / "pooled")
+    assert pool._pool is None
+    pngs = sorted(p.name for p in here.paths if p.suffix == ".png")
+    assert pngs and pngs == sorted(p.name for p in pooled.paths if p.suffix == ".png")
+    for name in pngs:
+        assert (tmp_path / "here" / name).read_bytes() == (tmp_path / "pooled" / name).read_bytes()
+
+
+def test_the_command_line_stops_its_workers_when_it_ends(tmp_path, monkeypatch, rigid_fmu, workers_possible):
+    from cosim_helpers import scenario_text
+    from delta_cosim.cli import main
+
+    monkeypatch.setenv(pool.WORKERS_ENV, "1")
+    pool.stop()
+    path = tmp_path / "s.yaml"
+    path.write_text(scenario_text(rigid_fmu, duration=0.05).replace("output: {figures: false}", "output: {figures: true}"))
+    assert main(["run", str(path), "--out", str(tmp_path / "run")]) == 0
+    assert pool._pool is None and list((tmp_path / "run").glob("*.png"))
+
+
 def test_a_relative_run_folder_is_the_callers_even_after_a_change_of_directory(tmp_path, monkeypatch):
     # The worker starts in one working directory; the next run is asked for from another.
     monkeypatch.setenv(pool.WORKERS_ENV, "1")
@@ -93,7 +133,7 @@ def test_a_relative_run_folder_is_the_callers_even_after_a_change_of_directory(t
     monkeypatch.chdir(tmp_path / "first")
     pool.start(figures=True)
     monkeypatch.chdir(tmp_path / "second")
-    paths = write_run("run", records(), {"plant_guid": "{synthetic}"}, SCENARIO)
+    paths = write_run("run", synthetic_records(), {"plant_guid": "{synthetic}"}, REPORT_SCENARIO)
     assert all(not p.is_absolute() and (tmp_path / "second" / p).exists() for p in paths)
     assert {f"{stem}.png" for stem in STEMS} <= {p.name for p in paths}
     assert not (tmp_path / "first" / "run").exists()
@@ -117,3 +157,46 @@ def test_start_method_forks_only_single_threaded_and_never_spawns_an_unguarded_s
     for main in (module, notebook):
         monkeypatch.setitem(sys.modules, "__main__", main)
         assert pool.start_method() == "spawn"
+
+
+def alive(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie (a reparented zombie has exited)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+# A parent that starts the output pool as the command line does, reports its worker and then waits.
+POOL_PARENT = """
+import os, sys, time
+os.environ["DELTA_COSIM_OUTPUT_WORKERS"] = "1"
+from delta_cosim.report import pool
+pool.start(figures=True)
+print(pool.submit(os.getpid).result(timeout=60), flush=True)
+time.sleep(600)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the parent-death signal is Linux's")
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_output_workers_do_not_outlive_a_killed_parent(sig):
+    # A worker left behind waits for jobs forever and keeps the parent's stdout and stderr open:
+    # `subprocess.run(["delta-cosim", ...], capture_output=True, timeout=...)` then never returns.
+    parent = subprocess.Popen([sys.executable, "-c", POOL_PARENT], stdout=subprocess.PIPE, text=True,
+                              cwd=ROOT, start_new_session=True)
+    worker = int(parent.stdout.readline())
+    try:
+        assert worker != parent.pid and alive(worker)
+        parent.send_signal(sig)
+        parent.wait(timeout=60)
+        deadline = time.monotonic() + 60  # a bound on the wait, not a timing requirement
+        while alive(worker) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not alive(worker), "the output worker outlived its parent"
+        assert parent.stdout.read() == ""  # end of file: no process holds the pipe any more
+    finally:
+        if alive(worker):
+            os.kill(worker, signal.SIGKILL)
+        parent.stdout.close()

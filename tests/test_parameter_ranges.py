@@ -13,9 +13,8 @@ from delta_cosim.cli import main
 from delta_cosim.cosim.preparation import build_geometry, open_plant
 from delta_cosim.scenario import ScenarioError
 
-from cosim_helpers import FOREIGN_PORTS, scenario_for, scenario_text
-from test_run_cli import EVENT, one_line_error, write
-from test_scenario import line_of
+from cosim_helpers import (EVENT, FOREIGN_PORTS, edited_fmu, line_of, one_line_error, scenario_for, scenario_text,
+                           set_attributes, write)
 
 #: Parameters that are physically ≥ 0 (masses, lengths, gravity, friction, rotor inertia, saturation).
 NON_NEGATIVE = ["sB", "sP", "L", "l", "mn", "mab", "mb", "mc", "g", "payload", "bv", "tau_c", "Jm", "tau_max"]
@@ -30,26 +29,6 @@ def declared(fmu) -> dict[str, dict[str, str]]:
     with zipfile.ZipFile(fmu) as z:
         root = ElementTree.fromstring(z.read("modelDescription.xml"))
     return {sv.get("name"): dict(sv[0].attrib) for sv in root.iter("ScalarVariable")}
-
-
-def edited_fmu(source, target, edit):
-    """A copy of the FMU zip ``source`` at ``target`` whose modelDescription.xml root ``edit`` changed."""
-    with zipfile.ZipFile(source) as z:
-        files = {name: z.read(name) for name in z.namelist()}
-    root = ElementTree.fromstring(files["modelDescription.xml"])
-    edit(root)
-    files["modelDescription.xml"] = ElementTree.tostring(root, encoding="utf-8", xml_declaration=True)
-    with zipfile.ZipFile(target, "w") as z:
-        for name, data in files.items():
-            z.writestr(name, data)
-    return target
-
-
-def set_attributes(root, name, **attributes):
-    """Set attributes of variable ``name``'s type element (``min``, ``max``, ``start``, ``declaredType``)."""
-    element = next(sv for sv in root.iter("ScalarVariable") if sv.get("name") == name)[0]
-    for key, value in attributes.items():
-        element.set(key, value)
 
 
 @pytest.mark.parametrize("name, extra", [("rigid_fmu", {"alpha": ("0", None)}),
@@ -232,3 +211,21 @@ def test_the_build_carries_modelica_bounds_and_refuses_a_default_outside_them(tm
     with pytest.raises(ModelicaError) as info:
         load_modelica(source)
     assert expected in str(info.value) and "\n" not in str(info.value)
+
+
+def test_a_bound_given_by_another_parameter_is_left_out_not_refused(tmp_path):
+    # FMI min/max are numbers, so a Modelica bound that names a parameter cannot be exported; such a
+    # model built before bounds were carried into the FMU, and must still build (without that bound).
+    from delta_cosim.fmu_build.frontend import load_modelica
+
+    source = tmp_path / "Bounded.mo"
+    source.write_text("""model Bounded
+  parameter Real m_low(unit="kg", min=0) = 0.5 "smallest mass";
+  parameter Real m(unit="kg", min=m_low, max=2) = 1 "mass";
+  Real x(start=0);
+equation
+  der(x) = -x/m;
+end Bounded;
+""")
+    bounds = {v.name: (v.min, v.max) for v in load_modelica(source).parameters}
+    assert bounds == {"m_low": (0.0, None), "m": (None, 2.0)}

@@ -10,30 +10,13 @@ from scipy.io import loadmat
 from delta_cosim.report import summary_table, write_run
 from delta_cosim.report.paper import ranking_holds
 from delta_cosim.report.style import ROLE_COLOURS, controller_colours, controller_styles, role_of
-from cosim_helpers import make_record
+from cosim_helpers import REPORT_SCENARIO, make_record, synthetic_records
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-SCENARIO = {"name": "synthetic", "report": {"paper_claims": True}, "controllers": [
-    {"name": "PID", "law": "pid", "gains": {"Kp": 375.0, "KI": 6250.0, "Kd": 7.5}},
-    {"name": "PD-SMC", "law": "pd-smc", "gains": {"Kp": 10.0, "Kd": 1.0, "K": 2.0}},
-    {"name": "PD-ASMC", "law": "pd-asmc", "gains": {"Kp": 10.0, "Kd": 1.0, "K": 2.0, "phi": 1.0}}]}
-
-
-def records():
-    """Three controllers with errors scaled so the paper's ranking holds (ASMC best)."""
-    recs = []
-    for (name, law), err_scale, tau_scale in zip([("PID", "pid"), ("PD-SMC", "pd-smc"), ("PD-ASMC", "pd-asmc")],
-                                                 (10.0, 2.0, 1.0), (0.1, 3.0, 0.2)):
-        rec = make_record(name, law, has_surface=law != "pid", tau_scale=tau_scale)
-        rec.signals["e"] = rec.signals["e"] * err_scale
-        recs.append(rec)
-    return recs
-
-
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
-    paths = write_run(out, records(), {"plant_guid": "{synthetic}"}, SCENARIO, formats=("png", "svg"), mat=True)
+    paths = write_run(out, synthetic_records(), {"plant_guid": "{synthetic}"}, REPORT_SCENARIO, formats=("png", "svg"), mat=True)
     assert all(p.exists() for p in paths)
     return out
 
@@ -88,30 +71,30 @@ def test_summary_md_states_paper_claims_with_our_numbers(run_dir):
 
 
 def test_identical_inputs_give_identical_summary(tmp_path, run_dir):
-    write_run(tmp_path, records(), {"plant_guid": "{synthetic}"}, SCENARIO, figures=False)
+    write_run(tmp_path, synthetic_records(), {"plant_guid": "{synthetic}"}, REPORT_SCENARIO, figures=False)
     assert (tmp_path / "summary.json").read_text() == (run_dir / "summary.json").read_text()
     assert not list(tmp_path.glob("*.png"))
 
 
 def test_incomplete_run_is_flagged(tmp_path):
-    recs = records()
+    recs = synthetic_records()
     recs[0].status, recs[0].message = "incomplete", "interrupted (Ctrl-C) at t = 0.5 s"
     write_run(tmp_path, recs, {}, None, figures=False)
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["status"] == "incomplete" and not summary["controllers"]["PID"]["complete"]
     assert "interrupted (Ctrl-C)" in (tmp_path / "summary.md").read_text()
     # Ctrl-C before the last controller ran: every record is complete, the run is not.
-    write_run(tmp_path, records()[:2], {"status": "incomplete"}, None, figures=False)
+    write_run(tmp_path, synthetic_records()[:2], {"status": "incomplete"}, None, figures=False)
     assert json.loads((tmp_path / "summary.json").read_text())["status"] == "incomplete"
 
 
 def test_a_controller_stopped_at_its_first_sample_is_reported(tmp_path):
     # A plant that fails on the first step leaves one sample: no metric can be computed from it,
     # and the report must still be written, with PID's claims unjudged rather than a crash.
-    recs = records()
+    recs = synthetic_records()
     recs[0] = make_record("PID", "pid", n=1, has_surface=False)
     recs[0].status, recs[0].message = "incomplete", "plant failed at t = 0 s"
-    write_run(tmp_path, recs, {}, SCENARIO)
+    write_run(tmp_path, recs, {}, REPORT_SCENARIO)
     text = (tmp_path / "summary.md").read_text()
     assert "PID is incomplete (1 samples" in text
     assert "| PID joint error stays within 0.005 rad | not run | n/a |" in text
@@ -122,7 +105,7 @@ def test_a_controller_stopped_at_its_first_sample_is_reported(tmp_path):
 def test_summary_table_lists_every_controller_and_value():
     from delta_cosim.metrics import compute_metrics
 
-    metrics = {r.controller: compute_metrics(r) for r in records()}
+    metrics = {r.controller: compute_metrics(r) for r in synthetic_records()}
     table = summary_table(metrics)
     assert table.splitlines()[0].split()[1:] == ["PID", "PD-SMC", "PD-ASMC"]
     assert f"{metrics['PD-SMC']['joint']['rmse_total']:.4g}" in table
@@ -162,7 +145,7 @@ def test_path_figure_draws_the_whole_desired_path_when_the_first_run_stopped_ear
     from delta_cosim.report.drawing import draw_path_3d
     from delta_cosim.report.figures import path_lines
 
-    full = records()
+    full = synthetic_records()
     short = full[0]
     full[0] = RunRecord(short.controller, short.law, short.t[:100], {k: v[:100] for k, v in short.signals.items()},
                         status="incomplete", message="stopped")
@@ -190,7 +173,7 @@ def test_decimated_path_keeps_its_ends_and_only_original_points():
 def test_csv_export_reads_back_exactly_including_special_values(tmp_path):
     from delta_cosim.report.timeseries import signal_matrix, write_csv
 
-    rec = records()[1]
+    rec = synthetic_records()[1]
     specials = [np.nan, -np.nan, np.inf, -np.inf, -0.0, 5e-324, 1e308, 0.1, 1.0 / 3.0]
     rec.signals["theta"][: len(specials), 0] = specials
     write_csv(tmp_path / "c.csv", rec)
@@ -235,7 +218,7 @@ def test_ctrl_c_while_the_files_are_written_leaves_an_incomplete_summary(tmp_pat
 
     monkeypatch.setattr(writer, "write_csv", interrupted_after_one)
     with pytest.raises(KeyboardInterrupt):
-        write_run(tmp_path, records(), {"status": "complete"}, SCENARIO, figures=False)
+        write_run(tmp_path, synthetic_records(), {"status": "complete"}, REPORT_SCENARIO, figures=False)
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["status"] == "incomplete"
     assert "written: PID.npz, PD-SMC.npz, PD-ASMC.npz, summary.json, summary.md, PID.csv" in summary["metadata"]["output_interrupted"]

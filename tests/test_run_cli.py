@@ -8,14 +8,7 @@ import pytest
 
 from delta_cosim.cli import main
 
-from cosim_helpers import FOREIGN_PORTS, one_line_error, scenario_text
-from test_scenario import line_of
-
-
-def write(tmp_path, text, name="s.yaml"):
-    path = tmp_path / name
-    path.write_text(text)
-    return path
+from cosim_helpers import EVENT, FOREIGN_PORTS, line_of, one_line_error, scenario_text, write
 
 
 def test_run_writes_parsable_outputs_that_match_the_csv(tmp_path, capsys, foreign_fmu):
@@ -147,9 +140,6 @@ def test_a_string_parameter_is_not_settable_and_check_says_where(tmp_path, capsy
     text = scenario_text(tmp_path / "labelled.fmu", FOREIGN_PORTS, parameters="label: 1.0")
     err = one_line_error(capsys, ["scenario", "check", str(write(tmp_path, text))])
     assert f"s.yaml:{line_of(text, 'parameters:')}" in err and "no settable parameter 'label'" in err
-
-
-EVENT = "plant_events:\n  - time: 0.1\n    parameter: payload\n    value: 0.2\n"
 
 
 @pytest.mark.parametrize("old, new, needle, expected", [

@@ -10,6 +10,8 @@ import pytest
 from delta_cosim.cli import main
 from delta_cosim.scenario import Scenario, ScenarioError, load_scenario, scenario_from_text, with_overrides
 
+from cosim_helpers import line_of
+
 SCENARIOS = sorted((Path(__file__).parents[1] / "scenarios").glob("*.yaml"))
 
 BASE = textwrap.dedent("""\
@@ -32,11 +34,6 @@ BASE = textwrap.dedent("""\
         gains:
           K: 1.0
     """)
-
-
-def line_of(text: str, needle: str) -> int:
-    """1-based line of the first occurrence of ``needle``: the reference the loader must agree with."""
-    return next(i for i, line in enumerate(text.splitlines(), 1) if needle in line)
 
 
 def error_of(text: str) -> str:

@@ -14,10 +14,7 @@ from delta_cosim.cosim import simulate
 from delta_cosim.fmi.check import check_fmu, load_port_map
 from delta_cosim.scenario import ScenarioError, scenario_from_text
 
-from cosim_helpers import FOREIGN_PORTS, scenario_for, scenario_text
-from test_parameter_ranges import edited_fmu, set_attributes
-from test_run_cli import one_line_error, write
-from test_scenario import line_of
+from cosim_helpers import edited_fmu, FOREIGN_PORTS, line_of, one_line_error, scenario_for, scenario_text, set_attributes, write
 
 #: rad/s; large enough that one step of h = 1 ms moves the joints by ~1e-3 rad, far above tolerances.
 OFFSET = [1.0, -0.5, 0.3]

@@ -221,3 +221,20 @@ def test_after_fmi2_fatal_a_cached_plant_loads_a_fresh_extraction(foreign_fmu):
     folders = list(plant.binaries.extractions)
     cache.clear()
     assert not any(Path(f).exists() for f in folders)
+
+
+def test_fatal_plant_errors_do_not_pile_up_extractions_with_the_cache(foreign_fmu):
+    # A sweep keeps its opened FMU for the whole process; every fmi2Fatal makes the next instance
+    # load a fresh extraction. The corrupted ones are never called again and must not pile up on
+    # disk, one per failing sample, until the worker exits (or forever, if it is killed).
+    refused = scenario_for(foreign_fmu, FOREIGN_PORTS, parameters="max_torque: 100.0",
+                           extra="disturbances: [{time: 0.05, joint: 1, value: 300.0, duration: 0.2}]\n")
+    cache = SetupCache()
+    try:
+        records = [simulate(refused, "PID", engine="python", cache=cache) for _ in range(3)]
+        plant = prepare(refused, cache=cache).plant
+        assert all(r.message.endswith("fmi2SetReal returned Fatal at t = 0.05 s") and len(r.t) == 50 for r in records)
+        assert len(set(plant.binaries.extractions)) == 3  # each run after a fatal one had its own fresh copy
+        assert not any(Path(folder).exists() for folder in plant.binaries.extractions)  # each gone with its fatal error
+    finally:
+        cache.clear()

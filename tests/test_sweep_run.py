@@ -13,22 +13,11 @@ import pytest
 
 from delta_cosim.sweep import load_sweep, run_sweep
 
-from cosim_helpers import require_extra
+from cosim_helpers import require_extra, SWEEP_SCENARIO
 
 ROOT = Path(__file__).resolve().parents[1]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
-# A short flower (0.3 s of a 0.5 s trajectory) keeps each task to a few hundred steps.
-SCENARIO = f"""
-name: sweep_test
-plant: {{modelica: {ROOT / 'modelica' / 'DeltaRobotLumped.mo'}}}
-trajectory: {{type: quintic_flower, centre: [0.0, 0.0, -0.30], R: 0.03, a: 0.3, n: 5, k: 1.0, T: 0.5}}
-simulation: {{h: 0.001, controller_period: 0.001, duration: 0.3}}
-controllers:
-  - {{name: PID, law: pid, gains: {{Kp: 375.0, KI: 6250.0, Kd: 7.5}}}}
-  - {{name: PD-ASMC, law: pd-asmc, gains: {{Kp: 375.0, Kd: 7.5, beta: 4.0, delta: 2.0, K: 1.0, phi: 1.0}}}}
-output: {{figures: false}}
-"""
 
 # R = 1 m leaves the workspace: that sample must fail with its reason, the others run.
 SWEEP = """
@@ -42,7 +31,7 @@ grid:
 @pytest.fixture(scope="module")
 def sweep_file(tmp_path_factory):
     folder = tmp_path_factory.mktemp("sweep")
-    (folder / "base.yaml").write_text(SCENARIO)
+    (folder / "base.yaml").write_text(SWEEP_SCENARIO)
     (folder / "sweep.yaml").write_text(SWEEP)
     return folder / "sweep.yaml"
 
