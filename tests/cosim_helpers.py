@@ -137,3 +137,15 @@ def messages_of(path, **kwargs):
     log = []
     inst = Instance(path, logger=lambda status, category, message: log.append((status, category, message)), **kwargs)
     return inst, log
+
+
+def read_sweep_table(path: Path) -> tuple[list[dict], dict]:
+    """A sweep's ``sweep_results.csv``: its rows keyed by column name, and each column's unit as its
+    header names it (``joint_rmse_total (rad)``; None for a column without one)."""
+    import csv
+    import re
+
+    with open(path, newline="", encoding="utf-8") as handle:
+        header, *rows = list(csv.reader(handle))
+    named = [re.fullmatch(r"(.+?)(?: \((.+)\))?", cell).groups() for cell in header]
+    return [dict(zip([n for n, _ in named], row)) for row in rows], dict(named)

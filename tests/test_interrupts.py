@@ -22,6 +22,8 @@ import pytest
 
 from delta_cosim.cosim.fastloop import CHUNK
 
+from cosim_helpers import read_sweep_table
+
 #: Steps the progress bar must show before the signal is sent: the first chunk is done.
 SHOWN = CHUNK
 
@@ -115,8 +117,7 @@ def test_a_sweep_under_sigterm_writes_its_tables_from_what_it_stored(rigid_fmu, 
     assert process.returncode == 143, err
     assert err.strip().splitlines()[-1] == "delta-cosim: error: interrupted (SIGTERM)"
     stored = [json.loads(line) for line in results.read_text().splitlines()]
-    with open(out / "sweep_results.csv") as f:
-        table = list(csv.DictReader(f))
+    table, _ = read_sweep_table(out / "sweep_results.csv")
     assert 1 <= len(table) == len(stored) < 8
     assert sorted(r["key"] for r in table) == sorted(r["key"] for r in stored)
     assert (out / "sweep_summary.md").exists()

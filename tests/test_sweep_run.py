@@ -1,6 +1,5 @@
 """Sweeps end to end on the lumped plant: a 2-worker LocalCluster equals the serial run, a failing
 sample is recorded and the sweep goes on, a rerun resumes, and the outputs parse."""
-import csv
 import json
 import logging
 import math
@@ -13,7 +12,7 @@ import pytest
 
 from delta_cosim.sweep import load_sweep, run_sweep
 
-from cosim_helpers import require_extra
+from cosim_helpers import read_sweep_table, require_extra
 
 ROOT = Path(__file__).resolve().parents[1]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -118,8 +117,7 @@ def test_rerun_resumes_and_skips_finished_tasks(sweep_file, serial, tmp_path):
 
 
 def test_outputs_parse(serial):
-    with open(serial.out_dir / "sweep_results.csv", newline="") as f:
-        table = list(csv.DictReader(f))
+    table, units = read_sweep_table(serial.out_dir / "sweep_results.csv")
     assert len(table) == 6 and table[0]["param.R"] == "0.02"
     by_key = {r["key"]: r for r in serial.rows}
     for row in table:
@@ -141,13 +139,36 @@ def test_parquet_on_request_holds_the_rows_of_the_csv(sweep_file, serial, tmp_pa
     (tmp_path / "results.jsonl").write_text((serial.out_dir / "results.jsonl").read_text())
     again = run_sweep(load_sweep(sweep_file), tmp_path, serial=True, figures=False, parquet=True)
     assert again.ran == 0 and tmp_path / "sweep_results.parquet" in again.files
-    with open(tmp_path / "sweep_results.csv", newline="") as f:
-        table = list(csv.DictReader(f))
-    parquet = pq.read_table(tmp_path / "sweep_results.parquet").to_pylist()
-    assert list(parquet[0]) == list(table[0]) and [r["key"] for r in parquet] == [r["key"] for r in table]
+    table, units = read_sweep_table(tmp_path / "sweep_results.csv")
+    parquet = pq.read_table(tmp_path / "sweep_results.parquet")
+    assert parquet.column_names == list(units) and [r["key"] for r in parquet.to_pylist()] == [r["key"] for r in table]
+    assert {f.name: (f.metadata or {}).get(b"unit", b"").decode() or None for f in parquet.schema} == units
+    parquet = parquet.to_pylist()
     for row, back in zip(table, parquet):
         if row["status"] == "ok":
             assert back["joint_rmse_total"] == float(row["joint_rmse_total"]) and back["param.R"] == float(row["param.R"])
+
+
+def test_the_table_names_its_si_units_and_the_summary_says_how_its_own_relate(serial):
+    from delta_cosim.metric_table import SWEEP_METRICS
+
+    table, units = read_sweep_table(serial.out_dir / "sweep_results.csv")
+    # SI units, as the metrics are computed (PHYSICS.md §7), the parameter's as its scenario field declares
+    assert units["joint_rmse_total"] == units["joint_rmse_2"] == units["settled.joint_max_abs_error_total"] == "rad"
+    assert units["cartesian_rmse_total"] == "m" and units["torque_effort_1"] == "N²·m²·s"
+    assert units["chattering_surface_sign_change_rate_3"] == "1/s" and units["wall_s"] == units["duration_s"] == "s"
+    assert units["param.R"] == "m" and units["controller"] is None and units["key"] is None
+    # the summary's medians in mrad are the table's values in rad, times 1000
+    summary = (serial.out_dir / "sweep_summary.md").read_text()
+    assert ("shows the total joint RMSE in mrad and the total Cartesian RMSE in mm; `sweep_results.csv` holds every"
+            " value in SI units, named in its header (`joint_rmse_total (rad)`)") in summary
+    assert SWEEP_METRICS[0].column == "joint_rmse_total" and SWEEP_METRICS[0].sweep.unit == "mrad"
+    for controller in ("PID", "PD-ASMC"):
+        values = sorted(float(r["joint_rmse_total"]) for r in table if r["controller"] == controller
+                        and r["status"] == "ok")
+        median = 1e3 * (values[0] + values[1]) / 2  # two complete samples
+        line = next(x for x in summary.splitlines() if x.startswith(f"| {controller} |"))
+        assert line.split(" | ")[4].startswith(f"{median:.4g} [")
 
 
 def test_batches_cover_every_task_once_in_order():

@@ -1,7 +1,6 @@
 """Statistical ranking over sweeps: an A/A sweep (one law and gains under two names) is "not
 distinguishable" in every metric and window and all its samples are ties; a real difference is found;
 the Holm correction and the sign test against hand values."""
-import csv
 import json
 from pathlib import Path
 
@@ -10,6 +9,8 @@ import pytest
 
 from delta_cosim.sweep import load_sweep, run_sweep
 from delta_cosim.sweep.stats import holm, sign_test, win_fractions
+
+from cosim_helpers import read_sweep_table
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -58,9 +59,8 @@ def test_a_a_sweep_is_not_distinguishable_anywhere_and_its_samples_are_ties(aa_s
         assert c["p_a_wins"] == 0.5 and c["median_ratio"] == 1.0 and c["ratio_ci95"] == [1.0, 1.0]
     text = (aa_sweep / "sweep_summary.md").read_text()
     assert text.count("| A vs A-again | 8 | 0 / 8 / 0 | 0.50 | 1 [1, 1] | 1 | not distinguishable |") == 12
-    with open(aa_sweep / "sweep_results.csv", newline="") as f:
-        header = next(csv.reader(f))
-    assert "settled.joint_rmse_total" in header and "transient.torque_max_abs_total" in header
+    _, units = read_sweep_table(aa_sweep / "sweep_results.csv")
+    assert "settled.joint_rmse_total" in units and "transient.torque_max_abs_total" in units
 
 
 def test_a_real_difference_is_found_with_confidence(aa_sweep):

@@ -74,9 +74,17 @@ def plant_variables(scenario) -> dict | None:
 def axis_label(sweep, name: str, fmu_variables: dict | None = None) -> str:
     """A sweep parameter's axis label: its name, its unit when every field it sets declares the same
     one, and those fields."""
-    mc = sweep.spec.monte_carlo.parameters if sweep.spec.monte_carlo else {}
-    param = sweep.spec.grid.get(name) or mc[name]
+    unit = parameter_unit(sweep, name, fmu_variables)
+    return f"{name}{f' [{unit}]' if unit else ''} ({', '.join(_parameter(sweep, name).targets)})"
+
+
+def parameter_unit(sweep, name: str, fmu_variables: dict | None = None) -> str | None:
+    """The unit of sweep parameter ``name`` when every field it sets declares the same one, else None."""
     variables = fmu_variables if fmu_variables is not None else plant_variables(sweep.scenario)
-    units = {target_unit(sweep.scenario, target, variables) for target in param.targets}
-    unit = f" [{units.pop()}]" if len(units) == 1 and None not in units else ""
-    return f"{name}{unit} ({', '.join(param.targets)})"
+    units = {target_unit(sweep.scenario, target, variables) for target in _parameter(sweep, name).targets}
+    return units.pop() if len(units) == 1 and None not in units else None
+
+
+def _parameter(sweep, name: str):
+    mc = sweep.spec.monte_carlo.parameters if sweep.spec.monte_carlo else {}
+    return sweep.spec.grid.get(name) or mc[name]

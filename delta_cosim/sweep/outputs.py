@@ -3,9 +3,10 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from pathlib import Path
 
-from ..metric_table import SWEEP_METRICS, metric
+from ..metric_table import BY_COLUMN, SWEEP_METRICS, metric
 from ..metric_windows import metric_columns, window_names
 from ..report.paper import CAVEATS, gains_text, ranking_holds, wants_claims
 from ..report.style import role_of
@@ -27,18 +28,51 @@ def table_columns(sweep: Sweep) -> list[str]:
             *metric_columns(window_names(sweep.scenario)), "wall_s", "key"]
 
 
+#: Table columns that are times, s (the metrics' own units are in the metric table).
+_SECONDS = {"duration_s", "settling_time_s", "wall_s"}
+
+
+def column_units(sweep: Sweep) -> dict[str, str | None]:
+    """The SI unit of each results-table column (None: no unit, e.g. the controller's name).
+
+    A parameter's unit is the one its fields declare (:func:`.axes.parameter_unit`); a metric's,
+    per joint (``_1``..``_3``) or of a window (``settled.``), the metric table's.
+    """
+    from .axes import parameter_unit, plant_variables
+
+    variables = plant_variables(sweep.scenario)
+    units = {}
+    for column in table_columns(sweep):
+        name = column.split(".", 1)[-1]  # a window's columns are <window>.<column>
+        if column.startswith("param."):
+            units[column] = parameter_unit(sweep, name, variables)
+        elif name in _SECONDS:
+            units[column] = "s"
+        else:
+            found = BY_COLUMN.get(name) or BY_COLUMN.get(re.sub(r"_[123]$", "", name))
+            units[column] = found.unit if found else None
+    return units
+
+
+def table_header(units: dict[str, str | None]) -> list[str]:
+    """The CSV header: each column's name, with its unit in parentheses when it has one."""
+    return [f"{column} ({unit})" if unit else column for column, unit in units.items()]
+
+
 def write_parquet(path: Path, sweep: Sweep, rows: list[dict]) -> Path:
     """The results table as Parquet (typed columns); needs pyarrow (the ``parquet`` extra)."""
     from ..extras import require
 
     pa, pq = require("pyarrow"), require("pyarrow.parquet")
-    columns = table_columns(sweep)
-    data = {c: [r.get(c) for r in rows] for c in columns}
-    # A column that mixes numbers with None stays numeric (None becomes null); the rest is text.
-    arrays = {c: pa.array(v, from_pandas=True) if _numeric(v) else pa.array([None if x is None else str(x) for x in v])
-              for c, v in data.items()}
-    table = pa.table(arrays)
-    pq.write_table(table, path)
+    fields, arrays = [], []
+    for column, unit in column_units(sweep).items():
+        values = [r.get(column) for r in rows]
+        # A column that mixes numbers with None stays numeric (None becomes null); the rest is text.
+        array = pa.array(values, from_pandas=True) if _numeric(values) else pa.array(
+            [None if x is None else str(x) for x in values])
+        fields.append(pa.field(column, array.type, metadata={"unit": unit} if unit else None))
+        arrays.append(array)
+    pq.write_table(pa.Table.from_arrays(arrays, schema=pa.schema(fields)), path)
     return path
 
 
@@ -48,13 +82,22 @@ def _numeric(values) -> bool:
 
 
 def write_table(path: Path, sweep: Sweep, rows: list[dict]) -> Path:
-    """One CSV row per sample × controller: identity, status and reason, parameters, metrics (SI)."""
-    columns = table_columns(sweep)
+    """One CSV row per sample × controller: identity, status and reason, parameters, metrics; SI
+    values, each column's unit in the header (``joint_rmse_total (rad)``)."""
+    units = column_units(sweep)
     with path.open("w", newline="", encoding="utf-8") as handle:
-        writer = csv.DictWriter(handle, columns, extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(rows)
+        writer = csv.writer(handle)
+        writer.writerow(table_header(units))
+        writer.writerows([row.get(column, "") for column in units] for row in rows)
     return path
+
+
+def units_note() -> str:
+    """How the summary's units relate to the results table's (SI, named in its header)."""
+    shown = [f"the {m.sweep.heading} in {m.sweep.unit}" for m in SWEEP_METRICS if m.sweep.unit != m.unit]
+    listed = " and ".join([", ".join(shown[:-1]), shown[-1]] if len(shown) > 1 else shown)
+    return (f"This summary shows {listed}; `{TABLE_NAME}` holds every value in SI units, named in its header"
+            f" (`{SWEEP_METRICS[0].column} ({SWEEP_METRICS[0].unit})`).")
 
 
 def _fmt_spread(s, scale: float) -> str:
@@ -73,7 +116,7 @@ def summary_text(sweep: Sweep, rows: list[dict]) -> str:
     parts = [f"# Sweep: {sweep.name}", "", *([description, ""] if description else []),
              f"Base scenario `{sweep.spec.base}`; {n_samples} samples × {len(controllers)} controllers"
              f" = {planned} runs, {finished}. Values are the median and, in brackets, the 90% interval"
-             " (5th–95th percentile) over the complete runs.", ""]
+             " (5th–95th percentile) over the complete runs.", "", units_note(), ""]
     header = ["controller", "complete", "incomplete", "failed/lost",
               *[m.sweep.label() for m in SWEEP_METRICS]]
     table = []
