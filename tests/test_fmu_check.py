@@ -23,7 +23,9 @@ def cli(capsys, *argv):
 def test_check_passes_our_fmus_with_one_verdict_per_check(name, request, capsys):
     code, lines, _ = cli(capsys, "fmu", "check", str(request.getfixturevalue(name)))
     assert code == 0
-    assert [line.split(":")[0] for line in lines] == ["PASS xml", "PASS ranges", "PASS exports", "PASS ports", "PASS smoke"]
+    assert [line.split(":")[0] for line in lines] == ["PASS archive", "PASS xml", "PASS ranges", "PASS exports",
+                                                      "PASS ports", "PASS smoke"]
+    assert lines[-1].endswith("with the inputs at their start values, the 9 mapped outputs finite")  # theta, omega, p
 
 
 def test_check_maps_a_foreign_fmu_through_a_scenario_port_map(foreign_fmu, tmp_path, capsys):
@@ -34,13 +36,17 @@ def test_check_maps_a_foreign_fmu_through_a_scenario_port_map(foreign_fmu, tmp_p
     assert {v.split(":")[0]: ok for v, ok in verdicts.items()} == {
         # pythonfmu writes InitialUnknowns that fmpy's validation rejects; the verdict must say so.
         "xml": "PASS" if not validate_fmu(str(foreign_fmu)) else "FAIL",
-        "ranges": "PASS", "exports": "PASS", "ports": "PASS", "smoke": "PASS"}
+        "archive": "PASS", "ranges": "PASS", "exports": "PASS", "ports": "PASS", "smoke": "PASS"}
     assert code == (0 if not validate_fmu(str(foreign_fmu)) else 1)
     # Without the map our default names are missing there: the ports check fails, and says which.
     code, lines, _ = cli(capsys, "fmu", "check", str(foreign_fmu))
     assert code == 1
     ports_line = next(line for line in lines if line.startswith(("PASS ports", "FAIL ports")))
     assert ports_line.startswith("FAIL ports:") and "'tau[1]' not found" in ports_line
+    assert ports_line.endswith("map them with --map SCENARIO.yaml (its plant.ports)")
+    # The smoke run still runs, but has no mapped outputs to look at, and says so.
+    assert lines[-1] == ("PASS smoke: 10 steps of 0.001 s with the inputs at their start values; no mapped outputs"
+                         " to check (the ports do not fit)")
 
 
 def test_ports_with_the_wrong_causality_fail(rigid_fmu, tmp_path):
@@ -48,6 +54,34 @@ def test_ports_with_the_wrong_causality_fail(rigid_fmu, tmp_path):
     ports.write_text("torque: ['theta[1]', 'theta[2]', 'theta[3]']\n")  # outputs where inputs are needed
     verdicts = {v.check: v for v in check_fmu(rigid_fmu, load_port_map(ports))}
     assert not verdicts["ports"].ok and "is a Real output, need a Real input" in verdicts["ports"].message
+
+
+@pytest.mark.parametrize("ports, says", [
+    ("torque: ['solver', 'tau[2]', 'tau[3]']\n", "'solver' is an Integer parameter, need a Real input"),
+    ("torque: ['tau[1]', 'tau[1]', 'tau[3]']\n", "torque: 'tau[1]' is mapped twice in it"),
+    ("omega: ['theta[1]', 'theta[2]', 'theta[3]']\n", "omega: 'theta[1]' is mapped already as theta"),
+])
+def test_a_port_map_that_does_not_fit_says_why_and_how_to_fix_it(rigid_fmu, tmp_path, capsys, ports, says):
+    path = tmp_path / "ports.yaml"
+    path.write_text(ports)
+    code, lines, _ = cli(capsys, "fmu", "check", str(rigid_fmu), "--map", str(path))
+    ports_line = next(line for line in lines if line.startswith("FAIL ports:"))
+    assert code == 1 and says in ports_line and ports_line.endswith("correct the names in the --map file")
+
+
+def test_a_member_outside_the_archive_fails_the_archive_check(rigid_fmu, tmp_path, capsys):
+    import shutil
+    import zipfile
+
+    malformed = tmp_path / "Malformed.fmu"
+    shutil.copy(rigid_fmu, malformed)
+    with zipfile.ZipFile(malformed, "a") as z:
+        z.writestr("../outside.txt", "written beside the folder by a naive unpacker")
+    code, lines, _ = cli(capsys, "fmu", "check", str(malformed))
+    assert code == 1 and lines[0].startswith("FAIL archive: 1 member(s) with a path outside the archive, first "
+                                             "'../outside.txt'")
+    assert all(line.startswith("PASS") for line in lines[1:])  # unpacked safely: everything else still works
+    assert not (tmp_path / "outside.txt").exists()
 
 
 def test_export_check_finds_missing_functions_in_a_library_that_is_no_fmu():

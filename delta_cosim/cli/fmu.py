@@ -17,8 +17,8 @@ def register(subparsers) -> None:
     build.set_defaults(func=_build)
 
     check = sub.add_parser("check", help="check that an FMU can serve as the plant",
-                           description="Validate the XML, start values within min/max, the exported FMI 2.0 "
-                                       "functions, the mapped ports and a short smoke run; one verdict line per check. Exit 0 if all pass, else 1.")
+                           description="Validate the archive's member paths, the XML, start values within min/max, the "
+                                       "exported FMI 2.0 functions, the mapped ports and a short smoke run; one verdict line per check. Exit 0 if all pass, else 1.")
     check.add_argument("fmu", help="the .fmu file")
     check.add_argument("--map", metavar="YAML",
                        help="port map: a scenario file (its plant.ports) or a mapping of torque/theta/omega/position/"
@@ -45,7 +45,7 @@ def _build(args) -> int:
 def _check(args) -> int:
     from ..fmi.check import check_fmu, load_port_map
 
-    verdicts = check_fmu(args.fmu, load_port_map(args.map))
+    verdicts = check_fmu(args.fmu, load_port_map(args.map), mapped=args.map is not None)
     for verdict in verdicts:
         print(verdict)
     return 0 if all(v.ok for v in verdicts) else 1

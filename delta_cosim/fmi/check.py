@@ -1,16 +1,18 @@
 """``fmu check``: can this FMU (ours or anyone's) serve as the plant?
 
-Five checks, each giving a one-line verdict: the XML is valid (fmpy), each start value lies within
-its variable's declared min/max (which fmpy's validation does not check), the binary exports every
-function FMI 2.0 requires for the interfaces it declares, the ports a scenario maps exist with the
-right causality (resolved exactly as a run resolves them), and a short Co-Simulation smoke run
-succeeds with finite outputs.
+Six checks, each giving a one-line verdict: every member of the zip lies inside it, the XML is valid
+(fmpy), each start value lies within its variable's declared min/max (which fmpy's validation does
+not check), the binary exports every function FMI 2.0 requires for the interfaces it declares, the
+ports a scenario maps exist with the right causality, each once (resolved exactly as a run resolves
+them), and a short Co-Simulation smoke run succeeds with finite outputs.
 """
 from __future__ import annotations
 
 import ctypes
+import re
+import zipfile
 from dataclasses import dataclass
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 import numpy as np
 
@@ -110,6 +112,24 @@ def load_port_map(path: Path | str | None):
                             " (position, velocity, start_velocity also auto or null)") from None
 
 
+def check_archive(fmu: Path) -> Verdict:
+    """Every member of the FMU's zip lies inside it: no absolute path, no drive, no ``..`` component.
+
+    Unpacking drops such parts (the member lands inside the folder), but an FMU holding them is
+    malformed (FMI 2.0 §2.3 fixes its layout), and an importer that unpacks naively writes outside
+    its folder.
+    """
+    with zipfile.ZipFile(fmu) as z:
+        names = z.namelist()
+    outside = [n for n in names if n.startswith(("/", "\\")) or re.match(r"[A-Za-z]:", n)
+               or ".." in PurePosixPath(n.replace("\\", "/")).parts]
+    if outside:
+        return Verdict("archive", False, f"{len(outside)} member(s) with a path outside the archive, first "
+                                         f"{outside[0]!r}: a malformed FMU, which a naive importer unpacks outside "
+                                         "its folder; rebuild it with paths relative to the FMU's root")
+    return Verdict("archive", True, f"{len(names)} members, every path inside the archive")
+
+
 def check_xml(fmu: Path) -> Verdict:
     """fmpy's validation of modelDescription.xml: passes when it reports no problem."""
     from fmpy.validation import validate_fmu
@@ -177,14 +197,17 @@ def check_exports(md, unzipdir: Path) -> Verdict:
     return Verdict("exports", True, f"{libraries} {verb} all {len(required_functions(md))} required FMI 2.0 functions")
 
 
-def check_ports(fmu, ports) -> tuple[Verdict, PlantLayout | None]:
+def check_ports(fmu, ports, mapped: bool = False) -> tuple[Verdict, PlantLayout | None]:
     """The port map resolved as a run resolves it (:func:`.ports.resolve_layout`): each mapped
-    variable exists and is a Real of the causality its role needs. Returns the verdict and the
+    variable exists, is a Real of the causality its role needs and is mapped once. ``mapped`` says
+    the map came from a file (``--map``), for what the verdict suggests. Returns the verdict and the
     layout (None when the map does not fit)."""
     try:
         layout = resolve_layout(ports, fmu.variables, fmu.path.name)
     except PortsDoNotFit as exc:
-        return Verdict("ports", False, str(exc)), None
+        fix = ("correct the names in the --map file" if mapped else
+               "if this FMU names its ports otherwise, map them with --map SCENARIO.yaml (its plant.ports)")
+        return Verdict("ports", False, f"{exc}; {fix}"), None
     mapped = len(layout.torque.names) + len(layout.start.names) + layout.n_out + (
         len(layout.start_velocity.names) if layout.start_velocity else 0)
     return Verdict("ports", True, f"{mapped} mapped variables exist with the right causality"
@@ -193,8 +216,8 @@ def check_ports(fmu, ports) -> tuple[Verdict, PlantLayout | None]:
 
 def check_smoke(fmu, layout: PlantLayout | None, steps: int = 10, h: float = 1e-3) -> Verdict:
     """Instantiate, initialize with default parameters and take ``steps`` Co-Simulation steps of ``h``
-    seconds with zero inputs; the mapped outputs (all of ``layout``'s; none without one) must stay
-    finite. Any failure becomes the verdict."""
+    seconds with the inputs at their start values; the mapped outputs (all of ``layout``'s; none
+    without one) must stay finite. Any failure becomes the verdict."""
     if fmu.model_description.coSimulation is None:
         return Verdict("smoke", False, "the FMU has no Co-Simulation interface, which the master needs")
     messages: list[str] = []
@@ -208,12 +231,16 @@ def check_smoke(fmu, layout: PlantLayout | None, steps: int = 10, h: float = 1e-
         return Verdict("smoke", False, f"{type(exc).__name__}: {detail}")
     if not np.all(np.isfinite(values)):
         return Verdict("smoke", False, f"non-finite outputs after {steps} steps of {h} s")
-    return Verdict("smoke", True, f"{steps} steps of {h} s with zero torque, outputs finite")
+    run = f"{steps} steps of {h} s with the inputs at their start values"
+    if layout is None:
+        return Verdict("smoke", True, f"{run}; no mapped outputs to check (the ports do not fit)")
+    return Verdict("smoke", True, f"{run}, the {len(values)} mapped outputs finite")
 
 
-def check_fmu(path: Path | str, ports=None) -> list[Verdict]:
+def check_fmu(path: Path | str, ports=None, mapped: bool | None = None) -> list[Verdict]:
     """Run every check on the FMU at ``path`` with port map ``ports`` (a ``PortMap``,
-    :func:`load_port_map`; None: this project's names).
+    :func:`load_port_map`; None: this project's names). ``mapped`` says the map came from a file
+    (default: ``ports`` is given), for what a ports failure suggests.
 
     Raises
     ------
@@ -229,8 +256,9 @@ def check_fmu(path: Path | str, ports=None) -> list[Verdict]:
         raise FmuCheckError(f"{path}: {str(exc).removeprefix(f'{path} ')}; "
                             "pass an FMI 2.0 .fmu (a zip holding modelDescription.xml)") from None
     try:
-        ports_verdict, layout = check_ports(fmu, ports)
-        return [check_xml(path), check_ranges(fmu.model_description), check_exports(fmu.model_description,
-                Path(fmu.unzipdir)), ports_verdict, check_smoke(fmu, layout)]
+        ports_verdict, layout = check_ports(fmu, ports, ports is not None if mapped is None else mapped)
+        md = fmu.model_description
+        return [check_archive(path), check_xml(path), check_ranges(md), check_exports(md, Path(fmu.unzipdir)),
+                ports_verdict, check_smoke(fmu, layout)]
     finally:
         fmu.close()

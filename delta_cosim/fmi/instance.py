@@ -21,7 +21,7 @@ from collections import deque
 import numpy as np
 
 from .description import PlantError
-from .ports import PlantLayout
+from .ports import PlantLayout, article
 
 #: FMI 2.0 status codes (fmi2Status).
 OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
@@ -199,8 +199,8 @@ class Instance:
             elif var.type == "Boolean":
                 self.fmu.setBoolean([var.valueReference], [bool(value)])
             else:
-                raise PlantError(f"{self.source.path.name}: variable {name!r} is a {var.type}; only Real, Integer"
-                                 " and Boolean variables can be set from a number")
+                raise PlantError(f"{self.source.path.name}: variable {name!r} is {article(var.type)} {var.type}; only"
+                                 " Real, Integer and Boolean variables can be set from a number")
 
     def set_vector(self, name: str, values) -> None:
         """Set ``name[1]``, ``name[2]``, ... from an array."""

@@ -210,6 +210,11 @@ class PortsDoNotFit(Exception):
         self.problems = problems
 
 
+def article(word: str) -> str:
+    """``"an"`` before a vowel (an Integer, an Enumeration), else ``"a"`` (a Real, a String)."""
+    return "an" if word[:1].lower() in "aeiou" else "a"
+
+
 def mapped_names(ports, role: Role, variables) -> tuple[str, ...] | None:
     """The names ``ports`` maps to ``role`` (its :attr:`Role.default` when it does not say): given
     ones as they are; ``"auto"`` the defaults, for an optional role only when ``variables`` (the
@@ -242,6 +247,7 @@ def resolve_layout(ports, variables: dict, fmu_name: str) -> PlantLayout:
     """
     problems: list[PortProblem] = []
     ports_by_role: dict[str, Port] = {}
+    first_role: dict[str, str] = {}  # variable name -> the role that mapped it first
     for role in ROLES:
         names = mapped_names(ports, role, variables)
         if names is None:
@@ -254,9 +260,13 @@ def resolve_layout(ports, variables: dict, fmu_name: str) -> PlantLayout:
                 problems.append(PortProblem(role.name, f"{name!r} not found in {fmu_name}; its {role.causality}"
                                                        f" variables include: {hint or 'none'}"))
             elif var.causality != role.causality or var.type != "Real":
-                problems.append(PortProblem(role.name, f"{name!r} is a {var.type} {var.causality},"
+                problems.append(PortProblem(role.name, f"{name!r} is {article(var.type)} {var.type} {var.causality},"
                                                        f" need a Real {role.causality}"))
+            elif name in first_role:
+                where = "twice in it" if first_role[name] == role.name else f"already as {first_role[name]}"
+                problems.append(PortProblem(role.name, f"{name!r} is mapped {where}; each port needs its own variable"))
             else:
+                first_role[name] = role.name
                 refs.append(var.valueReference)
         ports_by_role[role.name] = Port(role.name, names, tuple(refs))
     if problems:
