@@ -4,7 +4,9 @@ Each step n (t = n·h) reads as manipulators → algorithm → observers: plant 
 tunable FMU parameters (the FMU then steps from t_n with them); read the plant outputs; every
 ``ratio`` steps the sensors turn them into measurements and the compiled law computes τ, which is
 then held (zero-order hold); disturbances add to the plant input (joint torques, and Jᵀ(θ)·F of a
-force on the platform at the true θ); the observers record; the FMU advances by h. Recording is an observer, so the stepping knows nothing of what is kept.
+force on the platform at the true θ); the observers record; the FMU advances by h. Recording is an
+observer, so the stepping knows nothing of what is kept. A Model Exchange plant's step is the
+master's integrator (:mod:`delta_cosim.fmi.model_exchange`) behind the same interface.
 
 :func:`step_loop` is the reference implementation, readable on one screen. ``delta-cosim run`` uses
 its compiled twin (:mod:`.fastloop`, ``fastloop.c``) when a C compiler exists: the same algorithm
@@ -145,7 +147,8 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
                               " the law; install gcc, or use --engine python (or auto)")
     status, message, extra = "complete", "", {"engine": "c" if lib else "python", "coupling": scenario.simulation.coupling}
     start = time.perf_counter()
-    with prep.plant.instantiate(prep.layout, prep.parameters, prep.theta0, name=ctl.name) as plant:
+    with prep.plant.instantiate(prep.layout, prep.parameters, prep.theta0, name=ctl.name,
+                                integrator=prep.integrator) as plant:
         stage = ControllerStage(kernel, prep.reference, sensors, plant, scenario.simulation.coupling)
         # τ as the plant receives it (with Jacobi coupling the previous update's)
         recorder = Recorder(grid.n_steps + 1, plant.y, stage.applied, stage.S, None if force is None else force.tau)

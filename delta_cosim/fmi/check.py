@@ -4,7 +4,8 @@ Six checks, each giving a one-line verdict: every member of the zip lies inside 
 (fmpy), each start value lies within its variable's declared min/max (which fmpy's validation does
 not check), the binary exports every function FMI 2.0 requires for the interfaces it declares, the
 ports a scenario maps exist with the right causality, each once (resolved exactly as a run resolves
-them), and a short Co-Simulation smoke run succeeds with finite outputs.
+them), and a short smoke run (Co-Simulation, or the master integrating a Model Exchange-only FMU)
+succeeds with finite outputs.
 """
 from __future__ import annotations
 
@@ -215,23 +216,27 @@ def check_ports(fmu, ports, mapped: bool = False) -> tuple[Verdict, PlantLayout 
 
 
 def check_smoke(fmu, layout: PlantLayout | None, steps: int = 10, h: float = 1e-3) -> Verdict:
-    """Instantiate, initialize with default parameters and take ``steps`` Co-Simulation steps of ``h``
-    seconds with the inputs at their start values; the mapped outputs (all of ``layout``'s; none
-    without one) must stay finite. Any failure becomes the verdict."""
-    if fmu.model_description.coSimulation is None:
-        return Verdict("smoke", False, "the FMU has no Co-Simulation interface, which the master needs")
+    """Instantiate, initialize with default parameters and take ``steps`` steps of ``h`` seconds with
+    the inputs at their start values: Co-Simulation steps, or for a Model Exchange-only FMU the
+    master's RK4 steps (as a run with ``plant.interface: model-exchange`` takes them); the mapped
+    outputs (all of ``layout``'s; none without one) must stay finite. Any failure becomes the verdict."""
+    from .model_exchange import MEInstance
+
+    exchange = fmu.model_description.coSimulation is None
     messages: list[str] = []
+    log = lambda status, category, message: messages.append(message)  # noqa: E731
     try:
-        with Instance(fmu, name="smoke", logger=lambda status, category, message: messages.append(message)) as inst:
-            for _ in range(steps):
-                inst.step(h)
+        with (MEInstance(fmu, name="smoke", logger=log) if exchange else Instance(fmu, name="smoke", logger=log)) as inst:
+            for k in range(steps):
+                inst.do_step(k * h, h) if exchange else inst.step(h)
             values = inst.get(*layout.output_names) if layout else np.zeros(0)
     except Exception as exc:  # any failure of a foreign binary is a verdict, not a crash
         detail = messages[-1] if messages else one_line(exc)
         return Verdict("smoke", False, f"{type(exc).__name__}: {detail}")
     if not np.all(np.isfinite(values)):
         return Verdict("smoke", False, f"non-finite outputs after {steps} steps of {h} s")
-    run = f"{steps} steps of {h} s with the inputs at their start values"
+    how = "Model Exchange steps (the master's RK4)" if exchange else "steps"
+    run = f"{steps} {how} of {h} s with the inputs at their start values"
     if layout is None:
         return Verdict("smoke", True, f"{run}; no mapped outputs to check (the ports do not fit)")
     return Verdict("smoke", True, f"{run}, the {len(values)} mapped outputs finite")
