@@ -81,9 +81,10 @@ def test_controller_fmu_passes_fmu_check_and_validation(controller_fmus, name):
     fmu = controller_fmus[name]
     assert validate_fmu(str(fmu)) == []
     verdicts = check_fmu(fmu)
-    assert [v.check for v in verdicts] == ["xml", "ranges", "exports", "ports", "smoke"]
+    assert [v.check for v in verdicts] == ["archive", "xml", "ranges", "exports", "ports", "smoke"]
     assert all(v.ok for v in verdicts), [str(v) for v in verdicts if not v.ok]
-    assert "controller FMU" in verdicts[3].message and "34 required" in verdicts[2].message
+    by_check = {v.check: v for v in verdicts}
+    assert "controller FMU" in by_check["ports"].message and "34 required" in by_check["exports"].message
     md = fmpy.read_model_description(str(fmu))
     assert md.coSimulation is not None and md.modelExchange is None
     assert md.defaultExperiment.stepSize == str(DT) or float(md.defaultExperiment.stepSize) == DT

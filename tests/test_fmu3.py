@@ -98,4 +98,4 @@ def test_fmu_check_accepts_fmi3_plants(which, request):
 
     verdicts = check_fmu(request.getfixturevalue(which))
     assert all(v.ok for v in verdicts), [str(v) for v in verdicts if not v.ok]
-    assert "required FMI 3.0 functions" in verdicts[2].message
+    assert "required FMI 3.0 functions" in {v.check: v for v in verdicts}["exports"].message
