@@ -56,10 +56,12 @@ class PhaseTimer:
         self._stack: list[list] = []  # [phase, start, time spent in nested timed calls]
 
     def wrap(self, owner, name: str, phase: str) -> None:
-        """Replace ``owner.name`` (function, method or property) with a timed version of itself."""
+        """Replace ``owner.name`` (function, method, class method or property) with a timed version of itself."""
         original = owner.__dict__[name] if isinstance(owner, type) else getattr(owner, name)
         if isinstance(original, property):
             setattr(owner, name, property(self._timed(original.fget, phase)))
+        elif isinstance(original, classmethod):
+            setattr(owner, name, classmethod(self._timed(original.__func__, phase)))
         else:
             setattr(owner, name, self._timed(original, phase))
 

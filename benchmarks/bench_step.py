@@ -311,6 +311,7 @@ def time_naive(prep, index: int, repeats: int) -> tuple[list[float], np.ndarray]
     gains, nominal, dt = law.gain_vector(ctl.gains), law.nominal_vector(prep.nominal), prep.grid.h
     ref, h, last = prep.reference, prep.grid.h, prep.grid.n_steps
     outputs, inputs = list(output_refs(prep)), list(prep.layout.torque.refs)
+    theta, omega = prep.layout.theta.slice, prep.layout.omega.slice
     times = []
     for _ in range(repeats):
         slave = fmpy_slave(prep, "naive")
@@ -319,7 +320,7 @@ def time_naive(prep, index: int, repeats: int) -> tuple[list[float], np.ndarray]
         start = time.perf_counter()
         for n in range(last + 1):
             y = slave.getReal(outputs)
-            tau, S, state = f(y[0:3], y[3:6], ref.theta[n], ref.dtheta[n], ref.ddtheta[n], state, gains,
+            tau, S, state = f(y[theta], y[omega], ref.theta[n], ref.dtheta[n], ref.ddtheta[n], state, gains,
                               nominal, dt)
             tau = tau.full().ravel()
             slave.setReal(inputs, list(tau))
@@ -340,6 +341,7 @@ def time_simulate_fmu(prep, index: int, repeats: int) -> tuple[list[float], np.n
     ref, h, last = prep.reference, prep.grid.h, prep.grid.n_steps
     outputs, inputs = list(output_refs(prep)), list(prep.layout.torque.refs)
     names = [*prep.layout.theta.names, *prep.layout.omega.names]
+    theta, omega = prep.layout.theta.slice, prep.layout.omega.slice
     times = []
     for _ in range(repeats):
         kernel = law.compile(gains=ctl.gains, nominal=prep.nominal, dt=h)
@@ -348,7 +350,7 @@ def time_simulate_fmu(prep, index: int, repeats: int) -> tuple[list[float], np.n
         def control(t: float) -> None:
             n = int(round(t / h))
             y = slave.getReal(outputs)
-            kernel.theta[:], kernel.dtheta[:] = y[0:3], y[3:6]
+            kernel.theta[:], kernel.dtheta[:] = y[theta], y[omega]
             kernel.theta_d[:], kernel.dtheta_d[:], kernel.ddtheta_d[:] = ref.theta[n], ref.dtheta[n], ref.ddtheta[n]
             kernel()
             kernel.state[:] = kernel.state_next

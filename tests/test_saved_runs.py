@@ -12,6 +12,7 @@ import delta_cosim
 from delta_cosim.cosim import run
 from delta_cosim.errors import DeltaCosimError
 from delta_cosim.records import REQUIRED_SIGNALS
+from delta_cosim.report import summary_table
 
 from cosim_helpers import scenario_for, scenario_text
 
@@ -47,7 +48,7 @@ def test_load_run_gives_back_bit_identical_records_metrics_and_metadata(saved):
     assert loaded.metadata["plant_events"] == json.loads(json.dumps(result.metadata["plant_events"]))
     # The metrics read back are the ones computed from the records (summary.json holds them).
     assert loaded.metrics["PD-SMC"]["joint"]["rmse"] == result.metrics["PD-SMC"]["joint"]["rmse"]
-    assert loaded.table() == result.table()
+    assert summary_table(loaded.metrics) == summary_table(result.metrics)
 
 
 def test_to_dataframe_has_every_column_with_units(saved):
