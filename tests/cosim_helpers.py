@@ -207,3 +207,15 @@ controllers:
   - {{name: PD-ASMC, law: pd-asmc, gains: {{Kp: 375.0, Kd: 7.5, beta: 4.0, delta: 2.0, K: 1.0, phi: 1.0}}}}
 output: {{figures: false}}
 """
+
+
+def read_sweep_table(path: Path) -> tuple[list[dict], dict]:
+    """A sweep's ``sweep_results.csv``: its rows keyed by column name, and each column's unit as its
+    header names it (``joint_rmse_total (rad)``; None for a column without one)."""
+    import csv
+    import re
+
+    with open(path, newline="", encoding="utf-8") as handle:
+        header, *rows = list(csv.reader(handle))
+    named = [re.fullmatch(r"(.+?)(?: \((.+)\))?", cell).groups() for cell in header]
+    return [dict(zip([n for n, _ in named], row)) for row in rows], dict(named)
