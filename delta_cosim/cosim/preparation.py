@@ -18,6 +18,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import DeltaCosimError, one_line
+from ..fmi import FMU, PlantError, PlantLayout
+from ..fmi.ranges import declared_range
 from ..metric_windows import resolve_windows
 from ..scenario import Scenario, ScenarioError
 from ..scenario.load import dotted_path
@@ -25,11 +27,9 @@ from .manipulators import ParameterChange, PlantEventSchedule
 
 if TYPE_CHECKING:  # the heavy modules load when a run is prepared, not when this one is imported
     from ..control.law import ControlLaw
-    from ..robot import DeltaGeometry, NominalModel
     from ..fmi.model_exchange import Integrator
+    from ..robot import DeltaGeometry, NominalModel
     from ..trajectories import Trajectory, TrajectorySample
-from ..fmi import FMU, PlantError, PlantLayout
-from ..fmi.ranges import declared_range
 
 
 def _located(scenario: Scenario, path: tuple, exc: Exception) -> ScenarioError:
