@@ -184,3 +184,4 @@ def test_compare_puts_two_runs_in_one_table_and_one_set_of_figures(drawn, saved,
         svg = (out / f"{stem}.svg").read_text()
         assert "short: PID" in svg and "shorter: PD-SMC" in svg, stem
     assert (out / "compare.md").read_text().count("status complete") == 2
+    assert (out / "report.html").read_text().count("<svg") == 6

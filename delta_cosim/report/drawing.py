@@ -14,12 +14,37 @@ from .style import figure_size
 MARGIN = 0.06
 
 
-def _figure(size, rows: int, cols: int, aspect: float, **kwargs):
-    """A new figure (constrained layout, so any size keeps its labels) and its axes, flat."""
+#: Margins around the axes, inches (left, right, top, bottom above the legend), and the gaps
+#: between axes (horizontal, vertical): fixed, since measuring every label (constrained layout)
+#: would cost about half of a figure's drawing time.
+MARGINS = (0.72, 0.12, 0.40, 0.42)
+GAPS = (0.55, 0.22)
+
+#: Height of one row of the legend below the axes, inches.
+LEGEND_ROW = 0.2
+
+
+def _figure(size, rows: int, cols: int, aspect: float, legend_rows: int = 1, top: float = MARGINS[2],
+            gaps=GAPS, **kwargs):
+    """A new figure and its axes, flat. Fixed margins, in inches, keep its labels at any size;
+    with a style file (``figure.constrained_layout.use`` set) constrained layout places them."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=figure_size(size, aspect), layout="constrained")
-    return fig, fig.subplots(rows, cols, squeeze=False, **kwargs).ravel()
+    fig = Figure(figsize=figure_size(size, aspect))
+    axes = fig.subplots(rows, cols, squeeze=False, **kwargs).ravel()
+    if fig.get_layout_engine() is None:
+        width, height = fig.get_size_inches()
+        left, right, _, bottom = MARGINS
+        bottom += LEGEND_ROW * legend_rows
+        cell_w = (width - left - right - (cols - 1) * gaps[0]) / cols
+        cell_h = (height - top - bottom - (rows - 1) * gaps[1]) / rows
+        fig.subplots_adjust(left=left / width, right=1 - right / width, top=1 - top / height, bottom=bottom / height,
+                            wspace=gaps[0] / cell_w, hspace=gaps[1] / cell_h)
+    return fig, axes
+
+
+def _legend_rows(n: int, ncols: int = 3) -> int:
+    return -(-n // ncols)
 
 
 def _plot(ax, line: dict, steps: bool = False) -> None:
@@ -95,7 +120,16 @@ def _legend(fig, lines, markers: bool = False) -> None:
     handles = [Line2D([], [], color=line["colour"], linestyle=line["dashes"], lw=1.5, marker=marker(line),
                       markersize=5, markerfacecolor="none" if markers else line["colour"], label=line["label"])
                for line in lines]
-    fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 3), frameon=False)
+    _figure_legend(fig, handles)
+
+
+def _figure_legend(fig, handles) -> None:
+    """The figure's legend centred below its axes, three entries a row."""
+    if fig.get_layout_engine() is None:
+        fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncols=min(len(handles), 3),
+                   frameon=False, borderaxespad=0.2)
+    else:
+        fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 3), frameon=False)
 
 
 #: Up to this many controllers, a split figure gives each its own column of panels.
@@ -108,7 +142,9 @@ def draw_channels(channels, ylabel: str, labels, title: str, log: bool = False, 
     every controller on each; with ``split`` (and at most :data:`SPLIT_MAX` controllers) one column
     per controller instead, the rows sharing their y axis. ``span`` is shaded (the zoomed window)."""
     cols = len(channels[0]) if split and len(channels[0]) <= SPLIT_MAX else 1
-    fig, axes = _figure(size, 3, cols, 0.85, sharex=True, sharey="row" if cols > 1 else False)
+    fig, axes = _figure(size, 3, cols, 0.85, legend_rows=0 if cols > 1 else _legend_rows(len(channels[0])),
+                        top=MARGINS[2] + (0.18 if cols > 1 else 0.0), gaps=(0.12, GAPS[1]),
+                        sharex=True, sharey="row" if cols > 1 else False)
     axes = axes.reshape(3, cols)
     for j, (lines, label) in enumerate(zip(channels, labels)):
         for c in range(cols):
@@ -138,7 +174,8 @@ def draw_zoom(columns, window, marks=(), size="double"):
     """τ and S of every controller over the zoomed window, sample by sample (τ held between
     controller updates); a column per signal, a row per joint."""
     columns = [(heading, channels) for heading, channels in columns if channels[0]]
-    fig, axes = _figure(size, 3, len(columns), 0.85, sharex=True)
+    fig, axes = _figure(size, 3, len(columns), 0.85, legend_rows=_legend_rows(len(columns[0][1][0])),
+                        gaps=(0.75, GAPS[1]), sharex=True)
     axes = axes.reshape(3, len(columns))
     for c, (heading, channels) in enumerate(columns):
         for j, lines in enumerate(channels):
@@ -184,8 +221,12 @@ def draw_path_3d(desired, paths, size="double"):
     from matplotlib.figure import Figure
 
     views = paths if len(paths) <= SPLIT_MAX else []
-    fig = Figure(figsize=figure_size(size, 0.75 if views else 0.8), layout="constrained")
-    grid = fig.add_gridspec(2 if views else 1, max(len(views), 1), height_ratios=[2.6, 1] if views else None)
+    fig = Figure(figsize=figure_size(size, 0.75 if views else 0.8))
+    width, height = fig.get_size_inches()
+    fixed = {} if fig.get_layout_engine() is not None else dict(
+        left=0.6 / width, right=1 - 0.1 / width, top=1 - 0.3 / height, wspace=0.45,
+        bottom=(MARGINS[3] + LEGEND_ROW * _legend_rows(len(paths) + 1)) / height, hspace=0.3)
+    grid = fig.add_gridspec(2 if views else 1, max(len(views), 1), height_ratios=[2.6, 1] if views else None, **fixed)
     ax = fig.add_subplot(grid[0, :], projection="3d", computed_zorder=False)
     lo, hi = _path_box(desired, paths, "points")
     for path in paths:
@@ -214,14 +255,14 @@ def draw_path_3d(desired, paths, size="double"):
     from matplotlib.lines import Line2D
     handles = [Line2D([], [], color="black", lw=0.9, label="desired (on top)")] + [
         Line2D([], [], color=p["colour"], lw=1.0, marker="X" if p["stopped"] else None, label=p["label"]) for p in paths]
-    fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 4), frameon=False)
+    _figure_legend(fig, handles)
     return fig
 
 
 def draw_rmse_bars(bars, window: str, size="double"):
     """Grouped bars with their values: joint RMSE per joint and total (mrad), Cartesian RMSE per
     axis and total (mm); a log axis when the bars span more than a decade."""
-    fig, axes = _figure(size, 1, 2, 0.42)
+    fig, axes = _figure(size, 1, 2, 0.42, legend_rows=_legend_rows(len(bars)), top=MARGINS[2] - 0.12, gaps=(0.7, 0))
     width = 0.8 / max(len(bars), 1)
     panels = (("joint", "RMSE (mrad)", ["joint 1", "joint 2", "joint 3", "total"]),
               ("cartesian", "RMSE (mm)", ["x", "y", "z", "total"]))
@@ -247,5 +288,5 @@ def draw_rmse_bars(bars, window: str, size="double"):
         ax.grid(True, axis="y", alpha=0.3)
         ax.grid(True, axis="y", which="minor", alpha=0.1)
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 3), frameon=False)
+    _figure_legend(fig, handles)
     return fig

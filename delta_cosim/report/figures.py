@@ -152,16 +152,16 @@ def zoom_lines(records, styles, signal, window) -> list[list[dict]]:
     starts), per channel and controller; controllers without the signal are left out."""
     channels = [[], [], []]
     for rec in records:
-        if signal(rec) is None:
-            continue
         t = np.asarray(rec.t)
+        if signal(rec) is None or not len(t) or t[-1] < window[0]:  # no such signal, or stopped before
+            continue
         keep = slice(max(int(np.searchsorted(t, window[0], "right")) - 1, 0), int(np.searchsorted(t, window[1], "right")))
         if keep.stop - keep.start < 1:
             continue
         y = np.asarray(signal(rec))[keep]
         for j in range(3):
             channels[j].append({"t": t[keep], "y": y[:, j], "label": rec.controller + _stop_note(rec),
-                                **styles[rec.controller], "dashes": "-", "sets_limits": True, "stop": None,
+                                **styles[rec.controller], "dashes": "-", "sets_limits": rec.complete, "stop": None,
                                 "zorder": 2, "lw": 0.8})
     return channels
 
@@ -333,7 +333,9 @@ def draw_and_save(draw, kwargs: dict, out_dir: Path, stem: str, formats, look: d
 
     look = look or {}
     rc = (BASE_RC if look.get("size") is not None else FONT_EMBEDDING) | (
-        {"font.size": 7.0, "axes.titlesize": 7.5} if look.get("size") == "single" else {})
+        {"font.size": 7.0, "axes.titlesize": 7.5} if look.get("size") == "single" else {}) | (
+        # another style's fonts may not fit the fixed margins: let constrained layout place them
+        {"figure.constrained_layout.use": True} if look.get("style") else {})
     with matplotlib.rc_context(rc):
         with matplotlib.style.context(look["style"]) if look.get("style") else contextlib.nullcontext():
             fig = draw(**kwargs, **({"size": look["size"]} if look.get("size") is not None else {}))

@@ -8,6 +8,7 @@ from pathlib import Path
 from ..errors import DeltaCosimError
 from ..records import RunResult
 from .figures import event_marks, figure_jobs, run_look, submit_figures
+from .html import REPORT_NAME, write_report
 from .style import LINE_STYLES, MARKERS, controller_colours
 
 #: Bar hatching per run (the first run's bars plain), so a bar tells its run in print too.
@@ -71,7 +72,8 @@ def combined(results: list[RunResult], labels: list[str]):
 
 
 def compare_runs(results: list[RunResult], out_dir, formats=("png",), labels=None, figures: bool = True):
-    """Write one table (``compare.md``) and one set of figures for two or more runs into ``out_dir``.
+    """Write one table (``compare.md``), one set of figures and ``report.html`` for two or more runs
+    into ``out_dir``.
 
     Returns ``(table text, written paths)``; controllers are named ``"label: controller"``.
     """
@@ -94,4 +96,7 @@ def compare_runs(results: list[RunResult], out_dir, formats=("png",), labels=Non
                       "Each column is one controller of one run, over the whole of that run."]) + "\n"
     path = out / "compare.md"
     path.write_text(text, encoding="utf-8")
-    return text, [path, *collect()]
+    drawn = collect()
+    meta = {label: {"folder": str(r.out_dir), **{k: r.metadata.get(k) for k in ("scenario", "plant", "status")}}
+            for label, r in zip(labels, results)}
+    return text, [path, *drawn, write_report(out / REPORT_NAME, "comparison", text, meta, drawn)]
