@@ -20,6 +20,10 @@ MARGIN = 0.06
 MARGINS = (0.72, 0.12, 0.40, 0.42)
 GAPS = (0.55, 0.22)
 
+#: Where an axes title goes: a fixed place above the axes (matplotlib otherwise measures the
+#: tick labels to place it, a tenth of a figure's drawing time).
+TITLE_AT = {"y": 1.0, "pad": 4.0}
+
 #: Height of one row of the legend below the axes, inches.
 LEGEND_ROW = 0.2
 
@@ -58,6 +62,14 @@ def _plot(ax, line: dict, steps: bool = False) -> None:
                         lw=0.5, alpha=0.6, zorder=line["zorder"])
 
 
+def _log_axis(ax) -> None:
+    """A log y axis with minor ticks at 2 and 5 of each decade only (each tick is costly to draw)."""
+    from matplotlib.ticker import LogLocator
+
+    ax.set_yscale("log")
+    ax.yaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+
+
 def _values(lines) -> np.ndarray:
     """Every finite plotted value of the lines that set the axis limits."""
     parts = [np.asarray(v, dtype=float) for line in lines if line["sets_limits"]
@@ -70,7 +82,7 @@ def _set_limits(ax, lines, log: bool) -> None:
     """Y limits from the lines that set them: a line of a run that stopped early may leave them."""
     values = _values(lines)
     if log:
-        ax.set_yscale("log")
+        _log_axis(ax)
         values = values[values > 0]
         if values.size:  # the bottom half-percent is left out: one near-zero sample would add decades
             ax.set_ylim(np.percentile(values, 0.5) / 1.5, values.max() * 1.5)
@@ -162,7 +174,7 @@ def draw_channels(channels, ylabel: str, labels, title: str, log: bool = False, 
         _mark_events(axes[:, c], marks if c == 0 else [dict(m, text="") for m in marks], span)
         axes[-1, c].set_xlabel("time t (s)")
         if cols > 1:
-            axes[0, c].set_title(channels[0][c]["label"], color=channels[0][c]["colour"], fontweight="bold")
+            axes[0, c].set_title(channels[0][c]["label"], color=channels[0][c]["colour"], fontweight="bold", **TITLE_AT)
     fig.supylabel(ylabel, fontsize="medium")
     fig.suptitle(title)
     if cols == 1:
@@ -247,7 +259,7 @@ def draw_path_3d(desired, paths, size="double"):
         _plot_path(top, path, path["magnified"], lo2, hi2, [0, 1])
         top.plot(*desired[:, :2].T, color="black", lw=0.5, zorder=5)
         top.set_aspect("equal")
-        top.set_title(f"{path['label']}: error ×{path['gain']:g}", color=path["colour"], fontsize="small")
+        top.set_title(f"{path['label']}: error ×{path['gain']:g}", color=path["colour"], fontsize="small", **TITLE_AT)
         top.set_xlabel("x (mm)")
         if k == 0:
             top.set_ylabel("y (mm)")
@@ -278,13 +290,13 @@ def draw_rmse_bars(bars, window: str, size="double"):
             values += list(bar[group])
         positive = np.array([v for v in values if np.isfinite(v) and v > 0])
         if positive.size and positive.max() > 10 * positive.min():
-            ax.set_yscale("log")
+            _log_axis(ax)
             ax.set_ylim(positive.min() / 3, positive.max() * 8)  # room for the labels above the bars
         elif positive.size:
             ax.set_ylim(0, positive.max() * 1.3)
         ax.set_xticks(np.arange(4), ticks)
         ax.set_ylabel(ylabel)
-        ax.set_title(f"{group.capitalize()} RMSE, {window}")
+        ax.set_title(f"{group.capitalize()} RMSE, {window}", **TITLE_AT)
         ax.grid(True, axis="y", alpha=0.3)
         ax.grid(True, axis="y", which="minor", alpha=0.1)
     handles, labels = axes[0].get_legend_handles_labels()
