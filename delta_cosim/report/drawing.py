@@ -62,12 +62,32 @@ def _plot(ax, line: dict, steps: bool = False) -> None:
                         lw=0.5, alpha=0.6, zorder=line["zorder"])
 
 
+_SUPERSCRIPTS = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def _power_of_ten(value: float, _position=None) -> str:
+    """A log-axis tick label as plain text, ``10⁻³`` (mathtext costs a tenth of a figure)."""
+    exponent = int(round(np.log10(value))) if value > 0 else 0
+    return "1" if exponent == 0 else f"10{str(exponent).translate(_SUPERSCRIPTS)}"
+
+
 def _log_axis(ax) -> None:
-    """A log y axis with minor ticks at 2 and 5 of each decade only (each tick is costly to draw)."""
-    from matplotlib.ticker import LogLocator
+    """A log y axis: a labelled tick per decade and no minor ticks (each tick is costly to draw)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullLocator
 
     ax.set_yscale("log")
-    ax.yaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+    ax.yaxis.set_major_locator(LogLocator(numticks=7))
+    ax.yaxis.set_major_formatter(FuncFormatter(_power_of_ten))
+    ax.yaxis.set_minor_locator(NullLocator())
+
+
+def _few_ticks(ax, x: int = 6, y: int = 4) -> None:
+    """At most ``x`` and ``y`` intervals between ticks on a linear axes (tick objects are costly)."""
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(x))
+    if ax.get_yscale() == "linear":
+        ax.yaxis.set_major_locator(MaxNLocator(y))
 
 
 def _values(lines) -> np.ndarray:
@@ -165,6 +185,7 @@ def draw_channels(channels, ylabel: str, labels, title: str, log: bool = False, 
             for line in shown:
                 _plot(ax, line)
             _set_limits(ax, lines, log)  # every controller's limits, so a row compares
+            _few_ticks(ax, x=6 if cols == 1 else 3)
             _mark_stops(ax, shown)
             if c == 0:
                 ax.text(0.01, 0.97, label, transform=ax.transAxes, ha="left", va="top", fontweight="bold",
@@ -196,6 +217,7 @@ def draw_zoom(columns, window, marks=(), size="double"):
                 _plot(ax, line, steps=True)
             _set_limits(ax, lines, log=False)
             ax.set_xlim(*window)
+            _few_ticks(ax, x=4)
             ax.set_ylabel(f"joint {j + 1}: {heading}" if c == 0 else heading)
             ax.grid(True, alpha=0.3)
         axes[-1, c].set_xlabel("time t (s)")
@@ -249,6 +271,8 @@ def draw_path_3d(desired, paths, size="double"):
     stretch = z_shown / span[2]
     ax.set_box_aspect((span[0], span[1], z_shown), zoom=1.1)
     ax.locator_params(axis="z", nbins=4)
+    ax.locator_params(axis="x", nbins=5)
+    ax.locator_params(axis="y", nbins=5)
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     ax.set_zlabel("z (mm)" + (f", stretched ×{stretch:.3g}" if stretch > 1.5 else ""))
@@ -259,6 +283,7 @@ def draw_path_3d(desired, paths, size="double"):
         _plot_path(top, path, path["magnified"], lo2, hi2, [0, 1])
         top.plot(*desired[:, :2].T, color="black", lw=0.5, zorder=5)
         top.set_aspect("equal")
+        _few_ticks(top, x=3, y=3)
         top.set_title(f"{path['label']}: error ×{path['gain']:g}", color=path["colour"], fontsize="small", **TITLE_AT)
         top.set_xlabel("x (mm)")
         if k == 0:
@@ -298,7 +323,6 @@ def draw_rmse_bars(bars, window: str, size="double"):
         ax.set_ylabel(ylabel)
         ax.set_title(f"{group.capitalize()} RMSE, {window}", **TITLE_AT)
         ax.grid(True, axis="y", alpha=0.3)
-        ax.grid(True, axis="y", which="minor", alpha=0.1)
     handles, labels = axes[0].get_legend_handles_labels()
     _figure_legend(fig, handles)
     return fig
