@@ -227,11 +227,11 @@ def test_ctrl_c_while_the_files_are_written_leaves_an_incomplete_summary(tmp_pat
 
     calls = []
 
-    def interrupted_after_one(path, record):
+    def interrupted_after_one(path, record, texts=None):
         if calls:
             raise KeyboardInterrupt
         calls.append(path)
-        return timeseries.write_csv(path, record)
+        return timeseries.write_csv(path, record, texts)
 
     monkeypatch.setattr(writer, "write_csv", interrupted_after_one)
     with pytest.raises(KeyboardInterrupt):

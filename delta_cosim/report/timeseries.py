@@ -36,13 +36,23 @@ def signal_matrix(record) -> np.ndarray:
     return np.column_stack(list(record.columns().values())).astype(float, copy=False)
 
 
-def write_csv(path: Path, record) -> Path:
+def write_csv(path: Path, record, texts: dict | None = None) -> Path:
     """Write the record's time series as CSV with the shortest text that reads back to each double
-    (Python's ``repr``: 0.06 is written ``0.06``, yet every value round-trips exactly)."""
-    rows = signal_matrix(record).tolist()
+    (Python's ``repr``: 0.06 is written ``0.06``, yet every value round-trips exactly).
+
+    ``texts`` caches the text of columns by their bytes across the records of a run, whose time
+    and reference columns (t, θd, θ̇d, p_d: a third of the file) are the same for every controller.
+    """
+    texts = {} if texts is None else texts
+    columns = []
+    for column in signal_matrix(record).T:
+        key = column.tobytes()
+        if key not in texts:
+            texts[key] = list(map(float.__repr__, column.tolist()))
+        columns.append(texts[key])
     with open(path, "w", encoding="utf-8", newline="") as handle:
         handle.write(",".join(csv_header(record)) + "\n")
-        handle.writelines(",".join(map(float.__repr__, row)) + "\n" for row in rows)
+        handle.writelines(",".join(row) + "\n" for row in zip(*columns))
     return path
 
 

@@ -75,8 +75,9 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
         # The exact records first: they are what `load_run`, `plot` and `compare` read.
         paths += [write_record(out / f"{stem}{RECORD_SUFFIX}", rec) for rec, stem in zip(records, stems)]
         paths += write_summaries(out, metrics, metadata, scenario_dict)
+        texts: dict = {}  # column texts shared by the controllers' CSVs (time, reference)
         for rec, stem in zip(records, stems):
-            paths.append(write_csv(out / f"{stem}.csv", rec))
+            paths.append(write_csv(out / f"{stem}.csv", rec, texts))
             if mat:
                 paths.append(write_mat(out / f"{stem}.mat", rec, metadata, scenario_dict))
     except BaseException as exc:
