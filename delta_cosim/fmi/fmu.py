@@ -1,4 +1,4 @@
-"""An FMI 2.0 FMU, opened once and instantiable many times: the importer's entry point.
+"""An FMI 2.0 (or 3.0 Co-Simulation) FMU, opened once and instantiable many times: the importer's entry point.
 
 :class:`FMU` reads and checks the model description (:mod:`.description`), resolves a port map into
 the named plant layout (:mod:`.ports`), keeps the extracted binary for reuse (:mod:`.binary`) and
@@ -20,6 +20,7 @@ from ..errors import one_line
 from .binary import Binaries
 from .description import PlantError, read_description, settable_parameters, tunable_parameters
 from .instance import Instance, status_name
+from .instance3 import instance_type
 from .ports import PlantLayout, PortsDoNotFit, resolve_layout
 
 
@@ -74,6 +75,13 @@ class FMU:
             problem = exc.problems[0]
             raise PlantError(f"{where(problem.role)}: plant.ports.{problem.role}: {problem.text}") from None
 
+    @property
+    def interfaces(self) -> tuple[str, ...]:
+        """The FMI interfaces the FMU offers: ``co-simulation`` and/or ``model-exchange``."""
+        md = self.model_description
+        return tuple(name for name, iface in (("co-simulation", md.coSimulation), ("model-exchange", md.modelExchange))
+                     if iface is not None)
+
     def settable_parameters(self) -> set[str]:
         """Names of the parameters a scenario may set (:func:`.description.settable_parameters`)."""
         return settable_parameters(self.variables)
@@ -82,9 +90,11 @@ class FMU:
         """Names of the tunable Real parameters (:func:`.description.tunable_parameters`)."""
         return tunable_parameters(self.variables)
 
-    def instantiate(self, layout: PlantLayout, parameters: dict, theta0, name: str = "plant") -> Instance:
+    def instantiate(self, layout: PlantLayout, parameters: dict, theta0, name: str = "plant",
+                    integrator=None) -> Instance:
         """A new initialised plant instance with ``parameters`` and start angles ``theta0`` (rad) set,
-        bound to ``layout`` for the hot loop.
+        bound to ``layout`` for the hot loop: Co-Simulation, or with ``integrator``
+        (:class:`.model_exchange.Integrator`) Model Exchange integrated by the master.
 
         The start velocities, when the FMU has them, are among ``parameters``
         (:func:`delta_cosim.cosim.prepare.start_velocity_parameters`).
@@ -101,7 +111,11 @@ class FMU:
             said.append(f"[{status_name(status)}] {message.strip()}")
 
         try:
-            return Instance(self, {**parameters, **starts}, name=name, layout=layout, logger=log)
+            if integrator is not None:
+                from .model_exchange import MEInstance
+                return MEInstance(self, {**parameters, **starts}, integrator=integrator, name=name, layout=layout,
+                                  logger=log)
+            return instance_type(self)(self, {**parameters, **starts}, name=name, layout=layout, logger=log)
         except PlantError:
             raise
         except Exception as exc:

@@ -8,18 +8,19 @@ default.
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Literal, Union
 
-from pydantic import (BaseModel, ConfigDict, Field, PlainSerializer, PlainValidator, PrivateAttr, ValidationInfo,
-                      WithJsonSchema, field_validator, model_validator)
+from pydantic import (AfterValidator, BaseModel, ConfigDict, Discriminator, Field, PlainSerializer, PlainValidator, PrivateAttr, Tag,
+                      ValidationInfo, WithJsonSchema, create_model, field_validator, model_validator)
+from pydantic.json_schema import SkipJsonSchema
 
 from ..fmi.ports import ROLE
+from ..trajectories import BUILT_IN as TRAJECTORY_TYPES, QuinticFlower, trajectory_class
+from .fieldtypes import Finite, Flag, FolderName, NonNegative, ParameterValue, Positive, Whole
 from .yamlsource import ScenarioError, line_of
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
-Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 Vector3 = tuple[Finite, Finite, Finite]
 Names3 = tuple[str, str, str]
 
@@ -79,12 +80,28 @@ class PortMap(_Model):
                     " initial_velocity_offset must be zero)")
 
 
+class Integrator(_Model):
+    """How the master integrates a Model Exchange plant (``plant.interface: model-exchange``)."""
+
+    method: Literal["rk4", "dopri"] = Field(
+        "rk4", description="rk4: fixed-step RK4, the CS FMUs' solver 0; dopri: adaptive Dormand-Prince 5(4)")
+    substeps: Annotated[Whole, Field(ge=1, le=10_000)] = Field(
+        1, description="RK4 substeps per communication step h (as the CS FMUs' n_substeps)")
+    rtol: Positive = Field(1e-8, description="Dormand-Prince relative tolerance, 1")
+    atol: Positive = Field(1e-10, description="Dormand-Prince absolute tolerance, in the states' units")
+
+
 class Plant(_Model):
     """The plant: a ready FMU, or a Modelica model built into one on first use (cached)."""
 
-    fmu: Path | None = Field(None, description="FMI 2.0 Co-Simulation FMU; relative to the scenario file")
+    fmu: Path | None = Field(None, description="FMI 2.0 FMU (Co-Simulation or Model Exchange); relative to the"
+                                               " scenario file")
+    interface: Literal["auto", "co-simulation", "model-exchange"] = Field(
+        "auto", description="co-simulation: the FMU steps itself; model-exchange: the master integrates it"
+                            " (plant.integrator); auto: co-simulation when the FMU has it, else model-exchange")
+    integrator: Integrator = Field(default_factory=Integrator)
     modelica: Path | None = Field(None, description="Modelica model to build; relative to the scenario file")
-    parameters: dict[str, Finite] = Field(
+    parameters: dict[str, ParameterValue] = Field(
         default_factory=dict,
         description="FMU parameters by name (payload, bv, tau_c, ...). Geometry fields of `robot` are"
                     " written too, to the parameters of the same name the FMU has; these win")
@@ -114,21 +131,73 @@ class Nominal(_Model):
     """The model the controllers believe in; it may differ from the plant (mismatch studies)."""
 
     geometry: Geometry | None = Field(None, description="null: the same as `robot`")
-    r: Annotated[float, Field(ge=0.0, le=1.0)] = Field(2.0 / 3.0, description="forearm mass split to the elbow")
+    r: Annotated[NonNegative, Field(le=1.0)] = Field(2.0 / 3.0, description="forearm mass split to the elbow")
     payload: NonNegative = Field(0.0, description="payload the controllers assume, kg")
     Im: NonNegative = Field(0.0, description="motor rotor inertia, kg·m²")
     kr: Positive = Field(1.0, description="gear ratio")
 
 
-class Trajectory(_Model):
-    """The reference path. Fields other than ``type`` are the trajectory's own parameters (SI)."""
-
-    model_config = ConfigDict(extra="allow")
-    type: Literal["quintic_flower"] = "quintic_flower"
+class _TrajectorySpec:
+    """What the scenario's trajectory specs share: their parameters, without ``type``."""
 
     def parameters(self) -> dict:
         """The trajectory's own parameters (every field but ``type``)."""
-        return dict(self.model_extra or {})
+        extra = dict(self.model_extra or {})
+        return {**{k: v for k, v in self.model_dump(exclude={"type"}).items() if k not in extra}, **extra}
+
+
+def _spec(cls, name: str = "") -> type:
+    """A built-in type's spec: its parameter model (units, ranges, defaults) with ``type`` added."""
+    return create_model(name or f"{cls.__name__}Trajectory", __base__=(cls.Parameters, _TrajectorySpec),
+                        __doc__=f"Trajectory `{cls.type}`: {cls.__doc__}",
+                        type=(Literal[cls.type], Field(cls.type, description="trajectory type")))
+
+
+class QuinticFlowerTrajectory(_spec(QuinticFlower, "_QuinticFlowerSpec")):
+    # The old name of z_amplitude: a clear error at its line rather than "unknown field".
+    h: SkipJsonSchema[float | None] = Field(None, exclude=True)
+
+    @field_validator("h")
+    @classmethod
+    def _renamed(cls, value):
+        if value is not None:
+            raise ValueError("the flower's vertical oscillation amplitude is now called z_amplitude (m), so that h"
+                             f" means only the simulation step; write z_amplitude: {value!r}")
+        return value
+
+
+class PluginTrajectory(_Model, _TrajectorySpec):
+    """A trajectory type of a plugin (``plugins:``); its own parameters are checked when it is built."""
+
+    model_config = ConfigDict(extra="allow")
+    type: str = Field(description="a type registered by a plugin")
+
+    @field_validator("type")
+    @classmethod
+    def _registered(cls, value: str) -> str:
+        from ..errors import DeltaCosimError
+        try:
+            trajectory_class(value)
+        except DeltaCosimError as exc:  # pydantic locates a ValueError at the field
+            raise ValueError(str(exc)) from None
+        return value
+
+
+#: The built-in specs by type; anything else must be a plugin's type.
+_SPECS = {QuinticFlower.type: QuinticFlowerTrajectory, **{c.type: _spec(c) for c in TRAJECTORY_TYPES if c is not QuinticFlower}}
+
+
+def _trajectory_tag(value) -> str:
+    kind = value.get("type", QuinticFlower.type) if isinstance(value, dict) else getattr(value, "type", None)
+    return kind if kind in _SPECS else "plugin"
+
+
+TrajectorySpec = Annotated[
+    Union[tuple(Annotated[spec, Tag(kind)] for kind, spec in _SPECS.items()) + (Annotated[PluginTrajectory, Tag("plugin")],)],
+    Discriminator(_trajectory_tag)]
+
+#: Tags pydantic puts into error locations of the trajectory union (dropped for messages).
+TRAJECTORY_TAGS = frozenset(_SPECS) | {"plugin"}
 
 
 class Limits(_Model):
@@ -146,6 +215,10 @@ class Simulation(_Model):
     duration: Positive | None = Field(None, description="s; null: the trajectory's duration")
     controller_period: Positive | None = Field(None, description="s, an integer multiple of h; null: h")
     limits: Limits = Field(default_factory=Limits)
+    coupling: Literal["gauss-seidel", "jacobi"] = Field(
+        "gauss-seidel", description="gauss-seidel: the law at t_n sees the plant at t_n and its τ drives the plant "
+        "from t_n; jacobi: as a fixed-step FMI master (libcosim), the plant gets the τ of the previous "
+        "controller update (one update of delay; the first update's τ from t_0)")
 
     @field_validator("duration")
     @classmethod
@@ -206,16 +279,22 @@ class Controller(_Model):
         default_factory=dict,
         description="gains by name, one number (all joints) or three (joints 1..3); omitted ones take the"
                     " law's defaults (`delta-cosim law show NAME` lists them)")
+    start: Literal["zero", "bumpless"] = Field(
+        "zero",
+        description="the law's state at t = 0. zero: the paper's (a PID starts with τ(0) = 0). bumpless: preloaded"
+                    " so that τ(0) at zero error equals the nominal model's torque holding the reference start"
+                    " (its gravity torque G(θd(0)) for a start at rest); changes only laws whose state reaches τ"
+                    " (the PID)")
 
 
 class Sensors(_Model):
     """Measurement effects applied to what the controllers see (the record keeps the true values)."""
 
-    encoder_counts_per_rev: Annotated[int, Field(gt=0)] | None = Field(
+    encoder_counts_per_rev: Annotated[Whole, Field(gt=0)] | None = Field(
         None, description="quantizes θ to 2π/counts rad; null: no quantization")
     noise_std: NonNegative = Field(0.0, description="Gaussian noise on θ, rad (standard deviation)")
     velocity_noise_std: NonNegative = Field(0.0, description="Gaussian noise on θ̇, rad/s")
-    seed: int = Field(0, description="noise seed; every controller sees the same noise")
+    seed: Annotated[Whole, Field(ge=0)] = Field(0, description="noise seed, ≥ 0; every controller sees the same noise")
 
     @property
     def active(self) -> bool:
@@ -224,12 +303,46 @@ class Sensors(_Model):
 
 
 class Disturbance(_Model):
-    """A torque pulse added to one joint's plant input: ``value`` N·m from ``time`` for ``duration`` s."""
+    """A disturbance added to the plant input: a joint torque or a Cartesian force on the platform.
 
-    time: NonNegative
-    joint: Annotated[int, Field(ge=1, le=3)]
-    value: Finite
-    duration: Positive
+    On a joint: ``value`` N·m on joint ``joint``. On the platform: ``force`` N in {B}, applied as the
+    joint torques τ = Jᵀ(θ)·F at the plant's true angles θ at every step (virtual work: Fᵀṗ = τᵀθ̇).
+    Its time course (``shape``): ``pulse`` from ``time`` for ``duration`` s; ``step`` from ``time`` on;
+    ``sine``: amplitude·sin(2π·frequency·(t − time) + phase) from ``time`` for ``duration`` s (null: to
+    the end). Times snap to the grid; disturbances add.
+    """
+
+    shape: Literal["pulse", "step", "sine"] = Field("pulse", description="time course: pulse, step or sine")
+    time: NonNegative = Field(description="start, s")
+    duration: Positive | None = Field(None, description="s; pulse: required; sine: null runs to the end; step: none")
+    joint: Annotated[Whole, Field(ge=1, le=3)] | None = Field(None, description="joint 1..3 of a torque disturbance")
+    value: Finite | None = Field(None, description="torque on `joint`, N·m (a sine's amplitude)")
+    force: Vector3 | None = Field(None, description="force on the platform in {B}, N (a sine's amplitude), instead"
+                                                     " of joint and value")
+    frequency: Positive | None = Field(None, description="sine frequency, Hz")
+    phase: Finite = Field(0.0, description="sine phase at `time`, rad")
+
+    @model_validator(mode="after")
+    def _complete(self) -> "Disturbance":
+        if (self.force is None) == (self.joint is None):
+            raise ValueError("give either joint and value (a torque, N·m) or force (three numbers, N, on the platform)")
+        if self.joint is not None and self.value is None:
+            raise ValueError(f"a torque disturbance on joint {self.joint} needs value (N·m)")
+        if self.force is not None and self.value is not None:
+            raise ValueError("value is a joint torque; a force disturbance gives only force (N)")
+        if self.shape == "pulse" and self.duration is None:
+            raise ValueError("a pulse needs its duration (s)")
+        if self.shape == "step" and self.duration is not None:
+            raise ValueError("a step lasts to the end and takes no duration; use shape: pulse for a limited one")
+        if (self.shape == "sine") != (self.frequency is not None):
+            raise ValueError("a sine needs frequency (Hz)" if self.shape == "sine" else
+                             "frequency is only for shape: sine")
+        return self
+
+    @property
+    def on_platform(self) -> bool:
+        """Whether this is a Cartesian force on the platform (else a joint torque)."""
+        return self.force is not None
 
 
 class PlantEvent(_Model):
@@ -259,8 +372,8 @@ class Output(_Model):
     folder: str | None = Field(None, description="run folder, relative to the working directory (not to the scenario"
                                                  " file, unlike the plant paths); null: runs/<name>")
     formats: list[Literal["png", "svg", "pdf"]] = Field(default_factory=lambda: ["png"])
-    figures: bool = True
-    mat: bool = Field(False, description="also write MATLAB .mat time series")
+    figures: Flag = True
+    mat: Flag = Field(False, description="also write MATLAB .mat time series")
     figure_size: Literal["single", "double"] | tuple[Positive, Positive] = Field(
         "double", description="figure width: single (3.5 in) or double (7.16 in) journal column, or [width, height]"
                               " in inches")
@@ -280,28 +393,88 @@ class Output(_Model):
         return path
 
 
+#: Name of the window that always covers the whole run.
+WHOLE = "whole"
+
+
+def _window_order(value):
+    t0, t1 = value
+    if t1 is not None and t1 <= t0:
+        raise ValueError(f"the window [{t0:g}, {t1:g}] s ends before it starts (or is empty); give t0 < t1")
+    return value
+
+
+Window = Annotated[tuple[NonNegative, NonNegative | None], AfterValidator(_window_order)]
+
+
+class MetricOptions(_Model):
+    """Where in time the metrics are computed, and the settling band."""
+
+    windows: dict[str, Window] | None = Field(
+        None,
+        description="named time windows [t0, t1] in s (t1 null: the end of the run); every metric is computed in"
+                    " each, and the controllers are ranked in each. `whole` ([0, null]) is always added. null: whole,"
+                    " transient [0, ts] and settled [ts, null] with ts = 0.5 s (half the run if it is shorter than 1 s)")
+    settling_band: Positive = Field(1e-4, description="settling time: the last time the total joint error ‖e‖ = sqrt(Σ"
+                                                      " e_i²) leaves this band, rad")
+
+    @field_validator("windows")
+    @classmethod
+    def _ordered(cls, value):
+        for name, (t0, t1) in (value or {}).items():
+            if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_-]*", name):
+                raise ValueError(f"window name {name!r} must start with a letter and hold only letters, digits, '_', '-'")
+            if name == WHOLE and (t0 != 0 or t1 is not None):
+                raise ValueError(f"window {WHOLE!r} is always [0, null] (the whole run); name yours otherwise")
+        return value
+
+
+class Report(_Model):
+    """What the summaries add beyond the metrics."""
+
+    paper_claims: bool = Field(False, description="set the paper's claims (PHYSICS.md §8) against this run in"
+                                                  " summary.md; for scenarios that reproduce the paper's study")
+
+
 class Scenario(_Model):
     """A complete co-simulation scenario. Load one with :func:`delta_cosim.scenario.load_scenario`."""
 
-    name: Annotated[str, Field(min_length=1)]
+    name: FolderName
     description: str = ""
     robot: Geometry = Field(default_factory=Geometry, description="the robot: trajectory IK, FK for p, plant")
     plant: Plant
     nominal: Nominal = Field(default_factory=Nominal)
-    trajectory: Trajectory = Field(default_factory=Trajectory)
+    plugins: list[str] = Field(
+        default_factory=list,
+        description="modules (mypkg.laws) or Python files (./my_laws.py, relative to this file) defining control"
+                    " laws and trajectory types; loaded before the rest is read")
+    trajectory: TrajectorySpec = Field(default_factory=QuinticFlowerTrajectory, description="the reference path; `type` picks its kind")
     simulation: Simulation = Field(default_factory=Simulation)
     controllers: Annotated[list[Controller], Field(min_length=1)]
     sensors: Sensors = Field(default_factory=Sensors)
-    disturbances: list[Disturbance] = Field(default_factory=list)
+    disturbances: list[Disturbance] = Field(
+        default_factory=list, description="joint torques and platform forces added to the plant input: pulses,"
+                                          " steps and sines")
     plant_events: list[PlantEvent] = Field(
         default_factory=list, description="plant parameter changes during the run, applied in time order"
                                           " (same step: in list order)")
     output: Output = Field(default_factory=Output)
+    metrics: MetricOptions = Field(default_factory=MetricOptions)
+    report: Report = Field(default_factory=Report)
 
     # Where the scenario came from, for located errors; not part of the schema.
     _source: str = PrivateAttr("<scenario>")
     _lines: dict = PrivateAttr(default_factory=dict)
     _text: str = PrivateAttr("")
+
+    @field_validator("plugins")
+    @classmethod
+    def _plugin_files_absolute(cls, value: list[str], info: ValidationInfo) -> list[str]:
+        # A file is named relative to the scenario; kept absolute so copies (sweeps) find it too.
+        from ..plugins import is_file_entry
+        base = (info.context or {}).get("base_dir")
+        return [str((Path(base) / e).resolve()) if base is not None and is_file_entry(e) and not Path(e).is_absolute()
+                else e for e in value]
 
     @field_validator("controllers")
     @classmethod
