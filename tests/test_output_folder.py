@@ -67,7 +67,7 @@ def test_results_that_cannot_be_written_at_the_end_say_where(scenario, tmp_path,
 
     from delta_cosim.report import writer
 
-    def full(path, record):
+    def full(path, record, texts=None):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
 
     monkeypatch.setattr(writer, "write_csv", full)
