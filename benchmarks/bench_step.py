@@ -17,6 +17,12 @@ FMU (RK4, h = 1 ms), in one process:
 (d) **simulate_fmu**: fmpy's own ``simulate_fmu`` loop with the controller in its ``step_finished``
     callback. The callback runs the same compiled law kernel as (a), so d/a is the cost of fmpy's
     loop (its input handling, recorder and checked wrapper calls), not of the law.
+(j) **jacobi**: (a) with ``simulation.coupling: jacobi``, the coupling of an FMI master; j/a shows
+    that it costs no more per step.
+(e) **libcosim**: the scenario's closed loop exported as an SSP (``scenario export``: plant,
+    controller FMU, reference FMU) and stepped by libcosim (libcosimpy, the test extra), which is
+    Jacobi-coupled; only ``execution.step`` is timed, with a last-value observer. e/a is a ratio, not
+    a target, and its final θ is compared with (j)'s.
 
 Each figure is the best (or, with ``--statistic median``, the median) of ``--repeats`` runs of
 ``--steps`` steps; both are in the JSON. Best is the default because on a shared machine other load
@@ -370,6 +376,35 @@ def time_simulate_fmu(prep, index: int, repeats: int) -> tuple[list[float], np.n
     return [1e6 * t / last for t in times], rows
 
 
+# -- (e) libcosim running the exported SSP ------------------------------------------------------------
+def time_libcosim(prep, index: int, repeats: int, folder: Path) -> tuple[list[float], np.ndarray] | None:
+    """µs per step of libcosim stepping the SSP of controller ``index``, and its final θ; None without
+    libcosimpy."""
+    try:
+        from libcosimpy.CosimExecution import CosimExecution
+        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+        from libcosimpy.CosimObserver import CosimObserver
+    except ImportError:
+        return None
+    from delta_cosim.export.ssp import PLANT, export_ssp
+
+    log_output_level(CosimLogLevel.ERROR)
+    archive = export_ssp(prep.scenario, prep.scenario.controllers[index].name, folder / f"loop{index}.ssp")
+    n, times = prep.grid.n_steps, []
+    for _ in range(repeats):
+        execution = CosimExecution.from_ssp_file(str(archive))
+        plant = execution.slave_index_from_instance_name(PLANT)
+        refs = {v.name.decode(): v.reference for v in execution.slave_variables(plant)}
+        observer = CosimObserver.create_last_value()
+        execution.add_observer(observer)
+        start = time.perf_counter()
+        if not execution.step(n):
+            raise SystemExit("bench_step: libcosim did not finish the run")
+        times.append(time.perf_counter() - start)
+        theta = observer.last_real_values(plant, [refs[name] for name in prep.layout.theta.names])
+    return [1e6 * t / n for t in times], np.asarray(theta)
+
+
 # -- the table --------------------------------------------------------------------------------------
 def deviation(a: np.ndarray, b: np.ndarray) -> float:
     """Largest |difference| of θ, θ̇ (rad, rad/s) between two records of equal length."""
@@ -377,9 +412,10 @@ def deviation(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a[:n, :6] - b[:n, :6]))) if n else float("nan")
 
 
-def bench_law(prep, index: int, repeats: int, slow_repeats: int, statistic: str = "best") -> dict:
-    """All variants for controller ``index``: µs per step, ratios, agreement with the master."""
-    master_us, master_call_us, python_us, c_us = [], [], [], []
+def bench_law(prep, index: int, repeats: int, slow_repeats: int, statistic: str = "best", jacobi=None) -> dict:
+    """All variants for controller ``index``: µs per step, ratios, agreement with the master.
+    ``jacobi`` is the same scenario prepared with ``simulation.coupling: jacobi``."""
+    master_us, master_call_us, python_us, c_us, jacobi_us = [], [], [], [], []
     # Interleaved rounds: a load change on a shared machine then hits every variant alike.
     for _ in range(repeats):
         loop_us, call_us, record = time_master(prep, index, 1)
@@ -389,40 +425,54 @@ def bench_law(prep, index: int, repeats: int, slow_repeats: int, statistic: str 
         python_us += loop_us
         c_report, c_rows = run_c_loop(prep, index, 1)
         c_us += c_report["step_us"]
+        loop_us, _, jacobi_record = time_master(jacobi, index, 1)
+        jacobi_us += loop_us
     master_rows = np.hstack([record.signals["theta"], record.signals["dtheta"]])
     python_rows = np.hstack([python_record.signals["theta"], python_record.signals["dtheta"]])
     naive_us, naive_rows = time_naive(prep, index, slow_repeats)
     sim_us, sim_rows = time_simulate_fmu(prep, index, slow_repeats)
-    a, b, p = summary(master_us), summary(c_us), summary(python_us)
+    with tempfile.TemporaryDirectory(prefix="bench-ssp-") as folder:
+        libcosim = time_libcosim(jacobi, index, slow_repeats, Path(folder))
+    a, b, p, j = summary(master_us), summary(c_us), summary(python_us), summary(jacobi_us)
     c, d = summary(naive_us), summary(sim_us)
-    a_, b_, c_, d_, p_ = (x[statistic] for x in (a, b, c, d, p))
+    a_, b_, c_, d_, p_, j_ = (x[statistic] for x in (a, b, c, d, p, j))
+    e = summary(libcosim[0]) if libcosim else None
     n_out = len(output_refs(prep))
     return {
         "law": prep.laws[index].name, "controller": prep.scenario.controllers[index].name,
         "engine": record.extra.get("engine", "python"),
         "us_per_step": {"master": a, "c_loop": b, "naive": c, "simulate_fmu": d, "master_python_engine": p,
                         # run_controller as a whole: instantiation, loop, record (FK if needed)
-                        "master_run_controller": summary(master_call_us)},
-        "ratios": {"a_over_b": a_ / b_, "c_over_a": c_ / a_, "d_over_a": d_ / a_, "python_engine_over_b": p_ / b_},
+                        "master_run_controller": summary(master_call_us), "master_jacobi": j, "libcosim_ssp": e},
+        "ratios": {"a_over_b": a_ / b_, "c_over_a": c_ / a_, "d_over_a": d_ / a_, "python_engine_over_b": p_ / b_,
+                   "j_over_a": j_ / a_, "e_over_a": e[statistic] / a_ if e else None},
         # Same FMU, same compiled law, same order of operations: the loops must agree to rounding.
         "max_deviation_vs_master": {"c_loop": deviation(c_rows, master_rows),
                                     "c_loop_tau": float(np.max(np.abs(c_rows[:, n_out:n_out + 3]
                                                                       - record.signals["tau"]))),
                                     "master_python_engine": deviation(python_rows, master_rows),
                                     "naive": deviation(naive_rows, master_rows),
-                                    "simulate_fmu": deviation(sim_rows, master_rows)},
+                                    "simulate_fmu": deviation(sim_rows, master_rows),
+                                    # libcosim is Jacobi-coupled: against (j), final θ (rad)
+                                    "libcosim_vs_jacobi_final_theta": float(np.max(np.abs(
+                                        libcosim[1] - jacobi_record.signals["theta"][-1]))) if libcosim else None},
     }
 
 
 def run_benchmark(steps: int = 10_000, repeats: int = 5, slow_repeats: int | None = None,
                   laws=LAWS, statistic: str = "best") -> dict:
     """Measure every law; return the JSON-ready result."""
-    prep = prepared_paper(steps)
+    # Under Jacobi coupling the Table 2 PID diverges (README): both runs use Kd = 3.75 for it.
+    stable = {"controllers.PID.gains.Kd": 3.75}
+    prep, jacobi = prepared_paper(steps, overrides=stable), prepared_paper(
+        steps, overrides={**stable, "simulation.coupling": "jacobi"})
     try:
         names = [law.name for law in prep.laws]
-        results = [bench_law(prep, names.index(law), repeats, slow_repeats or repeats, statistic) for law in laws]
+        results = [bench_law(prep, names.index(law), repeats, slow_repeats or repeats, statistic, jacobi)
+                   for law in laws]
     finally:
         prep.close()
+        jacobi.close()
     met = {r["law"]: {"a_over_b": r["ratios"]["a_over_b"] <= TARGETS["a_over_b_max"],
                       "c_over_a": r["ratios"]["c_over_a"] >= TARGETS["c_over_a_min"]} for r in results}
     return {"benchmark": "bench_step", "machine": machine(), "scenario": str(PAPER.relative_to(ROOT)),
@@ -437,7 +487,8 @@ def table(result: dict) -> str:
              f"{result['steps']} steps, {result['statistic']} of {result['repeats']} ({m['cpu']}, {m['nproc']} cores, "
              f"Python {m['python']})",
              f"{'law':<9}{'(a) master':>11}{'(b) C':>8}{'(c) naive':>11}{'(d) fmpy':>10}"
-             f"{'a/b':>7}{'c/a':>7}{'d/a':>7}{'py loop':>9}   targets a/b ≤ 3, c/a ≥ 10"]
+             f"{'a/b':>7}{'c/a':>7}{'d/a':>7}{'py loop':>9}{'(j) jacobi':>11}{'j/a':>6}{'(e) libcosim':>13}{'e/a':>6}"
+             "   targets a/b ≤ 3, c/a ≥ 10"]
     st = result["statistic"]
     for r in result["laws"]:
         us, q, ok = r["us_per_step"], r["ratios"], result["targets_met"][r["law"]]
@@ -445,10 +496,13 @@ def table(result: dict) -> str:
         lines.append(f"{r['law']:<9}{us['master'][st]:11.2f}{us['c_loop'][st]:8.2f}"
                      f"{us['naive'][st]:11.2f}{us['simulate_fmu'][st]:10.2f}"
                      f"{q['a_over_b']:7.2f}{q['c_over_a']:7.1f}{q['d_over_a']:7.1f}"
-                     f"{us['master_python_engine'][st]:9.2f}   {marks}")
+                     f"{us['master_python_engine'][st]:9.2f}{us['master_jacobi'][st]:11.2f}{q['j_over_a']:6.2f}"
+                     + (f"{us['libcosim_ssp'][st]:13.2f}{q['e_over_a']:6.1f}" if us["libcosim_ssp"] else f"{'-':>13}{'-':>6}")
+                     + f"   {marks}")
     lines.append("(a) runs the master's engine that `delta-cosim run` picks (" +
                  ", ".join(sorted({r['engine'] for r in result['laws']})) +
-                 "); 'py loop' is its Python reference loop (engine=\"python\").")
+                 "); 'py loop' is its Python reference loop (engine=\"python\"); (j) is (a) with Jacobi coupling, "
+                 "(e) libcosim stepping the exported SSP (PID with Kd = 3.75 in every variant).")
     return "\n".join(lines)
 
 

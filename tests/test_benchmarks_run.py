@@ -46,7 +46,8 @@ def test_bench_step_quick(tmp_path, rigid_fmu):
     result = run_quick("bench_step", tmp_path)
     assert [r["law"] for r in result["laws"]] == ["pid", "pd-smc", "pd-asmc"]
     for r in result["laws"]:
-        for variant in ("master", "c_loop", "naive", "simulate_fmu", "master_python_engine"):
+        for variant in ("master", "c_loop", "naive", "simulate_fmu", "master_python_engine", "master_jacobi",
+                        "libcosim_ssp"):
             figures = r["us_per_step"][variant]
             assert positive(figures["median"]) and positive(figures["best"]), (r["law"], variant)
         assert all(positive(r["ratios"][k]) for k in ("a_over_b", "c_over_a", "d_over_a"))
@@ -56,6 +57,8 @@ def test_bench_step_quick(tmp_path, rigid_fmu):
         assert dev["c_loop"] <= 1e-12 and dev["c_loop_tau"] <= 1e-12 and dev["master_python_engine"] <= 1e-12
         # CasADi's virtual machine (naive) and fmpy's loop: the same arithmetic up to rounding.
         assert dev["naive"] <= 1e-8 and dev["simulate_fmu"] <= 1e-8
+        # libcosim runs the exported SSP with the coupling of (j): the same trajectory.
+        assert dev["libcosim_vs_jacobi_final_theta"] <= 1e-12
 
 
 def test_bench_run_quick(tmp_path, rigid_fmu):
