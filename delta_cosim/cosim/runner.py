@@ -40,7 +40,7 @@ def run_metadata(prep: Prepared, records: list[RunRecord], wall_time: float, sta
                   "integrator": None if prep.integrator is None else vars(prep.integrator)},
         "plant_events": [change.as_dict(prep.grid.h) for change in prep.events.changes],
         "disturbances": disturbance_metadata(s.disturbances, prep.grid.n_steps, prep.grid.h),
-        "scenario": {"name": s.name, "source": s._source, "sha256": scenario_hash(s)},
+        "scenario": {"name": s.name, "source": s.source, "sha256": scenario_hash(s)},
         "grid": {"h_s": prep.grid.h, "controller_period_s": prep.grid.ratio * prep.grid.h,
                  "n_steps": prep.grid.n_steps},
         "incomplete": {r.controller: r.message for r in records if not r.complete},
@@ -87,7 +87,7 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
         Records, metrics, metadata and written paths. A controller that fails or diverges gives an
         incomplete record and the others still run; Ctrl-C stops after writing what was recorded.
     """
-    from ..metrics import compute_metrics
+    from ..metric_windows import measure
     from ..report import pool, write_run
     from ..report.writer import check_folder, ensure_folder
 
@@ -118,7 +118,7 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
     finally:
         prep.close()
     o = scenario.output
-    metrics = {r.controller: compute_metrics(r) for r in records}
+    metrics = {r.controller: measure(r) for r in records}
     scenario_dict = scenario.model_dump(mode="json")
     try:
         paths = write_run(out, records, metadata, scenario_dict, formats=tuple(o.formats),

@@ -3,39 +3,60 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from pathlib import Path
 
-from ..report.paper import CAVEATS, gains_text, ranking_holds
+from ..metric_table import BY_COLUMN, SWEEP_METRICS, metric
+from ..metric_windows import metric_columns, window_names
+from ..report.paper import CAVEATS, gains_text, ranking_holds, wants_claims
 from ..report.style import role_of
 from ..report.summary import markdown_table
+from ..scenario.schema import WHOLE
 from .samples import expand
-from .spec import Sweep
-from .stats import ok_rows, pair_counts, ranking_counts, spread, win_fractions
-from .tasks import METRIC_COLUMNS
+from .spec import Sweep, param_columns
+from .stats import (ALPHA, BOOTSTRAP_RESAMPLES, common_random_numbers, compare_pairs, ok_rows, pair_counts,
+                    ranking_counts, spread, win_fractions)
 
 TABLE_NAME = "sweep_results.csv"
 PARQUET_NAME = "sweep_results.parquet"
 SUMMARY_NAME = "sweep_summary.md"
-
-#: (column, heading, scale, unit) of the metrics summarised per controller.
-SUMMARY_METRICS = (
-    ("joint_rmse_total", "total joint RMSE", 1e3, "mrad"),
-    ("cartesian_rmse_total", "total Cartesian RMSE", 1e3, "mm"),
-    ("torque_max_abs_total", "max |τ|", 1.0, "N·m"),
-    ("chattering_total_variation_total", "TV(τ)", 1.0, "N·m"),
-)
-
-
-def param_columns(sweep: Sweep) -> list[str]:
-    """``param.<name>`` columns, grid parameters first, in the sweep file's order."""
-    mc = list(sweep.spec.monte_carlo.parameters) if sweep.spec.monte_carlo else []
-    return [f"param.{n}" for n in [*sweep.spec.grid, *mc]]
-
+STATISTICS_NAME = "sweep_statistics.json"
 
 def table_columns(sweep: Sweep) -> list[str]:
     """Columns of the results table: identity, status and reason, parameters, metrics (SI), wall time, key."""
     return ["sample", "index", "controller", "law", "status", "reason", *param_columns(sweep),
-            *METRIC_COLUMNS, "wall_s", "key"]
+            *metric_columns(window_names(sweep.scenario)), "wall_s", "key"]
+
+
+#: Table columns that are times, s (the metrics' own units are in the metric table).
+_SECONDS = {"duration_s", "settling_time_s", "wall_s"}
+
+
+def column_units(sweep: Sweep) -> dict[str, str | None]:
+    """The SI unit of each results-table column (None: no unit, e.g. the controller's name).
+
+    A parameter's unit is the one its fields declare (:func:`.axes.parameter_unit`); a metric's,
+    per joint (``_1``..``_3``) or of a window (``settled.``), the metric table's.
+    """
+    from .axes import parameter_unit, plant_variables
+
+    variables = plant_variables(sweep.scenario)
+    units = {}
+    for column in table_columns(sweep):
+        name = column.split(".", 1)[-1]  # a window's columns are <window>.<column>
+        if column.startswith("param."):
+            units[column] = parameter_unit(sweep, name, variables)
+        elif name in _SECONDS:
+            units[column] = "s"
+        else:
+            found = BY_COLUMN.get(name) or BY_COLUMN.get(re.sub(r"_[123]$", "", name))
+            units[column] = found.unit if found else None
+    return units
+
+
+def table_header(units: dict[str, str | None]) -> list[str]:
+    """The CSV header: each column's name, with its unit in parentheses when it has one."""
+    return [f"{column} ({unit})" if unit else column for column, unit in units.items()]
 
 
 def write_parquet(path: Path, sweep: Sweep, rows: list[dict]) -> Path:
@@ -43,13 +64,15 @@ def write_parquet(path: Path, sweep: Sweep, rows: list[dict]) -> Path:
     from ..extras import require
 
     pa, pq = require("pyarrow"), require("pyarrow.parquet")
-    columns = table_columns(sweep)
-    data = {c: [r.get(c) for r in rows] for c in columns}
-    # A column that mixes numbers with None stays numeric (None becomes null); the rest is text.
-    arrays = {c: pa.array(v, from_pandas=True) if _numeric(v) else pa.array([None if x is None else str(x) for x in v])
-              for c, v in data.items()}
-    table = pa.table(arrays)
-    pq.write_table(table, path)
+    fields, arrays = [], []
+    for column, unit in column_units(sweep).items():
+        values = [r.get(column) for r in rows]
+        # A column that mixes numbers with None stays numeric (None becomes null); the rest is text.
+        array = pa.array(values, from_pandas=True) if _numeric(values) else pa.array(
+            [None if x is None else str(x) for x in values])
+        fields.append(pa.field(column, array.type, metadata={"unit": unit} if unit else None))
+        arrays.append(array)
+    pq.write_table(pa.Table.from_arrays(arrays, schema=pa.schema(fields)), path)
     return path
 
 
@@ -59,13 +82,22 @@ def _numeric(values) -> bool:
 
 
 def write_table(path: Path, sweep: Sweep, rows: list[dict]) -> Path:
-    """One CSV row per sample × controller: identity, status and reason, parameters, metrics (SI)."""
-    columns = table_columns(sweep)
+    """One CSV row per sample × controller: identity, status and reason, parameters, metrics; SI
+    values, each column's unit in the header (``joint_rmse_total (rad)``)."""
+    units = column_units(sweep)
     with path.open("w", newline="", encoding="utf-8") as handle:
-        writer = csv.DictWriter(handle, columns, extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(rows)
+        writer = csv.writer(handle)
+        writer.writerow(table_header(units))
+        writer.writerows([row.get(column, "") for column in units] for row in rows)
     return path
+
+
+def units_note() -> str:
+    """How the summary's units relate to the results table's (SI, named in its header)."""
+    shown = [f"the {m.sweep.heading} in {m.sweep.unit}" for m in SWEEP_METRICS if m.sweep.unit != m.unit]
+    listed = " and ".join([", ".join(shown[:-1]), shown[-1]] if len(shown) > 1 else shown)
+    return (f"This summary shows {listed}; `{TABLE_NAME}` holds every value in SI units, named in its header"
+            f" (`{SWEEP_METRICS[0].column} ({SWEEP_METRICS[0].unit})`).")
 
 
 def _fmt_spread(s, scale: float) -> str:
@@ -84,19 +116,22 @@ def summary_text(sweep: Sweep, rows: list[dict]) -> str:
     parts = [f"# Sweep: {sweep.name}", "", *([description, ""] if description else []),
              f"Base scenario `{sweep.spec.base}`; {n_samples} samples × {len(controllers)} controllers"
              f" = {planned} runs, {finished}. Values are the median and, in brackets, the 90% interval"
-             " (5th–95th percentile) over the complete runs.", ""]
+             " (5th–95th percentile) over the complete runs.", "", units_note(), ""]
     header = ["controller", "complete", "incomplete", "failed/lost",
-              *[f"{h} ({u})" for _, h, _, u in SUMMARY_METRICS]]
+              *[m.sweep.label() for m in SWEEP_METRICS]]
     table = []
     for c in controllers:
         mine = [r for r in rows if r["controller"] == c]
         good = ok_rows(mine)
         table.append([c, len(good), sum(r["status"] == "incomplete" for r in mine),
                       sum(r["status"] in ("failed", "lost") for r in mine),
-                      *[_fmt_spread(spread(r.get(col) for r in good), s) for col, _, s, _ in SUMMARY_METRICS]])
+                      *[_fmt_spread(spread(r.get(m.column) for r in good), m.sweep.scale) for m in SWEEP_METRICS]])
     parts += [markdown_table(header, table), ""]
     parts += _by_grid_value(sweep, rows)
-    parts += _wins_and_ranking(rows, controllers, metric)
+    parts += _wins(rows, controllers, metric)
+    parts += statistics_text(statistics(sweep, rows))
+    if wants_claims(sweep.scenario.model_dump(mode="json")):
+        parts += _paper_ranking(rows)
     parts += _failures(rows)
     gains = gains_text(sweep.scenario.model_dump(mode="json"))
     if gains:
@@ -110,7 +145,8 @@ def summary_text(sweep: Sweep, rows: list[dict]) -> str:
 
 def _by_grid_value(sweep: Sweep, rows: list[dict]) -> list[str]:
     """Per grid parameter: median total joint RMSE of each controller at each of its values."""
-    column, heading, scale, unit = SUMMARY_METRICS[0]
+    rmse = metric("joint_rmse_total")
+    column, heading, scale, unit = rmse.column, rmse.sweep.heading, rmse.sweep.scale, rmse.sweep.unit
     good = ok_rows(rows)
     lines = []
     for name, param in sweep.spec.grid.items():
@@ -129,12 +165,19 @@ def _fmt_median(s, scale: float) -> str:
     return "—" if s is None else f"{s['median'] * scale:.4g}"
 
 
-def _wins_and_ranking(rows, controllers, metric) -> list[str]:
-    fractions, counted = win_fractions(rows, controllers, metric)
+def _wins(rows, controllers, metric) -> list[str]:
+    fractions, counted, tied = win_fractions(rows, controllers, metric)
     lines = ["## Which controller wins", "",
-             f"Lowest `{metric}` per sample, over the {counted} samples in which every controller completed:", ""]
+             f"Lowest `{metric}` per sample, over the {counted} samples in which every controller completed"
+             f" (a sample where two or more share the lowest value is a tie, won by none):", ""]
     lines += [f"- {c}: —" if math.isnan(f) else f"- {c}: {round(f * counted)} of {counted} ({f:.1%})"
               for c, f in fractions.items()]
+    if counted:
+        lines.append(f"- ties: {tied} of {counted}")
+    return lines + [""]
+
+
+def _paper_ranking(rows) -> list[str]:
     holds, n = ranking_counts(rows)
     medians = {}
     for r in ok_rows(rows):
@@ -142,7 +185,7 @@ def _wins_and_ranking(rows, controllers, metric) -> list[str]:
         if role:
             medians.setdefault(role, []).append(r.get("joint_rmse_total"))
     median_rank = ranking_holds({role: (spread(v) or {}).get("median") for role, v in medians.items()})
-    lines += ["", "## The paper's ranking (PD-ASMC < PD-SMC < PID in total joint RMSE)", ""]
+    lines = ["## The paper's ranking (PD-ASMC < PD-SMC < PID in total joint RMSE, whole run)", ""]
     if n == 0:
         lines.append("Not measurable here: the sweep does not run all of PID, PD-SMC and PD-ASMC to completion"
                      " in any sample.")
@@ -151,9 +194,58 @@ def _wins_and_ranking(rows, controllers, metric) -> list[str]:
         lines += [f"It {verdict}: in {holds} of {n} samples ({holds / n:.0%}).",
                   f"For the medians it {'holds' if median_rank else 'does not hold'}.", "", "Link by link:", ""]
         for better, worse in (("pd-asmc", "pd-smc"), ("pd-smc", "pid"), ("pd-asmc", "pid")):
-            wins, both = pair_counts(rows, better, worse)
-            lines.append(f"- {better.upper()} < {worse.upper()}: {wins} of {both} samples")
+            wins, ties, both = pair_counts(rows, better, worse)
+            lines.append(f"- {better.upper()} < {worse.upper()}: {wins} of {both} samples"
+                         + (f" ({ties} ties)" if ties else ""))
     return lines + [""]
+
+
+def statistics(sweep: Sweep, rows: list[dict]) -> dict:
+    """Paired comparisons per metric, window and pair of controllers (:func:`.stats.compare_pairs`),
+    with the check that every sample ran all controllers on the same parameters."""
+    controllers = sweep.controllers
+    paired_ok, broken = common_random_numbers(rows, controllers)
+    comparisons = []
+    for window in window_names(sweep.scenario):
+        prefix = "" if window == WHOLE else f"{window}."
+        for m in SWEEP_METRICS:
+            for entry in compare_pairs(rows, controllers, prefix + m.column):
+                comparisons.append({"window": window, "column": m.column, "heading": m.sweep.heading, "unit": m.sweep.unit,
+                                    **entry})
+    return {"controllers": list(controllers), "common_random_numbers": {"samples": paired_ok, "broken": broken},
+            "alpha": ALPHA, "bootstrap_resamples": BOOTSTRAP_RESAMPLES, "holm_family": "the pairs of one metric"
+            " and window", "comparisons": comparisons}
+
+
+def statistics_text(stats: dict) -> list[str]:
+    """The paired comparisons as Markdown, one table per metric and window."""
+    crn = stats["common_random_numbers"]
+    lines = ["## Paired comparisons (common random numbers)", "",
+             f"Each sample runs every controller on the same parameters and sensor-noise seed ({crn['samples']}"
+             " samples checked" + (f"; parameters differ between controllers in {', '.join(crn['broken'])}, so"
+                                   " those pairs are not paired" if crn["broken"] else "") + "), so the controllers"
+             " are compared sample by sample: wins, ties, the probability of winning a sample (a tie counts"
+             " half), the median ratio a/b with a 95 % bootstrap interval, and a two-sided sign test Holm-corrected"
+             f" over the pairs of one metric and window; a verdict needs p_Holm < {stats['alpha']:g}. Full numbers:"
+             f" `{STATISTICS_NAME}`.", ""]
+    groups: dict[tuple, list] = {}
+    for entry in stats["comparisons"]:
+        groups.setdefault((entry["window"], entry["heading"], entry["unit"]), []).append(entry)
+    for (window, heading, unit), entries in groups.items():
+        table = [[f"{e['a']} vs {e['b']}", e["n"], f"{e['wins_a']} / {e['ties']} / {e['wins_b']}",
+                  "—" if math.isnan(e["p_a_wins"]) else f"{e['p_a_wins']:.2f}",
+                  "—" if math.isnan(e["median_ratio"]) else
+                  f"{e['median_ratio']:.3g} [{e['ratio_ci95'][0]:.3g}, {e['ratio_ci95'][1]:.3g}]",
+                  f"{e['p_holm']:.2g}", _verdict_text(e)] for e in entries]
+        lines += [f"### {heading}, window `{window}`", "",
+                  markdown_table(["a vs b", "samples", "a wins / ties / b wins", "P(a wins)", "median a/b [95 % CI]",
+                                  "p (Holm)", "verdict"], table), ""]
+    return lines
+
+
+def _verdict_text(entry: dict) -> str:
+    verdict = entry["verdict"]
+    return verdict if verdict == "not distinguishable" else f"{verdict} with 95 % confidence"
 
 
 def _failures(rows, most: int = 10) -> list[str]:
@@ -167,6 +259,15 @@ def _failures(rows, most: int = 10) -> list[str]:
     return lines + [""]
 
 
+def write_statistics(path: Path, sweep: Sweep, rows: list[dict]) -> Path:
+    """``sweep_statistics.json``: every paired comparison (NaN as null)."""
+    import json
+
+    from ..report.summary import clean_json
+    path.write_text(json.dumps(clean_json(statistics(sweep, rows)), indent=2) + "\n", encoding="utf-8")
+    return path
+
+
 def write_outputs(sweep: Sweep, rows: list[dict], out: Path, figures: bool = True, formats=("png",),
                   parquet: bool = False) -> list[Path]:
     """Write the table (CSV; with ``parquet`` also as Parquet), the summary and optionally the figures."""
@@ -175,6 +276,7 @@ def write_outputs(sweep: Sweep, rows: list[dict], out: Path, figures: bool = Tru
     summary = out / SUMMARY_NAME
     summary.write_text(summary_text(sweep, rows), encoding="utf-8")
     paths.append(summary)
+    paths.append(write_statistics(out / STATISTICS_NAME, sweep, rows))
     if figures and ok_rows(rows):
         from .figures import write_sweep_figures  # matplotlib only when figures are drawn
 
