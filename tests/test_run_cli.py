@@ -105,14 +105,16 @@ def test_fmu_that_is_not_fmi2_cosimulation(tmp_path, capsys, foreign_fmu):
     start = xml.index("<CoSimulation")
     end = xml.index(">", xml.index("</CoSimulation>") if "</CoSimulation>" in xml else start) + 1
     me_only = xml[:start] + '<ModelExchange modelIdentifier="ForeignDelta"/>' + xml[end:]
-    for name, body in (("me.fmu", me_only), ("v3.fmu", xml.replace('fmiVersion="2.0"', 'fmiVersion="3.0"'))):
+    # FMI 3.0 Co-Simulation plants are driven too (tests/test_fmu3.py); FMI 1.0 is not.
+    for name, body in (("me.fmu", me_only), ("v1.fmu", xml.replace('fmiVersion="2.0"', 'fmiVersion="1.0"'))):
         with zipfile.ZipFile(tmp_path / name, "w") as z:
             z.writestr("modelDescription.xml", body)
     text = scenario_text(tmp_path / "me.fmu", FOREIGN_PORTS)
     err = one_line_error(capsys, ["run", str(write(tmp_path, text))])
-    assert "no Co-Simulation interface" in err
-    err = one_line_error(capsys, ["run", str(write(tmp_path, text)), "--plant", str(tmp_path / "v3.fmu")])
-    assert "FMI 2.0 Co-Simulation FMU is needed" in err or "not a readable FMU" in err
+    # A Model Exchange-only plant is integrated by the master; this one has no binary to load.
+    assert "no Co-Simulation interface" in err or "me.fmu failed to initialise" in err
+    err = one_line_error(capsys, ["run", str(write(tmp_path, text)), "--plant", str(tmp_path / "v1.fmu")])
+    assert "FMI 2.0 or 3.0 Co-Simulation FMU is needed" in err or "not a readable FMU" in err
     (tmp_path / "junk.fmu").write_text("not a zip")
     err = one_line_error(capsys, ["run", str(write(tmp_path, text)), "--plant", str(tmp_path / "junk.fmu")])
     assert "not a readable FMU" in err
