@@ -18,6 +18,11 @@ FMU (RK4, h = 1 ms), in one process:
     callback. The callback runs the same compiled law kernel as (a), so d/a is the cost of fmpy's
     loop (its input handling, recorder and checked wrapper calls), not of the law.
 
+Then, through the master as in (a): (e) the plugin law of docs/laws.md, loaded as a file plugin and
+compiled through the same code generation, beside pd-asmc; (f) the rigid plant run as Model
+Exchange, integrated by the master with the RK4 of the CS FMUs (same substeps), beside its own
+Co-Simulation step.
+
 Each figure is the best (or, with ``--statistic median``, the median) of ``--repeats`` runs of
 ``--steps`` steps; both are in the JSON. Best is the default because on a shared machine other load
 only ever adds time; the fast variants run in interleaved rounds so load changes hit them alike.
@@ -430,6 +435,57 @@ def run_benchmark(steps: int = 10_000, repeats: int = 5, slow_repeats: int | Non
             "statistic": statistic, "targets": TARGETS, "targets_met": met, "laws": results}
 
 
+# -- (e), (f): a plugin law and a Model Exchange plant, each beside what it should cost as much as -----
+def docs_plugin_law() -> str:
+    """Load the plugin law of docs/laws.md (its ``my_laws.py`` block, run as a file plugin); its name."""
+    import re
+
+    from delta_cosim.plugins import load
+
+    text = (ROOT / "docs" / "laws.md").read_text(encoding="utf-8")
+    code = re.search(r"<!-- example:my_laws.py -->\n```python\n(.*?)```", text, re.S).group(1)
+    path = build_dir() / "docs_my_laws.py"
+    path.write_text(code)
+    load(str(path), "bench_step")
+    return re.search(r'name = "([^"]+)"', code).group(1)
+
+
+def bench_reach(steps: int, repeats: int, statistic: str = "best") -> dict:
+    """µs per step through the master: (e) the docs' plugin law beside pd-asmc (same codegen path),
+    (f) the rigid plant as Model Exchange with the master's RK4 beside its own CS RK4 step (pd-asmc);
+    the variants run in interleaved rounds."""
+    plugin = docs_plugin_law()
+    asmc = {"name": "PD-ASMC", "law": "pd-asmc",
+            "gains": {"Kp": 375.0, "Kd": 7.5, "beta": 4.0, "delta": 2.0, "K": 1.0, "phi": 1.0}}
+    laws = prepared_paper(steps, overrides={"controllers": [{"name": "plugin", "law": plugin}, asmc]})
+    me = prepared_paper(steps, overrides={"controllers": [asmc], "plant.interface": "model-exchange"})
+    cs = prepared_paper(steps, overrides={"controllers": [asmc]})
+    times = {"plugin": [], "pd-asmc": [], "model_exchange": [], "co_simulation": []}
+    try:
+        for _ in range(repeats):
+            times["plugin"] += time_master(laws, 0, 1)[0]
+            times["pd-asmc"] += time_master(laws, 1, 1)[0]
+            times["model_exchange"] += time_master(me, 0, 1)[0]
+            times["co_simulation"] += time_master(cs, 0, 1)[0]
+    finally:
+        for prep in (laws, me, cs):
+            prep.close()
+    us = {name: summary(values) for name, values in times.items()}
+    return {"plugin_law": plugin, "us_per_step": us,
+            "plugin_over_builtin": us["plugin"][statistic] / us["pd-asmc"][statistic],
+            "me_over_cs": us["model_exchange"][statistic] / us["co_simulation"][statistic]}
+
+
+def reach_table(reach: dict, statistic: str) -> str:
+    """The lines of (e) and (f)."""
+    us = reach["us_per_step"]
+    return "\n".join([
+        f"(e) plugin law {reach['plugin_law']} (docs/laws.md, --plugin) {us['plugin'][statistic]:.2f} µs/step beside"
+        f" pd-asmc {us['pd-asmc'][statistic]:.2f}: ratio {reach['plugin_over_builtin']:.2f} (target ≈ 1)",
+        f"(f) rigid plant as Model Exchange, master's RK4 {us['model_exchange'][statistic]:.2f} µs/step beside its own"
+        f" CS RK4 {us['co_simulation'][statistic]:.2f}: ratio {reach['me_over_cs']:.2f} (target ≤ 2), pd-asmc"])
+
+
 def table(result: dict) -> str:
     """The printed table: µs per step (best or median) of each variant and the ratios."""
     m = result["machine"]
@@ -466,7 +522,8 @@ def main(argv=None) -> int:
         raise SystemExit("bench_step: a C compiler (gcc, or $CC) is needed to build the C loop")
     steps, repeats, slow = (300, 2, 1) if args.quick else (args.steps, args.repeats, args.repeats)
     result = run_benchmark(steps, repeats, slow, statistic=args.statistic)
-    return report(result, table(result), args)
+    result["reach"] = bench_reach(steps, repeats, args.statistic)
+    return report(result, table(result) + "\n" + reach_table(result["reach"], args.statistic), args)
 
 
 if __name__ == "__main__":
