@@ -99,7 +99,8 @@ def test_missing_fmu(tmp_path, capsys):
 
 
 def test_fmu_that_is_not_fmi2_cosimulation(tmp_path, capsys, foreign_fmu):
-    # The foreign FMU's description rewritten to declare Model Exchange only.
+    # The foreign FMU's description rewritten to declare Model Exchange only (and no binary): it is
+    # run as Model Exchange (tests/test_model_exchange.py), so what fails is loading its binary.
     with zipfile.ZipFile(foreign_fmu) as z:
         xml = z.read("modelDescription.xml").decode()
     start = xml.index("<CoSimulation")
@@ -110,7 +111,7 @@ def test_fmu_that_is_not_fmi2_cosimulation(tmp_path, capsys, foreign_fmu):
             z.writestr("modelDescription.xml", body)
     text = scenario_text(tmp_path / "me.fmu", FOREIGN_PORTS)
     err = one_line_error(capsys, ["run", str(write(tmp_path, text))])
-    assert "no Co-Simulation interface" in err
+    assert "plant me.fmu failed to initialise" in err and "shared library" in err
     err = one_line_error(capsys, ["run", str(write(tmp_path, text)), "--plant", str(tmp_path / "v3.fmu")])
     assert "FMI 2.0 Co-Simulation FMU is needed" in err or "not a readable FMU" in err
     (tmp_path / "junk.fmu").write_text("not a zip")
