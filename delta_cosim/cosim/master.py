@@ -137,6 +137,7 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
     scenario, grid = prep.scenario, prep.grid
     ctl, law = scenario.controllers[index], prep.laws[index]
     kernel = law.compile(gains=ctl.gains, nominal=prep.nominal, dt=grid.ratio * grid.h)
+    kernel.state[:] = prep.starts[index]  # zero, or preloaded for a bumpless start
     sensors = SensorModel(scenario.sensors, grid.n_updates) if scenario.sensors.active else None
     disturbance = DisturbanceSchedule(scenario.disturbances, grid.n_steps, grid.h)
     force = PlatformForce(prep.geometry, disturbance.force) if disturbance.force is not None else None
@@ -145,7 +146,12 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
     if engine == "c" and lib is None:
         raise DeltaCosimError("engine 'c': the compiled master loop needs a C compiler ($CC or gcc) that builds it and"
                               " the law; install gcc, or use --engine python (or auto)")
-    status, message, extra = "complete", "", {"engine": "c" if lib else "python", "coupling": scenario.simulation.coupling}
+    status, message = "complete", ""
+    extra = {"engine": "c" if lib else "python", "coupling": scenario.simulation.coupling,
+             "gains": law.effective_gains(ctl.gains),
+             "start": {"mode": ctl.start, "initial_state": kernel.state.tolist()},
+             "windows": [w.as_list() for w in prep.windows.values()],
+             "settling_band": scenario.metrics.settling_band}
     start = time.perf_counter()
     with prep.plant.instantiate(prep.layout, prep.parameters, prep.theta0, name=ctl.name,
                                 integrator=prep.integrator) as plant:
