@@ -33,12 +33,18 @@ controllers:
   - name: PID
     law: pid
     gains: {Kp: 375.0, KI: 6250.0, Kd: 7.5}
+    start: bumpless                          # a fair start: z(0) = G(θd(0))/KI, τ(0) holds the robot
   - name: PD-SMC
     law: pd-smc
     gains: {Kp: 375.0, Kd: 7.5, K: 1.0}
+    start: bumpless                          # no state: the same as zero
   - name: PD-ASMC
     law: pd-asmc
     gains: {Kp: 375.0, Kd: 7.5, beta: 4.0, delta: 2.0, K: 1.0, phi: 1.0}
+    start: bumpless
+
+report:
+  paper_claims: true                         # the paper's claims against this run, in summary.md
 
 output:
   folder: runs/adept_industrial
