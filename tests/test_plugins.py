@@ -346,3 +346,18 @@ def test_a_worker_without_an_installed_plugin_package_fails_its_tasks_saying_so(
     reason = result.rows[0]["reason"]
     assert "needs the package 'ep-sweep-pkg', which is not installed on worker" in reason
     assert "install it on every worker" in reason
+
+
+def test_the_docs_trajectory_type_works_as_a_plugin(tmp_path, lumped_fmu):
+    from delta_cosim.cosim import simulate
+
+    text = (ROOT / "docs" / "laws.md").read_text(encoding="utf-8")
+    block = next(b for b in re.findall(r"```python\n(.*?)```", text, re.S) if "class Line(Trajectory)" in b)
+    (tmp_path / "line_plugin.py").write_text(block)
+    scenario = scenario_from_text(
+        f"name: line\nplugins: [./line_plugin.py]\nplant: {{fmu: {lumped_fmu}}}\n"
+        "trajectory: {type: line, length: 0.04, T: 0.5}\nsimulation: {duration: 0.5}\n"
+        "controllers:\n  - {name: PD-ASMC, law: pd-asmc}\n", source="s.yaml", base_dir=tmp_path)
+    record = simulate(scenario, "PD-ASMC")
+    assert record.complete and np.allclose(record.p_d[-1], [0.04, 0.0, -0.3])
+    assert np.abs(record.p - record.p_d).max() < 1e-3      # followed to under a millimetre
