@@ -19,10 +19,15 @@ FMU (RK4, h = 1 ms), in one process:
     loop (its input handling, recorder and checked wrapper calls), not of the law.
 (j) **jacobi**: (a) with ``simulation.coupling: jacobi``, the coupling of an FMI master; j/a shows
     that it costs no more per step.
-(e) **libcosim**: the scenario's closed loop exported as an SSP (``scenario export``: plant,
+(l) **libcosim**: the scenario's closed loop exported as an SSP (``scenario export``: plant,
     controller FMU, reference FMU) and stepped by libcosim (libcosimpy, the test extra), which is
     Jacobi-coupled; only ``execution.step`` is timed, with a last-value observer. e/a is a ratio, not
     a target, and its final θ is compared with (j)'s.
+
+Then, through the master as in (a): (e) the plugin law of docs/laws.md, loaded as a file plugin and
+compiled through the same code generation, beside pd-asmc; (f) the rigid plant run as Model
+Exchange, integrated by the master with the RK4 of the CS FMUs (same substeps), beside its own
+Co-Simulation step.
 
 Each figure is the best (or, with ``--statistic median``, the median) of ``--repeats`` runs of
 ``--steps`` steps; both are in the JSON. Best is the default because on a shared machine other load
@@ -378,7 +383,7 @@ def time_simulate_fmu(prep, index: int, repeats: int) -> tuple[list[float], np.n
     return [1e6 * t / last for t in times], rows
 
 
-# -- (e) libcosim running the exported SSP ------------------------------------------------------------
+# -- (l) libcosim running the exported SSP ------------------------------------------------------------
 def time_libcosim(prep, index: int, repeats: int, folder: Path) -> tuple[list[float], np.ndarray] | None:
     """µs per step of libcosim stepping the SSP of controller ``index``, and its final θ; None without
     libcosimpy."""
@@ -447,7 +452,7 @@ def bench_law(prep, index: int, repeats: int, slow_repeats: int, statistic: str 
                         # run_controller as a whole: instantiation, loop, record (FK if needed)
                         "master_run_controller": summary(master_call_us), "master_jacobi": j, "libcosim_ssp": e},
         "ratios": {"a_over_b": a_ / b_, "c_over_a": c_ / a_, "d_over_a": d_ / a_, "python_engine_over_b": p_ / b_,
-                   "j_over_a": j_ / a_, "e_over_a": e[statistic] / a_ if e else None},
+                   "j_over_a": j_ / a_, "l_over_a": e[statistic] / a_ if e else None},
         # Same FMU, same compiled law, same order of operations: the loops must agree to rounding.
         "max_deviation_vs_master": {"c_loop": deviation(c_rows, master_rows),
                                     "c_loop_tau": float(np.max(np.abs(c_rows[:, n_out:n_out + 3]
@@ -482,6 +487,57 @@ def run_benchmark(steps: int = 10_000, repeats: int = 5, slow_repeats: int | Non
             "statistic": statistic, "targets": TARGETS, "targets_met": met, "laws": results}
 
 
+# -- (e), (f): a plugin law and a Model Exchange plant, each beside what it should cost as much as -----
+def docs_plugin_law() -> str:
+    """Load the plugin law of docs/laws.md (its ``my_laws.py`` block, run as a file plugin); its name."""
+    import re
+
+    from delta_cosim.plugins import load
+
+    text = (ROOT / "docs" / "laws.md").read_text(encoding="utf-8")
+    code = re.search(r"<!-- example:my_laws.py -->\n```python\n(.*?)```", text, re.S).group(1)
+    path = build_dir() / "docs_my_laws.py"
+    path.write_text(code)
+    load(str(path), "bench_step")
+    return re.search(r'name = "([^"]+)"', code).group(1)
+
+
+def bench_reach(steps: int, repeats: int, statistic: str = "best") -> dict:
+    """µs per step through the master: (e) the docs' plugin law beside pd-asmc (same codegen path),
+    (f) the rigid plant as Model Exchange with the master's RK4 beside its own CS RK4 step (pd-asmc);
+    the variants run in interleaved rounds."""
+    plugin = docs_plugin_law()
+    asmc = {"name": "PD-ASMC", "law": "pd-asmc",
+            "gains": {"Kp": 375.0, "Kd": 7.5, "beta": 4.0, "delta": 2.0, "K": 1.0, "phi": 1.0}}
+    laws = prepared_paper(steps, overrides={"controllers": [{"name": "plugin", "law": plugin}, asmc]})
+    me = prepared_paper(steps, overrides={"controllers": [asmc], "plant.interface": "model-exchange"})
+    cs = prepared_paper(steps, overrides={"controllers": [asmc]})
+    times = {"plugin": [], "pd-asmc": [], "model_exchange": [], "co_simulation": []}
+    try:
+        for _ in range(repeats):
+            times["plugin"] += time_master(laws, 0, 1)[0]
+            times["pd-asmc"] += time_master(laws, 1, 1)[0]
+            times["model_exchange"] += time_master(me, 0, 1)[0]
+            times["co_simulation"] += time_master(cs, 0, 1)[0]
+    finally:
+        for prep in (laws, me, cs):
+            prep.close()
+    us = {name: summary(values) for name, values in times.items()}
+    return {"plugin_law": plugin, "us_per_step": us,
+            "plugin_over_builtin": us["plugin"][statistic] / us["pd-asmc"][statistic],
+            "me_over_cs": us["model_exchange"][statistic] / us["co_simulation"][statistic]}
+
+
+def reach_table(reach: dict, statistic: str) -> str:
+    """The lines of (e) and (f)."""
+    us = reach["us_per_step"]
+    return "\n".join([
+        f"(e) plugin law {reach['plugin_law']} (docs/laws.md, --plugin) {us['plugin'][statistic]:.2f} µs/step beside"
+        f" pd-asmc {us['pd-asmc'][statistic]:.2f}: ratio {reach['plugin_over_builtin']:.2f} (target ≈ 1)",
+        f"(f) rigid plant as Model Exchange, master's RK4 {us['model_exchange'][statistic]:.2f} µs/step beside its own"
+        f" CS RK4 {us['co_simulation'][statistic]:.2f}: ratio {reach['me_over_cs']:.2f} (target ≤ 2), pd-asmc"])
+
+
 def table(result: dict) -> str:
     """The printed table: µs per step (best or median) of each variant and the ratios."""
     m = result["machine"]
@@ -489,7 +545,7 @@ def table(result: dict) -> str:
              f"{result['steps']} steps, {result['statistic']} of {result['repeats']} ({m['cpu']}, {m['nproc']} cores, "
              f"Python {m['python']})",
              f"{'law':<9}{'(a) master':>11}{'(b) C':>8}{'(c) naive':>11}{'(d) fmpy':>10}"
-             f"{'a/b':>7}{'c/a':>7}{'d/a':>7}{'py loop':>9}{'(j) jacobi':>11}{'j/a':>6}{'(e) libcosim':>13}{'e/a':>6}"
+             f"{'a/b':>7}{'c/a':>7}{'d/a':>7}{'py loop':>9}{'(j) jacobi':>11}{'j/a':>6}{'(l) libcosim':>13}{'l/a':>6}"
              "   targets a/b ≤ 3, c/a ≥ 10"]
     st = result["statistic"]
     for r in result["laws"]:
@@ -499,12 +555,12 @@ def table(result: dict) -> str:
                      f"{us['naive'][st]:11.2f}{us['simulate_fmu'][st]:10.2f}"
                      f"{q['a_over_b']:7.2f}{q['c_over_a']:7.1f}{q['d_over_a']:7.1f}"
                      f"{us['master_python_engine'][st]:9.2f}{us['master_jacobi'][st]:11.2f}{q['j_over_a']:6.2f}"
-                     + (f"{us['libcosim_ssp'][st]:13.2f}{q['e_over_a']:6.1f}" if us["libcosim_ssp"] else f"{'-':>13}{'-':>6}")
+                     + (f"{us['libcosim_ssp'][st]:13.2f}{q['l_over_a']:6.1f}" if us["libcosim_ssp"] else f"{'-':>13}{'-':>6}")
                      + f"   {marks}")
     lines.append("(a) runs the master's engine that `delta-cosim run` picks (" +
                  ", ".join(sorted({r['engine'] for r in result['laws']})) +
                  "); 'py loop' is its Python reference loop (engine=\"python\"); (j) is (a) with Jacobi coupling, "
-                 "(e) libcosim stepping the exported SSP (PID with Kd = 3.75 in every variant).")
+                 "(l) libcosim stepping the exported SSP (PID with Kd = 3.75 in every variant).")
     return "\n".join(lines)
 
 
@@ -522,7 +578,8 @@ def main(argv=None) -> int:
         raise SystemExit("bench_step: a C compiler (gcc, or $CC) is needed to build the C loop")
     steps, repeats, slow = (300, 2, 1) if args.quick else (args.steps, args.repeats, args.repeats)
     result = run_benchmark(steps, repeats, slow, statistic=args.statistic)
-    return report(result, table(result), args)
+    result["reach"] = bench_reach(steps, repeats, args.statistic)
+    return report(result, table(result) + "\n" + reach_table(result["reach"], args.statistic), args)
 
 
 if __name__ == "__main__":
