@@ -84,3 +84,18 @@ def test_libcosim_runs_the_ssp_as_our_jacobi_master(ssp_runs, controller):
     # Our default coupling is not what libcosim does: the comparison can tell them apart.
     assert np.max(np.abs(theirs["theta"] - seidel.signals["theta"][:n])) > 1e-9
     assert np.max(np.abs(ours.signals["theta"][-1] - ours.signals["theta"][0])) > 1e-3  # the robot moved
+
+
+def test_libcosim_agrees_at_a_controller_period_of_two_steps(rigid_fmu, tmp_path):
+    """The controller FMU steps every 2 ms (its step-size hint in the SSP, libcosim's decimation), the
+    plant every 1 ms: the plant gets each τ one controller period late, as our Jacobi master does."""
+    from delta_cosim.scenario import scenario_from_text
+
+    text = scenario_text(rigid_fmu, duration=STEPS * 1e-3, period=0.002).split("controllers:")[0] + STABLE_CONTROLLERS
+    scenario = scenario_from_text(text.replace("duration:", "coupling: jacobi, duration:"), source="period.yaml")
+    theirs = run_libcosim(export_ssp(scenario, "PD-ASMC", tmp_path / "period.ssp"))
+    ours = simulate(scenario, "PD-ASMC")
+    n = len(theirs["theta"])
+    assert ours.status == "complete" and n >= STEPS
+    assert np.max(np.abs(theirs["theta"] - ours.signals["theta"][:n])) <= 1e-10
+    assert np.array_equal(ours.signals["tau"][1], ours.signals["tau"][2])  # held over the 2 ms period
