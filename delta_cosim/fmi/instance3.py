@@ -23,8 +23,15 @@ def instance_type(fmu) -> type:
     return Instance3 if fmu.model_description.fmiVersion.startswith("3") else Instance
 
 
+#: The FMI 3.0 function of each FMI 2.0 call the compiled loop names when it reports a failure.
+FMI3_CALLS = {"fmi2GetReal": "fmi3GetFloat64", "fmi2SetReal": "fmi3SetFloat64", "fmi2DoStep": "fmi3DoStep"}
+
+
 class Instance3(Instance):
     """An FMI 3.0 Co-Simulation instance (see :class:`.Instance` for the parameters and attributes)."""
+
+    def raise_status(self, call: str, status: int, t: float | None) -> None:
+        super().raise_status(FMI3_CALLS.get(call, call), status, t)
 
     def _instantiate(self, start_time: float) -> None:
         from fmpy.fmi3 import fmi3Error
