@@ -9,16 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..records import SIGNALS
-
-#: Unit of each exported series, as written into headers and files (ASCII: N·m is ``N*m``): time and
-#: every signal of :data:`~delta_cosim.records.SIGNALS` (S in the law's surface unit).
-UNITS = {"t": "s", **{name: signal.unit.replace("·", "*") for name, signal in SIGNALS.items()}}
-
-
-def column_unit(column: str) -> str:
-    """Unit of a :meth:`~delta_cosim.records.RunRecord.columns` name (``theta_2`` → ``rad``)."""
-    return UNITS[column if column in UNITS else column.rsplit("_", 1)[0]]
+from ..records import UNITS, column_unit
 
 
 def csv_header(record) -> list[str]:
