@@ -20,7 +20,7 @@ from xml.sax.saxutils import quoteattr
 
 from ..errors import DeltaCosimError, one_line
 from ..fmu_build.builder import GLUE_DIR, compile_fmu_binary
-from ..fmu_build.description import LOG_CATEGORIES, base_exponents, unit_definitions
+from ..fmu_build.description import base_exponents, description_tail
 
 BLOCK_GLUE_DIR = GLUE_DIR / "block"
 #: The glue every block FMU carries, beside its implementation (``law_block.c`` or ``table_block.c``).
@@ -191,22 +191,9 @@ def model_description(spec: BlockSpec, guid: str, c_files: list[str]) -> str:
 {files}
     </SourceFiles>
   </CoSimulation>
-{unit_definitions(units)}
-{LOG_CATEGORIES}
-  <DefaultExperiment startTime="0" stopTime="{spec.stop_time!r}" stepSize="{spec.step_size!r}"/>
-  <ModelVariables>
-{chr(10).join(variables)}
-  </ModelVariables>
-  <ModelStructure>
-    <Outputs>
-{chr(10).join(unknowns)}
-    </Outputs>
-    <InitialUnknowns>
-{chr(10).join(unknowns)}
-    </InitialUnknowns>
-  </ModelStructure>
-</fmiModelDescription>
-"""
+""" + description_tail(units, variables, "\n".join(["    <Outputs>", *unknowns, "    </Outputs>", "    <InitialUnknowns>",
+                                                    *unknowns, "    </InitialUnknowns>"]),
+                       repr(spec.stop_time), repr(spec.step_size))
 
 
 def block_guid(spec: BlockSpec) -> str:

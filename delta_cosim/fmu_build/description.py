@@ -72,6 +72,23 @@ _ROLE = {
 }
 
 
+def description_tail(units: set[str], variables: list[str], structure: str, stop_time: str = "1",
+                     step_size: str = "0.001") -> str:
+    """What every model description we write ends with (FMI 2.0 and 3.0 alike): unit definitions,
+    log categories, the default experiment, the variables and the ``ModelStructure`` body given."""
+    return f"""{unit_definitions(units)}
+{LOG_CATEGORIES}
+  <DefaultExperiment startTime="0" stopTime="{stop_time}" stepSize="{step_size}"/>
+  <ModelVariables>
+{chr(10).join(variables)}
+  </ModelVariables>
+  <ModelStructure>
+{structure}
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
 def _bounds(low, high) -> str:
     """The ``min``/``max`` attributes of a Real or Integer element (FMI 2.0 §2.2.7), empty when unbounded."""
     return "".join(f' {key}="{value!r}"' for key, value in (("min", low), ("max", high)) if value is not None)
@@ -191,14 +208,4 @@ def model_description(model: ExplicitModel, guid: str, source_files: list[str]) 
 {files}
     </SourceFiles>
   </CoSimulation>
-{unit_definitions(units)}
-{LOG_CATEGORIES}
-  <DefaultExperiment startTime="0" stopTime="1" stepSize="0.001"/>
-  <ModelVariables>
-{chr(10).join(variables)}
-  </ModelVariables>
-  <ModelStructure>
-{structure}
-  </ModelStructure>
-</fmiModelDescription>
-"""
+""" + description_tail(units, variables, structure)

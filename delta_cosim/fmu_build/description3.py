@@ -9,7 +9,7 @@ from __future__ import annotations
 from xml.sax.saxutils import quoteattr
 
 from .codegen import GLUE_INTEGERS, RealSlot, real_slots
-from .description import LOG_CATEGORIES, _bounds, _dependencies, unit_definitions, variable_attributes
+from .description import _bounds, _dependencies, description_tail, variable_attributes
 from .explicit import ExplicitModel
 
 
@@ -61,14 +61,4 @@ def model_description3(model: ExplicitModel, guid: str) -> str:
   <ModelExchange modelIdentifier="{name}" {flags} needsCompletedIntegratorStep="false"/>
   <CoSimulation modelIdentifier="{name}" {flags} canHandleVariableCommunicationStepSize="true"
     hasEventMode="false" maxOutputDerivativeOrder="1" canReturnEarlyAfterIntermediateUpdate="false"/>
-{unit_definitions(units)}
-{LOG_CATEGORIES}
-  <DefaultExperiment startTime="0" stopTime="1" stepSize="0.001"/>
-  <ModelVariables>
-{chr(10).join(variables)}
-  </ModelVariables>
-  <ModelStructure>
-{structure}
-  </ModelStructure>
-</fmiModelDescription>
-"""
+""" + description_tail(units, variables, structure)
