@@ -101,7 +101,7 @@ def test_the_library_run_starts_no_process_unless_its_caller_opens_the_workers(t
     scenario = with_overrides(scenario_for(rigid_fmu, duration=0.05), {"output.figures": True})
     before = set(multiprocessing.active_children())
     here = run(scenario, out_dir=tmp_path / "here")
-    assert pool._pool is None and set(multiprocessing.active_children()) == before  # drawn in this process
+    assert pool._pool is None and not set(multiprocessing.active_children()) - before  # drawn in this process
     with pool.drawing_workers():  # asked for: the caller's workers, for this block only
         assert pool._pool is not None
         pooled = run(scenario, out_dir=tmp_path / "pooled")
