@@ -52,8 +52,16 @@ def _run(args) -> int:
     # A progress bar only on a terminal: logs and CI stay clean.
     progress = _tqdm_bar if sys.stderr.isatty() else None
     result = run(scenario, out_dir=args.out, controllers=args.controller or None, plant=args.plant,
-                 progress=progress, engine=args.engine)
+                 progress=progress, engine=args.engine, convergence=args.convergence)
     print(result.table())
+    print(window_rankings(result.metrics))
+    conv = result.metadata.get("convergence")
+    if conv:
+        flagged = conv["not_converged"]
+        print(f"step convergence (h → h/2): {len(flagged)} metric(s) changed by more than"
+              f" {100 * conv['tolerance']:g} %; rankings "
+              + ("unchanged in every window" if all(conv["rankings"]["unchanged"].values()) else "CHANGED")
+              + " (summary.md lists them)")
     print(f"\nwritten to {result.out_dir}/ (summary.json, summary.md, time series"
           f"{', figures' if scenario.output.figures else ''})")
     for message in result.metadata["incomplete"].values():
@@ -61,6 +69,14 @@ def _run(args) -> int:
     if result.interrupted:  # 128 + the signal, as a shell reports it
         return 143 if result.interrupted == "SIGTERM" else 130
     return 0 if result.status == "complete" else 1
+
+
+def window_rankings(metrics: dict) -> str:
+    """One line per metric window: the controllers ranked by total joint RMSE (rad)."""
+    from ..metric_windows import ranking_text, rankings
+
+    return "\n".join(f"ranking in window {w}: {ranking_text(order, metrics, w) or '—'}"
+                     for w, order in rankings(metrics).items())
 
 
 def register(sub) -> None:
@@ -75,6 +91,9 @@ def register(sub) -> None:
     parser.add_argument("--mat", action="store_true", help="also write MATLAB .mat time series (output.mat: true)")
     parser.add_argument("--formats", metavar="LIST", type=_formats,
                         help="draw figures in these formats, comma-separated: png, svg, pdf (output.formats)")
+    parser.add_argument("--convergence", action="store_true",
+                        help="also run with the plant's step halved (same controller period, FMU substeps doubled) and"
+                             " report in summary.md which metrics and rankings change by more than 1 %%")
     parser.add_argument("--engine", choices=("auto", "c", "python"), default="auto",
                         help="step loop: compiled C (records bit-identical to the Python loop, ~7x faster per step),"
                              " the Python loop, or auto (C when gcc is available)")

@@ -62,7 +62,8 @@ def out_folder(scenario: Scenario, out_dir=None) -> tuple[Path, str]:
     return default_out_dir(scenario), f"{scenario.where(*field)}: {'.'.join(field)}"
 
 
-def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress=None, engine: str = "auto") -> RunResult:
+def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress=None, engine: str = "auto",
+        convergence: bool = False) -> RunResult:
     """Co-simulate the scenario's controllers one after another and write the run folder.
 
     Parameters
@@ -80,6 +81,9 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
     engine : {"auto", "c", "python"}
         Which implementation of the step loop runs (see :func:`run_controller`): the compiled one
         (bit-identical records, faster) or the Python ``step_loop``; "auto" compiles when it can.
+    convergence : bool
+        Also run every controller with the plant's step halved (:mod:`.convergence`) and report, in
+        ``metadata["convergence"]`` and summary.md, which metrics and rankings the step changes.
 
     Returns
     -------
@@ -115,10 +119,15 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
         complete = len(records) == len(indices) and all(r.complete for r in records)
         metadata = run_metadata(prep, records, time.perf_counter() - start, "complete" if complete else "incomplete")
         metadata["incomplete"].update(not_started)
+        metrics = {r.controller: measure(r) for r in records}
+        if convergence and records and not any(r.extra.get("interrupted") for r in records):
+            from .convergence import compare, run_refined
+
+            fine, overrides = run_refined(scenario, prep, indices[:len(records)], plant, engine)
+            metadata["convergence"] = compare(metrics, fine, overrides)
     finally:
         prep.close()
     o = scenario.output
-    metrics = {r.controller: measure(r) for r in records}
     scenario_dict = scenario.model_dump(mode="json")
     try:
         paths = write_run(out, records, metadata, scenario_dict, formats=tuple(o.formats),

@@ -181,6 +181,9 @@ def write_summary_md(path: Path, metrics_by_controller: dict[str, dict], metadat
               + (f" Settling time: the last time ‖e‖ = sqrt(Σ e_i²) leaves ±{band:g} rad (— : never inside it"
                  " at the end)." if band else "") + " Full numbers: `summary.json`."]
     parts += window_sections(metrics_by_controller)
+    if (metadata or {}).get("convergence"):
+        from ..cosim.convergence import convergence_text
+        parts += convergence_text(metadata["convergence"])
     if paper.wants_claims(scenario):
         starts = ", ".join(f"{n} {(m.get('start') or {}).get('mode', 'zero')}" for n, m in metrics_by_controller.items())
         parts += ["", "## The paper's claims against this run", "",
