@@ -96,7 +96,7 @@ def per_task(sweep_path: str, n: int, duration: float | None) -> dict:
     for task in warm:  # loads libraries, fills the OS file cache and the cache's entries
         execute(task, artifacts, cache=None), execute(task, artifacts, cache=cache)
     totals = {way: dict.fromkeys(PHASES, 0.0) for way in WAYS}
-    identical, statuses = True, []
+    identical, statuses, kept = True, [], []
     with timed_phases() as timer:
         for i, task in enumerate(timed):
             rows = {}
@@ -112,8 +112,10 @@ def per_task(sweep_path: str, n: int, duration: float | None) -> dict:
                     totals[way][phase] += seconds
             identical &= same_row(rows["uncached"], rows["cached"])
             statuses.append(rows["cached"]["status"])
+            kept.append(rows["cached"])
     cache.clear()
     windows = windows_cost([execute_record(task, artifacts) for task in timed[:10]])
+    windows["statistics_ms"] = statistics_cost(sweep, kept)
     count = len(timed)
     ms = {way: {p: 1e3 * totals[way][p] / count for p in PHASES} for way in WAYS}
     summary = {}
@@ -129,7 +131,21 @@ def per_task(sweep_path: str, n: int, duration: float | None) -> dict:
             "tasks": count, "duration_s": duration if duration is not None else grid.duration, "h_s": grid.h,
             "statuses": statuses, "rows_identical": identical, "ms_per_task": ms, "summary": summary,
             "ratios_uncached_over_cached": ratios, "windows": windows,
-            "windows_share_of_cached_task": windows["overhead_ms"] / summary["cached"]["total_ms"]}
+            "windows_share_of_cached_task": windows["overhead_ms"] / summary["cached"]["total_ms"],
+            "statistics_share_of_cached_task": windows["statistics_ms"] / summary["cached"]["total_ms"]}
+
+
+def statistics_cost(sweep, rows, rounds: int = 3) -> float:
+    """ms per task of the sweep's paired statistics over ``rows`` (best of ``rounds``); the cost per
+    task does not grow with the number of samples (each comparison's work is per sample)."""
+    from delta_cosim.sweep.outputs import statistics
+
+    best = math.inf
+    for _ in range(rounds):
+        start = time.perf_counter()
+        statistics(sweep, rows)
+        best = min(best, 1e3 * (time.perf_counter() - start) / max(1, len(rows)))
+    return best
 
 
 def execute_record(task, artifacts):
@@ -177,7 +193,8 @@ def per_task_table(result: dict) -> str:
     w = result["windows"]
     lines.append(f"metrics of a record, best of 5 side by side: whole run only {w['whole_run_only_ms']:.2f} ms,"
                  f" with the metric windows {w['windowed_ms']:.2f} ms: the windows add {w['overhead_ms']:.2f} ms,"
-                 f" {100 * result['windows_share_of_cached_task']:.1f} % of a cached task")
+                 f" {100 * result['windows_share_of_cached_task']:.1f} % of a cached task; the paired statistics"
+                 f" {w['statistics_ms']:.2f} ms per task ({100 * result['statistics_share_of_cached_task']:.1f} %)")
     return "\n".join(lines)
 
 

@@ -45,7 +45,7 @@ def test_docs_laws_example_works_from_the_command_line_as_written(tmp_path):
     assert re.search(r"^pd-sat\s", outputs["law list"], re.M)
     assert "pd-sat" in outputs["law show"] and "sat" in outputs["law show"]
     assert "FAIL" not in outputs["law verify"] and "PASS" in outputs["law verify"]
-    assert (tmp_path / "pd-sat-bode.png").stat().st_size > 0
+    assert (tmp_path / "runs" / "law-margins" / "pd-sat_p0.000_0.000_-0.300_T1ms_bode.png").stat().st_size > 0
     summary = json.loads((tmp_path / "runs" / "my_law" / "summary.json").read_text())
     assert summary["status"] == "complete"
     # The plugin law is PD-SMC with sign(S) saturated inside |S| < φ: about as accurate (the

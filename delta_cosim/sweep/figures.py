@@ -88,7 +88,7 @@ def wins(rows, controllers, colours, metric: str):
     ax.set_xticks(range(len(controllers)), controllers)
     ax.set_ylabel("samples won (%)")
     ax.set_ylim(0, 100)
-    ax.set_title(f"Lowest {metric}, {counted} samples ({tied} ties, won by none)")
+    ax.set_title(f"Lowest {metric}\n{counted} samples, {tied} ties (won by none)")
     ax.grid(True, axis="y", alpha=0.3)
     return fig
 

@@ -77,8 +77,8 @@ def _fmt_spread(s, scale: float) -> str:
     return f"{s['median'] * scale:.4g} [{s['p5'] * scale:.4g}, {s['p95'] * scale:.4g}]"
 
 
-def summary_text(sweep: Sweep, rows: list[dict]) -> str:
-    """The Markdown of ``sweep_summary.md``."""
+def summary_text(sweep: Sweep, rows: list[dict], stats: dict | None = None) -> str:
+    """The Markdown of ``sweep_summary.md`` (``stats``: :func:`statistics` of the rows, computed if not given)."""
     controllers, metric = sweep.controllers, sweep.spec.metric
     n_samples = len(expand(sweep))
     planned = n_samples * len(controllers)
@@ -100,7 +100,7 @@ def summary_text(sweep: Sweep, rows: list[dict]) -> str:
     parts += [markdown_table(header, table), ""]
     parts += _by_grid_value(sweep, rows)
     parts += _wins(rows, controllers, metric)
-    parts += statistics_text(statistics(sweep, rows))
+    parts += statistics_text(stats if stats is not None else statistics(sweep, rows))
     if wants_claims(sweep.scenario.model_dump(mode="json")):
         parts += _paper_ranking(rows)
     parts += _failures(rows)
@@ -228,12 +228,12 @@ def _failures(rows, most: int = 10) -> list[str]:
     return lines + [""]
 
 
-def write_statistics(path: Path, sweep: Sweep, rows: list[dict]) -> Path:
-    """``sweep_statistics.json``: every paired comparison (NaN as null)."""
+def write_statistics(path: Path, stats: dict) -> Path:
+    """``sweep_statistics.json``: every paired comparison of :func:`statistics` (NaN as null)."""
     import json
 
     from ..report.summary import clean_json
-    path.write_text(json.dumps(clean_json(statistics(sweep, rows)), indent=2) + "\n", encoding="utf-8")
+    path.write_text(json.dumps(clean_json(stats), indent=2) + "\n", encoding="utf-8")
     return path
 
 
@@ -243,9 +243,10 @@ def write_outputs(sweep: Sweep, rows: list[dict], out: Path, figures: bool = Tru
     paths = [write_table(out / TABLE_NAME, sweep, rows)]
     paths += [write_parquet(out / PARQUET_NAME, sweep, rows)] if parquet else []
     summary = out / SUMMARY_NAME
-    summary.write_text(summary_text(sweep, rows), encoding="utf-8")
+    stats = statistics(sweep, rows)
+    summary.write_text(summary_text(sweep, rows, stats), encoding="utf-8")
     paths.append(summary)
-    paths.append(write_statistics(out / STATISTICS_NAME, sweep, rows))
+    paths.append(write_statistics(out / STATISTICS_NAME, stats))
     if figures and ok_rows(rows):
         from .figures import write_sweep_figures  # matplotlib only when figures are drawn
 

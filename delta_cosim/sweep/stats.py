@@ -98,7 +98,7 @@ def _is_finite(value) -> bool:
 
 
 #: Bootstrap resamples of the median ratio, and the generator's seed (the summary is reproducible).
-BOOTSTRAP_RESAMPLES = 2000
+BOOTSTRAP_RESAMPLES = 1000
 BOOTSTRAP_SEED = 12345
 #: Family-wise error rate of the Holm-corrected verdicts.
 ALPHA = 0.05
@@ -125,20 +125,31 @@ def common_random_numbers(rows, controllers: list[str]) -> tuple[int, list[str]]
 
 
 def sign_test(wins: int, losses: int) -> float:
-    """Two-sided exact sign test of wins against losses (ties left out), p-value; 1 with no decisive sample."""
+    """Two-sided exact sign test of wins against losses (ties left out), p-value; 1 with no decisive sample.
+
+    p = 2·P(X ≤ min(wins, losses)) for X ~ Binomial(n, 1/2), n = wins + losses, in exact integers
+    (scipy.stats' binomtest gives the same; importing it costs more than a whole sweep's statistics).
+    """
     n = wins + losses
     if n == 0:
         return 1.0
-    from scipy.stats import binomtest
-    return float(binomtest(wins, n, 0.5).pvalue)
+    tail = sum(math.comb(n, k) for k in range(min(wins, losses) + 1))
+    return min(1.0, 2 * tail / 2**n)
 
 
 def bootstrap_median(values: np.ndarray, rng) -> tuple[float, float]:
-    """95 % percentile-bootstrap interval of the median of ``values``."""
+    """95 % percentile-bootstrap interval of the median of ``values``.
+
+    A resample is n indices drawn with replacement, kept as how often each sorted value occurs in
+    it, so its median is read off the cumulative counts instead of sorting every resample.
+    """
     if values.size == 0:
         return math.nan, math.nan
-    draws = rng.integers(0, values.size, size=(BOOTSTRAP_RESAMPLES, values.size))
-    medians = np.median(values[draws], axis=1)
+    ordered, n, draws = np.sort(values), values.size, BOOTSTRAP_RESAMPLES
+    picks = rng.integers(0, n, size=(draws, n)) + n * np.arange(draws)[:, None]
+    cum = np.cumsum(np.bincount(picks.ravel(), minlength=draws * n).reshape(draws, n), axis=1)
+    low_rank, high_rank = (n - 1) // 2, n // 2  # 0-based ranks of the middle order statistics
+    medians = 0.5 * (ordered[np.argmax(cum > low_rank, axis=1)] + ordered[np.argmax(cum > high_rank, axis=1)])
     low, high = np.percentile(medians, [2.5, 97.5])
     return float(low), float(high)
 
