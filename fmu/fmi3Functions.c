@@ -19,7 +19,6 @@
 
 typedef struct {
     fmi2Component inner;              /* the FMI 2.0 instance doing the work */
-    fmi2CallbackFunctions callbacks;  /* its logger forwards to logMessage */
     fmi3InstanceEnvironment environment;
     fmi3LogMessageCallback logMessage;
     double time;                      /* for reads of `time` */
@@ -62,9 +61,12 @@ static fmi3Instance instantiate(fmi3String name, fmi2Type type, fmi3String token
     if (!c) return NULL;
     c->environment = env;
     c->logMessage = log;
-    c->callbacks.logger = forward_log;
-    c->callbacks.componentEnvironment = c;
-    c->inner = fmi2Instantiate(name, type, token, NULL, &c->callbacks, visible, loggingOn);
+    {
+        /* Its logger forwards to logMessage; fmi2Instantiate copies the members it keeps, so the
+         * struct may be a local one, initialised (FMI 2.0.0 declares its members const). */
+        const fmi2CallbackFunctions callbacks = {forward_log, NULL, NULL, NULL, c};
+        c->inner = fmi2Instantiate(name, type, token, NULL, &callbacks, visible, loggingOn);
+    }
     if (!c->inner) {
         free(c);
         return NULL;
@@ -101,7 +103,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
 {
     (void)resourcePath; (void)earlyReturnAllowed; (void)requiredIntermediateVariables; (void)intermediateUpdate;
     if (eventModeUsed || nRequiredIntermediateVariables) {
-        Instance3 probe = {NULL, {0}, instanceEnvironment, logMessage, 0.0};
+        Instance3 probe = {NULL, instanceEnvironment, logMessage, 0.0};
         fail(&probe, "fmi3InstantiateCoSimulation: %s has no event mode and no intermediate variables "
                      "(hasEventMode=false); instantiate it with eventModeUsed=false", MODEL_NAME);
         return NULL;
@@ -117,7 +119,7 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
                                                fmi3LockPreemptionCallback lockPreemption,
                                                fmi3UnlockPreemptionCallback unlockPreemption)
 {
-    Instance3 probe = {NULL, {0}, instanceEnvironment, logMessage, 0.0};
+    Instance3 probe = {NULL, instanceEnvironment, logMessage, 0.0};
     (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
     (void)clockUpdate; (void)lockPreemption; (void)unlockPreemption;
     fail(&probe, "fmi3InstantiateScheduledExecution: %s provides Co-Simulation and Model Exchange only", MODEL_NAME);

@@ -64,6 +64,16 @@ def test_sources_compile_without_warnings_and_define_only_the_fmi_functions(name
     assert defined_globals(obj) == FMI2_FUNCTIONS
 
 
+def test_the_fmi3_layer_compiles_with_the_fmi_2_0_0_headers(rigid_fmu3, tmp_path):
+    # It hands fmi2Instantiate its callbacks as an initialised struct: assigning FMI 2.0.0's const
+    # members would not compile. (fmpy's folder supplies the FMI 3.0 headers.)
+    sources = sources_of(rigid_fmu3, tmp_path)
+    obj = tmp_path / "fmi3.o"
+    gcc("-c", "-std=c99", "-fPIC", f"-I{sources}", f"-I{HEADERS['2.0.0']}", f"-I{HEADERS['fmpy']}",
+        sources / "fmi3Functions.c", "-o", obj)
+    assert defined_globals(obj) and all(name.startswith("fmi3") for name in defined_globals(obj))
+
+
 def readme_recipe() -> str:
     """The rebuild command in fmu/README.md (the one ``cc`` line of its code blocks)."""
     text = (ROOT / "fmu" / "README.md").read_text(encoding="utf-8")

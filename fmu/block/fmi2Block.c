@@ -66,7 +66,9 @@ typedef struct {
 typedef struct {
     Data d;
     char* name;
-    fmi2CallbackFunctions cb;
+    /* Copied member by member: FMI 2.0.0's fmi2CallbackFunctions has const members (not assignable). */
+    fmi2CallbackLogger logger;
+    fmi2ComponentEnvironment environment;
     fmi2Boolean logging;
     fmi2Boolean category_on[N_CATEGORIES];
     void* block;              /* what block_load read from the resources (shared by snapshots) */
@@ -92,13 +94,13 @@ static void log_message(Instance* c, fmi2Status status, int category, const char
 {
     char buf[1024];
     va_list ap;
-    if (!c || !c->cb.logger) return;
+    if (!c || !c->logger) return;
     /* Errors always reach the importer; other categories only when switched on. */
     if (status < fmi2Error && !(c->logging && c->category_on[category])) return;
     va_start(ap, fmt);
     vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
-    c->cb.logger(c->cb.componentEnvironment, c->name, status, CATEGORY_NAMES[category], "%s", buf);
+    c->logger(c->environment, c->name, status, CATEGORY_NAMES[category], "%s", buf);
 }
 
 #define ERROR(...) (log_message(c, fmi2Error, LOG_ERROR, __VA_ARGS__), fmi2Error)
@@ -224,7 +226,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (!functions || !functions->logger) return NULL;
     c = (Instance*)calloc(1, sizeof(Instance));
     if (!c) return NULL;
-    c->cb = *functions;
+    c->logger = functions->logger;
+    c->environment = functions->componentEnvironment;
     c->name = strdup(instanceName ? instanceName : "");
     c->logging = loggingOn;
     c->category_on[LOG_ERROR] = c->category_on[LOG_WARNING] = fmi2True;
