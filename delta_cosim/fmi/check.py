@@ -88,11 +88,11 @@ def load_port_map(path: Path | str | None):
         return PortMap()
     from pydantic import ValidationError
 
-    from ..scenario.yamlsource import ScenarioError, line_of, parse_yaml
+    from ..scenario.yamlsource import ScenarioError, line_of, parse_yaml, read_source
 
     try:
-        data, lines = parse_yaml(Path(path).read_text(encoding="utf-8"), str(path))
-    except (OSError, ScenarioError) as exc:
+        data, lines = parse_yaml(read_source(path, "port map"), str(path))
+    except ScenarioError as exc:
         raise FmuCheckError(f"{path}: cannot read the port map: {one_line(exc)}; "
                             "pass a readable YAML file (a scenario or a mapping of port roles)") from None
     prefix: tuple = ()

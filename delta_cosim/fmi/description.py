@@ -49,7 +49,50 @@ def read_description(path: Path, where: str = "", co_simulation: bool = True):
     if co_simulation and md.coSimulation is None:
         raise PlantError(f"{prefix}{path} has no Co-Simulation interface (Model Exchange only);"
                          " export it as FMI 2.0 Co-Simulation")
+    check_archive(path, md.coSimulation.modelIdentifier if co_simulation else None, prefix)
     return md
+
+
+#: The first bytes of a shared library on each platform (ELF, Mach-O 64-bit or universal, PE).
+LIBRARY_MAGIC = {"linux": (b"\x7fELF",), "darwin": (b"\xcf\xfa\xed\xfe", b"\xca\xfe\xba\xbe"), "windows": (b"MZ",)}
+
+
+def check_archive(path: Path, model_identifier: str | None, prefix: str = "") -> None:
+    """Refuse an FMU archive that cannot be extracted safely (a member with an absolute path or one
+    climbing out with ``..``), or, given the Co-Simulation ``model_identifier``, that lacks a shared
+    library for this platform where FMI 2.0 puts it (``binaries/<platform>/<id><ext>``), so `scenario
+    check` finds what instantiating would fail on.
+
+    Raises
+    ------
+    PlantError
+        One line naming the member, or the binary expected and the platforms the FMU has.
+    """
+    import zipfile
+
+    import fmpy
+
+    with zipfile.ZipFile(path) as archive:
+        names = archive.namelist()
+        for name in names:
+            parts = name.replace("\\", "/").split("/")
+            if name.startswith(("/", "\\")) or (len(name) > 1 and name[1] == ":") or ".." in parts:
+                raise PlantError(f"{prefix}{path} has a member outside the archive ({name!r}), which cannot be"
+                                 " extracted safely; export the FMU again")
+        if model_identifier is None:
+            return
+        binary = f"binaries/{fmpy.platform}/{model_identifier}{fmpy.sharedLibraryExtension}"
+        if binary not in names:
+            have = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
+            raise PlantError(f"{prefix}{path} has no binary for this platform ({binary}); it has binaries for"
+                             f" {', '.join(have) or 'no platform'}; export it for {fmpy.platform} (or with its"
+                             " C sources and build them)")
+        with archive.open(binary) as member:
+            head = member.read(4)
+    magic = LIBRARY_MAGIC.get(fmpy.system)
+    if magic is not None and not head.startswith(magic):
+        raise PlantError(f"{prefix}{path}: {binary} is not a shared library for {fmpy.platform} (it starts with"
+                         f" {head!r}); export the FMU again for this platform")
 
 
 def settable_parameters(variables: dict) -> set[str]:

@@ -18,7 +18,7 @@ import zipfile
 from pathlib import Path
 
 from ..errors import DeltaCosimError
-from .frontend import source_files
+from .frontend import model_text, source_files
 
 ROOT = Path(__file__).resolve().parents[2]
 #: In a source checkout (the usual, editable install) the models, glue and built FMUs are the
@@ -69,7 +69,8 @@ def content_guid(model_files: list[Path], fmi: int = 2) -> str:
         digest.update(b"FMI 3.0")
     builder_files = [Path(__file__).parent / name for name in BUILD_MODULES]
     for path in [*model_files, *(GLUE_DIR / f for f in glue_files(fmi)), *builder_files]:
-        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+        data = model_text(path).encode() if path in model_files else path.read_bytes()  # a model: a located error
+        digest.update(path.name.encode() + b"\0" + data + b"\0")
     h = digest.hexdigest()
     return "{" + f"{h[:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}" + "}"
 
@@ -196,7 +197,7 @@ def buildable_models(folder: Path = MODELICA_DIR) -> list[Path]:
     """The ``.mo`` files in ``folder`` that hold a (non-partial) ``model``."""
     pattern = re.compile(r"^\s*model\s+(\w+)", re.MULTILINE)
     return [f for f in sorted(folder.glob("*.mo"))
-            if (m := pattern.search(f.read_text(encoding="utf-8"))) and m.group(1) == f.stem]
+            if (m := pattern.search(model_text(f))) and m.group(1) == f.stem]
 
 
 def ensure_fmu(name: str, out_dir: Path | str | None = None) -> Path:

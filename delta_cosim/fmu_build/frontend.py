@@ -25,10 +25,17 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DeltaCosimError
+from ..textfile import read_utf8
 
 
 class ModelicaError(DeltaCosimError):
     """The Modelica source cannot be compiled (syntax, unsupported construct, unbalanced model)."""
+
+
+def model_text(path: Path) -> str:
+    """The Modelica file ``path`` as text (UTF-8, as Modelica 3 specifies); every read of a model goes here,
+    so a missing, unreadable or non-UTF-8 model is a located :class:`ModelicaError`."""
+    return read_utf8(path, "Modelica", ModelicaError)
 
 
 @dataclass(frozen=True)
@@ -109,7 +116,7 @@ _FOR_CLOSE = re.compile(r"^\s*end\s+for\s*;")
 def check_subset(path: Path) -> None:
     """Raise :class:`ModelicaError` naming ``file:line`` for a construct outside the pymoca subset."""
     depth = 0
-    text = path.read_text(encoding="utf-8")
+    text = model_text(path)
     is_function = re.search(r"^\s*function\b", text, re.MULTILINE) is not None
     unsupported = _UNSUPPORTED + (_UNSUPPORTED_IN_FUNCTIONS if is_function else [])
     for number, line in enumerate(text.splitlines(), start=1):
@@ -145,7 +152,7 @@ def source_files(path: Path) -> list[Path]:
     available = {f.stem: f for f in path.parent.glob("*.mo")}
     found, todo = [path], [path]
     while todo:
-        words = set(re.findall(r"\b[A-Za-z_]\w*\b", todo.pop().read_text(encoding="utf-8")))
+        words = set(re.findall(r"\b[A-Za-z_]\w*\b", model_text(todo.pop())))
         for word in sorted(words & available.keys()):
             if available[word] not in found:
                 found.append(available[word])
@@ -166,7 +173,7 @@ def tunable_parameters(files: list[Path]) -> set[str]:
     """
     names = set()
     for path in files:
-        code = "\n".join(line.split("//", 1)[0] for line in path.read_text(encoding="utf-8").splitlines())
+        code = "\n".join(line.split("//", 1)[0] for line in model_text(path).splitlines())
         for match in _PARAMETER_DECLARATION.finditer(code):
             if _TUNABLE.search(_STRING.sub('""', match.group(2))):
                 names.add(match.group(1))
@@ -257,7 +264,7 @@ def _declaration(name: str, files: list[Path]) -> str:
     """``file:line`` of the declaration of component ``name`` (else the model file)."""
     pattern = re.compile(rf"^\s*(?:(?:parameter|input|output|constant|discrete)\s+)*Real\s+{re.escape(name)}\b")
     for path in files:
-        for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        for number, line in enumerate(model_text(path).splitlines(), start=1):
             if pattern.search(line):
                 return f"{path}:{number}"
     return str(files[0])
@@ -320,7 +327,7 @@ def _locate(message: str, files: list[Path]) -> str:
     if match:
         word = re.compile(rf"\b{re.escape(match.group(1))}\b")
         for path in files:
-            for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+            for number, line in enumerate(model_text(path).splitlines(), start=1):
                 if word.search(line.split("//", 1)[0]) and not re.match(r"^\s*(model|function)\b", line):
                     return f"{path}:{number}"
     return str(files[0])

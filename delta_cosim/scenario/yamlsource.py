@@ -21,6 +21,7 @@ from typing import Any
 import yaml
 
 from ..errors import DeltaCosimError, one_line
+from ..textfile import read_utf8
 
 #: Most nodes a file may expand to, aliases included: a scenario has about a hundred, a long sweep
 #: list some thousands; far more is a mistake or an alias bomb, refused before it exhausts memory.
@@ -65,27 +66,9 @@ _Loader.add_implicit_resolver("tag:yaml.org,2002:float",
 
 
 def read_source(path: str | Path, what: str) -> str:
-    """The text of the file ``path`` (``what`` it is, e.g. "scenario", for messages), as UTF-8.
-
-    Raises
-    ------
-    ScenarioError
-        Missing, unreadable (permissions, a folder) or not UTF-8 (naming the line of the first bad byte).
-    """
-    path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: {what} file not found; check the path") from None
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read the {what} file ({exc.strerror or one_line(exc)});"
-                            " check that it is a file you may read") from None
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = data.count(b"\n", 0, exc.start) + 1
-        raise ScenarioError(f"{path}:{line}: the {what} file is not UTF-8 text (byte 0x{data[exc.start]:02x});"
-                            " save it as UTF-8") from None
+    """The text of the file ``path`` (``what`` it is, e.g. "scenario"); a :class:`ScenarioError` if it is
+    missing, unreadable or not UTF-8 (:func:`delta_cosim.textfile.read_utf8`)."""
+    return read_utf8(path, what, ScenarioError)
 
 
 def parse_yaml(text: str, source: str = "<scenario>") -> tuple[Any, dict[KeyPath, int]]:
