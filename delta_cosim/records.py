@@ -22,7 +22,7 @@ class Signal:
     unit: str
     description: str
     per_axis: bool = False
-    optional: bool = False  # recorded only when the plant layout maps it
+    optional: bool = False  # recorded only when the plant layout maps it (disturbances: when there are any)
 
 
 #: Every signal a record may hold, by name, in the order they are written to CSV.
@@ -38,6 +38,9 @@ SIGNALS = {signal.name: signal for signal in (
     Signal("p", "m", "platform position p, base frame {B}", per_axis=True),
     Signal("p_d", "m", "reference platform position p_d, base frame {B}", per_axis=True),
     Signal("v", "m/s", "platform velocity v, base frame {B}", per_axis=True, optional=True),
+    Signal("tau_dist", "N·m", "disturbance torque added to the plant input (joint torques and Jᵀ(θ)·F)",
+           optional=True),
+    Signal("force", "N", "force on the platform, base frame {B}", per_axis=True, optional=True),
 )}
 #: The signals every record holds.
 REQUIRED_SIGNALS = tuple(name for name, signal in SIGNALS.items() if not signal.optional)
@@ -58,7 +61,8 @@ class RunRecord:
     signals : dict of str to ndarray, shape (N, 3)
         One array per name in :data:`REQUIRED_SIGNALS`: θ, θ̇, θd, θ̇d, e = θd − θ, ė, τ, S (zeros
         for laws without a sliding surface), platform position p and its reference p_d; and the
-        optional ones of :data:`SIGNALS` the plant layout maps (v).
+        optional ones of :data:`SIGNALS` the plant layout maps (v) and, with disturbances,
+        ``tau_dist`` and ``force``.
     status : str
         ``"complete"``, or ``"incomplete"`` when the run stopped early (FMU error, divergence, Ctrl-C).
     message : str
@@ -67,7 +71,7 @@ class RunRecord:
         Whether ``S`` is a sliding surface (False for PID, whose S is zeros).
     extra : dict
         Run metadata set by the master: ``engine`` (``"c"`` or ``"python"``), ``wall_time_s`` (s),
-        ``interrupted`` ("Ctrl-C" or "SIGTERM" when one stopped the run) and, with disturbances, ``disturbance`` ((N, 3), N·m).
+        ``interrupted`` ("Ctrl-C" or "SIGTERM" when one stopped the run).
     """
 
     controller: str

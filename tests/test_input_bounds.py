@@ -5,14 +5,15 @@ import pytest
 from cosim_helpers import one_line_error, scenario_text
 from delta_cosim.cosim.preparation import MAX_STEPS
 from delta_cosim.sweep.spec import MAX_TASKS
-from delta_cosim.trajectory import MAX_PETALS
+from delta_cosim.trajectories.flower import MAX_PETALS
 
 
 @pytest.mark.parametrize("old, new, field, expected", [
     ("duration: 0.3", "duration: 1.0e+12", "simulation.duration", f"more than {MAX_STEPS:,} steps"),
     ("h: 0.001, controller_period: 0.001", "h: 1.0e-300", "simulation.duration", f"more than {MAX_STEPS:,} steps"),
     ("duration: 0.3}", "duration: null}", "trajectory.T", f"more than {MAX_STEPS:,} steps"),
-    ("T: 2.0}", "T: 2.0, n: 1.0e+300}", "trajectory", f"0 to {MAX_PETALS}"),
+    ("T: 2.0}", "T: 2.0, n: 1.0e+300}", "trajectory.n", "exceeded maximum size"),
+    ("T: 2.0}", "T: 2.0, n: 20000}", "trajectory.n", f"less than or equal to {MAX_PETALS}"),
 ])
 def test_a_run_too_large_to_hold_is_refused_before_allocation(old, new, field, expected, tmp_path, capsys, rigid_fmu):
     text = scenario_text(rigid_fmu).replace(old, new)

@@ -4,8 +4,10 @@
  *
  * Per step n (t = n*h): read the plant outputs straight into record row n; every `ratio` steps
  * measure (quantize, add noise), set the references, evaluate the compiled law (CasADi's C calling
- * convention) and advance its state; on updates and disturbance edges write u = tau + d[n]; record
- * tau and S; check the limits; advance the FMU by h.
+ * convention) and advance its state; on updates and disturbance edges write u = tau + d[n] (tau as
+ * coupled: this update's, or with Jacobi coupling the previous one's); record that tau and S; check
+ * the limits; advance the FMU by h. A force on the platform adds J(theta)^T F, from its own
+ * compiled function, to u whenever u is written.
  *
  * A SIGINT or SIGTERM arriving while C runs is noticed at the next step: while cosim_watch_signals
  * is on, a handler in front of Python's own (which it still calls, so Python's handler runs once C
@@ -48,6 +50,8 @@ typedef struct {
     double *w;
     double *theta, *dtheta, *theta_d, *dtheta_d, *ddtheta_d, *state;  /* law inputs this loop writes */
     const double *tau, *S, *state_next;                                /* law outputs it reads */
+    double *applied;      /* 3: the tau the plant receives; == tau for Gauss-Seidel coupling */
+    int jacobi;           /* 1: the plant receives the previous update's tau (master.ControllerStage) */
     long state_size;
     double h;
     long ratio, n_steps;
@@ -63,13 +67,22 @@ typedef struct {
     int failed;                                           /* OK or which call failed */
     int status;                                           /* its FMI status (or law return) */
     long where;                                           /* step of the failure */
+    law_fn force_fn;      /* force_tau = J(theta)^T F of a platform force, or NULL (CasADi's convention) */
+    const double **force_arg;                             /* force_theta force_in kinematics */
+    double **force_res;                                   /* force_tau */
+    long long *force_iw;
+    double *force_w;
+    double *force_theta, *force_in, *force_tau;           /* its buffers, 3 each */
+    const double *force;                                  /* (n_steps+1) x 3, N */
+    double *rec_force_tau;                                /* (n_steps+1) x 3 */
 } Loop;
 
 #define LOOP_FIELDS(X) X(component) X(get_real) X(set_real) X(do_step) X(vr_out) X(vr_in) X(n_out) X(n_in) \
     X(i_theta) X(i_omega) X(law) X(arg) X(res) X(iw) X(w) X(theta) X(dtheta) X(theta_d) X(dtheta_d) \
-    X(ddtheta_d) X(state) X(tau) X(S) X(state_next) X(state_size) X(h) X(ratio) X(n_steps) X(ref_theta) \
+    X(ddtheta_d) X(state) X(tau) X(S) X(state_next) X(applied) X(jacobi) X(state_size) X(h) X(ratio) X(n_steps) X(ref_theta) \
     X(ref_dtheta) X(ref_ddtheta) X(disturbance) X(edges) X(noise_theta) X(noise_omega) X(quantum) X(bound) \
-    X(u) X(rec_y) X(rec_tau) X(rec_S) X(count) X(failed) X(status) X(where)
+    X(u) X(rec_y) X(rec_tau) X(rec_S) X(count) X(failed) X(status) X(where) X(force_fn) X(force_arg) \
+    X(force_res) X(force_iw) X(force_w) X(force_theta) X(force_in) X(force_tau) X(force) X(rec_force_tau)
 #define FIELD_NAME(field) #field,
 #define FIELD_OFFSET(field) (long)offsetof(Loop, field),
 static const char *const field_names[] = {LOOP_FIELDS(FIELD_NAME)};
@@ -163,17 +176,27 @@ int cosim_run(Loop *c, long n0, long n1) {
             copy3(c->theta_d, c->ref_theta + 3 * n);
             copy3(c->dtheta_d, c->ref_dtheta + 3 * n);
             copy3(c->ddtheta_d, c->ref_ddtheta + 3 * n);
+            if (c->jacobi && n) copy3(c->applied, c->tau);  /* Jacobi: the previous update's tau */
             s = c->law(c->arg, c->res, c->iw, c->w, 0);
             if (s) return fail(c, LAW, s, n);
             if (c->state_size) memcpy(c->state, c->state_next, sizeof(double) * c->state_size);
+            if (c->jacobi && !n) copy3(c->applied, c->tau);  /* the first update's tau from t_0 */
         }
         if (update || c->edges[n]) {
-            for (int j = 0; j < 3; j++) c->u[j] = c->tau[j] + c->disturbance[3 * n + j];
+            for (int j = 0; j < 3; j++) c->u[j] = c->applied[j] + c->disturbance[3 * n + j];
+            if (c->force_fn) {  /* + J(theta_n)^T F_n at the plant's true angles, as PlatformForce.add */
+                copy3(c->force_theta, y + c->i_theta);
+                copy3(c->force_in, c->force + 3 * n);
+                s = c->force_fn(c->force_arg, c->force_res, c->force_iw, c->force_w, 0);
+                if (s) return fail(c, LAW, s, n);
+                for (int j = 0; j < 3; j++) c->u[j] += c->force_tau[j];
+            }
             s = c->set_real(c->component, c->vr_in, (size_t)c->n_in, c->u);
             if (s > 1) return fail(c, SET_REAL, s, n);
         }
-        copy3(c->rec_tau + 3 * n, c->tau);
+        copy3(c->rec_tau + 3 * n, c->applied);
         copy3(c->rec_S + 3 * n, c->S);
+        if (c->force_fn) copy3(c->rec_force_tau + 3 * n, c->force_tau);
         c->count = n + 1;  /* row n is complete: as the Python Recorder, which a SetReal failure precedes */
         for (long i = 0; i < c->n_out; i++)  /* after recording, as the Python loop's LimitCheck */
             if (!(fabs(y[i]) <= c->bound[i])) return fail(c, LIMIT, 0, n);  /* NaN fails too */

@@ -9,16 +9,15 @@ from __future__ import annotations
 from xml.sax.saxutils import quoteattr
 
 from .codegen import GLUE_INTEGERS, RealSlot, real_slots
-from .description import (_GLUE_INTEGER_BOUNDS, LOG_CATEGORIES, _bounds, _dependencies, unit_definitions,
-                          variable_attributes)
+from .description import LOG_CATEGORIES, _bounds, _dependencies, unit_definitions, variable_attributes
 from .explicit import ExplicitModel
 
 
-def _float64(slot: RealSlot, bounds: tuple) -> str:
+def _float64(slot: RealSlot) -> str:
     attrs = variable_attributes(slot)
     if slot.unit:
         attrs += f" unit={quoteattr(slot.unit)}"
-    attrs += _bounds(*bounds)
+    attrs += _bounds(slot.min, slot.max)
     if slot.start is not None and slot.kind in ("parameter", "glue", "input"):
         attrs += f' start="{slot.start!r}"'
     if slot.state_vr is not None:
@@ -31,13 +30,12 @@ def model_description3(model: ExplicitModel, guid: str) -> str:
     dae = model.dae
     slots = real_slots(model)
     name = dae.name
-    declared = {v.name: (v.min, v.max) for v in (*dae.parameters, *dae.inputs, *dae.states, *dae.algebraics)}
     time_vr = len(slots) + len(GLUE_INTEGERS)
     variables = [f'    <Float64 name="time" valueReference="{time_vr}" causality="independent" '
                  'variability="continuous" description="Simulation time" unit="s"/>']
-    variables += [_float64(s, declared.get(s.name, (None, None))) for s in slots]
-    for k, (iname, start, description) in enumerate(GLUE_INTEGERS):
-        bounds = _bounds(*_GLUE_INTEGER_BOUNDS.get(iname, (None, None)))
+    variables += [_float64(s) for s in slots]
+    for k, (iname, start, low, high, description) in enumerate(GLUE_INTEGERS):
+        bounds = _bounds(low, high)
         variables.append(f'    <Int32 name="{iname}" valueReference="{len(slots) + k}" description={quoteattr(description)}'
                          f' causality="parameter" variability="fixed" initial="exact"{bounds} start="{start}"/>')
     # _dependencies speaks FMI 2.0 indices (value reference + 1 here); FMI 3.0 names value references.

@@ -11,11 +11,9 @@ import numpy as np
 
 from ..records import SIGNALS
 
-#: Unit of each exported series, as written into headers and files (ASCII: N·m is ``N*m``): time,
-#: every signal of :data:`~delta_cosim.records.SIGNALS` (S in the law's surface unit), and the
-#: applied disturbance torque of a run that had one.
-UNITS = {"t": "s", **{name: signal.unit.replace("·", "*") for name, signal in SIGNALS.items()},
-         "disturbance": SIGNALS["tau"].unit.replace("·", "*")}
+#: Unit of each exported series, as written into headers and files (ASCII: N·m is ``N*m``): time and
+#: every signal of :data:`~delta_cosim.records.SIGNALS` (S in the law's surface unit).
+UNITS = {"t": "s", **{name: signal.unit.replace("·", "*") for name, signal in SIGNALS.items()}}
 
 
 def column_unit(column: str) -> str:
@@ -60,17 +58,15 @@ def _mat_safe(value):
 def write_mat(path: Path, record, metadata: dict | None = None, scenario: dict | None = None) -> Path:
     """Write the record as a MATLAB file.
 
-    It holds ``t`` (N×1) and one N×3 matrix per signal (plus ``disturbance``, the applied pulse
-    torque, when the run had one), the names (``controller``, ``law``, ``status``, ``message``), and
-    what a reader needs to interpret them: ``units`` (a struct, signal name → unit), ``gains`` (the
+    It holds ``t`` (N×1) and one N×3 matrix per signal (with disturbances ``tau_dist``, the applied
+    disturbance torque, and ``force``, the platform force), the names (``controller``, ``law``,
+    ``status``, ``message``), and what a reader needs to interpret them: ``units`` (a struct, signal name → unit), ``gains`` (the
     controller's gains as run), ``plant_events`` (cell array of structs: ``parameter``, ``time_s``,
     ``value``, ``before``) and ``disturbances`` (cell array of the scenario's disturbance entries).
     """
     from scipy.io import savemat  # scipy.io only when .mat output is asked for
 
     data = {name: np.asarray(value, dtype=float) for name, value in record.signals.items()}
-    if isinstance(record.extra.get("disturbance"), np.ndarray):
-        data["disturbance"] = record.extra["disturbance"]
     controllers = {c.get("name"): c for c in (scenario or {}).get("controllers", [])}
     data.update(t=np.asarray(record.t, dtype=float)[:, None], controller=record.controller,
                 law=record.law, status=record.status, message=record.message,
