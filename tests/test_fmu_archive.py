@@ -25,7 +25,7 @@ BINARY = "binaries/linux64/DeltaRobotRigid.so"
 @pytest.mark.parametrize("edit, expected", [
     (lambda f: {n: d for n, d in f.items() if n != BINARY} | {"binaries/win64/DeltaRobotRigid.dll": b"MZ"},
      f"has no binary for this platform ({BINARY}); it has binaries for win64"),
-    (lambda f: f | {BINARY: b"#!/bin/sh\necho not a library\n"}, f"{BINARY} is not a shared library for linux64"),
+    (lambda f: f | {BINARY: b"#!/bin/sh\necho not a library\n"}, f"{BINARY} is not a shared library for this platform"),
     (lambda f: f | {"/tmp/outside.txt": b"x"}, "has a member outside the archive ('/tmp/outside.txt')"),
     (lambda f: f | {"resources/../../outside.txt": b"x"}, "has a member outside the archive"),
 ])

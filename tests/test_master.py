@@ -267,7 +267,7 @@ def test_jacobi_coupling_applies_the_previous_updates_torque(lumped, period):
     assert gauss.extra["coupling"] == "gauss-seidel" and not np.array_equal(gauss.signals["theta"], s["theta"])
 
 
-@pytest.mark.parametrize("name", ["paper_comparison", "no_mismatch", "payload_mismatch", "friction"])
+@pytest.mark.parametrize("name", ["paper_comparison", "no_mismatch", "payload_mismatch", "friction", "adept_industrial"])
 def test_shipped_scenarios_run(name, rigid_fmu, lumped_fmu):
     # Their plants are Modelica files: this goes through the build-on-first-use path (cached here).
     from pathlib import Path

@@ -40,7 +40,8 @@ class Loop(ctypes.Structure):
         ("vr_out", _p), ("vr_in", _p), ("n_out", _l), ("n_in", _l), ("i_theta", _l), ("i_omega", _l),
         ("law", _p), ("arg", _p), ("res", _p), ("iw", _p), ("w", _p),
         ("theta", _p), ("dtheta", _p), ("theta_d", _p), ("dtheta_d", _p), ("ddtheta_d", _p), ("state", _p),
-        ("tau", _p), ("S", _p), ("state_next", _p), ("applied", _p), ("jacobi", ctypes.c_int), ("state_size", _l),
+        ("tau", _p), ("S", _p), ("state_next", _p), ("applied", _p), ("jacobi", ctypes.c_int), ("fmi3", ctypes.c_int),
+        ("state_size", _l),
         ("h", _d), ("ratio", _l), ("n_steps", _l),
         ("ref_theta", _p), ("ref_dtheta", _p), ("ref_ddtheta", _p),
         ("disturbance", _p), ("edges", _p), ("noise_theta", _p), ("noise_omega", _p),
@@ -57,11 +58,8 @@ LAW_BUFFERS = ("theta", "dtheta", "theta_d", "dtheta_d", "ddtheta_d", "state", "
 
 def c_layout(lib) -> tuple[int, dict[str, int]]:
     """``sizeof(Loop)`` and each field's offset as the compiled ``fastloop.c`` has them."""
-    fields, offset, i = {}, _l(), 0
-    while (name := lib.cosim_field(i, ctypes.byref(offset))) is not None:
-        fields[name.decode()] = offset.value
-        i += 1
-    return lib.cosim_loop_size(), fields
+    from ..native import struct_layout
+    return struct_layout(lib.cosim_field, lib.cosim_loop_size)
 
 
 def check_mirror(lib) -> None:
@@ -72,12 +70,8 @@ def check_mirror(lib) -> None:
     RuntimeError
         Naming the size or the fields that differ: a bug in this package, not in the input.
     """
-    size, c_fields = c_layout(lib)
-    py_fields = {name: getattr(Loop, name).offset for name, _ in Loop._fields_}
-    if size != ctypes.sizeof(Loop) or c_fields != py_fields:
-        differ = sorted(set(c_fields.items()) ^ set(py_fields.items()))
-        raise RuntimeError(f"fastloop.py's Loop does not mirror fastloop.c's: sizeof {ctypes.sizeof(Loop)} vs {size},"
-                           f" differing (field, offset): {differ[:6]}; make both list the same fields in one order")
+    from ..native import check_struct_mirror
+    check_struct_mirror(Loop, lib.cosim_field, lib.cosim_loop_size, "fastloop.py's Loop (fastloop.c)")
 
 
 @lru_cache(maxsize=1)

@@ -4,7 +4,9 @@ Each step n (t = n·h) reads as manipulators → algorithm → observers: plant 
 tunable FMU parameters (the FMU then steps from t_n with them); read the plant outputs; every
 ``ratio`` steps the sensors turn them into measurements and the compiled law computes τ, which is
 then held (zero-order hold); disturbances add to the plant input (joint torques, and Jᵀ(θ)·F of a
-force on the platform at the true θ); the observers record; the FMU advances by h. Recording is an observer, so the stepping knows nothing of what is kept.
+force on the platform at the true θ); the observers record; the FMU advances by h. Recording is an
+observer, so the stepping knows nothing of what is kept. A Model Exchange plant's step is the
+master's integrator (:mod:`delta_cosim.fmi.model_exchange`) behind the same interface.
 
 :func:`step_loop` is the reference implementation, readable on one screen. ``delta-cosim run`` uses
 its compiled twin (:mod:`.fastloop`, ``fastloop.c``) when a C compiler exists: the same algorithm
@@ -135,6 +137,7 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
     scenario, grid = prep.scenario, prep.grid
     ctl, law = scenario.controllers[index], prep.laws[index]
     kernel = law.compile(gains=ctl.gains, nominal=prep.nominal, dt=grid.ratio * grid.h)
+    kernel.state[:] = prep.starts[index]  # zero, or preloaded for a bumpless start
     sensors = SensorModel(scenario.sensors, grid.n_updates) if scenario.sensors.active else None
     disturbance = DisturbanceSchedule(scenario.disturbances, grid.n_steps, grid.h)
     force = PlatformForce(prep.geometry, disturbance.force) if disturbance.force is not None else None
@@ -143,9 +146,15 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
     if engine == "c" and lib is None:
         raise DeltaCosimError("engine 'c': the compiled master loop needs a C compiler ($CC or gcc) that builds it and"
                               " the law; install gcc, or use --engine python (or auto)")
-    status, message, extra = "complete", "", {"engine": "c" if lib else "python", "coupling": scenario.simulation.coupling}
+    status, message = "complete", ""
+    extra = {"engine": "c" if lib else "python", "coupling": scenario.simulation.coupling,
+             "gains": law.effective_gains(ctl.gains),
+             "start": {"mode": ctl.start, "initial_state": kernel.state.tolist()},
+             "windows": [w.as_list() for w in prep.windows.values()],
+             "settling_band": scenario.metrics.settling_band}
     start = time.perf_counter()
-    with prep.plant.instantiate(prep.layout, prep.parameters, prep.theta0, name=ctl.name) as plant:
+    with prep.plant.instantiate(prep.layout, prep.parameters, prep.theta0, name=ctl.name,
+                                integrator=prep.integrator) as plant:
         stage = ControllerStage(kernel, prep.reference, sensors, plant, scenario.simulation.coupling)
         # τ as the plant receives it (with Jacobi coupling the previous update's)
         recorder = Recorder(grid.n_steps + 1, plant.y, stage.applied, stage.S, None if force is None else force.tau)

@@ -36,7 +36,8 @@ def run_metadata(prep: Prepared, records: list[RunRecord], wall_time: float, sta
         "packages": package_versions(),
         "plant": {"path": str(prep.plant.path), "guid": prep.plant.guid, "model_name": md.modelName,
                   "generation_tool": md.generationTool, "parameters": dict(prep.parameters),
-                  "position_outputs": prep.layout.position is not None},
+                  "position_outputs": prep.layout.position is not None, "interface": prep.interface,
+                  "integrator": None if prep.integrator is None else vars(prep.integrator)},
         "plant_events": [change.as_dict(prep.grid.h) for change in prep.events.changes],
         "disturbances": disturbance_metadata(s.disturbances, prep.grid.n_steps, prep.grid.h),
         "scenario": {"name": s.name, "source": s._source, "sha256": scenario_hash(s)},
@@ -86,7 +87,7 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
         Records, metrics, metadata and written paths. A controller that fails or diverges gives an
         incomplete record and the others still run; Ctrl-C stops after writing what was recorded.
     """
-    from ..metrics import compute_metrics
+    from ..metric_windows import measure
     from ..report import pool, write_run
     from ..report.writer import check_folder, ensure_folder
 
@@ -117,7 +118,7 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
     finally:
         prep.close()
     o = scenario.output
-    metrics = {r.controller: compute_metrics(r) for r in records}
+    metrics = {r.controller: measure(r) for r in records}
     scenario_dict = scenario.model_dump(mode="json")
     try:
         paths = write_run(out, records, metadata, scenario_dict, formats=tuple(o.formats),

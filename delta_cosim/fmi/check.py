@@ -1,9 +1,10 @@
-"""``fmu check``: can this FMU (ours or anyone's) serve as the plant?
+"""``fmu check``: can this FMU (ours or anyone's) serve as the plant, or as a controller?
 
 Five checks, each giving a one-line verdict: the XML is valid (fmpy), each start value lies within
 its variable's declared min/max (which fmpy's validation does not check), the binary exports every
 function FMI 2.0 requires for the interfaces it declares, the ports a scenario maps exist with the
-right causality (resolved exactly as a run resolves them), and a short Co-Simulation smoke run
+right causality (resolved exactly as a run resolves them), and a short smoke run (Co-Simulation, or
+the master integrating a Model Exchange-only FMU)
 succeeds with finite outputs.
 """
 from __future__ import annotations
@@ -18,6 +19,7 @@ from ..errors import DeltaCosimError, one_line
 from .description import PlantError
 from .fmu import FMU
 from .instance import Instance
+from .instance3 import instance_type
 from .ports import PORT_CAUSALITY, PlantLayout, PortsDoNotFit, resolve_layout
 from .ranges import declared_range
 
@@ -37,6 +39,24 @@ FMI2_ME = (
     "fmi2SetTime", "fmi2SetContinuousStates", "fmi2GetDerivatives", "fmi2GetEventIndicators",
     "fmi2GetContinuousStates", "fmi2GetNominalsOfContinuousStates")
 
+#: The FMI 3.0 functions (FMI 3.0 spec, 2.2 and 3–4): common to all interfaces, and per interface.
+FMI3_COMMON = tuple("fmi3" + name for name in (
+    "GetVersion SetDebugLogging FreeInstance EnterInitializationMode ExitInitializationMode EnterEventMode "
+    "Terminate Reset GetFloat32 GetFloat64 GetInt8 GetUInt8 GetInt16 GetUInt16 GetInt32 GetUInt32 GetInt64 "
+    "GetUInt64 GetBoolean GetString GetBinary GetClock SetFloat32 SetFloat64 SetInt8 SetUInt8 SetInt16 "
+    "SetUInt16 SetInt32 SetUInt32 SetInt64 SetUInt64 SetBoolean SetString SetBinary SetClock "
+    "GetNumberOfVariableDependencies GetVariableDependencies GetFMUState SetFMUState FreeFMUState "
+    "SerializedFMUStateSize SerializeFMUState DeserializeFMUState GetDirectionalDerivative "
+    "GetAdjointDerivative EnterConfigurationMode ExitConfigurationMode GetIntervalDecimal "
+    "GetIntervalFraction GetShiftDecimal GetShiftFraction SetIntervalDecimal SetIntervalFraction "
+    "SetShiftDecimal SetShiftFraction EvaluateDiscreteStates UpdateDiscreteStates").split())
+FMI3_CS = ("fmi3InstantiateCoSimulation", "fmi3EnterStepMode", "fmi3GetOutputDerivatives", "fmi3DoStep")
+FMI3_ME = tuple("fmi3" + name for name in (
+    "InstantiateModelExchange EnterContinuousTimeMode CompletedIntegratorStep SetTime SetContinuousStates "
+    "GetContinuousStateDerivatives GetEventIndicators GetContinuousStates GetNominalsOfContinuousStates "
+    "GetNumberOfEventIndicators GetNumberOfContinuousStates").split())
+
+
 class FmuCheckError(DeltaCosimError):
     """The FMU file or the port map cannot be read at all."""
 
@@ -53,13 +73,19 @@ class Verdict:
         return f"{'PASS' if self.ok else 'FAIL'} {self.check}: {self.message}"
 
 
+def function_lists(md) -> tuple[tuple, tuple, tuple]:
+    """The common, Co-Simulation and Model Exchange functions of the FMU's FMI version."""
+    return (FMI3_COMMON, FMI3_CS, FMI3_ME) if md.fmiVersion.startswith("3") else (FMI2_COMMON, FMI2_CS, FMI2_ME)
+
+
 def required_functions(md) -> list[str]:
-    """The FMI 2.0 functions a binary must export for the interfaces its model description declares."""
-    names = list(FMI2_COMMON)
+    """The FMI functions a binary must export for the interfaces its model description declares."""
+    common, cs, me = function_lists(md)
+    names = list(common)
     if md.coSimulation is not None:
-        names += FMI2_CS
+        names += cs
     if md.modelExchange is not None:
-        names += FMI2_ME
+        names += me
     return names
 
 
@@ -150,19 +176,22 @@ def check_ranges(md, shown: int = 3) -> Verdict:
 
 
 def check_exports(md, unzipdir: Path) -> Verdict:
-    """Every FMI 2.0 function the declared interfaces require is exported by this platform's binary.
+    """Every FMI function (2.0 or 3.0) the declared interfaces require is exported by this platform's binary.
 
     Each binary (one per ``modelIdentifier``) must export the common functions and those of the
     interfaces it serves; usually both interfaces share one binary, which then needs all of them.
     """
-    from fmpy import platform, sharedLibraryExtension
+    from fmpy import platform, platform_tuple, sharedLibraryExtension
 
+    common, cs, me = function_lists(md)
+    version = "3.0" if common is FMI3_COMMON else "2.0"
+    folder = platform_tuple if version == "3.0" else platform  # FMI 3.0 names x86_64-linux, ...
     needs: dict[str, list[str]] = {}
-    for iface, own in ((md.coSimulation, FMI2_CS), (md.modelExchange, FMI2_ME)):
+    for iface, own in ((md.coSimulation, cs), (md.modelExchange, me)):
         if iface is not None:
-            needs.setdefault(iface.modelIdentifier, list(FMI2_COMMON)).extend(own)
+            needs.setdefault(iface.modelIdentifier, list(common)).extend(own)
     for identifier, names in needs.items():
-        library = Path(unzipdir) / "binaries" / platform / (identifier + sharedLibraryExtension)
+        library = Path(unzipdir) / "binaries" / folder / (identifier + sharedLibraryExtension)
         if not library.is_file():
             return Verdict("exports", False, f"no binary for this platform: {library.relative_to(unzipdir)}")
         try:
@@ -174,7 +203,7 @@ def check_exports(md, unzipdir: Path) -> Verdict:
                                              f"{', '.join(missing)}")
     libraries = ", ".join(f"{identifier}{sharedLibraryExtension}" for identifier in sorted(needs))
     verb = "exports" if len(needs) == 1 else "export"
-    return Verdict("exports", True, f"{libraries} {verb} all {len(required_functions(md))} required FMI 2.0 functions")
+    return Verdict("exports", True, f"{libraries} {verb} all {len(required_functions(md))} required FMI {version} functions")
 
 
 def check_ports(fmu, ports) -> tuple[Verdict, PlantLayout | None]:
@@ -192,28 +221,82 @@ def check_ports(fmu, ports) -> tuple[Verdict, PlantLayout | None]:
 
 
 def check_smoke(fmu, layout: PlantLayout | None, steps: int = 10, h: float = 1e-3) -> Verdict:
-    """Instantiate, initialize with default parameters and take ``steps`` Co-Simulation steps of ``h``
-    seconds with zero inputs; the mapped outputs (all of ``layout``'s; none without one) must stay
-    finite. Any failure becomes the verdict."""
-    if fmu.model_description.coSimulation is None:
-        return Verdict("smoke", False, "the FMU has no Co-Simulation interface, which the master needs")
+    """Instantiate, initialize with default parameters and take ``steps`` steps of ``h`` seconds with
+    zero inputs: Co-Simulation steps, or for a Model Exchange-only FMU the master's RK4 steps (as a
+    run with ``plant.interface: model-exchange`` takes them); the mapped outputs (all of
+    ``layout``'s; none without one) must stay finite. Any failure becomes the verdict."""
+    from .model_exchange import MEInstance
+
+    exchange = fmu.model_description.coSimulation is None
     messages: list[str] = []
+    log = lambda status, category, message: messages.append(message)  # noqa: E731
     try:
-        with Instance(fmu, name="smoke", logger=lambda status, category, message: messages.append(message)) as inst:
-            for _ in range(steps):
-                inst.step(h)
+        with (MEInstance(fmu, name="smoke", logger=log) if exchange
+              else instance_type(fmu)(fmu, name="smoke", logger=log)) as inst:
+            for k in range(steps):
+                inst.do_step(k * h, h) if exchange else inst.step(h)
             values = inst.get(*layout.output_names) if layout else np.zeros(0)
     except Exception as exc:  # any failure of a foreign binary is a verdict, not a crash
         detail = messages[-1] if messages else one_line(exc)
         return Verdict("smoke", False, f"{type(exc).__name__}: {detail}")
     if not np.all(np.isfinite(values)):
         return Verdict("smoke", False, f"non-finite outputs after {steps} steps of {h} s")
-    return Verdict("smoke", True, f"{steps} steps of {h} s with zero torque, outputs finite")
+    how = "Model Exchange steps (the master's RK4)" if exchange else "steps"
+    return Verdict("smoke", True, f"{steps} {how} of {h} s with zero torque, outputs finite")
+
+
+def controller_ports() -> dict[str, str]:
+    """The variables of a controller FMU (``law export``), each with the causality it needs."""
+    from ..export.controller import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, joint_names
+
+    ports = {n: "input" for port, _, _, _ in CONTROLLER_INPUTS for n in joint_names(port)}
+    ports.update({n: "output" for port, _ in CONTROLLER_OUTPUTS for n in joint_names(port)})
+    return ports
+
+
+def is_controller(fmu) -> bool:
+    """Whether ``fmu`` is a controller FMU rather than a plant: it has τ as outputs and θd as inputs."""
+    variables = fmu.variables
+    return all(variables.get(n) is not None and variables[n].causality == c
+               for n, c in controller_ports().items() if n.startswith(("tau", "theta_d")))
+
+
+def check_controller_ports(fmu) -> Verdict:
+    """Each controller port (θ, θ̇, θd, θ̇d, θ̈d in; τ, S out; joints 1..3) is a Real of its causality."""
+    problems = [f"{name!r} {'not found' if fmu.variables.get(name) is None else 'is not a Real ' + causality}"
+                for name, causality in controller_ports().items()
+                if fmu.variables.get(name) is None or fmu.variables[name].causality != causality
+                or fmu.variables[name].type != "Real"]
+    if problems:
+        return Verdict("ports", False, "controller FMU: " + "; ".join(problems[:3]))
+    return Verdict("ports", True, f"controller FMU: {len(controller_ports())} ports (theta, theta_dot, theta_d, "
+                                  "theta_dot_d, theta_ddot_d in; tau, S out) exist with the right causality")
+
+
+def check_controller_smoke(fmu, steps: int = 10) -> Verdict:
+    """Instantiate, initialise and take ``steps`` steps of the FMU's own period (its DefaultExperiment
+    stepSize) with zero inputs; τ and S must stay finite."""
+    experiment = fmu.model_description.defaultExperiment
+    h = float(experiment.stepSize) if experiment is not None and experiment.stepSize else 1e-3
+    outputs = [n for n, c in controller_ports().items() if c == "output"]
+    messages: list[str] = []
+    try:
+        with Instance(fmu, name="smoke", logger=lambda status, category, message: messages.append(message)) as inst:
+            for _ in range(steps):
+                inst.step(h)
+            values = inst.get(*outputs)
+    except Exception as exc:  # any failure of a foreign binary is a verdict, not a crash
+        return Verdict("smoke", False, f"{type(exc).__name__}: {messages[-1] if messages else one_line(exc)}")
+    if not np.all(np.isfinite(values)):
+        return Verdict("smoke", False, f"non-finite tau or S after {steps} steps of {h:g} s")
+    return Verdict("smoke", True, f"{steps} steps of its period {h:g} s with zero inputs, tau and S finite")
 
 
 def check_fmu(path: Path | str, ports=None) -> list[Verdict]:
     """Run every check on the FMU at ``path`` with port map ``ports`` (a ``PortMap``,
-    :func:`load_port_map`; None: this project's names).
+    :func:`load_port_map`; None: this project's names). A controller FMU (``law export``) is
+    recognised by its ports and checked as a controller: its ports instead of a plant's, and a smoke
+    run at its own period.
 
     Raises
     ------
@@ -227,10 +310,13 @@ def check_fmu(path: Path | str, ports=None) -> list[Verdict]:
         fmu = FMU(path, co_simulation=False)
     except PlantError as exc:
         raise FmuCheckError(f"{path}: {str(exc).removeprefix(f'{path} ')}; "
-                            "pass an FMI 2.0 .fmu (a zip holding modelDescription.xml)") from None
+                            "pass an FMI 2.0 or 3.0 .fmu (a zip holding modelDescription.xml)") from None
     try:
+        common = [check_xml(path), check_ranges(fmu.model_description),
+                  check_exports(fmu.model_description, Path(fmu.unzipdir))]
+        if is_controller(fmu):
+            return [*common, check_controller_ports(fmu), check_controller_smoke(fmu)]
         ports_verdict, layout = check_ports(fmu, ports)
-        return [check_xml(path), check_ranges(fmu.model_description), check_exports(fmu.model_description,
-                Path(fmu.unzipdir)), ports_verdict, check_smoke(fmu, layout)]
+        return [*common, ports_verdict, check_smoke(fmu, layout)]
     finally:
         fmu.close()

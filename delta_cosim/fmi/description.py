@@ -18,8 +18,13 @@ class PlantError(DeltaCosimError):
     """The plant FMU is missing, of the wrong kind, does not match the port map, or failed at run time."""
 
 
+#: FMI 3.0 variable types under the FMI 2.0 names the importer uses (its Instance3 calls the FMI 3.0
+#: function of each); the other FMI 3.0 types have no FMI 2.0 twin and keep their names.
+FMI3_TYPES = {"Float64": "Real", "Int32": "Integer"}
+
+
 def read_description(path: Path, where: str = "", co_simulation: bool = True):
-    """The fmpy model description of the FMU at ``path``, checked to be FMI 2.0.
+    """The fmpy model description of the FMU at ``path``, checked to be FMI 2.0 or 3.0.
 
     Parameters
     ----------
@@ -44,12 +49,14 @@ def read_description(path: Path, where: str = "", co_simulation: bool = True):
         md = fmpy.read_model_description(str(path), validate=False)
     except Exception as exc:  # fmpy raises plain exceptions for a bad zip or XML
         raise PlantError(f"{prefix}{path} is not a readable FMU ({one_line(exc)})") from None
-    if md.fmiVersion != "2.0":
-        raise PlantError(f"{prefix}{path} is FMI {md.fmiVersion}; an FMI 2.0 Co-Simulation FMU is needed")
+    if md.fmiVersion not in ("2.0", "3.0"):
+        raise PlantError(f"{prefix}{path} is FMI {md.fmiVersion}; an FMI 2.0 or 3.0 Co-Simulation FMU is needed")
     if co_simulation and md.coSimulation is None:
         raise PlantError(f"{prefix}{path} has no Co-Simulation interface (Model Exchange only);"
-                         " export it as FMI 2.0 Co-Simulation")
-    check_archive(path, md.coSimulation.modelIdentifier if co_simulation else None, prefix)
+                         f" export it as FMI {md.fmiVersion} Co-Simulation")
+    for variable in md.modelVariables:  # one vocabulary for both: FMI 3.0's Float64 is FMI 2.0's Real
+        variable.type = FMI3_TYPES.get(variable.type, variable.type)
+    check_archive(path, md.coSimulation.modelIdentifier if co_simulation else None, prefix, md.fmiVersion)
     return md
 
 
@@ -57,11 +64,11 @@ def read_description(path: Path, where: str = "", co_simulation: bool = True):
 LIBRARY_MAGIC = {"linux": (b"\x7fELF",), "darwin": (b"\xcf\xfa\xed\xfe", b"\xca\xfe\xba\xbe"), "windows": (b"MZ",)}
 
 
-def check_archive(path: Path, model_identifier: str | None, prefix: str = "") -> None:
+def check_archive(path: Path, model_identifier: str | None, prefix: str = "", version: str = "2.0") -> None:
     """Refuse an FMU archive that cannot be extracted safely (a member with an absolute path or one
     climbing out with ``..``), or, given the Co-Simulation ``model_identifier``, that lacks a shared
-    library for this platform where FMI 2.0 puts it (``binaries/<platform>/<id><ext>``), so `scenario
-    check` finds what instantiating would fail on.
+    library for this platform where the FMI ``version`` puts it (``binaries/<platform>/<id><ext>``: 2.0's
+    ``linux64``, 3.0's ``x86_64-linux``), so `scenario check` finds what instantiating would fail on.
 
     Raises
     ------
@@ -81,17 +88,18 @@ def check_archive(path: Path, model_identifier: str | None, prefix: str = "") ->
                                  " extracted safely; export the FMU again")
         if model_identifier is None:
             return
-        binary = f"binaries/{fmpy.platform}/{model_identifier}{fmpy.sharedLibraryExtension}"
+        platform = fmpy.platform_tuple if version.startswith("3") else fmpy.platform
+        binary = f"binaries/{platform}/{model_identifier}{fmpy.sharedLibraryExtension}"
         if binary not in names:
             have = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
             raise PlantError(f"{prefix}{path} has no binary for this platform ({binary}); it has binaries for"
-                             f" {', '.join(have) or 'no platform'}; export it for {fmpy.platform} (or with its"
+                             f" {', '.join(have) or 'no platform'}; export it for {platform} (or with its"
                              " C sources and build them)")
         with archive.open(binary) as member:
             head = member.read(4)
     magic = LIBRARY_MAGIC.get(fmpy.system)
     if magic is not None and not head.startswith(magic):
-        raise PlantError(f"{prefix}{path}: {binary} is not a shared library for {fmpy.platform} (it starts with"
+        raise PlantError(f"{prefix}{path}: {binary} is not a shared library for this platform (it starts with"
                          f" {head!r}); export the FMU again for this platform")
 
 
