@@ -109,10 +109,11 @@ def test_fmu_that_is_not_fmi2_cosimulation(tmp_path, capsys, foreign_fmu):
         with zipfile.ZipFile(tmp_path / name, "w") as z:
             z.writestr("modelDescription.xml", body)
     text = scenario_text(tmp_path / "me.fmu", FOREIGN_PORTS)
-    err = one_line_error(capsys, ["run", str(write(tmp_path, text))])
-    assert "no Co-Simulation interface" in err
+    # Model Exchange plants run too, but this archive holds no binary: refused before extraction.
+    for argv in (["run", str(write(tmp_path, text))], ["scenario", "check", str(write(tmp_path, text))]):
+        assert "has no binary for this platform (binaries/linux64/ForeignDelta.so)" in one_line_error(capsys, argv)
     err = one_line_error(capsys, ["run", str(write(tmp_path, text)), "--plant", str(tmp_path / "v3.fmu")])
-    assert "FMI 2.0 Co-Simulation FMU is needed" in err or "not a readable FMU" in err
+    assert "not a readable FMU" in err or "has no binary for this platform" in err
     (tmp_path / "junk.fmu").write_text("not a zip")
     err = one_line_error(capsys, ["run", str(write(tmp_path, text)), "--plant", str(tmp_path / "junk.fmu")])
     assert "not a readable FMU" in err

@@ -425,6 +425,7 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
     fmu, layout, parameters = open_plant(scenario, geometry, path, where, opened)
     try:
         integrator = plant_integrator(scenario, fmu, where)
+        fmu.check_binary(integrator is not None, where)  # what instantiating needs, before it extracts
     except DeltaCosimError:
         if owned:
             fmu.close()

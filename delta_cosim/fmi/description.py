@@ -56,7 +56,7 @@ def read_description(path: Path, where: str = "", co_simulation: bool = True):
                          f" export it as FMI {md.fmiVersion} Co-Simulation")
     for variable in md.modelVariables:  # one vocabulary for both: FMI 3.0's Float64 is FMI 2.0's Real
         variable.type = FMI3_TYPES.get(variable.type, variable.type)
-    check_archive(path, md.coSimulation.modelIdentifier if co_simulation else None, prefix, md.fmiVersion)
+    check_archive(path, None, prefix)  # the members; the binary once the interface is chosen (FMU.check_binary)
     return md
 
 
@@ -92,9 +92,9 @@ def check_archive(path: Path, model_identifier: str | None, prefix: str = "", ve
         binary = f"binaries/{platform}/{model_identifier}{fmpy.sharedLibraryExtension}"
         if binary not in names:
             have = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
-            raise PlantError(f"{prefix}{path} has no binary for this platform ({binary}); it has binaries for"
-                             f" {', '.join(have) or 'no platform'}; export it for {platform} (or with its"
-                             " C sources and build them)")
+            has = f"it has binaries for {', '.join(have)}" if have else "it has no binaries at all"
+            raise PlantError(f"{prefix}{path} has no binary for this platform ({binary}); {has}; export it for"
+                             f" {platform} (or with its C sources and build them)")
         with archive.open(binary) as member:
             head = member.read(4)
     magic = LIBRARY_MAGIC.get(fmpy.system)
