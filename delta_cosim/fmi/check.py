@@ -10,15 +10,14 @@ succeeds with finite outputs.
 from __future__ import annotations
 
 import ctypes
-import re
 import zipfile
 from dataclasses import dataclass
-from pathlib import Path, PurePosixPath
+from pathlib import Path
 
 import numpy as np
 
 from ..errors import DeltaCosimError, one_line
-from .description import PlantError
+from .description import PlantError, members_outside
 from .fmu import FMU
 from .instance import Instance
 from .instance3 import instance_type
@@ -147,8 +146,7 @@ def check_archive(fmu: Path) -> Verdict:
     """
     with zipfile.ZipFile(fmu) as z:
         names = z.namelist()
-    outside = [n for n in names if n.startswith(("/", "\\")) or re.match(r"[A-Za-z]:", n)
-               or ".." in PurePosixPath(n.replace("\\", "/")).parts]
+    outside = members_outside(names)
     if outside:
         return Verdict("archive", False, f"{len(outside)} member(s) with a path outside the archive, first "
                                          f"{outside[0]!r}: a malformed FMU, which a naive importer unpacks outside "

@@ -6,7 +6,8 @@ are :mod:`.ranges`' job.
 """
 from __future__ import annotations
 
-from pathlib import Path
+import re
+from pathlib import Path, PurePosixPath
 
 from ..errors import DeltaCosimError, one_line
 
@@ -56,7 +57,6 @@ def read_description(path: Path, where: str = "", co_simulation: bool = True):
                          f" export it as FMI {md.fmiVersion} Co-Simulation")
     for variable in md.modelVariables:  # one vocabulary for both: FMI 3.0's Float64 is FMI 2.0's Real
         variable.type = FMI3_TYPES.get(variable.type, variable.type)
-    check_archive(path, None, prefix)  # the members; the binary once the interface is chosen (FMU.check_binary)
     return md
 
 
@@ -64,11 +64,18 @@ def read_description(path: Path, where: str = "", co_simulation: bool = True):
 LIBRARY_MAGIC = {"linux": (b"\x7fELF",), "darwin": (b"\xcf\xfa\xed\xfe", b"\xca\xfe\xba\xbe"), "windows": (b"MZ",)}
 
 
-def check_archive(path: Path, model_identifier: str | None, prefix: str = "", version: str = "2.0") -> None:
-    """Refuse an FMU archive that cannot be extracted safely (a member with an absolute path or one
-    climbing out with ``..``), or, given the Co-Simulation ``model_identifier``, that lacks a shared
-    library for this platform where the FMI ``version`` puts it (``binaries/<platform>/<id><ext>``: 2.0's
-    ``linux64``, 3.0's ``x86_64-linux``), so `scenario check` finds what instantiating would fail on.
+def members_outside(names: list[str]) -> list[str]:
+    """The zip members whose path leaves the archive: absolute, with a drive, or with a ``..`` component."""
+    return [n for n in names if n.startswith(("/", "\\")) or re.match(r"[A-Za-z]:", n)
+            or ".." in PurePosixPath(n.replace("\\", "/")).parts]
+
+
+def check_runnable_archive(path: Path, model_identifier: str, prefix: str = "", version: str = "2.0") -> None:
+    """Refuse an FMU archive a run cannot use: one that cannot be extracted safely (a member with an
+    absolute path or one climbing out with ``..``), or that lacks, for the ``model_identifier`` of the
+    interface the run uses, a shared library for this platform where the FMI ``version`` puts it
+    (``binaries/<platform>/<id><ext>``: 2.0's ``linux64``, 3.0's ``x86_64-linux``), so `scenario check`
+    finds what instantiating would fail on.
 
     Raises
     ------
@@ -81,13 +88,10 @@ def check_archive(path: Path, model_identifier: str | None, prefix: str = "", ve
 
     with zipfile.ZipFile(path) as archive:
         names = archive.namelist()
-        for name in names:
-            parts = name.replace("\\", "/").split("/")
-            if name.startswith(("/", "\\")) or (len(name) > 1 and name[1] == ":") or ".." in parts:
-                raise PlantError(f"{prefix}{path} has a member outside the archive ({name!r}), which cannot be"
-                                 " extracted safely; export the FMU again")
-        if model_identifier is None:
-            return
+        outside = members_outside(names)
+        if outside:
+            raise PlantError(f"{prefix}{path} has a member outside the archive ({outside[0]!r}), which cannot be"
+                             " extracted safely; export the FMU again")
         platform = fmpy.platform_tuple if version.startswith("3") else fmpy.platform
         binary = f"binaries/{platform}/{model_identifier}{fmpy.sharedLibraryExtension}"
         if binary not in names:

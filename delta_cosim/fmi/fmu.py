@@ -18,7 +18,7 @@ from pathlib import Path
 
 from ..errors import one_line
 from .binary import Binaries
-from .description import PlantError, check_archive, read_description, settable_parameters, tunable_parameters
+from .description import PlantError, check_runnable_archive, read_description, settable_parameters, tunable_parameters
 from .instance import Instance, status_name
 from .instance3 import instance_type
 from .ports import PlantLayout, PortsDoNotFit, resolve_layout
@@ -52,12 +52,12 @@ class FMU:
 
     def check_binary(self, model_exchange: bool = False, where: str = "") -> None:
         """Refuse the FMU unless it holds a shared library for this platform for the interface a run uses
-        (:func:`.description.check_archive`), before anything is extracted; checked once per interface."""
+        (:func:`.description.check_runnable_archive`), before anything is extracted; checked once per interface."""
         if model_exchange in self._binary_checked:
             return
         md = self.model_description
         interface = md.modelExchange if model_exchange else md.coSimulation
-        check_archive(self.path, interface.modelIdentifier, f"{where}: " if where else "", md.fmiVersion)
+        check_runnable_archive(self.path, interface.modelIdentifier, f"{where}: " if where else "", md.fmiVersion)
         self._binary_checked.add(model_exchange)
 
     @property
