@@ -17,6 +17,17 @@ FMU (RK4, h = 1 ms), in one process:
 (d) **simulate_fmu**: fmpy's own ``simulate_fmu`` loop with the controller in its ``step_finished``
     callback. The callback runs the same compiled law kernel as (a), so d/a is the cost of fmpy's
     loop (its input handling, recorder and checked wrapper calls), not of the law.
+(j) **jacobi**: (a) with ``simulation.coupling: jacobi``, the coupling of an FMI master; j/a shows
+    that it costs no more per step.
+(l) **libcosim**: the scenario's closed loop exported as an SSP (``scenario export``: plant,
+    controller FMU, reference FMU) and stepped by libcosim (libcosimpy, the test extra), which is
+    Jacobi-coupled; only ``execution.step`` is timed, with a last-value observer. e/a is a ratio, not
+    a target, and its final θ is compared with (j)'s.
+
+Then, through the master as in (a): (e) the plugin law of docs/laws.md, loaded as a file plugin and
+compiled through the same code generation, beside pd-asmc; (f) the rigid plant run as Model
+Exchange, integrated by the master with the RK4 of the CS FMUs (same substeps), beside its own
+Co-Simulation step.
 
 Each figure is the best (or, with ``--statistic median``, the median) of ``--repeats`` runs of
 ``--steps`` steps; both are in the JSON. Best is the default because on a shared machine other load
@@ -372,6 +383,35 @@ def time_simulate_fmu(prep, index: int, repeats: int) -> tuple[list[float], np.n
     return [1e6 * t / last for t in times], rows
 
 
+# -- (l) libcosim running the exported SSP ------------------------------------------------------------
+def time_libcosim(prep, index: int, repeats: int, folder: Path) -> tuple[list[float], np.ndarray] | None:
+    """µs per step of libcosim stepping the SSP of controller ``index``, and its final θ; None without
+    libcosimpy."""
+    try:
+        from libcosimpy.CosimExecution import CosimExecution
+        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+        from libcosimpy.CosimObserver import CosimObserver
+    except ImportError:
+        return None
+    from delta_cosim.export.ssp import PLANT, export_ssp
+
+    log_output_level(CosimLogLevel.ERROR)
+    archive = export_ssp(prep.scenario, prep.scenario.controllers[index].name, folder / f"loop{index}.ssp")
+    n, times = prep.grid.n_steps, []
+    for _ in range(repeats):
+        execution = CosimExecution.from_ssp_file(str(archive))
+        plant = execution.slave_index_from_instance_name(PLANT)
+        refs = {v.name.decode(): v.reference for v in execution.slave_variables(plant)}
+        observer = CosimObserver.create_last_value()
+        execution.add_observer(observer)
+        start = time.perf_counter()
+        if not execution.step(n):
+            raise SystemExit("bench_step: libcosim did not finish the run")
+        times.append(time.perf_counter() - start)
+        theta = observer.last_real_values(plant, [refs[name] for name in prep.layout.theta.names])
+    return [1e6 * t / n for t in times], np.asarray(theta)
+
+
 # -- the table --------------------------------------------------------------------------------------
 def deviation(a: np.ndarray, b: np.ndarray) -> float:
     """Largest |difference| of θ, θ̇ (rad, rad/s) between two records of equal length."""
@@ -379,9 +419,10 @@ def deviation(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a[:n, :6] - b[:n, :6]))) if n else float("nan")
 
 
-def bench_law(prep, index: int, repeats: int, slow_repeats: int, statistic: str = "best") -> dict:
-    """All variants for controller ``index``: µs per step, ratios, agreement with the master."""
-    master_us, master_call_us, python_us, c_us = [], [], [], []
+def bench_law(prep, index: int, repeats: int, slow_repeats: int, statistic: str = "best", jacobi=None) -> dict:
+    """All variants for controller ``index``: µs per step, ratios, agreement with the master.
+    ``jacobi`` is the same scenario prepared with ``simulation.coupling: jacobi``."""
+    master_us, master_call_us, python_us, c_us, jacobi_us = [], [], [], [], []
     # Interleaved rounds: a load change on a shared machine then hits every variant alike.
     for _ in range(repeats):
         loop_us, call_us, record = time_master(prep, index, 1)
@@ -391,45 +432,110 @@ def bench_law(prep, index: int, repeats: int, slow_repeats: int, statistic: str 
         python_us += loop_us
         c_report, c_rows = run_c_loop(prep, index, 1)
         c_us += c_report["step_us"]
+        loop_us, _, jacobi_record = time_master(jacobi, index, 1)
+        jacobi_us += loop_us
     master_rows = np.hstack([record.signals["theta"], record.signals["dtheta"]])
     python_rows = np.hstack([python_record.signals["theta"], python_record.signals["dtheta"]])
     naive_us, naive_rows = time_naive(prep, index, slow_repeats)
     sim_us, sim_rows = time_simulate_fmu(prep, index, slow_repeats)
-    a, b, p = summary(master_us), summary(c_us), summary(python_us)
+    with tempfile.TemporaryDirectory(prefix="bench-ssp-") as folder:
+        libcosim = time_libcosim(jacobi, index, slow_repeats, Path(folder))
+    a, b, p, j = summary(master_us), summary(c_us), summary(python_us), summary(jacobi_us)
     c, d = summary(naive_us), summary(sim_us)
-    a_, b_, c_, d_, p_ = (x[statistic] for x in (a, b, c, d, p))
+    a_, b_, c_, d_, p_, j_ = (x[statistic] for x in (a, b, c, d, p, j))
+    e = summary(libcosim[0]) if libcosim else None
     n_out = len(output_refs(prep))
     return {
         "law": prep.laws[index].name, "controller": prep.scenario.controllers[index].name,
         "engine": record.extra.get("engine", "python"),
         "us_per_step": {"master": a, "c_loop": b, "naive": c, "simulate_fmu": d, "master_python_engine": p,
                         # run_controller as a whole: instantiation, loop, record (FK if needed)
-                        "master_run_controller": summary(master_call_us)},
-        "ratios": {"a_over_b": a_ / b_, "c_over_a": c_ / a_, "d_over_a": d_ / a_, "python_engine_over_b": p_ / b_},
+                        "master_run_controller": summary(master_call_us), "master_jacobi": j, "libcosim_ssp": e},
+        "ratios": {"a_over_b": a_ / b_, "c_over_a": c_ / a_, "d_over_a": d_ / a_, "python_engine_over_b": p_ / b_,
+                   "j_over_a": j_ / a_, "l_over_a": e[statistic] / a_ if e else None},
         # Same FMU, same compiled law, same order of operations: the loops must agree to rounding.
         "max_deviation_vs_master": {"c_loop": deviation(c_rows, master_rows),
                                     "c_loop_tau": float(np.max(np.abs(c_rows[:, n_out:n_out + 3]
                                                                       - record.signals["tau"]))),
                                     "master_python_engine": deviation(python_rows, master_rows),
                                     "naive": deviation(naive_rows, master_rows),
-                                    "simulate_fmu": deviation(sim_rows, master_rows)},
+                                    "simulate_fmu": deviation(sim_rows, master_rows),
+                                    # libcosim is Jacobi-coupled: against (j), final θ (rad)
+                                    "libcosim_vs_jacobi_final_theta": float(np.max(np.abs(
+                                        libcosim[1] - jacobi_record.signals["theta"][-1]))) if libcosim else None},
     }
 
 
 def run_benchmark(steps: int = 10_000, repeats: int = 5, slow_repeats: int | None = None,
                   laws=LAWS, statistic: str = "best") -> dict:
     """Measure every law; return the JSON-ready result."""
-    prep = prepared_paper(steps)
+    # Under Jacobi coupling the Table 2 PID diverges (README): both runs use Kd = 3.75 for it.
+    stable = {"controllers.PID.gains.Kd": 3.75}
+    prep, jacobi = prepared_paper(steps, overrides=stable), prepared_paper(
+        steps, overrides={**stable, "simulation.coupling": "jacobi"})
     try:
         names = [law.name for law in prep.laws]
-        results = [bench_law(prep, names.index(law), repeats, slow_repeats or repeats, statistic) for law in laws]
+        results = [bench_law(prep, names.index(law), repeats, slow_repeats or repeats, statistic, jacobi)
+                   for law in laws]
     finally:
         prep.close()
+        jacobi.close()
     met = {r["law"]: {"a_over_b": r["ratios"]["a_over_b"] <= TARGETS["a_over_b_max"],
                       "c_over_a": r["ratios"]["c_over_a"] >= TARGETS["c_over_a_min"]} for r in results}
     return {"benchmark": "bench_step", "machine": machine(), "scenario": str(PAPER.relative_to(ROOT)),
             "plant": prep.plant.path.name, "h_s": prep.grid.h, "steps": steps, "repeats": repeats,
             "statistic": statistic, "targets": TARGETS, "targets_met": met, "laws": results}
+
+
+# -- (e), (f): a plugin law and a Model Exchange plant, each beside what it should cost as much as -----
+def docs_plugin_law() -> str:
+    """Load the plugin law of docs/laws.md (its ``my_laws.py`` block, run as a file plugin); its name."""
+    import re
+
+    from delta_cosim.plugins import load
+
+    text = (ROOT / "docs" / "laws.md").read_text(encoding="utf-8")
+    code = re.search(r"<!-- example:my_laws.py -->\n```python\n(.*?)```", text, re.S).group(1)
+    path = build_dir() / "docs_my_laws.py"
+    path.write_text(code)
+    load(str(path), "bench_step")
+    return re.search(r'name = "([^"]+)"', code).group(1)
+
+
+def bench_reach(steps: int, repeats: int, statistic: str = "best") -> dict:
+    """µs per step through the master: (e) the docs' plugin law beside pd-asmc (same codegen path),
+    (f) the rigid plant as Model Exchange with the master's RK4 beside its own CS RK4 step (pd-asmc);
+    the variants run in interleaved rounds."""
+    plugin = docs_plugin_law()
+    asmc = {"name": "PD-ASMC", "law": "pd-asmc",
+            "gains": {"Kp": 375.0, "Kd": 7.5, "beta": 4.0, "delta": 2.0, "K": 1.0, "phi": 1.0}}
+    laws = prepared_paper(steps, overrides={"controllers": [{"name": "plugin", "law": plugin}, asmc]})
+    me = prepared_paper(steps, overrides={"controllers": [asmc], "plant.interface": "model-exchange"})
+    cs = prepared_paper(steps, overrides={"controllers": [asmc]})
+    times = {"plugin": [], "pd-asmc": [], "model_exchange": [], "co_simulation": []}
+    try:
+        for _ in range(repeats):
+            times["plugin"] += time_master(laws, 0, 1)[0]
+            times["pd-asmc"] += time_master(laws, 1, 1)[0]
+            times["model_exchange"] += time_master(me, 0, 1)[0]
+            times["co_simulation"] += time_master(cs, 0, 1)[0]
+    finally:
+        for prep in (laws, me, cs):
+            prep.close()
+    us = {name: summary(values) for name, values in times.items()}
+    return {"plugin_law": plugin, "us_per_step": us,
+            "plugin_over_builtin": us["plugin"][statistic] / us["pd-asmc"][statistic],
+            "me_over_cs": us["model_exchange"][statistic] / us["co_simulation"][statistic]}
+
+
+def reach_table(reach: dict, statistic: str) -> str:
+    """The lines of (e) and (f)."""
+    us = reach["us_per_step"]
+    return "\n".join([
+        f"(e) plugin law {reach['plugin_law']} (docs/laws.md, --plugin) {us['plugin'][statistic]:.2f} µs/step beside"
+        f" pd-asmc {us['pd-asmc'][statistic]:.2f}: ratio {reach['plugin_over_builtin']:.2f} (target ≈ 1)",
+        f"(f) rigid plant as Model Exchange, master's RK4 {us['model_exchange'][statistic]:.2f} µs/step beside its own"
+        f" CS RK4 {us['co_simulation'][statistic]:.2f}: ratio {reach['me_over_cs']:.2f} (target ≤ 2), pd-asmc"])
 
 
 def table(result: dict) -> str:
@@ -439,7 +545,8 @@ def table(result: dict) -> str:
              f"{result['steps']} steps, {result['statistic']} of {result['repeats']} ({m['cpu']}, {m['nproc']} cores, "
              f"Python {m['python']})",
              f"{'law':<9}{'(a) master':>11}{'(b) C':>8}{'(c) naive':>11}{'(d) fmpy':>10}"
-             f"{'a/b':>7}{'c/a':>7}{'d/a':>7}{'py loop':>9}   targets a/b ≤ 3, c/a ≥ 10"]
+             f"{'a/b':>7}{'c/a':>7}{'d/a':>7}{'py loop':>9}{'(j) jacobi':>11}{'j/a':>6}{'(l) libcosim':>13}{'l/a':>6}"
+             "   targets a/b ≤ 3, c/a ≥ 10"]
     st = result["statistic"]
     for r in result["laws"]:
         us, q, ok = r["us_per_step"], r["ratios"], result["targets_met"][r["law"]]
@@ -447,10 +554,13 @@ def table(result: dict) -> str:
         lines.append(f"{r['law']:<9}{us['master'][st]:11.2f}{us['c_loop'][st]:8.2f}"
                      f"{us['naive'][st]:11.2f}{us['simulate_fmu'][st]:10.2f}"
                      f"{q['a_over_b']:7.2f}{q['c_over_a']:7.1f}{q['d_over_a']:7.1f}"
-                     f"{us['master_python_engine'][st]:9.2f}   {marks}")
+                     f"{us['master_python_engine'][st]:9.2f}{us['master_jacobi'][st]:11.2f}{q['j_over_a']:6.2f}"
+                     + (f"{us['libcosim_ssp'][st]:13.2f}{q['l_over_a']:6.1f}" if us["libcosim_ssp"] else f"{'-':>13}{'-':>6}")
+                     + f"   {marks}")
     lines.append("(a) runs the master's engine that `delta-cosim run` picks (" +
                  ", ".join(sorted({r['engine'] for r in result['laws']})) +
-                 "); 'py loop' is its Python reference loop (engine=\"python\").")
+                 "); 'py loop' is its Python reference loop (engine=\"python\"); (j) is (a) with Jacobi coupling, "
+                 "(l) libcosim stepping the exported SSP (PID with Kd = 3.75 in every variant).")
     return "\n".join(lines)
 
 
@@ -468,7 +578,8 @@ def main(argv=None) -> int:
         raise SystemExit("bench_step: a C compiler (gcc, or $CC) is needed to build the C loop")
     steps, repeats, slow = (300, 2, 1) if args.quick else (args.steps, args.repeats, args.repeats)
     result = run_benchmark(steps, repeats, slow, statistic=args.statistic)
-    return report(result, table(result), args)
+    result["reach"] = bench_reach(steps, repeats, args.statistic)
+    return report(result, table(result) + "\n" + reach_table(result["reach"], args.statistic), args)
 
 
 if __name__ == "__main__":
