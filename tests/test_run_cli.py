@@ -100,7 +100,7 @@ def test_missing_fmu(tmp_path, capsys):
 
 def test_fmu_that_is_not_fmi2_cosimulation(tmp_path, capsys, foreign_fmu):
     # The foreign FMU's description rewritten to declare Model Exchange only (and no binary): it is
-    # run as Model Exchange (tests/test_model_exchange.py), so what fails is loading its binary.
+    # run as Model Exchange (tests/test_model_exchange.py), and set-up refuses it for its missing binary.
     with zipfile.ZipFile(foreign_fmu) as z:
         xml = z.read("modelDescription.xml").decode()
     start = xml.index("<CoSimulation")
