@@ -14,12 +14,41 @@ from .style import figure_size
 MARGIN = 0.06
 
 
-def _figure(size, rows: int, cols: int, aspect: float, **kwargs):
-    """A new figure (constrained layout, so any size keeps its labels) and its axes, flat."""
+#: Margins around the axes, inches (left, right, top, bottom above the legend), and the gaps
+#: between axes (horizontal, vertical): fixed, since measuring every label (constrained layout)
+#: would cost about half of a figure's drawing time.
+MARGINS = (0.72, 0.12, 0.40, 0.42)
+GAPS = (0.55, 0.22)
+
+#: Where an axes title goes: a fixed place above the axes (matplotlib otherwise measures the
+#: tick labels to place it, a tenth of a figure's drawing time).
+TITLE_AT = {"y": 1.0, "pad": 4.0}
+
+#: Height of one row of the legend below the axes, inches.
+LEGEND_ROW = 0.2
+
+
+def _figure(size, rows: int, cols: int, aspect: float, legend_rows: int = 1, top: float = MARGINS[2],
+            gaps=GAPS, **kwargs):
+    """A new figure and its axes, flat. Fixed margins, in inches, keep its labels at any size;
+    with a style file (``figure.constrained_layout.use`` set) constrained layout places them."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=figure_size(size, aspect), layout="constrained")
-    return fig, fig.subplots(rows, cols, squeeze=False, **kwargs).ravel()
+    fig = Figure(figsize=figure_size(size, aspect))
+    axes = fig.subplots(rows, cols, squeeze=False, **kwargs).ravel()
+    if fig.get_layout_engine() is None:
+        width, height = fig.get_size_inches()
+        left, right, _, bottom = MARGINS
+        bottom += LEGEND_ROW * legend_rows
+        cell_w = (width - left - right - (cols - 1) * gaps[0]) / cols
+        cell_h = (height - top - bottom - (rows - 1) * gaps[1]) / rows
+        fig.subplots_adjust(left=left / width, right=1 - right / width, top=1 - top / height, bottom=bottom / height,
+                            wspace=gaps[0] / cell_w, hspace=gaps[1] / cell_h)
+    return fig, axes
+
+
+def _legend_rows(n: int, ncols: int = 3) -> int:
+    return -(-n // ncols)
 
 
 def _plot(ax, line: dict, steps: bool = False) -> None:
@@ -31,6 +60,34 @@ def _plot(ax, line: dict, steps: bool = False) -> None:
     else:  # min to max per bucket, with a thin edge
         ax.fill_between(line["t"], line["lo"], line["hi"], facecolor=line["colour"], edgecolor=line["colour"],
                         lw=0.5, alpha=0.6, zorder=line["zorder"])
+
+
+_SUPERSCRIPTS = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def _power_of_ten(value: float, _position=None) -> str:
+    """A log-axis tick label as plain text, ``10⁻³`` (mathtext costs a tenth of a figure)."""
+    exponent = int(round(np.log10(value))) if value > 0 else 0
+    return "1" if exponent == 0 else f"10{str(exponent).translate(_SUPERSCRIPTS)}"
+
+
+def _log_axis(ax) -> None:
+    """A log y axis: a labelled tick per decade and no minor ticks (each tick is costly to draw)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullLocator
+
+    ax.set_yscale("log")
+    ax.yaxis.set_major_locator(LogLocator(numticks=7))
+    ax.yaxis.set_major_formatter(FuncFormatter(_power_of_ten))
+    ax.yaxis.set_minor_locator(NullLocator())
+
+
+def _few_ticks(ax, x: int = 6, y: int = 4) -> None:
+    """At most ``x`` and ``y`` intervals between ticks on a linear axes (tick objects are costly)."""
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(x))
+    if ax.get_yscale() == "linear":
+        ax.yaxis.set_major_locator(MaxNLocator(y))
 
 
 def _values(lines) -> np.ndarray:
@@ -45,7 +102,7 @@ def _set_limits(ax, lines, log: bool) -> None:
     """Y limits from the lines that set them: a line of a run that stopped early may leave them."""
     values = _values(lines)
     if log:
-        ax.set_yscale("log")
+        _log_axis(ax)
         values = values[values > 0]
         if values.size:  # the bottom half-percent is left out: one near-zero sample would add decades
             ax.set_ylim(np.percentile(values, 0.5) / 1.5, values.max() * 1.5)
@@ -95,7 +152,16 @@ def _legend(fig, lines, markers: bool = False) -> None:
     handles = [Line2D([], [], color=line["colour"], linestyle=line["dashes"], lw=1.5, marker=marker(line),
                       markersize=5, markerfacecolor="none" if markers else line["colour"], label=line["label"])
                for line in lines]
-    fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 3), frameon=False)
+    _figure_legend(fig, handles)
+
+
+def _figure_legend(fig, handles) -> None:
+    """The figure's legend centred below its axes, three entries a row."""
+    if fig.get_layout_engine() is None:
+        fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncols=min(len(handles), 3),
+                   frameon=False, borderaxespad=0.2)
+    else:
+        fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 3), frameon=False)
 
 
 #: Up to this many controllers, a split figure gives each its own column of panels.
@@ -108,7 +174,9 @@ def draw_channels(channels, ylabel: str, labels, title: str, log: bool = False, 
     every controller on each; with ``split`` (and at most :data:`SPLIT_MAX` controllers) one column
     per controller instead, the rows sharing their y axis. ``span`` is shaded (the zoomed window)."""
     cols = len(channels[0]) if split and len(channels[0]) <= SPLIT_MAX else 1
-    fig, axes = _figure(size, 3, cols, 0.85, sharex=True, sharey="row" if cols > 1 else False)
+    fig, axes = _figure(size, 3, cols, 0.85, legend_rows=0 if cols > 1 else _legend_rows(len(channels[0])),
+                        top=MARGINS[2] + (0.18 if cols > 1 else 0.0), gaps=(0.12, GAPS[1]),
+                        sharex=True, sharey="row" if cols > 1 else False)
     axes = axes.reshape(3, cols)
     for j, (lines, label) in enumerate(zip(channels, labels)):
         for c in range(cols):
@@ -117,6 +185,7 @@ def draw_channels(channels, ylabel: str, labels, title: str, log: bool = False, 
             for line in shown:
                 _plot(ax, line)
             _set_limits(ax, lines, log)  # every controller's limits, so a row compares
+            _few_ticks(ax, x=6 if cols == 1 else 3)
             _mark_stops(ax, shown)
             if c == 0:
                 ax.text(0.01, 0.97, label, transform=ax.transAxes, ha="left", va="top", fontweight="bold",
@@ -126,7 +195,7 @@ def draw_channels(channels, ylabel: str, labels, title: str, log: bool = False, 
         _mark_events(axes[:, c], marks if c == 0 else [dict(m, text="") for m in marks], span)
         axes[-1, c].set_xlabel("time t (s)")
         if cols > 1:
-            axes[0, c].set_title(channels[0][c]["label"], color=channels[0][c]["colour"], fontweight="bold")
+            axes[0, c].set_title(channels[0][c]["label"], color=channels[0][c]["colour"], fontweight="bold", **TITLE_AT)
     fig.supylabel(ylabel, fontsize="medium")
     fig.suptitle(title)
     if cols == 1:
@@ -138,7 +207,8 @@ def draw_zoom(columns, window, marks=(), size="double"):
     """τ and S of every controller over the zoomed window, sample by sample (τ held between
     controller updates); a column per signal, a row per joint."""
     columns = [(heading, channels) for heading, channels in columns if channels[0]]
-    fig, axes = _figure(size, 3, len(columns), 0.85, sharex=True)
+    fig, axes = _figure(size, 3, len(columns), 0.85, legend_rows=_legend_rows(len(columns[0][1][0])),
+                        gaps=(0.75, GAPS[1]), sharex=True)
     axes = axes.reshape(3, len(columns))
     for c, (heading, channels) in enumerate(columns):
         for j, lines in enumerate(channels):
@@ -147,6 +217,7 @@ def draw_zoom(columns, window, marks=(), size="double"):
                 _plot(ax, line, steps=True)
             _set_limits(ax, lines, log=False)
             ax.set_xlim(*window)
+            _few_ticks(ax, x=4)
             ax.set_ylabel(f"joint {j + 1}: {heading}" if c == 0 else heading)
             ax.grid(True, alpha=0.3)
         axes[-1, c].set_xlabel("time t (s)")
@@ -184,8 +255,12 @@ def draw_path_3d(desired, paths, size="double"):
     from matplotlib.figure import Figure
 
     views = paths if len(paths) <= SPLIT_MAX else []
-    fig = Figure(figsize=figure_size(size, 0.75 if views else 0.8), layout="constrained")
-    grid = fig.add_gridspec(2 if views else 1, max(len(views), 1), height_ratios=[2.6, 1] if views else None)
+    fig = Figure(figsize=figure_size(size, 0.75 if views else 0.8))
+    width, height = fig.get_size_inches()
+    fixed = {} if fig.get_layout_engine() is not None else dict(
+        left=0.6 / width, right=1 - 0.1 / width, top=1 - 0.3 / height, wspace=0.45,
+        bottom=(MARGINS[3] + LEGEND_ROW * _legend_rows(len(paths) + 1)) / height, hspace=0.3)
+    grid = fig.add_gridspec(2 if views else 1, max(len(views), 1), height_ratios=[2.6, 1] if views else None, **fixed)
     ax = fig.add_subplot(grid[0, :], projection="3d", computed_zorder=False)
     lo, hi = _path_box(desired, paths, "points")
     for path in paths:
@@ -196,6 +271,8 @@ def draw_path_3d(desired, paths, size="double"):
     stretch = z_shown / span[2]
     ax.set_box_aspect((span[0], span[1], z_shown), zoom=1.1)
     ax.locator_params(axis="z", nbins=4)
+    ax.locator_params(axis="x", nbins=5)
+    ax.locator_params(axis="y", nbins=5)
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     ax.set_zlabel("z (mm)" + (f", stretched ×{stretch:.3g}" if stretch > 1.5 else ""))
@@ -206,7 +283,8 @@ def draw_path_3d(desired, paths, size="double"):
         _plot_path(top, path, path["magnified"], lo2, hi2, [0, 1])
         top.plot(*desired[:, :2].T, color="black", lw=0.5, zorder=5)
         top.set_aspect("equal")
-        top.set_title(f"{path['label']}: error ×{path['gain']:g}", color=path["colour"], fontsize="small")
+        _few_ticks(top, x=3, y=3)
+        top.set_title(f"{path['label']}: error ×{path['gain']:g}", color=path["colour"], fontsize="small", **TITLE_AT)
         top.set_xlabel("x (mm)")
         if k == 0:
             top.set_ylabel("y (mm)")
@@ -214,14 +292,14 @@ def draw_path_3d(desired, paths, size="double"):
     from matplotlib.lines import Line2D
     handles = [Line2D([], [], color="black", lw=0.9, label="desired (on top)")] + [
         Line2D([], [], color=p["colour"], lw=1.0, marker="X" if p["stopped"] else None, label=p["label"]) for p in paths]
-    fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 4), frameon=False)
+    _figure_legend(fig, handles)
     return fig
 
 
 def draw_rmse_bars(bars, window: str, size="double"):
     """Grouped bars with their values: joint RMSE per joint and total (mrad), Cartesian RMSE per
     axis and total (mm); a log axis when the bars span more than a decade."""
-    fig, axes = _figure(size, 1, 2, 0.42)
+    fig, axes = _figure(size, 1, 2, 0.42, legend_rows=_legend_rows(len(bars)), top=MARGINS[2] - 0.12, gaps=(0.7, 0))
     width = 0.8 / max(len(bars), 1)
     panels = (("joint", "RMSE (mrad)", ["joint 1", "joint 2", "joint 3", "total"]),
               ("cartesian", "RMSE (mm)", ["x", "y", "z", "total"]))
@@ -237,15 +315,14 @@ def draw_rmse_bars(bars, window: str, size="double"):
             values += list(bar[group])
         positive = np.array([v for v in values if np.isfinite(v) and v > 0])
         if positive.size and positive.max() > 10 * positive.min():
-            ax.set_yscale("log")
+            _log_axis(ax)
             ax.set_ylim(positive.min() / 3, positive.max() * 8)  # room for the labels above the bars
         elif positive.size:
             ax.set_ylim(0, positive.max() * 1.3)
         ax.set_xticks(np.arange(4), ticks)
         ax.set_ylabel(ylabel)
-        ax.set_title(f"{group.capitalize()} RMSE, {window}")
+        ax.set_title(f"{group.capitalize()} RMSE, {window}", **TITLE_AT)
         ax.grid(True, axis="y", alpha=0.3)
-        ax.grid(True, axis="y", which="minor", alpha=0.1)
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 3), frameon=False)
+    _figure_legend(fig, handles)
     return fig
