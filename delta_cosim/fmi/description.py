@@ -6,7 +6,8 @@ are :mod:`.ranges`' job.
 """
 from __future__ import annotations
 
-from pathlib import Path
+import re
+from pathlib import Path, PurePosixPath
 
 from ..errors import DeltaCosimError, one_line
 
@@ -57,6 +58,53 @@ def read_description(path: Path, where: str = "", co_simulation: bool = True):
     for variable in md.modelVariables:  # one vocabulary for both: FMI 3.0's Float64 is FMI 2.0's Real
         variable.type = FMI3_TYPES.get(variable.type, variable.type)
     return md
+
+
+#: The first bytes of a shared library on each platform (ELF, Mach-O 64-bit or universal, PE).
+LIBRARY_MAGIC = {"linux": (b"\x7fELF",), "darwin": (b"\xcf\xfa\xed\xfe", b"\xca\xfe\xba\xbe"), "windows": (b"MZ",)}
+
+
+def members_outside(names: list[str]) -> list[str]:
+    """The zip members whose path leaves the archive: absolute, with a drive, or with a ``..`` component."""
+    return [n for n in names if n.startswith(("/", "\\")) or re.match(r"[A-Za-z]:", n)
+            or ".." in PurePosixPath(n.replace("\\", "/")).parts]
+
+
+def check_runnable_archive(path: Path, model_identifier: str, prefix: str = "", version: str = "2.0") -> None:
+    """Refuse an FMU archive a run cannot use: one that cannot be extracted safely (a member with an
+    absolute path or one climbing out with ``..``), or that lacks, for the ``model_identifier`` of the
+    interface the run uses, a shared library for this platform where the FMI ``version`` puts it
+    (``binaries/<platform>/<id><ext>``: 2.0's ``linux64``, 3.0's ``x86_64-linux``), so `scenario check`
+    finds what instantiating would fail on.
+
+    Raises
+    ------
+    PlantError
+        One line naming the member, or the binary expected and the platforms the FMU has.
+    """
+    import zipfile
+
+    import fmpy
+
+    with zipfile.ZipFile(path) as archive:
+        names = archive.namelist()
+        outside = members_outside(names)
+        if outside:
+            raise PlantError(f"{prefix}{path} has a member outside the archive ({outside[0]!r}), which cannot be"
+                             " extracted safely; export the FMU again")
+        platform = fmpy.platform_tuple if version.startswith("3") else fmpy.platform
+        binary = f"binaries/{platform}/{model_identifier}{fmpy.sharedLibraryExtension}"
+        if binary not in names:
+            have = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
+            has = f"it has binaries for {', '.join(have)}" if have else "it has no binaries at all"
+            raise PlantError(f"{prefix}{path} has no binary for this platform ({binary}); {has}; export it for"
+                             f" {platform} (or with its C sources and build them)")
+        with archive.open(binary) as member:
+            head = member.read(4)
+    magic = LIBRARY_MAGIC.get(fmpy.system)
+    if magic is not None and not head.startswith(magic):
+        raise PlantError(f"{prefix}{path}: {binary} is not a shared library for this platform (it starts with"
+                         f" {head!r}); export the FMU again for this platform")
 
 
 def settable_parameters(variables: dict) -> set[str]:
