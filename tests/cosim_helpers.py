@@ -149,3 +149,15 @@ def read_sweep_table(path: Path) -> tuple[list[dict], dict]:
         header, *rows = list(csv.reader(handle))
     named = [re.fullmatch(r"(.+?)(?: \((.+)\))?", cell).groups() for cell in header]
     return [dict(zip([n for n, _ in named], row)) for row in rows], dict(named)
+
+
+def loopback_cluster(workers: int = 2):
+    """A ``dask scheduler`` and ``workers`` ``dask worker`` processes on 127.0.0.1 (a context manager
+    yielding the scheduler's address): ``benchmarks/dask_processes.py``, shared with the benchmark."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "dask_processes.py"
+    spec = importlib.util.spec_from_file_location("dask_processes", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.loopback_cluster(workers)

@@ -74,6 +74,25 @@ def test_local_cluster_with_two_workers_equals_serial(sweep_file, serial, tmp_pa
     assert cluster.ran == 6 and comparable(cluster.rows) == comparable(serial.rows)
 
 
+def test_a_dask_scheduler_and_two_worker_processes_give_the_local_clusters_rows(sweep_file, tmp_path):
+    # A user's cluster: `dask scheduler` and `dask worker` started as separate processes on the
+    # loopback interface, the sweep run by the CLI with --scheduler, rows compared with a LocalCluster's.
+    require_extra("distributed")
+    import subprocess
+    import sys
+
+    from cosim_helpers import loopback_cluster
+
+    local = run_sweep(load_sweep(sweep_file), tmp_path / "local", workers=2, figures=False)
+    with loopback_cluster(workers=2) as address:
+        done = subprocess.run([sys.executable, "-m", "delta_cosim", "sweep", str(sweep_file), "--scheduler", address,
+                               "--out", str(tmp_path / "remote"), "--no-figures"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    remote = run_sweep(load_sweep(sweep_file), tmp_path / "remote", serial=True, figures=False)  # reads them back
+    assert remote.ran == 0 and remote.skipped == 6
+    assert comparable(remote.rows) == comparable(local.rows)
+
+
 def kill_a_busy_worker(client, killed: list, timeout: float = 60.0) -> None:
     """Wait until a worker is running a sweep task, then end its process as a crash would."""
     deadline = time.monotonic() + timeout

@@ -1,0 +1,82 @@
+"""A real Dask cluster on the loopback interface: ``dask scheduler`` and ``dask worker`` processes.
+
+This is what a user with a cluster runs (``delta-cosim sweep ... --scheduler tcp://HOST:PORT``),
+shrunk to one machine: separate processes started from the command line, talking TCP on
+127.0.0.1, nothing shared with the client but the network. Used by ``bench_sweep.py`` and by the
+sweep tests (through ``tests/cosim_helpers.py``).
+"""
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on now."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def dask_command() -> list[str]:
+    """The ``dask`` command of this interpreter's environment (its console script, else ``-m``)."""
+    script = Path(sys.executable).with_name("dask")
+    return [str(script)] if script.exists() else [sys.executable, "-m", "dask"]
+
+
+@contextmanager
+def loopback_cluster(workers: int = 2, timeout: float = 120.0):
+    """Start a scheduler and ``workers`` single-threaded worker processes on 127.0.0.1; yield the
+    scheduler's address once every worker has joined; stop them all afterwards.
+
+    Raises
+    ------
+    RuntimeError
+        The workers did not all join within ``timeout`` s (the processes' logs are in the message).
+    """
+    from distributed import Client
+
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    dask = dask_command()
+    with tempfile.TemporaryDirectory(prefix="dask-loopback-") as logs:
+        log_paths, procs = [], []
+
+        def start(name, args):
+            path = Path(logs) / f"{name}.log"
+            log_paths.append(path)
+            with path.open("wb") as log:
+                procs.append(subprocess.Popen([*dask, *args], stdout=log, stderr=subprocess.STDOUT,
+                                              stdin=subprocess.DEVNULL, cwd=logs))
+
+        try:
+            start("scheduler", ["scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"])
+            for i in range(workers):
+                start(f"worker-{i}", ["worker", address, "--host", "127.0.0.1", "--nthreads", "1",
+                                      "--nworkers", "1", "--no-dashboard", "--name", f"loopback-{i}"])
+            deadline = time.monotonic() + timeout
+            while True:  # the scheduler may not listen yet: retry connecting until the deadline
+                try:
+                    with Client(address, timeout=max(1.0, deadline - time.monotonic())) as client:
+                        client.wait_for_workers(workers, timeout=max(1.0, deadline - time.monotonic()))
+                    break
+                except (OSError, TimeoutError) as exc:
+                    if time.monotonic() > deadline or any(p.poll() is not None for p in procs):
+                        text = "\n".join(f"--- {p.name}\n{p.read_text(errors='replace')[-2000:]}" for p in log_paths)
+                        raise RuntimeError(f"the loopback Dask cluster at {address} did not start: {exc}\n{text}") from exc
+                    time.sleep(0.5)
+            yield address
+        finally:
+            for p in reversed(procs):  # workers first, then the scheduler
+                p.terminate()
+            for p in reversed(procs):
+                try:
+                    p.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
