@@ -1,11 +1,19 @@
-"""Sweep timings: wall time on 1 and 2 Dask workers, or where one task's time goes (``--per-task``).
+"""Sweep timings against the targets: a task's overhead, efficiency, speed-up over serial, scale (``--json``).
 
-    python benchmarks/bench_sweep.py [SWEEP.yaml] [--duration S] [--workers 1 2 4]
+    python benchmarks/bench_sweep.py [SWEEP.yaml] [--duration S] [--workers N] [--rounds R] [--scale SAMPLES] [--json PATH] [--quick]
     python benchmarks/bench_sweep.py [SWEEP.yaml] --per-task N [--duration S] [--json PATH] [--quick]
 
-Cluster mode: the FMU and the laws are built before timing (as the first sweep on a machine would,
-once), and each timing runs into a fresh folder so nothing resumes. The times include starting the
-cluster: that is what a user waits for.
+Default sweep ``scenarios/sweeps/monte_carlo_mismatch.yaml`` (600 runs), runs of 10 s. In one run:
+the per-task timing below over 20 tasks (its cached stepping time is a run's stepping), then the
+whole sweep with figures, serially and on N (default 2) LocalCluster workers, alternating over R
+rounds (side by side, so machine load hits both), then on a ``dask scheduler`` and N ``dask worker``
+processes started on 127.0.0.1, and with ``--scale`` the client's peak RSS (in a fresh interpreter)
+for the sweep and for SAMPLES Monte Carlo samples. The FMU and the laws are built before timing, and
+each sweep runs into a fresh folder, so nothing resumes; the times include starting the cluster.
+Every sweep's rows must equal the serial one's. Printed and written: the raw timings (wall time,
+phases: set-up, cluster start, tasks, cluster stop, tables, figures; the runs' own time) and the
+ratios computed from them: ``overhead_ratio`` (a cached task's time besides stepping ÷ stepping),
+``efficiency`` (stepping time of all runs ÷ (wall time × workers)), ``speedup_over_serial``.
 
 ``--per-task N`` runs the first N tasks of the sweep serially in this process, each twice, side by
 side: as a worker runs it (``execute`` with a :class:`SetupCache` shared by the tasks) and with no
@@ -22,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import tempfile
 import time
@@ -34,6 +43,8 @@ from delta_cosim.sweep.artifacts import prepare
 ROOT = Path(__file__).resolve().parents[1]
 PHASES = ("overrides", "prepare", "trajectory", "fmu", "laws", "stepping", "record", "metrics", "other")
 WAYS = ("uncached", "cached")
+#: Monte Carlo samples of the sweep with ``--quick`` (the cluster way; runs of 0.2 s).
+QUICK_SAMPLES = 4
 
 
 @contextmanager
@@ -181,35 +192,140 @@ def per_task_table(result: dict) -> str:
     return "\n".join(lines)
 
 
-def cluster(sweep_path: str, duration: float, workers: list[int]) -> None:
-    """Wall time of the whole sweep on each worker count, the speed-ups, and on the most workers
-    the same sweep with one Dask task per run (the naive way) beside the batched one (printed)."""
-    from delta_cosim.sweep import runner
-
+def load(sweep_path: str, duration: float, samples: int | None = None):
+    """The sweep with its runs' duration (s) and, for a Monte Carlo sweep, its sample count set."""
     sweep = load_sweep(sweep_path)
     sweep.spec.overrides["simulation.duration"] = duration
+    if samples is not None:
+        if sweep.spec.monte_carlo is None:
+            raise SystemExit(f"bench_sweep: {sweep.name} is not a Monte Carlo sweep; --scale needs one")
+        sweep.spec.monte_carlo = sweep.spec.monte_carlo.model_copy(update={"samples": samples})
+    return sweep
+
+
+def timed_sweep(sweep, figures: bool, **where) -> dict:
+    """One whole sweep into a fresh folder (``where``: ``serial=True``, ``workers=N`` or
+    ``scheduler=ADDRESS``): its wall time, phases and the runs' own time (the rows' ``wall_s``), s."""
+    with tempfile.TemporaryDirectory() as out:
+        start = time.perf_counter()
+        result = run_sweep(sweep, out, figures=figures, progress=False, **where)
+        wall = time.perf_counter() - start
+    return {"wall_s": wall, "phases_s": result.phases, "runs": len(result.rows),
+            "task_s": sum(r["wall_s"] for r in result.rows), "rows": result.rows}
+
+
+def same_rows(a: list[dict], b: list[dict]) -> bool:
+    """Two sweeps' rows equal row for row (:func:`same_row`)."""
+    return len(a) == len(b) and all(same_row(x, y) for x, y in zip(a, b))
+
+
+def peak_rss(sweep_path: str, duration: float, samples: int | None, workers: int) -> dict:
+    """Peak RSS of a client process running the sweep on ``workers`` workers with figures, MB, and
+    that sweep's timings: measured in a fresh interpreter, so the peak is this sweep's alone."""
+    import json
+    import subprocess
+
+    args = [sys.executable, __file__, sweep_path, "--duration", str(duration), "--workers", str(workers),
+            "--rss-child"] + ([] if samples is None else ["--scale", str(samples)])
+    done = subprocess.run(args, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise SystemExit(f"bench_sweep: the RSS measurement failed:\n{done.stderr[-3000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def rss_child(sweep_path: str, duration: float, samples: int | None, workers: int) -> int:
+    """:func:`peak_rss`'s child: run the sweep, print one JSON line (no rows: they are many)."""
+    import json
+    import resource
+
+    sweep = load(sweep_path, duration, samples)
+    prepare(sweep.scenario, sweep.controllers)
+    timing = timed_sweep(sweep, True, workers=workers)
+    statuses = sorted({r["status"] for r in timing.pop("rows")})
+    # ru_maxrss is in kB on Linux: the client's own peak (the workers are other processes)
+    print(json.dumps(timing | {"statuses": statuses, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+    return 0
+
+
+def efficiency(stepping_ms: float, timing: dict, workers: int) -> float:
+    """Stepping time of every run ÷ (wall time × workers): the share of the cores spent stepping."""
+    return timing["runs"] * stepping_ms / 1e3 / (timing["wall_s"] * workers)
+
+
+def cluster(sweep_path: str, duration: float, workers: int, rounds: int, scale: int | None, quick: bool) -> dict:
+    """The issue's figures in one run: a task's overhead over its stepping (``--per-task`` way), the
+    sweep serial and on ``workers`` LocalCluster workers with figures timed side by side (alternating
+    over ``rounds``), the same on a ``dask scheduler`` with ``dask worker`` processes on 127.0.0.1
+    (rows compared), and the client's peak RSS for the sweep and for ``scale`` samples."""
+    from bench_step import machine
+    from dask_processes import loopback_cluster
+
+    tasks = per_task(sweep_path, 3 if quick else 20, duration)
+    stepping_ms = tasks["summary"]["cached"]["stepping_ms"]
+    sweep = load(sweep_path, duration, QUICK_SAMPLES if quick else None)
     prepare(sweep.scenario, sweep.controllers)  # build once, outside the timings
-    print(f"sweep {sweep.name}: {len(plan(sweep))} tasks of {duration:g} s simulated each")
+    ways = {"serial": {"serial": True}, f"{workers} workers": {"workers": workers}}
+    timings = {way: [] for way in ways}
+    for r in range(rounds):
+        for way in (list(ways) if r % 2 == 0 else list(ways)[::-1]):
+            timings[way].append(timed_sweep(sweep, True, **ways[way]))
+    start = time.perf_counter()
+    with loopback_cluster(workers) as address:
+        started = time.perf_counter() - start
+        remote = timed_sweep(sweep, True, scheduler=address)
+    remote["processes_start_s"] = started  # before the sweep's own wall time: the user starts them once
+    reference = timings["serial"][0]["rows"]
+    identical = all(same_rows(t["rows"], reference) for t in [*[t for ts in timings.values() for t in ts], remote])
+    for t in [*[t for ts in timings.values() for t in ts], remote]:
+        del t["rows"]
+    best = {way: min(ts, key=lambda t: t["wall_s"]) for way, ts in timings.items()}
+    parallel = best[f"{workers} workers"]
+    cached = tasks["summary"]["cached"]
+    result = {"benchmark": "bench_sweep", "mode": "sweep", "machine": machine(), "load_average": os.getloadavg(),
+              "sweep": sweep.name, "runs": parallel["runs"], "duration_s": duration, "workers": workers,
+              "rounds": rounds, "per_task": tasks, "rows_identical": identical,
+              "timings": timings, "dask_processes": remote,
+              "overhead_ratio": (cached["total_ms"] - stepping_ms) / stepping_ms,
+              "efficiency": efficiency(stepping_ms, parallel, workers),
+              "efficiency_dask_processes": efficiency(stepping_ms, remote, workers),
+              "speedup_over_serial": best["serial"]["wall_s"] / parallel["wall_s"]}
+    if scale is not None:
+        small, large = peak_rss(sweep_path, duration, None, workers), peak_rss(sweep_path, duration, scale, workers)
+        result["scale"] = {"samples": scale, "small": small, "large": large,
+                           "efficiency_small": efficiency(stepping_ms, small, workers),
+                           "efficiency_large": efficiency(stepping_ms, large, workers),
+                           "task_ms_small": 1e3 * small["task_s"] / small["runs"],
+                           "task_ms_large": 1e3 * large["task_s"] / large["runs"]}
+    return result
 
-    def timed(n: int) -> float:
-        with tempfile.TemporaryDirectory() as out:
-            start = time.perf_counter()
-            run_sweep(sweep, out, workers=n, figures=False, progress=False)
-            return time.perf_counter() - start
 
-    times = {n: timed(n) for n in workers}
-    for n in workers:
-        print(f"  {n} worker(s): {times[n]:7.2f} s wall")
-    base, most = workers[0], max(workers)
-    for n in workers[1:]:
-        print(f"  speed-up {base} -> {n} workers: {times[base] / times[n]:.2f}x")
-    batch, runner.MAX_BATCH = runner.MAX_BATCH, 1
-    try:
-        single = timed(most)
-    finally:
-        runner.MAX_BATCH = batch
-    print(f"  {most} worker(s), one Dask task per run: {single:7.2f} s wall;"
-          f" batches of up to {batch} runs are {single / times[most]:.2f}x faster")
+def cluster_table(result: dict) -> str:
+    """The ratios against the issue's targets, then each timed sweep phase by phase."""
+    w, pt = result["workers"], result["per_task"]["summary"]["cached"]
+    lines = [f"sweep {result['sweep']}: {result['runs']} runs of {result['duration_s']:g} s simulated,"
+             f" {w} workers, figures on ({result['machine']['cpu']}, {result['machine']['nproc']} cores,"
+             f" load average {', '.join(f'{x:.1f}' for x in result['load_average'])})",
+             f"a cached task: {pt['total_ms']:.2f} ms, stepping {pt['stepping_ms']:.2f} ms:"
+             f" overhead {100 * result['overhead_ratio']:.0f} % of stepping (target <= 15 %)",
+             f"efficiency (stepping of all runs / (wall x {w})): {100 * result['efficiency']:.0f} %"
+             f" on a LocalCluster, {100 * result['efficiency_dask_processes']:.0f} % on dask processes"
+             f" (target >= 70 %)",
+             f"speed-up {w} workers / serial, best of {result['rounds']} side by side:"
+             f" {result['speedup_over_serial']:.2f}x (target >= 1.8x)",
+             f"rows identical (serial, LocalCluster, dask processes): {'yes' if result['rows_identical'] else 'NO'}"]
+    runs = [(f"{way} #{i + 1}", t) for way, ts in result["timings"].items() for i, t in enumerate(ts)]
+    for name, t in [*runs, ("dask processes", result["dask_processes"])]:
+        phases = ", ".join(f"{k} {v:.2f}" for k, v in t["phases_s"].items())
+        lines.append(f"  {name:<16}{t['wall_s']:7.2f} s wall ({phases}); runs {t['task_s']:.2f} s")
+    lines.append(f"  (starting dask scheduler and {w} dask worker processes before: {result['dask_processes']['processes_start_s']:.2f} s)")
+    if "scale" in result:
+        sc = result["scale"]
+        for key in ("small", "large"):
+            t = sc[key]
+            lines.append(f"  {t['runs']:>5} runs: {t['wall_s']:7.2f} s wall, peak client RSS {t['peak_rss_mb']:.0f} MB,"
+                         f" {sc['task_ms_' + key]:.2f} ms per run, efficiency {100 * sc['efficiency_' + key]:.0f} %"
+                         f" (target >= {70 if key == 'small' else 85} %)")
+    return "\n".join(lines)
 
 
 def main(argv=None) -> int:
@@ -217,17 +333,23 @@ def main(argv=None) -> int:
     from bench_step import add_output_options, report
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("sweep", nargs="?", default=str(ROOT / "scenarios" / "sweeps" / "robustness_payload.yaml"))
-    parser.add_argument("--duration", type=float, help="simulated seconds per run (default: 2 on the cluster,"
-                                                       " the sweep's own with --per-task)")
-    parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("sweep", nargs="?", default=str(ROOT / "scenarios" / "sweeps" / "monte_carlo_mismatch.yaml"))
+    parser.add_argument("--duration", type=float, help="simulated seconds per run (default 10; 0.2 with --quick)")
+    parser.add_argument("--workers", type=int, default=2, help="Dask workers (default 2)")
+    parser.add_argument("--rounds", type=int, default=2, help="side-by-side rounds of serial and workers")
+    parser.add_argument("--scale", type=int, metavar="SAMPLES", help="also the client's peak RSS for the sweep"
+                                                                     " and for SAMPLES samples (e.g. 2000)")
+    parser.add_argument("--rss-child", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--per-task", type=int, metavar="N", help="time N tasks serially in-process, phase by"
                                                                   " phase, with and without the set-up cache")
-    add_output_options(parser, "with --per-task: 3 tasks of 0.2 s, to prove the script runs")
+    add_output_options(parser, "runs of 0.2 s; 3 tasks with --per-task, 4 samples otherwise: to prove the script runs")
     args = parser.parse_args(argv)
+    duration = 0.2 if args.quick else 10.0 if args.duration is None else args.duration
+    if args.rss_child:
+        return rss_child(args.sweep, duration, args.scale, args.workers)
     if args.per_task is None:
-        cluster(args.sweep, 2.0 if args.duration is None else args.duration, args.workers)
-        return 0
+        result = cluster(args.sweep, duration, args.workers, 1 if args.quick else args.rounds, args.scale, args.quick)
+        return report(result, cluster_table(result), args)
     result = per_task(args.sweep, 3 if args.quick else args.per_task, 0.2 if args.quick else args.duration)
     return report(result, per_task_table(result), args)
 

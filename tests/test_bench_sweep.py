@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from cosim_helpers import require_extra
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -43,3 +45,25 @@ def test_the_timers_are_removed_after_the_benchmark():
     with bench.timed_phases():
         assert master.prepare is not before[0]
     assert (master.prepare, fastloop.FastLoop.__dict__["run"]) == before
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="the sweep's stepping is the compiled loop")
+def test_bench_sweep_targets_quick(tmp_path):
+    # The whole-sweep way: serial, a LocalCluster and dask scheduler/worker processes give the same
+    # rows, and the ratios are those of the raw timings written beside them.
+    require_extra("distributed")
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    bench = importlib.import_module("bench_sweep")
+    out = tmp_path / "sweep.json"
+    assert bench.main(["--quick", "--json", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert result["mode"] == "sweep" and result["rows_identical"] is True and result["workers"] == 2
+    assert result["runs"] == 3 * bench.QUICK_SAMPLES
+    stepping = result["per_task"]["summary"]["cached"]["stepping_ms"]
+    parallel, serial = result["timings"]["2 workers"][0], result["timings"]["serial"][0]
+    assert result["efficiency"] == pytest.approx(result["runs"] * stepping / 1e3 / (parallel["wall_s"] * 2))
+    assert result["speedup_over_serial"] == pytest.approx(serial["wall_s"] / parallel["wall_s"])
+    for timing in (parallel, serial, result["dask_processes"]):
+        assert timing["runs"] == result["runs"] and {"set-up", "tasks", "tables", "figures"} <= set(timing["phases_s"])
+        assert sum(timing["phases_s"].values()) <= timing["wall_s"] * 1.001  # the phases are parts of the wall time
+    assert {"cluster start", "cluster stop"} <= set(parallel["phases_s"])

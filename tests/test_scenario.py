@@ -149,6 +149,12 @@ def test_with_overrides_returns_a_validated_copy():
     assert tuple(lower.trajectory.parameters()["centre"]) == (0.0, 0.0, -0.35)
     assert tuple(centred.trajectory.parameters()["centre"]) == (0.0, 0.0, -0.3)
 
+    # A deeper override written after a whole-mapping one leaves the caller's mapping as it was
+    # (a sweep's ``nominal.geometry: {}`` then ``nominal.geometry.mn``: its task keys stay the same).
+    given = {"plant.parameters": {}, "plant.parameters.payload": 0.05}
+    assert with_overrides(base, given).plant.parameters == {"payload": 0.05}
+    assert given == {"plant.parameters": {}, "plant.parameters.payload": 0.05}
+
 
 @pytest.mark.parametrize("overrides, expected", [
     ({"controllers.LQR.gains.K": 1.0}, "no item 'LQR'"),

@@ -1,6 +1,7 @@
 """Loading scenarios from YAML, with errors located at ``file:line``, and overriding their fields."""
 from __future__ import annotations
 
+import copy
 import hashlib
 from pathlib import Path
 from typing import Any, Mapping
@@ -129,8 +130,8 @@ def with_overrides(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario
     # model_dump builds a new tree down to the leaves (trajectory parameters, pydantic extras,
     # included), so assigning into it leaves the scenario as it was.
     data = _lists(scenario.model_dump(mode="python"))
-    for dotted, value in overrides.items():
-        _assign(data, dotted, value, scenario)
+    for dotted, value in overrides.items():  # a copy: a later, deeper override must not write into the caller's value
+        _assign(data, dotted, copy.deepcopy(value), scenario)
     try:
         new = Scenario.model_validate(data, context={"base_dir": None})
     except ValidationError as exc:

@@ -269,8 +269,11 @@ def write_statistics(path: Path, sweep: Sweep, rows: list[dict]) -> Path:
 
 
 def write_outputs(sweep: Sweep, rows: list[dict], out: Path, figures: bool = True, formats=("png",),
-                  parquet: bool = False) -> list[Path]:
-    """Write the table (CSV; with ``parquet`` also as Parquet), the summary and optionally the figures."""
+                  parquet: bool = False, phases=None) -> list[Path]:
+    """Write the table (CSV; with ``parquet`` also as Parquet), the summary and optionally the figures.
+
+    ``phases`` (the runner's phase clock, optional) is charged ``tables`` up to the figures and
+    ``figures`` for drawing them."""
     paths = [write_table(out / TABLE_NAME, sweep, rows)]
     paths += [write_parquet(out / PARQUET_NAME, sweep, rows)] if parquet else []
     summary = out / SUMMARY_NAME
@@ -280,7 +283,11 @@ def write_outputs(sweep: Sweep, rows: list[dict], out: Path, figures: bool = Tru
     if figures and ok_rows(rows):
         from .figures import write_sweep_figures  # matplotlib only when figures are drawn
 
+        if phases is not None:
+            phases.lap("tables")
         paths += write_sweep_figures(sweep, rows, out, formats)
+        if phases is not None:
+            phases.lap("figures")
     from ..report.html import REPORT_NAME, write_report
 
     meta = {"sweep": sweep.name, "source": sweep.source, "base scenario": sweep.scenario.name,

@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import os
 import sys
+import time
 import uuid
 from contextlib import closing, contextmanager
 from dataclasses import dataclass, field
@@ -38,6 +39,11 @@ class SweepResult:
     ran: int  # tasks run (and stored) by this call
     skipped: int  # tasks already finished in the folder
     files: list[Path] = field(default_factory=list)
+    #: Wall time of each phase of this call, s, in order: ``set-up`` (checking the sweep, building the
+    #: FMU and laws), ``cluster start``, ``tasks`` (first submission to last row stored: scheduling,
+    #: the runs, result transfer), ``cluster stop``, ``tables`` (CSV, summary, statistics, report)
+    #: and ``figures``; phases that did not happen are absent.
+    phases: dict[str, float] = field(default_factory=dict)
 
 
 def plan(sweep: Sweep) -> list[Task]:
@@ -95,6 +101,7 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
     from ..extras import require
     from ..report import pool
 
+    phases = _PhaseClock()
     if not serial:
         require("distributed", instead="run the sweep in this process with --serial")
     if parquet:
@@ -120,27 +127,46 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
             from .artifacts import prepare
 
             artifacts = prepare(sweep.scenario, sweep.controllers)
-            rows = _run_serial(todo, artifacts) if serial else _run_dask(todo, artifacts, workers, scheduler, retries)
+            phases.lap("set-up")
+            rows = _run_serial(todo, artifacts) if serial else _run_dask(todo, artifacts, workers, scheduler, retries,
+                                                                           phases)
             # closing(): an interruption here shuts the cluster down at once, not at garbage collection
             with _progress_bar(len(todo), sweep.name, progress) as bar, closing(rows):
                 for row in rows:
                     store.append(row)
                     ran += 1
                     bar.update(1)
+                phases.lap("tasks")
     finally:  # on Ctrl-C too: the table and summary then show what finished, and a rerun resumes
-        result = _finish(sweep, tasks, store, out, ran, len(tasks) - len(todo), figures, formats, parquet)
+        phases.lap("tasks")
+        result = _finish(sweep, tasks, store, out, ran, len(tasks) - len(todo), figures, formats, parquet, phases)
     return result
 
 
+class _PhaseClock:
+    """Wall time between successive :meth:`lap` calls, each charged to the phase it names (added up)."""
+
+    def __init__(self):
+        self.seconds: dict[str, float] = {}
+        self._last = time.perf_counter()
+
+    def lap(self, phase: str) -> None:
+        now = time.perf_counter()
+        self.seconds[phase] = self.seconds.get(phase, 0.0) + now - self._last
+        self._last = now
+
+
 def _finish(sweep: Sweep, tasks, store: ResultStore, out: Path, ran: int, skipped: int, figures: bool,
-            formats, parquet: bool) -> SweepResult:
+            formats, parquet: bool, phases: _PhaseClock) -> SweepResult:
     """Collect this sweep's stored rows in table order and write the outputs from them."""
     from .outputs import write_outputs
 
     stored = store.load()
     rows = [stored[t.key] for t in tasks if t.key in stored]
     result = SweepResult(out, rows, ran, skipped)
-    result.files = write_outputs(sweep, rows, out, figures=figures, formats=formats, parquet=parquet)
+    result.files = write_outputs(sweep, rows, out, figures=figures, formats=formats, parquet=parquet, phases=phases)
+    phases.lap("tables")
+    result.phases = {k: v for k, v in phases.seconds.items() if v > 0 or k == "tasks"}
     return result
 
 
@@ -171,7 +197,7 @@ def execute_batch(tasks: list, artifacts) -> list[dict]:
     return [execute(task, artifacts) for task in tasks]
 
 
-def _run_dask(tasks, artifacts, workers, scheduler, retries):
+def _run_dask(tasks, artifacts, workers, scheduler, retries, phases: _PhaseClock):
     """Yield rows as batches of tasks complete on a Dask cluster (a new LocalCluster unless ``scheduler``)."""
     from distributed import Client, LocalCluster, as_completed
 
@@ -196,6 +222,7 @@ def _run_dask(tasks, artifacts, workers, scheduler, retries):
             return client.submit(execute_batch, batch, shared, key=f"sweep-{batch[0].key}-{len(batch)}",
                                  retries=retries, pure=False)
 
+        phases.lap("cluster start")
         futures = {submit(batch): batch for batch in batches(tasks, n_workers)}
         completed = as_completed(futures)
         for future in completed:
@@ -214,9 +241,11 @@ def _run_dask(tasks, artifacts, workers, scheduler, retries):
             future.release()
             yield from rows
     finally:
+        phases.lap("tasks")
         client.close()
         if cluster is not None:
             cluster.close()
+        phases.lap("cluster stop")
 
 
 @contextmanager
