@@ -222,10 +222,14 @@ def load(sweep_path: str, duration: float, samples: int | None = None):
 
 def timed_sweep(sweep, figures: bool, **where) -> dict:
     """One whole sweep into a fresh folder (``where``: ``serial=True``, ``workers=N`` or
-    ``scheduler=ADDRESS``): its wall time, phases and the runs' own time (the rows' ``wall_s``), s."""
+    ``scheduler=ADDRESS``): its wall time, phases and the runs' own time (the rows' ``wall_s``), s.
+    The figure workers are started as ``delta-cosim sweep`` starts them, inside the timing."""
+    from delta_cosim.report.pool import drawing_workers
+
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
-        result = run_sweep(sweep, out, figures=figures, progress=False, **where)
+        with drawing_workers(figures, workers=min(2, os.cpu_count() or 1)):
+            result = run_sweep(sweep, out, figures=figures, progress=False, **where)
         wall = time.perf_counter() - start
     return {"wall_s": wall, "phases_s": result.phases, "runs": len(result.rows),
             "task_s": sum(r["wall_s"] for r in result.rows), "rows": result.rows}
