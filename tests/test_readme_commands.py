@@ -164,7 +164,7 @@ def test_the_quick_start_is_two_commands_install_and_run_then_the_tests():
     assert [len(commands(quick[m])) for m in ("quickstart:install", "quickstart:test")] == [1, 1]
     assert [s.text for s in quick_start_run(quick["quickstart:install"])] == [
         ".venv/bin/delta-cosim run scenarios/paper_comparison.yaml"]
-    assert commands(quick["quickstart:test"])[0].text == ".venv/bin/python -m pytest -q"
+    assert commands(quick["quickstart:test"])[0].text == ".venv/bin/python -m pytest -q -n 2"
 
 
 def test_the_readme_runs_a_command_of_each_section():
