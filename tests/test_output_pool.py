@@ -4,6 +4,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -41,6 +42,83 @@ def test_pool_figures_are_byte_identical_to_in_process_ones(tmp_path, monkeypatc
     assert [p.name for p in pooled] == [p.name for p in in_process]
     for stem in STEMS:
         assert (tmp_path / "pool" / f"{stem}.png").read_bytes() == (tmp_path / "here" / f"{stem}.png").read_bytes()
+
+
+@pytest.fixture
+def copies_possible(workers_possible):
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the worker forks its copies on Linux only; elsewhere it draws alone")
+
+
+def test_two_drawing_processes_draw_the_same_figures_as_the_calling_process(tmp_path, monkeypatch, copies_possible):
+    in_process = write(tmp_path / "here", 0, monkeypatch)
+    pooled = write(tmp_path / "two", 2, monkeypatch)
+    assert pool.draw_processes() == 2
+    assert [p.name for p in pooled] == [p.name for p in in_process]
+    for stem in STEMS:
+        assert (tmp_path / "two" / f"{stem}.png").read_bytes() == (tmp_path / "here" / f"{stem}.png").read_bytes()
+
+
+def wait_until(path: Path) -> None:
+    deadline = time.monotonic() + 60  # a bound on the wait, not a timing requirement
+    while not path.exists() and time.monotonic() < deadline:
+        time.sleep(0.01)
+
+
+def rendezvous(worker: int, marker: str) -> int:
+    """A call of a batch: in a copy of the worker, leave ``marker`` and die; in the worker itself,
+    wait for the marker (so the copy has surely taken the other call), then return its pid."""
+    if os.getpid() != worker:
+        Path(marker).touch()
+        os.kill(os.getpid(), signal.SIGKILL)
+    wait_until(Path(marker))
+    return os.getpid()
+
+
+def start_two(monkeypatch) -> int:
+    """Start the pool with two drawing processes; the worker's pid."""
+    monkeypatch.setenv(pool.WORKERS_ENV, "2")
+    pool.stop()
+    pool.start(figures=True)
+    return pool.submit(os.getpid).result(timeout=60)
+
+
+def test_a_call_lost_with_a_copy_of_the_worker_is_redone_by_the_worker(tmp_path, monkeypatch, copies_possible):
+    worker = start_two(monkeypatch)
+    calls = [(rendezvous, (worker, str(tmp_path / "copy-died")))] * 2
+    assert pool.gather(pool.submit_all(calls), calls) == [worker, worker]
+    assert (tmp_path / "copy-died").exists()  # the copy took one call, and died in it
+    assert pool.submit(os.getpid).result(timeout=60) == worker  # the worker still serves
+
+
+def fail_where(worker: int) -> None:
+    raise ValueError("in the copy" if os.getpid() != worker else "in the worker")
+
+
+def test_an_error_in_a_copy_reaches_the_caller(monkeypatch, copies_possible):
+    worker = start_two(monkeypatch)
+    calls = [(fail_where, (worker,))] * 4
+    futures = pool.submit_all(calls)
+    messages = {str(f.exception(timeout=60)) for f in futures}
+    assert messages <= {"in the copy", "in the worker"} and messages
+    with pytest.raises(ValueError):
+        pool.gather(futures, calls)
+
+
+def wait_then_leave(go: str, done: str) -> None:
+    wait_until(Path(go))
+    Path(done).touch()
+
+
+def test_a_cancelled_batch_begins_no_further_call(tmp_path, monkeypatch, copies_possible):
+    start_two(monkeypatch)
+    calls = [(wait_then_leave, (str(tmp_path / "go"), str(tmp_path / f"done{i}"))) for i in range(6)]
+    futures = pool.submit_all(calls)
+    pool.cancel(futures)
+    (tmp_path / "go").touch()
+    pool.submit(os.getpid).result(timeout=60)  # the worker has finished with the batch
+    assert len(list(tmp_path.glob("done*"))) <= 2  # at most the calls begun before the cancel, one per process
+    assert all(f.cancelled() for f in futures)
 
 
 def test_a_killed_worker_loses_no_file(tmp_path, monkeypatch, workers_possible):
@@ -200,3 +278,34 @@ def test_output_workers_do_not_outlive_a_killed_parent(sig):
         if alive(worker):
             os.kill(worker, signal.SIGKILL)
         parent.stdout.close()
+
+
+# The command line as `delta-cosim run` starts it, noting what was imported when the worker forked.
+EARLY_FORK = """
+import sys
+heavy = ("scipy", "pydantic", "casadi", "fmpy", "yaml", "matplotlib")
+from delta_cosim.report import pool
+from delta_cosim.cli import main
+loaded = ["numpy"] if "numpy" in sys.modules else []
+start = pool.start
+def noting_start(*args, **kwargs):
+    loaded.extend(m for m in heavy if m in sys.modules)
+    start(*args, **kwargs)
+pool.start = noting_start
+code = main(["run", sys.argv[1], "--out", sys.argv[2], "-q"])
+print(code, "imported:" + ",".join(loaded))
+"""
+
+
+def test_the_command_line_forks_its_drawing_worker_before_the_heavy_imports(tmp_path, rigid_fmu):
+    # matplotlib's import in the worker then overlaps the run's own imports and set-up.
+    from cosim_helpers import scenario_text
+
+    path = tmp_path / "s.yaml"
+    path.write_text(scenario_text(rigid_fmu, duration=0.05).replace("output: {figures: false}", "output: {figures: true}"))
+    done = subprocess.run([sys.executable, "-c", EARLY_FORK, str(path), str(tmp_path / "run")], capture_output=True,
+                          text=True, cwd=ROOT, env={**os.environ, pool.WORKERS_ENV: "2"})
+    code, loaded = done.stdout.splitlines()[-1].split(" imported:")
+    assert code == "0", done.stderr
+    assert loaded == "", f"imported before the drawing worker was forked: {loaded}"
+    assert list((tmp_path / "run").glob("*.png"))

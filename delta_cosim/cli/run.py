@@ -26,13 +26,16 @@ def _formats(text: str) -> list[str]:
 
 
 def _run(args) -> int:
-    from ..report import pool, summary_table
+    import numpy  # noqa: F401  (before the fork: the drawing workers need it too, and share it)
 
-    # The command owns the drawing worker: forked before the heavy imports below (~0.13 s), so its
-    # own import of matplotlib is over by the time the figures are wanted; stopped as soon as the
-    # scenario turns figures off, and in any case when the command ends.
+    from ..report import pool
+
+    # The command owns the drawing workers: forked before the heavy imports below (scipy, pydantic,
+    # casadi, fmpy: ~0.3 s), so their own import of matplotlib is over by the time the figures are
+    # wanted; stopped as soon as the scenario turns figures off, and in any case when the command ends.
     with pool.drawing_workers(figures=not args.no_figures):
         from ..cosim import run
+        from ..report import summary_table
         from ..scenario import load_scenario, with_overrides
 
         scenario = load_scenario(args.scenario)

@@ -2,21 +2,25 @@
 
 A run's stepping is tens of milliseconds; drawing its figures (matplotlib's import alone is ~0.35 s)
 takes a second. So the command line opens :func:`drawing_workers` as a ``run`` or ``sweep``
-begins: worker processes that import matplotlib while the plant is loaded and stepped, to which
-:func:`~delta_cosim.report.write_run` then hands one job per figure while it writes the summaries
-and time series itself. The pool belongs to whoever opened it, and lives until that block ends:
+begins: a worker process that imports matplotlib while the plant is loaded and stepped, to which
+:func:`~delta_cosim.report.write_run` then hands its figures while it writes the summaries and time
+series itself. The worker draws them in :func:`draw_processes` processes: itself and copies of
+itself forked once the figures arrive, which share its imports and loaded fonts (a second worker
+would import matplotlib a second time, ~0.35 s of CPU that a run on two cores cannot spare).
+The pool belongs to whoever opened it, and lives until that block ends:
 the library's ``run()`` and ``run_sweep()`` start no process of their own (without a pool, their
 figures are drawn in the calling process), so a script or notebook that wants the workers opens
 ``with drawing_workers():`` around its runs.
 
 Set ``DELTA_COSIM_OUTPUT_WORKERS=0`` to draw everything in the calling process (as inside a Dask
-worker, whose daemonic processes may not have children). If a worker dies, its jobs are redone in
-the calling process, so a run never loses a file to the pool.
+worker, whose daemonic processes may not have children), or to N for N drawing processes. If a
+worker dies, its jobs are redone in the calling process, so a run never loses a file to the pool.
 """
 from __future__ import annotations
 
 import multiprocessing
 import os
+import pickle
 import signal
 import sys
 import threading
@@ -24,17 +28,24 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from contextlib import contextmanager
 from concurrent.futures.process import BrokenProcessPool
 
-#: Environment variable: number of output worker processes (0: write in the calling process).
+#: Environment variable: number of drawing processes (0: draw in the calling process).
 WORKERS_ENV = "DELTA_COSIM_OUTPUT_WORKERS"
 
 _pool: ProcessPoolExecutor | None = None
+_processes = 0  # drawing processes of the running pool: its worker and the copies it forks
+
+#: Cancellation flags of the batches (:func:`submit_all`) in flight, shared with the worker: a ring
+#: indexed by batch number, set by :func:`cancel` and read before each job.
+_cancelled = None
+RING = 64
+_batches = 0
+
+#: A batch holds at most this many calls (its queue of call numbers must fit in a pipe's buffer).
+MAX_BATCH = 4096
 
 
-def _init_worker(parent: int) -> None:
-    """Set up a worker process of the pool started by process ``parent``."""
-    # Ctrl-C goes to the whole process group; stopping and writing what was recorded is the
-    # parent's job, so a worker must not die halfway through a file.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+def _die_with_parent(parent: int) -> None:
+    """Have the kernel kill this process when process ``parent`` dies (Linux); exit if it has."""
     # A parent killed outright (SIGTERM, SIGKILL) cannot stop its workers, and a worker waits for
     # jobs forever (its fork holds the job queue's write end too), holding the parent's stdout and
     # stderr open: whoever reads them hangs. So the kernel kills a worker when its parent dies (or
@@ -46,6 +57,16 @@ def _init_worker(parent: int) -> None:
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
     if os.getppid() != parent:  # the parent died before the line above
         os._exit(1)
+
+
+def _init_worker(parent: int, cancelled) -> None:
+    """Set up a worker process of the pool started by process ``parent``."""
+    global _cancelled
+    # Ctrl-C goes to the whole process group; stopping and writing what was recorded is the
+    # parent's job, so a worker must not die halfway through a file.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent(parent)
+    _cancelled = cancelled
 
 
 def _warm_up_matplotlib() -> None:
@@ -62,11 +83,10 @@ def _warm_up_matplotlib() -> None:
 
 
 def worker_count(default: int | None = None) -> int:
-    """Worker processes to use: ``$DELTA_COSIM_OUTPUT_WORKERS``, else ``default``, else one per core
-    but the caller's, 1 to 2.
+    """Drawing processes to use: ``$DELTA_COSIM_OUTPUT_WORKERS``, else ``default``, else one per
+    core, at most 2 (0 inside a daemonic process, which may have no children).
 
-    Each worker imports matplotlib (~0.35 s of CPU); for a run on two cores a second worker costs
-    more in that import than it saves in drawing, while the caller writes the time series meanwhile.
+    All but one are forked from the worker when figures arrive, so matplotlib is imported once.
     """
     if multiprocessing.current_process().daemon:  # e.g. a Dask worker: no children allowed
         return 0
@@ -76,7 +96,7 @@ def worker_count(default: int | None = None) -> int:
             return max(0, int(value))
         except ValueError:
             return 0
-    return default if default is not None else min(2, max(1, (os.cpu_count() or 1) - 1))
+    return default if default is not None else min(2, os.cpu_count() or 1)
 
 
 def start_method() -> str | None:
@@ -108,13 +128,14 @@ def drawing_workers(figures: bool = True, workers: int | None = None):
 
 
 def start(figures: bool, workers: int | None = None) -> None:
-    """Start the drawing workers when ``figures`` are on and none run yet; they import matplotlib now.
+    """Start the drawing worker when ``figures`` are on and none runs yet; it imports matplotlib now.
 
-    Call this before the plant is loaded: the workers are forked (on Linux), and a fork is cheapest
+    Call this before the plant is loaded: the worker is forked (on Linux), and a fork is cheapest
     and safest before FMU libraries and their threads exist. Without figures nothing is started.
-    ``workers`` overrides the default count (:func:`worker_count`; the environment variable wins).
+    ``workers`` overrides the default number of drawing processes (:func:`worker_count`; the
+    environment variable wins).
     """
-    global _pool
+    global _pool, _processes, _cancelled
     n = worker_count(workers)
     if not figures or n == 0 or _pool is not None:
         return
@@ -122,12 +143,22 @@ def start(figures: bool, workers: int | None = None) -> None:
     if method is None:
         return
     try:
-        _pool = ProcessPoolExecutor(n, multiprocessing.get_context(method), initializer=_init_worker,
-                                    initargs=(os.getpid(),))
-        for _ in range(n):  # one each: a worker busy with its warm-up takes no second one
-            _pool.submit(_warm_up_matplotlib)
+        from multiprocessing.sharedctypes import RawArray
+
+        _cancelled = RawArray("b", RING)
+        _pool = ProcessPoolExecutor(1, multiprocessing.get_context(method), initializer=_init_worker,
+                                    initargs=(os.getpid(), _cancelled))
+        _pool.submit(_warm_up_matplotlib)
+        # Copies of a worker are forked from it, which needs Linux (and a spawned worker is a
+        # fresh, single-threaded interpreter, so that is safe there too).
+        _processes = n if sys.platform.startswith("linux") else 1
     except (OSError, RuntimeError):  # no processes here (limits, sandboxes): draw in-process
         _pool = None
+
+
+def draw_processes() -> int:
+    """The processes that draw a batch of figures: 0 without a pool (the calling process draws)."""
+    return _processes if _pool is not None else 0
 
 
 def submit(function, *args) -> Future:
@@ -157,8 +188,111 @@ def result(future: Future, function, *args):
 
 
 def submit_all(calls) -> list[Future]:
-    """:func:`submit` each ``(function, args)`` of ``calls``; the Futures in the same order."""
-    return [submit(function, *args) for function, args in calls]
+    """:func:`submit` each ``(function, args)`` of ``calls``; the Futures in the same order.
+
+    With several drawing processes the calls go to the worker as one batch, which it shares out
+    among itself and its forked copies (:func:`_run_batch`) in the order given, each process taking
+    the next call when it is free.
+    """
+    global _batches
+    processes = min(draw_processes(), len(calls))
+    if processes < 2 or len(calls) > MAX_BATCH:
+        return [submit(function, *args) for function, args in calls]
+    batch, _batches = _batches % RING, _batches + 1
+    _cancelled[batch] = 0
+    futures = [Future() for _ in calls]
+    for future in futures:
+        future.batch = batch
+    try:
+        whole = _pool.submit(_run_batch, calls, processes, batch)
+    except (BrokenProcessPool, RuntimeError):
+        return [submit(function, *args) for function, args in calls]
+    whole.add_done_callback(lambda done: _deliver(done, futures))
+    return futures
+
+
+def _deliver(whole: Future, futures: list[Future]) -> None:
+    """Hand the outcome of a batch to the Futures of its calls (those not cancelled meanwhile)."""
+    if whole.cancelled():  # the pool was stopped before the batch began
+        for future in futures:
+            future.cancel()
+        return
+    error = whole.exception()
+    outcomes = [(False, error)] * len(futures) if error is not None else whole.result()
+    for future, (ok, value) in zip(futures, outcomes):
+        if ok is None:  # not run: cancelled by the caller
+            future.cancel()
+        elif future.set_running_or_notify_cancel():
+            future.set_result(value) if ok else future.set_exception(value)
+
+
+def _run_batch(calls, processes: int, batch: int) -> list[tuple]:
+    """In the worker: run ``calls`` in this process and ``processes - 1`` copies of it forked now,
+    which share its imports; each takes the next call from a shared queue when it is free.
+
+    Returns ``(ok, value)`` per call: ``(True, result)``, ``(False, exception)``, or ``(None, None)``
+    for a call cancelled before it began. A call whose copy died is run here.
+    """
+    todo, feed = os.pipe()  # the call numbers, 4 bytes each; a read of 4 bytes takes one whole
+    os.write(feed, b"".join(i.to_bytes(4, "little") for i in range(len(calls))))
+    os.close(feed)  # every process reads to the end of the queue
+    parent, copies = os.getpid(), []
+    for _ in range(processes - 1):
+        reply, send = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the copy: its share, its outcomes back through `send`, and out
+            try:
+                os.close(reply)
+                _die_with_parent(parent)
+                with os.fdopen(send, "wb") as out:
+                    out.write(_pickled(_take_calls(todo, calls, batch)))
+            finally:
+                os._exit(0)
+        os.close(send)
+        copies.append((pid, reply))
+    outcomes = _take_calls(todo, calls, batch)
+    for pid, reply in copies:
+        with os.fdopen(reply, "rb") as answer:
+            data = answer.read()
+        os.waitpid(pid, 0)
+        try:
+            outcomes.update(pickle.loads(data))
+        except Exception:  # noqa: BLE001 - a copy that died mid-answer: its calls are redone below
+            pass
+    os.close(todo)
+    for i in set(range(len(calls))) - set(outcomes):
+        outcomes[i] = _outcome(calls[i], batch)
+    return [outcomes[i] for i in range(len(calls))]
+
+
+def _take_calls(todo: int, calls, batch: int) -> dict[int, tuple]:
+    """Run calls taken from the queue ``todo`` until it is empty; their outcomes by number."""
+    outcomes = {}
+    while len(taken := os.read(todo, 4)) == 4:
+        i = int.from_bytes(taken, "little")
+        outcomes[i] = _outcome(calls[i], batch)
+    return outcomes
+
+
+def _outcome(call, batch: int) -> tuple:
+    """``(True, result)`` or ``(False, exception)`` of ``function(*args)``; ``(None, None)`` when the
+    caller has cancelled the batch."""
+    if _cancelled is not None and _cancelled[batch]:
+        return None, None
+    function, args = call
+    try:
+        return True, function(*args)
+    except Exception as exc:  # noqa: BLE001 - delivered through the caller's Future
+        return False, exc
+
+
+def _pickled(outcomes: dict) -> bytes:
+    """``outcomes`` pickled, with an exception that cannot be pickled replaced by its text."""
+    try:
+        return pickle.dumps(outcomes)
+    except Exception:  # noqa: BLE001
+        return pickle.dumps({i: (ok, RuntimeError(repr(value)) if ok is False else value)
+                             for i, (ok, value) in outcomes.items()})
 
 
 def gather(futures: list[Future], calls) -> list:
@@ -176,14 +310,16 @@ def gather(futures: list[Future], calls) -> list:
 
 
 def cancel(futures: list[Future]) -> None:
-    """Cancel those of ``futures`` that no worker has begun."""
+    """Cancel those of ``futures`` that no process has begun."""
     for future in futures:
+        if getattr(future, "batch", None) is not None and _cancelled is not None:
+            _cancelled[future.batch] = 1  # the worker and its copies begin no further call of it
         future.cancel()
 
 
 def stop() -> None:
     """Stop the workers (pending jobs are dropped); the next :func:`start` forks new ones."""
-    global _pool
+    global _pool, _processes
     if _pool is not None:
         _pool.shutdown(wait=False, cancel_futures=True)
-        _pool = None
+        _pool, _processes = None, 0

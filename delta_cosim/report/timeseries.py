@@ -29,20 +29,34 @@ def write_csv(path: Path, record, texts: dict | None = None) -> Path:
     """Write the record's time series as CSV with the shortest text that reads back to each double
     (Python's ``repr``: 0.06 is written ``0.06``, yet every value round-trips exactly).
 
-    ``texts`` caches the text of columns by their bytes across the records of a run, whose time
-    and reference columns (t, θd, θ̇d, p_d: a third of the file) are the same for every controller.
+    The rows are formatted in C where a compiler exists (:mod:`.csv_native`, the same text), else
+    here by :func:`python_csv_rows`, with ``texts`` caching the text of columns by their bytes across
+    the records of a run.
+    """
+    from .csv_native import csv_rows
+
+    matrix = signal_matrix(record)
+    rows = csv_rows(matrix)
+    with open(path, "wb") as handle:
+        handle.write((",".join(csv_header(record)) + "\n").encode("utf-8"))
+        handle.write(python_csv_rows(matrix, texts).encode("ascii") if rows is None else rows)
+    return path
+
+
+def python_csv_rows(matrix: np.ndarray, texts: dict | None = None) -> str:
+    """The rows of the (N, k) ``matrix`` as CSV text, each value its ``repr``.
+
+    ``texts`` caches the text of columns by their bytes, across the records of a run, whose time
+    and reference columns (t, θd, θ̇d, p_d: a third of each file) are the same for every controller.
     """
     texts = {} if texts is None else texts
     columns = []
-    for column in signal_matrix(record).T:
+    for column in matrix.T:
         key = column.tobytes()
         if key not in texts:
             texts[key] = list(map(float.__repr__, column.tolist()))
         columns.append(texts[key])
-    with open(path, "w", encoding="utf-8", newline="") as handle:
-        handle.write(",".join(csv_header(record)) + "\n")
-        handle.writelines(",".join(row) + "\n" for row in zip(*columns))
-    return path
+    return "".join(",".join(row) + "\n" for row in zip(*columns))
 
 
 def _mat_safe(value):
