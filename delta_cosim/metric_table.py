@@ -97,6 +97,16 @@ SUMMARY_METRICS = tuple(m for m in METRICS if m.summary)
 SWEEP_METRICS = tuple(m for m in METRICS if m.sweep)
 
 
+def row_layout() -> tuple[tuple[Metric, int, int], ...]:
+    """Each metric with its first column and width among the metric columns of a flat row."""
+    out, column = [], 0
+    for m in METRICS:
+        width = 3 if m.per_joint else 1
+        out.append((m, column, width))
+        column += width
+    return tuple(out)
+
+
 def metric(column: str) -> Metric:
     """The metric of the flat column ``column`` (``joint_rmse_total``)."""
     return BY_COLUMN[column]

@@ -87,26 +87,41 @@ def settling_time(t: np.ndarray, e: np.ndarray, band: float) -> float | None:
     return None if last == len(t) - 1 else float(t[last + 1])
 
 
-def measure(record: RunRecord, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ) -> dict[str, Any]:
+def measure(record: RunRecord, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+            reference: bool = False) -> dict[str, Any]:
     """:func:`compute_metrics` of the whole run, plus ``windows`` (the same metrics per window) and ``settling``.
 
     The windows and band come from the run (``record.extra["windows"]`` and ``["settling_band"]``, set
     by the master from the scenario's ``metrics`` section); a record without them (a synthetic one)
     gets the default windows of its duration. A window is complete when the run is and reached its end.
+    ``reference`` computes with the NumPy reference instead of the compiled kernel (the same numbers).
     """
     t = np.asarray(record.t, float)
     windows = record.extra.get("windows")
     if windows is None:
         h, n = (float(t[1] - t[0]), len(t) - 1) if len(t) > 2 else (1.0, 0)
         windows = [w.as_list() for w in resolve_windows(None, h, n, lambda name: name).values()] if n > 1 else []
-    out = compute_metrics(record, geometry, cutoff_hz, ranges=[(i0, i1) for _, _, _, i0, i1 in windows])
+    out = compute_metrics(record, geometry, cutoff_hz, ranges=[(i0, i1) for _, _, _, i0, i1 in windows],
+                          reference=reference)
     out["windows"] = {name: {"t0_s": t0, "t1_s": t1, **part}
                       for (name, t0, t1, _, _), part in zip(windows, out.pop("ranges", []))}
     band = float(record.extra.get("settling_band", SETTLING_BAND))
     n = out["n_samples"]
-    out["settling"] = {"band_rad": band,
-                       "time_s": settling_time(t[:n], record.signals["e"][:n], band) if n else None}
+    out["settling"] = {"band_rad": band, "time_s": _settling_time(t, record.signals["e"], n, band, reference)}
     return out
+
+
+def _settling_time(t: np.ndarray, e: np.ndarray, n: int, band: float, reference: bool) -> float | None:
+    """:func:`settling_time` of the first ``n`` samples, by the compiled kernel when there is one."""
+    from .metric_kernel import kernel
+
+    if not n:
+        return None
+    compiled = None if reference else kernel()
+    if compiled is None:
+        return settling_time(t[:n], e[:n], band)
+    last = compiled.settling_last(np.ascontiguousarray(e, dtype=float), n, band)
+    return 0.0 if last < 0 else None if last == n - 1 else float(t[last + 1])
 
 
 def ranking_value(window_metrics: dict) -> float | None:

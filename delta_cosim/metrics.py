@@ -15,7 +15,6 @@ from functools import lru_cache
 from typing import Any
 
 import numpy as np
-import scipy.fft
 
 #: Default cutoff of the chattering spectrum fraction, Hz (PHYSICS.md §7).
 DEFAULT_CUTOFF_HZ = 50.0
@@ -96,6 +95,8 @@ def _spectral_rows(t: np.ndarray, c: np.ndarray, cutoff_hz: float) -> list[float
         return None
     # Zero-padded to a length with small prime factors: an FFT of an awkward length (a window of
     # 9501 samples is 3·3167) costs several times more, and a sweep computes one per window and run.
+    import scipy.fft  # here, not at module level: it costs every command-line start its import time
+
     n_fft = scipy.fft.next_fast_len(n, real=True)
     spectrum = scipy.fft.rfft((c - c.mean(axis=1, keepdims=True)) * _hann(n), n=n_fft, axis=1)
     power = spectrum.real ** 2 + spectrum.imag ** 2
@@ -119,9 +120,19 @@ def sign_change_rate(t: np.ndarray, s: np.ndarray) -> list[float]:
     return rates
 
 
-def _finite_prefix(record) -> int:
+def _kernel(reference: bool):
+    """The compiled metrics kernel, or None for the NumPy reference (asked for, or no compiler)."""
+    if reference:
+        return None
+    from .metric_kernel import kernel
+    return kernel()
+
+
+def _finite_prefix(record, kernel=None) -> int:
     """Number of leading samples in which the error and torque signals are all finite."""
     e, tau = record.signals["e"], record.signals["tau"]
+    if kernel is not None:
+        return min(kernel.finite_rows(_rows(e), len(e)), kernel.finite_rows(_rows(tau), len(tau)))
     if np.isfinite(e).all() and np.isfinite(tau).all():  # the usual case, without a per-row pass
         return len(e)
     ok = np.all(np.isfinite(e), axis=1) & np.all(np.isfinite(tau), axis=1)
@@ -129,17 +140,27 @@ def _finite_prefix(record) -> int:
     return int(bad[0]) if bad.size else len(ok)
 
 
-def _positions(record, geometry, n: int) -> tuple[np.ndarray, np.ndarray] | None:
+def _rows(x) -> np.ndarray:
+    """``x`` as C-contiguous float64, as the kernel reads it (no copy for a record's signals)."""
+    return np.ascontiguousarray(x, dtype=float)
+
+
+def _positions(record, geometry, n: int, kernel=None) -> tuple[np.ndarray, np.ndarray] | None:
     """Measured and desired platform positions (m) of the first ``n`` samples, or None.
 
     The record's ``p`` is used when finite; otherwise (a plant without position outputs recorded as
     NaN) forward kinematics of the measured joints supplies it when a geometry is given.
     """
+    def finite(x):
+        if kernel is not None:
+            return len(x) >= n and kernel.finite_rows(_rows(x), n) == n
+        return bool(np.all(np.isfinite(x[:n])))
+
     p = record.signals.get("p")
     p_d = record.signals.get("p_d")
-    if p_d is None or not np.all(np.isfinite(p_d[:n])):
+    if p_d is None or not finite(p_d):
         return None
-    if p is None or not np.all(np.isfinite(p[:n])):
+    if p is None or not finite(p):
         if geometry is None:
             return None
         from .robot import forward_kinematics  # only needed for plants without position outputs
@@ -157,10 +178,9 @@ class _Columns:
     joint or axis, contiguous), so the metrics of any range of samples are reductions of row slices:
     the whole run and each metric window share this one pass over the record."""
 
-    def __init__(self, record, n: int, geometry):
+    def __init__(self, record, n: int, positions):
         self.t = np.asarray(record.t, dtype=float)[:n]
         self.e = columns(record.signals["e"][:n])
-        positions = _positions(record, geometry, n)
         self.ep = columns(positions[1] - positions[0]) if positions else None
         self.tau = columns(record.signals["tau"][:n])
         self.squares = {"e": self.e * self.e, "tau": self.tau * self.tau,
@@ -241,7 +261,8 @@ def _header(record, n: int, cutoff_hz: float) -> dict[str, Any]:
     }
 
 
-def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ, ranges=()) -> dict[str, Any]:
+def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ, ranges=(),
+                    reference: bool = False) -> dict[str, Any]:
     """Every metric of PHYSICS.md §7 for one controller run.
 
     Parameters
@@ -258,6 +279,10 @@ def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
         Sample ranges (inclusive) also to measure, from the same transposed signals; their metrics
         are returned in ``"ranges"``, one dict each (``n_samples``, ``complete`` and the four
         metric groups; groups None where fewer than two finite samples lie in the range).
+    reference : bool
+        Compute with the NumPy reference (:class:`_Columns`) instead of the compiled kernel
+        (:mod:`delta_cosim.metric_kernel`, used when a C compiler is available); both give the same
+        numbers to the last bit.
 
     Returns
     -------
@@ -270,7 +295,8 @@ def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
         ``mean_abs_rate`` mean |dτ/dt| in N·m/s, ``hf_power_fraction`` above ``cutoff_hz``,
         ``surface_sign_change_rate`` in 1/s or None for laws without a sliding surface).
     """
-    n = _finite_prefix(record)
+    kernel = _kernel(reference)
+    n = _finite_prefix(record, kernel)
     out = _header(record, n, cutoff_hz)
     empty = dict(joint=None, cartesian=None, torque=None, chattering=None)
     if n < 2:  # nothing to measure: keep the flags, leave the numbers out
@@ -278,14 +304,15 @@ def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
         if ranges:
             out["ranges"] = [{"n_samples": 0, "complete": False, **empty} for _ in ranges]
         return out
-    cols = _Columns(record, n, geometry)
-    whole = cols.measure(0, n - 1, cutoff_hz)
+    spans = list(dict.fromkeys([(0, n - 1), *((i0, min(i1, n - 1)) for i0, i1 in ranges if min(i1, n - 1) > i0)]))
+    parts = dict(zip(spans, _measure_spans(record, n, geometry, spans, cutoff_hz, kernel)))
+    whole = parts[0, n - 1]
     out.update(whole)
     if ranges:
         out["ranges"] = []
         for i0, i1 in ranges:
             last = min(i1, n - 1)
-            part = whole if (i0, last) == (0, n - 1) else cols.measure(i0, last, cutoff_hz) if last > i0 else empty
+            part = parts[i0, last] if last > i0 else empty
             # A window counts as complete only in a complete run: a diverged run's earlier window is
             # no evidence about the controller.
             out["ranges"].append({"n_samples": max(0, last - i0 + 1), "complete": last == i1 and out["complete"],
@@ -296,6 +323,46 @@ def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
                               "rms_torque": _listed(rmse(applied)),
                               "max_abs_force": float(np.max(np.linalg.norm(record.signals["force"][:n], axis=1)))}
     return out
+
+
+def _measure_spans(record, n: int, geometry, spans, cutoff_hz: float, kernel) -> list[dict[str, Any]]:
+    """The four metric groups of each sample range (i0, i1) in ``spans``, by the kernel or the reference."""
+    positions = _positions(record, geometry, n, kernel)
+    if kernel is None:
+        cols = _Columns(record, n, positions)
+        return [cols.measure(i0, i1, cutoff_hz) for i0, i1 in spans]
+    S = _rows(record.signals["S"]) if record.has_surface else None
+    rows, spectral = kernel.window_rows(np.asarray(record.t, dtype=float), _rows(record.signals["e"]),
+                                        _rows(record.signals["tau"]), S,
+                                        positions and (_rows(positions[0]), _rows(positions[1])), n, spans, cutoff_hz)
+    return [_groups(row, positions is not None, S is not None, measurable)
+            for row, measurable in zip(rows.tolist(), spectral)]
+
+
+def _groups(values: list[float], cartesian: bool, surface: bool, spectral: bool) -> dict[str, Any]:
+    """The metric groups of one flat row's metric columns (:func:`~delta_cosim.metric_table.row_layout`);
+    None for what was not measured: the Cartesian group without positions, the spectral fraction and
+    the surface's sign changes where there are none."""
+    out: dict[str, Any] = {}
+    for group, members in _row_groups():
+        out[group] = {key: values[start] if width == 1 else values[start:start + width] for key, start, width in members}
+    if not cartesian:
+        out["cartesian"] = None
+    chattering = out["chattering"]
+    if not spectral:
+        chattering["hf_power_fraction"] = None
+    if not surface:
+        chattering["surface_sign_change_rate"] = None
+    return out
+
+
+@lru_cache(maxsize=1)
+def _row_groups() -> tuple[tuple[str, tuple[tuple[str, int, int], ...]], ...]:
+    """Per metric group: (key, first column, width) of its metrics in a flat row's metric columns."""
+    from .metric_table import GROUPS, row_layout
+
+    layout = row_layout()
+    return tuple((g, tuple((m.key, start, width) for m, start, width in layout if m.group == g)) for g in GROUPS)
 
 
 def flatten_metrics(metrics: dict[str, Any]) -> dict[str, Any]:

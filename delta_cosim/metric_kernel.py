@@ -1,0 +1,200 @@
+"""The metrics of a record's windows in C (``metric_kernel.c``), bit-identical to the NumPy reference.
+
+:func:`delta_cosim.metrics.compute_metrics` reduces a record's signals with some seventy NumPy calls
+per window; each is fast, but their overhead and temporaries cost a sweep task about as much as a
+quarter of its stepping. ``metric_kernel.c`` computes every sum, extreme and count of all windows in
+one call, with NumPy's own summation order and elementwise operations (its header says how), so
+the numbers are the same to the last bit; the spectral fraction's FFT stays scipy's (pocketfft), with
+its input and power sums formed in C. The NumPy implementation in :mod:`delta_cosim.metrics` remains
+the reference, and it runs when no C compiler is available. The library is built once and cached by
+the hash of its source, compiler and flags, like the compiled master loop.
+"""
+from __future__ import annotations
+
+import ctypes
+import threading
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+SOURCE = Path(__file__).with_name("metric_kernel.c")
+#: -ffp-contract=off: no fused multiply-add, so every product is rounded as NumPy rounds it.
+FLAGS = ("-O2", "-ffp-contract=off")
+JOINTS = 3
+
+_p, _l, _d = ctypes.c_void_p, ctypes.c_long, ctypes.c_double
+
+
+def slot_layout(lib) -> list[tuple[str, int, int]]:
+    """``(group.key, first column, width)`` of each slot of the compiled row (``metric_slot``)."""
+    start, width, out, i = _l(), _l(), [], 0
+    while (name := lib.metric_slot(i, ctypes.byref(start), ctypes.byref(width))) is not None:
+        out.append((name.decode(), start.value, width.value))
+        i += 1
+    return out
+
+
+def check_layout(lib) -> None:
+    """Refuse a compiled row that is not :data:`~delta_cosim.metric_table.METRICS` column for column.
+
+    Raises
+    ------
+    RuntimeError
+        Naming the first slot that differs: a bug in this package, not in the input.
+    """
+    from .metric_table import row_layout
+
+    found = slot_layout(lib)
+    expected = [(f"{m.group}.{m.key}", start, width) for m, start, width in row_layout()]
+    if found != expected or lib.metric_row_size() != sum(width for _, _, width in expected):
+        differ = next((pair for pair in zip(found, expected) if pair[0] != pair[1]), (found[-1:], expected[-1:]))
+        raise RuntimeError(f"metric_kernel.c's SLOTS do not follow metric_table.METRICS: compiled {differ[0]},"
+                           f" expected {differ[1]}; list the same metrics in one order in both")
+
+
+def _load(lib) -> None:
+    """Check the row layout and declare the functions' prototypes."""
+    lib.metric_slot.argtypes = [_l, ctypes.POINTER(_l), ctypes.POINTER(_l)]
+    lib.metric_slot.restype = ctypes.c_char_p
+    lib.metric_row_size.restype = _l
+    check_layout(lib)
+    lib.metric_windows.argtypes = [_l, _p, _p, _p, _p, _p, _p, _l, _p, _p, _p, _p]
+    lib.metric_windows.restype = None
+    lib.finite_rows.argtypes = [_l, _l, _p]
+    lib.finite_rows.restype = _l
+    lib.settling_last.argtypes = [_l, _p, _d]
+    lib.settling_last.restype = _l
+    lib.spectral_input.argtypes = [_p, _l, _l, _p, _p, _l, _p]
+    lib.spectral_input.restype = None
+    lib.spectral_fraction.argtypes = [_p, _l, _l, _p, _p]
+    lib.spectral_fraction.restype = None
+
+
+@lru_cache(maxsize=1)
+def kernel() -> Kernel | None:
+    """The compiled kernel (built on first use, cached on disk, its row checked against
+    :data:`~delta_cosim.metric_table.METRICS`), or None without a working compiler."""
+    from .cache import cache_root
+    from .native import load_library
+
+    folder = cache_root() / "metrics"
+    folder.mkdir(parents=True, exist_ok=True)
+    lib = load_library(folder, "metric_kernel", SOURCE, FLAGS)
+    if lib is None:
+        return None  # no compiler, or it failed: the NumPy reference runs
+    _load(lib)
+    return Kernel(lib)
+
+
+_scratch = threading.local()  # per thread: a Dask worker may run tasks in several threads at once
+
+
+def _buffer(name: str, size: int) -> np.ndarray:
+    """A float64 work buffer of at least ``size`` values, kept per thread and grown as needed."""
+    buffer = getattr(_scratch, name, None)
+    if buffer is None or buffer.size < size:
+        buffer = np.empty(max(size, 1))
+        setattr(_scratch, name, buffer)
+    return buffer
+
+
+def _address(array: np.ndarray | None) -> int | None:
+    return None if array is None else array.ctypes.data
+
+
+@lru_cache(maxsize=16)
+def _hann(n: int) -> tuple[np.ndarray, int]:
+    window = np.hanning(n)
+    return window, window.ctypes.data
+
+
+@lru_cache(maxsize=64)
+def _fft_length(n: int) -> int:
+    import scipy.fft
+
+    return scipy.fft.next_fast_len(n, real=True)
+
+
+@lru_cache(maxsize=64)
+def _first_high_bin(n_fft: int, dt: float, cutoff_hz: float) -> int:
+    """The first bin of ``np.fft.rfftfreq(n_fft, dt)`` above ``cutoff_hz`` (the frequencies increase)."""
+    high = np.fft.rfftfreq(n_fft, dt) > cutoff_hz
+    return int(np.argmax(high)) if high.any() else high.size
+
+
+class Kernel:
+    """The loaded library, with the layout of its rows (:data:`~delta_cosim.metric_table.METRICS` columns)."""
+
+    def __init__(self, lib):
+        self.lib = lib
+        self.size = int(lib.metric_row_size())
+        self.hf = next(start for name, start, _ in slot_layout(lib) if name == "chattering.hf_power_fraction")
+
+    def finite_rows(self, array: np.ndarray, n: int) -> int:
+        """How many of the first ``n`` rows of ``array`` (shape (N, 3), C-contiguous float64) are
+        finite before the first that is not."""
+        return self.lib.finite_rows(n, JOINTS, array.ctypes.data)
+
+    def settling_last(self, e: np.ndarray, n: int, band: float) -> int:
+        """The last of the first ``n`` samples at which ‖e‖ (rad) is outside ``band``; -1 if none."""
+        return self.lib.settling_last(n, e.ctypes.data, band)
+
+    def window_rows(self, t: np.ndarray, e: np.ndarray, tau: np.ndarray, S: np.ndarray | None,
+                    positions: tuple[np.ndarray, np.ndarray] | None, n: int, ranges: list[tuple[int, int]],
+                    cutoff_hz: float) -> tuple[np.ndarray, list[bool]]:
+        """The metric columns of a flat row (:data:`~delta_cosim.metric_table.METRICS`) for each sample range.
+
+        Parameters
+        ----------
+        t : ndarray, shape (N,)
+            Sample times, s, uniformly spaced.
+        e, tau : ndarray, shape (N, 3), C-contiguous float64
+            Joint error (rad) and torque (N·m); their first ``n`` rows are measured.
+        S : ndarray, shape (N, 3), or None
+            Sliding surface, C-contiguous float64; None for a law without one.
+        positions : (p, p_d) or None
+            Measured and desired platform positions (m, {B}), C-contiguous float64, at least ``n`` rows.
+        ranges : list of (i0, i1)
+            Inclusive sample ranges, 0 ≤ i0 < i1 < n.
+        cutoff_hz : float
+            Cutoff of the spectral fraction, Hz.
+
+        Returns
+        -------
+        rows : ndarray, shape (len(ranges), columns)
+            NaN where a metric is not measured (no positions, no surface, no spectrum).
+        spectral : list of bool
+            Whether each range's spectral fraction is measurable (see
+            :func:`~delta_cosim.metrics.spectral_fraction_above`).
+        """
+        count = len(ranges)
+        out, means = np.empty((count, self.size)), np.empty((count, JOINTS))
+        spans = np.asarray(ranges, dtype=np.int_).reshape(-1)
+        p, p_d = positions if positions is not None else (None, None)
+        self.lib.metric_windows(n, t.ctypes.data, e.ctypes.data, _address(p), _address(p_d), tau.ctypes.data,
+                                _address(S), count, spans.ctypes.data, _buffer("windows", 2 * JOINTS * n).ctypes.data,
+                                out.ctypes.data, means.ctypes.data)
+        spectral = [self._spectral(t, tau, i0, i1, means[w], out[w], cutoff_hz) for w, (i0, i1) in enumerate(ranges)]
+        return out, spectral
+
+    def _spectral(self, t, tau, i0: int, i1: int, mean: np.ndarray, row: np.ndarray, cutoff_hz: float) -> bool:
+        """The spectral fraction of samples i0..i1 into ``row``'s ``hf_power_fraction`` columns, as
+        :func:`~delta_cosim.metrics.spectral_fraction_above` computes it; False when not measurable."""
+        m = i1 - i0 + 1
+        if m < 4:
+            return False
+        dt = float(t[i1] - t[i0]) / (m - 1)  # the grid is uniform
+        if 0.5 / dt <= cutoff_hz:
+            return False
+        from scipy.fft import rfft
+
+        n_fft = _fft_length(m)
+        _, window = _hann(m)
+        padded = _buffer("fft", JOINTS * n_fft)[:JOINTS * n_fft].reshape(JOINTS, n_fft)
+        self.lib.spectral_input(tau.ctypes.data, i0, m, mean.ctypes.data, window, n_fft, padded.ctypes.data)
+        spectrum = rfft(padded, axis=1)  # what rfft(x, n=n_fft) transforms once it has padded x with zeros
+        bins = spectrum.shape[1]
+        self.lib.spectral_fraction(spectrum.ctypes.data, bins, _first_high_bin(n_fft, dt, cutoff_hz),
+                                   _buffer("power", JOINTS * bins).ctypes.data, row.ctypes.data + 8 * self.hf)
+        return True

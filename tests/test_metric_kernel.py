@@ -1,0 +1,189 @@
+"""The compiled metrics kernel (``metric_kernel.c``) against the NumPy reference (``metrics._Columns``):
+the same numbers to the last bit (sign of zero included) on real records of the shipped laws and on
+edge cases, its row checked against the metric table, and the reference when there is no compiler.
+
+The reference is the second method: NumPy computes every metric its own way (temporaries, reductions,
+boolean masks) and the kernel has to reproduce each rounding. The synthetic signals mix magnitudes
+over ten decades, so that any other summation order changes the last bits (checked below).
+"""
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from delta_cosim import metric_kernel
+from delta_cosim.cosim import simulate
+from delta_cosim.metric_windows import flatten_measured, measure
+from delta_cosim.metrics import compute_metrics
+from delta_cosim.records import REQUIRED_SIGNALS, RunRecord
+from delta_cosim.scenario import load_scenario, with_overrides
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+
+PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "paper_comparison.yaml"
+
+
+def same(a, b, where="") -> None:
+    """``a`` and ``b`` equal in structure, types and every bit of every float."""
+    assert type(a) is type(b), (where, a, b)
+    if isinstance(a, dict):
+        assert list(a) == list(b), where
+        for key in a:
+            same(a[key], b[key], f"{where}.{key}")
+    elif isinstance(a, list):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b)):
+            same(x, y, f"{where}[{i}]")
+    elif isinstance(a, float):
+        assert (math.isnan(a) and math.isnan(b)) or (a == b and math.copysign(1, a) == math.copysign(1, b)), \
+            (where, a, b)
+    else:
+        assert a == b, (where, a, b)
+
+
+def both_ways(record, **kwargs):
+    """:func:`measure` by the kernel and by the reference, which must agree bit for bit."""
+    assert metric_kernel.kernel() is not None
+    compiled, reference = measure(record, **kwargs), measure(record, reference=True, **kwargs)
+    same(compiled, reference)
+    return compiled
+
+
+@pytest.fixture(scope="module")
+def paper_records():
+    """Short runs of the paper comparison (all three shipped laws), with windows of odd lengths."""
+    scenario = with_overrides(load_scenario(PAPER), {
+        "simulation.duration": 0.4, "output.figures": False,
+        "metrics.windows": {"early": [0.0, 0.137], "mid": [0.1, 0.229], "two": [0.3, 0.301], "late": [0.25, None]}})
+    return [simulate(scenario, c.name) for c in scenario.controllers]
+
+
+def test_real_records_of_the_shipped_laws_measure_bit_identically(paper_records):
+    for record in paper_records:
+        measured = both_ways(record)
+        assert list(measured["windows"]) == ["whole", "early", "mid", "two", "late"]
+        assert measured["windows"]["two"]["n_samples"] == 2
+        assert (measured["chattering"]["surface_sign_change_rate"] is None) == (not record.has_surface)
+        row = flatten_measured(measured)
+        same(row, flatten_measured(measure(record, reference=True)))
+
+
+def record_of(t, e, tau, S=None, p=None, p_d=None, **extra) -> RunRecord:
+    """A record of the given signals (the others zero)."""
+    n = len(t)
+    signals = dict.fromkeys(REQUIRED_SIGNALS)
+    signals.update({k: np.zeros((n, 3)) for k in signals})
+    signals.update(e=e, tau=tau)
+    if S is not None:
+        signals["S"] = S
+    if p is not None:
+        signals.update(p=p, p_d=p_d)
+    return RunRecord("X", "pd-smc", t, signals, has_surface=S is not None, extra=dict(extra))
+
+
+def wild(rng, n: int) -> np.ndarray:
+    """(n, 3) values of both signs whose magnitudes span ten decades: every rounding shows."""
+    return rng.standard_normal((n, 3)) * 10.0 ** rng.uniform(-6, 4, (n, 3))
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5, 7, 8, 9, 15, 16, 17, 24, 127, 128, 129, 130, 136, 255, 256, 257, 1001])
+def test_every_length_around_numpys_summation_blocks_is_bit_identical(n):
+    rng = np.random.default_rng(n)
+    t = np.arange(n) * 1e-3
+    p_d = wild(rng, n)
+    record = record_of(t, wild(rng, n), wild(rng, n), S=wild(rng, n), p=p_d - 1e-3 * wild(rng, n), p_d=p_d,
+                       windows=[["whole", 0.0, t[-1], 0, n - 1], ["head", 0.0, t[n // 2], 0, n // 2],
+                                ["tail", t[n // 3], t[-1], n // 3, n - 1], ["pair", t[n - 2], t[-1], n - 2, n - 1]])
+    both_ways(record)
+
+
+def test_the_synthetic_data_tell_summation_orders_apart():
+    x = wild(np.random.default_rng(3), 1001)[:, 0] ** 2
+    sequential = 0.0
+    for v in x:
+        sequential += v
+    assert np.sum(x) != sequential  # so the bit-identity above does test NumPy's order
+
+
+def test_surface_zeros_nans_and_constant_signals_are_bit_identical():
+    n = 300
+    t = np.arange(n) * 1e-3
+    rng = np.random.default_rng(7)
+    S = np.sign(rng.standard_normal((n, 3))) * rng.uniform(0.1, 1.0, (n, 3))
+    S[[0, 5, 6, 7, 100, 101], 0] = 0.0        # zeros, some consecutive, one at the start
+    S[50:60, 1] = 0.0
+    S[[10, 11, 200], 2] = np.nan              # NaN is nonzero and differs from every sign
+    S[150, 2] = -0.0
+    tau = np.full((n, 3), 2.5)                # constant: no variation, no spectral power
+    tau[:, 2] = -0.0
+    e = np.zeros((n, 3))
+    measured = both_ways(record_of(t, e, tau, S=S))
+    assert measured["chattering"]["total_variation"] == [0.0, 0.0, 0.0]
+    assert measured["chattering"]["hf_power_fraction"] == [0.0, 0.0, 0.0]
+    assert measured["settling"]["time_s"] == 0.0
+
+
+def test_incomplete_records_and_missing_positions_are_bit_identical():
+    n = 500
+    t = np.arange(n) * 1e-3
+    rng = np.random.default_rng(11)
+    tau = wild(rng, n)
+    tau[321, 1] = np.inf                      # the run diverged: measured up to sample 320
+    p = wild(rng, n)
+    p[0, 0] = np.nan                          # no position output: no Cartesian metrics
+    record = record_of(t, wild(rng, n), tau, S=wild(rng, n), p=p, p_d=wild(rng, n),
+                       windows=[["whole", 0.0, t[-1], 0, n - 1], ["late", 0.3, t[-1], 300, n - 1],
+                                ["after", 0.4, t[-1], 400, n - 1]])
+    measured = both_ways(record)
+    assert measured["n_samples"] == 321 and measured["cartesian"] is None
+    assert measured["windows"]["after"]["joint"] is None
+    for cut in (0, 1):  # nothing or a single sample left to measure
+        tau[cut, 0] = np.nan
+        both_ways(record_of(t, wild(rng, n), tau))
+
+
+def test_settling_at_the_edge_of_the_band_is_bit_identical():
+    band = 1e-4
+    n = 64
+    t = np.arange(n) * 1e-3
+    e = np.zeros((n, 3))
+    e[:, 0] = band * (1 + np.linspace(3, -3, n) * 2.0 ** -52)  # norms within ulps of the band
+    e[:, 1] = 1e-30
+    record = record_of(t, e, np.ones((n, 3)), settling_band=band)
+    assert both_ways(record)["settling"]["time_s"] not in (None, 0.0)
+    e[-1, 0] = 2 * band
+    assert both_ways(record)["settling"]["time_s"] is None
+
+
+def test_compute_metrics_with_ranges_is_bit_identical():
+    n = 1000
+    rng = np.random.default_rng(5)
+    record = record_of(np.arange(n) * 1e-3, wild(rng, n), wild(rng, n), S=wild(rng, n))
+    ranges = [(0, 999), (0, 999), (3, 4), (17, 1200), (900, 950)]
+    same(compute_metrics(record, ranges=ranges), compute_metrics(record, ranges=ranges, reference=True))
+
+
+def test_the_compiled_row_follows_the_metric_table(monkeypatch):
+    lib = metric_kernel.kernel().lib
+    metric_kernel.check_layout(lib)
+    layout = metric_kernel.slot_layout(lib)
+    swapped = [layout[1], layout[0], *layout[2:]]
+    monkeypatch.setattr(metric_kernel, "slot_layout", lambda _: swapped)
+    with pytest.raises(RuntimeError, match="do not follow metric_table.METRICS"):
+        metric_kernel.check_layout(lib)
+
+
+def test_without_a_compiler_the_reference_measures(monkeypatch, tmp_path):
+    monkeypatch.setenv("CC", "no-such-compiler")
+    monkeypatch.setenv("DELTA_COSIM_CACHE", str(tmp_path))
+    metric_kernel.kernel.cache_clear()
+    try:
+        assert metric_kernel.kernel() is None
+        n = 100
+        rng = np.random.default_rng(1)
+        record = record_of(np.arange(n) * 1e-3, wild(rng, n), wild(rng, n))
+        same(measure(record), measure(record, reference=True))
+    finally:
+        metric_kernel.kernel.cache_clear()
