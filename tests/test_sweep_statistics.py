@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from delta_cosim.sweep import load_sweep, run_sweep
-from delta_cosim.sweep.stats import holm, sign_test, win_fractions
+from delta_cosim.sweep.stats import (BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, bootstrap_median, bootstrap_medians, holm,
+                                    sign_test, win_fractions)
 
 from cosim_helpers import read_sweep_table
 
@@ -85,3 +86,15 @@ def test_win_counts_give_ties_to_nobody():
             for i in range(4) for c, v in (("first", 1.0), ("second", 1.0 if i < 3 else 2.0))]
     fractions, counted, tied = win_fractions(rows, ["first", "second"], "m")
     assert counted == 4 and tied == 3 and fractions == {"first": 0.25, "second": 0.0}
+
+
+@pytest.mark.parametrize("n", [1, 2, 5, 20, 21])
+def test_bootstrap_interval_equals_resampling_and_sorting_every_resample(n):
+    values = np.random.default_rng(n).lognormal(size=n)
+    draws = np.random.default_rng(BOOTSTRAP_SEED).integers(0, n, size=(BOOTSTRAP_RESAMPLES, n))
+    # The textbook way: sort every resample for its median. A draw k picks the k-th smallest value
+    # (resampling the sorted values is resampling the values).
+    expected = np.percentile(np.median(np.sort(values)[draws], axis=1), [2.5, 97.5])
+    assert bootstrap_median(values) == tuple(expected.tolist())  # bit for bit
+    others = [values[::-1].copy(), values[: max(1, n // 2)], np.array([])]
+    assert bootstrap_medians([values, *others]) == [bootstrap_median(v) for v in (values, *others)]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
+from functools import lru_cache
 
 import numpy as np
 
@@ -106,22 +107,46 @@ ALPHA = 0.05
 
 def paired(rows, a: str, b: str, metric: str) -> tuple[np.ndarray, np.ndarray]:
     """``metric`` of controllers ``a`` and ``b`` over the samples in which both completed with a finite value."""
-    pairs = [(per[a].get(metric), per[b].get(metric)) for per in by_sample(rows).values() if a in per and b in per]
-    pairs = [(x, y) for x, y in pairs if _is_finite(x) and _is_finite(y)]
-    array = np.asarray(pairs, dtype=float).reshape(-1, 2)
-    return array[:, 0], array[:, 1]
+    samples = by_sample(rows)
+    return _both_finite(_values(samples, a, metric), _values(samples, b, metric))
+
+
+def _values(samples: dict, controller: str, metric: str) -> np.ndarray:
+    """``metric`` of ``controller`` in each sample of :func:`by_sample`'s ``samples``, in their order;
+    NaN where it did not complete or the value is not a finite number."""
+    return np.array([_finite_or_nan(per[controller].get(metric)) if controller in per else math.nan
+                     for per in samples.values()], dtype=float)
+
+
+def _finite_or_nan(value) -> float:
+    return value if _is_finite(value) else math.nan
+
+
+def _both_finite(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The entries of ``x`` and ``y`` (one per sample) where both are finite, in sample order."""
+    both = np.isfinite(x) & np.isfinite(y)
+    return x[both], y[both]
 
 
 def common_random_numbers(rows, controllers: list[str]) -> tuple[int, list[str]]:
     """Samples whose rows all carry the same parameters for every controller (their count), and the
     ids of samples where they differ (which would break the pairing)."""
     broken, counted = [], 0
+    columns: dict[frozenset, list[str]] = {}  # the rows of a sweep share their columns: find the parameters once
     for sample, per in by_sample(rows).items():
-        params = [{k: v for k, v in row.items() if k.startswith("param.")} for c, row in per.items() if c in controllers]
+        params = [_parameters(row, columns) for c, row in per.items() if c in controllers]
         counted += 1
         if any(p != params[0] for p in params[1:]):
             broken.append(sample)
     return counted - len(broken), broken
+
+
+def _parameters(row: dict, columns: dict) -> dict:
+    """The ``param.*`` entries of ``row``; ``columns`` remembers them per set of column names."""
+    names = frozenset(row)
+    if names not in columns:
+        columns[names] = [k for k in row if k.startswith("param.")]
+    return {k: row[k] for k in columns[names]}
 
 
 def sign_test(wins: int, losses: int) -> float:
@@ -137,21 +162,47 @@ def sign_test(wins: int, losses: int) -> float:
     return min(1.0, 2 * tail / 2**n)
 
 
-def bootstrap_median(values: np.ndarray, rng) -> tuple[float, float]:
-    """95 % percentile-bootstrap interval of the median of ``values``.
+def bootstrap_median(values: np.ndarray, seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
+    """95 % percentile-bootstrap interval of the median of ``values``, resampled by a generator
+    seeded with ``seed`` (:func:`bootstrap_medians` of one array)."""
+    return bootstrap_medians([values], seed)[0]
 
-    A resample is n indices drawn with replacement, kept as how often each sorted value occurs in
-    it, so its median is read off the cumulative counts instead of sorting every resample.
+
+def bootstrap_medians(arrays: list[np.ndarray], seed: int = BOOTSTRAP_SEED) -> list[tuple[float, float]]:
+    """:func:`bootstrap_median` of each array, each resampled by its own generator seeded with ``seed``.
+
+    The resamples depend only on the number of values and the seed; :func:`_middle_ranks` draws them
+    once per count, and a resample's median is the mean of two order statistics of the sorted values.
+    The percentiles of arrays of one size are taken in one call (row by row, the same numbers).
     """
-    if values.size == 0:
-        return math.nan, math.nan
-    ordered, n, draws = np.sort(values), values.size, BOOTSTRAP_RESAMPLES
+    out: list[tuple[float, float]] = [(math.nan, math.nan)] * len(arrays)
+    by_size: dict[int, list[int]] = defaultdict(list)
+    for i, values in enumerate(arrays):
+        if values.size:
+            by_size[values.size].append(i)
+    for n, members in by_size.items():
+        low_index, high_index = _middle_ranks(n, seed)
+        ordered = np.sort(np.stack([arrays[i] for i in members]), axis=1)
+        medians = 0.5 * (ordered[:, low_index] + ordered[:, high_index])
+        low, high = np.percentile(medians, [2.5, 97.5], axis=1)
+        for i, lo, hi in zip(members, low.tolist(), high.tolist()):
+            out[i] = (lo, hi)
+    return out
+
+
+@lru_cache(maxsize=64)
+def _middle_ranks(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """For each of :data:`BOOTSTRAP_RESAMPLES` resamples of n values (n indices drawn with replacement
+    by ``np.random.default_rng(seed)``), the sorted positions of its two middle order statistics.
+
+    A resample is kept as how often each sorted value occurs in it, so its middle values are read off
+    the cumulative counts instead of sorting every resample.
+    """
+    rng, draws = np.random.default_rng(seed), BOOTSTRAP_RESAMPLES
     picks = rng.integers(0, n, size=(draws, n)) + n * np.arange(draws)[:, None]
     cum = np.cumsum(np.bincount(picks.ravel(), minlength=draws * n).reshape(draws, n), axis=1)
     low_rank, high_rank = (n - 1) // 2, n // 2  # 0-based ranks of the middle order statistics
-    medians = 0.5 * (ordered[np.argmax(cum > low_rank, axis=1)] + ordered[np.argmax(cum > high_rank, axis=1)])
-    low, high = np.percentile(medians, [2.5, 97.5])
-    return float(low), float(high)
+    return np.argmax(cum > low_rank, axis=1), np.argmax(cum > high_rank, axis=1)
 
 
 def holm(pvalues: list[float]) -> list[float]:
@@ -173,22 +224,26 @@ def compare_pairs(rows, controllers: list[str], metric: str) -> list[dict]:
     its bootstrap ``ratio_ci95``, the sign test's ``p`` and Holm's ``p_holm``, and ``verdict``:
     ``"a < b"``, ``"b < a"`` or ``"not distinguishable"``.
     """
-    out = []
+    samples = by_sample(rows)
+    values = {c: _values(samples, c, metric) for c in controllers}  # once per controller, not per pair
+    out, ratios = [], []
     for i, a in enumerate(controllers):
         for b in controllers[i + 1:]:
-            x, y = paired(rows, a, b, metric)
+            x, y = _both_finite(values[a], values[b])
             wins_a, wins_b = int(np.sum(x < y)), int(np.sum(y < x))
             ties = int(x.size - wins_a - wins_b)
             with np.errstate(divide="ignore", invalid="ignore"):
                 ratio = np.where(x == y, 1.0, x / y)  # 0/0 is a tie: ratio 1
             ratio = ratio[np.isfinite(ratio)]
-            # One seed per comparison: the same data give the same interval whichever pair they are.
-            low, high = bootstrap_median(ratio, np.random.default_rng(BOOTSTRAP_SEED))
+            ratios.append(ratio)
             out.append({"a": a, "b": b, "metric": metric, "n": int(x.size), "wins_a": wins_a, "wins_b": wins_b,
                         "ties": ties, "p_a_wins": (wins_a + 0.5 * ties) / x.size if x.size else math.nan,
                         "median_difference": float(np.median(x - y)) if x.size else math.nan,
                         "median_ratio": float(np.median(ratio)) if ratio.size else math.nan,
-                        "ratio_ci95": [low, high], "p": sign_test(wins_a, wins_b)})
+                        "ratio_ci95": None, "p": sign_test(wins_a, wins_b)})
+    # One seed per comparison: the same data give the same interval whichever pair they are.
+    for entry, interval in zip(out, bootstrap_medians(ratios, BOOTSTRAP_SEED)):
+        entry["ratio_ci95"] = list(interval)
     for entry, adjusted in zip(out, holm([e["p"] for e in out])):
         entry["p_holm"] = adjusted
         decided = adjusted < ALPHA
