@@ -187,13 +187,14 @@ def metric_columns(names: list[str]) -> list[str]:
 def flatten_measured(measured: dict[str, Any]) -> dict[str, Any]:
     """One flat row of :func:`measure`'s output: the whole run's columns, ``settling_time_s`` and
     ``<window>.<column>`` for every other window (NaN where not measured)."""
-    from .metrics import flatten_metrics
+    from .metrics import flatten_into, flatten_metrics
 
     row = flatten_metrics(measured)
     settled = (measured.get("settling") or {}).get("time_s")
     row["settling_time_s"] = math.nan if settled is None else float(settled)
     for name, w in (measured.get("windows") or {}).items():
         if name != WHOLE:
-            flat = flatten_metrics(w)
-            row |= {f"{name}.{k}": v for k, v in flat.items() if k not in ("controller", "law", "status", "message")}
+            prefix = f"{name}."
+            row[prefix + "n_samples"], row[prefix + "duration_s"] = w.get("n_samples"), w.get("duration_s")
+            flatten_into(row, w, prefix)
     return row

@@ -365,6 +365,10 @@ def _row_groups() -> tuple[tuple[str, tuple[tuple[str, int, int], ...]], ...]:
     return tuple((g, tuple((m.key, start, width) for m, start, width in layout if m.group == g)) for g in GROUPS)
 
 
+#: The run's identity and extent at the start of a flat row.
+FLAT_HEADER = ("controller", "law", "status", "message", "n_samples", "duration_s")
+
+
 def flatten_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
     """One flat row of a metrics dict: ``joint_rmse_total``, ``joint_rmse_1``, ``torque_max_abs_2``…
 
@@ -372,16 +376,30 @@ def flatten_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
     ``_1``, ``_2``, ``_3`` columns; missing groups and None values become NaN so that every row of a
     sweep table has the same columns.
     """
+    row: dict[str, Any] = {key: metrics.get(key) for key in FLAT_HEADER}
+    flatten_into(row, metrics)
+    return row
+
+
+def flatten_into(row: dict[str, Any], metrics: dict[str, Any], prefix: str = "") -> None:
+    """Add the metric columns of :func:`flatten_metrics` to ``row``, each name after ``prefix``."""
+    nan = math.nan
+    for group, key, names in _flat_columns(prefix):
+        values = metrics.get(group)
+        value = values.get(key) if values else None
+        if len(names) == 1:
+            row[names[0]] = nan if value is None else float(value)
+        elif value is None:
+            for name in names:
+                row[name] = nan
+        else:
+            for name, v in zip(names, value):
+                row[name] = float(v)
+
+
+@lru_cache(maxsize=64)
+def _flat_columns(prefix: str) -> tuple[tuple[str, str, tuple[str, ...]], ...]:
+    """(group, key, column names after ``prefix``) of each metric, in table order."""
     from .metric_table import METRICS
 
-    row: dict[str, Any] = {}
-    for key in ("controller", "law", "status", "message", "n_samples", "duration_s"):
-        row[key] = metrics.get(key)
-    for m in METRICS:
-        value = (metrics.get(m.group) or {}).get(m.key)
-        if m.per_joint:
-            items = value if value is not None else [math.nan] * 3
-            row.update({column: float(v) for column, v in zip(m.columns(), items)})
-        else:
-            row[m.column] = math.nan if value is None else float(value)
-    return row
+    return tuple((m.group, m.key, tuple(prefix + c for c in m.columns())) for m in METRICS)

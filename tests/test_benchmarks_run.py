@@ -86,3 +86,11 @@ def test_bench_fmu_rhs_quick(tmp_path, rigid_fmu):
         assert v["casadi_instructions"] > 0
         # Every variant solves the same linear system: the same dx at every recorded state.
         assert v["max_scaled_deviation_vs_qr"] <= 1e-9, name
+
+
+def test_bench_metrics_quick(tmp_path):
+    result = run_quick("bench_metrics", tmp_path)
+    assert result["identical"] is True  # the kernel and the NumPy reference, bit for bit
+    assert result["windows"] == ["whole", "transient", "settled"]
+    for job in ("measure", "whole_run"):
+        assert all(positive(result["ms_per_record"][job][way]) for way in ("kernel", "reference"))
