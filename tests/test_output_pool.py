@@ -309,3 +309,28 @@ def test_the_command_line_forks_its_drawing_worker_before_the_heavy_imports(tmp_
     assert code == "0", done.stderr
     assert loaded == "", f"imported before the drawing worker was forked: {loaded}"
     assert list((tmp_path / "run").glob("*.png"))
+
+
+def test_a_run_hands_out_the_figures_of_its_records_before_it_computes_the_metrics(tmp_path, monkeypatch, rigid_fmu):
+    # They are drawn while the metrics are computed; the metrics' own figure (rmse) follows them.
+    import delta_cosim.metric_windows as metric_windows
+    from cosim_helpers import scenario_for
+    from delta_cosim.cosim import run
+    from delta_cosim.report import figures, write_run
+    from delta_cosim.scenario import with_overrides
+
+    monkeypatch.setenv(pool.WORKERS_ENV, "0")
+    pool.stop()
+    events = []
+    measure, submit = metric_windows.measure, figures.submit_figures
+    monkeypatch.setattr(metric_windows, "measure", lambda *a, **k: events.append("metrics") or measure(*a, **k))
+    monkeypatch.setattr(figures, "submit_figures", lambda jobs, *a, **k: events.append(tuple(jobs)) or submit(jobs, *a, **k))
+    scenario = with_overrides(scenario_for(rigid_fmu, duration=0.05), {"output.figures": True})
+    result = run(scenario, out_dir=tmp_path / "run")
+    drawn = [p.stem for p in result.paths if p.suffix == ".png"]
+    assert drawn == list(figures.RUN_FIGURES)  # in the order the run lists them, rmse among them
+    assert events == [tuple(s for s in drawn if s != "rmse"), *["metrics"] * len(result.records), ("rmse",)]
+    again = write_run(tmp_path / "again", result.records, dict(result.metadata), result.scenario, metrics=result.metrics)
+    assert [p.name for p in again if p.suffix == ".png"] == [p.name for p in result.paths if p.suffix == ".png"]
+    for stem in drawn:  # handed out in one go instead: the same figures
+        assert (tmp_path / "again" / f"{stem}.png").read_bytes() == (tmp_path / "run" / f"{stem}.png").read_bytes()

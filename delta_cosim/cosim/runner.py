@@ -93,7 +93,7 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
     """
     from ..metric_windows import measure
     from ..report import write_run
-    from ..report.writer import check_folder, ensure_folder
+    from ..report.writer import check_folder, ensure_folder, start_figures
 
     selected = [scenario.controller(name).name for name in controllers] if controllers else None
     indices = [i for i, c in enumerate(scenario.controllers) if selected is None or c.name in selected]
@@ -101,6 +101,7 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
     start = time.perf_counter()
     prep = prepare(scenario, plant)
     records: list[RunRecord] = []
+    drawing = None  # the figures handed out before the metrics (report.writer.start_figures)
     not_started = {}  # controllers that could not start (e.g. the plant refused a new instance)
     try:
         out = ensure_folder(*out_folder(scenario, out_dir))  # made once the input is known good
@@ -118,19 +119,25 @@ def run(scenario: Scenario, out_dir=None, controllers=None, plant=None, progress
         complete = len(records) == len(indices) and all(r.complete for r in records)
         metadata = run_metadata(prep, records, time.perf_counter() - start, "complete" if complete else "incomplete")
         metadata["incomplete"].update(not_started)
+        scenario_dict = scenario.model_dump(mode="json")
+        # The figures of the records are drawn (by the drawing processes) while the metrics are computed.
+        drawing = start_figures(out, records, metadata, scenario_dict, scenario.output.formats, scenario.output.figures)
         metrics = {r.controller: measure(r) for r in records}
         if convergence and records and not any(r.extra.get("interrupted") for r in records):
             from .convergence import compare, run_refined
 
             fine, overrides = run_refined(scenario, prep, indices[:len(records)], plant, engine)
             metadata["convergence"] = compare(metrics, fine, overrides)
+    except BaseException:
+        if drawing is not None:
+            drawing.cancel()
+        raise
     finally:
         prep.close()
     o = scenario.output
-    scenario_dict = scenario.model_dump(mode="json")
     try:
         paths = write_run(out, records, metadata, scenario_dict, formats=tuple(o.formats),
-                          figures=o.figures, mat=o.mat, metrics=metrics)
+                          figures=o.figures, mat=o.mat, metrics=metrics, drawing=drawing)
     except OSError as exc:  # the folder was writable at the start: a full disk, or it was taken away
         raise OutputError(f"the run finished, but its results could not be written to {out}/ ({exc.strerror or exc}"
                           f"{f': {exc.filename}' if exc.filename else ''}); free the space or fix the folder and"

@@ -234,16 +234,25 @@ def time_window(records) -> str:
     return f"t = {min(x[0] for x in t):.4g}–{max(x[-1] for x in t):.4g} s" if t else "no samples"
 
 
+#: The run figures, in the order a run lists (and ``report.html`` shows) them.
+RUN_FIGURES = ("joint_errors", "torques", "chattering_zoom", "rmse", "cartesian_errors", "path_3d")
+
+#: The run figures drawn from the metrics rather than the records.
+METRIC_FIGURES = ("rmse",)
+
+
 def figure_jobs(records, metrics_by_controller, styles=None, metadata: dict | None = None,
                 scenario: dict | None = None, marks: list | None = None) -> dict[str, tuple]:
-    """Every run figure as ``stem -> (draw function, keyword arguments)``, small enough to pickle.
+    """Every run figure as ``stem -> (draw function, keyword arguments)``, small enough to pickle,
+    in :data:`RUN_FIGURES` order.
 
     Parameters
     ----------
     records : list of RunRecord
         Runs in display order.
-    metrics_by_controller : dict
-        :func:`delta_cosim.metrics.compute_metrics` results keyed by controller name.
+    metrics_by_controller : dict or None
+        :func:`delta_cosim.metrics.compute_metrics` results keyed by controller name; None leaves
+        out the figures drawn from them (:data:`METRIC_FIGURES`).
     styles : dict, optional
         Colour and dashes per controller name (:func:`delta_cosim.report.style.controller_styles`).
     metadata, scenario : dict, optional
@@ -271,8 +280,9 @@ def figure_jobs(records, metrics_by_controller, styles=None, metadata: dict | No
                      (f"S ({surface_unit(records)})", zoom_lines(records, styles, lambda r: r.signals["S"]
                                                                  if r.has_surface else None, zoom))],
             window=zoom, marks=marks)),
-        "rmse": (drawing.draw_rmse_bars, rmse_values(metrics_by_controller, styles, time_window(records))),
     }
+    if metrics_by_controller is not None:
+        jobs["rmse"] = (drawing.draw_rmse_bars, rmse_values(metrics_by_controller, styles, time_window(records)))
     with_p = [r for r in records if "p" in r.signals and np.any(np.isfinite(r.signals["p"]))]
     if with_p:
         cart = lambda r: r.signals["p_d"] - r.signals["p"]
@@ -282,7 +292,7 @@ def figure_jobs(records, metrics_by_controller, styles=None, metadata: dict | No
             ylabel=_error_label("p_d − p", "mm", log_p, with_p), labels=AXIS_LABELS,
             title="Cartesian tracking errors (base frame {B})"))
         jobs["path_3d"] = (drawing.draw_path_3d, path_lines(with_p, styles))
-    return jobs
+    return {stem: jobs[stem] for stem in RUN_FIGURES if stem in jobs}
 
 
 def surface_unit(records) -> str:
@@ -366,6 +376,48 @@ def submit_figures(jobs: dict[str, tuple], out_dir: Path, formats, look: dict | 
 
     collect.cancel = lambda: pool.cancel(futures)
     return collect
+
+
+class RunDrawing:
+    """A run's figures in the drawing processes' hands: those drawn from the records at once
+    (:meth:`start`), so that they are drawn while the metrics are computed, and the metrics'
+    figures once those are known (:meth:`finish`).
+
+    :meth:`collect` waits for every figure and returns the paths in :data:`RUN_FIGURES` order;
+    :meth:`cancel` drops those no process has begun.
+    """
+
+    def __init__(self, out_dir: Path, formats, look: dict | None = None):
+        self.out_dir, self.formats, self.look = out_dir, tuple(formats), look
+        self.records = self.metadata = self.scenario = None
+        self._parts: list = []  # the collect() of each submission
+
+    @classmethod
+    def start(cls, out_dir: Path, records, metadata: dict | None, scenario: dict | None, formats) -> "RunDrawing":
+        """Hand out the figures drawn from ``records`` alone (all but :data:`METRIC_FIGURES`)."""
+        drawing = cls(out_dir, formats, run_look(scenario))
+        drawing.records, drawing.metadata, drawing.scenario = records, metadata, scenario
+        drawing._submit(figure_jobs(records, None, None, metadata, scenario))
+        return drawing
+
+    def finish(self, metrics_by_controller) -> None:
+        """Hand out the figures drawn from the metrics (:data:`METRIC_FIGURES`)."""
+        jobs = figure_jobs(self.records, metrics_by_controller, None, self.metadata, self.scenario)
+        self._submit({stem: jobs[stem] for stem in METRIC_FIGURES if stem in jobs})
+
+    def _submit(self, jobs: dict) -> None:
+        if jobs:
+            self._parts.append(submit_figures(jobs, self.out_dir, self.formats, self.look))
+
+    def collect(self) -> list[Path]:
+        """Wait for every figure; their paths (in ``out_dir`` as given), in :data:`RUN_FIGURES` order."""
+        drawn = [path for collect in self._parts for path in collect()]
+        rank = {stem: k for k, stem in enumerate(RUN_FIGURES)}
+        return sorted(drawn, key=lambda path: rank.get(path.stem, len(rank)))  # stable: formats stay in order
+
+    def cancel(self) -> None:
+        for collect in self._parts:
+            collect.cancel()
 
 
 def run_look(scenario: dict | None) -> dict:

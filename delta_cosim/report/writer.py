@@ -65,7 +65,7 @@ def _refuse(out: Path, where: str, why: str):
 
 def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, formats=("png",),
               figures: bool = True, mat: bool = False, geometry=None,
-              cutoff_hz: float = DEFAULT_CUTOFF_HZ, metrics: dict | None = None) -> list[Path]:
+              cutoff_hz: float = DEFAULT_CUTOFF_HZ, metrics: dict | None = None, drawing=None) -> list[Path]:
     """Write everything a run produces into ``out_dir`` and return the written paths.
 
     Parameters
@@ -95,6 +95,9 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
     metrics : dict, optional
         :func:`~delta_cosim.metric_windows.measure` of each record keyed by controller name, when the
         caller has them already; computed here (with ``geometry`` and ``cutoff_hz``) otherwise.
+    drawing : RunDrawing, optional
+        The figures the caller has handed out already (:func:`start_figures`, before it computed
+        the metrics); the metrics' figures are added here. Without it, every figure is handed out here.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -102,12 +105,17 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
         metrics = {rec.controller: measure(rec, geometry, cutoff_hz) for rec in records}
     # Figures go to the output pool's process (drawing is the longest job); meanwhile this process
     # writes the summaries and time series, so the two cores work side by side.
-    collect = list
-    if figures and records:
+    if drawing is None and figures and records:
         from .figures import figure_jobs, run_look, submit_figures
 
         collect = submit_figures(figure_jobs(records, metrics, None, metadata, scenario_dict), out, formats,
                                  run_look(scenario_dict))
+        cancel = collect.cancel
+    elif drawing is not None:
+        drawing.finish(metrics)
+        collect, cancel = drawing.collect, drawing.cancel
+    else:
+        collect, cancel = list, (lambda: None)
     paths: list[Path] = []
     stems = unique_stems(records)
     metadata["records"] = record_index([stem + RECORD_SUFFIX for stem in stems])
@@ -121,7 +129,7 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
             if mat:
                 paths.append(write_mat(out / f"{stem}.mat", rec, metadata, scenario_dict))
     except BaseException as exc:
-        getattr(collect, "cancel", lambda: None)()  # Ctrl-C or a failed write: no figure begun after we return
+        cancel()  # Ctrl-C or a failed write: no figure begun after we return
         if isinstance(exc, KeyboardInterrupt) and paths:
             mark_interrupted(out, metrics, metadata, scenario_dict, paths, interruption(exc))
         raise
@@ -132,6 +140,19 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
         raise
     return paths + drawn + [write_report(out / REPORT_NAME, (scenario_dict or {}).get("name") or "run",
                                          (out / "summary.md").read_text(encoding="utf-8"), metadata, drawn)]
+
+
+def start_figures(out_dir, records, metadata: dict, scenario_dict: dict | None, formats=("png",),
+                  figures: bool = True):
+    """Hand the figures drawn from the records alone to the drawing processes now, so that they are
+    drawn while the caller computes the metrics; pass the result to :func:`write_run` as ``drawing``.
+    None when there is nothing to draw. On a failure before :func:`write_run`, ``.cancel()`` it.
+    """
+    if not figures or not records:
+        return None
+    from .figures import RunDrawing
+
+    return RunDrawing.start(Path(out_dir), records, metadata, scenario_dict, formats)
 
 
 def write_summaries(out: Path, metrics: dict, metadata: dict, scenario_dict: dict | None) -> list[Path]:
