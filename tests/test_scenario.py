@@ -153,6 +153,48 @@ def test_with_overrides_returns_a_validated_copy():
     assert given == {"plant.parameters": {}, "plant.parameters.payload": 0.05}
 
 
+OVERRIDES = [
+    {"plant.parameters.payload": 0.1, "plant.fmu": "/elsewhere/plant.fmu"},
+    {"nominal.geometry": {}, "nominal.geometry.mn": 0.2, "sensors.noise_std": 1e-4, "sensors.seed": 7},
+    {"controllers.PD-SMC.gains.K": [1.0, 2.0, 3.0], "controllers.0.start": "bumpless"},
+    {"trajectory": {"type": "point_to_point", "waypoints": [[0, 0, -0.3], [0.02, 0, -0.3]], "move_time": 1.0}},
+    {"trajectory.centre.2": -0.32, "simulation.duration": 0.5, "robot.L": 0.16},
+    {"disturbances": [{"time": 0.1, "joint": 2, "value": 0.5, "duration": 0.05}], "plant.initial_offset": [0.01, 0, 0]},
+    {"metrics.windows": {"late": [1.0, None]}, "output.figures": False, "plant_events": [{"time": 1, "parameter": "payload", "value": 0.1}]},
+]
+
+
+@pytest.mark.parametrize("overrides", OVERRIDES, ids=lambda o: ",".join(o))
+def test_with_overrides_gives_the_scenario_a_whole_revalidation_gives(overrides):
+    # with_overrides validates only the sections an override touches; the whole scenario, dumped,
+    # changed and validated again as a file is, must come out the same (values, types, origin).
+    base = scenario_from_text(BASE, source="s.yaml")
+    data = _as_lists(base.model_dump(mode="python"))
+    for dotted, value in overrides.items():
+        *path, last = dotted.split(".")
+        node = data
+        for key in path:
+            node = node[key] if isinstance(node, dict) else node[_item(node, key)]
+        node[last if isinstance(node, dict) else _item(node, last)] = value
+    whole = Scenario.model_validate(data, context={"base_dir": None}).with_origin(base.source, base.lines, base.text)
+    new = with_overrides(base, overrides)
+    assert new == whole and new.model_dump() == whole.model_dump()
+    assert repr(new) == repr(whole)  # the same types too (a tuple stays a tuple, a Path a Path)
+    assert (new.source, new.lines, new.text) == (base.source, base.lines, base.text)
+    assert base.model_dump() == scenario_from_text(BASE, source="s.yaml").model_dump()  # untouched
+
+
+def _as_lists(value):
+    if isinstance(value, dict):
+        return {k: _as_lists(v) for k, v in value.items()}
+    return [_as_lists(v) for v in value] if isinstance(value, (list, tuple)) else value
+
+
+def _item(items: list, key: str) -> int:
+    names = [item.get("name") if isinstance(item, dict) else None for item in items]
+    return names.index(key) if key in names else int(key)
+
+
 @pytest.mark.parametrize("overrides, expected", [
     ({"controllers.LQR.gains.K": 1.0}, "no item 'LQR'"),
     ({"simulation.nothing.h": 1.0}, "does not exist"),

@@ -1,6 +1,7 @@
 """The set-up cache of sweep tasks (``delta_cosim.cosim.setup_cache``): what it shares between runs
+(a sample's scenario and whole set-up, references, opened FMUs, law kernels, reset plant instances)
 gives the same references, rows and records as building everything afresh, and a sample that
-changes the robot, the trajectory, the grid or the FMU file gets its own entry.
+changes a value, the robot, the trajectory (or its file), the grid or the FMU file gets its own entry.
 
 Every comparison is against the uncached computation (``cache=None``: a new trajectory, a new
 sampling, a new extraction of the FMU and a fresh load of its binary), bit for bit.
@@ -113,31 +114,124 @@ def test_an_unreachable_sample_fails_every_time_and_is_not_kept(paper):
     assert len(cache.trajectories) == 0
 
 
-def test_cached_sweep_tasks_give_the_rows_and_records_of_uncached_ones():
-    # Monte Carlo over plant parameters, nominal masses and sensor noise: every task hits the
-    # trajectory, reference and FMU entries, and reuses the loaded binary of the previous instance.
+@pytest.fixture(scope="module")
+def mismatch():
+    """The Monte Carlo mismatch sweep (plant parameters, nominal masses, sensor noise) of 0.3 s, its
+    first two samples' six tasks (three controllers each) and its artifacts."""
     sweep = load_sweep(ROOT / "scenarios" / "sweeps" / "monte_carlo_mismatch.yaml")
     sweep.spec.overrides["simulation.duration"] = 0.3
-    tasks = plan(sweep)[:6]
-    artifacts = sweep_artifacts.prepare(sweep.scenario, sweep.controllers)
+    return plan(sweep)[:6], sweep_artifacts.prepare(sweep.scenario, sweep.controllers)
+
+
+def sample_scenario(cache, artifacts, task):
+    """The task's scenario as :func:`execute` gets it from ``cache``."""
+    overrides = dict(task.sample.overrides) | {"plant.fmu": str(artifacts.local_fmu())}
+    return cache.scenario(artifacts.scenario, overrides, lambda: with_overrides(artifacts.scenario, overrides))
+
+
+def assert_same_records(a, b):
+    assert a.status == b.status and set(a.signals) == set(b.signals) and np.array_equal(a.t, b.t)
+    for name, values in b.signals.items():
+        assert np.array_equal(a.signals[name], values), name
+    assert {k: v for k, v in a.extra.items() if k != "wall_time_s"} == {k: v for k, v in b.extra.items() if k != "wall_time_s"}
+
+
+def test_cached_sweep_tasks_give_the_rows_and_records_of_uncached_ones(mismatch):
+    # Each sample's three controllers share its scenario and whole set-up (noise, reference, laws'
+    # gains, the opened FMU); the second sample reuses the first one's law kernels, re-pointed, and
+    # plant instances, reset; both give exactly the rows of everything built afresh.
+    tasks, artifacts = mismatch
     cache = SetupCache()
     cached = [execute(task, artifacts, cache=cache) for task in tasks]
     fresh = [execute(task, artifacts, cache=None) for task in tasks]
     assert [row["status"] for row in cached] == ["ok"] * len(tasks)
     assert all(same_row(a, b) for a, b in zip(cached, fresh))
-    assert cache.plants.misses == 1 and cache.plants.hits == len(tasks) - 1
-    assert cache.references.misses == 1 and cache.references.hits == len(tasks) - 1
-    # The records themselves, signal by signal.
-    overrides = dict(tasks[-1].sample.overrides) | {"plant.fmu": str(artifacts.local_fmu())}
-    scenario = with_overrides(artifacts.scenario, overrides)
-    a, b = simulate(scenario, tasks[-1].controller, cache=cache), simulate(scenario, tasks[-1].controller)
-    assert a.status == b.status == "complete"
-    for name, values in b.signals.items():
-        assert np.array_equal(a.signals[name], values), name
+    assert (cache.scenarios.misses, cache.scenarios.hits) == (2, 4)
+    assert (cache.prepared.misses, cache.prepared.hits) == (2, 4)
+    assert (cache.plants.misses, cache.plants.hits) == (1, 1)
+    assert (cache.references.misses, cache.references.hits) == (1, 1)
+    assert cache.kernels.made == 3  # one per law, for both samples
+    # The records themselves, signal by signal, against a run with nothing cached.
+    scenario = sample_scenario(cache, artifacts, tasks[-1])
+    a = simulate(scenario, tasks[-1].controller, cache=cache)
+    b = simulate(with_overrides(artifacts.scenario, dict(tasks[-1].sample.overrides) | {"plant.fmu": str(artifacts.local_fmu())}),
+                 tasks[-1].controller)
+    assert a.complete and cache.prepared.hits == 5
+    assert_same_records(a, b)
     plant = prepare(scenario, cache=cache).plant
-    assert len(plant.binaries.extractions) == 1 and len(plant.binaries._idle) == 1  # one extraction, one loaded binary kept
+    assert len(plant.binaries.extractions) == 1 and sorted(plant._idle) == sorted(t.controller for t in tasks[:3])
     cache.clear()
-    assert not plant.binaries.extractions
+    assert not plant.binaries.extractions and not plant._idle
+
+
+CHANGES = [  # each with a controller it alters
+    ({"plant.parameters.payload": 0.15}, "PID"),         # the plant
+    ({"plant.parameters.bv": 0.02}, "PID"),
+    ({"nominal.geometry.mn": 0.25}, "PD-SMC"),           # the controllers' model
+    ({"sensors.seed": 7}, "PID"),                        # the noise
+    ({"sensors.noise_std": 2e-4}, "PID"),
+    ({"controllers.PID.gains.Kp": 300.0}, "PID"),        # a gain
+    ({"controllers.PID.start": "bumpless"}, "PID"),      # the law's start state
+]
+
+
+@pytest.mark.parametrize("change, controller", CHANGES, ids=lambda c: next(iter(c)) if isinstance(c, dict) else "")
+def test_a_sample_that_changes_a_value_gets_its_own_setup(paper, change, controller):
+    # The sample before it left its whole set-up, noise and kernel in the cache: a stale hit would
+    # give that sample's record (the change alters it), the cache must give this sample's.
+    base = with_overrides(paper, {"sensors.noise_std": 1e-4, "sensors.seed": 3, "nominal.geometry": {}})
+    cache, records = SetupCache(), []
+    for overrides in ({}, change, {}, change):
+        scenario = cache.scenario(base, overrides, lambda: with_overrides(base, overrides))
+        records.append(simulate(scenario, controller, cache=cache))
+    fresh = [simulate(with_overrides(base, overrides), controller) for overrides in ({}, change)]
+    assert cache.prepared.misses == 2 and cache.prepared.hits == 2
+    for record, expected in zip(records, fresh + fresh):
+        assert_same_records(record, expected)
+    assert not np.array_equal(fresh[0].signals["tau"], fresh[1].signals["tau"])  # the change matters
+    cache.clear()
+
+
+def test_an_edited_csv_spline_file_is_a_new_trajectory(tmp_path, paper):
+    # The trajectory and reference tables, and a sample's whole set-up, key on the file's content:
+    # the same name with other waypoints gives the other reference.
+    path = tmp_path / "waypoints.csv"
+    path.write_text("t,x,y,z\n0,0,0,-0.30\n0.2,0.02,0.01,-0.29\n")
+    scenario = with_overrides(paper, {"trajectory": {"type": "csv_spline", "file": str(path)}})
+    cache = SetupCache()
+    made = cache.scenario(scenario, {}, lambda: with_overrides(scenario, {}))
+    before = [prepare(scenario, cache=cache).reference, prepare(made, cache=cache).reference]
+    path.write_text("t,x,y,z\n0,0,0,-0.30\n0.2,-0.02,0.03,-0.31\n")
+    after = [prepare(scenario, cache=cache).reference, prepare(made, cache=cache).reference]
+    fresh = prepare(scenario).reference
+    assert all(same_sample(reference, fresh) for reference in after)
+    assert not any(same_sample(reference, fresh) for reference in before)
+    assert cache.trajectories.misses == 2 and cache.prepared.misses == 2
+    cache.clear()
+
+
+@pytest.mark.parametrize("solver", [0, 1], ids=["rk4", "dopri"])
+def test_a_reset_plant_instance_runs_as_a_new_one(paper, solver):
+    # fmi2Reset then the parameters and initialisation again: the same records as a new instance,
+    # run after run, whatever the previous run left in the solver (an adaptive step, its stages).
+    scenario = with_overrides(paper, {"plant.parameters.solver": solver, "sensors.noise_std": 1e-4})
+    cache = SetupCache()
+    records = [simulate(scenario, name, cache=cache) for name in ("PD-ASMC", "PID", "PD-ASMC", "PID")]
+    plant = prepare(scenario, cache=cache).plant
+    assert plant.resettable and sorted(plant._idle) == ["PD-ASMC", "PID"]
+    for record, name in zip(records, ("PD-ASMC", "PID") * 2):
+        assert_same_records(record, simulate(scenario, name))
+    cache.clear()
+
+
+def test_another_tools_fmu_gets_a_new_instance_for_each_run(foreign_fmu):
+    scenario = scenario_for(foreign_fmu, FOREIGN_PORTS, duration=0.05)
+    cache = SetupCache()
+    first, second = (simulate(scenario, "PID", engine="python", cache=cache) for _ in range(2))
+    plant = prepare(scenario, cache=cache).plant
+    assert not plant.resettable and not plant._idle and len(plant.binaries._idle) == 1
+    assert_same_records(first, second)
+    cache.clear()
 
 
 def test_the_next_instance_reuses_the_loaded_binary(rigid_fmu):

@@ -60,6 +60,16 @@ class LawKernel:
         self.nominal[:] = nominal
         self.dt[:] = dt
 
+    def rebind(self, gains: np.ndarray, nominal: np.ndarray, dt: float) -> None:
+        """Make this kernel as :meth:`ControlLaw.compile` makes a new one for ``gains``, ``nominal``
+        and ``dt``: every other buffer zero again, in place (the addresses stay, so a compiled loop
+        bound to them stays bound)."""
+        for array in self._arrays.values():
+            array.fill(0.0)
+        self.gains[:] = gains
+        self.nominal[:] = nominal
+        self.dt[:] = dt
+
     def __call__(self) -> None:
         """Evaluate the law on the input buffers into the output buffers (allocates nothing)."""
         self._eval()

@@ -155,8 +155,12 @@ class ControlLaw:
 
     def effective_gains(self, gains: Mapping[str, object] | None = None) -> dict[str, float | list[float]]:
         """The gains a run uses, defaults included: one number when all joints share it, else three."""
-        values = self.gain_vector(gains).reshape(len(self.gains), 3) if self.gains else np.zeros((0, 3))
-        return {g.name: float(v[0]) if np.all(v == v[0]) else [float(x) for x in v] for g, v in zip(self.gains, values)}
+        return self.gains_of(self.gain_vector(gains))
+
+    def gains_of(self, vector: np.ndarray) -> dict[str, float | list[float]]:
+        """:meth:`effective_gains` of a :meth:`gain_vector`."""
+        rows = np.reshape(vector, (len(self.gains), 3)).tolist()
+        return {g.name: row[0] if row[0] == row[1] == row[2] else row for g, row in zip(self.gains, rows)}
 
     @staticmethod
     def nominal_vector(nominal=None) -> np.ndarray:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ctypes
 import threading
+import weakref
 from functools import lru_cache
 from pathlib import Path
 
@@ -130,6 +131,24 @@ def compiled_call(library_path, c_name: str, buffers) -> tuple[dict, tuple]:
     return fields, (library, function, arg, res, iw, w)
 
 
+#: Each law kernel's :func:`compiled_call` binding, made on its first run and kept as long as the
+#: kernel: its buffers never move (:meth:`LawKernel.rebind` rewrites them in place), so a kernel
+#: reused from a :class:`~.setup_cache.SetupCache` pool is bound once.
+_BINDINGS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_BINDINGS_LOCK = threading.Lock()
+
+
+def law_binding(kernel, c_name: str) -> tuple[dict, tuple]:
+    """:func:`compiled_call` of the kernel's library on its own buffers, made once per kernel."""
+    with _BINDINGS_LOCK:
+        bound = _BINDINGS.get(kernel)
+    if bound is None or bound[0] != c_name:
+        bound = (c_name, compiled_call(kernel.library_path, c_name, kernel))
+        with _BINDINGS_LOCK:
+            _BINDINGS[kernel] = bound
+    return bound[1]
+
+
 def _address(array: np.ndarray | None) -> int | None:
     return None if array is None else array.ctypes.data
 
@@ -163,7 +182,7 @@ class FastLoop:
         kernel, sensors = stage.kernel, stage.sensors
         self._lib, self._plant, self._limits, self._recorder, self._grid = lib, plant, limits, recorder, grid
         self._changes = events.at if events else {}
-        law_call, law_keep = compiled_call(kernel.library_path, law.c_name, kernel)
+        law_call, law_keep = law_binding(kernel, law.c_name)
         edges = disturbance.edges.astype(np.uint8)
         refs = stage.references()
         force_fields, force_keep = {}, ()

@@ -38,6 +38,11 @@ class SensorModel:
         self.theta_noise = np.ascontiguousarray(draws[:, :3] * sensors.noise_std)
         self.omega_noise = np.ascontiguousarray(draws[:, 3:] * sensors.velocity_noise_std)
 
+    def frozen(self) -> "SensorModel":
+        """This model with its noise tables read-only, so that the runs sharing it cannot alter it."""
+        self.theta_noise.flags.writeable = self.omega_noise.flags.writeable = False
+        return self
+
     def measure(self, k: int, theta, omega, theta_out, omega_out) -> None:
         """Write the measurement of update ``k`` into ``theta_out``, ``omega_out`` (no allocation)."""
         if self.quantum:
@@ -97,6 +102,13 @@ class DisturbanceSchedule:
             for edge in (start, stop):
                 if edge <= n_steps:
                     self.edges[edge] = True
+
+    def frozen(self) -> "DisturbanceSchedule":
+        """This schedule with its tables read-only, so that the runs sharing it cannot alter it."""
+        for table in (self.torque, self.force, self.edges):
+            if table is not None:
+                table.flags.writeable = False
+        return self
 
 
 def disturbance_metadata(events, n_steps: int, h: float) -> list[dict]:

@@ -136,52 +136,49 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
 
     scenario, grid = prep.scenario, prep.grid
     ctl, law = scenario.controllers[index], prep.laws[index]
-    kernel = law.compile(gains=ctl.gains, nominal=prep.nominal, dt=grid.ratio * grid.h)
-    kernel.state[:] = prep.starts[index]  # zero, or preloaded for a bumpless start
-    sensors = SensorModel(scenario.sensors, grid.n_updates) if scenario.sensors.active else None
-    disturbance = DisturbanceSchedule(scenario.disturbances, grid.n_steps, grid.h)
-    force = PlatformForce(prep.geometry, disturbance.force) if disturbance.force is not None else None
-    compiled = kernel.library_path is not None and (force is None or force.library_path is not None)
-    lib = fastloop.library() if engine != "python" and compiled else None
-    if engine == "c" and lib is None:
-        raise DeltaCosimError("engine 'c': the compiled master loop needs a C compiler ($CC or gcc) that builds it and"
-                              " the law; install gcc, or use --engine python (or auto)")
-    status, message = "complete", ""
-    extra = {"engine": "c" if lib else "python", "coupling": scenario.simulation.coupling,
-             "gains": law.effective_gains(ctl.gains),
-             "start": {"mode": ctl.start, "initial_state": kernel.state.tolist()},
-             "windows": [w.as_list() for w in prep.windows.values()],
-             "settling_band": scenario.metrics.settling_band}
-    start = time.perf_counter()
-    with prep.plant.instantiate(prep.layout, prep.parameters, prep.theta0, name=ctl.name,
-                                integrator=prep.integrator) as plant:
-        stage = ControllerStage(kernel, prep.reference, sensors, plant, scenario.simulation.coupling)
-        # τ as the plant receives it (with Jacobi coupling the previous update's)
-        recorder = Recorder(grid.n_steps + 1, plant.y, stage.applied, stage.S, None if force is None else force.tau)
-        limits = LimitCheck(scenario.simulation.limits, recorder, grid.h, prep.layout)
-        bar = Progress(progress(grid.n_steps, ctl.name), grid.n_steps) if progress else None
-        try:
-            if lib is not None:
-                fastloop.FastLoop(lib, plant, stage, law, disturbance, recorder, limits, grid, prep.events,
-                                  force).run(bar)
-            else:
-                observers = (recorder.observe, limits.observe) + ((bar.observe,) if bar else ())
-                try:
-                    step_loop(plant, stage, disturbance, observers, grid, prep.events, force)
-                finally:
-                    # The rows after the last block check: a divergence there came before any plant
-                    # error it caused, and is reported instead (as the C loop, which checks every step).
-                    limits.check()
-        except DeltaCosimError as exc:
-            status, message = "incomplete", f"controller {ctl.name}: {exc}"
-        except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM through the CLI's handler
-            status, message = "incomplete", f"controller {ctl.name}: {stopped_at(interruption(exc), recorder.count, grid.h)}"
-            extra["interrupted"] = interruption(exc)
-        finally:
-            if bar:
-                bar.finish(max(0, recorder.count - 1))
-                bar.bar.close()
-    extra["wall_time_s"] = time.perf_counter() - start
+    with prep.kernel(index) as kernel:
+        disturbance = prep.disturbance
+        force = PlatformForce(prep.geometry, disturbance.force) if disturbance.force is not None else None
+        compiled = kernel.library_path is not None and (force is None or force.library_path is not None)
+        lib = fastloop.library() if engine != "python" and compiled else None
+        if engine == "c" and lib is None:
+            raise DeltaCosimError("engine 'c': the compiled master loop needs a C compiler ($CC or gcc) that builds it and"
+                                  " the law; install gcc, or use --engine python (or auto)")
+        status, message = "complete", ""
+        extra = {"engine": "c" if lib else "python", "coupling": scenario.simulation.coupling,
+                 "gains": law.gains_of(prep.gains[index]),
+                 "start": {"mode": ctl.start, "initial_state": kernel.state.tolist()},
+                 "windows": [w.as_list() for w in prep.windows.values()],
+                 "settling_band": scenario.metrics.settling_band}
+        start = time.perf_counter()
+        with prep.instance(ctl.name) as plant:
+            stage = ControllerStage(kernel, prep.reference, prep.sensors, plant, scenario.simulation.coupling)
+            # τ as the plant receives it (with Jacobi coupling the previous update's)
+            recorder = Recorder(grid.n_steps + 1, plant.y, stage.applied, stage.S, None if force is None else force.tau)
+            limits = LimitCheck(scenario.simulation.limits, recorder, grid.h, prep.layout)
+            bar = Progress(progress(grid.n_steps, ctl.name), grid.n_steps) if progress else None
+            try:
+                if lib is not None:
+                    fastloop.FastLoop(lib, plant, stage, law, disturbance, recorder, limits, grid, prep.events,
+                                      force).run(bar)
+                else:
+                    observers = (recorder.observe, limits.observe) + ((bar.observe,) if bar else ())
+                    try:
+                        step_loop(plant, stage, disturbance, observers, grid, prep.events, force)
+                    finally:
+                        # The rows after the last block check: a divergence there came before any plant
+                        # error it caused, and is reported instead (as the C loop, which checks every step).
+                        limits.check()
+            except DeltaCosimError as exc:
+                status, message = "incomplete", f"controller {ctl.name}: {exc}"
+            except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM through the CLI's handler
+                status, message = "incomplete", f"controller {ctl.name}: {stopped_at(interruption(exc), recorder.count, grid.h)}"
+                extra["interrupted"] = interruption(exc)
+            finally:
+                if bar:
+                    bar.finish(max(0, recorder.count - 1))
+                    bar.bar.close()
+        extra["wall_time_s"] = time.perf_counter() - start
     return make_record(prep, ctl.name, law, recorder, status, message, extra, disturbance)
 
 
@@ -199,7 +196,9 @@ def make_record(prep: Prepared, name: str, law, recorder: Recorder, status: str,
     when the port map has one, else forward kinematics of θ; further mapped outputs (v) are
     recorded under their own names. With disturbances, ``tau_dist`` is the disturbance torque applied
     at each step (joint torques plus Jᵀ(θ)·F of platform forces, N·m) and ``force`` the platform
-    force (N, {B}).
+    force (N, {B}). Nothing is copied that need not be: the plant outputs are views of the
+    recorder's table (rows strided) and the reference's signals views of the shared, read-only
+    reference, as the :class:`RunRecord` contract allows.
     """
     n, ref, layout = recorder.count, prep.reference, prep.layout
     outputs = {output.name: recorder.y[:n, output.slice] for output in layout.outputs}
@@ -214,7 +213,6 @@ def make_record(prep: Prepared, name: str, law, recorder: Recorder, status: str,
         applied = disturbance.torque[:n] if recorder.force_tau is None else disturbance.torque[:n] + recorder.force_tau[:n]
         signals["tau_dist"] = applied
         signals["force"] = disturbance.force[:n] if disturbance.force is not None else np.zeros((n, 3))
-    signals = {k: np.ascontiguousarray(v) for k, v in signals.items()}
     return RunRecord(controller=name, law=law.name, t=prep.grid.t[:n], signals=signals, status=status,
                      message=message, has_surface=law.has_surface, extra=extra)
 

@@ -25,10 +25,12 @@ class Recorder:
 
     def __init__(self, n_rows: int, y: np.ndarray, tau: np.ndarray, S: np.ndarray, force_tau: np.ndarray | None = None):
         self._y_live, self._tau_live, self._S_live, self._force_live = y, tau, S, force_tau
-        self.y = np.full((n_rows, y.size), np.nan)
-        self.tau = np.full((n_rows, 3), np.nan)
-        self.S = np.full((n_rows, 3), np.nan)
-        self.force_tau = None if force_tau is None else np.full((n_rows, 3), np.nan)
+        # Uninitialised: only the first ``count`` rows, each written whole before count passes it,
+        # are ever read (the limit check, the record).
+        self.y = np.empty((n_rows, y.size))
+        self.tau = np.empty((n_rows, 3))
+        self.S = np.empty((n_rows, 3))
+        self.force_tau = None if force_tau is None else np.empty((n_rows, 3))
         self.count = 0  # rows written: the record's length if the run stops early
 
     def observe(self, n: int) -> None:

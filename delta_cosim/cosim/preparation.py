@@ -11,7 +11,9 @@ FMU declares.
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -19,11 +21,13 @@ import numpy as np
 
 from ..errors import DeltaCosimError, one_line
 from ..fmi import FMU, PlantError, PlantLayout
+from ..fmi.fmu import file_key
 from ..fmi.ranges import declared_range
 from ..metric_windows import resolve_windows
 from ..scenario import Scenario, ScenarioError
 from ..scenario.load import dotted_path
-from .manipulators import ParameterChange, PlantEventSchedule
+from ..trajectories import trajectory_class
+from .manipulators import DisturbanceSchedule, ParameterChange, PlantEventSchedule, SensorModel
 
 if TYPE_CHECKING:  # the heavy modules load when a run is prepared, not when this one is imported
     from ..control.law import ControlLaw
@@ -50,10 +54,12 @@ class Grid:
     n_steps: int
     ratio: int
 
-    @property
+    @cached_property
     def t(self) -> np.ndarray:
-        """Sample times, s (computed as n·h, never accumulated)."""
-        return np.arange(self.n_steps + 1) * self.h
+        """Sample times, s (computed as n·h, never accumulated; read-only, shared by the runs)."""
+        t = np.arange(self.n_steps + 1) * self.h
+        t.flags.writeable = False
+        return t
 
     @property
     def n_updates(self) -> int:
@@ -167,15 +173,22 @@ def open_plant(scenario: Scenario, geometry, path: Path, where: str, fmu: FMU | 
         parameters[name] = value
     for name, value in parameters.items():
         if name in scenario.plant.parameters:
-            at = f"{scenario.where('plant', 'parameters', name)}: plant.parameters.{name}"
             fix = f"set plant.parameters.{name} within it"
         else:  # a geometry field, written in `robot` or the paper's value
-            default = "" if name in scenario.robot.overrides() else " (the paper's value)"
-            at = f"{scenario.where('robot', name)}: robot.{name}{default}"
             fix = f"set robot.{name} within it, or plant.parameters.{name} for the plant alone"
+        at = lambda name=name: _parameter_field(scenario, name)  # noqa: E731  (for a message only)
         check_type(fmu, name, value, at)
         check_range(fmu, name, value, at, fix)
     return fmu, layout, parameters
+
+
+def _parameter_field(scenario: Scenario, name: str) -> str:
+    """``file:line: field`` of where the scenario sets FMU parameter ``name``: ``plant.parameters``, else
+    the robot's geometry field of that name (written in ``robot``, or the paper's value)."""
+    if name in scenario.plant.parameters:
+        return f"{scenario.where('plant', 'parameters', name)}: plant.parameters.{name}"
+    default = "" if name in scenario.robot.overrides() else " (the paper's value)"
+    return f"{scenario.where('robot', name)}: robot.{name}{default}"
 
 
 #: Range of an FMI 2.0 Integer (fmi2Integer is a C int, 32 bits).
@@ -184,7 +197,8 @@ FMI_INTEGER_RANGE = (-2**31, 2**31 - 1)
 
 def check_type(fmu: FMU, name: str, value, at: str) -> None:
     """Refuse ``value`` for the FMU parameter ``name`` unless it is of the variable's type: a Real takes a
-    number, an Integer a whole number within 32 bits, a Boolean true or false. ``at`` is ``file:line: field``.
+    number, an Integer a whole number within 32 bits, a Boolean true or false. ``at`` is ``file:line: field``
+    (or a function returning it, called only for the message).
 
     Raises
     ------
@@ -192,25 +206,27 @@ def check_type(fmu: FMU, name: str, value, at: str) -> None:
         One line: where, the variable and its type, the value, and what to give instead.
     """
     kind = fmu.variables[name].type
-    what = f"{at}: {name!r} is {'an' if kind == 'Integer' else 'a'} {kind} parameter of {fmu.path.name}"
+    what = lambda: (f"{at() if callable(at) else at}: {name!r} is {'an' if kind == 'Integer' else 'a'} {kind}"  # noqa: E731
+                    f" parameter of {fmu.path.name}")
     if kind == "Boolean":
         if not isinstance(value, bool):
-            raise ScenarioError(f"{what}; give true or false, not {value!r}")
+            raise ScenarioError(f"{what()}; give true or false, not {value!r}")
     elif isinstance(value, bool):
-        raise ScenarioError(f"{what}; give a number, not {str(value).lower()}")
+        raise ScenarioError(f"{what()}; give a number, not {str(value).lower()}")
     elif kind == "Integer":
         if not float(value).is_integer():
-            raise ScenarioError(f"{what}; {value:g} is not a whole number")
+            raise ScenarioError(f"{what()}; {value:g} is not a whole number")
         low, high = FMI_INTEGER_RANGE
         if not low <= value <= high:
-            raise ScenarioError(f"{what}; {value:g} is outside what an FMI Integer holds ({low}..{high})")
+            raise ScenarioError(f"{what()}; {value:g} is outside what an FMI Integer holds ({low}..{high})")
 
 
 def check_range(fmu: FMU, name: str, value: float, at: str, fix: str) -> None:
     """Refuse ``value`` for the FMU variable ``name`` if it lies outside the variable's declared min/max.
 
-    ``at`` is ``file:line: field`` of where the scenario sets it and ``fix`` what to do; an FMU that
-    declares no bound for ``name`` accepts any value.
+    ``at`` is ``file:line: field`` of where the scenario sets it (or a function returning it, called
+    only for the message) and ``fix`` what to do; an FMU that declares no bound for ``name`` accepts
+    any value.
 
     Raises
     ------
@@ -219,8 +235,8 @@ def check_range(fmu: FMU, name: str, value: float, at: str, fix: str) -> None:
     """
     declared = declared_range(fmu.variables[name])
     if declared is not None and not declared.contains(value):
-        raise ScenarioError(f"{at}: {declared.quantity(value)} is outside the range {fmu.path.name} declares"
-                            f" for {name!r} ({declared.text(name)}); {fix}")
+        raise ScenarioError(f"{at() if callable(at) else at}: {declared.quantity(value)} is outside the range"
+                            f" {fmu.path.name} declares for {name!r} ({declared.text(name)}); {fix}")
 
 
 def _start_location(scenario: Scenario, field: str) -> str:
@@ -363,6 +379,10 @@ def controller_start(scenario: Scenario, index: int, law, nominal, reference, gr
 class Prepared:
     """Everything a run of one scenario needs, built and checked once for all its controllers.
 
+    Everything here is read-only for the runs (several controllers, in turn or in threads, share one
+    Prepared); what a run changes (the law kernel, the plant instance) it gets from :meth:`kernel`
+    and :meth:`instance`.
+
     Attributes
     ----------
     reference : TrajectorySample
@@ -374,6 +394,14 @@ class Prepared:
         FMU has them; the start angles are ``theta0`` (rad).
     laws : list of ControlLaw
         One per scenario controller, in order.
+    sensors : SensorModel or None
+        The measurement effects (the same noise for every controller), None when there are none.
+    disturbance : DisturbanceSchedule
+        The disturbance tables on the grid.
+    gains : list of ndarray
+        Each controller's gain vector (:meth:`ControlLaw.gain_vector`, defaults included).
+    cache : SetupCache or None
+        Where :meth:`kernel` and :meth:`instance` take reusable ones from; None builds them afresh.
     """
 
     scenario: Scenario
@@ -392,11 +420,46 @@ class Prepared:
     windows: dict = field(default_factory=dict)  # metric windows by name (metric_windows.TimeWindow)
     owns_plant: bool = True  # False when a SetupCache holds the plant FMU for later runs
     integrator: Integrator | None = None  # None: Co-Simulation; else the master integrates (Model Exchange)
+    sensors: SensorModel | None = None
+    disturbance: DisturbanceSchedule | None = None
+    gains: list = field(default_factory=list)
+    cache: object = None
 
     @property
     def interface(self) -> str:
         """``co-simulation`` or ``model-exchange``: how the plant is run."""
         return "co-simulation" if self.integrator is None else "model-exchange"
+
+    @property
+    def period(self) -> float:
+        """The controller period, s."""
+        return self.grid.ratio * self.grid.h
+
+    @contextmanager
+    def kernel(self, index: int):
+        """The law kernel of controller ``index``, its gains, nominal model and period bound and its
+        state at the start; with a cache an idle one of its law re-pointed (given back after the
+        ``with`` block), else compiled afresh: the same buffers either way."""
+        law, ctl = self.laws[index], self.scenario.controllers[index]
+        pool = None if self.cache is None or law.compiled().library_path is None else self.cache.kernels
+        if pool is None:
+            kernel = law.compile(gains=ctl.gains, nominal=self.nominal, dt=self.period)
+        else:
+            key = (law.name, law.compiled().library_path)
+            kernel = pool.take(key, lambda: law.compile(gains=ctl.gains, nominal=self.nominal, dt=self.period))
+            kernel.rebind(self.gains[index], law.nominal_vector(self.nominal), self.period)
+        kernel.state[:] = self.starts[index]  # zero, or preloaded for a bumpless start
+        try:
+            yield kernel
+        finally:
+            if pool is not None:
+                pool.give_back(key, kernel)
+
+    def instance(self, name: str):
+        """A new plant instance for controller ``name`` (:meth:`FMU.instantiate`); with a cache one of
+        this project's FMUs may be an idle instance reset to its start (``fmi2Reset``)."""
+        return self.plant.instantiate(self.layout, self.parameters, self.theta0, name=name, integrator=self.integrator,
+                                      reuse=self.cache is not None)
 
     def close(self) -> None:
         """Release the extracted plant FMU, unless a cache keeps it."""
@@ -408,19 +471,46 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
     """Build and cross-check every piece of ``scenario``; ``plant`` overrides its FMU (``--plant``).
 
     ``cache``, a :class:`.setup_cache.SetupCache`, lets runs in one process share what does not
-    change between them (the checked trajectory, its sampled reference, the opened plant FMU), each
-    keyed by what it is computed from; the records are the same as without it.
+    change between them, each keyed by what it is computed from: the whole set-up of a scenario the
+    cache made (a sweep sample's, :meth:`~.setup_cache.SetupCache.scenario`), else the checked
+    trajectory, its sampled reference and the opened plant FMU; the records are the same as without it.
     """
+    sample = None if cache is None else cache.sample_key(scenario)
+    if sample is None:
+        return _prepare(scenario, plant, cache)
+    path = plant_path(scenario, plant)
+    files = (file_key(path), trajectory_sources(scenario))
+    if None in files:  # no file to key on, or an unknown trajectory type: build (and fail) as without
+        return _prepare(scenario, plant, cache, path)
+    key = (sample, None if plant is None else str(plant), files)
+    return cache.prepared_run(key, lambda: _prepare(scenario, plant, cache, path))
+
+
+def trajectory_sources(scenario: Scenario) -> tuple | None:
+    """:meth:`~delta_cosim.trajectories.Trajectory.source_key` of the scenario's trajectory (what it
+    reads, e.g. a CSV file's sha256), or None for a type not registered."""
+    from ..trajectories import Trajectory
+    try:
+        kind = trajectory_class(scenario.trajectory.type)
+    except DeltaCosimError:
+        return None
+    if kind.source_key.__func__ is Trajectory.source_key.__func__:  # reads nothing: skip dumping the parameters
+        return ()
+    return kind.source_key(scenario.trajectory.parameters())
+
+
+def _prepare(scenario: Scenario, plant, cache, path: Path | None = None) -> Prepared:
     geometry = build_geometry(scenario)
     nominal = build_nominal(scenario, geometry)
     trajectory = build_trajectory(scenario, geometry, cache)
     grid = build_grid(scenario, trajectory)
     reference = sample_reference(scenario, trajectory, grid, cache)
     laws = [get_controller_law(scenario, i) for i in range(len(scenario.controllers))]
+    gains = [law.gain_vector(ctl.gains) for law, ctl in zip(laws, scenario.controllers)]
     starts = [controller_start(scenario, i, law, nominal, reference, grid) for i, law in enumerate(laws)]
     windows = resolve_windows(scenario.metrics.windows, grid.h, grid.n_steps,
                               lambda name: f"{scenario.where('metrics', 'windows', name)}: metrics.windows.{name}")
-    path, (_, where) = plant_path(scenario, plant), plant_source(scenario, plant)
+    path, (_, where) = path or plant_path(scenario, plant), plant_source(scenario, plant)
     opened, owned = (None, True) if cache is None else cache.plant(path, lambda: FMU(path, where, co_simulation=False))
     fmu, layout, parameters = open_plant(scenario, geometry, path, where, opened)
     try:
@@ -442,5 +532,10 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
         if owned:
             fmu.close()
         raise
+    # One noise sequence and one disturbance table for every controller (the same seed gives the
+    # same noise), read-only as the reference is.
+    sensors = SensorModel(scenario.sensors, grid.n_updates).frozen() if scenario.sensors.active else None
+    disturbance = DisturbanceSchedule(scenario.disturbances, grid.n_steps, grid.h).frozen()
     return Prepared(scenario, geometry, nominal, trajectory, grid, reference, fmu, layout, parameters, theta0, laws,
-                    events, starts=starts, windows=windows, owns_plant=owned, integrator=integrator)
+                    events, starts=starts, windows=windows, owns_plant=owned, integrator=integrator, sensors=sensors,
+                    disturbance=disturbance, gains=gains, cache=cache)

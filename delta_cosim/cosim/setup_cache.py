@@ -1,16 +1,28 @@
-"""What the set-up of many runs in one process can share: checked trajectories, sampled references
-and opened plant FMUs, each keyed by everything it is computed from.
+"""What the set-up of many runs in one process can share, each piece keyed by everything it is
+computed from.
 
-A sweep runs hundreds of tasks that differ in a few overrides; most of :func:`.preparation.prepare` builds
-the same things every time. :class:`SetupCache`, handed to ``prepare(..., cache=...)``, keeps them:
+A sweep runs hundreds of tasks that differ in a few overrides, and every controller of a sample runs
+on the same parameters and noise. :class:`SetupCache`, handed to ``prepare(..., cache=...)`` and
+``simulate(..., cache=...)``, keeps:
 
-- a trajectory, checked for reachability, by its type, its parameters and the robot's kinematic
-  fields (:data:`delta_cosim.trajectories.KINEMATIC_FIELDS`); another robot with the same kinematics
-  gets the same path on its own geometry;
-- its reference sampled on the grid, by that key and the grid's h and n_steps (read-only arrays);
-- an opened plant FMU (model description read, extracted, its loaded binaries kept for new
-  instances), by the file's resolved path, size, modification time and inode, so a rebuilt or
-  replaced file is opened afresh.
+- a sample's scenario: the base scenario with the sample's overrides (:meth:`SetupCache.scenario`),
+  by the base (the very object, held) and the overrides' values;
+- for such a scenario its whole :class:`.preparation.Prepared` (geometry, nominal model, trajectory,
+  reference, laws and their gains, sensor noise, disturbances, plant events, the opened FMU), by
+  the same key and the identity of the files it reads (the plant FMU's :func:`~delta_cosim.fmi.fmu.file_key`
+  and the trajectory's sources, e.g. a spline's CSV by its sha256), so a sample's controllers build
+  it once, and a sample that changes anything, or an edited file, builds its own;
+- for any other scenario the pieces :func:`.preparation.prepare` builds the same each time: a
+  trajectory, checked for reachability, by its type, its parameters, its sources and the robot's
+  kinematic fields (:data:`delta_cosim.trajectories.KINEMATIC_FIELDS`; another robot with the same
+  kinematics gets the same path on its own geometry), and its reference sampled on the grid, by
+  that key and the grid's h and n_steps (read-only arrays);
+- an opened plant FMU (model description read, extracted, its loaded binaries and, for this
+  project's FMUs, its idle instances kept, reset for the next run), by the file's resolved path,
+  size, modification time and inode, so a rebuilt or replaced file is opened afresh;
+- idle law kernels, by law: a run takes one, binds its gains, nominal model and period into it
+  and gives it back (its buffers keep their addresses, so the compiled loop's binding to them is
+  kept too).
 
 Each table is a small LRU, and only successes are kept: a sample that fails rebuilds, and raises,
 every time. A cache hit gives bit-identical records to a run without the cache
@@ -23,6 +35,7 @@ from collections import OrderedDict
 from pathlib import Path
 from typing import Callable
 
+from ..errors import DeltaCosimError
 from ..fmi.fmu import file_key
 
 
@@ -67,6 +80,16 @@ class LRU:
             self.drop(extra)
         return value
 
+    def discard(self, key) -> None:
+        """Forget ``key``'s entry (without dropping its value)."""
+        with self._lock:
+            self._items.pop(key, None)
+
+    def holds(self, value) -> bool:
+        """Whether ``value`` (the very object) is kept."""
+        with self._lock:
+            return any(kept is value for kept in self._items.values())
+
     def clear(self) -> None:
         """Forget every entry (dropping each)."""
         with self._lock:
@@ -74,6 +97,37 @@ class LRU:
         for value in values:
             if self.drop is not None:
                 self.drop(value)
+
+
+class Pool:
+    """Idle objects by key, each used by one run at a time: :meth:`take` one, :meth:`give_back` it
+    after the run (thread-safe; at most ``per_key`` idle ones are kept per key)."""
+
+    def __init__(self, per_key: int = 4):
+        self.per_key, self.made = per_key, 0
+        self._idle: dict = {}
+        self._lock = threading.Lock()
+
+    def take(self, key, make: Callable):
+        """An idle object of ``key``, or a new one from ``make()``."""
+        with self._lock:
+            idle = self._idle.get(key)
+            if idle:
+                return idle.pop()
+            self.made += 1
+        return make()
+
+    def give_back(self, key, value) -> None:
+        """Keep ``value`` for the next :meth:`take` of ``key``."""
+        with self._lock:
+            idle = self._idle.setdefault(key, [])
+            if len(idle) < self.per_key:
+                idle.append(value)
+
+    def clear(self) -> None:
+        """Forget every idle object."""
+        with self._lock:
+            self._idle = {}
 
 
 def freeze(value):
@@ -90,24 +144,69 @@ class SetupCache:
 
     Parameters
     ----------
-    trajectories, references, plants : int
-        LRU sizes. A reference of 10 s at 1 kHz is about 1.7 MB.
+    trajectories, references, plants, samples : int
+        LRU sizes. A reference of 10 s at 1 kHz is about 1.7 MB, a sample's set-up (its reference,
+        noise and disturbance tables) about 3 MB. A sweep runs a sample's controllers one after
+        another, so a few samples suffice.
     """
 
-    def __init__(self, trajectories: int = 8, references: int = 4, plants: int = 2):
+    def __init__(self, trajectories: int = 8, references: int = 4, plants: int = 2, samples: int = 4):
         self.trajectories = LRU(trajectories)
         self.references = LRU(references)
         self.plants = LRU(plants, drop=lambda fmu: fmu.close())
+        self.scenarios = LRU(samples, drop=self._forget)
+        self.prepared = LRU(samples)
+        self.kernels = Pool()
+        self._made: dict[int, tuple] = {}  # id of a scenario :meth:`scenario` made -> (its key, it)
+        self._made_lock = threading.Lock()
+
+    def scenario(self, base, overrides: dict, make: Callable):
+        """``base`` with ``overrides`` as ``make()`` builds it (:func:`~delta_cosim.scenario.with_overrides`),
+        or the one built before from the same base object and override values.
+
+        Keep ``base`` unchanged while the cache lives: it is keyed by identity, its content unread.
+        """
+        try:
+            key = (id(base), freeze(overrides))
+            hash(key)
+        except TypeError:  # a value no YAML number or list gives: build it, keep nothing
+            return make()
+        # The entry holds the base, so its id names no other object while the entry lives.
+        _, made = self.scenarios.get(key, lambda: (base, make()))
+        with self._made_lock:
+            self._made[id(made)] = (key, made)
+        return made
+
+    def sample_key(self, scenario) -> tuple | None:
+        """The key :meth:`scenario` made ``scenario`` under, or None for a scenario it did not make."""
+        with self._made_lock:
+            kept = self._made.get(id(scenario))
+        return kept[0] if kept is not None and kept[1] is scenario else None
+
+    def _forget(self, entry) -> None:
+        with self._made_lock:
+            self._made.pop(id(entry[1]), None)
+
+    def prepared_run(self, key: tuple, make: Callable):
+        """The :class:`.preparation.Prepared` of ``key`` (a :meth:`sample_key` with the identities of
+        the files the sample reads), made by ``make()`` on a miss, or again when the plant FMU it
+        holds has been dropped from :attr:`plants` (and closed) since."""
+        prep = self.prepared.get(key, make)
+        if not self.plants.holds(prep.plant):
+            self.prepared.discard(key)
+            prep = self.prepared.get(key, make)
+        return prep
 
     def trajectory(self, kind: str, parameters: dict, geometry, make: Callable):
         """The trajectory ``make()`` builds on ``geometry``, or the one checked before from the same
-        ``kind``, ``parameters`` and kinematics, put on ``geometry``."""
-        from ..trajectories import kinematic_key
+        ``kind``, ``parameters``, sources (:meth:`~delta_cosim.trajectories.Trajectory.source_key`:
+        the content of a file it reads) and kinematics, put on ``geometry``."""
+        from ..trajectories import kinematic_key, trajectory_class
 
-        key = (kind, freeze(parameters), kinematic_key(geometry))
         try:
+            key = (kind, freeze(parameters), trajectory_class(kind).source_key(parameters), kinematic_key(geometry))
             hash(key)
-        except TypeError:  # a parameter no YAML number or list gives: build it, keep nothing
+        except (TypeError, DeltaCosimError):  # an unknown type or a value no YAML gives: build it (and fail), keep nothing
             return make()
         return self.trajectories.get(key, make).on(geometry)
 
@@ -127,5 +226,5 @@ class SetupCache:
 
     def clear(self) -> None:
         """Forget everything and close the cached plant FMUs (removing their extractions)."""
-        for table in (self.trajectories, self.references, self.plants):
+        for table in (self.scenarios, self.prepared, self.trajectories, self.references, self.plants, self.kernels):
             table.clear()

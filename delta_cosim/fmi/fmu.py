@@ -12,6 +12,7 @@ freeInstance.
 from __future__ import annotations
 
 import atexit
+import os
 import threading
 from collections import deque
 from pathlib import Path
@@ -49,6 +50,18 @@ class FMU:
         self.variables = {v.name: v for v in md.modelVariables}
         self.binaries = Binaries(self.path, md)
         self._binary_checked: set[bool] = set()
+        self._idle: dict[str, list[Instance]] = {}  # reusable plant instances by name (:meth:`instantiate`)
+        self._idle_lock = threading.Lock()
+
+    @property
+    def resettable(self) -> bool:
+        """Whether a used plant instance may serve the next run after ``fmi2Reset``: for FMI 2.0
+        Co-Simulation FMUs built by this project, whose ``fmi2Reset`` restores every value and
+        solver state a new instance has (``fmu/fmi2Functions.c``, ``reset_values``). Another tool's
+        reset is not trusted to, so its runs get new instances."""
+        md = self.model_description
+        return (md.fmiVersion == "2.0" and md.coSimulation is not None
+                and (md.generationTool or "").startswith("delta-cosim fmu build ("))
 
     def check_binary(self, model_exchange: bool = False, where: str = "") -> None:
         """Refuse the FMU unless it holds a shared library for this platform for the interface a run uses
@@ -102,13 +115,16 @@ class FMU:
         return tunable_parameters(self.variables)
 
     def instantiate(self, layout: PlantLayout, parameters: dict, theta0, name: str = "plant",
-                    integrator=None) -> Instance:
+                    integrator=None, reuse: bool = False) -> Instance:
         """A new initialised plant instance with ``parameters`` and start angles ``theta0`` (rad) set,
         bound to ``layout`` for the hot loop: Co-Simulation, or with ``integrator``
         (:class:`.model_exchange.Integrator`) Model Exchange integrated by the master.
 
         The start velocities, when the FMU has them, are among ``parameters``
-        (:func:`delta_cosim.cosim.prepare.start_velocity_parameters`).
+        (:func:`delta_cosim.cosim.prepare.start_velocity_parameters`). With ``reuse`` and a
+        :attr:`resettable` FMU the instance, once closed without a failure, is kept, and a later
+        ``reuse`` call for the same ``name`` gets it back through ``fmi2Reset`` (:meth:`Instance.restart`),
+        in the state a new one has; :meth:`close` frees the kept ones.
 
         Raises
         ------
@@ -126,6 +142,8 @@ class FMU:
                 from .model_exchange import MEInstance
                 return MEInstance(self, {**parameters, **starts}, integrator=integrator, name=name, layout=layout,
                                   logger=log)
+            if reuse and self.resettable:
+                return self._reused(name, {**parameters, **starts}, layout, log)
             return instance_type(self)(self, {**parameters, **starts}, name=name, layout=layout, logger=log)
         except PlantError:
             raise
@@ -134,19 +152,45 @@ class FMU:
             raise PlantError(f"plant {self.path.name} failed to initialise ({one_line(exc)}){last};"
                              " check its parameters with `delta-cosim fmu check`") from None
 
+    def _reused(self, name: str, values: dict, layout: PlantLayout, logger) -> Instance:
+        """A kept instance called ``name`` restarted with ``values``, else a new one; either is kept
+        again when closed (:meth:`Instance.close`)."""
+        with self._idle_lock:
+            idle = self._idle.get(name)
+            instance = idle.pop() if idle else None
+        if instance is not None:
+            try:
+                instance.restart(values, layout, logger)
+            except Exception:  # a failed restart: a new instance gives the error a new one gives
+                instance.close()
+                instance = None
+        if instance is None:
+            instance = Instance(self, values, name=name, layout=layout, logger=logger)
+        instance.keep = self._keep
+        return instance
+
+    def _keep(self, instance: Instance) -> None:
+        with self._idle_lock:
+            self._idle.setdefault(instance.name, []).append(instance)
+
     def close(self) -> None:
-        """Unload the idle binaries and remove the extracted folders."""
+        """Free the kept instances, unload the idle binaries and remove the extracted folders."""
+        with self._idle_lock:
+            idle, self._idle = [i for kept in self._idle.values() for i in kept], {}
+        for instance in idle:
+            instance.close()
         self.binaries.close()
 
 
 def file_key(path: Path) -> tuple | None:
-    """The identity of a file's content as the file system tells it cheaply, or None if it has none."""
+    """The identity of a file's content as the file system tells it cheaply (one ``stat``: the file's
+    device and inode, so a replaced file is another, its size and modification time, so a rewritten
+    one is too, and the name it was given), or None if it has none."""
     try:
-        resolved = Path(path).resolve()
-        st = resolved.stat()
-    except OSError:
+        st = os.stat(path)
+    except (OSError, ValueError):
         return None
-    return str(resolved), st.st_size, st.st_mtime_ns, st.st_ino
+    return str(path), st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns
 
 
 _OPENED: dict[tuple, FMU] = {}

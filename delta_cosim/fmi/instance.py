@@ -132,7 +132,8 @@ class Instance:
         self._logger = logger
         self._callbacks = fmi_callbacks(self._log)
         self.fmu = fmu.binaries.take(name, kind)
-        self._live = self._fatal = self._returned = False
+        self._live = self._fatal = self._returned = self._failed = False
+        self.keep = None  # set by FMU.instantiate(reuse=True): close() hands the instance to it instead
         self.time = start_time
         try:
             self._instantiate(start_time)
@@ -147,6 +148,19 @@ class Instance:
                 self._lose()
             self.close()
             raise
+
+    def restart(self, parameters: dict, layout: PlantLayout, logger=None, start_time: float = 0.0) -> None:
+        """Make this used instance what ``__init__`` makes a new one with these arguments, initialised:
+        ``fmi2Reset`` (FMI 2.0 §2.1.6: the state after ``fmi2Instantiate``), then the same calls."""
+        self.keep, self._logger = None, logger
+        self.messages.clear()
+        self.fmu.reset()
+        self.time = start_time
+        self.fmu.setupExperiment(startTime=start_time)
+        self.set_grouped(parameters)
+        self.initialize()
+        if layout != getattr(self, "layout", None):
+            self.bind(layout)
 
     def _instantiate(self, start_time: float) -> None:
         self.fmu.instantiate(callbacks=self._callbacks)
@@ -205,6 +219,23 @@ class Instance:
                 raise PlantError(f"{self.source.path.name}: variable {name!r} is {article(var.type)} {var.type}; only"
                                  " Real, Integer and Boolean variables can be set from a number")
 
+    def set_grouped(self, values: dict) -> None:
+        """:meth:`set`, with one call per type for all the variables of that type (the values an FMU
+        stores are the same; its messages name no single variable)."""
+        groups: dict[str, tuple[list, list]] = {}
+        for name, value in values.items():
+            var = self.variables[name]
+            refs, items = groups.setdefault(var.type, ([], []))
+            refs.append(var.valueReference)
+            items.append(value)
+        setters = {"Real": (self.fmu.setReal, float), "Integer": (self.fmu.setInteger, int),
+                   "Boolean": (self.fmu.setBoolean, bool)}
+        for kind, (refs, items) in groups.items():
+            if kind not in setters:  # refused by set(), with its message
+                self.set(**{name: value for name, value in values.items() if self.variables[name].type == kind})
+            setter, convert = setters[kind]
+            setter(refs, [convert(v) for v in items])
+
     def set_vector(self, name: str, values) -> None:
         """Set ``name[1]``, ``name[2]``, ... from an array."""
         self.set(**{f"{name}[{k + 1}]": v for k, v in enumerate(np.ravel(values))})
@@ -238,6 +269,7 @@ class Instance:
         self._vr_out, self._y, self._vr_in, self._u = (ctypes.addressof(b) for b in self._buffers)
         self.y = np.ctypeslib.as_array(self._buffers[1])
         self.u = np.ctypeslib.as_array(self._buffers[3])
+        self._handles = None
 
     def _prototypes(self, lib) -> None:
         """Fresh prototypes (not fmpy's wrappers, which check and log every call) on the loaded library."""
@@ -251,11 +283,15 @@ class Instance:
             ("fmi2DoStep", lib)) if self.kind == "CoSimulation" else None  # a Model Exchange FMU has none
 
     def c_handles(self) -> dict:
-        """Addresses for the compiled loop: the instance, the three FMI functions, the buffers."""
-        address = lambda f: ctypes.cast(f, ctypes.c_void_p).value  # noqa: E731
-        return {"component": self._c, "get_real": address(self._get_real), "set_real": address(self._set_real),
-                "do_step": address(self._do_step), "vr_out": self._vr_out, "vr_in": self._vr_in,
-                "n_out": self._n_out, "n_in": self._n_in, "u": self._u}
+        """Addresses for the compiled loop: the instance, the three FMI functions, the buffers (fixed
+        from :meth:`bind` on, through a :meth:`restart` too)."""
+        if self._handles is None:
+            address = lambda f: ctypes.cast(f, ctypes.c_void_p).value  # noqa: E731
+            self._handles = {"component": self._c, "get_real": address(self._get_real),
+                             "set_real": address(self._set_real), "do_step": address(self._do_step),
+                             "vr_out": self._vr_out, "vr_in": self._vr_in, "n_out": self._n_out,
+                             "n_in": self._n_in, "u": self._u}
+        return dict(self._handles)
 
     def read(self, t: float | None = None) -> int:
         """Fill :attr:`y` from the FMU at time ``t`` (s, for the message); returns the FMI status
@@ -296,6 +332,7 @@ class Instance:
     def raise_status(self, call: str, status: int, t: float | None) -> None:
         """Raise :class:`PlantStepError` for ``call`` having returned ``status`` (at ``t``, s); after
         fmi2Fatal the binary is given up first. The compiled loop reports its failures here too."""
+        self._failed = True  # not kept for another run: it may be in the Error state
         when = f" at t = {t:.6g} s" if t is not None else ""
         what = "discarded the step" if status == DISCARD else f"returned {status_name(status)}"
         if status == FATAL:
@@ -311,7 +348,12 @@ class Instance:
 
     def close(self) -> None:
         """Terminate and free the instance and give the loaded binary back to the FMU for the next one
-        (safe to call twice, and after a failure)."""
+        (safe to call twice, and after a failure); or, when its FMU keeps instances for reuse
+        (:attr:`keep`) and nothing failed, hand it to the FMU as it is."""
+        keep, self.keep = self.keep, None
+        if keep is not None and self._live and not self._failed:
+            keep(self)
+            return
         slave = self.fmu
         if self._live:
             self._live = False

@@ -127,6 +127,10 @@ def with_overrides(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario
     ScenarioError
         A path that does not resolve, or a value the schema rejects; the message names the override.
     """
+    try:
+        return _with_sections_revalidated(scenario, overrides)
+    except (ScenarioError, ValidationError):
+        pass  # the whole round trip below raises the error, located as it locates it
     # model_dump builds a new tree down to the leaves (trajectory parameters, pydantic extras,
     # included), so assigning into it leaves the scenario as it was.
     data = _lists(scenario.model_dump(mode="python"))
@@ -137,6 +141,26 @@ def with_overrides(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario
     except ValidationError as exc:
         raise ScenarioError(f"override {dict(overrides)!r}: "
                             + describe_validation_error(exc, scenario.lines, scenario.source)) from None
+    return new.with_origin(scenario.source, scenario.lines, scenario.text)
+
+
+def _with_sections_revalidated(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario:
+    """:func:`with_overrides` for valid overrides, revalidating only the top-level sections they touch
+    (``plant``, ``sensors``, ...): the scenario's own validators check each field alone, so the
+    sections left alone, already valid, stay as they are (shared with ``scenario``, which nothing
+    alters in place). Raises on anything wrong, for :func:`with_overrides` to report as it does."""
+    sections: dict[str, Any] = {}
+    for dotted in overrides:
+        top = dotted.split(".", 1)[0]
+        if top not in Scenario.model_fields:
+            raise ScenarioError(top)
+        if top not in sections:
+            sections[top] = _lists(scenario.model_dump(mode="python", include={top})[top])
+    for dotted, value in overrides.items():
+        _assign(sections, dotted, copy.deepcopy(value), scenario)
+    new = scenario.model_copy()
+    for top, value in sections.items():
+        Scenario.__pydantic_validator__.validate_assignment(new, top, value, context={"base_dir": None})
     return new.with_origin(scenario.source, scenario.lines, scenario.text)
 
 

@@ -52,8 +52,9 @@ def failure_reason(exc: BaseException) -> str:
     return text if isinstance(exc, DeltaCosimError) else f"{type(exc).__name__}: {text}"
 
 
-#: The set-up the tasks of this process share (trajectory, reference, opened plant FMU), each keyed by
-#: what it is built from, so a sample that changes it builds its own. Closed at exit.
+#: The set-up the tasks of this process share (a sample's scenario and whole set-up for its
+#: controllers; trajectory, reference, opened plant FMU, law kernels and plant instances across
+#: samples), each keyed by what it is built from, so a sample that changes it builds its own. Closed at exit.
 PROCESS_CACHE = SetupCache()
 atexit.register(PROCESS_CACHE.clear)
 
@@ -79,7 +80,11 @@ def execute(task: Task, artifacts, cache: SetupCache | None = PROCESS_CACHE) -> 
         artifacts.install_plugins()  # before the scenario is validated again: it may name a plugin's types
         artifacts.install_laws()
         overrides = dict(task.sample.overrides) | {"plant.fmu": str(artifacts.local_fmu())}
-        record = simulate(with_overrides(artifacts.scenario, overrides), task.controller, cache=cache)
+        if cache is None:
+            scenario = with_overrides(artifacts.scenario, overrides)
+        else:  # the sample's other controllers find it, and its whole set-up, in the cache
+            scenario = cache.scenario(artifacts.scenario, overrides, lambda: with_overrides(artifacts.scenario, overrides))
+        record = simulate(scenario, task.controller, cache=cache)
         row = blank_row(task, "ok" if record.complete else "incomplete", record.message)
         row |= {k: v for k, v in flatten_measured(measure(record)).items() if k not in row or k in METRIC_COLUMNS}
     except Exception as exc:  # any failure is this sample's result, not the sweep's end

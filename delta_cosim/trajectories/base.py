@@ -129,6 +129,12 @@ class Trajectory:
         """What the motion depends on besides the parameters (a file's content, say); hashable."""
         return ()
 
+    @classmethod
+    def source_key(cls, parameters: dict) -> tuple:
+        """:meth:`content_key` of the trajectory ``parameters`` would build, read without building it
+        (a set-up cache keys on it, so an edited file is a new trajectory); hashable."""
+        return ()
+
     # -- derived -------------------------------------------------------------------------------------
     @property
     def in_joint_space(self) -> bool:

@@ -70,6 +70,14 @@ def read_waypoints(path: Path) -> tuple[str, np.ndarray, np.ndarray]:
     return space, data[:, 0] - data[0, 0], data[:, 1:]
 
 
+def file_digest(path) -> str | None:
+    """sha256 of the file's bytes, or None when it cannot be read (building the spline then says why)."""
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except (OSError, TypeError, ValueError):
+        return None
+
+
 class CsvSpline(Trajectory):
     """Waypoints of a CSV file through a C² cubic spline (parameters: :class:`SplineParameters`)."""
 
@@ -84,7 +92,7 @@ class CsvSpline(Trajectory):
         if q.end not in END_CONDITIONS:
             raise DeltaCosimError(f"trajectory csv_spline: end={q.end!r} is not one of {', '.join(END_CONDITIONS)}")
         self.space, self.times, self.points = read_waypoints(q.file)
-        self._digest = hashlib.sha256(Path(q.file).read_bytes()).hexdigest()
+        self._digest = file_digest(q.file)
         self.spline = CubicSpline(self.times, self.points, axis=0, bc_type=q.end)
 
     @property
@@ -93,6 +101,10 @@ class CsvSpline(Trajectory):
 
     def content_key(self) -> tuple:
         return (self._digest,)
+
+    @classmethod
+    def source_key(cls, parameters: dict) -> tuple:
+        return (file_digest(parameters.get("file", "")),)
 
     @property
     def in_joint_space(self) -> bool:
