@@ -7,13 +7,17 @@ Default sweep ``scenarios/sweeps/monte_carlo_mismatch.yaml`` (600 runs), runs of
 the per-task timing below over 20 tasks (its cached stepping time is a run's stepping), then the
 whole sweep with figures, serially and on N (default 2) LocalCluster workers, alternating over R
 rounds (side by side, so machine load hits both), then on a ``dask scheduler`` and N ``dask worker``
-processes started on 127.0.0.1, and with ``--scale`` the client's peak RSS (in a fresh interpreter)
-for the sweep and for SAMPLES Monte Carlo samples. The FMU and the laws are built before timing, and
-each sweep runs into a fresh folder, so nothing resumes; the times include starting the cluster.
+processes started on 127.0.0.1, and with ``--scale`` for SAMPLES Monte Carlo samples on the N
+workers. Each sweep runs as ``delta-cosim sweep`` does, in a fresh interpreter (its drawing workers
+forked as it starts, its peak RSS its own), into a fresh folder, so nothing resumes; the FMU and
+the laws are built before timing, the times include starting the cluster (and importing Dask).
 Every sweep's rows must equal the serial one's. Printed and written: the raw timings (wall time,
-phases: set-up, cluster start, tasks, cluster stop, tables, figures; the runs' own time) and the
-ratios computed from them: ``overhead_ratio`` (a cached task's time besides stepping ÷ stepping),
-``efficiency`` (stepping time of all runs ÷ (wall time × workers)), ``speedup_over_serial``.
+phases: set-up, cluster start, tasks, cluster stop, tables, statistics, summary, report, figures
+(waiting for them once the rest is written); the runs' own time; the client's CPU time and peak
+RSS) and the ratios computed from them: ``overhead_ratio`` (a cached task's time besides stepping
+÷ stepping), ``efficiency`` (stepping time of all runs ÷ (wall time × workers)),
+``speedup_over_serial``, ``peak_rss_mb`` and, with ``--scale``, ``scale.efficiency_large`` and
+``scale.rss_mb_per_1000_runs``.
 
 ``--per-task N`` runs the first N tasks of the sweep serially in this process, each twice, side by
 side: as a worker runs it (``execute`` with a :class:`SetupCache` shared by the tasks) and with no
@@ -222,16 +226,17 @@ def load(sweep_path: str, duration: float, samples: int | None = None):
 
 def timed_sweep(sweep, figures: bool, **where) -> dict:
     """One whole sweep into a fresh folder (``where``: ``serial=True``, ``workers=N`` or
-    ``scheduler=ADDRESS``): its wall time, phases and the runs' own time (the rows' ``wall_s``), s.
-    The figure workers are started as ``delta-cosim sweep`` starts them, inside the timing."""
+    ``scheduler=ADDRESS``): its wall time, phases and the runs' own time (the rows' ``wall_s``), s,
+    and the CPU time of this process meanwhile. The figure workers are started as ``delta-cosim
+    sweep`` starts them, inside the timing."""
     from delta_cosim.report.pool import drawing_workers
 
     with tempfile.TemporaryDirectory() as out:
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         with drawing_workers(figures, workers=min(2, os.cpu_count() or 1)):
             result = run_sweep(sweep, out, figures=figures, progress=False, **where)
         wall = time.perf_counter() - start
-    return {"wall_s": wall, "phases_s": result.phases, "runs": len(result.rows),
+    return {"wall_s": wall, "phases_s": result.phases, "runs": len(result.rows), "client_cpu_s": time.process_time() - cpu,
             "task_s": sum(r["wall_s"] for r in result.rows), "rows": result.rows}
 
 
@@ -240,31 +245,46 @@ def same_rows(a: list[dict], b: list[dict]) -> bool:
     return len(a) == len(b) and all(same_row(x, y) for x, y in zip(a, b))
 
 
-def peak_rss(sweep_path: str, duration: float, samples: int | None, workers: int) -> dict:
-    """Peak RSS of a client process running the sweep on ``workers`` workers with figures, MB, and
-    that sweep's timings: measured in a fresh interpreter, so the peak is this sweep's alone."""
+def child_sweep(sweep_path: str, duration: float, samples: int | None, where: str, keep_rows: bool = True) -> dict:
+    """:func:`timed_sweep` with figures in a fresh interpreter, as ``delta-cosim sweep`` runs: its
+    timings, the client's peak RSS (MB) and, with ``keep_rows``, its rows. ``where``: ``serial``,
+    ``workers=N`` or ``scheduler=ADDRESS``.
+
+    A fresh process per sweep, because a sweep leaves threads behind (Dask's), and the drawing
+    workers are forked only from a process with one thread; and so that the peak RSS is this sweep's."""
     import json
+    import pickle
     import subprocess
 
-    args = [sys.executable, __file__, sweep_path, "--duration", str(duration), "--workers", str(workers),
-            "--rss-child"] + ([] if samples is None else ["--scale", str(samples)])
-    done = subprocess.run(args, capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        raise SystemExit(f"bench_sweep: the RSS measurement failed:\n{done.stderr[-3000:]}")
-    return json.loads(done.stdout.strip().splitlines()[-1])
+    with tempfile.TemporaryDirectory() as folder:
+        rows_path = Path(folder) / "rows.pickle"
+        args = [sys.executable, __file__, sweep_path, "--duration", str(duration), "--sweep-child", where,
+                *(["--rows-out", str(rows_path)] if keep_rows else []), *([] if samples is None else ["--scale", str(samples)])]
+        done = subprocess.run(args, capture_output=True, text=True, check=False)
+        if done.returncode != 0:
+            raise SystemExit(f"bench_sweep: the sweep ({where}) failed:\n{done.stderr[-3000:]}")
+        timing = json.loads(done.stdout.strip().splitlines()[-1])
+        if keep_rows:
+            timing["rows"] = pickle.loads(rows_path.read_bytes())
+    return timing
 
 
-def rss_child(sweep_path: str, duration: float, samples: int | None, workers: int) -> int:
-    """:func:`peak_rss`'s child: run the sweep, print one JSON line (no rows: they are many)."""
+def sweep_child(sweep_path: str, duration: float, samples: int | None, where: str, rows_out: str | None) -> int:
+    """:func:`child_sweep`'s child: build the FMU and laws (untimed), run the sweep, print one JSON line."""
     import json
+    import pickle
     import resource
 
     sweep = load(sweep_path, duration, samples)
     prepare(sweep.scenario, sweep.controllers)
-    timing = timed_sweep(sweep, True, workers=workers)
-    statuses = sorted({r["status"] for r in timing.pop("rows")})
+    way, _, value = where.partition("=")
+    timing = timed_sweep(sweep, True, **({"serial": True} if way == "serial" else {way: int(value) if way == "workers" else value}))
+    rows = timing.pop("rows")
+    if rows_out:
+        Path(rows_out).write_bytes(pickle.dumps(rows))
     # ru_maxrss is in kB on Linux: the client's own peak (the workers are other processes)
-    print(json.dumps(timing | {"statuses": statuses, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+    print(json.dumps(timing | {"statuses": sorted({r["status"] for r in rows}),
+                               "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
     return 0
 
 
@@ -276,24 +296,26 @@ def efficiency(stepping_ms: float, timing: dict, workers: int) -> float:
 def cluster(sweep_path: str, duration: float, workers: int, rounds: int, scale: int | None, quick: bool) -> dict:
     """The issue's figures in one run: a task's overhead over its stepping (``--per-task`` way), the
     sweep serial and on ``workers`` LocalCluster workers with figures timed side by side (alternating
-    over ``rounds``), the same on a ``dask scheduler`` with ``dask worker`` processes on 127.0.0.1
-    (rows compared), and the client's peak RSS for the sweep and for ``scale`` samples."""
+    over ``rounds``, each in a fresh interpreter), the same on a ``dask scheduler`` with ``dask
+    worker`` processes on 127.0.0.1 (rows compared), and the client's peak RSS for ``scale`` samples."""
     from bench_step import machine
     from dask_processes import loopback_cluster
 
     tasks = per_task(sweep_path, 3 if quick else 20, duration)
     stepping_ms = tasks["summary"]["cached"]["stepping_ms"]
-    sweep = load(sweep_path, duration, QUICK_SAMPLES if quick else None)
+    samples = QUICK_SAMPLES if quick else None
+    sweep = load(sweep_path, duration, samples)
     prepare(sweep.scenario, sweep.controllers)  # build once, outside the timings
-    ways = {"serial": {"serial": True}, f"{workers} workers": {"workers": workers}}
+    load_before = os.getloadavg()
+    ways = {"serial": "serial", f"{workers} workers": f"workers={workers}"}
     timings = {way: [] for way in ways}
     for r in range(rounds):
         for way in (list(ways) if r % 2 == 0 else list(ways)[::-1]):
-            timings[way].append(timed_sweep(sweep, True, **ways[way]))
+            timings[way].append(child_sweep(sweep_path, duration, samples, ways[way]))
     start = time.perf_counter()
     with loopback_cluster(workers) as address:
         started = time.perf_counter() - start
-        remote = timed_sweep(sweep, True, scheduler=address)
+        remote = child_sweep(sweep_path, duration, samples, f"scheduler={address}")
     remote["processes_start_s"] = started  # before the sweep's own wall time: the user starts them once
     reference = timings["serial"][0]["rows"]
     identical = all(same_rows(t["rows"], reference) for t in [*[t for ts in timings.values() for t in ts], remote])
@@ -302,21 +324,25 @@ def cluster(sweep_path: str, duration: float, workers: int, rounds: int, scale: 
     best = {way: min(ts, key=lambda t: t["wall_s"]) for way, ts in timings.items()}
     parallel = best[f"{workers} workers"]
     cached = tasks["summary"]["cached"]
-    result = {"benchmark": "bench_sweep", "mode": "sweep", "machine": machine(), "load_average": os.getloadavg(),
+    result = {"benchmark": "bench_sweep", "mode": "sweep", "machine": machine(),
+              "load_average": load_before, "load_average_after": os.getloadavg(),
               "sweep": sweep.name, "runs": parallel["runs"], "duration_s": duration, "workers": workers,
               "rounds": rounds, "per_task": tasks, "rows_identical": identical,
               "timings": timings, "dask_processes": remote,
               "overhead_ratio": (cached["total_ms"] - stepping_ms) / stepping_ms,
               "efficiency": efficiency(stepping_ms, parallel, workers),
               "efficiency_dask_processes": efficiency(stepping_ms, remote, workers),
-              "speedup_over_serial": best["serial"]["wall_s"] / parallel["wall_s"]}
+              "speedup_over_serial": best["serial"]["wall_s"] / parallel["wall_s"],
+              "peak_rss_mb": parallel["peak_rss_mb"]}
     if scale is not None:
-        small, large = peak_rss(sweep_path, duration, None, workers), peak_rss(sweep_path, duration, scale, workers)
-        result["scale"] = {"samples": scale, "small": small, "large": large,
-                           "efficiency_small": efficiency(stepping_ms, small, workers),
+        large = child_sweep(sweep_path, duration, scale, f"workers={workers}", keep_rows=False)
+        result["scale"] = {"samples": scale, "small": parallel, "large": large,
+                           "efficiency_small": efficiency(stepping_ms, parallel, workers),
                            "efficiency_large": efficiency(stepping_ms, large, workers),
-                           "task_ms_small": 1e3 * small["task_s"] / small["runs"],
-                           "task_ms_large": 1e3 * large["task_s"] / large["runs"]}
+                           "task_ms_small": 1e3 * parallel["task_s"] / parallel["runs"],
+                           "task_ms_large": 1e3 * large["task_s"] / large["runs"],
+                           "rss_mb_per_1000_runs": 1e3 * (large["peak_rss_mb"] - parallel["peak_rss_mb"])
+                                                   / (large["runs"] - parallel["runs"])}
     return result
 
 
@@ -325,7 +351,8 @@ def cluster_table(result: dict) -> str:
     w, pt = result["workers"], result["per_task"]["summary"]["cached"]
     lines = [f"sweep {result['sweep']}: {result['runs']} runs of {result['duration_s']:g} s simulated,"
              f" {w} workers, figures on ({result['machine']['cpu']}, {result['machine']['nproc']} cores,"
-             f" load average {', '.join(f'{x:.1f}' for x in result['load_average'])})",
+             f" load average {', '.join(f'{x:.1f}' for x in result['load_average'])} before the sweeps,"
+             f" {', '.join(f'{x:.1f}' for x in result['load_average_after'])} after)",
              f"a cached task: {pt['total_ms']:.2f} ms, stepping {pt['stepping_ms']:.2f} ms:"
              f" overhead {100 * result['overhead_ratio']:.0f} % of stepping (target <= 15 %)",
              f"efficiency (stepping of all runs / (wall x {w})): {100 * result['efficiency']:.0f} %"
@@ -337,7 +364,8 @@ def cluster_table(result: dict) -> str:
     runs = [(f"{way} #{i + 1}", t) for way, ts in result["timings"].items() for i, t in enumerate(ts)]
     for name, t in [*runs, ("dask processes", result["dask_processes"])]:
         phases = ", ".join(f"{k} {v:.2f}" for k, v in t["phases_s"].items())
-        lines.append(f"  {name:<16}{t['wall_s']:7.2f} s wall ({phases}); runs {t['task_s']:.2f} s")
+        lines.append(f"  {name:<16}{t['wall_s']:7.2f} s wall ({phases}); runs {t['task_s']:.2f} s;"
+                     f" client CPU {t['client_cpu_s']:.2f} s, peak RSS {t['peak_rss_mb']:.0f} MB")
     lines.append(f"  (starting dask scheduler and {w} dask worker processes before: {result['dask_processes']['processes_start_s']:.2f} s)")
     if "scale" in result:
         sc = result["scale"]
@@ -346,6 +374,7 @@ def cluster_table(result: dict) -> str:
             lines.append(f"  {t['runs']:>5} runs: {t['wall_s']:7.2f} s wall, peak client RSS {t['peak_rss_mb']:.0f} MB,"
                          f" {sc['task_ms_' + key]:.2f} ms per run, efficiency {100 * sc['efficiency_' + key]:.0f} %"
                          f" (target >= {70 if key == 'small' else 85} %)")
+        lines.append(f"  the client's peak RSS grows by {sc['rss_mb_per_1000_runs']:.1f} MB per 1000 runs")
     return "\n".join(lines)
 
 
@@ -358,16 +387,18 @@ def main(argv=None) -> int:
     parser.add_argument("--duration", type=float, help="simulated seconds per run (default 10; 0.2 with --quick)")
     parser.add_argument("--workers", type=int, default=2, help="Dask workers (default 2)")
     parser.add_argument("--rounds", type=int, default=2, help="side-by-side rounds of serial and workers")
-    parser.add_argument("--scale", type=int, metavar="SAMPLES", help="also the client's peak RSS for the sweep"
-                                                                     " and for SAMPLES samples (e.g. 2000)")
-    parser.add_argument("--rss-child", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--scale", type=int, metavar="SAMPLES", help="also the sweep with SAMPLES samples"
+                                                                     " (e.g. 2000) on the workers: its"
+                                                                     " efficiency and the client's peak RSS")
+    parser.add_argument("--sweep-child", metavar="WHERE", help=argparse.SUPPRESS)
+    parser.add_argument("--rows-out", help=argparse.SUPPRESS)
     parser.add_argument("--per-task", type=int, metavar="N", help="time N tasks serially in-process, phase by"
                                                                   " phase, with and without the set-up cache")
     add_output_options(parser, "runs of 0.2 s; 3 tasks with --per-task, 4 samples otherwise: to prove the script runs")
     args = parser.parse_args(argv)
     duration = 0.2 if args.quick else 10.0 if args.duration is None else args.duration
-    if args.rss_child:
-        return rss_child(args.sweep, duration, args.scale, args.workers)
+    if args.sweep_child:
+        return sweep_child(args.sweep, duration, args.scale, args.sweep_child, args.rows_out)
     if args.per_task is None:
         result = cluster(args.sweep, duration, args.workers, 1 if args.quick else args.rounds, args.scale, args.quick)
         return report(result, cluster_table(result), args)

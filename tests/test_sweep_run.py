@@ -42,8 +42,10 @@ def serial(sweep_file, tmp_path_factory):
 
 
 def comparable(rows):
-    """Rows without their wall time, which is the one thing allowed to differ between runs."""
-    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+    """Rows without their wall time, which is the one thing allowed to differ between runs, NaN
+    spelt out (NaN equals nothing, itself included)."""
+    return [{k: "NaN" if isinstance(v, float) and math.isnan(v) else v for k, v in r.items() if k != "wall_s"}
+            for r in rows]
 
 
 def test_failing_sample_is_recorded_and_the_rest_run(serial):
@@ -179,15 +181,21 @@ def test_the_table_names_its_si_units_and_the_summary_says_how_its_own_relate(se
         assert line.split(" | ")[4].startswith(f"{median:.4g} [")
 
 
-def test_batches_cover_every_task_once_in_order():
+def test_batches_hold_whole_samples_in_order_and_shrink_to_the_end():
+    from delta_cosim.sweep import samples
     from delta_cosim.sweep.runner import MAX_BATCH, batches
+    from delta_cosim.sweep.tasks import Task
 
-    tasks = list(range(600))
+    tasks = [Task(f"k{s}{c}", samples.Sample(s, {}, {}), c, "pid") for s in range(200) for c in "abc"]
     for workers in (1, 2, 7, 64):
         cut = batches(tasks, workers)
         assert [t for batch in cut for t in batch] == tasks
-        assert max(map(len, cut)) <= MAX_BATCH and min(map(len, cut)) >= 1
-        assert len(cut) >= min(len(tasks), 8 * workers) or max(map(len, cut)) == MAX_BATCH
+        assert all(len(batch) % 3 == 0 for batch in cut)  # a sample's three controllers travel together
+        assert max(map(len, cut)) <= MAX_BATCH
+        sizes = [len(batch) for batch in cut]
+        assert sizes == sorted(sizes, reverse=True) and sizes[-1] == 3  # the last batch: one sample
+        # the work left after any batch is at least the batch, spread over the workers: none waits long
+        assert all(len(batch) <= max(3, sum(sizes[i:]) // workers) for i, batch in enumerate(cut))
     assert batches([1, 2, 3], 2) == [[1], [2], [3]]  # few tasks: one per Dask task
 
 

@@ -1,4 +1,10 @@
-"""Sweep figures: metric distributions per controller, metric against each parameter, wins."""
+"""Sweep figures: metric distributions per controller, metric against each parameter, wins.
+
+The client reduces the rows to the few arrays each figure shows (:func:`figure_jobs`), so a drawing
+worker receives kilobytes, not every row; the drawing functions take those arrays and draw with
+fixed margins (measuring every label, as constrained layout does, would cost about half of a
+figure's drawing time).
+"""
 from __future__ import annotations
 
 from pathlib import Path
@@ -10,25 +16,52 @@ from ..report.style import controller_colours, safe_filename
 from ..metric_table import drawn_in
 from .axes import axis_label, plant_variables
 from .spec import param_columns
-from .stats import finite, ok_rows, win_fractions
+from .stats import ok_rows, win_fractions
+
+#: Margins around the axes and the gap between them, inches (left, right, top, bottom, gap): room
+#: for the tick labels, the axis labels and a one-line title.
+MARGINS = (0.75, 0.15, 0.35, 0.55, 0.85)
+#: Height of the legend row below the axes, inches.
+LEGEND_ROW = 0.3
+#: Where an axes title goes: a fixed place above the axes (else matplotlib measures the tick labels).
+TITLE_AT = {"y": 1.0, "pad": 5.0}
 
 
-def _figure(cols: int, width: float = 4.0, height: float = 3.6):
+def _figure(cols: int, width: float = 4.0, height: float = 3.6, top: float = MARGINS[2], legend: bool = False):
+    """A figure of ``cols`` axes side by side, each ``width`` × ``height`` inches with its margins."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(width * cols, height), layout="constrained")
-    return fig, fig.subplots(1, cols, squeeze=False).ravel()
+    left, right, _, bottom, gap = MARGINS
+    bottom += LEGEND_ROW if legend else 0.0
+    fig = Figure(figsize=(width * cols, height))
+    axes = fig.subplots(1, cols, squeeze=False).ravel()
+    w, h = fig.get_size_inches()
+    cell = (w - left - right - (cols - 1) * gap) / cols
+    fig.subplots_adjust(left=left / w, right=1 - right / w, top=1 - top / h, bottom=bottom / h, wspace=gap / cell)
+    return fig, axes
 
 
-def distributions(rows, controllers, colours):
+def _numbers(values) -> np.ndarray:
+    """``values`` as floats, NaN where a value is not a number (None, text)."""
+    return np.fromiter((v if isinstance(v, (int, float)) else np.nan for v in values), dtype=float)
+
+
+def _log_if_wide(ax, values: list[np.ndarray]) -> None:
+    """Log scale when the plotted values span more than 30×, so small errors stay readable."""
+    from ..report.drawing import _log_axis
+
+    v = np.concatenate(values) if values else np.zeros(0)
+    v = v[np.isfinite(v)]
+    if v.size and np.all(v > 0) and v.max() > 30 * v.min():
+        _log_axis(ax)
+
+
+def distributions(panels, controllers, colours):
     """Box plots (with the samples overlaid) per controller of the metrics the table draws as
-    distributions (RMSE and chattering)."""
-    shown = drawn_in("distributions")
-    fig, axes = _figure(len(shown))
-    good = ok_rows(rows)
-    for ax, m in zip(axes, shown):
-        heading = m.sweep.heading
-        data = [m.sweep.scale * finite(r.get(m.column) for r in good if r["controller"] == c) for c in controllers]
+    distributions (RMSE and chattering). ``panels``: per metric its heading, axis label and the
+    finite values of each controller, in its sweep unit."""
+    fig, axes = _figure(len(panels))
+    for ax, (heading, label, data) in zip(axes, panels):
         shown = [i for i, d in enumerate(data) if d.size]
         if not shown:
             continue
@@ -38,75 +71,103 @@ def distributions(rows, controllers, colours):
             box.set(facecolor=colours[controllers[i]], alpha=0.35, edgecolor=colours[controllers[i]])
             jitter = np.random.default_rng(i).uniform(-0.15, 0.15, data[i].size)  # fixed: figures reproduce
             ax.scatter(i + jitter, data[i], s=6, color=colours[controllers[i]], alpha=0.7)
-        _log_if_wide(ax)
+        _log_if_wide(ax, [data[i] for i in shown])
         ax.set_xticks(range(len(controllers)), controllers)
-        ax.set_ylabel(m.sweep.label())
-        ax.set_title(heading)
+        ax.set_xlim(-0.5, len(controllers) - 0.5)
+        ax.set_ylabel(label)
+        ax.set_title(heading, **TITLE_AT)
         ax.grid(True, axis="y", alpha=0.3)
     return fig
 
 
-def against_parameter(rows, controllers, colours, column: str, grid: bool, xlabel: str):
+def against_parameter(panels, controllers, colours, grid: bool, xlabel: str, name: str):
     """The metrics the table draws against a parameter (RMSE and chattering): every complete run,
-    joined by medians on a grid."""
-    shown = drawn_in("against_parameter")
-    fig, axes = _figure(len(shown), width=5.0)
-    name = column.removeprefix("param.")
-    for ax, m in zip(axes, shown):
-        for c in controllers:
-            pairs = [(r.get(column), r.get(m.column)) for r in ok_rows(rows) if r["controller"] == c]
-            pairs = [(float(x), m.sweep.scale * float(y)) for x, y in pairs
-                     if isinstance(x, (int, float)) and isinstance(y, (int, float))]
-            if not pairs:
+    joined by medians on a grid. ``panels``: per metric its heading, axis label and per controller
+    the (x, y) of its runs, y in the metric's sweep unit."""
+    fig, axes = _figure(len(panels), width=5.0, legend=True)
+    for ax, (heading, label, points) in zip(axes, panels):
+        for c, (x, y) in zip(controllers, points):
+            if not x.size:
                 continue
-            x, y = np.array(pairs).T
             ax.scatter(x, y, s=10, color=colours[c], alpha=0.6, label=c)
             if grid:
                 values = np.unique(x)
                 ax.plot(values, [np.median(y[x == v]) for v in values], color=colours[c], lw=1.5)
-        _log_if_wide(ax)
+        _log_if_wide(ax, [y for _, y in points])
         ax.locator_params(axis="x", nbins=5)
         ax.set_xlabel(xlabel)
-        ax.set_ylabel(m.sweep.label())
-        ax.set_title(f"{m.sweep.heading} against {name}")
+        ax.set_ylabel(label)
+        ax.set_title(f"{heading} against {name}", **TITLE_AT)
         ax.grid(True, alpha=0.3)
-    axes[0].legend(fontsize="small")
+    handles, labels = axes[0].get_legend_handles_labels()
+    if handles:  # one row below the axes, clear of the points
+        fig.legend(handles, labels, loc="lower center", ncol=len(handles), frameon=False, fontsize="small",
+                   bbox_to_anchor=(0.5, 0.0))
     return fig
 
 
-def _log_if_wide(ax) -> None:
-    """Log scale when the plotted values span more than 30×, so small errors stay readable."""
-    data = [np.asarray(c.get_offsets())[:, 1] for c in ax.collections]
-    values = np.concatenate(data) if data else np.zeros(0)
-    if values.size and np.all(values > 0) and values.max() > 30 * values.min():
-        ax.set_yscale("log")
-
-
-def wins(rows, controllers, colours, metric: str):
+def wins(fractions, counted: int, tied: int, controllers, colours, metric: str):
     """Bar chart: fraction of samples each controller wins."""
-    fractions, counted, tied = win_fractions(rows, controllers, metric)
-    fig, axes = _figure(1, width=5.0)
+    fig, axes = _figure(1, width=5.0, top=MARGINS[2] + 0.25)  # a two-line title
     ax = axes[0]
     ax.bar(range(len(controllers)), [100 * np.nan_to_num(fractions[c]) for c in controllers],
            color=[colours[c] for c in controllers])
     ax.set_xticks(range(len(controllers)), controllers)
     ax.set_ylabel("samples won (%)")
     ax.set_ylim(0, 100)
-    ax.set_title(f"Lowest {metric}\n{counted} samples, {tied} ties (won by none)")
+    ax.set_title(f"Lowest {metric}\n{counted} samples, {tied} ties (won by none)", **TITLE_AT)
     ax.grid(True, axis="y", alpha=0.3)
     return fig
 
 
-def write_sweep_figures(sweep, rows, out: Path, formats=("png",)) -> list[Path]:
-    """Write every sweep figure, drawn by the output pool when it runs (:mod:`delta_cosim.report.pool`);
-    returns the paths."""
+def figure_jobs(sweep, rows) -> dict[str, tuple]:
+    """Every sweep figure as ``stem -> (draw, kwargs)``, the kwargs reduced from ``rows`` to the
+    arrays drawn: the complete runs' values of each metric shown, per controller."""
     controllers = sweep.controllers
     colours = controller_colours([(c, sweep.scenario.controller(c).law) for c in controllers])
-    common = dict(rows=rows, controllers=controllers, colours=colours)
-    jobs = {"distributions": (distributions, common), "wins": (wins, common | dict(metric=sweep.spec.metric))}
+    good = ok_rows(rows)
+    mine = [np.fromiter((r["controller"] == c for r in good), dtype=bool, count=len(good)) for c in controllers]
+    columns: dict[str, np.ndarray] = {}
+
+    def column(name: str) -> np.ndarray:
+        if name not in columns:
+            columns[name] = _numbers(r.get(name) for r in good)
+        return columns[name]
+
+    shown = drawn_in("distributions")
+    panels = [(m.sweep.heading, m.sweep.label(),
+               [m.sweep.scale * v[np.isfinite(v)] for v in (column(m.column)[k] for k in mine)]) for m in shown]
+    common = dict(controllers=controllers, colours=colours)
+    fractions, counted, tied = win_fractions(rows, controllers, sweep.spec.metric)
+    jobs = {"distributions": (distributions, common | dict(panels=panels)),
+            "wins": (wins, common | dict(fractions=fractions, counted=counted, tied=tied, metric=sweep.spec.metric))}
     variables = plant_variables(sweep.scenario)  # for the units the FMU declares
-    for column in param_columns(sweep):
-        name = column.removeprefix("param.")
+    against = drawn_in("against_parameter")
+    numeric = {m.column: _is_number(good, m.column) for m in against}
+    for param in param_columns(sweep):
+        name = param.removeprefix("param.")
+        x = column(param)
+        panels = []
+        for m in against:
+            y = column(m.column)
+            # a run is drawn when its parameter and metric are numbers (a NaN metric leaves a gap)
+            keep = [k & ~np.isnan(x) & numeric[m.column] for k in mine]
+            panels.append((m.sweep.heading, m.sweep.label(), [(x[k], m.sweep.scale * y[k]) for k in keep]))
         jobs[f"metrics_vs_{safe_filename(name)}"] = (against_parameter, common | dict(
-            column=column, grid=name in sweep.spec.grid, xlabel=axis_label(sweep, name, variables)))
-    return submit_figures(jobs, out, formats)()
+            panels=panels, grid=name in sweep.spec.grid, xlabel=axis_label(sweep, name, variables), name=name))
+    return jobs
+
+
+def _is_number(rows, column: str) -> np.ndarray:
+    return np.fromiter((isinstance(r.get(column), (int, float)) for r in rows), dtype=bool, count=len(rows))
+
+
+def submit_sweep_figures(sweep, rows, out: Path, formats=("png",)):
+    """Hand every sweep figure to the output pool (:mod:`delta_cosim.report.pool`; drawn here and now
+    when none runs) and return ``collect()``, which waits for them and returns their paths."""
+    return submit_figures(figure_jobs(sweep, rows), out, formats)
+
+
+def write_sweep_figures(sweep, rows, out: Path, formats=("png",)) -> list[Path]:
+    """Draw every sweep figure (:func:`submit_sweep_figures`) and return the paths."""
+    return submit_sweep_figures(sweep, rows, out, formats)()

@@ -270,28 +270,44 @@ def write_statistics(path: Path, stats: dict) -> Path:
 
 def write_outputs(sweep: Sweep, rows: list[dict], out: Path, figures: bool = True, formats=("png",),
                   parquet: bool = False, phases=None) -> list[Path]:
-    """Write the table (CSV; with ``parquet`` also as Parquet), the summary and optionally the figures.
+    """Write the table (CSV; with ``parquet`` also as Parquet), the statistics, the summary, the
+    report and optionally the figures.
 
-    ``phases`` (the runner's phase clock, optional) is charged ``tables`` up to the figures and
-    ``figures`` for drawing them."""
-    paths = [write_table(out / TABLE_NAME, sweep, rows)]
-    paths += [write_parquet(out / PARQUET_NAME, sweep, rows)] if parquet else []
-    summary = out / SUMMARY_NAME
-    stats = statistics(sweep, rows)
-    summary.write_text(summary_text(sweep, rows, stats), encoding="utf-8")
-    paths.append(summary)
-    paths.append(write_statistics(out / STATISTICS_NAME, stats))
+    The figures are handed to the output pool first and drawn while this process writes the rest
+    (:func:`.figures.submit_sweep_figures`). ``phases`` (the runner's phase clock, optional) is
+    charged ``tables`` (handing out the figures, the CSV and Parquet), ``statistics``, ``summary``,
+    ``figures`` (waiting for them) and ``report``."""
+    def lap(phase: str) -> None:
+        if phases is not None:
+            phases.lap(phase)
+
+    collect = None
     if figures and ok_rows(rows):
-        from .figures import write_sweep_figures  # matplotlib only when figures are drawn
+        from .figures import submit_sweep_figures  # matplotlib only when figures are drawn
 
-        if phases is not None:
-            phases.lap("tables")
-        paths += write_sweep_figures(sweep, rows, out, formats)
-        if phases is not None:
-            phases.lap("figures")
+        collect = submit_sweep_figures(sweep, rows, out, formats)
+    try:
+        paths = [write_table(out / TABLE_NAME, sweep, rows)]
+        paths += [write_parquet(out / PARQUET_NAME, sweep, rows)] if parquet else []
+        lap("tables")
+        stats = statistics(sweep, rows)
+        lap("statistics")
+        summary = out / SUMMARY_NAME
+        text = summary_text(sweep, rows, stats)
+        summary.write_text(text, encoding="utf-8")
+        paths += [summary, write_statistics(out / STATISTICS_NAME, stats)]
+        lap("summary")
+    except BaseException:  # e.g. Ctrl-C: the figures not begun are dropped, not drawn after the error
+        if collect is not None:
+            collect.cancel()
+        raise
+    if collect is not None:
+        paths += collect()
+        lap("figures")
     from ..report.html import REPORT_NAME, write_report
 
     meta = {"sweep": sweep.name, "source": sweep.source, "base scenario": sweep.scenario.name,
             "controllers": list(sweep.controllers), "rows": len(rows)}
-    return paths + [write_report(out / REPORT_NAME, f"sweep {sweep.name}", summary.read_text(encoding="utf-8"),
-                                 meta, paths)]
+    paths.append(write_report(out / REPORT_NAME, f"sweep {sweep.name}", text, meta, paths))
+    lap("report")
+    return paths

@@ -1,10 +1,16 @@
 """Running a sweep: tasks onto dask.distributed (or serially), rows stored as they arrive, then outputs.
 
 Flow: expand the sweep into samples × controllers → drop tasks already in ``results.jsonl`` →
-build FMU and laws once (:func:`.artifacts.prepare`) → hand them to the cluster once (as the result
-of one task) → submit the tasks (one sample × one controller each) in batches, one Dask task per
-batch, with retries → append the rows as each batch completes → write the table, figures and
-``sweep_summary.md`` from every stored row of this sweep.
+build FMU and laws once (:func:`.artifacts.prepare`) → start the cluster → hand the artifacts to it
+once (as the result of one task) → submit the tasks in batches of whole samples (:func:`batches`),
+one Dask task per batch, with retries → append each batch's rows as it completes → write the table,
+statistics, summary, report and figures from every row of this sweep.
+
+A worker of a LocalCluster is a process of its own with one thread, forked from this one on Linux
+(so it starts with every module a run needs imported), under a Dask nanny that restarts it if it
+dies: a run that crashes its worker (a segfaulting FMU) costs that worker's batch, which reruns
+run by run, so only the culprit is reported lost, and the rows already stored stay in
+``results.jsonl``.
 """
 from __future__ import annotations
 
@@ -41,8 +47,9 @@ class SweepResult:
     files: list[Path] = field(default_factory=list)
     #: Wall time of each phase of this call, s, in order: ``set-up`` (checking the sweep, building the
     #: FMU and laws), ``cluster start``, ``tasks`` (first submission to last row stored: scheduling,
-    #: the runs, result transfer), ``cluster stop``, ``tables`` (CSV, summary, statistics, report)
-    #: and ``figures``; phases that did not happen are absent.
+    #: the runs, result transfer), ``cluster stop``, then the outputs (:func:`.outputs.write_outputs`):
+    #: ``tables``, ``statistics``, ``summary``, ``figures`` (waiting for them) and ``report``; phases
+    #: that did not happen are absent.
     phases: dict[str, float] = field(default_factory=dict)
 
 
@@ -77,7 +84,8 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
     out_dir : path, optional
         Output folder (default :func:`default_out_dir`). Rerunning into it resumes.
     workers : int, optional
-        Worker processes of the LocalCluster (one thread each); default the CPU count.
+        Worker processes of the LocalCluster (one thread each, see the module's docstring); default
+        the CPU count.
     scheduler : str, optional
         Address of an existing Dask scheduler to use instead of a LocalCluster.
     serial : bool
@@ -111,8 +119,8 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
     out = ensure_folder(*out_folder(sweep, out_dir))  # before the work: results that cannot be saved fail now
     store = ResultStore(out)
     tasks = plan(sweep)
-    done = store.finished_keys()
-    todo = [t for t in tasks if t.key not in done]
+    rows_by_key = store.load()
+    todo = [t for t in tasks if t.key not in rows_by_key or rows_by_key[t.key].get("status") == "lost"]
     ran = 0
     if todo:  # a path every task would fail on stops the sweep here, at the sweep file's line
         from .check import check_sweep
@@ -124,18 +132,21 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
 
             artifacts = prepare(sweep.scenario, sweep.controllers)
             phases.lap("set-up")
-            rows = _run_serial(todo, artifacts) if serial else _run_dask(todo, artifacts, workers, scheduler, retries,
-                                                                           phases)
+            batches_done = _run_serial(todo, artifacts) if serial else _run_dask(todo, artifacts, workers, scheduler,
+                                                                                   retries, phases)
             # closing(): an interruption here shuts the cluster down at once, not at garbage collection
-            with _progress_bar(len(todo), sweep.name, progress) as bar, closing(rows):
-                for row in rows:
-                    store.append(row)
-                    ran += 1
-                    bar.update(1)
+            with _progress_bar(len(todo), sweep.name, progress) as bar, closing(batches_done):
+                for rows in batches_done:
+                    store.extend(rows)
+                    for row in rows:
+                        rows_by_key[row["key"]] = row
+                    ran += len(rows)
+                    bar.update(len(rows))
                 phases.lap("tasks")
     finally:  # on Ctrl-C too: the table and summary then show what finished, and a rerun resumes
         phases.lap("tasks")
-        result = _finish(sweep, tasks, store, out, ran, len(tasks) - len(todo), figures, formats, parquet, phases)
+        result = _finish(sweep, tasks, rows_by_key, out, ran, len(tasks) - len(todo), figures, formats, parquet,
+                         phases)
     return result
 
 
@@ -152,35 +163,60 @@ class _PhaseClock:
         self._last = now
 
 
-def _finish(sweep: Sweep, tasks, store: ResultStore, out: Path, ran: int, skipped: int, figures: bool,
+def _finish(sweep: Sweep, tasks, rows_by_key: dict, out: Path, ran: int, skipped: int, figures: bool,
             formats, parquet: bool, phases: _PhaseClock) -> SweepResult:
-    """Collect this sweep's stored rows in table order and write the outputs from them."""
+    """This sweep's rows (stored before and run now) in table order, and the outputs written from them."""
     from .outputs import write_outputs
 
-    stored = store.load()
-    rows = [stored[t.key] for t in tasks if t.key in stored]
+    rows = [rows_by_key[t.key] for t in tasks if t.key in rows_by_key]
     result = SweepResult(out, rows, ran, skipped)
     result.files = write_outputs(sweep, rows, out, figures=figures, formats=formats, parquet=parquet, phases=phases)
-    phases.lap("tables")
+    phases.lap("report")
     result.phases = {k: v for k, v in phases.seconds.items() if v > 0 or k == "tasks"}
     return result
 
 
 def _run_serial(tasks, artifacts):
+    """Batches of one row, run here in table order (a sample's controllers one after the other, so
+    they share its set-up through the process's :class:`~delta_cosim.cosim.setup_cache.SetupCache`)."""
+    names: dict[tuple, tuple] = {}
     for task in tasks:
-        yield execute(task, artifacts)
+        yield unpack(execute_batch([task], artifacts), names)
 
 
 def batches(tasks: list, workers: int, most: int | None = None) -> list[list]:
-    """``tasks`` cut into consecutive batches: at most ``most`` (default :data:`MAX_BATCH`) each, and
-    about eight per worker.
+    """``tasks`` (in table order) cut into consecutive batches of whole samples, largest first.
 
-    A Dask task costs milliseconds of scheduling, comparable to one of our runs (~20 ms), so runs
-    travel in batches; eight per worker keep the load balanced as the batches finish unevenly.
+    A batch holds at most ``most`` runs (default :data:`MAX_BATCH`; a sample with more controllers
+    than that is one batch), never splits a sample (its controllers run one after the other on one
+    worker and share its set-up), and is about a quarter of the work left per worker when it is
+    cut (guided self-scheduling): few Dask tasks, whose milliseconds of scheduling and transfer are
+    then negligible, and small ones at the end, so the workers finish together.
     """
     most = MAX_BATCH if most is None else most
-    size = max(1, min(most, len(tasks) // (8 * max(workers, 1))))
-    return [tasks[i:i + size] for i in range(0, len(tasks), size)]
+    samples: list[list] = []
+    for task in tasks:
+        if samples and _sample_of(samples[-1][-1]) == _sample_of(task):
+            samples[-1].append(task)
+        else:
+            samples.append([task])
+    cut, i, left = [], 0, len(tasks)
+    while i < len(samples):
+        size = max(1, min(most, -(-left // (4 * max(workers, 1)))))
+        batch = samples[i]
+        i += 1
+        while i < len(samples) and len(batch) + len(samples[i]) <= size:
+            batch = batch + samples[i]
+            i += 1
+        cut.append(batch)
+        left -= len(batch)
+    return cut
+
+
+def _sample_of(task):
+    """The sample a task runs (its index), or the task itself for anything else (tests cut integers)."""
+    sample = getattr(task, "sample", None)
+    return task if sample is None else sample.index
 
 
 def _artifacts(artifacts):
@@ -188,59 +224,107 @@ def _artifacts(artifacts):
     return artifacts
 
 
-def execute_batch(tasks: list, artifacts) -> list[dict]:
-    """Rows of ``tasks`` run one after the other (:func:`.tasks.execute` never raises for a sample)."""
-    return [execute(task, artifacts) for task in tasks]
+def execute_batch(tasks: list, artifacts) -> tuple[list[tuple], list[tuple]]:
+    """The rows of ``tasks``, run one after the other (:func:`.tasks.execute` never raises for a
+    sample), packed for the trip back: each distinct column list once, then per row the index of
+    its columns and its values (:func:`unpack`)."""
+    columns: dict[tuple, int] = {}
+    packed = []
+    for task in tasks:
+        row = execute(task, artifacts)
+        names = tuple(row)
+        packed.append((columns.setdefault(names, len(columns)), tuple(row.values())))
+    return list(columns), packed
 
 
-def _run_dask(tasks, artifacts, workers, scheduler, retries, phases: _PhaseClock):
-    """Yield rows as batches of tasks complete on a Dask cluster (a new LocalCluster unless ``scheduler``)."""
-    from distributed import Client, LocalCluster, as_completed
+def unpack(batch: tuple[list[tuple], list[tuple]], names: dict[tuple, tuple]) -> list[dict]:
+    """Rows of an :func:`execute_batch` result; ``names`` (kept by the caller across batches) makes
+    every row with the same columns share one set of key strings."""
+    columns, packed = batch
+    columns = [names.setdefault(c, c) for c in columns]
+    return [dict(zip(columns[i], values)) for i, values in packed]
+
+
+#: Dask settings of the sweep's own LocalCluster: what serves only the dashboard, which nobody
+#: watches during a sweep, off or slowed. Each worker's statistical profiler samples its thread's
+#: stack every 10 ms, and every server checks its event loop every 20 ms; on a machine whose cores
+#: all step, that is CPU time taken from the runs.
+_QUIET = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
+          "distributed.admin.system-monitor.interval": "2s"}
+
+
+@contextmanager
+def _client(workers: int | None, scheduler: str | None, n_tasks: int):
+    """A Dask client: of the scheduler at ``scheduler``, else of a new LocalCluster (closed after)."""
+    from distributed import Client
 
     if scheduler:
-        client, cluster = Client(scheduler), None
-    else:
-        n = workers or os.cpu_count() or 1
-        cluster = LocalCluster(n_workers=min(n, len(tasks)), threads_per_worker=1, processes=True,
+        with closing(Client(scheduler)) as client:
+            yield client
+        return
+    import dask
+    from distributed import LocalCluster
+
+    n = min(workers or os.cpu_count() or 1, n_tasks)
+    # Forked, a worker process starts in a tenth of a second with every module of a run imported
+    # already; spawned, it starts a new interpreter and imports them (~0.7 s of CPU each). Linux
+    # only: elsewhere forking a process with threads is unsafe, and the default (spawn) is kept.
+    method = {"distributed.worker.multiprocessing-method": "fork"} if sys.platform.startswith("linux") else {}
+    with dask.config.set(method | _QUIET):  # for the cluster's life: a worker restarted after a crash forks too
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=":0",  # any free port: never clash
                                # the workers' own logs (a heartbeat lost while the cluster closes) only with -v
                                silence_logs=logging.ERROR if _log.isEnabledFor(logging.INFO) else logging.CRITICAL)
-        client = Client(cluster)
-        _log.info("sweep on a LocalCluster of %d workers (dashboard %s)", len(cluster.workers), cluster.dashboard_link)
-    try:
-        # The artifacts (~0.2 MB) as the result of a task, not scattered data: a worker fetches them
-        # once from another, and if every worker holding them dies the scheduler recomputes them
-        # from the task itself, where scattered data would be gone and every later run lost.
-        shared = client.submit(_artifacts, artifacts, key=f"artifacts-{uuid.uuid4().hex}", pure=False)
-        n_workers = len(client.scheduler_info().get("workers", {})) or 1
-
-        def submit(batch):
-            return client.submit(execute_batch, batch, shared, key=f"sweep-{batch[0].key}-{len(batch)}",
-                                 retries=retries, pure=False)
-
-        phases.lap("cluster start")
-        futures = {submit(batch): batch for batch in batches(tasks, n_workers)}
-        completed = as_completed(futures)
-        for future in completed:
-            batch = futures.pop(future)
-            try:
-                rows = future.result()
-            except Exception as exc:  # the worker died more often than retries allow, or was cancelled
-                if len(batch) > 1:  # which run killed it is unknown: each runs again alone, to lose only itself
-                    for task in batch:
-                        single = submit([task])
-                        futures[single] = [task]
-                        completed.add(single)
-                    rows = []
-                else:
-                    rows = [blank_row(batch[0], "lost", failure_reason(exc))]
-            future.release()
-            yield from rows
-    finally:
-        phases.lap("tasks")
-        client.close()
-        if cluster is not None:
+        try:
+            with closing(Client(cluster)) as client:
+                _log.info("sweep on a LocalCluster of %d workers (dashboard %s)", len(cluster.workers),
+                          cluster.dashboard_link)
+                yield client
+        finally:
             cluster.close()
+
+
+def _run_dask(tasks, artifacts, workers, scheduler, retries, phases: _PhaseClock):
+    """Yield the rows of each batch of tasks as it completes on a Dask cluster (a new LocalCluster
+    unless ``scheduler``)."""
+    from distributed import as_completed
+
+    names: dict[tuple, tuple] = {}
+    try:
+        with _client(workers, scheduler, len(tasks)) as client:
+            # The artifacts (~0.2 MB) as the result of a task, not scattered data: a worker fetches them
+            # once from another, and if every worker holding them dies the scheduler recomputes them
+            # from the task itself, where scattered data would be gone and every later run lost.
+            shared = client.submit(_artifacts, artifacts, key=f"artifacts-{uuid.uuid4().hex}", pure=False)
+            n_workers = len(client.scheduler_info().get("workers", {})) or 1
+
+            def submit(batch):
+                return client.submit(execute_batch, batch, shared, key=f"sweep-{batch[0].key}-{len(batch)}",
+                                     retries=retries, pure=False)
+
+            phases.lap("cluster start")
+            try:
+                futures = {submit(batch): batch for batch in batches(tasks, n_workers)}
+                completed = as_completed(futures)
+                for future in completed:
+                    batch = futures.pop(future)
+                    try:
+                        rows = unpack(future.result(), names)
+                    except Exception as exc:  # the worker died more often than retries allow, or was cancelled
+                        if len(batch) > 1:  # which run killed it is unknown: each runs again alone, to lose only itself
+                            for task in batch:
+                                single = submit([task])
+                                futures[single] = [task]
+                                completed.add(single)
+                            rows = []
+                        else:
+                            rows = [blank_row(batch[0], "lost", failure_reason(exc))]
+                    future.release()
+                    if rows:
+                        yield rows
+            finally:
+                phases.lap("tasks")
+    finally:
         phases.lap("cluster stop")
 
 

@@ -1,8 +1,8 @@
 """The sweep's results file, ``results.jsonl``: one JSON row per finished task, appended as it arrives.
 
-Appending line by line makes an interrupted sweep lose at most the line being written; reading
-skips a torn last line. Rerunning into the same folder skips every key already here except lost
-ones.
+Each batch of rows is appended as it arrives, a line per row, in one write: an interrupted sweep
+loses at most the lines being written, and reading skips a torn last line. Rerunning into the same
+folder skips every key already here except lost ones (:func:`.runner.run_sweep`).
 """
 from __future__ import annotations
 
@@ -33,14 +33,10 @@ class ResultStore:
                 rows[row["key"]] = row
         return rows
 
-    def finished_keys(self) -> set[str]:
-        """Keys that need not run again (everything but lost tasks)."""
-        return {key for key, row in self.load().items() if row.get("status") != "lost"}
+    def extend(self, rows: list[dict[str, Any]]) -> None:
+        """Append rows, one line each, in one write, and flush them to disk.
 
-    def append(self, row: dict[str, Any]) -> None:
-        """Append one row and flush it to disk.
-
-        A torn last line (an interrupted write) is first ended, so this row starts a line of its own.
+        A torn last line (an interrupted write) is first ended, so these rows start a line of their own.
         """
         self.path.parent.mkdir(parents=True, exist_ok=True)
         with self.path.open("a+b") as handle:
@@ -48,5 +44,5 @@ class ResultStore:
                 handle.seek(-1, 2)
                 if handle.read(1) != b"\n":
                     handle.write(b"\n")
-            handle.write((json.dumps(row, default=str) + "\n").encode("utf-8"))
+            handle.write("".join(json.dumps(row, default=str) + "\n" for row in rows).encode("utf-8"))
             handle.flush()
