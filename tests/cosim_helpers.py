@@ -221,6 +221,13 @@ def read_sweep_table(path: Path) -> tuple[list[dict], dict]:
     return [dict(zip([n for n, _ in named], row)) for row in rows], dict(named)
 
 
+def comparable_rows(rows):
+    """Sweep rows without their wall time, which is the one thing allowed to differ between runs,
+    NaN spelt out (NaN equals nothing, itself included: rows compare equal only this way)."""
+    return [{k: "NaN" if isinstance(v, float) and v != v else v for k, v in r.items() if k != "wall_s"}
+            for r in rows]
+
+
 def loopback_cluster(workers: int = 2):
     """A ``dask scheduler`` and ``workers`` ``dask worker`` processes on 127.0.0.1 (a context manager
     yielding the scheduler's address): ``benchmarks/dask_processes.py``, shared with the benchmark."""

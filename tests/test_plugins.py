@@ -16,6 +16,8 @@ import pytest
 from delta_cosim.plugins import PluginError
 from delta_cosim.scenario import ScenarioError, scenario_from_text
 
+from cosim_helpers import comparable_rows
+
 ROOT = Path(__file__).resolve().parents[1]
 CLI = str(Path(sys.executable).with_name("delta-cosim"))
 
@@ -310,10 +312,6 @@ def remote_scheduler(tmp_path_factory):
             proc.wait(timeout=30)
 
 
-def comparable(rows):
-    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
-
-
 def test_a_sweep_ships_a_plugin_file_to_local_and_remote_workers(tmp_path, remote_scheduler):
     from delta_cosim.sweep import load_sweep, run_sweep
 
@@ -328,7 +326,7 @@ def test_a_sweep_ships_a_plugin_file_to_local_and_remote_workers(tmp_path, remot
     (tmp_path / "sweep_plugin.py").rename(tmp_path / "moved.py")
     local = run_sweep(sweep, tmp_path / "local", workers=2, figures=False)
     remote = run_sweep(sweep, tmp_path / "remote", scheduler=remote_scheduler, figures=False)
-    assert comparable(local.rows) == comparable(serial.rows) == comparable(remote.rows)
+    assert comparable_rows(local.rows) == comparable_rows(serial.rows) == comparable_rows(remote.rows)
 
 
 def test_a_worker_without_an_installed_plugin_package_fails_its_tasks_saying_so(tmp_path, remote_scheduler, monkeypatch):

@@ -12,7 +12,7 @@ import pytest
 
 from delta_cosim.sweep import load_sweep, run_sweep
 
-from cosim_helpers import SWEEP_SCENARIO, read_sweep_table, require_extra
+from cosim_helpers import SWEEP_SCENARIO, comparable_rows, read_sweep_table, require_extra
 
 ROOT = Path(__file__).resolve().parents[1]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -41,13 +41,6 @@ def serial(sweep_file, tmp_path_factory):
     return run_sweep(load_sweep(sweep_file), out, serial=True)
 
 
-def comparable(rows):
-    """Rows without their wall time, which is the one thing allowed to differ between runs, NaN
-    spelt out (NaN equals nothing, itself included)."""
-    return [{k: "NaN" if isinstance(v, float) and math.isnan(v) else v for k, v in r.items() if k != "wall_s"}
-            for r in rows]
-
-
 def test_failing_sample_is_recorded_and_the_rest_run(serial):
     status = {(r["sample"], r["controller"]): r["status"] for r in serial.rows}
     assert status == {("s00000", "PID"): "ok", ("s00000", "PD-ASMC"): "ok",
@@ -62,7 +55,7 @@ def test_failing_sample_is_recorded_and_the_rest_run(serial):
 def test_local_cluster_with_two_workers_equals_serial(sweep_file, serial, tmp_path):
     require_extra("distributed")
     cluster = run_sweep(load_sweep(sweep_file), tmp_path, workers=2, figures=False)
-    assert cluster.ran == 6 and comparable(cluster.rows) == comparable(serial.rows)
+    assert cluster.ran == 6 and comparable_rows(cluster.rows) == comparable_rows(serial.rows)
 
 
 def test_a_dask_scheduler_and_two_worker_processes_give_the_local_clusters_rows(sweep_file, tmp_path):
@@ -81,7 +74,7 @@ def test_a_dask_scheduler_and_two_worker_processes_give_the_local_clusters_rows(
     assert done.returncode == 0, done.stderr
     remote = run_sweep(load_sweep(sweep_file), tmp_path / "remote", serial=True, figures=False)  # reads them back
     assert remote.ran == 0 and remote.skipped == 6
-    assert comparable(remote.rows) == comparable(local.rows)
+    assert comparable_rows(remote.rows) == comparable_rows(local.rows)
 
 
 def kill_a_busy_worker(client, killed: list, timeout: float = 60.0) -> None:
@@ -111,7 +104,7 @@ def test_tasks_of_a_lost_worker_are_retried(sweep_file, serial, tmp_path):
         result = run_sweep(load_sweep(sweep_file), tmp_path, scheduler=cluster.scheduler_address, figures=False)
         killer.join()
     assert killed, "no worker was killed while busy; the test did not exercise a loss"
-    assert comparable(result.rows) == comparable(serial.rows)
+    assert comparable_rows(result.rows) == comparable_rows(serial.rows)
 
 
 def test_rerun_resumes_and_skips_finished_tasks(sweep_file, serial, tmp_path):
@@ -122,7 +115,7 @@ def test_rerun_resumes_and_skips_finished_tasks(sweep_file, serial, tmp_path):
     (out / "results.jsonl").write_text("\n".join(lines[:4]) + "\n" + lines[4][:30])
     again = run_sweep(load_sweep(sweep_file), out, serial=True, figures=False)
     assert (again.ran, again.skipped) == (2, 4)
-    assert comparable(again.rows) == comparable(serial.rows)
+    assert comparable_rows(again.rows) == comparable_rows(serial.rows)
     assert run_sweep(load_sweep(sweep_file), out, serial=True, figures=False).ran == 0
 
 
