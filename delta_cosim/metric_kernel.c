@@ -217,52 +217,100 @@ static void column_max_abs_difference(const double *x, const double *y, long i0,
     COLUMN_MAX(fabs(x[q] - y[q]))
 }
 
-/* Sign changes of each column of S within samples i0..i1. Exact zeros carry no sign (np.sign, then
- * its nonzero entries); a NaN is nonzero and differs from every sign, itself included. In a column
- * without zeros or NaNs that is the number of neighbours of opposite sign, counted in 24 lanes as
- * 0.5 - 0.5 sign(a) sign(b) (exactly 0 or 1) beside the count of zeros and NaNs, !(|a| > 0). */
-static void sign_changes(const double *S, long i0, long i1, long *changes)
+/* Over the segment [b, c) of a record of n samples, per column of S: flips[j] = the neighbour pairs
+ * (i, i + 1), b <= i < c, i + 1 < n, of opposite sign, and special[j] = the zeros and NaNs among
+ * samples b..c-1. Counted in 24 lanes: a pair contributes 0.5 - 0.5 sign(a) sign(b) (exactly 0 or 1),
+ * a zero or NaN !(|a| > 0). Where there is no zero or NaN these pairs are the sign changes. */
+static void segment_signs(const double *S, long b, long c, long n, double *flips, double *special)
 {
-    double flips[LANES] = {0}, special[LANES] = {0};
-    long i = i0;
-    for (; i + 8 <= i1; i += 8)  /* the pairs (i, i + 1) */
+    double f[LANES] = {0}, z[LANES] = {0};
+    long pairs_end = c < n - 1 ? c : n - 1, i = b;
+    for (; i + 8 <= pairs_end; i += 8)
         for (int l = 0; l < LANES; l++) {
-            double a = S[JOINTS * i + l], b = S[JOINTS * i + l + JOINTS];
-            flips[l] += 0.5 - 0.5 * (copysign(1.0, a) * copysign(1.0, b));
-            special[l] += fabs(a) > 0 ? 0.0 : 1.0;
+            double x = S[JOINTS * i + l], y = S[JOINTS * i + l + JOINTS];
+            f[l] += 0.5 - 0.5 * (copysign(1.0, x) * copysign(1.0, y));
+            z[l] += fabs(x) > 0 ? 0.0 : 1.0;
         }
-    for (; i <= i1; i++)
+    for (; i < c; i++)
         for (int j = 0; j < JOINTS; j++) {
-            double a = S[JOINTS * i + j];
-            if (i < i1)
-                flips[j] += 0.5 - 0.5 * (copysign(1.0, a) * copysign(1.0, S[JOINTS * i + j + JOINTS]));
-            special[j] += fabs(a) > 0 ? 0.0 : 1.0;
+            double x = S[JOINTS * i + j];
+            if (i < pairs_end)
+                f[j] += 0.5 - 0.5 * (copysign(1.0, x) * copysign(1.0, S[JOINTS * i + j + JOINTS]));
+            z[j] += fabs(x) > 0 ? 0.0 : 1.0;
         }
     for (int j = 0; j < JOINTS; j++) {
-        double count = 0, odd = 0;
+        flips[j] = special[j] = 0;
         for (int k = 0; k < 8; k++) {
-            count += flips[JOINTS * k + j];
-            odd += special[JOINTS * k + j];
-        }
-        changes[j] = (long)count;
-        if (!odd)
-            continue;
-        int previous = 0;  /* 0: no nonzero sample yet; 1, -1: a sign; 2: NaN */
-        changes[j] = 0;
-        for (long k = i0; k <= i1; k++) {
-            double x = S[JOINTS * k + j];
-            if (x == 0)
-                continue;
-            int sign = x > 0 ? 1 : x < 0 ? -1 : 2;
-            changes[j] += previous != 0 && (sign != previous || sign == 2);
-            previous = sign;
+            flips[j] += f[JOINTS * k + j];
+            special[j] += z[JOINTS * k + j];
         }
     }
 }
 
-/* Every metric but the spectral fraction of windows w = 0..n_windows-1, samples ranges[2w]..ranges[2w+1]
- * (inclusive, 0 <= i0 < i1 < n), into row w of out (n_windows x N_SLOTS, NaN where not measured), and
- * each window's mean torque per joint into means (n_windows x 3), for the spectral fraction.
+/* Sign changes of column j of S within samples i0..i1, one sample after the other: exact zeros carry
+ * no sign (np.sign, then its nonzero entries); a NaN is nonzero and differs from every sign, itself
+ * included. */
+static long sign_changes(const double *S, int j, long i0, long i1)
+{
+    long changes = 0;
+    int previous = 0;  /* 0: no nonzero sample yet; 1, -1: a sign; 2: NaN */
+    for (long i = i0; i <= i1; i++) {
+        double x = S[JOINTS * i + j];
+        if (x == 0)
+            continue;
+        int sign = x > 0 ? 1 : x < 0 ? -1 : 2;
+        changes += previous != 0 && (sign != previous || sign == 2);
+        previous = sign;
+    }
+    return changes;
+}
+
+/* Windows per call: the segments of their bounds fit on the stack. */
+#define MAX_WINDOWS 64
+long metric_max_windows(void) { return MAX_WINDOWS; }
+
+/* What each segment keeps: max |e|, max |p_d - p|, max |tau|, S's opposite-sign neighbours, S's zeros. */
+enum { SEG_E, SEG_EP = SEG_E + JOINTS, SEG_TAU = SEG_EP + JOINTS, SEG_FLIPS = SEG_TAU + JOINTS,
+       SEG_SPECIAL = SEG_FLIPS + JOINTS, SEG_SIZE = SEG_SPECIAL + JOINTS };
+
+/* Extremes and sign changes are exact in any grouping, so the samples are cut at every window's i0,
+ * i1 and i1 + 1 (bounds, sorted, returned: their count), each segment between two bounds is reduced
+ * once into seg (SEG_SIZE values each), and a window combines the segments it covers. */
+static long segments(long n, const double *e, const double *p, const double *p_d, const double *tau,
+                     const double *S, long n_windows, const long *ranges, long *bounds, double *seg)
+{
+    long count = 0;
+    for (long w = 0; w < n_windows; w++) {
+        long cut[3] = {ranges[2 * w], ranges[2 * w + 1], ranges[2 * w + 1] + 1};
+        for (int c = 0; c < 3; c++) {  /* insert, keeping bounds sorted and unique */
+            long k = count;
+            while (k > 0 && bounds[k - 1] > cut[c])
+                k--;
+            if (k > 0 && bounds[k - 1] == cut[c])
+                continue;
+            for (long m = count; m > k; m--)
+                bounds[m] = bounds[m - 1];
+            bounds[k] = cut[c];
+            count++;
+        }
+    }
+    for (long s = 0; s + 1 < count; s++) {
+        long b = bounds[s], c = bounds[s + 1];
+        double *values = seg + s * SEG_SIZE;
+        column_max_abs(e, b, c - 1, values + SEG_E);
+        if (p)
+            column_max_abs_difference(p_d, p, b, c - 1, values + SEG_EP);
+        column_max_abs(tau, b, c - 1, values + SEG_TAU);
+        if (S)
+            segment_signs(S, b, c, n, values + SEG_FLIPS, values + SEG_SPECIAL);
+    }
+    return count;
+}
+
+/* Every metric but the spectral fraction of windows w = 0..n_windows-1 (at most MAX_WINDOWS), samples
+ * ranges[2w]..ranges[2w+1] (inclusive, 0 <= i0 < i1 < n), into out + w stride (N_SLOTS values, NaN
+ * where not measured), and each window's mean torque per joint into means + w stride (3 values), for
+ * the spectral fraction.
  *
  * t has n samples (s); e, tau, S, p and p_d are (n, 3) row-major: joint error (rad), torque (N m),
  * sliding surface (NULL without one: its slots stay NaN), measured and desired platform position (m,
@@ -270,7 +318,7 @@ static void sign_changes(const double *S, long i0, long i1, long *changes)
  */
 void metric_windows(long n, const double *t, const double *e, const double *p, const double *p_d,
                     const double *tau, const double *S, long n_windows, const long *ranges,
-                    double *scratch, double *out, double *means)
+                    double *scratch, double *out, double *means, long stride)
 {
     /* Per held interval, once for all windows: tau^2 dt (held_integral_of_square) and |dtau/dt|
      * (mean_abs_rate), the summands that need the interval's length dt = t[i+1] - t[i]. */
@@ -283,36 +331,55 @@ void metric_windows(long n, const double *t, const double *e, const double *p, c
             rate[q] = fabs(tau[q + JOINTS] - tau[q]) / dt;
         }
     }
+    long bounds[3 * MAX_WINDOWS];
+    double seg[3 * MAX_WINDOWS * SEG_SIZE];
+    long n_bounds = segments(n, e, p, p_d, tau, S, n_windows, ranges, bounds, seg);
     for (long w = 0; w < n_windows; w++) {
         long i0 = ranges[2 * w], i1 = ranges[2 * w + 1], m = i1 - i0 + 1;
-        double *row = out + w * N_SLOTS;
+        double *row = out + w * stride;
         for (long k = 0; k < N_SLOTS; k++)
             row[k] = NAN;
+        double covered[SEG_SIZE] = {0};  /* the window's segments combined: maxima (of values >= 0), counts */
+        for (long s = 0; s + 1 < n_bounds; s++) {
+            const double *values = seg + s * SEG_SIZE;
+            if (bounds[s] < i0 || bounds[s + 1] > i1 + 1)
+                continue;
+            for (int k = SEG_E; k < SEG_FLIPS; k++)
+                covered[k] = values[k] > covered[k] ? values[k] : covered[k];
+            for (int j = 0; j < JOINTS; j++) {
+                covered[SEG_SPECIAL + j] += values[SEG_SPECIAL + j];
+                if (bounds[s + 1] <= i1)  /* the pairs (i, i + 1) with i < i1 */
+                    covered[SEG_FLIPS + j] += values[SEG_FLIPS + j];
+            }
+        }
         double rmse[JOINTS];
         column_sums((Series){SQUARE, e}, i0, m, (double)m, rmse, 1);
         for (int j = 0; j < JOINTS; j++)
             row[JOINT_RMSE + j] = sqrt(rmse[j]);
-        column_max_abs(e, i0, i1, row + JOINT_MAX);
+        for (int j = 0; j < JOINTS; j++)
+            row[JOINT_MAX + j] = covered[SEG_E + j];
         if (p) {
             column_sums((Series){SQUARED_DIFFERENCE, p_d, p}, i0, m, (double)m, rmse, 1);
             for (int j = 0; j < JOINTS; j++)
                 row[CART_RMSE + j] = sqrt(rmse[j]);
-            column_max_abs_difference(p_d, p, i0, i1, row + CART_MAX);
+            for (int j = 0; j < JOINTS; j++)
+                row[CART_MAX + j] = covered[SEG_EP + j];
         }
-        column_max_abs(tau, i0, i1, row + TAU_MAX);
+        for (int j = 0; j < JOINTS; j++)
+            row[TAU_MAX + j] = covered[SEG_TAU + j];
         column_sums((Series){SQUARE, tau}, i0, m, (double)m, rmse, 1);
         for (int j = 0; j < JOINTS; j++)
             row[TAU_RMS + j] = sqrt(rmse[j]);
         column_sums((Series){VALUE, held}, i0, m - 1, 0, row + EFFORT, 1);
         column_sums((Series){STEP, tau}, i0, m - 1, 0, row + TV, 1);
         column_sums((Series){VALUE, rate}, i0, m - 1, (double)(m - 1), row + RATE, 1);
-        column_sums((Series){VALUE, tau}, i0, m, (double)m, means + JOINTS * w, 1);
+        column_sums((Series){VALUE, tau}, i0, m, (double)m, means + w * stride, 1);
         if (S) {
-            long changes[JOINTS];
             double duration = t[i1] - t[i0];
-            sign_changes(S, i0, i1, changes);
-            for (int j = 0; j < JOINTS; j++)
-                row[FLIPS + j] = duration > 0 ? (double)changes[j] / duration : 0.0;
+            for (int j = 0; j < JOINTS; j++) {
+                long changes = covered[SEG_SPECIAL + j] > 0 ? sign_changes(S, j, i0, i1) : (long)covered[SEG_FLIPS + j];
+                row[FLIPS + j] = duration > 0 ? (double)changes / duration : 0.0;
+            }
         }
         /* the totals, from the per-joint values as NumPy has them */
         row[JOINT_RMSE_TOTAL] = sqrt(sum_of_squares3(row + JOINT_RMSE));

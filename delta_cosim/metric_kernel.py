@@ -19,11 +19,13 @@ from pathlib import Path
 import numpy as np
 
 SOURCE = Path(__file__).with_name("metric_kernel.c")
-#: -ffp-contract=off: no fused multiply-add, so every product is rounded as NumPy rounds it.
-FLAGS = ("-O2", "-ffp-contract=off")
+#: -O3 vectorises the lanes (never reordering a sum: no -ffast-math); -ffp-contract=off: no fused
+#: multiply-add, so every product is rounded as NumPy rounds it.
+FLAGS = ("-O3", "-ffp-contract=off")
 JOINTS = 3
 
 _p, _l, _d = ctypes.c_void_p, ctypes.c_long, ctypes.c_double
+_C_LONG = np.dtype(f"i{ctypes.sizeof(_l)}")
 
 
 def slot_layout(lib) -> list[tuple[str, int, int]]:
@@ -59,7 +61,8 @@ def _load(lib) -> None:
     lib.metric_slot.restype = ctypes.c_char_p
     lib.metric_row_size.restype = _l
     check_layout(lib)
-    lib.metric_windows.argtypes = [_l, _p, _p, _p, _p, _p, _p, _l, _p, _p, _p, _p]
+    lib.metric_max_windows.restype = _l
+    lib.metric_windows.argtypes = [_l, _p, _p, _p, _p, _p, _p, _l, _p, _p, _p, _p, _l]
     lib.metric_windows.restype = None
     lib.finite_rows.argtypes = [_l, _l, _p]
     lib.finite_rows.restype = _l
@@ -90,17 +93,25 @@ def kernel() -> Kernel | None:
 _scratch = threading.local()  # per thread: a Dask worker may run tasks in several threads at once
 
 
-def _buffer(name: str, size: int) -> np.ndarray:
-    """A float64 work buffer of at least ``size`` values, kept per thread and grown as needed."""
-    buffer = getattr(_scratch, name, None)
-    if buffer is None or buffer.size < size:
+def _buffer(name: str, size: int) -> tuple[np.ndarray, int]:
+    """A float64 work buffer of at least ``size`` values and its address, kept per thread and grown as needed."""
+    kept = getattr(_scratch, name, None)
+    if kept is None or kept[0].size < size:
         buffer = np.empty(max(size, 1))
-        setattr(_scratch, name, buffer)
-    return buffer
+        kept = (buffer, buffer.ctypes.data)
+        setattr(_scratch, name, kept)
+    return kept
 
 
-def _address(array: np.ndarray | None) -> int | None:
-    return None if array is None else array.ctypes.data
+def address(array: np.ndarray | None) -> int | None:
+    """The address of a C-contiguous array's first value (None for None). ``c_char.from_buffer`` is a
+    third of the cost of ``array.ctypes.data``, which serves arrays it refuses (read-only, empty)."""
+    if array is None:
+        return None
+    try:
+        return ctypes.addressof(ctypes.c_char.from_buffer(array))
+    except (TypeError, ValueError):
+        return array.ctypes.data
 
 
 @lru_cache(maxsize=16)
@@ -128,17 +139,17 @@ class Kernel:
 
     def __init__(self, lib):
         self.lib = lib
-        self.size = int(lib.metric_row_size())
+        self.size, self.max_windows = int(lib.metric_row_size()), int(lib.metric_max_windows())
         self.hf = next(start for name, start, _ in slot_layout(lib) if name == "chattering.hf_power_fraction")
 
     def finite_rows(self, array: np.ndarray, n: int) -> int:
         """How many of the first ``n`` rows of ``array`` (shape (N, 3), C-contiguous float64) are
         finite before the first that is not."""
-        return self.lib.finite_rows(n, JOINTS, array.ctypes.data)
+        return self.lib.finite_rows(n, JOINTS, address(array))
 
     def settling_last(self, e: np.ndarray, n: int, band: float) -> int:
         """The last of the first ``n`` samples at which ‖e‖ (rad) is outside ``band``; -1 if none."""
-        return self.lib.settling_last(n, e.ctypes.data, band)
+        return self.lib.settling_last(n, address(e), band)
 
     def window_rows(self, t: np.ndarray, e: np.ndarray, tau: np.ndarray, S: np.ndarray | None,
                     positions: tuple[np.ndarray, np.ndarray] | None, n: int, ranges: list[tuple[int, int]],
@@ -168,19 +179,25 @@ class Kernel:
             Whether each range's spectral fraction is measurable (see
             :func:`~delta_cosim.metrics.spectral_fraction_above`).
         """
-        count = len(ranges)
-        out, means = np.empty((count, self.size)), np.empty((count, JOINTS))
-        spans = np.asarray(ranges, dtype=np.int_).reshape(-1)
+        count, width = len(ranges), self.size + JOINTS  # each row, then the window's mean torque per joint
+        out = np.empty((count, width))
+        spans = np.asarray(ranges, dtype=_C_LONG).reshape(-1)
         p, p_d = positions if positions is not None else (None, None)
-        self.lib.metric_windows(n, t.ctypes.data, e.ctypes.data, _address(p), _address(p_d), tau.ctypes.data,
-                                _address(S), count, spans.ctypes.data, _buffer("windows", 2 * JOINTS * n).ctypes.data,
-                                out.ctypes.data, means.ctypes.data)
-        spectral = [self._spectral(t, tau, i0, i1, means[w], out[w], cutoff_hz) for w, (i0, i1) in enumerate(ranges)]
-        return out, spectral
+        tau_at, out_at, spans_at = address(tau), address(out), address(spans)
+        _, scratch = _buffer("windows", 2 * JOINTS * n)
+        for w in range(0, count, self.max_windows):  # the kernel takes a bounded number of windows per call
+            part = min(self.max_windows, count - w)
+            self.lib.metric_windows(n, address(t), address(e), address(p), address(p_d), tau_at, address(S), part,
+                                    spans_at + 2 * w * spans.itemsize, scratch, out_at + 8 * w * width,
+                                    out_at + 8 * (w * width + self.size), width)
+        spectral = [self._spectral(t, tau_at, i0, i1, out_at + 8 * w * width, out_at + 8 * (w * width + self.size),
+                                   cutoff_hz) for w, (i0, i1) in enumerate(ranges)]
+        return out[:, :self.size], spectral
 
-    def _spectral(self, t, tau, i0: int, i1: int, mean: np.ndarray, row: np.ndarray, cutoff_hz: float) -> bool:
-        """The spectral fraction of samples i0..i1 into ``row``'s ``hf_power_fraction`` columns, as
-        :func:`~delta_cosim.metrics.spectral_fraction_above` computes it; False when not measurable."""
+    def _spectral(self, t, tau_at: int, i0: int, i1: int, row_at: int, mean_at: int, cutoff_hz: float) -> bool:
+        """The spectral fraction of samples i0..i1 into the ``hf_power_fraction`` columns of the row at
+        ``row_at``, as :func:`~delta_cosim.metrics.spectral_fraction_above` computes it; False when not
+        measurable. ``mean_at``: the window's mean torque per joint."""
         m = i1 - i0 + 1
         if m < 4:
             return False
@@ -191,10 +208,11 @@ class Kernel:
 
         n_fft = _fft_length(m)
         _, window = _hann(m)
-        padded = _buffer("fft", JOINTS * n_fft)[:JOINTS * n_fft].reshape(JOINTS, n_fft)
-        self.lib.spectral_input(tau.ctypes.data, i0, m, mean.ctypes.data, window, n_fft, padded.ctypes.data)
-        spectrum = rfft(padded, axis=1)  # what rfft(x, n=n_fft) transforms once it has padded x with zeros
+        buffer, padded_at = _buffer("fft", JOINTS * n_fft)
+        self.lib.spectral_input(tau_at, i0, m, mean_at, window, n_fft, padded_at)
+        spectrum = np.ascontiguousarray(rfft(buffer[:JOINTS * n_fft].reshape(JOINTS, n_fft), axis=1))  # as
+        # rfft(x, n=n_fft) transforms x once it has padded it with zeros
         bins = spectrum.shape[1]
-        self.lib.spectral_fraction(spectrum.ctypes.data, bins, _first_high_bin(n_fft, dt, cutoff_hz),
-                                   _buffer("power", JOINTS * bins).ctypes.data, row.ctypes.data + 8 * self.hf)
+        self.lib.spectral_fraction(address(spectrum), bins, _first_high_bin(n_fft, dt, cutoff_hz),
+                                   _buffer("power", JOINTS * bins)[1], row_at + 8 * self.hf)
         return True

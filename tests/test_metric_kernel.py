@@ -136,6 +136,7 @@ def test_incomplete_records_and_missing_positions_are_bit_identical():
     record = record_of(t, wild(rng, n), tau, S=wild(rng, n), p=p, p_d=wild(rng, n),
                        windows=[["whole", 0.0, t[-1], 0, n - 1], ["late", 0.3, t[-1], 300, n - 1],
                                 ["after", 0.4, t[-1], 400, n - 1]])
+    record.signals["e"].setflags(write=False)  # read-only arrays (a saved run read back) are read as well
     measured = both_ways(record)
     assert measured["n_samples"] == 321 and measured["cartesian"] is None
     assert measured["windows"]["after"]["joint"] is None
@@ -162,6 +163,18 @@ def test_compute_metrics_with_ranges_is_bit_identical():
     rng = np.random.default_rng(5)
     record = record_of(np.arange(n) * 1e-3, wild(rng, n), wild(rng, n), S=wild(rng, n))
     ranges = [(0, 999), (0, 999), (3, 4), (17, 1200), (900, 950)]
+    same(compute_metrics(record, ranges=ranges), compute_metrics(record, ranges=ranges, reference=True))
+
+
+def test_many_overlapping_windows_are_bit_identical():
+    n = 2000
+    rng = np.random.default_rng(13)
+    S = wild(rng, n)
+    S[rng.integers(0, n, 40), rng.integers(0, 3, 40)] = 0.0  # zeros inside some windows only
+    record = record_of(np.arange(n) * 1e-3, wild(rng, n), wild(rng, n), S=S)
+    starts = rng.integers(0, n - 2, 150)
+    ranges = [(int(i0), int(i0 + rng.integers(1, n - i0))) for i0 in starts]  # more than one call's worth
+    assert len(ranges) > metric_kernel.kernel().max_windows
     same(compute_metrics(record, ranges=ranges), compute_metrics(record, ranges=ranges, reference=True))
 
 
