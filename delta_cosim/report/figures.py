@@ -416,6 +416,7 @@ class RunDrawing:
         return sorted(drawn, key=lambda path: rank.get(path.stem, len(rank)))  # stable: formats stay in order
 
     def cancel(self) -> None:
+        """Drop the figures no drawing process has begun (the caller gives up on the run)."""
         for collect in self._parts:
             collect.cancel()
 
