@@ -23,11 +23,14 @@ RSS) and the ratios computed from them: ``overhead_ratio`` (a cached task's time
 side: as a worker runs it (``execute`` with a :class:`SetupCache` shared by the tasks) and with no
 cache (everything built afresh, as before the cache existed). Timers wrapped around the functions
 ``execute`` calls charge every millisecond to one phase (``bench_run.PhaseTimer``): ``overrides``
-(the sample's scenario), ``prepare`` (geometry, nominal model, laws' gains), ``trajectory``
-(building, the reachability check and sampling it on the grid), ``fmu`` (opening, extracting,
-instantiating and freeing the plant), ``laws`` (binding the compiled law and the C loop),
-``stepping`` (the master loop), ``record``, ``metrics`` and ``other``. Set-up is everything but
-stepping and metrics. The two ways alternate task by task after two untimed warm-up tasks, and
+(the sample's scenario, or finding it in the cache), ``prepare`` (geometry, nominal model, laws'
+gains, sensor noise and disturbance tables, or finding the sample's set-up in the cache),
+``trajectory`` (building, the reachability check and sampling it on the grid), ``fmu`` (opening,
+extracting, instantiating or resetting, and freeing or keeping the plant), ``laws`` (compiling or
+re-pointing a law kernel, binding it and the C loop), ``stepping`` (the master loop), ``record``,
+``metrics`` (measuring the record and flattening the metrics into the row's columns) and
+``other``. Set-up is everything but stepping and metrics. With the cache a sample's controllers
+share its set-up, so the cached ``overrides`` and ``prepare`` are a third of a sample's. The two ways alternate task by task after two untimed warm-up tasks, and
 their rows are compared: they must be identical. ``--quick`` runs 3 tasks of 0.2 s (CI).
 """
 from __future__ import annotations
@@ -58,24 +61,26 @@ def timed_phases():
     test suite) is left as it was."""
     import delta_cosim.metric_windows as metric_windows
     import delta_cosim.scenario as scenario_pkg
+    import delta_cosim.sweep.tasks as tasks
     from bench_run import PhaseTimer
+    from delta_cosim.control.kernel import LawKernel
     from delta_cosim.control.law import ControlLaw
     from delta_cosim.cosim import fastloop, master, preparation
     from delta_cosim.fmi import FMU, Instance
-    from delta_cosim.cosim.setup_cache import SetupCache
+    from delta_cosim.cosim.setup_cache import Pool, SetupCache
 
     timer, saved = PhaseTimer(), []
     for owner, name, phase in [
-        (scenario_pkg, "with_overrides", "overrides"),
+        (scenario_pkg, "with_overrides", "overrides"), (SetupCache, "scenario", "overrides"),
         (master, "prepare", "prepare"),
         (preparation, "build_trajectory", "trajectory"), (preparation, "sample_reference", "trajectory"),
         (preparation, "open_plant", "fmu"), (SetupCache, "plant", "fmu"), (FMU, "instantiate", "fmu"),
         (Instance, "close", "fmu"), (preparation.Prepared, "close", "fmu"),
         (preparation, "get_controller_law", "laws"), (ControlLaw, "compile", "laws"),
-        (fastloop.FastLoop, "__init__", "laws"),
+        (Pool, "take", "laws"), (LawKernel, "rebind", "laws"), (fastloop.FastLoop, "__init__", "laws"),
         (master, "step_loop", "stepping"), (fastloop.FastLoop, "run", "stepping"),
         (master, "make_record", "record"),
-        (metric_windows, "measure", "metrics"),
+        (metric_windows, "measure", "metrics"), (tasks, "flatten_measured", "metrics"),
     ]:
         saved.append((owner, name, owner.__dict__[name] if isinstance(owner, type) else getattr(owner, name)))
         timer.wrap(owner, name, phase)

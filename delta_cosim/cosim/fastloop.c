@@ -232,3 +232,19 @@ int cosim_run(Loop *c, long n0, long n1) {
     }
     return OK;
 }
+
+/* The record's joint errors from the recorded rows: e = theta_d - theta and de = dtheta_d - dtheta
+ * for rows 0 .. n-1 of rec_y (n_out values a row, theta and omega at i_theta and i_omega), into
+ * contiguous n x 3 arrays. The same subtraction NumPy makes (make_record's fallback), in one pass
+ * over the rows rather than one small inner loop a row. */
+void cosim_joint_errors(long n, const double *rec_y, long n_out, long i_theta, long i_omega,
+                        const double *ref_theta, const double *ref_dtheta, double *e, double *de) {
+    for (long k = 0; k < n; k++) {
+        const double *y = rec_y + k * n_out;
+        for (int j = 0; j < 3; j++) {
+            e[3 * k + j] = ref_theta[3 * k + j] - y[i_theta + j];
+            de[3 * k + j] = ref_dtheta[3 * k + j] - y[i_omega + j];
+        }
+    }
+}
+

@@ -96,7 +96,22 @@ def library() -> ctypes.CDLL | None:
     lib.cosim_run.restype = ctypes.c_int
     lib.cosim_watch_signals.argtypes = [ctypes.c_int]
     lib.cosim_watch_signals.restype = ctypes.c_int
+    lib.cosim_joint_errors.argtypes = [_l, _p, _l, _l, _l, _p, _p, _p, _p]
+    lib.cosim_joint_errors.restype = None
     return lib
+
+
+def joint_errors(y: np.ndarray, n: int, i_theta: int, i_omega: int, theta_d: np.ndarray, dtheta_d: np.ndarray):
+    """e = θd − θ and ė = θ̇d − θ̇ (rad, rad/s) of the first ``n`` rows of a recorder's output table
+    ``y`` (θ and θ̇ at columns ``i_theta`` and ``i_omega``), as new contiguous (n, 3) arrays: in C
+    when the loop's library exists (one pass), else by NumPy; the same numbers either way."""
+    lib = library()
+    if lib is None or not (y.flags.c_contiguous and theta_d.flags.c_contiguous and dtheta_d.flags.c_contiguous):
+        return theta_d[:n] - y[:n, i_theta:i_theta + 3], dtheta_d[:n] - y[:n, i_omega:i_omega + 3]
+    e, de = np.empty((n, 3)), np.empty((n, 3))
+    lib.cosim_joint_errors(n, y.ctypes.data, y.shape[1], i_theta, i_omega, theta_d.ctypes.data, dtheta_d.ctypes.data,
+                           e.ctypes.data, de.ctypes.data)
+    return e, de
 
 
 def law_arguments(law_lib, c_name: str, kernel) -> tuple[list[int], list[int]]:
@@ -139,11 +154,14 @@ _BINDINGS_LOCK = threading.Lock()
 
 
 def law_binding(kernel, c_name: str) -> tuple[dict, tuple]:
-    """:func:`compiled_call` of the kernel's library on its own buffers, made once per kernel."""
+    """The Loop fields that call the kernel's compiled law (:func:`compiled_call`) on its own buffers
+    and point at them (:data:`LAW_BUFFERS`), and what must outlive the loop; made once per kernel."""
     with _BINDINGS_LOCK:
         bound = _BINDINGS.get(kernel)
     if bound is None or bound[0] != c_name:
-        bound = (c_name, compiled_call(kernel.library_path, c_name, kernel))
+        fields, keep = compiled_call(kernel.library_path, c_name, kernel)
+        fields |= {name: getattr(kernel, name).ctypes.data for name in LAW_BUFFERS}
+        bound = (c_name, (fields, keep))
         with _BINDINGS_LOCK:
             _BINDINGS[kernel] = bound
     return bound[1]
@@ -183,7 +201,7 @@ class FastLoop:
         self._lib, self._plant, self._limits, self._recorder, self._grid = lib, plant, limits, recorder, grid
         self._changes = events.at if events else {}
         law_call, law_keep = law_binding(kernel, law.c_name)
-        edges = disturbance.edges.astype(np.uint8)
+        edges = disturbance.edge_bytes
         refs = stage.references()
         force_fields, force_keep = {}, ()
         if force is not None:  # J(θ)ᵀF of a platform force: the same convention, fields force_*
@@ -205,8 +223,7 @@ class FastLoop:
             quantum=sensors.quantum if sensors else 0.0, bound=limits.bound.ctypes.data,
             rec_y=recorder.y.ctypes.data, rec_tau=recorder.tau.ctypes.data, rec_S=recorder.S.ctypes.data,
             i_theta=plant.layout.theta.start, i_omega=plant.layout.omega.start,
-            applied=stage.applied.ctypes.data, jacobi=int(stage.jacobi),
-            **{name: getattr(kernel, name).ctypes.data for name in LAW_BUFFERS}, **force_fields, **handles)
+            applied=stage.applied.ctypes.data, jacobi=int(stage.jacobi), **force_fields, **handles)
 
     def run(self, progress=None) -> None:
         """Run the whole grid in chunks; raise what the Python loop would raise, after the same rows."""

@@ -103,6 +103,17 @@ class DisturbanceSchedule:
                 if edge <= n_steps:
                     self.edges[edge] = True
 
+    @property
+    def edge_bytes(self) -> np.ndarray:
+        """:attr:`edges` as one byte per step (the compiled loop's ``unsigned char``); made once when
+        the schedule is :meth:`frozen`, else afresh (the table may still change)."""
+        if self.edges.flags.writeable:
+            return self.edges.astype(np.uint8)
+        if getattr(self, "_edge_bytes", None) is None:
+            self._edge_bytes = self.edges.astype(np.uint8)
+            self._edge_bytes.flags.writeable = False
+        return self._edge_bytes
+
     def frozen(self) -> "DisturbanceSchedule":
         """This schedule with its tables read-only, so that the runs sharing it cannot alter it."""
         for table in (self.torque, self.force, self.edges):

@@ -200,13 +200,16 @@ def make_record(prep: Prepared, name: str, law, recorder: Recorder, status: str,
     recorder's table (rows strided) and the reference's signals views of the shared, read-only
     reference, as the :class:`RunRecord` contract allows.
     """
+    from .fastloop import joint_errors
+
     n, ref, layout = recorder.count, prep.reference, prep.layout
     outputs = {output.name: recorder.y[:n, output.slice] for output in layout.outputs}
     theta, dtheta = outputs.pop("theta"), outputs.pop("omega")
     p = outputs.pop("p") if "p" in outputs else forward_kinematics_or_nan(prep.geometry, theta)
+    e, de = joint_errors(recorder.y, n, layout.theta.start, layout.omega.start, ref.theta, ref.dtheta)
     signals = {
         "theta": theta, "dtheta": dtheta, "theta_d": ref.theta[:n], "dtheta_d": ref.dtheta[:n],
-        "e": ref.theta[:n] - theta, "de": ref.dtheta[:n] - dtheta, "tau": recorder.tau[:n],
+        "e": e, "de": de, "tau": recorder.tau[:n],
         "S": recorder.S[:n] if law.has_surface else np.zeros((n, 3)), "p": p, "p_d": ref.p[:n], **outputs,
     }
     if prep.scenario.disturbances and disturbance is not None:

@@ -144,9 +144,11 @@ def plant_source(scenario: Scenario, override: str | Path | None = None) -> tupl
 
 def plant_path(scenario: Scenario, override: str | Path | None = None) -> Path:
     """The plant FMU file: ``override`` (``--plant``) or the scenario's; a ``.mo`` is built (cached)."""
-    source, where = plant_source(scenario, override)
+    plant = scenario.plant
+    source = Path(override) if override is not None else plant.fmu if plant.fmu is not None else plant.modelica
     if source.suffix != ".mo":
         return source
+    _, where = plant_source(scenario, override)
     if not source.is_file():
         raise PlantError(f"{where}: Modelica model {source} not found; check the path")
     from ..fmu_build import build_fmu
@@ -430,6 +432,12 @@ class Prepared:
         """``co-simulation`` or ``model-exchange``: how the plant is run."""
         return "co-simulation" if self.integrator is None else "model-exchange"
 
+    @cached_property
+    def nominal_vector(self) -> np.ndarray:
+        """The laws' ``nominal`` input (:meth:`ControlLaw.nominal_vector` of :attr:`nominal`)."""
+        from ..control.law import ControlLaw
+        return ControlLaw.nominal_vector(self.nominal)
+
     @property
     def period(self) -> float:
         """The controller period, s."""
@@ -441,13 +449,14 @@ class Prepared:
         state at the start; with a cache an idle one of its law re-pointed (given back after the
         ``with`` block), else compiled afresh: the same buffers either way."""
         law, ctl = self.laws[index], self.scenario.controllers[index]
-        pool = None if self.cache is None or law.compiled().library_path is None else self.cache.kernels
+        library = law.compiled().library_path
+        pool = None if self.cache is None or library is None else self.cache.kernels
         if pool is None:
             kernel = law.compile(gains=ctl.gains, nominal=self.nominal, dt=self.period)
         else:
-            key = (law.name, law.compiled().library_path)
+            key = (law.name, library)
             kernel = pool.take(key, lambda: law.compile(gains=ctl.gains, nominal=self.nominal, dt=self.period))
-            kernel.rebind(self.gains[index], law.nominal_vector(self.nominal), self.period)
+            kernel.rebind(self.gains[index], self.nominal_vector, self.period)
         kernel.state[:] = self.starts[index]  # zero, or preloaded for a bumpless start
         try:
             yield kernel

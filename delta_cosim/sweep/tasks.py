@@ -24,6 +24,7 @@ STATUSES = ("ok", "incomplete", "failed", "lost")
 #: Metric columns of every row for the whole run (from :func:`flatten_metrics`), in table order; the
 #: columns of the other metric windows (``settled.joint_rmse_total``, ...) follow them.
 METRIC_COLUMNS = metric_columns([])
+_METRIC_SET, _NAN_METRICS = frozenset(METRIC_COLUMNS), dict.fromkeys(METRIC_COLUMNS, math.nan)
 
 
 @dataclass(frozen=True)
@@ -41,7 +42,7 @@ def blank_row(task: Task, status: str, reason: str = "") -> dict[str, Any]:
     row = {"key": task.key, "sample": task.sample.id, "index": task.sample.index,
            "controller": task.controller, "law": task.law, "status": status, "reason": reason}
     row |= {f"param.{name}": value for name, value in task.sample.params.items()}
-    row |= {column: math.nan for column in METRIC_COLUMNS}
+    row |= _NAN_METRICS
     row["wall_s"] = math.nan
     return row
 
@@ -86,7 +87,7 @@ def execute(task: Task, artifacts, cache: SetupCache | None = PROCESS_CACHE) -> 
             scenario = cache.scenario(artifacts.scenario, overrides, lambda: with_overrides(artifacts.scenario, overrides))
         record = simulate(scenario, task.controller, cache=cache)
         row = blank_row(task, "ok" if record.complete else "incomplete", record.message)
-        row |= {k: v for k, v in flatten_measured(measure(record)).items() if k not in row or k in METRIC_COLUMNS}
+        row |= {k: v for k, v in flatten_measured(measure(record)).items() if k not in row or k in _METRIC_SET}
     except Exception as exc:  # any failure is this sample's result, not the sweep's end
         row = blank_row(task, "failed", failure_reason(exc))
     row["wall_s"] = time.perf_counter() - start
