@@ -82,8 +82,11 @@ def kernel() -> Kernel | None:
     from .native import load_library
 
     folder = cache_root() / "metrics"
-    folder.mkdir(parents=True, exist_ok=True)
-    lib = load_library(folder, "metric_kernel", SOURCE, FLAGS)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        lib = load_library(folder, "metric_kernel", SOURCE, FLAGS)
+    except OSError:  # a cache that cannot be written: the same as no compiler
+        lib = None
     if lib is None:
         return None  # no compiler, or it failed: the NumPy reference runs
     _load(lib)

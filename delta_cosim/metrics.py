@@ -1,9 +1,11 @@
 """Tracking and chattering metrics of one recorded controller run (PHYSICS.md §7).
 
-Everything here is plain NumPy on a :class:`~delta_cosim.records.RunRecord`; the result is a nested
-dict of floats, lists and ``None`` that serialises to JSON as it is; :mod:`delta_cosim.metric_table`
-declares each metric (unit, per joint or not, where it is shown). :func:`flatten_metrics` turns it
-into one flat row for sweep tables.
+The metrics are defined here in plain NumPy on a :class:`~delta_cosim.records.RunRecord`
+(:class:`_Columns`, the reference); when a C compiler is available :func:`compute_metrics` gets the
+same numbers, bit for bit, from one call of :mod:`delta_cosim.metric_kernel` per record. The result is
+a nested dict of floats, lists and ``None`` that serialises to JSON as it is;
+:mod:`delta_cosim.metric_table` declares each metric (unit, per joint or not, where it is shown).
+:func:`flatten_metrics` turns it into one flat row for sweep tables.
 
 Conventions: joint errors e = θd − θ (rad), Cartesian errors p_d − p (m, base frame {B}), torque τ
 (N·m). Per-joint quantities are lists of three numbers, joint 1 first.
@@ -176,7 +178,9 @@ def _listed(a: np.ndarray) -> list[float]:
 class _Columns:
     """A record's first ``n`` samples with every signal the metrics reduce transposed once (one row per
     joint or axis, contiguous), so the metrics of any range of samples are reductions of row slices:
-    the whole run and each metric window share this one pass over the record."""
+    the whole run and each metric window share this one pass over the record. ``positions`` is
+    :func:`_positions` of the record. The reference implementation of every metric: the compiled
+    kernel reproduces each of its roundings."""
 
     def __init__(self, record, n: int, positions):
         self.t = np.asarray(record.t, dtype=float)[:n]
