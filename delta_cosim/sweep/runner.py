@@ -33,7 +33,7 @@ _log = logging.getLogger(__name__)
 #: Times a task is resubmitted when the worker running it dies (dask's ``retries=``).
 DEFAULT_RETRIES = 2
 #: Most runs in one Dask task (see :func:`batches`).
-MAX_BATCH = 16
+MAX_BATCH = 48
 
 
 @dataclass
