@@ -21,18 +21,22 @@ from .stats import ok_rows, win_fractions
 #: Margins around the axes and the gap between them, inches (left, right, top, bottom, gap): room
 #: for the tick labels, the axis labels and a one-line title.
 MARGINS = (0.75, 0.15, 0.35, 0.55, 0.85)
+#: Bottom margin of axes with tick labels but no axis label below them, inches.
+BOTTOM_UNLABELLED = 0.35
 #: Height of the legend row below the axes, inches.
 LEGEND_ROW = 0.3
 #: Where an axes title goes: a fixed place above the axes (else matplotlib measures the tick labels).
 TITLE_AT = {"y": 1.0, "pad": 5.0}
 
 
-def _figure(cols: int, width: float = 4.0, height: float = 3.6, top: float = MARGINS[2], legend: bool = False):
-    """A figure of ``cols`` axes side by side, each ``width`` × ``height`` inches with its margins."""
+def _figure(cols: int, width: float = 4.0, height: float = 3.6, top: float = MARGINS[2], xlabel: bool = False,
+            legend: bool = False):
+    """A figure of ``cols`` axes side by side, each ``width`` × ``height`` inches with its margins
+    (below them room for an x-axis label and a legend row if asked)."""
     from matplotlib.figure import Figure
 
     left, right, _, bottom, gap = MARGINS
-    bottom += LEGEND_ROW if legend else 0.0
+    bottom = (bottom if xlabel else BOTTOM_UNLABELLED) + (LEGEND_ROW if legend else 0.0)
     fig = Figure(figsize=(width * cols, height))
     axes = fig.subplots(1, cols, squeeze=False).ravel()
     w, h = fig.get_size_inches()
@@ -84,7 +88,7 @@ def against_parameter(panels, controllers, colours, grid: bool, xlabel: str, nam
     """The metrics the table draws against a parameter (RMSE and chattering): every complete run,
     joined by medians on a grid. ``panels``: per metric its heading, axis label and per controller
     the (x, y) of its runs, y in the metric's sweep unit."""
-    fig, axes = _figure(len(panels), width=5.0, legend=True)
+    fig, axes = _figure(len(panels), width=5.0, xlabel=True, legend=True)
     for ax, (heading, label, points) in zip(axes, panels):
         for c, (x, y) in zip(controllers, points):
             if not x.size:
