@@ -189,7 +189,8 @@ def test_batches_hold_whole_samples_in_order_and_shrink_to_the_end():
         assert sizes == sorted(sizes, reverse=True) and sizes[-1] == 3  # the last batch: one sample
         # the work left after any batch is at least the batch, spread over the workers: none waits long
         assert all(len(batch) <= max(3, sum(sizes[i:]) // workers) for i, batch in enumerate(cut))
-    assert batches([1, 2, 3], 2) == [[1], [2], [3]]  # few tasks: one per Dask task
+    few = [Task(f"k{s}", samples.Sample(s, {}, {}), "a", "pid") for s in range(3)]
+    assert batches(few, 2) == [[t] for t in few]  # few tasks: one per Dask task
 
 
 def test_sweep_figures_drawn_by_the_pool_equal_those_drawn_here(serial, sweep_file, tmp_path, monkeypatch):

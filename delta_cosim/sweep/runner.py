@@ -196,7 +196,7 @@ def batches(tasks: list, workers: int, most: int | None = None) -> list[list]:
     most = MAX_BATCH if most is None else most
     samples: list[list] = []
     for task in tasks:
-        if samples and _sample_of(samples[-1][-1]) == _sample_of(task):
+        if samples and samples[-1][-1].sample.index == task.sample.index:
             samples[-1].append(task)
         else:
             samples.append([task])
@@ -211,12 +211,6 @@ def batches(tasks: list, workers: int, most: int | None = None) -> list[list]:
         cut.append(batch)
         left -= len(batch)
     return cut
-
-
-def _sample_of(task):
-    """The sample a task runs (its index), or the task itself for anything else (tests cut integers)."""
-    sample = getattr(task, "sample", None)
-    return task if sample is None else sample.index
 
 
 def _artifacts(artifacts):
