@@ -9,7 +9,7 @@ import pytest
 
 from delta_cosim.sweep import load_sweep, run_sweep
 from delta_cosim.sweep.stats import (BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, bootstrap_median, bootstrap_medians, holm,
-                                    sign_test, win_fractions)
+                                    medians, sign_test, win_fractions)
 
 from cosim_helpers import read_sweep_table
 
@@ -98,3 +98,5 @@ def test_bootstrap_interval_equals_resampling_and_sorting_every_resample(n):
     assert bootstrap_median(values) == tuple(expected.tolist())  # bit for bit
     others = [values[::-1].copy(), values[: max(1, n // 2)], np.array([])]
     assert bootstrap_medians([values, *others]) == [bootstrap_median(v) for v in (values, *others)]
+    assert medians([values, *others])[:3] == [float(np.median(v)) for v in (values, *others[:2])]
+    assert np.isnan(medians([np.array([])])[0])

@@ -168,6 +168,25 @@ def bootstrap_median(values: np.ndarray, seed: int = BOOTSTRAP_SEED) -> tuple[fl
     return bootstrap_medians([values], seed)[0]
 
 
+def medians(arrays: list[np.ndarray]) -> list[float]:
+    """``float(np.median(a))`` of each array, NaN for an empty one; arrays of one size in one call
+    (row by row, the same numbers)."""
+    out = [math.nan] * len(arrays)
+    for members in _by_size(arrays).values():
+        for i, value in zip(members, np.median(np.stack([arrays[i] for i in members]), axis=1).tolist()):
+            out[i] = value
+    return out
+
+
+def _by_size(arrays: list[np.ndarray]) -> dict[int, list[int]]:
+    """The indices of the non-empty arrays, by their size."""
+    out: dict[int, list[int]] = defaultdict(list)
+    for i, values in enumerate(arrays):
+        if values.size:
+            out[values.size].append(i)
+    return out
+
+
 def bootstrap_medians(arrays: list[np.ndarray], seed: int = BOOTSTRAP_SEED) -> list[tuple[float, float]]:
     """:func:`bootstrap_median` of each array, each resampled by its own generator seeded with ``seed``.
 
@@ -176,11 +195,7 @@ def bootstrap_medians(arrays: list[np.ndarray], seed: int = BOOTSTRAP_SEED) -> l
     The percentiles of arrays of one size are taken in one call (row by row, the same numbers).
     """
     out: list[tuple[float, float]] = [(math.nan, math.nan)] * len(arrays)
-    by_size: dict[int, list[int]] = defaultdict(list)
-    for i, values in enumerate(arrays):
-        if values.size:
-            by_size[values.size].append(i)
-    for n, members in by_size.items():
+    for n, members in _by_size(arrays).items():
         low_index, high_index = _middle_ranks(n, seed)
         ordered = np.sort(np.stack([arrays[i] for i in members]), axis=1)
         medians = 0.5 * (ordered[:, low_index] + ordered[:, high_index])
@@ -226,7 +241,7 @@ def compare_pairs(rows, controllers: list[str], metric: str) -> list[dict]:
     """
     samples = by_sample(rows)
     values = {c: _values(samples, c, metric) for c in controllers}  # once per controller, not per pair
-    out, ratios = [], []
+    out, ratios, differences = [], [], []
     for i, a in enumerate(controllers):
         for b in controllers[i + 1:]:
             x, y = _both_finite(values[a], values[b])
@@ -236,14 +251,16 @@ def compare_pairs(rows, controllers: list[str], metric: str) -> list[dict]:
                 ratio = np.where(x == y, 1.0, x / y)  # 0/0 is a tie: ratio 1
             ratio = ratio[np.isfinite(ratio)]
             ratios.append(ratio)
+            differences.append(x - y)
             out.append({"a": a, "b": b, "metric": metric, "n": int(x.size), "wins_a": wins_a, "wins_b": wins_b,
                         "ties": ties, "p_a_wins": (wins_a + 0.5 * ties) / x.size if x.size else math.nan,
-                        "median_difference": float(np.median(x - y)) if x.size else math.nan,
-                        "median_ratio": float(np.median(ratio)) if ratio.size else math.nan,
-                        "ratio_ci95": None, "p": sign_test(wins_a, wins_b)})
-    # One seed per comparison: the same data give the same interval whichever pair they are.
-    for entry, interval in zip(out, bootstrap_medians(ratios, BOOTSTRAP_SEED)):
-        entry["ratio_ci95"] = list(interval)
+                        "median_difference": None, "median_ratio": None, "ratio_ci95": None,
+                        "p": sign_test(wins_a, wins_b)})
+    # The pairs' medians and intervals in few NumPy calls; one seed per comparison: the same data give
+    # the same interval whichever pair they are.
+    middle = medians(differences + ratios)
+    for k, (entry, interval) in enumerate(zip(out, bootstrap_medians(ratios, BOOTSTRAP_SEED))):
+        entry.update(median_difference=middle[k], median_ratio=middle[len(out) + k], ratio_ci95=list(interval))
     for entry, adjusted in zip(out, holm([e["p"] for e in out])):
         entry["p_holm"] = adjusted
         decided = adjusted < ALPHA
