@@ -117,24 +117,15 @@ def address(array: np.ndarray | None) -> int | None:
         return array.ctypes.data
 
 
-@lru_cache(maxsize=16)
-def _hann(n: int) -> tuple[np.ndarray, int]:
-    window = np.hanning(n)
-    return window, window.ctypes.data
-
-
 @lru_cache(maxsize=64)
-def _fft_length(n: int) -> int:
+def _spectrum_plan(m: int, dt: float, cutoff_hz: float) -> tuple[int, int, np.ndarray]:
+    """For a window of ``m`` samples ``dt`` s apart: the FFT length (``scipy.fft.next_fast_len``), the
+    first bin of ``np.fft.rfftfreq`` above ``cutoff_hz`` (the frequencies increase) and the Hann window."""
     import scipy.fft
 
-    return scipy.fft.next_fast_len(n, real=True)
-
-
-@lru_cache(maxsize=64)
-def _first_high_bin(n_fft: int, dt: float, cutoff_hz: float) -> int:
-    """The first bin of ``np.fft.rfftfreq(n_fft, dt)`` above ``cutoff_hz`` (the frequencies increase)."""
+    n_fft = scipy.fft.next_fast_len(m, real=True)
     high = np.fft.rfftfreq(n_fft, dt) > cutoff_hz
-    return int(np.argmax(high)) if high.any() else high.size
+    return n_fft, int(np.argmax(high)) if high.any() else high.size, np.hanning(m)
 
 
 class Kernel:
@@ -209,13 +200,12 @@ class Kernel:
             return False
         from scipy.fft import rfft
 
-        n_fft = _fft_length(m)
-        _, window = _hann(m)
+        n_fft, first_high, window = _spectrum_plan(m, dt, cutoff_hz)
         buffer, padded_at = _buffer("fft", JOINTS * n_fft)
-        self.lib.spectral_input(tau_at, i0, m, mean_at, window, n_fft, padded_at)
+        self.lib.spectral_input(tau_at, i0, m, mean_at, address(window), n_fft, padded_at)
         spectrum = np.ascontiguousarray(rfft(buffer[:JOINTS * n_fft].reshape(JOINTS, n_fft), axis=1))  # as
         # rfft(x, n=n_fft) transforms x once it has padded it with zeros
         bins = spectrum.shape[1]
-        self.lib.spectral_fraction(address(spectrum), bins, _first_high_bin(n_fft, dt, cutoff_hz),
-                                   _buffer("power", JOINTS * bins)[1], row_at + 8 * self.hf)
+        self.lib.spectral_fraction(address(spectrum), bins, first_high, _buffer("power", JOINTS * bins)[1],
+                                   row_at + 8 * self.hf)
         return True

@@ -388,11 +388,11 @@ def flatten_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
 def flatten_into(row: dict[str, Any], metrics: dict[str, Any], prefix: str = "") -> None:
     """Add the metric columns of :func:`flatten_metrics` to ``row``, each name after ``prefix``."""
     nan = math.nan
-    for group, key, names in _flat_columns(prefix):
+    for group, key, names, column in _flat_columns(prefix):
         values = metrics.get(group)
         value = values.get(key) if values else None
-        if len(names) == 1:
-            row[names[0]] = nan if value is None else float(value)
+        if column is not None:
+            row[column] = nan if value is None else float(value)
         elif value is None:
             for name in names:
                 row[name] = nan
@@ -402,8 +402,10 @@ def flatten_into(row: dict[str, Any], metrics: dict[str, Any], prefix: str = "")
 
 
 @lru_cache(maxsize=64)
-def _flat_columns(prefix: str) -> tuple[tuple[str, str, tuple[str, ...]], ...]:
-    """(group, key, column names after ``prefix``) of each metric, in table order."""
+def _flat_columns(prefix: str) -> tuple[tuple[str, str, tuple[str, ...], str | None], ...]:
+    """(group, key, column names after ``prefix``, the one name of a metric that is not per joint)
+    of each metric, in table order."""
     from .metric_table import METRICS
 
-    return tuple((m.group, m.key, tuple(prefix + c for c in m.columns())) for m in METRICS)
+    return tuple((m.group, m.key, names, None if m.per_joint else names[0])
+                 for m in METRICS for names in [tuple(prefix + c for c in m.columns())])
