@@ -127,22 +127,22 @@ typedef struct {
         for (int j = 0; j < JOINTS; j++) {                                                             \
             double r = 0.;                                                                             \
             for (long k = 0; k < n; k++)                                                               \
-                r += SUMMAND(JOINTS * (i + k) + j);                                             \
+                r += SUMMAND(JOINTS * (i + k) + j);                                                    \
             res[j] = r;                                                                                \
         }                                                                                              \
     } else {                                                                                           \
         double r[LANES];                                                                               \
         long k;                                                                                        \
         for (int l = 0; l < LANES; l++)                                                                \
-            r[l] = SUMMAND(JOINTS * i + l);                                            \
+            r[l] = SUMMAND(JOINTS * i + l);                                                            \
         for (k = 8; k < n - (n % 8); k += 8)                                                           \
             for (int l = 0; l < LANES; l++)                                                            \
-                r[l] += SUMMAND(JOINTS * (i + k) + l);                             \
+                r[l] += SUMMAND(JOINTS * (i + k) + l);                                                 \
         for (int j = 0; j < JOINTS; j++) {                                                             \
             const double *a = r + j;  /* joint j's accumulators a[0], a[3], ..., a[21] */              \
             double sum_j = ((a[0] + a[3]) + (a[6] + a[9])) + ((a[12] + a[15]) + (a[18] + a[21]));      \
             for (long kk = k; kk < n; kk++)                                                            \
-                sum_j += SUMMAND(JOINTS * (i + kk) + j);                                       \
+                sum_j += SUMMAND(JOINTS * (i + kk) + j);                                               \
             res[j] = sum_j;                                                                            \
         }                                                                                              \
     }
@@ -174,16 +174,16 @@ static void pairwise_columns(const Series *series, long i, long n, double *res)
         res[j] = left[j] + right[j];
 }
 
-/* np.sum of each joint's summands over samples i..i+n-1 (from 0, as sum()), scaled by 1/divisor when
- * divisor > 0 (np.mean divides the sum by the count); res has stride `stride`. */
-static void column_sums(Series series, long i, long n, double divisor, double *res, long stride)
+/* np.sum of each joint's summands over samples i..i+n-1 (from 0, as sum()), divided by divisor when
+ * divisor > 0 (np.mean divides the sum by the count). */
+static void column_sums(Series series, long i, long n, double divisor, double *res)
 {
     double sums[JOINTS];
     pairwise_columns(&series, i, n, sums);
     for (int j = 0; j < JOINTS; j++) {
         double acc = 0.0;
         acc += sums[j];
-        res[j * stride] = divisor > 0 ? acc / divisor : acc;
+        res[j] = divisor > 0 ? acc / divisor : acc;
     }
 }
 
@@ -353,13 +353,13 @@ void metric_windows(long n, const double *t, const double *e, const double *p, c
             }
         }
         double rmse[JOINTS];
-        column_sums((Series){SQUARE, e}, i0, m, (double)m, rmse, 1);
+        column_sums((Series){.summand = SQUARE, .x = e}, i0, m, (double)m, rmse);
         for (int j = 0; j < JOINTS; j++)
             row[JOINT_RMSE + j] = sqrt(rmse[j]);
         for (int j = 0; j < JOINTS; j++)
             row[JOINT_MAX + j] = covered[SEG_E + j];
         if (p) {
-            column_sums((Series){SQUARED_DIFFERENCE, p_d, p}, i0, m, (double)m, rmse, 1);
+            column_sums((Series){.summand = SQUARED_DIFFERENCE, .x = p_d, .y = p}, i0, m, (double)m, rmse);
             for (int j = 0; j < JOINTS; j++)
                 row[CART_RMSE + j] = sqrt(rmse[j]);
             for (int j = 0; j < JOINTS; j++)
@@ -367,13 +367,13 @@ void metric_windows(long n, const double *t, const double *e, const double *p, c
         }
         for (int j = 0; j < JOINTS; j++)
             row[TAU_MAX + j] = covered[SEG_TAU + j];
-        column_sums((Series){SQUARE, tau}, i0, m, (double)m, rmse, 1);
+        column_sums((Series){.summand = SQUARE, .x = tau}, i0, m, (double)m, rmse);
         for (int j = 0; j < JOINTS; j++)
             row[TAU_RMS + j] = sqrt(rmse[j]);
-        column_sums((Series){VALUE, held}, i0, m - 1, 0, row + EFFORT, 1);
-        column_sums((Series){STEP, tau}, i0, m - 1, 0, row + TV, 1);
-        column_sums((Series){VALUE, rate}, i0, m - 1, (double)(m - 1), row + RATE, 1);
-        column_sums((Series){VALUE, tau}, i0, m, (double)m, means + w * stride, 1);
+        column_sums((Series){.summand = VALUE, .x = held}, i0, m - 1, 0, row + EFFORT);
+        column_sums((Series){.summand = STEP, .x = tau}, i0, m - 1, 0, row + TV);
+        column_sums((Series){.summand = VALUE, .x = rate}, i0, m - 1, (double)(m - 1), row + RATE);
+        column_sums((Series){.summand = VALUE, .x = tau}, i0, m, (double)m, means + w * stride);
         if (S) {
             double duration = t[i1] - t[i0];
             for (int j = 0; j < JOINTS; j++) {
