@@ -145,6 +145,20 @@ def test_incomplete_records_and_missing_positions_are_bit_identical():
         both_ways(record_of(t, wild(rng, n), tau))
 
 
+def test_positions_from_forward_kinematics_and_disturbances_are_bit_identical():
+    from delta_cosim import DeltaGeometry, inverse_kinematics
+
+    geometry, n = DeltaGeometry.paper(), 400
+    t = np.arange(n) * 1e-3
+    p_d = np.column_stack([0.05 * np.cos(7 * t), 0.05 * np.sin(5 * t), np.full(n, -0.25)])
+    rng = np.random.default_rng(2)
+    record = record_of(t, wild(rng, n), wild(rng, n), S=wild(rng, n), p=np.full((n, 3), np.nan), p_d=p_d)
+    record.signals["theta"] = inverse_kinematics(geometry, p_d + 1e-4 * rng.standard_normal((n, 3)))
+    record.signals["tau_dist"], record.signals["force"] = wild(rng, n), wild(rng, n)
+    measured = both_ways(record, geometry=geometry)
+    assert measured["cartesian"] is not None and "disturbance" in measured
+
+
 def test_settling_at_the_edge_of_the_band_is_bit_identical():
     band = 1e-4
     n = 64
@@ -163,7 +177,10 @@ def test_compute_metrics_with_ranges_is_bit_identical():
     rng = np.random.default_rng(5)
     record = record_of(np.arange(n) * 1e-3, wild(rng, n), wild(rng, n), S=wild(rng, n))
     ranges = [(0, 999), (0, 999), (3, 4), (17, 1200), (900, 950)]
-    same(compute_metrics(record, ranges=ranges), compute_metrics(record, ranges=ranges, reference=True))
+    for cutoff_hz in (0.0, 10.0, 50.0, 200.0, 499.0, 500.0):  # 500 Hz is Nyquist at 1 kHz: not measurable
+        compiled = compute_metrics(record, cutoff_hz=cutoff_hz, ranges=ranges)
+        same(compiled, compute_metrics(record, cutoff_hz=cutoff_hz, ranges=ranges, reference=True))
+    assert compiled["chattering"]["hf_power_fraction"] is None
 
 
 def test_many_overlapping_windows_are_bit_identical():
