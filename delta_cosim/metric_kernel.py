@@ -117,7 +117,7 @@ def address(array: np.ndarray | None) -> int | None:
         return array.ctypes.data
 
 
-@lru_cache(maxsize=64)
+@lru_cache(maxsize=32)
 def _spectrum_plan(m: int, dt: float, cutoff_hz: float) -> tuple[int, int, np.ndarray]:
     """For a window of ``m`` samples ``dt`` s apart: the FFT length (``scipy.fft.next_fast_len``), the
     first bin of ``np.fft.rfftfreq`` above ``cutoff_hz`` (the frequencies increase) and the Hann window."""
