@@ -121,6 +121,23 @@ def test_a_cancelled_batch_begins_no_further_call(tmp_path, monkeypatch, copies_
     assert all(f.cancelled() for f in futures)
 
 
+@pytest.mark.parametrize("processes", [1, 2])
+def test_a_call_supplied_late_is_run_and_one_given_up_frees_the_process_waiting_for_it(monkeypatch, processes,
+                                                                                     workers_possible):
+    monkeypatch.setenv(pool.WORKERS_ENV, str(processes))
+    pool.stop()
+    pool.start(figures=True)
+    worker = pool.submit(os.getpid).result(timeout=60)
+    calls = [(os.getpid, ()), (os.getpid, ())]
+    futures = pool.submit_all(calls[:1], late=1)
+    pool.supply(futures, calls[1:])
+    assert os.getpid() not in pool.gather(futures, calls)  # both drawn by the pool's processes
+    given_up = pool.submit_all(calls[:1], late=1)
+    pool.cancel(given_up)  # its late call never comes
+    assert pool.submit(os.getpid).result(timeout=60) == worker  # no process was left waiting for it
+    assert given_up[-1].cancelled()
+
+
 def test_a_killed_worker_loses_no_file(tmp_path, monkeypatch, workers_possible):
     write(tmp_path / "ref", 0, monkeypatch)
     monkeypatch.setenv(pool.WORKERS_ENV, "1")
@@ -322,9 +339,11 @@ def test_a_run_hands_out_the_figures_of_its_records_before_it_computes_the_metri
     monkeypatch.setenv(pool.WORKERS_ENV, "0")
     pool.stop()
     events = []
-    measure, submit = metric_windows.measure, figures.submit_figures
+    measure, submit_all, supply = metric_windows.measure, pool.submit_all, pool.supply
+    stems = lambda calls: tuple(args[3] for _, args in calls)  # noqa: E731  (draw_and_save's stem argument)
     monkeypatch.setattr(metric_windows, "measure", lambda *a, **k: events.append("metrics") or measure(*a, **k))
-    monkeypatch.setattr(figures, "submit_figures", lambda jobs, *a, **k: events.append(tuple(jobs)) or submit(jobs, *a, **k))
+    monkeypatch.setattr(pool, "submit_all", lambda calls, late=0: events.append(stems(calls)) or submit_all(calls, late))
+    monkeypatch.setattr(pool, "supply", lambda futures, calls: events.append(stems(calls)) or supply(futures, calls))
     scenario = with_overrides(scenario_for(rigid_fmu, duration=0.05), {"output.figures": True})
     result = run(scenario, out_dir=tmp_path / "run")
     drawn = [p.stem for p in result.paths if p.suffix == ".png"]

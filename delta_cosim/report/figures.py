@@ -359,6 +359,12 @@ def save(fig, out_dir: Path, stem: str, formats) -> list[Path]:
     return paths
 
 
+def figure_calls(jobs: dict[str, tuple], out_dir: Path, formats, look: dict | None = None) -> list[tuple]:
+    """The ``(draw_and_save, arguments)`` call of each figure of ``jobs`` (``stem -> (draw, kwargs)``)."""
+    folder = Path(out_dir).absolute()  # a worker keeps the working directory it started in
+    return [(draw_and_save, (draw, kwargs, folder, stem, tuple(formats), look)) for stem, (draw, kwargs) in jobs.items()]
+
+
 def submit_figures(jobs: dict[str, tuple], out_dir: Path, formats, look: dict | None = None):
     """Hand every figure of ``jobs`` (``stem -> (draw, kwargs)``) to the output pool to be drawn into
     ``out_dir``; returns ``collect()``, which waits for them and returns their paths (in ``out_dir``
@@ -367,8 +373,7 @@ def submit_figures(jobs: dict[str, tuple], out_dir: Path, formats, look: dict | 
     """
     from . import pool
 
-    folder = Path(out_dir).absolute()  # a worker keeps the working directory it started in
-    calls = [(draw_and_save, (draw, kwargs, folder, stem, tuple(formats), look)) for stem, (draw, kwargs) in jobs.items()]
+    calls = figure_calls(jobs, out_dir, formats, look)
     futures = pool.submit_all(calls)
 
     def collect() -> list[Path]:
@@ -381,44 +386,44 @@ def submit_figures(jobs: dict[str, tuple], out_dir: Path, formats, look: dict | 
 class RunDrawing:
     """A run's figures in the drawing processes' hands: those drawn from the records at once
     (:meth:`start`), so that they are drawn while the metrics are computed, and the metrics'
-    figures once those are known (:meth:`finish`).
+    figures (:data:`METRIC_FIGURES`) once those are known (:meth:`finish`), to whichever drawing
+    process is free by then.
 
     :meth:`collect` waits for every figure and returns the paths in :data:`RUN_FIGURES` order;
     :meth:`cancel` drops those no process has begun.
     """
 
-    def __init__(self, out_dir: Path, formats, look: dict | None = None):
-        self.out_dir, self.formats, self.look = out_dir, tuple(formats), look
-        self.records = self.metadata = self.scenario = None
-        self._parts: list = []  # the collect() of each submission
+    def __init__(self, out_dir: Path, records, metadata: dict | None, scenario: dict | None, formats):
+        from . import pool
 
-    @classmethod
-    def start(cls, out_dir: Path, records, metadata: dict | None, scenario: dict | None, formats) -> "RunDrawing":
-        """Hand out the figures drawn from ``records`` alone (all but :data:`METRIC_FIGURES`)."""
-        drawing = cls(out_dir, formats, run_look(scenario))
-        drawing.records, drawing.metadata, drawing.scenario = records, metadata, scenario
-        drawing._submit(figure_jobs(records, None, None, metadata, scenario))
-        return drawing
+        self.out_dir, self.formats, self.look = Path(out_dir), tuple(formats), run_look(scenario)
+        self.records, self.metadata, self.scenario = records, metadata, scenario
+        self.calls = figure_calls(figure_jobs(records, None, None, metadata, scenario), self.out_dir, self.formats,
+                                  self.look)
+        self.futures = pool.submit_all(self.calls, late=len(METRIC_FIGURES))
 
     def finish(self, metrics_by_controller) -> None:
         """Hand out the figures drawn from the metrics (:data:`METRIC_FIGURES`)."""
-        jobs = figure_jobs(self.records, metrics_by_controller, None, self.metadata, self.scenario)
-        self._submit({stem: jobs[stem] for stem in METRIC_FIGURES if stem in jobs})
+        from . import pool
 
-    def _submit(self, jobs: dict) -> None:
-        if jobs:
-            self._parts.append(submit_figures(jobs, self.out_dir, self.formats, self.look))
+        jobs = figure_jobs(self.records, metrics_by_controller, None, self.metadata, self.scenario)
+        late = figure_calls({stem: jobs[stem] for stem in METRIC_FIGURES}, self.out_dir, self.formats, self.look)
+        pool.supply(self.futures, late)
+        self.calls += late
 
     def collect(self) -> list[Path]:
         """Wait for every figure; their paths (in ``out_dir`` as given), in :data:`RUN_FIGURES` order."""
-        drawn = [path for collect in self._parts for path in collect()]
+        from . import pool
+
+        drawn = [self.out_dir / path.name for paths in pool.gather(self.futures, self.calls) for path in paths]
         rank = {stem: k for k, stem in enumerate(RUN_FIGURES)}
         return sorted(drawn, key=lambda path: rank.get(path.stem, len(rank)))  # stable: formats stay in order
 
     def cancel(self) -> None:
         """Drop the figures no drawing process has begun (the caller gives up on the run)."""
-        for collect in self._parts:
-            collect.cancel()
+        from . import pool
+
+        pool.cancel(self.futures)
 
 
 def run_look(scenario: dict | None) -> dict:

@@ -37,6 +37,9 @@ _processes = 0  # drawing processes of the running pool: its worker and the copi
 #: Cancellation flags of the batches (:func:`submit_all`) in flight, shared with the worker: a ring
 #: indexed by batch number, set by :func:`cancel` and read before each job.
 _cancelled = None
+#: The calls a batch was promised for later (``late``), sent to the worker and its copies:
+#: ``(batch, call)``, or ``(batch, None)`` once the caller has given the batch up.
+_late = None
 RING = 64
 _batches = 0
 
@@ -59,14 +62,14 @@ def _die_with_parent(parent: int) -> None:
         os._exit(1)
 
 
-def _init_worker(parent: int, cancelled) -> None:
+def _init_worker(parent: int, cancelled, late) -> None:
     """Set up a worker process of the pool started by process ``parent``."""
-    global _cancelled
+    global _cancelled, _late
     # Ctrl-C goes to the whole process group; stopping and writing what was recorded is the
     # parent's job, so a worker must not die halfway through a file.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _die_with_parent(parent)
-    _cancelled = cancelled
+    _cancelled, _late = cancelled, late
 
 
 def _warm_up_matplotlib() -> None:
@@ -139,7 +142,7 @@ def start(figures: bool, workers: int | None = None) -> None:
     ``workers`` overrides the default number of drawing processes (:func:`worker_count`; the
     environment variable wins).
     """
-    global _pool, _processes, _cancelled
+    global _pool, _processes, _cancelled, _late
     n = worker_count(workers)
     if not figures or n == 0 or _pool is not None:
         return
@@ -149,9 +152,9 @@ def start(figures: bool, workers: int | None = None) -> None:
     try:
         from multiprocessing.sharedctypes import RawArray
 
-        _cancelled = RawArray("b", RING)
-        _pool = ProcessPoolExecutor(1, multiprocessing.get_context(method), initializer=_init_worker,
-                                    initargs=(os.getpid(), _cancelled))
+        context = multiprocessing.get_context(method)
+        _cancelled, _late = RawArray("b", RING), context.SimpleQueue()
+        _pool = ProcessPoolExecutor(1, context, initializer=_init_worker, initargs=(os.getpid(), _cancelled, _late))
         _pool.submit(_warm_up_matplotlib)
         # Copies of a worker are forked from it, which needs Linux (and a spawned worker is a
         # fresh, single-threaded interpreter, so that is safe there too).
@@ -191,28 +194,56 @@ def result(future: Future, function, *args):
         return function(*args)
 
 
-def submit_all(calls) -> list[Future]:
-    """:func:`submit` each ``(function, args)`` of ``calls``; the Futures in the same order.
+def submit_all(calls, late: int = 0) -> list[Future]:
+    """:func:`submit` each ``(function, args)`` of ``calls``; the Futures in the same order, followed
+    by one for each of ``late`` calls promised for later, which :func:`supply` hands out.
 
     With several drawing processes the calls go to the worker as one batch, which it shares out
     among itself and its forked copies (:func:`_run_batch`) in the order given, each process taking
-    the next call when it is free.
+    the next call when it is free; the late ones go to whichever process is free when they come.
     """
     global _batches
-    processes = min(draw_processes(), len(calls))
-    if processes < 2 or len(calls) > MAX_BATCH:
-        return [submit(function, *args) for function, args in calls]
+    processes = min(draw_processes(), len(calls) + late)
+    if processes < 2 or len(calls) + late > MAX_BATCH:
+        return [submit(function, *args) for function, args in calls] + _promised(late, None)
     batch, _batches = _batches % RING, _batches + 1
     _cancelled[batch] = 0
-    futures = [Future() for _ in calls]
+    futures = [Future() for _ in calls] + _promised(late, batch)
     for future in futures:
         future.batch = batch
     try:
-        whole = _pool.submit(_run_batch, calls, processes, batch)
+        whole = _pool.submit(_run_batch, calls, processes, batch, late)
     except (BrokenProcessPool, RuntimeError):
-        return [submit(function, *args) for function, args in calls]
+        return [submit(function, *args) for function, args in calls] + _promised(late, None)
     whole.add_done_callback(lambda done: _deliver(done, futures))
     return futures
+
+
+def _promised(n: int, batch: int | None) -> list[Future]:
+    """Futures of ``n`` calls to be supplied later, for ``batch`` (None: run where they are supplied)."""
+    futures = [Future() for _ in range(n)]
+    for future in futures:
+        future.batch, future.supplied = batch, False
+    return futures
+
+
+def supply(futures: list[Future], calls) -> None:
+    """Hand out the late calls promised to :func:`submit_all` (whose Futures are ``futures``), in order."""
+    for future, call in zip([f for f in futures if getattr(f, "supplied", True) is False], calls):
+        future.supplied = True
+        if future.batch is None:  # no batch: run it as any other call
+            _chain(submit(call[0], *call[1]), future)
+        elif not future.done():  # (done: lost with its batch, and redone by the caller)
+            _late.put((future.batch, call))
+
+
+def _chain(source: Future, target: Future) -> None:
+    """Give ``target`` the outcome of ``source`` when it comes (unless ``target`` was cancelled)."""
+    def copy(done: Future) -> None:
+        if target.set_running_or_notify_cancel():
+            error = done.exception()
+            target.set_result(done.result()) if error is None else target.set_exception(error)
+    source.add_done_callback(copy)
 
 
 def _deliver(whole: Future, futures: list[Future]) -> None:
@@ -230,15 +261,17 @@ def _deliver(whole: Future, futures: list[Future]) -> None:
             future.set_result(value) if ok else future.set_exception(value)
 
 
-def _run_batch(calls, processes: int, batch: int) -> list[tuple]:
-    """In the worker: run ``calls`` in this process and ``processes - 1`` copies of it forked now,
-    which share its imports; each takes the next call from a shared queue when it is free.
+def _run_batch(calls, processes: int, batch: int, late: int = 0) -> list[tuple]:
+    """In the worker: run ``calls`` and the ``late`` ones still to come (:data:`_late`) in this
+    process and ``processes - 1`` copies of it forked now, which share its imports; each takes the
+    next call from a shared queue when it is free.
 
     Returns ``(ok, value)`` per call: ``(True, result)``, ``(False, exception)``, or ``(None, None)``
-    for a call cancelled before it began. A call whose copy died is run here.
+    for a call cancelled before it began. A call whose copy died is run here (a late one, which
+    only that copy had, comes back as a lost job, which the caller redoes).
     """
     todo, feed = os.pipe()  # the call numbers, 4 bytes each; a read of 4 bytes takes one whole
-    os.write(feed, b"".join(i.to_bytes(4, "little") for i in range(len(calls))))
+    os.write(feed, b"".join(i.to_bytes(4, "little") for i in range(len(calls) + late)))
     os.close(feed)  # every process reads to the end of the queue
     parent, copies = os.getpid(), []
     for _ in range(processes - 1):
@@ -266,22 +299,32 @@ def _run_batch(calls, processes: int, batch: int) -> list[tuple]:
     os.close(todo)
     for i in set(range(len(calls))) - set(outcomes):
         outcomes[i] = _outcome(calls[i], batch)
-    return [outcomes[i] for i in range(len(calls))]
+    lost = (False, BrokenProcessPool("the drawing process that took this call died"))
+    return [outcomes.get(i, lost) for i in range(len(calls) + late)]
 
 
 def _take_calls(todo: int, calls, batch: int) -> dict[int, tuple]:
-    """Run calls taken from the queue ``todo`` until it is empty; their outcomes by number."""
+    """Run calls taken from the queue ``todo`` until it is empty; their outcomes by number (a
+    number past ``calls`` takes the next late call of :data:`_late`)."""
     outcomes = {}
     while len(taken := os.read(todo, 4)) == 4:
         i = int.from_bytes(taken, "little")
-        outcomes[i] = _outcome(calls[i], batch)
+        outcomes[i] = _outcome(calls[i] if i < len(calls) else _late_call(batch), batch)
     return outcomes
+
+
+def _late_call(batch: int):
+    """The next late call of ``batch`` (waiting for it); None once the caller has given it up."""
+    while True:
+        sent, call = _late.get()
+        if sent == batch:  # (another batch's is left over from a pool stopped before it began)
+            return call
 
 
 def _outcome(call, batch: int) -> tuple:
     """``(True, result)`` or ``(False, exception)`` of ``function(*args)``; ``(None, None)`` when the
     caller has cancelled the batch."""
-    if _cancelled is not None and _cancelled[batch]:
+    if call is None or (_cancelled is not None and _cancelled[batch]):
         return None, None
     function, args = call
     try:
@@ -314,10 +357,13 @@ def gather(futures: list[Future], calls) -> list:
 
 
 def cancel(futures: list[Future]) -> None:
-    """Cancel those of ``futures`` that no process has begun."""
+    """Cancel those of ``futures`` that no process has begun (late calls not yet supplied too)."""
     for future in futures:
         if getattr(future, "batch", None) is not None and _cancelled is not None:
             _cancelled[future.batch] = 1  # the worker and its copies begin no further call of it
+            if getattr(future, "supplied", True) is False and not future.done():
+                _late.put((future.batch, None))  # a process waiting for it goes on
+        future.supplied = True
         future.cancel()
 
 

@@ -152,7 +152,7 @@ def start_figures(out_dir, records, metadata: dict, scenario_dict: dict | None, 
         return None
     from .figures import RunDrawing
 
-    return RunDrawing.start(Path(out_dir), records, metadata, scenario_dict, formats)
+    return RunDrawing(Path(out_dir), records, metadata, scenario_dict, formats)
 
 
 def write_summaries(out: Path, metrics: dict, metadata: dict, scenario_dict: dict | None) -> list[Path]:
