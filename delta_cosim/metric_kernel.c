@@ -110,15 +110,14 @@ static double max3(const double *x)
 #define LANES (8 * JOINTS)
 
 /* What is summed: the summand of value q of a series. */
-typedef enum { VALUE, SQUARE, SQUARED_DIFFERENCE, STEP } Summand;
+typedef enum { VALUE, SQUARE, STEP } Summand;
 #define SUMMAND_VALUE(q) (x[q])
 #define SUMMAND_SQUARE(q) (x[q] * x[q])
-#define SUMMAND_SQUARED_DIFFERENCE(q) ((x[q] - y[q]) * (x[q] - y[q]))
 #define SUMMAND_STEP(q) fabs(x[(q) + JOINTS] - x[q])  /* |np.diff(tau)| */
 
 typedef struct {
     Summand summand;
-    const double *x, *y;  /* y: the subtrahend of SQUARED_DIFFERENCE */
+    const double *x;
 } Series;
 
 /* res[j] = pairwise_sum of joint j's summands over samples i..i+n-1, n <= 128 (one of NumPy's blocks). */
@@ -149,11 +148,10 @@ typedef struct {
 
 static void block_sums(const Series *series, long i, long n, double *res)
 {
-    const double *x = series->x, *y = series->y;
+    const double *x = series->x;
     switch (series->summand) {
     case VALUE: BLOCK(SUMMAND_VALUE) break;
     case SQUARE: BLOCK(SUMMAND_SQUARE) break;
-    case SQUARED_DIFFERENCE: BLOCK(SUMMAND_SQUARED_DIFFERENCE) break;
     case STEP: BLOCK(SUMMAND_STEP) break;
     }
 }
@@ -210,12 +208,6 @@ static void column_sums(Series series, long i, long n, double divisor, double *r
 
 /* max |x| of each column over samples i0..i1 (the values are finite). */
 static void column_max_abs(const double *x, long i0, long i1, double *res) { COLUMN_MAX(fabs(x[q])) }
-
-/* max |x - y| of each column over samples i0..i1 (the values are finite). */
-static void column_max_abs_difference(const double *x, const double *y, long i0, long i1, double *res)
-{
-    COLUMN_MAX(fabs(x[q] - y[q]))
-}
 
 /* Over the segment [b, c) of a record of n samples, per column of S: flips[j] = the neighbour pairs
  * (i, i + 1), b <= i < c, i + 1 < n, of opposite sign, and special[j] = the zeros and NaNs among
@@ -276,8 +268,8 @@ enum { SEG_E, SEG_EP = SEG_E + JOINTS, SEG_TAU = SEG_EP + JOINTS, SEG_FLIPS = SE
 /* Extremes and sign changes are exact in any grouping, so the samples are cut at every window's i0,
  * i1 and i1 + 1 (bounds, sorted, returned: their count), each segment between two bounds is reduced
  * once into seg (SEG_SIZE values each), and a window combines the segments it covers. */
-static long segments(long n, const double *e, const double *p, const double *p_d, const double *tau,
-                     const double *S, long n_windows, const long *ranges, long *bounds, double *seg)
+static long segments(long n, const double *e, const double *ep, const double *tau, const double *S,
+                     long n_windows, const long *ranges, long *bounds, double *seg)
 {
     long count = 0;
     for (long w = 0; w < n_windows; w++) {
@@ -298,8 +290,8 @@ static long segments(long n, const double *e, const double *p, const double *p_d
         long b = bounds[s], c = bounds[s + 1];
         double *values = seg + s * SEG_SIZE;
         column_max_abs(e, b, c - 1, values + SEG_E);
-        if (p)
-            column_max_abs_difference(p_d, p, b, c - 1, values + SEG_EP);
+        if (ep)
+            column_max_abs(ep, b, c - 1, values + SEG_EP);
         column_max_abs(tau, b, c - 1, values + SEG_TAU);
         if (S)
             segment_signs(S, b, c, n, values + SEG_FLIPS, values + SEG_SPECIAL);
@@ -312,17 +304,20 @@ static long segments(long n, const double *e, const double *p, const double *p_d
  * where not measured), and each window's mean torque per joint into means + w stride (3 values), for
  * the spectral fraction.
  *
- * t has n samples (s); e, tau, S, p and p_d are (n, 3) row-major: joint error (rad), torque (N m),
- * sliding surface (NULL without one: its slots stay NaN), measured and desired platform position (m,
- * NULL without positions: the Cartesian slots stay NaN). scratch holds 6 n doubles.
+ * t has n samples (s); e, tau and S are (n, 3) row-major: joint error (rad), torque (N m) and sliding
+ * surface (NULL without one: its slots stay NaN); p and p_d, the measured and desired platform
+ * positions (m, NULL without positions: the Cartesian slots stay NaN), have rows p_stride and
+ * p_d_stride values apart (the plant's outputs are a strided view of the recorder's table). scratch
+ * holds 9 n doubles.
  */
-void metric_windows(long n, const double *t, const double *e, const double *p, const double *p_d,
-                    const double *tau, const double *S, long n_windows, const long *ranges,
+void metric_windows(long n, const double *t, const double *e, const double *p, long p_stride, const double *p_d,
+                    long p_d_stride, const double *tau, const double *S, long n_windows, const long *ranges,
                     double *scratch, double *out, double *means, long stride)
 {
     /* Per held interval, once for all windows: tau^2 dt (held_integral_of_square) and |dtau/dt|
-     * (mean_abs_rate), the summands that need the interval's length dt = t[i+1] - t[i]. */
-    double *held = scratch, *rate = scratch + JOINTS * n;
+     * (mean_abs_rate), the summands that need the interval's length dt = t[i+1] - t[i]; and the
+     * Cartesian error p_d - p, contiguous. */
+    double *held = scratch, *rate = scratch + JOINTS * n, *ep = p ? scratch + 2 * JOINTS * n : 0;
     for (long i = 0; i + 1 < n; i++) {
         double dt = t[i + 1] - t[i];
         for (int j = 0; j < JOINTS; j++) {
@@ -331,9 +326,13 @@ void metric_windows(long n, const double *t, const double *e, const double *p, c
             rate[q] = fabs(tau[q + JOINTS] - tau[q]) / dt;
         }
     }
+    if (ep)
+        for (long i = 0; i < n; i++)
+            for (int j = 0; j < JOINTS; j++)
+                ep[JOINTS * i + j] = p_d[p_d_stride * i + j] - p[p_stride * i + j];
     long bounds[3 * MAX_WINDOWS];
     double seg[3 * MAX_WINDOWS * SEG_SIZE];
-    long n_bounds = segments(n, e, p, p_d, tau, S, n_windows, ranges, bounds, seg);
+    long n_bounds = segments(n, e, ep, tau, S, n_windows, ranges, bounds, seg);
     for (long w = 0; w < n_windows; w++) {
         long i0 = ranges[2 * w], i1 = ranges[2 * w + 1], m = i1 - i0 + 1;
         double *row = out + w * stride;
@@ -359,7 +358,7 @@ void metric_windows(long n, const double *t, const double *e, const double *p, c
         for (int j = 0; j < JOINTS; j++)
             row[JOINT_MAX + j] = covered[SEG_E + j];
         if (p) {
-            column_sums((Series){.summand = SQUARED_DIFFERENCE, .x = p_d, .y = p}, i0, m, (double)m, rmse);
+            column_sums((Series){.summand = SQUARE, .x = ep}, i0, m, (double)m, rmse);
             for (int j = 0; j < JOINTS; j++)
                 row[CART_RMSE + j] = sqrt(rmse[j]);
             for (int j = 0; j < JOINTS; j++)
@@ -394,24 +393,38 @@ void metric_windows(long n, const double *t, const double *e, const double *p, c
     }
 }
 
-/* Rows of a (n, width) row-major array that are all finite before the first that is not: n if all are.
- * A block's products with 0 sum to NaN exactly when one of its values is infinite or NaN. */
-long finite_rows(long n, long width, const double *a)
+/* Whether a[0..count-1], `stride` apart, holds an infinite or NaN value: their products with 0 sum to
+ * NaN exactly then. In eight lanes, which the compiler vectorises where stride is 1. */
+static int any_nonfinite(const double *a, long count, long stride)
 {
-    const long total = n * width, block = 256;
-    for (long k0 = 0; k0 < total; k0 += block) {
-        long k1 = k0 + block < total ? k0 + block : total, k = k0;
-        double probe[8] = {0};
-        for (; k + 8 <= k1; k += 8)
-            for (int l = 0; l < 8; l++)
-                probe[l] += a[k + l] * 0.0;
-        for (; k < k1; k++)
-            probe[0] += a[k] * 0.0;
-        double any = ((probe[0] + probe[1]) + (probe[2] + probe[3])) + ((probe[4] + probe[5]) + (probe[6] + probe[7]));
-        if (any != any)
-            for (long k = k0; k < k1; k++)
-                if (!isfinite(a[k]))
-                    return k / width;
+    double probe[8] = {0};
+    long k = 0;
+    for (; k + 8 <= count; k += 8)
+        for (int l = 0; l < 8; l++)
+            probe[l] += a[stride * (k + l)] * 0.0;
+    for (; k < count; k++)
+        probe[0] += a[stride * k] * 0.0;
+    double any = ((probe[0] + probe[1]) + (probe[2] + probe[3])) + ((probe[4] + probe[5]) + (probe[6] + probe[7]));
+    return any != any;
+}
+
+/* Rows of a (n, width) array, rows `stride` values apart, that are all finite before the first that
+ * is not: n if all are. Probed 32 rows at a time, column by column where the rows are not contiguous. */
+long finite_rows(long n, long width, long stride, const double *a)
+{
+    const long block = 32;
+    for (long i0 = 0; i0 < n; i0 += block) {
+        long rows = i0 + block < n ? block : n - i0, bad = 0;
+        if (stride == width)
+            bad = any_nonfinite(a + stride * i0, rows * width, 1);
+        else
+            for (long k = 0; k < width; k++)
+                bad |= any_nonfinite(a + stride * i0 + k, rows, stride);
+        if (bad)
+            for (long i = i0; i < i0 + rows; i++)
+                for (long k = 0; k < width; k++)
+                    if (!isfinite(a[stride * i + k]))
+                        return i;
     }
     return n;
 }

@@ -62,9 +62,9 @@ def _load(lib) -> None:
     lib.metric_row_size.restype = _l
     check_layout(lib)
     lib.metric_max_windows.restype = _l
-    lib.metric_windows.argtypes = [_l, _p, _p, _p, _p, _p, _p, _l, _p, _p, _p, _p, _l]
+    lib.metric_windows.argtypes = [_l, _p, _p, _p, _l, _p, _l, _p, _p, _l, _p, _p, _p, _p, _l]
     lib.metric_windows.restype = None
-    lib.finite_rows.argtypes = [_l, _l, _p]
+    lib.finite_rows.argtypes = [_l, _l, _l, _p]
     lib.finite_rows.restype = _l
     lib.settling_last.argtypes = [_l, _p, _d]
     lib.settling_last.restype = _l
@@ -106,6 +106,21 @@ def _buffer(name: str, size: int) -> tuple[np.ndarray, int]:
     return kept
 
 
+def rows(array) -> np.ndarray:
+    """``array`` (shape (N, 3)) as the kernel reads it: float64 with contiguous rows, which may lie
+    apart (a view of some columns of a wider table, as the plant outputs are); copied only otherwise."""
+    array = np.asarray(array)
+    if (array.dtype == np.float64 and array.ndim == 2 and array.strides[1] == 8 and array.strides[0] % 8 == 0
+            and array.strides[0] >= 8 * array.shape[1]):
+        return array
+    return np.ascontiguousarray(array, dtype=float)
+
+
+def row_stride(array: np.ndarray) -> int:
+    """Values from one row of :func:`rows`'s array to the next."""
+    return array.strides[0] // 8
+
+
 def address(array: np.ndarray | None) -> int | None:
     """The address of a C-contiguous array's first value (None for None). ``c_char.from_buffer`` is a
     third of the cost of ``array.ctypes.data``, which serves arrays it refuses (read-only, empty)."""
@@ -137,9 +152,9 @@ class Kernel:
         self.hf = next(start for name, start, _ in slot_layout(lib) if name == "chattering.hf_power_fraction")
 
     def finite_rows(self, array: np.ndarray, n: int) -> int:
-        """How many of the first ``n`` rows of ``array`` (shape (N, 3), C-contiguous float64) are
+        """How many of the first ``n`` rows of ``array`` (shape (N, 3), as :func:`rows` returns it) are
         finite before the first that is not."""
-        return self.lib.finite_rows(n, JOINTS, address(array))
+        return self.lib.finite_rows(n, JOINTS, row_stride(array), address(array))
 
     def settling_last(self, e: np.ndarray, n: int, band: float) -> int:
         """The last of the first ``n`` samples at which ‖e‖ (rad) is outside ``band``; -1 if none."""
@@ -159,7 +174,8 @@ class Kernel:
         S : ndarray, shape (N, 3), or None
             Sliding surface, C-contiguous float64; None for a law without one.
         positions : (p, p_d) or None
-            Measured and desired platform positions (m, {B}), C-contiguous float64, at least ``n`` rows.
+            Measured and desired platform positions (m, {B}), as :func:`rows` returns them, at least
+            ``n`` rows.
         ranges : list of (i0, i1)
             Inclusive sample ranges, 0 ≤ i0 < i1 < n.
         cutoff_hz : float
@@ -177,13 +193,14 @@ class Kernel:
         out = np.empty((count, width))
         spans = np.asarray(ranges, dtype=_C_LONG).reshape(-1)
         p, p_d = positions if positions is not None else (None, None)
+        strides = (row_stride(p), row_stride(p_d)) if positions is not None else (0, 0)
         tau_at, out_at, spans_at = address(tau), address(out), address(spans)
-        _, scratch = _buffer("windows", 2 * JOINTS * n)
+        _, scratch = _buffer("windows", 3 * JOINTS * n)
         for w in range(0, count, self.max_windows):  # the kernel takes a bounded number of windows per call
             part = min(self.max_windows, count - w)
-            self.lib.metric_windows(n, address(t), address(e), address(p), address(p_d), tau_at, address(S), part,
-                                    spans_at + 2 * w * spans.itemsize, scratch, out_at + 8 * w * width,
-                                    out_at + 8 * (w * width + self.size), width)
+            self.lib.metric_windows(n, address(t), address(e), address(p), strides[0], address(p_d), strides[1],
+                                    tau_at, address(S), part, spans_at + 2 * w * spans.itemsize, scratch,
+                                    out_at + 8 * w * width, out_at + 8 * (w * width + self.size), width)
         spectral = [self._spectral(t, tau_at, i0, i1, out_at + 8 * w * width, out_at + 8 * (w * width + self.size),
                                    cutoff_hz) for w, (i0, i1) in enumerate(ranges)]
         return out[:, :self.size], spectral

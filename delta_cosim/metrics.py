@@ -143,7 +143,7 @@ def _finite_prefix(record, kernel=None) -> int:
 
 
 def _rows(x) -> np.ndarray:
-    """``x`` as C-contiguous float64, as the kernel reads it (no copy for a record's signals)."""
+    """``x`` as C-contiguous float64, as the kernel reads it (no copy for a record's e, τ and S)."""
     return np.ascontiguousarray(x, dtype=float)
 
 
@@ -151,24 +151,31 @@ def _positions(record, geometry, n: int, kernel=None) -> tuple[np.ndarray, np.nd
     """Measured and desired platform positions (m) of the first ``n`` samples, or None.
 
     The record's ``p`` is used when finite; otherwise (a plant without position outputs recorded as
-    NaN) forward kinematics of the measured joints supplies it when a geometry is given.
+    NaN) forward kinematics of the measured joints supplies it when a geometry is given. For the
+    kernel they are :func:`~delta_cosim.metric_kernel.rows`: the plant's p, a view of some columns of
+    the recorder's table, is read where it lies.
     """
-    def finite(x):
-        if kernel is not None:
-            return len(x) >= n and kernel.finite_rows(_rows(x), n) == n
-        return bool(np.all(np.isfinite(x[:n])))
+    p, p_d = record.signals.get("p"), record.signals.get("p_d")
+    if kernel is not None:
+        from .metric_kernel import rows
 
-    p = record.signals.get("p")
-    p_d = record.signals.get("p_d")
-    if p_d is None or not finite(p_d):
+        p, p_d = (None if x is None else rows(x) for x in (p, p_d))
+    if p_d is None or not _all_finite(p_d, n, kernel):
         return None
-    if p is None or not finite(p):
+    if p is None or not _all_finite(p, n, kernel):
         if geometry is None:
             return None
         from .robot import forward_kinematics  # only needed for plants without position outputs
 
         p = np.asarray(forward_kinematics(geometry, record.signals["theta"][:n]))
     return p[:n], p_d[:n]
+
+
+def _all_finite(x: np.ndarray, n: int, kernel) -> bool:
+    """Whether the first ``n`` rows of ``x`` are all finite."""
+    if kernel is None:
+        return bool(np.all(np.isfinite(x[:n])))
+    return len(x) >= n and kernel.finite_rows(x, n) == n
 
 
 def _listed(a: np.ndarray) -> list[float]:
@@ -337,8 +344,7 @@ def _measure_spans(record, n: int, geometry, spans, cutoff_hz: float, kernel) ->
         return [cols.measure(i0, i1, cutoff_hz) for i0, i1 in spans]
     S = _rows(record.signals["S"]) if record.has_surface else None
     rows, spectral = kernel.window_rows(np.asarray(record.t, dtype=float), _rows(record.signals["e"]),
-                                        _rows(record.signals["tau"]), S,
-                                        positions and (_rows(positions[0]), _rows(positions[1])), n, spans, cutoff_hz)
+                                        _rows(record.signals["tau"]), S, positions, n, spans, cutoff_hz)
     return [_groups(row, positions is not None, S is not None, measurable)
             for row, measurable in zip(rows.tolist(), spectral)]
 

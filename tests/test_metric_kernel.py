@@ -93,7 +93,10 @@ def test_every_length_around_numpys_summation_blocks_is_bit_identical(n):
     rng = np.random.default_rng(n)
     t = np.arange(n) * 1e-3
     p_d = wild(rng, n)
-    record = record_of(t, wild(rng, n), wild(rng, n), S=wild(rng, n), p=p_d - 1e-3 * wild(rng, n), p_d=p_d,
+    table = np.zeros((n, 9))  # the plant's p is a view of some columns of the recorder's table
+    table[:, 3:6] = p_d - 1e-3 * wild(rng, n)
+    tau = np.asfortranarray(wild(rng, n))  # not C-contiguous: read from a copy
+    record = record_of(t, wild(rng, n), tau, S=wild(rng, n), p=table[:, 3:6], p_d=p_d,
                        windows=[["whole", 0.0, t[-1], 0, n - 1], ["head", 0.0, t[n // 2], 0, n // 2],
                                 ["tail", t[n // 3], t[-1], n // 3, n - 1], ["pair", t[n - 2], t[-1], n - 2, n - 1]])
     both_ways(record)
