@@ -201,3 +201,33 @@ def test_summary_md_names_the_plant_given_on_the_command_line(tmp_path, capsys, 
     assert lines[0] == f"# Summary: test on {md.modelName}" and md.modelName == "DeltaRobotLumped"
     plant_line = next(line for line in lines if line.startswith("Plant: "))
     assert f"`{lumped_fmu}`" in plant_line and md.guid in plant_line and str(rigid_fmu) not in plant_line
+
+
+# The console script, with an exit handler that reports whether the interpreter's teardown ran.
+CONSOLE = """
+import atexit, sys
+atexit.register(lambda: print("teardown ran", file=sys.stderr))
+from delta_cosim.cli import main
+sys.exit(main())
+"""
+
+
+@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="the quick exit is Linux's")
+def test_the_run_command_leaves_at_once_with_its_output_written_and_printed(tmp_path, rigid_fmu):
+    import subprocess
+    import sys
+
+    from cosim_helpers import ROOT
+
+    path = write(tmp_path, scenario_text(rigid_fmu, duration=0.05).replace("output: {figures: false}",
+                                                                        "output: {figures: true}"))
+    done = subprocess.run([sys.executable, "-c", CONSOLE, "run", str(path), "--out", str(tmp_path / "run")],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    assert "teardown ran" not in done.stderr  # it left without the interpreter's teardown
+    assert "ranking in window whole" in done.stdout and done.stdout.rstrip().endswith("figures)")  # all printed
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["status"] == "complete"
+    assert {"report.html", "rmse.png", "PID.csv"} <= {p.name for p in (tmp_path / "run").iterdir()}
+    other = subprocess.run([sys.executable, "-c", CONSOLE, "ik", "0", "0", "-0.3"], capture_output=True, text=True,
+                           cwd=ROOT)
+    assert other.returncode == 0 and "teardown ran" in other.stderr  # other commands end as Python ends

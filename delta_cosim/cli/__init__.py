@@ -74,12 +74,45 @@ def fail(message: str, code: int = USAGE) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``delta-cosim`` console script; returns the process exit code."""
+    """Entry point of the ``delta-cosim`` console script; returns the process exit code.
+
+    Run as the console script (``argv`` None, the arguments from ``sys.argv``) on Linux, a command
+    whose parser allows it (``leave_at_once``: ``run``) ends the process as soon as it is done
+    (:func:`leave`).
+    """
     parser = build_parser()
     args = parser.parse_args(sys.argv[1:] if argv is None else list(argv))
     if not getattr(args, "func", None):
         commands = ", ".join(parser._subparsers._group_actions[0].choices)
         return fail(f"give a command, one of: {commands} (see delta-cosim --help)")
+    code = _dispatch(args)
+    if argv is None and getattr(args, "leave_at_once", False) and sys.platform.startswith("linux"):
+        leave(code)
+    return code
+
+
+def leave(code: int) -> None:
+    """End the process now with exit status ``code``: output flushed, the interpreter's teardown skipped.
+
+    A finished ``run`` has closed every file it wrote and removed its temporary files; the teardown
+    would only unload numpy, scipy, casadi and the FMU libraries and collect their objects, ~0.1 s
+    of a one-second command. Its drawing workers die with it (the kernel's parent-death signal,
+    :mod:`delta_cosim.report.pool`), so this is for Linux.
+    """
+    import logging
+    import os
+
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (`| head`): nothing more can reach it anyway
+            pass
+    os._exit(code)
+
+
+def _dispatch(args) -> int:
+    """Run the parsed command; its exit code (a user error or Ctrl-C as one line, see :func:`fail`)."""
     debug = getattr(args, "debug", False)
     previous = _handle_sigterm()
     with cli_logging(getattr(args, "verbose", 0) - getattr(args, "quiet", 0)):

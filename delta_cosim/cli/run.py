@@ -95,4 +95,4 @@ def register(sub) -> None:
     parser.add_argument("--engine", choices=("auto", "c", "python"), default="auto",
                         help="step loop: compiled C (records bit-identical to the Python loop, ~7x faster per step),"
                              " the Python loop, or auto (C when gcc is available)")
-    parser.set_defaults(func=_run)
+    parser.set_defaults(func=_run, leave_at_once=True)  # it starts no process or thread an exit handler must stop

@@ -361,7 +361,7 @@ def cancel(futures: list[Future]) -> None:
     for future in futures:
         if getattr(future, "batch", None) is not None and _cancelled is not None:
             _cancelled[future.batch] = 1  # the worker and its copies begin no further call of it
-            if getattr(future, "supplied", True) is False and not future.done():
+            if getattr(future, "supplied", True) is False and not future.done() and _late is not None:
                 _late.put((future.batch, None))  # a process waiting for it goes on
         future.supplied = True
         future.cancel()
