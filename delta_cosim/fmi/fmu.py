@@ -20,7 +20,7 @@ from pathlib import Path
 from ..errors import one_line
 from .binary import Binaries
 from .description import PlantError, check_runnable_archive, read_description, settable_parameters, tunable_parameters
-from .instance import Instance, status_name
+from .instance import Instance, status_name, value_groups
 from .instance3 import instance_type
 from .ports import PlantLayout, PortsDoNotFit, resolve_layout
 
@@ -51,6 +51,7 @@ class FMU:
         self.binaries = Binaries(self.path, md)
         self._binary_checked: set[bool] = set()
         self._idle: dict[str, list[Instance]] = {}  # reusable plant instances by name (:meth:`instantiate`)
+        self._last_groups = None
         self._idle_lock = threading.Lock()
 
     @property
@@ -160,7 +161,7 @@ class FMU:
             instance = idle.pop() if idle else None
         if instance is not None:
             try:
-                instance.restart(values, layout, logger)
+                instance.restart(self._value_groups(values), layout, logger)
             except Exception:  # a failed restart: a new instance gives the error a new one gives
                 instance.close()
                 instance = None
@@ -168,6 +169,15 @@ class FMU:
             instance = Instance(self, values, name=name, layout=layout, logger=logger)
         instance.keep = self._keep
         return instance
+
+    def _value_groups(self, values: dict) -> list:
+        """:func:`.instance.value_groups` of ``values``, the last ones kept (a sweep sample's
+        controllers start their instances with the same values)."""
+        key = tuple(values.items())
+        last = self._last_groups
+        if last is None or last[0] != key:
+            last = self._last_groups = (key, value_groups(self.variables, values))
+        return last[1]
 
     def _keep(self, instance: Instance) -> None:
         with self._idle_lock:

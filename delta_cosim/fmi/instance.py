@@ -88,6 +88,36 @@ def _dispatcher():
     return fmi2CallbackLoggerTYPE(dispatch)
 
 
+#: The FMI 2.0 setter of each type a number can set (:meth:`Instance.set`).
+SETTERS = {"Real": "fmi2SetReal", "Integer": "fmi2SetInteger", "Boolean": "fmi2SetBoolean"}
+
+
+def value_groups(variables: dict, values: dict) -> list[tuple[str, object, int, object]]:
+    """``values`` by variable name as one (setter, value references, count, values) per FMI type, as
+    ctypes arrays, in first-seen order, for :meth:`Instance.set_grouped` (the values an FMU stores are
+    those :meth:`Instance.set` stores one by one).
+
+    Raises
+    ------
+    PlantError
+        A variable of a type no number sets (as :meth:`Instance.set`).
+    """
+    from fmpy.fmi2 import fmi2Boolean, fmi2Integer, fmi2Real, fmi2ValueReference
+
+    types = {"Real": (fmi2Real, float), "Integer": (fmi2Integer, int), "Boolean": (fmi2Boolean, bool)}
+    groups: dict[str, tuple[list, list]] = {}
+    for name, value in values.items():
+        var = variables[name]
+        if var.type not in SETTERS:
+            raise PlantError(f"variable {name!r} is {article(var.type)} {var.type}; only Real, Integer and Boolean"
+                             " variables can be set from a number")
+        refs, items = groups.setdefault(var.type, ([], []))
+        refs.append(var.valueReference)
+        items.append(types[var.type][1](value))
+    return [(SETTERS[kind], (fmi2ValueReference * len(refs))(*refs), len(refs), (types[kind][0] * len(refs))(*items))
+            for kind, (refs, items) in groups.items()]
+
+
 class Instance:
     """One instantiated FMU, its parameters set by name, optionally initialised and bound to a layout.
 
@@ -149,15 +179,16 @@ class Instance:
             self.close()
             raise
 
-    def restart(self, parameters: dict, layout: PlantLayout, logger=None, start_time: float = 0.0) -> None:
-        """Make this used instance what ``__init__`` makes a new one with these arguments, initialised:
-        ``fmi2Reset`` (FMI 2.0 §2.1.6: the state after ``fmi2Instantiate``), then the same calls."""
+    def restart(self, groups: list, layout: PlantLayout, logger=None, start_time: float = 0.0) -> None:
+        """Make this used instance what ``__init__`` makes a new one, initialised with the parameters
+        of ``groups`` (:func:`value_groups`): ``fmi2Reset`` (FMI 2.0 §2.1.6: the state after
+        ``fmi2Instantiate``), then the same calls, the values set one call per type."""
         self.keep, self._logger = None, logger
         self.messages.clear()
         self.fmu.reset()
         self.time = start_time
         self.fmu.setupExperiment(startTime=start_time)
-        self.set_grouped(parameters)
+        self.set_grouped(groups)
         self.initialize()
         if layout != getattr(self, "layout", None):
             self.bind(layout)
@@ -219,22 +250,10 @@ class Instance:
                 raise PlantError(f"{self.source.path.name}: variable {name!r} is {article(var.type)} {var.type}; only"
                                  " Real, Integer and Boolean variables can be set from a number")
 
-    def set_grouped(self, values: dict) -> None:
-        """:meth:`set`, with one call per type for all the variables of that type (the values an FMU
-        stores are the same; its messages name no single variable)."""
-        groups: dict[str, tuple[list, list]] = {}
-        for name, value in values.items():
-            var = self.variables[name]
-            refs, items = groups.setdefault(var.type, ([], []))
-            refs.append(var.valueReference)
-            items.append(value)
-        setters = {"Real": (self.fmu.setReal, float), "Integer": (self.fmu.setInteger, int),
-                   "Boolean": (self.fmu.setBoolean, bool)}
-        for kind, (refs, items) in groups.items():
-            if kind not in setters:  # refused by set(), with its message
-                self.set(**{name: value for name, value in values.items() if self.variables[name].type == kind})
-            setter, convert = setters[kind]
-            setter(refs, [convert(v) for v in items])
+    def set_grouped(self, groups: list) -> None:
+        """Set the variables of :func:`value_groups`, one FMI call per type (fmpy's, which checks the status)."""
+        for setter, refs, count, items in groups:
+            getattr(self.fmu, setter)(self.fmu.component, refs, count, items)
 
     def set_vector(self, name: str, values) -> None:
         """Set ``name[1]``, ``name[2]``, ... from an array."""
