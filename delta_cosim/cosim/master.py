@@ -21,6 +21,8 @@ import numpy as np
 
 from ..errors import DeltaCosimError, Terminated, interruption
 from ..records import RunRecord
+from . import fastloop
+from .fastloop import joint_errors
 from .manipulators import DisturbanceSchedule, PlantEventSchedule, SensorModel
 from .observers import LimitCheck, Progress, Recorder
 from .platform_force import PlatformForce
@@ -132,8 +134,6 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
         done, with ``status="incomplete"`` and the reason in ``message`` (Ctrl-C or SIGTERM also set
         ``extra["interrupted"]``).
     """
-    from . import fastloop
-
     scenario, grid = prep.scenario, prep.grid
     ctl, law = scenario.controllers[index], prep.laws[index]
     with prep.kernel(index) as kernel:
@@ -200,8 +200,6 @@ def make_record(prep: Prepared, name: str, law, recorder: Recorder, status: str,
     recorder's table (rows strided) and the reference's signals views of the shared, read-only
     reference, as the :class:`RunRecord` contract allows.
     """
-    from .fastloop import joint_errors
-
     n, ref, layout = recorder.count, prep.reference, prep.layout
     outputs = {output.name: recorder.y[:n, output.slice] for output in layout.outputs}
     theta, dtheta = outputs.pop("theta"), outputs.pop("omega")

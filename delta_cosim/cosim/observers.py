@@ -1,6 +1,8 @@
 """Observers: they watch the loop and never change it. The recorder, the limit check, progress."""
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from ..errors import DeltaCosimError
@@ -69,12 +71,7 @@ class LimitCheck:
     LIMITED = ("theta", "omega")
 
     def __init__(self, limits, recorder: Recorder, h: float, layout, block: int = 64):
-        self.bound = np.full(layout.n_out, np.inf)  # inf: only finiteness is checked (positions)
-        self._limit_of = [""] * layout.n_out  # the simulation.limits field of each output
-        for name in self.LIMITED:
-            self.bound[layout[name].slice] = getattr(limits, name)
-            self._limit_of[layout[name].slice] = [name] * len(layout[name].names)
-        self._names = layout.output_names
+        self.bound, self._limit_of, self._names = _bounds(layout, *(getattr(limits, name) for name in self.LIMITED))
         self._recorder, self._h, self.block, self._checked = recorder, h, block, 0
 
     def check(self) -> None:
@@ -99,6 +96,20 @@ class LimitCheck:
         """Check every ``block`` steps."""
         if n % self.block == 0:
             self.check()
+
+
+@lru_cache(maxsize=16)
+def _bounds(layout, *limits: float) -> tuple[np.ndarray, tuple[str, ...], tuple[str, ...]]:
+    """:class:`LimitCheck`'s bound of each output of ``layout`` (read-only; inf: only finiteness is
+    checked, as for positions), the ``simulation.limits`` field behind each, and the outputs' names;
+    ``limits`` are those of :attr:`LimitCheck.LIMITED`, in order."""
+    bound = np.full(layout.n_out, np.inf)
+    limit_of = [""] * layout.n_out
+    for name, limit in zip(LimitCheck.LIMITED, limits):
+        bound[layout[name].slice] = limit
+        limit_of[layout[name].slice] = [name] * len(layout[name].names)
+    bound.flags.writeable = False
+    return bound, tuple(limit_of), tuple(layout.output_names)
 
 
 class Progress:

@@ -26,7 +26,7 @@ from ..fmi.ranges import declared_range
 from ..metric_windows import resolve_windows
 from ..scenario import Scenario, ScenarioError
 from ..scenario.load import dotted_path
-from ..trajectories import trajectory_class
+from ..trajectories import Trajectory, trajectory_class
 from .manipulators import DisturbanceSchedule, ParameterChange, PlantEventSchedule, SensorModel
 
 if TYPE_CHECKING:  # the heavy modules load when a run is prepared, not when this one is imported
@@ -349,6 +349,11 @@ def plant_integrator(scenario: Scenario, fmu: FMU, where: str) -> Integrator | N
 
 def get_controller_law(scenario: Scenario, index: int):
     """The registry law of controller ``index``, with its gains checked (name, shape, range)."""
+    return controller_law_and_gains(scenario, index)[0]
+
+
+def controller_law_and_gains(scenario: Scenario, index: int):
+    """:func:`get_controller_law` and the gain vector it checked (:meth:`ControlLaw.gain_vector`)."""
     from ..control import get_law
     ctl = scenario.controllers[index]
     try:
@@ -360,10 +365,10 @@ def get_controller_law(scenario: Scenario, index: int):
             raise _located(scenario, ("controllers", index, "gains", name),
                            f"law {ctl.law!r} has no gain {name!r}; its gains are {', '.join(law.gain_names)}")
     try:
-        law.gain_vector(ctl.gains)
+        gains = law.gain_vector(ctl.gains)
     except DeltaCosimError as exc:
         raise _located(scenario, ("controllers", index, "gains"), exc) from None
-    return law
+    return law, gains
 
 
 def controller_start(scenario: Scenario, index: int, law, nominal, reference, grid: Grid) -> np.ndarray:
@@ -498,7 +503,6 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
 def trajectory_sources(scenario: Scenario) -> tuple | None:
     """:meth:`~delta_cosim.trajectories.Trajectory.source_key` of the scenario's trajectory (what it
     reads, e.g. a CSV file's sha256), or None for a type not registered."""
-    from ..trajectories import Trajectory
     try:
         kind = trajectory_class(scenario.trajectory.type)
     except DeltaCosimError:
@@ -514,8 +518,8 @@ def _prepare(scenario: Scenario, plant, cache, path: Path | None = None) -> Prep
     trajectory = build_trajectory(scenario, geometry, cache)
     grid = build_grid(scenario, trajectory)
     reference = sample_reference(scenario, trajectory, grid, cache)
-    laws = [get_controller_law(scenario, i) for i in range(len(scenario.controllers))]
-    gains = [law.gain_vector(ctl.gains) for law, ctl in zip(laws, scenario.controllers)]
+    laws, gains = zip(*[controller_law_and_gains(scenario, i) for i in range(len(scenario.controllers))])
+    laws, gains = list(laws), list(gains)
     starts = [controller_start(scenario, i, law, nominal, reference, grid) for i, law in enumerate(laws)]
     windows = resolve_windows(scenario.metrics.windows, grid.h, grid.n_steps,
                               lambda name: f"{scenario.where('metrics', 'windows', name)}: metrics.windows.{name}")
