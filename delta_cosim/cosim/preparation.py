@@ -251,9 +251,8 @@ def _start_location(scenario: Scenario, field: str) -> str:
 def _check_starts(scenario: Scenario, fmu: FMU, names, values, field: str, what: str) -> None:
     """Each start value (``values[k]`` for FMU parameter ``names[k]``) against its declared min/max;
     ``what`` is how messages write it, e.g. ``"start angle {k} (θd(0) + plant.initial_offset)"``."""
-    at = _start_location(scenario, field)
     for k, name in enumerate(names):
-        check_range(fmu, name, float(values[k]), f"{at}: {what.format(k=k + 1)}",
+        check_range(fmu, name, float(values[k]), lambda k=k: f"{_start_location(scenario, field)}: {what.format(k=k + 1)}",
                     f"change plant.{field} or the trajectory's start")
 
 

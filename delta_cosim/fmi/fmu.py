@@ -52,6 +52,7 @@ class FMU:
         self._binary_checked: set[bool] = set()
         self._idle: dict[str, list[Instance]] = {}  # reusable plant instances by name (:meth:`instantiate`)
         self._last_groups = None
+        self._closed = False
         self._idle_lock = threading.Lock()
 
     @property
@@ -157,6 +158,7 @@ class FMU:
         """A kept instance called ``name`` restarted with ``values``, else a new one; either is kept
         again when closed (:meth:`Instance.close`)."""
         with self._idle_lock:
+            self._closed = False  # in use again (a closed FMU extracts afresh)
             idle = self._idle.get(name)
             instance = idle.pop() if idle else None
         if instance is not None:
@@ -181,12 +183,16 @@ class FMU:
 
     def _keep(self, instance: Instance) -> None:
         with self._idle_lock:
-            self._idle.setdefault(instance.name, []).append(instance)
+            if not self._closed:
+                self._idle.setdefault(instance.name, []).append(instance)
+                return
+        instance.close()  # closed while it ran: freed, as without reuse
 
     def close(self) -> None:
-        """Free the kept instances, unload the idle binaries and remove the extracted folders."""
+        """Free the kept instances, unload the idle binaries and remove the extracted folders (an
+        instance still running is freed when it closes)."""
         with self._idle_lock:
-            idle, self._idle = [i for kept in self._idle.values() for i in kept], {}
+            idle, self._idle, self._closed = [i for kept in self._idle.values() for i in kept], {}, True
         for instance in idle:
             instance.close()
         self.binaries.close()
