@@ -17,8 +17,10 @@ def compiled():
 
 
 def every_kind_of_double() -> np.ndarray:
-    """Random bit patterns (every exponent, subnormals, NaN payloads), powers of two, whole numbers,
-    short decimals and the edges of each notation Python switches between."""
+    """Random bit patterns (every exponent, subnormals, NaN payloads), powers of two and their
+    neighbours, whole numbers, short decimals, dense draws over the range the C finds digits for
+    exactly (1e-13 ≤ |x| < 1e16) with its two bounds, and the edges of each notation Python
+    switches between."""
     rng = np.random.default_rng(12)
     edges = [0.0, -0.0, np.inf, -np.inf, np.nan, -np.nan, 5e-324, -5e-324, 2.2250738585072014e-308,
              2.225073858507201e-308, 1.7976931348623157e308, 0.06, 0.1, 0.3, 2 / 3, 1.0, 100.0, 1e15, 1e16, 1e17,
@@ -28,6 +30,9 @@ def every_kind_of_double() -> np.ndarray:
         rng.integers(0, 2**64, 200_000, dtype=np.uint64).view(np.float64),
         rng.standard_normal(50_000) * 10.0 ** rng.integers(-20, 20, 50_000),
         [2.0**k for k in range(-1074, 1024)], [-3 * 2.0**k for k in range(-1000, 1000)],
+        np.nextafter([2.0**k for k in range(-60, 60)], 0), np.nextafter([2.0**k for k in range(-60, 60)], np.inf),
+        rng.choice([-1.0, 1.0], 300_000) * 10.0 ** rng.uniform(-13, 16, 300_000),
+        [1e-13, np.nextafter(1e-13, 0), np.nextafter(1e-13, 1), np.nextafter(1e16, 0), 1e16],
         rng.integers(-2**60, 2**60, 20_000).astype(float), np.round(rng.standard_normal(20_000), 3), edges])
 
 

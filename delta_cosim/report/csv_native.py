@@ -2,14 +2,15 @@
 
 A run's CSV export holds a few hundred thousand doubles per controller; Python's ``repr`` of each
 (the shortest text that reads back exactly) costs about 0.5 µs, the C formatter of ``c/csv_format.c``
-(Ryu's shortest digits, laid out as Python lays them out) about 0.04 µs. It is built once per
-compiler into the cache (:func:`delta_cosim.native.load_library`); without a working compiler
-:func:`csv_rows` returns None and the caller formats in Python (:mod:`.timeseries`).
+(the shortest digits found exactly with 128-bit integers, laid out as Python lays them out) well
+under 0.1 µs. Values outside the range it covers exactly (|x| < 1e-13, |x| ≥ 1e16, a handful per
+run) are handed to it as Python's own ``repr``. It is built once per compiler into the cache
+(:func:`delta_cosim.native.load_library`); without a working compiler :func:`csv_rows` returns None
+and the caller formats in Python (:mod:`.timeseries`).
 """
 from __future__ import annotations
 
 import ctypes
-import hashlib
 from functools import lru_cache
 from pathlib import Path
 
@@ -17,15 +18,6 @@ import numpy as np
 
 C_DIR = Path(__file__).resolve().parent / "c"
 SOURCE = C_DIR / "csv_format.c"
-
-
-def _vendored_hash() -> str:
-    """Hash of the vendored Ryu files, made part of the build flags so the cache key covers them
-    (the cache hashes only the main C text and the flags)."""
-    digest = hashlib.sha256()
-    for path in sorted((C_DIR / "ryu").glob("*.[ch]")):
-        digest.update(path.name.encode() + b"\0" + path.read_bytes())
-    return digest.hexdigest()[:16]
 
 
 @lru_cache(maxsize=1)
@@ -36,12 +28,13 @@ def library() -> ctypes.CDLL | None:
 
     folder = cache_root() / "report"
     folder.mkdir(parents=True, exist_ok=True)
-    lib = load_library(folder, "csv_format", SOURCE, ("-O2", f"-I{C_DIR}", f"-DRYU_FILES={_vendored_hash()}"))
+    lib = load_library(folder, "csv_format", SOURCE, ("-O2",))
     if lib is None:
         return None
     lib.csv_max_chars.restype = ctypes.c_long
     lib.csv_rows.restype = ctypes.c_long
-    lib.csv_rows.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_void_p]
+    lib.csv_exact_low.restype = lib.csv_exact_high.restype = ctypes.c_double
+    lib.csv_rows.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_char_p, ctypes.c_void_p]
     return lib
 
 
@@ -55,6 +48,10 @@ def csv_rows(matrix: np.ndarray) -> memoryview | None:
         return None
     values = np.ascontiguousarray(matrix, dtype=np.float64)
     rows, cols = values.shape
+    magnitude = np.abs(values.ravel())
+    exact = (magnitude >= lib.csv_exact_low()) & (magnitude < lib.csv_exact_high())
+    outside = (magnitude > 0) & (magnitude <= np.finfo(float).max) & ~exact  # NaN, ±inf and ±0 are the C's
+    spare = b"".join(repr(v).encode("ascii") + b"\0" for v in values.ravel()[outside].tolist())
     out = np.empty(max(1, values.size * (lib.csv_max_chars() + 1)), dtype=np.uint8)
-    size = lib.csv_rows(values.ctypes.data, rows, cols, out.ctypes.data)
+    size = lib.csv_rows(values.ctypes.data, rows, cols, spare, out.ctypes.data)
     return memoryview(out)[:size]
