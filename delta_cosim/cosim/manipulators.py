@@ -11,9 +11,21 @@ All precompute per-step tables before the loop, so the loop only indexes and cop
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
+
+
+_SCRATCH = threading.local()
+
+
+def _draw_buffer(n: int) -> np.ndarray:
+    """This thread's (n, 6) buffer for a run's normal draws, reused from one sample to the next."""
+    buffer = getattr(_SCRATCH, "draws", None)
+    if buffer is None or buffer.shape[0] != n:
+        buffer = _SCRATCH.draws = np.empty((n, 6))
+    return buffer
 
 
 class SensorModel:
@@ -33,8 +45,11 @@ class SensorModel:
         self.quantum = 2 * math.pi / sensors.encoder_counts_per_rev if sensors.encoder_counts_per_rev else 0.0
         rng = np.random.default_rng(sensors.seed)
         noisy = sensors.noise_std > 0 or sensors.velocity_noise_std > 0
-        # Drawn for θ and θ̇ together so a zero std on one does not shift the other's sequence.
-        draws = rng.standard_normal((n_updates, 6)) if noisy else np.zeros((n_updates, 6))
+        # Drawn for θ and θ̇ together so a zero std on one does not shift the other's sequence, into
+        # this thread's buffer (the same numbers as a new array: standard_normal fills it in order).
+        draws = _draw_buffer(n_updates) if noisy else np.zeros((n_updates, 6))
+        if noisy:
+            rng.standard_normal(out=draws)
         self.theta_noise = np.ascontiguousarray(draws[:, :3] * sensors.noise_std)
         self.omega_noise = np.ascontiguousarray(draws[:, 3:] * sensors.velocity_noise_std)
 

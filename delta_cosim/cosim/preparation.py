@@ -351,8 +351,9 @@ def get_controller_law(scenario: Scenario, index: int):
     return controller_law_and_gains(scenario, index)[0]
 
 
-def controller_law_and_gains(scenario: Scenario, index: int):
-    """:func:`get_controller_law` and the gain vector it checked (:meth:`ControlLaw.gain_vector`)."""
+def controller_law_and_gains(scenario: Scenario, index: int, cache=None):
+    """:func:`get_controller_law` and the gain vector it checked (:meth:`ControlLaw.gain_vector`; with
+    ``cache``, a :class:`.setup_cache.SetupCache`, one checked before from the same law and gains)."""
     from ..control import get_law
     ctl = scenario.controllers[index]
     try:
@@ -364,7 +365,7 @@ def controller_law_and_gains(scenario: Scenario, index: int):
             raise _located(scenario, ("controllers", index, "gains", name),
                            f"law {ctl.law!r} has no gain {name!r}; its gains are {', '.join(law.gain_names)}")
     try:
-        gains = law.gain_vector(ctl.gains)
+        gains = law.gain_vector(ctl.gains) if cache is None else cache.gain_vector(law, ctl.gains)
     except DeltaCosimError as exc:
         raise _located(scenario, ("controllers", index, "gains"), exc) from None
     return law, gains
@@ -517,7 +518,7 @@ def _prepare(scenario: Scenario, plant, cache, path: Path | None = None) -> Prep
     trajectory = build_trajectory(scenario, geometry, cache)
     grid = build_grid(scenario, trajectory)
     reference = sample_reference(scenario, trajectory, grid, cache)
-    laws, gains = zip(*[controller_law_and_gains(scenario, i) for i in range(len(scenario.controllers))])
+    laws, gains = zip(*[controller_law_and_gains(scenario, i, cache) for i in range(len(scenario.controllers))])
     laws, gains = list(laws), list(gains)
     starts = [controller_start(scenario, i, law, nominal, reference, grid) for i, law in enumerate(laws)]
     windows = resolve_windows(scenario.metrics.windows, grid.h, grid.n_steps,

@@ -20,6 +20,7 @@ on the same parameters and noise. :class:`SetupCache`, handed to ``prepare(..., 
 - an opened plant FMU (model description read, extracted, its loaded binaries and, for this
   project's FMUs, its idle instances kept, reset for the next run), by the file's resolved path,
   size, modification time and inode, so a rebuilt or replaced file is opened afresh;
+- the checked gain vector of a law and gain values;
 - idle law kernels, by law: a run takes one, binds its gains, nominal model and period into it
   and gives it back (its buffers keep their addresses, so the compiled loop's binding to them is
   kept too).
@@ -130,6 +131,11 @@ class Pool:
             self._idle = {}
 
 
+def _read_only(array):
+    array.flags.writeable = False
+    return array
+
+
 def freeze(value):
     """A hashable form of a YAML-like value (lists become tuples, dicts sorted item tuples)."""
     if isinstance(value, dict):
@@ -157,6 +163,7 @@ class SetupCache:
         self.scenarios = LRU(samples, drop=self._forget)
         self.prepared = LRU(samples)
         self.kernels = Pool()
+        self.gains = LRU(32)
         self._made: dict[int, tuple] = {}  # id of a scenario :meth:`scenario` made -> (its key, it)
         self._made_lock = threading.Lock()
 
@@ -210,6 +217,17 @@ class SetupCache:
             return make()
         return self.trajectories.get(key, make).on(geometry)
 
+    def gain_vector(self, law, gains: dict):
+        """``law.gain_vector(gains)`` (read-only), or the one checked before from the same law object
+        and gain values; errors are raised, not kept."""
+        try:
+            key = (law.name, id(law), freeze(gains))
+            hash(key)
+        except TypeError:
+            return law.gain_vector(gains)
+        kept_law, vector = self.gains.get(key, lambda: (law, _read_only(law.gain_vector(gains))))
+        return vector if kept_law is law else law.gain_vector(gains)
+
     def reference(self, trajectory, grid, make: Callable):
         """``trajectory``'s sample at ``grid.t`` (read-only), made by ``make()`` on a miss."""
         key = (trajectory.key, float(grid.h), int(grid.n_steps))
@@ -226,5 +244,6 @@ class SetupCache:
 
     def clear(self) -> None:
         """Forget everything and close the cached plant FMUs (removing their extractions)."""
-        for table in (self.scenarios, self.prepared, self.trajectories, self.references, self.plants, self.kernels):
+        for table in (self.scenarios, self.prepared, self.trajectories, self.references, self.plants, self.kernels,
+                      self.gains):
             table.clear()
