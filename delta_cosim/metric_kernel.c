@@ -257,6 +257,10 @@ static long sign_changes(const double *S, int j, long i0, long i1)
     return changes;
 }
 
+/* What metric_windows found finite. */
+enum { FINITE_SIGNALS = 1, FINITE_POSITIONS = 2 };
+long metric_finite_flags(long which) { return which ? FINITE_POSITIONS : FINITE_SIGNALS; }
+
 /* Windows per call: the segments of their bounds fit on the stack. */
 #define MAX_WINDOWS 64
 long metric_max_windows(void) { return MAX_WINDOWS; }
@@ -308,28 +312,38 @@ static long segments(long n, const double *e, const double *ep, const double *ta
  * surface (NULL without one: its slots stay NaN); p and p_d, the measured and desired platform
  * positions (m, NULL without positions: the Cartesian slots stay NaN), have rows p_stride and
  * p_d_stride values apart (the plant's outputs are a strided view of the recorder's table). scratch
- * holds 9 n doubles.
+ * holds 9 n doubles. Returns FINITE_SIGNALS when every value of e and tau is finite, plus
+ * FINITE_POSITIONS when every value of p and p_d is (the caller may then measure all n samples at once).
  */
-void metric_windows(long n, const double *t, const double *e, const double *p, long p_stride, const double *p_d,
-                    long p_d_stride, const double *tau, const double *S, long n_windows, const long *ranges,
-                    double *scratch, double *out, double *means, long stride)
+int metric_windows(long n, const double *t, const double *e, const double *p, long p_stride, const double *p_d,
+                   long p_d_stride, const double *tau, const double *S, long n_windows, const long *ranges,
+                   double *scratch, double *out, double *means, long stride)
 {
     /* Per held interval, once for all windows: tau^2 dt (held_integral_of_square) and |dtau/dt|
      * (mean_abs_rate), the summands that need the interval's length dt = t[i+1] - t[i]; and the
-     * Cartesian error p_d - p, contiguous. */
+     * Cartesian error p_d - p, contiguous. On the way, whether e, tau and p_d - p are finite: their
+     * products with 0 sum to NaN exactly when one is not (p_d - p is finite only where both are). */
     double *held = scratch, *rate = scratch + JOINTS * n, *ep = p ? scratch + 2 * JOINTS * n : 0;
+    double probe[JOINTS] = {0}, probe_ep[JOINTS] = {0};
     for (long i = 0; i + 1 < n; i++) {
         double dt = t[i + 1] - t[i];
         for (int j = 0; j < JOINTS; j++) {
             long q = JOINTS * i + j;
             held[q] = (tau[q] * tau[q]) * dt;
             rate[q] = fabs(tau[q + JOINTS] - tau[q]) / dt;
+            probe[j] += e[q] * 0.0 + tau[q] * 0.0;
         }
     }
+    for (int j = 0; j < JOINTS && n > 0; j++)
+        probe[j] += e[JOINTS * (n - 1) + j] * 0.0 + tau[JOINTS * (n - 1) + j] * 0.0;
     if (ep)
         for (long i = 0; i < n; i++)
-            for (int j = 0; j < JOINTS; j++)
-                ep[JOINTS * i + j] = p_d[p_d_stride * i + j] - p[p_stride * i + j];
+            for (int j = 0; j < JOINTS; j++) {
+                double d = p_d[p_d_stride * i + j] - p[p_stride * i + j];
+                ep[JOINTS * i + j] = d;
+                probe_ep[j] += d * 0.0;
+            }
+    double all = (probe[0] + probe[1]) + probe[2], all_ep = (probe_ep[0] + probe_ep[1]) + probe_ep[2];
     long bounds[3 * MAX_WINDOWS];
     double seg[3 * MAX_WINDOWS * SEG_SIZE];
     long n_bounds = segments(n, e, ep, tau, S, n_windows, ranges, bounds, seg);
@@ -391,6 +405,7 @@ void metric_windows(long n, const double *t, const double *e, const double *p, l
         row[EFFORT_TOTAL] = sum(row + EFFORT, JOINTS);
         row[TV_TOTAL] = sum(row + TV, JOINTS);
     }
+    return (all == all ? FINITE_SIGNALS : 0) | (ep && all_ep == all_ep ? FINITE_POSITIONS : 0);
 }
 
 /* Whether a[0..count-1], `stride` apart, holds an infinite or NaN value: their products with 0 sum to

@@ -63,7 +63,9 @@ def _load(lib) -> None:
     check_layout(lib)
     lib.metric_max_windows.restype = _l
     lib.metric_windows.argtypes = [_l, _p, _p, _p, _l, _p, _l, _p, _p, _l, _p, _p, _p, _p, _l]
-    lib.metric_windows.restype = None
+    lib.metric_windows.restype = ctypes.c_int
+    lib.metric_finite_flags.argtypes = [_l]
+    lib.metric_finite_flags.restype = _l
     lib.finite_rows.argtypes = [_l, _l, _l, _p]
     lib.finite_rows.restype = _l
     lib.settling_last.argtypes = [_l, _p, _d]
@@ -149,6 +151,7 @@ class Kernel:
     def __init__(self, lib):
         self.lib = lib
         self.size, self.max_windows = int(lib.metric_row_size()), int(lib.metric_max_windows())
+        self.finite_signals, self.finite_positions = lib.metric_finite_flags(0), lib.metric_finite_flags(1)
         self.hf = next(start for name, start, _ in slot_layout(lib) if name == "chattering.hf_power_fraction")
 
     def finite_rows(self, array: np.ndarray, n: int) -> int:
@@ -162,7 +165,7 @@ class Kernel:
 
     def window_rows(self, t: np.ndarray, e: np.ndarray, tau: np.ndarray, S: np.ndarray | None,
                     positions: tuple[np.ndarray, np.ndarray] | None, n: int, ranges: list[tuple[int, int]],
-                    cutoff_hz: float) -> tuple[np.ndarray, list[bool]]:
+                    cutoff_hz: float, require_finite: bool = False) -> tuple[np.ndarray, list[bool], bool]:
         """The metric columns of a flat row (:data:`~delta_cosim.metric_table.METRICS`) for each sample range.
 
         Parameters
@@ -180,6 +183,8 @@ class Kernel:
             Inclusive sample ranges, 0 ≤ i0 < i1 < n.
         cutoff_hz : float
             Cutoff of the spectral fraction, Hz.
+        require_finite : bool
+            Stop before the spectra when a value read is not finite (the caller measures again).
 
         Returns
         -------
@@ -188,6 +193,9 @@ class Kernel:
         spectral : list of bool
             Whether each range's spectral fraction is measurable (see
             :func:`~delta_cosim.metrics.spectral_fraction_above`).
+        finite : bool
+            Whether every value of the first ``n`` rows of e, τ and p_d − p (when given) is finite,
+            checked on the way.
         """
         count, width = len(ranges), self.size + JOINTS  # each row, then the window's mean torque per joint
         out = np.empty((count, width))
@@ -198,12 +206,17 @@ class Kernel:
         _, scratch = _buffer("windows", 3 * JOINTS * n)
         for w in range(0, count, self.max_windows):  # the kernel takes a bounded number of windows per call
             part = min(self.max_windows, count - w)
-            self.lib.metric_windows(n, address(t), address(e), address(p), strides[0], address(p_d), strides[1],
-                                    tau_at, address(S), part, spans_at + 2 * w * spans.itemsize, scratch,
-                                    out_at + 8 * w * width, out_at + 8 * (w * width + self.size), width)
+            found = self.lib.metric_windows(n, address(t), address(e), address(p), strides[0], address(p_d),
+                                            strides[1], tau_at, address(S), part, spans_at + 2 * w * spans.itemsize,
+                                            scratch, out_at + 8 * w * width, out_at + 8 * (w * width + self.size),
+                                            width)
+        wanted = self.finite_signals | (self.finite_positions if positions is not None else 0)
+        finite = found & wanted == wanted
+        if require_finite and not finite:
+            return out[:, :self.size], [False] * count, False  # the caller measures a finite part instead
         spectral = [self._spectral(t, tau_at, i0, i1, out_at + 8 * w * width, out_at + 8 * (w * width + self.size),
                                    cutoff_hz) for w, (i0, i1) in enumerate(ranges)]
-        return out[:, :self.size], spectral
+        return out[:, :self.size], spectral, finite
 
     def _spectral(self, t, tau_at: int, i0: int, i1: int, row_at: int, mean_at: int, cutoff_hz: float) -> bool:
         """The spectral fraction of samples i0..i1 into the ``hf_power_fraction`` columns of the row at

@@ -307,7 +307,11 @@ def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
         ``surface_sign_change_rate`` in 1/s or None for laws without a sliding surface).
     """
     kernel = _kernel(reference)
-    n = _finite_prefix(record, kernel)
+    # The usual case first: with the kernel, every sample is measured at once and checked finite on the
+    # way; only a record with a non-finite value is measured the careful way, up to its first one.
+    n, parts = _measure_if_finite(record, ranges, cutoff_hz, kernel) if kernel is not None else (None, None)
+    if n is None:
+        n = _finite_prefix(record, kernel)
     out = _header(record, n, cutoff_hz)
     empty = dict(joint=None, cartesian=None, torque=None, chattering=None)
     if n < 2:  # nothing to measure: keep the flags, leave the numbers out
@@ -315,8 +319,9 @@ def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
         if ranges:
             out["ranges"] = [{"n_samples": 0, "complete": False, **empty} for _ in ranges]
         return out
-    spans = list(dict.fromkeys([(0, n - 1), *((i0, min(i1, n - 1)) for i0, i1 in ranges if min(i1, n - 1) > i0)]))
-    parts = dict(zip(spans, _measure_spans(record, n, geometry, spans, cutoff_hz, kernel)))
+    if parts is None:
+        spans = _spans(n, ranges)
+        parts = dict(zip(spans, _measure_spans(record, n, geometry, spans, cutoff_hz, kernel)))
     whole = parts[0, n - 1]
     out.update(whole)
     if ranges:
@@ -336,17 +341,50 @@ def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     return out
 
 
+def _spans(n: int, ranges) -> list[tuple[int, int]]:
+    """The whole run's samples (0, n - 1), then each range cut to the first ``n`` samples, once each;
+    ranges with fewer than two samples left are not measured."""
+    return list(dict.fromkeys([(0, n - 1), *((i0, min(i1, n - 1)) for i0, i1 in ranges if min(i1, n - 1) > i0)]))
+
+
 def _measure_spans(record, n: int, geometry, spans, cutoff_hz: float, kernel) -> list[dict[str, Any]]:
     """The four metric groups of each sample range (i0, i1) in ``spans``, by the kernel or the reference."""
     positions = _positions(record, geometry, n, kernel)
     if kernel is None:
         cols = _Columns(record, n, positions)
         return [cols.measure(i0, i1, cutoff_hz) for i0, i1 in spans]
+    return _kernel_groups(record, n, positions, spans, cutoff_hz, kernel, require_finite=False)[0]
+
+
+def _measure_if_finite(record, ranges, cutoff_hz: float, kernel) -> tuple[int | None, dict | None]:
+    """All samples' (n, the groups of each span) by the kernel when e, τ and the record's positions are
+    finite throughout, as the careful way would measure them then; (None, None) when they are not,
+    or when the record lacks p (the careful way decides whether forward kinematics supplies it)."""
+    signals = record.signals
+    n = len(signals["e"])
+    p, p_d = signals.get("p"), signals.get("p_d")
+    if n < 2 or len(signals["tau"]) != n or (p_d is not None and (p is None or len(p) != n or len(p_d) != n)):
+        return None, None
+    from .metric_kernel import rows
+
+    spans = _spans(n, ranges)
+    positions = None if p_d is None else (rows(p), rows(p_d))
+    groups, finite = _kernel_groups(record, n, positions, spans, cutoff_hz, kernel, require_finite=True)
+    return (n, dict(zip(spans, groups))) if finite else (None, None)
+
+
+def _kernel_groups(record, n: int, positions, spans, cutoff_hz: float, kernel,
+                   require_finite: bool) -> tuple[list[dict[str, Any]], bool]:
+    """The kernel's groups of each span, and whether the data it read were all finite (none, when
+    ``require_finite`` and they were not)."""
     S = _rows(record.signals["S"]) if record.has_surface else None
-    rows, spectral = kernel.window_rows(np.asarray(record.t, dtype=float), _rows(record.signals["e"]),
-                                        _rows(record.signals["tau"]), S, positions, n, spans, cutoff_hz)
+    rows, spectral, finite = kernel.window_rows(np.asarray(record.t, dtype=float), _rows(record.signals["e"]),
+                                                _rows(record.signals["tau"]), S, positions, n, spans, cutoff_hz,
+                                                require_finite)
+    if require_finite and not finite:
+        return [], False
     return [_groups(row, positions is not None, S is not None, measurable)
-            for row, measurable in zip(rows.tolist(), spectral)]
+            for row, measurable in zip(rows.tolist(), spectral)], True
 
 
 def _groups(values: list[float], cartesian: bool, surface: bool, spectral: bool) -> dict[str, Any]:

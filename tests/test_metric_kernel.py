@@ -162,6 +162,28 @@ def test_positions_from_forward_kinematics_and_disturbances_are_bit_identical():
     assert measured["cartesian"] is not None and "disturbance" in measured
 
 
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # the reference's p_d - p of ±1e308
+def test_each_non_finite_or_missing_signal_takes_the_careful_way_bit_identically():
+    n = 300
+    t = np.arange(n) * 1e-3
+    rng = np.random.default_rng(17)
+
+    def record(*changes):
+        p_d = wild(rng, n)
+        made = record_of(t, wild(rng, n), wild(rng, n), S=wild(rng, n), p=p_d + 1e-3 * wild(rng, n), p_d=p_d)
+        for name, row, value in changes:
+            made.signals[name][row] = value
+        return made
+
+    cases = [record(("e", 150, np.nan)), record(("tau", 299, -np.inf)), record(("p_d", 10, np.nan)),
+             record(("p", 200, np.inf)), record(("p", 5, 1e308), ("p_d", 5, -1e308))]  # the last: p_d - p overflows
+    without_p = record()
+    del without_p.signals["p"]
+    for made in [*cases, without_p]:
+        both_ways(made)
+    assert math.isinf(measure(cases[-1])["cartesian"]["rmse_total"])
+
+
 def test_settling_at_the_edge_of_the_band_is_bit_identical():
     band = 1e-4
     n = 64
