@@ -14,8 +14,10 @@ the laws are built before timing, the times include starting the cluster (and im
 Every sweep's rows must equal the serial one's. Printed and written: the raw timings (wall time,
 phases: set-up, cluster start, tasks, cluster stop, tables, statistics, summary, report, figures
 (waiting for them once the rest is written); the runs' own time; the client's CPU time and peak
-RSS) and the ratios computed from them: ``overhead_ratio`` (a cached task's time besides stepping
-÷ stepping), ``efficiency`` (stepping time of all runs ÷ (wall time × workers)),
+RSS; the CPU time of the client and its ended children, i.e. the LocalCluster's and the drawing
+workers) and the ratios computed from them: ``overhead_ratio`` (a cached task's time besides stepping
+÷ stepping), ``efficiency`` (stepping time of all runs ÷ (wall time × workers)), ``cpu_efficiency``
+(the same ÷ that CPU time instead: the efficiency's bound on idle cores, whatever the load),
 ``speedup_over_serial``, ``peak_rss_mb`` and, with ``--scale``, ``scale.efficiency_large`` and
 ``scale.rss_mb_per_1000_runs``.
 
@@ -34,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import multiprocessing
 import os
 import sys
 import tempfile
@@ -232,12 +235,24 @@ def timed_sweep(sweep, figures: bool, **where) -> dict:
     from delta_cosim.report.pool import drawing_workers
 
     with tempfile.TemporaryDirectory() as out:
-        start, cpu = time.perf_counter(), time.process_time()
+        start, cpu, everyone = time.perf_counter(), time.process_time(), cpu_of_all()
         with drawing_workers(figures, workers=min(2, os.cpu_count() or 1)):
             result = run_sweep(sweep, out, figures=figures, progress=False, **where)
         wall = time.perf_counter() - start
-    return {"wall_s": wall, "phases_s": result.phases, "runs": len(result.rows), "client_cpu_s": time.process_time() - cpu,
-            "task_s": sum(r["wall_s"] for r in result.rows), "rows": result.rows}
+        client_cpu = time.process_time() - cpu
+        for child in multiprocessing.active_children():  # the drawing workers, stopped without waiting
+            child.join(timeout=30)
+    return {"wall_s": wall, "phases_s": result.phases, "runs": len(result.rows), "client_cpu_s": client_cpu,
+            "cpu_s": cpu_of_all() - everyone, "task_s": sum(r["wall_s"] for r in result.rows), "rows": result.rows}
+
+
+def cpu_of_all() -> float:
+    """CPU time, s, of this process and of its children that have ended (the LocalCluster's workers
+    and the drawing workers once the sweep is over; not the processes of a remote scheduler)."""
+    import resource
+
+    return sum(u.ru_utime + u.ru_stime for u in (resource.getrusage(resource.RUSAGE_SELF),
+                                                 resource.getrusage(resource.RUSAGE_CHILDREN)))
 
 
 def same_rows(a: list[dict], b: list[dict]) -> bool:
@@ -331,6 +346,8 @@ def cluster(sweep_path: str, duration: float, workers: int, rounds: int, scale: 
               "timings": timings, "dask_processes": remote,
               "overhead_ratio": (cached["total_ms"] - stepping_ms) / stepping_ms,
               "efficiency": efficiency(stepping_ms, parallel, workers),
+              # load-independent: on idle cores the wall time is at least the CPU time ÷ the cores
+              "cpu_efficiency": parallel["runs"] * stepping_ms / 1e3 / parallel["cpu_s"],
               "efficiency_dask_processes": efficiency(stepping_ms, remote, workers),
               "speedup_over_serial": best["serial"]["wall_s"] / parallel["wall_s"],
               "peak_rss_mb": parallel["peak_rss_mb"]}
@@ -358,6 +375,8 @@ def cluster_table(result: dict) -> str:
              f"efficiency (stepping of all runs / (wall x {w})): {100 * result['efficiency']:.0f} %"
              f" on a LocalCluster, {100 * result['efficiency_dask_processes']:.0f} % on dask processes"
              f" (target >= 70 %)",
+             f"stepping of all runs / CPU time of the client and its workers: {100 * result['cpu_efficiency']:.0f} %"
+             f" (the efficiency's bound on {w} idle cores)",
              f"speed-up {w} workers / serial, best of {result['rounds']} side by side:"
              f" {result['speedup_over_serial']:.2f}x (target >= 1.8x)",
              f"rows identical (serial, LocalCluster, dask processes): {'yes' if result['rows_identical'] else 'NO'}"]
@@ -365,7 +384,7 @@ def cluster_table(result: dict) -> str:
     for name, t in [*runs, ("dask processes", result["dask_processes"])]:
         phases = ", ".join(f"{k} {v:.2f}" for k, v in t["phases_s"].items())
         lines.append(f"  {name:<16}{t['wall_s']:7.2f} s wall ({phases}); runs {t['task_s']:.2f} s;"
-                     f" client CPU {t['client_cpu_s']:.2f} s, peak RSS {t['peak_rss_mb']:.0f} MB")
+                     f" CPU {t['cpu_s']:.2f} s (client {t['client_cpu_s']:.2f} s), peak RSS {t['peak_rss_mb']:.0f} MB")
     lines.append(f"  (starting dask scheduler and {w} dask worker processes before: {result['dask_processes']['processes_start_s']:.2f} s)")
     if "scale" in result:
         sc = result["scale"]
