@@ -16,8 +16,9 @@ phases: set-up, cluster start, tasks, cluster stop, tables, statistics, summary,
 (waiting for them once the rest is written); the runs' own time; the client's CPU time and peak
 RSS; the CPU time of the client and its ended children, i.e. the LocalCluster's and the drawing
 workers) and the ratios computed from them: ``overhead_ratio`` (a cached task's time besides stepping
-÷ stepping), ``efficiency`` (stepping time of all runs ÷ (wall time × workers)), ``cpu_efficiency``
-(the same ÷ that CPU time instead: the efficiency's bound on idle cores, whatever the load),
+÷ stepping), ``efficiency`` (stepping time of all runs ÷ (wall time × workers)), ``cpu_over_serial``
+(the CPU time of the N-worker sweep ÷ the serial one's: what the cluster costs, nearly whatever
+the load),
 ``speedup_over_serial``, ``peak_rss_mb`` and, with ``--scale``, ``scale.efficiency_large`` and
 ``scale.rss_mb_per_1000_runs``.
 
@@ -346,8 +347,9 @@ def cluster(sweep_path: str, duration: float, workers: int, rounds: int, scale: 
               "timings": timings, "dask_processes": remote,
               "overhead_ratio": (cached["total_ms"] - stepping_ms) / stepping_ms,
               "efficiency": efficiency(stepping_ms, parallel, workers),
-              # load-independent: on idle cores the wall time is at least the CPU time ÷ the cores
-              "cpu_efficiency": parallel["runs"] * stepping_ms / 1e3 / parallel["cpu_s"],
+              # what the cluster costs in CPU time beyond running the same sweep in one process: CPU
+              # time, unlike wall time, hardly changes with the machine's load
+              "cpu_over_serial": parallel["cpu_s"] / best["serial"]["cpu_s"],
               "efficiency_dask_processes": efficiency(stepping_ms, remote, workers),
               "speedup_over_serial": best["serial"]["wall_s"] / parallel["wall_s"],
               "peak_rss_mb": parallel["peak_rss_mb"]}
@@ -375,8 +377,8 @@ def cluster_table(result: dict) -> str:
              f"efficiency (stepping of all runs / (wall x {w})): {100 * result['efficiency']:.0f} %"
              f" on a LocalCluster, {100 * result['efficiency_dask_processes']:.0f} % on dask processes"
              f" (target >= 70 %)",
-             f"stepping of all runs / CPU time of the client and its workers: {100 * result['cpu_efficiency']:.0f} %"
-             f" (the efficiency's bound on {w} idle cores)",
+             f"CPU time of the client and its workers, {w} workers / serial: {result['cpu_over_serial']:.2f}"
+             f" (the cluster's cost in CPU; with every core stepping, wall time follows CPU time)",
              f"speed-up {w} workers / serial, best of {result['rounds']} side by side:"
              f" {result['speedup_over_serial']:.2f}x (target >= 1.8x)",
              f"rows identical (serial, LocalCluster, dask processes): {'yes' if result['rows_identical'] else 'NO'}"]

@@ -94,3 +94,40 @@ def test_the_death_of_the_only_worker_loses_no_other_run(tmp_path):
                              {"distributed.scheduler.allowed-failures": 0})
     assert len(result.rows) == len(tasks)
     assert {row["status"] for row in result.rows} == {"ok"}  # the first batch's runs ran again one by one
+
+
+def test_a_forked_worker_that_dies_is_replaced_and_the_sweep_loses_nothing(tmp_path, monkeypatch):
+    # `--workers N`: the sweep's own LocalCluster, whose first workers are forked from this process
+    # (on Linux), so they run the function patched here: a run kills its worker, as a segfaulting
+    # FMU would. The replacement is spawned (a fork now could inherit a lock held by a busy thread
+    # of this process), a fresh interpreter without the patch, where the batch's runs, run again one
+    # by one, complete.
+    import sys
+
+    import dask
+    import pytest
+
+    from delta_cosim.sweep import plan, run_sweep, runner
+    from delta_cosim.sweep.store import ResultStore
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("workers are forked on Linux only")
+    sweep = radius_sweep(tmp_path, "forked", 8)
+    culprit = plan(sweep)[9]  # sample 4's second controller, amid its batch
+    execute = runner.execute
+
+    died = tmp_path / "died"
+
+    def crashing(task, artifacts):
+        if task.key == culprit.key:
+            died.write_text(str(os.getpid()))
+            os._exit(1)
+        return execute(task, artifacts)
+
+    monkeypatch.setattr(runner, "execute", crashing)
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        result = run_sweep(sweep, tmp_path / "out", workers=1, retries=0, figures=False)
+    assert died.exists() and int(died.read_text()) != os.getpid()  # a worker died, not this process
+    assert [row["status"] for row in result.rows] == ["ok"] * 16
+    stored = ResultStore(tmp_path / "out").load()  # every row reached the results file as it came
+    assert {key: row["status"] for key, row in stored.items()} == {row["key"]: "ok" for row in result.rows}

@@ -7,10 +7,10 @@ one Dask task per batch, with retries → append each batch's rows as it complet
 statistics, summary, report and figures from every row of this sweep.
 
 A worker of a LocalCluster is a process of its own with one thread, forked from this one on Linux
-(so it starts with every module a run needs imported), under a Dask nanny that restarts it if it
-dies: a run that crashes its worker (a segfaulting FMU) costs that worker's batch, which reruns
-run by run, so only the culprit is reported lost, and the rows already stored stay in
-``results.jsonl``.
+as the cluster starts (so it starts with every module a run needs imported), under a Dask nanny
+that replaces it (spawned) if it dies: a run that crashes its worker (a segfaulting FMU) costs that
+worker's batch, which reruns run by run, so only the culprit is reported lost, and the rows already
+stored stay in ``results.jsonl``.
 """
 from __future__ import annotations
 
@@ -261,14 +261,18 @@ def _client(workers: int | None, scheduler: str | None, n_tasks: int):
 
     n = min(workers or os.cpu_count() or 1, n_tasks)
     # Forked, a worker process starts in a tenth of a second with every module of a run imported
-    # already; spawned, it starts a new interpreter and imports them (~0.7 s of CPU each). Linux
-    # only: elsewhere forking a process with threads is unsafe, and the default (spawn) is kept.
+    # already; spawned, it starts a new interpreter and imports them (~0.7 s of CPU each). Only the
+    # first workers are forked, while this process's other threads are idle (Linux only): a fork
+    # copies only the calling thread, and a lock another thread held at that moment (a buffered
+    # stderr being written to, say) stays locked forever in the child. A worker the nanny replaces
+    # later, when the sweep's threads are busy, is spawned (Dask's default).
     method = {"distributed.worker.multiprocessing-method": "fork"} if sys.platform.startswith("linux") else {}
-    with dask.config.set(method | _QUIET):  # for the cluster's life: a worker restarted after a crash forks too
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=":0",  # any free port: never clash
-                               # the workers' own logs (a heartbeat lost while the cluster closes) only with -v
-                               silence_logs=logging.ERROR if _log.isEnabledFor(logging.INFO) else logging.CRITICAL)
+    with dask.config.set(_QUIET):  # for the cluster's life: the replacement workers inherit it
+        with dask.config.set(method):
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=":0",  # any free port: never clash
+                                   # the workers' own logs (a heartbeat lost while the cluster closes) only with -v
+                                   silence_logs=logging.ERROR if _log.isEnabledFor(logging.INFO) else logging.CRITICAL)
         try:
             with closing(Client(cluster)) as client:
                 _log.info("sweep on a LocalCluster of %d workers (dashboard %s)", len(cluster.workers),
