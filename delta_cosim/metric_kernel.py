@@ -62,9 +62,11 @@ def _load(lib) -> None:
     lib.metric_row_size.restype = _l
     check_layout(lib)
     lib.metric_max_windows.restype = _l
-    lib.metric_windows.argtypes = [_l, _p, _p, _p, _p, _p, _p, _l, _p, _p, _p, _p, _l]
-    lib.metric_windows.restype = None
-    lib.finite_rows.argtypes = [_l, _l, _p]
+    lib.metric_windows.argtypes = [_l, _p, _p, _p, _l, _p, _l, _p, _p, _l, _p, _p, _p, _p, _l]
+    lib.metric_windows.restype = ctypes.c_int
+    lib.metric_finite_flags.argtypes = [_l]
+    lib.metric_finite_flags.restype = _l
+    lib.finite_rows.argtypes = [_l, _l, _l, _p]
     lib.finite_rows.restype = _l
     lib.settling_last.argtypes = [_l, _p, _d]
     lib.settling_last.restype = _l
@@ -106,6 +108,21 @@ def _buffer(name: str, size: int) -> tuple[np.ndarray, int]:
     return kept
 
 
+def rows(array) -> np.ndarray:
+    """``array`` (shape (N, 3)) as the kernel reads it: float64 with contiguous rows, which may lie
+    apart (a view of some columns of a wider table, as the plant outputs are); copied only otherwise."""
+    array = np.asarray(array)
+    if (array.dtype == np.float64 and array.ndim == 2 and array.strides[1] == 8 and array.strides[0] % 8 == 0
+            and array.strides[0] >= 8 * array.shape[1]):
+        return array
+    return np.ascontiguousarray(array, dtype=float)
+
+
+def row_stride(array: np.ndarray) -> int:
+    """Values from one row of :func:`rows`'s array to the next."""
+    return array.strides[0] // 8
+
+
 def address(array: np.ndarray | None) -> int | None:
     """The address of a C-contiguous array's first value (None for None). ``c_char.from_buffer`` is a
     third of the cost of ``array.ctypes.data``, which serves arrays it refuses (read-only, empty)."""
@@ -117,24 +134,15 @@ def address(array: np.ndarray | None) -> int | None:
         return array.ctypes.data
 
 
-@lru_cache(maxsize=16)
-def _hann(n: int) -> tuple[np.ndarray, int]:
-    window = np.hanning(n)
-    return window, window.ctypes.data
-
-
-@lru_cache(maxsize=64)
-def _fft_length(n: int) -> int:
+@lru_cache(maxsize=32)
+def _spectrum_plan(m: int, dt: float, cutoff_hz: float) -> tuple[int, int, np.ndarray]:
+    """For a window of ``m`` samples ``dt`` s apart: the FFT length (``scipy.fft.next_fast_len``), the
+    first bin of ``np.fft.rfftfreq`` above ``cutoff_hz`` (the frequencies increase) and the Hann window."""
     import scipy.fft
 
-    return scipy.fft.next_fast_len(n, real=True)
-
-
-@lru_cache(maxsize=64)
-def _first_high_bin(n_fft: int, dt: float, cutoff_hz: float) -> int:
-    """The first bin of ``np.fft.rfftfreq(n_fft, dt)`` above ``cutoff_hz`` (the frequencies increase)."""
+    n_fft = scipy.fft.next_fast_len(m, real=True)
     high = np.fft.rfftfreq(n_fft, dt) > cutoff_hz
-    return int(np.argmax(high)) if high.any() else high.size
+    return n_fft, int(np.argmax(high)) if high.any() else high.size, np.hanning(m)
 
 
 class Kernel:
@@ -143,12 +151,13 @@ class Kernel:
     def __init__(self, lib):
         self.lib = lib
         self.size, self.max_windows = int(lib.metric_row_size()), int(lib.metric_max_windows())
+        self.finite_signals, self.finite_positions = lib.metric_finite_flags(0), lib.metric_finite_flags(1)
         self.hf = next(start for name, start, _ in slot_layout(lib) if name == "chattering.hf_power_fraction")
 
     def finite_rows(self, array: np.ndarray, n: int) -> int:
-        """How many of the first ``n`` rows of ``array`` (shape (N, 3), C-contiguous float64) are
+        """How many of the first ``n`` rows of ``array`` (shape (N, 3), as :func:`rows` returns it) are
         finite before the first that is not."""
-        return self.lib.finite_rows(n, JOINTS, address(array))
+        return self.lib.finite_rows(n, JOINTS, row_stride(array), address(array))
 
     def settling_last(self, e: np.ndarray, n: int, band: float) -> int:
         """The last of the first ``n`` samples at which ‖e‖ (rad) is outside ``band``; -1 if none."""
@@ -156,7 +165,7 @@ class Kernel:
 
     def window_rows(self, t: np.ndarray, e: np.ndarray, tau: np.ndarray, S: np.ndarray | None,
                     positions: tuple[np.ndarray, np.ndarray] | None, n: int, ranges: list[tuple[int, int]],
-                    cutoff_hz: float) -> tuple[np.ndarray, list[bool]]:
+                    cutoff_hz: float, require_finite: bool = False) -> tuple[np.ndarray, list[bool], bool]:
         """The metric columns of a flat row (:data:`~delta_cosim.metric_table.METRICS`) for each sample range.
 
         Parameters
@@ -168,11 +177,14 @@ class Kernel:
         S : ndarray, shape (N, 3), or None
             Sliding surface, C-contiguous float64; None for a law without one.
         positions : (p, p_d) or None
-            Measured and desired platform positions (m, {B}), C-contiguous float64, at least ``n`` rows.
+            Measured and desired platform positions (m, {B}), as :func:`rows` returns them, at least
+            ``n`` rows.
         ranges : list of (i0, i1)
             Inclusive sample ranges, 0 ≤ i0 < i1 < n.
         cutoff_hz : float
             Cutoff of the spectral fraction, Hz.
+        require_finite : bool
+            Stop before the spectra when a value read is not finite (the caller measures again).
 
         Returns
         -------
@@ -181,21 +193,30 @@ class Kernel:
         spectral : list of bool
             Whether each range's spectral fraction is measurable (see
             :func:`~delta_cosim.metrics.spectral_fraction_above`).
+        finite : bool
+            Whether every value of the first ``n`` rows of e, τ and p_d − p (when given) is finite,
+            checked on the way.
         """
         count, width = len(ranges), self.size + JOINTS  # each row, then the window's mean torque per joint
         out = np.empty((count, width))
         spans = np.asarray(ranges, dtype=_C_LONG).reshape(-1)
         p, p_d = positions if positions is not None else (None, None)
+        strides = (row_stride(p), row_stride(p_d)) if positions is not None else (0, 0)
         tau_at, out_at, spans_at = address(tau), address(out), address(spans)
-        _, scratch = _buffer("windows", 2 * JOINTS * n)
+        _, scratch = _buffer("windows", 3 * JOINTS * n)
         for w in range(0, count, self.max_windows):  # the kernel takes a bounded number of windows per call
             part = min(self.max_windows, count - w)
-            self.lib.metric_windows(n, address(t), address(e), address(p), address(p_d), tau_at, address(S), part,
-                                    spans_at + 2 * w * spans.itemsize, scratch, out_at + 8 * w * width,
-                                    out_at + 8 * (w * width + self.size), width)
+            found = self.lib.metric_windows(n, address(t), address(e), address(p), strides[0], address(p_d),
+                                            strides[1], tau_at, address(S), part, spans_at + 2 * w * spans.itemsize,
+                                            scratch, out_at + 8 * w * width, out_at + 8 * (w * width + self.size),
+                                            width)
+        wanted = self.finite_signals | (self.finite_positions if positions is not None else 0)
+        finite = found & wanted == wanted
+        if require_finite and not finite:
+            return out[:, :self.size], [False] * count, False  # the caller measures a finite part instead
         spectral = [self._spectral(t, tau_at, i0, i1, out_at + 8 * w * width, out_at + 8 * (w * width + self.size),
                                    cutoff_hz) for w, (i0, i1) in enumerate(ranges)]
-        return out[:, :self.size], spectral
+        return out[:, :self.size], spectral, finite
 
     def _spectral(self, t, tau_at: int, i0: int, i1: int, row_at: int, mean_at: int, cutoff_hz: float) -> bool:
         """The spectral fraction of samples i0..i1 into the ``hf_power_fraction`` columns of the row at
@@ -209,13 +230,12 @@ class Kernel:
             return False
         from scipy.fft import rfft
 
-        n_fft = _fft_length(m)
-        _, window = _hann(m)
+        n_fft, first_high, window = _spectrum_plan(m, dt, cutoff_hz)
         buffer, padded_at = _buffer("fft", JOINTS * n_fft)
-        self.lib.spectral_input(tau_at, i0, m, mean_at, window, n_fft, padded_at)
+        self.lib.spectral_input(tau_at, i0, m, mean_at, address(window), n_fft, padded_at)
         spectrum = np.ascontiguousarray(rfft(buffer[:JOINTS * n_fft].reshape(JOINTS, n_fft), axis=1))  # as
         # rfft(x, n=n_fft) transforms x once it has padded it with zeros
         bins = spectrum.shape[1]
-        self.lib.spectral_fraction(address(spectrum), bins, _first_high_bin(n_fft, dt, cutoff_hz),
-                                   _buffer("power", JOINTS * bins)[1], row_at + 8 * self.hf)
+        self.lib.spectral_fraction(address(spectrum), bins, first_high, _buffer("power", JOINTS * bins)[1],
+                                   row_at + 8 * self.hf)
         return True

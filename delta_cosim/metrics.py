@@ -143,7 +143,7 @@ def _finite_prefix(record, kernel=None) -> int:
 
 
 def _rows(x) -> np.ndarray:
-    """``x`` as C-contiguous float64, as the kernel reads it (no copy for a record's signals)."""
+    """``x`` as C-contiguous float64, as the kernel reads it (no copy for a record's e, τ and S)."""
     return np.ascontiguousarray(x, dtype=float)
 
 
@@ -151,24 +151,31 @@ def _positions(record, geometry, n: int, kernel=None) -> tuple[np.ndarray, np.nd
     """Measured and desired platform positions (m) of the first ``n`` samples, or None.
 
     The record's ``p`` is used when finite; otherwise (a plant without position outputs recorded as
-    NaN) forward kinematics of the measured joints supplies it when a geometry is given.
+    NaN) forward kinematics of the measured joints supplies it when a geometry is given. For the
+    kernel they are :func:`~delta_cosim.metric_kernel.rows`: the plant's p, a view of some columns of
+    the recorder's table, is read where it lies.
     """
-    def finite(x):
-        if kernel is not None:
-            return len(x) >= n and kernel.finite_rows(_rows(x), n) == n
-        return bool(np.all(np.isfinite(x[:n])))
+    p, p_d = record.signals.get("p"), record.signals.get("p_d")
+    if kernel is not None:
+        from .metric_kernel import rows
 
-    p = record.signals.get("p")
-    p_d = record.signals.get("p_d")
-    if p_d is None or not finite(p_d):
+        p, p_d = (None if x is None else rows(x) for x in (p, p_d))
+    if p_d is None or not _all_finite(p_d, n, kernel):
         return None
-    if p is None or not finite(p):
+    if p is None or not _all_finite(p, n, kernel):
         if geometry is None:
             return None
         from .robot import forward_kinematics  # only needed for plants without position outputs
 
         p = np.asarray(forward_kinematics(geometry, record.signals["theta"][:n]))
     return p[:n], p_d[:n]
+
+
+def _all_finite(x: np.ndarray, n: int, kernel) -> bool:
+    """Whether the first ``n`` rows of ``x`` are all finite."""
+    if kernel is None:
+        return bool(np.all(np.isfinite(x[:n])))
+    return len(x) >= n and kernel.finite_rows(x, n) == n
 
 
 def _listed(a: np.ndarray) -> list[float]:
@@ -300,7 +307,11 @@ def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
         ``surface_sign_change_rate`` in 1/s or None for laws without a sliding surface).
     """
     kernel = _kernel(reference)
-    n = _finite_prefix(record, kernel)
+    # The usual case first: with the kernel, every sample is measured at once and checked finite on the
+    # way; only a record with a non-finite value is measured the careful way, up to its first one.
+    n, parts = _measure_if_finite(record, ranges, cutoff_hz, kernel) if kernel is not None else (None, None)
+    if n is None:
+        n = _finite_prefix(record, kernel)
     out = _header(record, n, cutoff_hz)
     empty = dict(joint=None, cartesian=None, torque=None, chattering=None)
     if n < 2:  # nothing to measure: keep the flags, leave the numbers out
@@ -308,8 +319,9 @@ def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
         if ranges:
             out["ranges"] = [{"n_samples": 0, "complete": False, **empty} for _ in ranges]
         return out
-    spans = list(dict.fromkeys([(0, n - 1), *((i0, min(i1, n - 1)) for i0, i1 in ranges if min(i1, n - 1) > i0)]))
-    parts = dict(zip(spans, _measure_spans(record, n, geometry, spans, cutoff_hz, kernel)))
+    if parts is None:
+        spans = _spans(n, ranges)
+        parts = dict(zip(spans, _measure_spans(record, n, geometry, spans, cutoff_hz, kernel)))
     whole = parts[0, n - 1]
     out.update(whole)
     if ranges:
@@ -329,18 +341,50 @@ def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     return out
 
 
+def _spans(n: int, ranges) -> list[tuple[int, int]]:
+    """The whole run's samples (0, n - 1), then each range cut to the first ``n`` samples, once each;
+    ranges with fewer than two samples left are not measured."""
+    return list(dict.fromkeys([(0, n - 1), *((i0, min(i1, n - 1)) for i0, i1 in ranges if min(i1, n - 1) > i0)]))
+
+
 def _measure_spans(record, n: int, geometry, spans, cutoff_hz: float, kernel) -> list[dict[str, Any]]:
     """The four metric groups of each sample range (i0, i1) in ``spans``, by the kernel or the reference."""
     positions = _positions(record, geometry, n, kernel)
     if kernel is None:
         cols = _Columns(record, n, positions)
         return [cols.measure(i0, i1, cutoff_hz) for i0, i1 in spans]
+    return _kernel_groups(record, n, positions, spans, cutoff_hz, kernel, require_finite=False)[0]
+
+
+def _measure_if_finite(record, ranges, cutoff_hz: float, kernel) -> tuple[int | None, dict | None]:
+    """All samples' (n, the groups of each span) by the kernel when e, τ and the record's positions are
+    finite throughout, as the careful way would measure them then; (None, None) when they are not,
+    or when the record lacks p (the careful way decides whether forward kinematics supplies it)."""
+    signals = record.signals
+    n = len(signals["e"])
+    p, p_d = signals.get("p"), signals.get("p_d")
+    if n < 2 or len(signals["tau"]) != n or (p_d is not None and (p is None or len(p) != n or len(p_d) != n)):
+        return None, None
+    from .metric_kernel import rows
+
+    spans = _spans(n, ranges)
+    positions = None if p_d is None else (rows(p), rows(p_d))
+    groups, finite = _kernel_groups(record, n, positions, spans, cutoff_hz, kernel, require_finite=True)
+    return (n, dict(zip(spans, groups))) if finite else (None, None)
+
+
+def _kernel_groups(record, n: int, positions, spans, cutoff_hz: float, kernel,
+                   require_finite: bool) -> tuple[list[dict[str, Any]], bool]:
+    """The kernel's groups of each span, and whether the data it read were all finite (none, when
+    ``require_finite`` and they were not)."""
     S = _rows(record.signals["S"]) if record.has_surface else None
-    rows, spectral = kernel.window_rows(np.asarray(record.t, dtype=float), _rows(record.signals["e"]),
-                                        _rows(record.signals["tau"]), S,
-                                        positions and (_rows(positions[0]), _rows(positions[1])), n, spans, cutoff_hz)
+    rows, spectral, finite = kernel.window_rows(np.asarray(record.t, dtype=float), _rows(record.signals["e"]),
+                                                _rows(record.signals["tau"]), S, positions, n, spans, cutoff_hz,
+                                                require_finite)
+    if require_finite and not finite:
+        return [], False
     return [_groups(row, positions is not None, S is not None, measurable)
-            for row, measurable in zip(rows.tolist(), spectral)]
+            for row, measurable in zip(rows.tolist(), spectral)], True
 
 
 def _groups(values: list[float], cartesian: bool, surface: bool, spectral: bool) -> dict[str, Any]:
@@ -388,11 +432,11 @@ def flatten_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
 def flatten_into(row: dict[str, Any], metrics: dict[str, Any], prefix: str = "") -> None:
     """Add the metric columns of :func:`flatten_metrics` to ``row``, each name after ``prefix``."""
     nan = math.nan
-    for group, key, names in _flat_columns(prefix):
+    for group, key, names, column in _flat_columns(prefix):
         values = metrics.get(group)
         value = values.get(key) if values else None
-        if len(names) == 1:
-            row[names[0]] = nan if value is None else float(value)
+        if column is not None:
+            row[column] = nan if value is None else float(value)
         elif value is None:
             for name in names:
                 row[name] = nan
@@ -402,8 +446,10 @@ def flatten_into(row: dict[str, Any], metrics: dict[str, Any], prefix: str = "")
 
 
 @lru_cache(maxsize=64)
-def _flat_columns(prefix: str) -> tuple[tuple[str, str, tuple[str, ...]], ...]:
-    """(group, key, column names after ``prefix``) of each metric, in table order."""
+def _flat_columns(prefix: str) -> tuple[tuple[str, str, tuple[str, ...], str | None], ...]:
+    """(group, key, column names after ``prefix``, the one name of a metric that is not per joint)
+    of each metric, in table order."""
     from .metric_table import METRICS
 
-    return tuple((m.group, m.key, tuple(prefix + c for c in m.columns())) for m in METRICS)
+    return tuple((m.group, m.key, names, None if m.per_joint else names[0])
+                 for m in METRICS for names in [tuple(prefix + c for c in m.columns())])

@@ -93,7 +93,10 @@ def test_every_length_around_numpys_summation_blocks_is_bit_identical(n):
     rng = np.random.default_rng(n)
     t = np.arange(n) * 1e-3
     p_d = wild(rng, n)
-    record = record_of(t, wild(rng, n), wild(rng, n), S=wild(rng, n), p=p_d - 1e-3 * wild(rng, n), p_d=p_d,
+    table = np.zeros((n, 9))  # the plant's p is a view of some columns of the recorder's table
+    table[:, 3:6] = p_d - 1e-3 * wild(rng, n)
+    tau = np.asfortranarray(wild(rng, n))  # not C-contiguous: read from a copy
+    record = record_of(t, wild(rng, n), tau, S=wild(rng, n), p=table[:, 3:6], p_d=p_d,
                        windows=[["whole", 0.0, t[-1], 0, n - 1], ["head", 0.0, t[n // 2], 0, n // 2],
                                 ["tail", t[n // 3], t[-1], n // 3, n - 1], ["pair", t[n - 2], t[-1], n - 2, n - 1]])
     both_ways(record)
@@ -145,6 +148,42 @@ def test_incomplete_records_and_missing_positions_are_bit_identical():
         both_ways(record_of(t, wild(rng, n), tau))
 
 
+def test_positions_from_forward_kinematics_and_disturbances_are_bit_identical():
+    from delta_cosim import DeltaGeometry, inverse_kinematics
+
+    geometry, n = DeltaGeometry.paper(), 400
+    t = np.arange(n) * 1e-3
+    p_d = np.column_stack([0.05 * np.cos(7 * t), 0.05 * np.sin(5 * t), np.full(n, -0.25)])
+    rng = np.random.default_rng(2)
+    record = record_of(t, wild(rng, n), wild(rng, n), S=wild(rng, n), p=np.full((n, 3), np.nan), p_d=p_d)
+    record.signals["theta"] = inverse_kinematics(geometry, p_d + 1e-4 * rng.standard_normal((n, 3)))
+    record.signals["tau_dist"], record.signals["force"] = wild(rng, n), wild(rng, n)
+    measured = both_ways(record, geometry=geometry)
+    assert measured["cartesian"] is not None and "disturbance" in measured
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # the reference's p_d - p of ±1e308
+def test_each_non_finite_or_missing_signal_takes_the_careful_way_bit_identically():
+    n = 300
+    t = np.arange(n) * 1e-3
+    rng = np.random.default_rng(17)
+
+    def record(*changes):
+        p_d = wild(rng, n)
+        made = record_of(t, wild(rng, n), wild(rng, n), S=wild(rng, n), p=p_d + 1e-3 * wild(rng, n), p_d=p_d)
+        for name, row, value in changes:
+            made.signals[name][row] = value
+        return made
+
+    cases = [record(("e", 150, np.nan)), record(("tau", 299, -np.inf)), record(("p_d", 10, np.nan)),
+             record(("p", 200, np.inf)), record(("p", 5, 1e308), ("p_d", 5, -1e308))]  # the last: p_d - p overflows
+    without_p = record()
+    del without_p.signals["p"]
+    for made in [*cases, without_p]:
+        both_ways(made)
+    assert math.isinf(measure(cases[-1])["cartesian"]["rmse_total"])
+
+
 def test_settling_at_the_edge_of_the_band_is_bit_identical():
     band = 1e-4
     n = 64
@@ -163,7 +202,10 @@ def test_compute_metrics_with_ranges_is_bit_identical():
     rng = np.random.default_rng(5)
     record = record_of(np.arange(n) * 1e-3, wild(rng, n), wild(rng, n), S=wild(rng, n))
     ranges = [(0, 999), (0, 999), (3, 4), (17, 1200), (900, 950)]
-    same(compute_metrics(record, ranges=ranges), compute_metrics(record, ranges=ranges, reference=True))
+    for cutoff_hz in (0.0, 10.0, 50.0, 200.0, 499.0, 500.0):  # 500 Hz is Nyquist at 1 kHz: not measurable
+        compiled = compute_metrics(record, cutoff_hz=cutoff_hz, ranges=ranges)
+        same(compiled, compute_metrics(record, cutoff_hz=cutoff_hz, ranges=ranges, reference=True))
+    assert compiled["chattering"]["hf_power_fraction"] is None
 
 
 def test_many_overlapping_windows_are_bit_identical():

@@ -121,6 +121,23 @@ def test_a_cancelled_batch_begins_no_further_call(tmp_path, monkeypatch, copies_
     assert all(f.cancelled() for f in futures)
 
 
+@pytest.mark.parametrize("processes", [1, 2])
+def test_a_call_supplied_late_is_run_and_one_given_up_frees_the_process_waiting_for_it(monkeypatch, processes,
+                                                                                     workers_possible):
+    monkeypatch.setenv(pool.WORKERS_ENV, str(processes))
+    pool.stop()
+    pool.start(figures=True)
+    worker = pool.submit(os.getpid).result(timeout=60)
+    calls = [(os.getpid, ()), (os.getpid, ())]
+    futures = pool.submit_all(calls[:1], late=1)
+    pool.supply(futures, calls[1:])
+    assert os.getpid() not in pool.gather(futures, calls)  # both drawn by the pool's processes
+    given_up = pool.submit_all(calls[:1], late=1)
+    pool.cancel(given_up)  # its late call never comes
+    assert pool.submit(os.getpid).result(timeout=60) == worker  # no process was left waiting for it
+    assert given_up[-1].cancelled()
+
+
 def test_a_killed_worker_loses_no_file(tmp_path, monkeypatch, workers_possible):
     write(tmp_path / "ref", 0, monkeypatch)
     monkeypatch.setenv(pool.WORKERS_ENV, "1")
@@ -309,3 +326,30 @@ def test_the_command_line_forks_its_drawing_worker_before_the_heavy_imports(tmp_
     assert code == "0", done.stderr
     assert loaded == "", f"imported before the drawing worker was forked: {loaded}"
     assert list((tmp_path / "run").glob("*.png"))
+
+
+def test_a_run_hands_out_the_figures_of_its_records_before_it_computes_the_metrics(tmp_path, monkeypatch, rigid_fmu):
+    # They are drawn while the metrics are computed; the metrics' own figure (rmse) follows them.
+    import delta_cosim.metric_windows as metric_windows
+    from cosim_helpers import scenario_for
+    from delta_cosim.cosim import run
+    from delta_cosim.report import figures, write_run
+    from delta_cosim.scenario import with_overrides
+
+    monkeypatch.setenv(pool.WORKERS_ENV, "0")
+    pool.stop()
+    events = []
+    measure, submit_all, supply = metric_windows.measure, pool.submit_all, pool.supply
+    stems = lambda calls: tuple(args[3] for _, args in calls)  # noqa: E731  (draw_and_save's stem argument)
+    monkeypatch.setattr(metric_windows, "measure", lambda *a, **k: events.append("metrics") or measure(*a, **k))
+    monkeypatch.setattr(pool, "submit_all", lambda calls, late=0: events.append(stems(calls)) or submit_all(calls, late))
+    monkeypatch.setattr(pool, "supply", lambda futures, calls: events.append(stems(calls)) or supply(futures, calls))
+    scenario = with_overrides(scenario_for(rigid_fmu, duration=0.05), {"output.figures": True})
+    result = run(scenario, out_dir=tmp_path / "run")
+    drawn = [p.stem for p in result.paths if p.suffix == ".png"]
+    assert drawn == list(figures.RUN_FIGURES)  # in the order the run lists them, rmse among them
+    assert events == [tuple(s for s in drawn if s != "rmse"), *["metrics"] * len(result.records), ("rmse",)]
+    again = write_run(tmp_path / "again", result.records, dict(result.metadata), result.scenario, metrics=result.metrics)
+    assert [p.name for p in again if p.suffix == ".png"] == [p.name for p in result.paths if p.suffix == ".png"]
+    for stem in drawn:  # handed out in one go instead: the same figures
+        assert (tmp_path / "again" / f"{stem}.png").read_bytes() == (tmp_path / "run" / f"{stem}.png").read_bytes()

@@ -21,6 +21,8 @@ import numpy as np
 
 from ..errors import DeltaCosimError, Terminated, interruption
 from ..records import RunRecord
+from . import fastloop
+from .fastloop import joint_errors
 from .manipulators import DisturbanceSchedule, PlantEventSchedule, SensorModel
 from .observers import LimitCheck, Progress, Recorder
 from .platform_force import PlatformForce
@@ -132,8 +134,6 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
         done, with ``status="incomplete"`` and the reason in ``message`` (Ctrl-C or SIGTERM also set
         ``extra["interrupted"]``).
     """
-    from . import fastloop
-
     scenario, grid = prep.scenario, prep.grid
     ctl, law = scenario.controllers[index], prep.laws[index]
     with prep.kernel(index) as kernel:
@@ -204,9 +204,10 @@ def make_record(prep: Prepared, name: str, law, recorder: Recorder, status: str,
     outputs = {output.name: recorder.y[:n, output.slice] for output in layout.outputs}
     theta, dtheta = outputs.pop("theta"), outputs.pop("omega")
     p = outputs.pop("p") if "p" in outputs else forward_kinematics_or_nan(prep.geometry, theta)
+    e, de = joint_errors(recorder.y, n, layout.theta.start, layout.omega.start, ref.theta, ref.dtheta)
     signals = {
         "theta": theta, "dtheta": dtheta, "theta_d": ref.theta[:n], "dtheta_d": ref.dtheta[:n],
-        "e": ref.theta[:n] - theta, "de": ref.dtheta[:n] - dtheta, "tau": recorder.tau[:n],
+        "e": e, "de": de, "tau": recorder.tau[:n],
         "S": recorder.S[:n] if law.has_surface else np.zeros((n, 3)), "p": p, "p_d": ref.p[:n], **outputs,
     }
     if prep.scenario.disturbances and disturbance is not None:

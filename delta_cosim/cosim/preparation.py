@@ -26,7 +26,7 @@ from ..fmi.ranges import declared_range
 from ..metric_windows import resolve_windows
 from ..scenario import Scenario, ScenarioError
 from ..scenario.load import dotted_path
-from ..trajectories import trajectory_class
+from ..trajectories import Trajectory, trajectory_class
 from .manipulators import DisturbanceSchedule, ParameterChange, PlantEventSchedule, SensorModel
 
 if TYPE_CHECKING:  # the heavy modules load when a run is prepared, not when this one is imported
@@ -144,9 +144,11 @@ def plant_source(scenario: Scenario, override: str | Path | None = None) -> tupl
 
 def plant_path(scenario: Scenario, override: str | Path | None = None) -> Path:
     """The plant FMU file: ``override`` (``--plant``) or the scenario's; a ``.mo`` is built (cached)."""
-    source, where = plant_source(scenario, override)
+    plant = scenario.plant
+    source = Path(override) if override is not None else plant.fmu if plant.fmu is not None else plant.modelica
     if source.suffix != ".mo":
         return source
+    _, where = plant_source(scenario, override)
     if not source.is_file():
         raise PlantError(f"{where}: Modelica model {source} not found; check the path")
     from ..fmu_build import build_fmu
@@ -249,9 +251,8 @@ def _start_location(scenario: Scenario, field: str) -> str:
 def _check_starts(scenario: Scenario, fmu: FMU, names, values, field: str, what: str) -> None:
     """Each start value (``values[k]`` for FMU parameter ``names[k]``) against its declared min/max;
     ``what`` is how messages write it, e.g. ``"start angle {k} (θd(0) + plant.initial_offset)"``."""
-    at = _start_location(scenario, field)
     for k, name in enumerate(names):
-        check_range(fmu, name, float(values[k]), f"{at}: {what.format(k=k + 1)}",
+        check_range(fmu, name, float(values[k]), lambda k=k: f"{_start_location(scenario, field)}: {what.format(k=k + 1)}",
                     f"change plant.{field} or the trajectory's start")
 
 
@@ -347,6 +348,12 @@ def plant_integrator(scenario: Scenario, fmu: FMU, where: str) -> Integrator | N
 
 def get_controller_law(scenario: Scenario, index: int):
     """The registry law of controller ``index``, with its gains checked (name, shape, range)."""
+    return controller_law_and_gains(scenario, index)[0]
+
+
+def controller_law_and_gains(scenario: Scenario, index: int, cache=None):
+    """:func:`get_controller_law` and the gain vector it checked (:meth:`ControlLaw.gain_vector`; with
+    ``cache``, a :class:`.setup_cache.SetupCache`, one checked before from the same law and gains)."""
     from ..control import get_law
     ctl = scenario.controllers[index]
     try:
@@ -358,10 +365,10 @@ def get_controller_law(scenario: Scenario, index: int):
             raise _located(scenario, ("controllers", index, "gains", name),
                            f"law {ctl.law!r} has no gain {name!r}; its gains are {', '.join(law.gain_names)}")
     try:
-        law.gain_vector(ctl.gains)
+        gains = law.gain_vector(ctl.gains) if cache is None else cache.gain_vector(law, ctl.gains)
     except DeltaCosimError as exc:
         raise _located(scenario, ("controllers", index, "gains"), exc) from None
-    return law
+    return law, gains
 
 
 def controller_start(scenario: Scenario, index: int, law, nominal, reference, grid: Grid) -> np.ndarray:
@@ -430,6 +437,12 @@ class Prepared:
         """``co-simulation`` or ``model-exchange``: how the plant is run."""
         return "co-simulation" if self.integrator is None else "model-exchange"
 
+    @cached_property
+    def nominal_vector(self) -> np.ndarray:
+        """The laws' ``nominal`` input (:meth:`ControlLaw.nominal_vector` of :attr:`nominal`)."""
+        from ..control.law import ControlLaw
+        return ControlLaw.nominal_vector(self.nominal)
+
     @property
     def period(self) -> float:
         """The controller period, s."""
@@ -441,13 +454,14 @@ class Prepared:
         state at the start; with a cache an idle one of its law re-pointed (given back after the
         ``with`` block), else compiled afresh: the same buffers either way."""
         law, ctl = self.laws[index], self.scenario.controllers[index]
-        pool = None if self.cache is None or law.compiled().library_path is None else self.cache.kernels
+        library = law.compiled().library_path
+        pool = None if self.cache is None or library is None else self.cache.kernels
         if pool is None:
             kernel = law.compile(gains=ctl.gains, nominal=self.nominal, dt=self.period)
         else:
-            key = (law.name, law.compiled().library_path)
+            key = (law.name, library)
             kernel = pool.take(key, lambda: law.compile(gains=ctl.gains, nominal=self.nominal, dt=self.period))
-            kernel.rebind(self.gains[index], law.nominal_vector(self.nominal), self.period)
+            kernel.rebind(self.gains[index], self.nominal_vector, self.period)
         kernel.state[:] = self.starts[index]  # zero, or preloaded for a bumpless start
         try:
             yield kernel
@@ -489,7 +503,6 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
 def trajectory_sources(scenario: Scenario) -> tuple | None:
     """:meth:`~delta_cosim.trajectories.Trajectory.source_key` of the scenario's trajectory (what it
     reads, e.g. a CSV file's sha256), or None for a type not registered."""
-    from ..trajectories import Trajectory
     try:
         kind = trajectory_class(scenario.trajectory.type)
     except DeltaCosimError:
@@ -505,8 +518,8 @@ def _prepare(scenario: Scenario, plant, cache, path: Path | None = None) -> Prep
     trajectory = build_trajectory(scenario, geometry, cache)
     grid = build_grid(scenario, trajectory)
     reference = sample_reference(scenario, trajectory, grid, cache)
-    laws = [get_controller_law(scenario, i) for i in range(len(scenario.controllers))]
-    gains = [law.gain_vector(ctl.gains) for law, ctl in zip(laws, scenario.controllers)]
+    laws, gains = zip(*[controller_law_and_gains(scenario, i, cache) for i in range(len(scenario.controllers))])
+    laws, gains = list(laws), list(gains)
     starts = [controller_start(scenario, i, law, nominal, reference, grid) for i, law in enumerate(laws)]
     windows = resolve_windows(scenario.metrics.windows, grid.h, grid.n_steps,
                               lambda name: f"{scenario.where('metrics', 'windows', name)}: metrics.windows.{name}")

@@ -234,16 +234,25 @@ def time_window(records) -> str:
     return f"t = {min(x[0] for x in t):.4g}–{max(x[-1] for x in t):.4g} s" if t else "no samples"
 
 
+#: The run figures, in the order a run lists (and ``report.html`` shows) them.
+RUN_FIGURES = ("joint_errors", "torques", "chattering_zoom", "rmse", "cartesian_errors", "path_3d")
+
+#: The run figures drawn from the metrics rather than the records.
+METRIC_FIGURES = ("rmse",)
+
+
 def figure_jobs(records, metrics_by_controller, styles=None, metadata: dict | None = None,
                 scenario: dict | None = None, marks: list | None = None) -> dict[str, tuple]:
-    """Every run figure as ``stem -> (draw function, keyword arguments)``, small enough to pickle.
+    """Every run figure as ``stem -> (draw function, keyword arguments)``, small enough to pickle,
+    in :data:`RUN_FIGURES` order.
 
     Parameters
     ----------
     records : list of RunRecord
         Runs in display order.
-    metrics_by_controller : dict
-        :func:`delta_cosim.metrics.compute_metrics` results keyed by controller name.
+    metrics_by_controller : dict or None
+        :func:`delta_cosim.metrics.compute_metrics` results keyed by controller name; None leaves
+        out the figures drawn from them (:data:`METRIC_FIGURES`).
     styles : dict, optional
         Colour and dashes per controller name (:func:`delta_cosim.report.style.controller_styles`).
     metadata, scenario : dict, optional
@@ -271,8 +280,9 @@ def figure_jobs(records, metrics_by_controller, styles=None, metadata: dict | No
                      (f"S ({surface_unit(records)})", zoom_lines(records, styles, lambda r: r.signals["S"]
                                                                  if r.has_surface else None, zoom))],
             window=zoom, marks=marks)),
-        "rmse": (drawing.draw_rmse_bars, rmse_values(metrics_by_controller, styles, time_window(records))),
     }
+    if metrics_by_controller is not None:
+        jobs["rmse"] = (drawing.draw_rmse_bars, rmse_values(metrics_by_controller, styles, time_window(records)))
     with_p = [r for r in records if "p" in r.signals and np.any(np.isfinite(r.signals["p"]))]
     if with_p:
         cart = lambda r: r.signals["p_d"] - r.signals["p"]
@@ -282,7 +292,7 @@ def figure_jobs(records, metrics_by_controller, styles=None, metadata: dict | No
             ylabel=_error_label("p_d − p", "mm", log_p, with_p), labels=AXIS_LABELS,
             title="Cartesian tracking errors (base frame {B})"))
         jobs["path_3d"] = (drawing.draw_path_3d, path_lines(with_p, styles))
-    return jobs
+    return {stem: jobs[stem] for stem in RUN_FIGURES if stem in jobs}
 
 
 def surface_unit(records) -> str:
@@ -349,6 +359,12 @@ def save(fig, out_dir: Path, stem: str, formats) -> list[Path]:
     return paths
 
 
+def figure_calls(jobs: dict[str, tuple], out_dir: Path, formats, look: dict | None = None) -> list[tuple]:
+    """The ``(draw_and_save, arguments)`` call of each figure of ``jobs`` (``stem -> (draw, kwargs)``)."""
+    folder = Path(out_dir).absolute()  # a worker keeps the working directory it started in
+    return [(draw_and_save, (draw, kwargs, folder, stem, tuple(formats), look)) for stem, (draw, kwargs) in jobs.items()]
+
+
 def submit_figures(jobs: dict[str, tuple], out_dir: Path, formats, look: dict | None = None):
     """Hand every figure of ``jobs`` (``stem -> (draw, kwargs)``) to the output pool to be drawn into
     ``out_dir``; returns ``collect()``, which waits for them and returns their paths (in ``out_dir``
@@ -357,8 +373,7 @@ def submit_figures(jobs: dict[str, tuple], out_dir: Path, formats, look: dict | 
     """
     from . import pool
 
-    folder = Path(out_dir).absolute()  # a worker keeps the working directory it started in
-    calls = [(draw_and_save, (draw, kwargs, folder, stem, tuple(formats), look)) for stem, (draw, kwargs) in jobs.items()]
+    calls = figure_calls(jobs, out_dir, formats, look)
     futures = pool.submit_all(calls)
 
     def collect() -> list[Path]:
@@ -366,6 +381,49 @@ def submit_figures(jobs: dict[str, tuple], out_dir: Path, formats, look: dict | 
 
     collect.cancel = lambda: pool.cancel(futures)
     return collect
+
+
+class RunDrawing:
+    """A run's figures in the drawing processes' hands: those drawn from the records at once
+    (:meth:`start`), so that they are drawn while the metrics are computed, and the metrics'
+    figures (:data:`METRIC_FIGURES`) once those are known (:meth:`finish`), to whichever drawing
+    process is free by then.
+
+    :meth:`collect` waits for every figure and returns the paths in :data:`RUN_FIGURES` order;
+    :meth:`cancel` drops those no process has begun.
+    """
+
+    def __init__(self, out_dir: Path, records, metadata: dict | None, scenario: dict | None, formats):
+        from . import pool
+
+        self.out_dir, self.formats, self.look = Path(out_dir), tuple(formats), run_look(scenario)
+        self.records, self.metadata, self.scenario = records, metadata, scenario
+        self.calls = figure_calls(figure_jobs(records, None, None, metadata, scenario), self.out_dir, self.formats,
+                                  self.look)
+        self.futures = pool.submit_all(self.calls, late=len(METRIC_FIGURES))
+
+    def finish(self, metrics_by_controller) -> None:
+        """Hand out the figures drawn from the metrics (:data:`METRIC_FIGURES`)."""
+        from . import pool
+
+        jobs = figure_jobs(self.records, metrics_by_controller, None, self.metadata, self.scenario)
+        late = figure_calls({stem: jobs[stem] for stem in METRIC_FIGURES}, self.out_dir, self.formats, self.look)
+        pool.supply(self.futures, late)
+        self.calls += late
+
+    def collect(self) -> list[Path]:
+        """Wait for every figure; their paths (in ``out_dir`` as given), in :data:`RUN_FIGURES` order."""
+        from . import pool
+
+        drawn = [self.out_dir / path.name for paths in pool.gather(self.futures, self.calls) for path in paths]
+        rank = {stem: k for k, stem in enumerate(RUN_FIGURES)}
+        return sorted(drawn, key=lambda path: rank.get(path.stem, len(rank)))  # stable: formats stay in order
+
+    def cancel(self) -> None:
+        """Drop the figures no drawing process has begun (the caller gives up on the run)."""
+        from . import pool
+
+        pool.cancel(self.futures)
 
 
 def run_look(scenario: dict | None) -> dict:
