@@ -286,6 +286,23 @@ def test_a_replaced_fmu_file_is_opened_afresh(tmp_path, rigid_fmu, lumped_fmu):
     cache.clear()
 
 
+def test_a_samples_setup_is_built_again_for_a_replaced_fmu_file(tmp_path, paper, rigid_fmu, lumped_fmu):
+    path = tmp_path / "plant.fmu"
+    shutil.copy(rigid_fmu, path)
+    scenario = with_overrides(paper, {"plant.fmu": str(path)})
+    cache = SetupCache()
+    made = cache.scenario(scenario, {}, lambda: with_overrides(scenario, {}))
+    first = prepare(made, cache=cache)
+    assert prepare(made, cache=cache) is first
+    staged = tmp_path / "staged.fmu"
+    shutil.copy(lumped_fmu, staged)
+    os.replace(staged, path)  # a rebuild: a new file under the same name
+    second, fresh = prepare(made, cache=cache), prepare(made)
+    assert second is not first and second.plant.guid == fresh.plant.guid != first.plant.guid
+    assert cache.prepared.misses == 2
+    fresh.close(), cache.clear()
+
+
 def test_the_plant_table_is_bounded_and_closes_what_it_drops(rigid_fmu, lumped_fmu):
     from delta_cosim.fmi import FMU
 

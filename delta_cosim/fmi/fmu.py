@@ -53,6 +53,8 @@ class FMU:
         self._idle: dict[str, list[Instance]] = {}  # reusable plant instances by name (:meth:`instantiate`)
         self._last_groups = None
         self._closed = False
+        self._layouts: dict[tuple, PlantLayout] = {}  # resolved port maps (:meth:`resolve`), by their names
+        self._settable = self._tunable = None
         self._idle_lock = threading.Lock()
 
     @property
@@ -95,11 +97,21 @@ class FMU:
         PlantError
             Naming the first variable that is missing or of the wrong kind, at its YAML line.
         """
+        key = tuple(getattr(ports, role) for role in type(ports).model_fields)  # names: strings and tuples of them
         try:
-            return resolve_layout(ports, self.variables, self.path.name)
+            layout = self._layouts.get(key)
+        except TypeError:  # a map whose fields are not all names: resolved every time
+            layout, key = None, None
+        if layout is not None:
+            return layout
+        try:
+            layout = resolve_layout(ports, self.variables, self.path.name)
         except PortsDoNotFit as exc:
             problem = exc.problems[0]
             raise PlantError(f"{where(problem.role)}: plant.ports.{problem.role}: {problem.text}") from None
+        if key is not None:
+            self._layouts[key] = layout
+        return layout
 
     @property
     def interfaces(self) -> tuple[str, ...]:
@@ -108,13 +120,17 @@ class FMU:
         return tuple(name for name, iface in (("co-simulation", md.coSimulation), ("model-exchange", md.modelExchange))
                      if iface is not None)
 
-    def settable_parameters(self) -> set[str]:
+    def settable_parameters(self) -> frozenset[str]:
         """Names of the parameters a scenario may set (:func:`.description.settable_parameters`)."""
-        return settable_parameters(self.variables)
+        if self._settable is None:
+            self._settable = frozenset(settable_parameters(self.variables))
+        return self._settable
 
-    def tunable_parameters(self) -> set[str]:
+    def tunable_parameters(self) -> frozenset[str]:
         """Names of the tunable Real parameters (:func:`.description.tunable_parameters`)."""
-        return tunable_parameters(self.variables)
+        if self._tunable is None:
+            self._tunable = frozenset(tunable_parameters(self.variables))
+        return self._tunable
 
     def instantiate(self, layout: PlantLayout, parameters: dict, theta0, name: str = "plant",
                     integrator=None, reuse: bool = False) -> Instance:
