@@ -18,8 +18,7 @@ RSS; the CPU time of the client and its ended children, i.e. the LocalCluster's 
 workers) and the ratios computed from them: ``overhead_ratio`` (a cached task's time besides stepping
 ÷ stepping), ``efficiency`` (stepping time of all runs ÷ (wall time × workers)), ``cpu_over_serial``
 (the CPU time of the N-worker sweep ÷ the serial one's: what the cluster costs, nearly whatever
-the load),
-``speedup_over_serial``, ``peak_rss_mb`` and, with ``--scale``, ``scale.efficiency_large`` and
+the load), ``speedup_over_serial``, ``peak_rss_mb`` and, with ``--scale``, ``scale.efficiency_large`` and
 ``scale.rss_mb_per_1000_runs``.
 
 ``--per-task N`` runs the first N tasks of the sweep serially in this process, each twice, side by
