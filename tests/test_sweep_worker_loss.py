@@ -96,38 +96,73 @@ def test_the_death_of_the_only_worker_loses_no_other_run(tmp_path):
     assert {row["status"] for row in result.rows} == {"ok"}  # the first batch's runs ran again one by one
 
 
-def test_a_forked_worker_that_dies_is_replaced_and_the_sweep_loses_nothing(tmp_path, monkeypatch):
-    # `--workers N`: the sweep's own LocalCluster, whose first workers are forked from this process
-    # (on Linux), so they run the function patched here: a run kills its worker, as a segfaulting
-    # FMU would. The replacement is spawned (a fork now could inherit a lock held by a busy thread
-    # of this process), a fresh interpreter without the patch, where the batch's runs, run again one
-    # by one, complete.
+#: Run in a fresh interpreter, single-threaded as the command line is, so the sweep's first worker is
+#: forked from it and runs the function patched here: the run ``sys.argv[3]``-th kills its worker, as
+#: a segfaulting FMU would. Prints the start method and the rows' statuses as JSON.
+FORKED_SWEEP = """
+import json, os, sys
+import dask
+from delta_cosim.sweep import load_sweep, plan, run_sweep, runner
+
+sweep = load_sweep(sys.argv[1])
+culprit = plan(sweep)[int(sys.argv[3])]
+execute = runner.execute
+
+def crashing(task, artifacts):
+    if task.key == culprit.key:
+        with open(sys.argv[4], "w") as died:
+            died.write(str(os.getpid()))
+        os._exit(1)
+    return execute(task, artifacts)
+
+runner.execute = crashing
+start = runner.worker_start_method()
+with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+    result = run_sweep(sweep, sys.argv[2], workers=1, retries=0, figures=False)
+print(json.dumps({"start": start, "pid": os.getpid(), "statuses": [row["status"] for row in result.rows],
+                  "keys": [row["key"] for row in result.rows]}))
+"""
+
+
+def test_a_forked_worker_that_dies_is_replaced_and_the_sweep_loses_nothing(tmp_path):
+    # `--workers N` from the command line: the sweep's own LocalCluster, whose first workers are
+    # forked (on Linux). The replacement is spawned (a fork now could inherit a lock held by a busy
+    # thread), a fresh interpreter without the patch, where the batch's runs, run again one by one,
+    # complete.
+    import json
+    import subprocess
     import sys
 
-    import dask
     import pytest
 
-    from delta_cosim.sweep import plan, run_sweep, runner
     from delta_cosim.sweep.store import ResultStore
 
     if not sys.platform.startswith("linux"):
         pytest.skip("workers are forked on Linux only")
-    sweep = radius_sweep(tmp_path, "forked", 8)
-    culprit = plan(sweep)[9]  # sample 4's second controller, amid its batch
-    execute = runner.execute
-
+    radius_sweep(tmp_path, "forked", 8)
     died = tmp_path / "died"
-
-    def crashing(task, artifacts):
-        if task.key == culprit.key:
-            died.write_text(str(os.getpid()))
-            os._exit(1)
-        return execute(task, artifacts)
-
-    monkeypatch.setattr(runner, "execute", crashing)
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-        result = run_sweep(sweep, tmp_path / "out", workers=1, retries=0, figures=False)
-    assert died.exists() and int(died.read_text()) != os.getpid()  # a worker died, not this process
-    assert [row["status"] for row in result.rows] == ["ok"] * 16
+    done = subprocess.run([sys.executable, "-c", FORKED_SWEEP, str(tmp_path / "sweep.yaml"), str(tmp_path / "out"),
+                           "9", str(died)],  # sample 4's second controller, amid its batch
+                          capture_output=True, text=True, timeout=300, check=True)
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert result["start"] == "fork"
+    assert died.exists() and int(died.read_text()) != result["pid"]  # a worker died, not the sweep's process
+    assert result["statuses"] == ["ok"] * 16
     stored = ResultStore(tmp_path / "out").load()  # every row reached the results file as it came
-    assert {key: row["status"] for key, row in stored.items()} == {row["key"]: "ok" for row in result.rows}
+    assert {key: row["status"] for key, row in stored.items()} == dict.fromkeys(result["keys"], "ok")
+
+
+def test_workers_are_spawned_from_a_process_with_threads_of_its_own():
+    # A fork copies only the calling thread: a lock held by another one would stay locked in the child.
+    import threading
+
+    from delta_cosim.sweep.runner import worker_start_method
+
+    release = threading.Event()
+    helper = threading.Thread(target=release.wait, name="an application's thread")
+    helper.start()
+    try:
+        assert worker_start_method() is None
+    finally:
+        release.set()
+        helper.join()

@@ -7,7 +7,8 @@ one Dask task per batch, with retries → append each batch's rows as it complet
 statistics, summary, report and figures from every row of this sweep.
 
 A worker of a LocalCluster is a process of its own with one thread, forked from this one on Linux
-as the cluster starts (so it starts with every module a run needs imported), under a Dask nanny
+as the cluster starts when this process has no threads of its own (:func:`worker_start_method`;
+it then starts with every module a run needs imported; spawned otherwise), under a Dask nanny
 that replaces it (spawned) if it dies: a run that crashes its worker (a segfaulting FMU) costs that
 worker's batch, which reruns run by run, so only the culprit is reported lost, and the rows already
 stored stay in ``results.jsonl``.
@@ -247,6 +248,26 @@ _QUIET = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.i
           "distributed.admin.system-monitor.interval": "2s"}
 
 
+def worker_start_method() -> str | None:
+    """How the sweep's LocalCluster starts its first workers: ``"fork"``, or None (Dask's default, spawn).
+
+    Forked, a worker process starts in a tenth of a second with every module of a run imported
+    already; spawned, it starts a new interpreter and imports them (~0.7 s of CPU each). But a fork
+    copies only the calling thread, and a lock another thread holds at that moment (a buffered
+    stderr being written to, say) stays locked forever in the child, which then hangs. So workers
+    are forked only on Linux and only when this process has no thread but its main one and the two
+    of the command's own drawing pool (:mod:`delta_cosim.report.pool`: a process pool's manager
+    thread, which waits on pipes, and its queue feeder, whose queue multiprocessing resets in a
+    forked child): the command line, never a notebook, a test runner or an application with threads
+    of its own. A worker the nanny replaces later, while the sweep's threads are busy, is spawned.
+    """
+    import threading
+
+    others = [t for t in threading.enumerate() if t is not threading.main_thread()
+              and type(t).__name__ != "_ExecutorManagerThread" and t.name != "QueueFeederThread"]
+    return "fork" if sys.platform.startswith("linux") and not others else None
+
+
 @contextmanager
 def _client(workers: int | None, scheduler: str | None, n_tasks: int):
     """A Dask client: of the scheduler at ``scheduler``, else of a new LocalCluster (closed after)."""
@@ -260,15 +281,11 @@ def _client(workers: int | None, scheduler: str | None, n_tasks: int):
     from distributed import LocalCluster
 
     n = min(workers or os.cpu_count() or 1, n_tasks)
-    # Forked, a worker process starts in a tenth of a second with every module of a run imported
-    # already; spawned, it starts a new interpreter and imports them (~0.7 s of CPU each). Only the
-    # first workers are forked, while this process's other threads are idle (Linux only): a fork
-    # copies only the calling thread, and a lock another thread held at that moment (a buffered
-    # stderr being written to, say) stays locked forever in the child. A worker the nanny replaces
-    # later, when the sweep's threads are busy, is spawned (Dask's default).
-    method = {"distributed.worker.multiprocessing-method": "fork"} if sys.platform.startswith("linux") else {}
+    start = worker_start_method()
+    _log.info("sweep workers %s", "forked from this process" if start else "spawned (fresh interpreters)")
+    how = {"distributed.worker.multiprocessing-method": start} if start else {}
     with dask.config.set(_QUIET):  # for the cluster's life: the replacement workers inherit it
-        with dask.config.set(method):
+        with dask.config.set(how):
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                    dashboard_address=":0",  # any free port: never clash
                                    # the workers' own logs (a heartbeat lost while the cluster closes) only with -v
@@ -330,6 +347,9 @@ def _run_dask(tasks, artifacts, workers, scheduler, retries, phases: _PhaseClock
 def _progress_bar(total: int, name: str, show: bool | None):
     from tqdm import tqdm
 
+    # No monitor thread (it would refresh the bar from a thread of its own every 10 s): the sweep's
+    # workers are forked only from a process without other threads (worker_start_method).
+    tqdm.monitor_interval = 0
     show = sys.stderr.isatty() if show is None else show
     with tqdm(total=total, desc=f"sweep {name}", unit="task", disable=not show, file=sys.stderr) as bar:
         yield bar
