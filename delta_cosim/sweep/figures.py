@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..report.figures import submit_figures
-from ..report.style import controller_colours, safe_filename
+from ..report.style import MARKERS, controller_colours, safe_filename
 from ..metric_table import drawn_in
 from .axes import axis_label, plant_variables
 from .spec import param_columns
@@ -90,10 +90,13 @@ def against_parameter(panels, controllers, colours, grid: bool, xlabel: str, nam
     the (x, y) of its runs, y in the metric's sweep unit."""
     fig, axes = _figure(len(panels), width=5.0, xlabel=True, legend=True)
     for ax, (heading, label, points) in zip(axes, panels):
-        for c, (x, y) in zip(controllers, points):
+        for k, (c, (x, y)) in enumerate(zip(controllers, points)):
             if not x.size:
                 continue
-            ax.scatter(x, y, s=10, color=colours[c], alpha=0.6, label=c)
+            # Hollow markers of a shape per controller: where two controllers' runs coincide (PID's
+            # and PD-ASMC's torque variation), the one drawn first still shows through.
+            ax.scatter(x, y, s=14, marker=MARKERS[k % len(MARKERS)], facecolors="none", edgecolors=colours[c],
+                       linewidths=0.8, alpha=0.8, label=c)
             if grid:
                 values = np.unique(x)
                 ax.plot(values, [np.median(y[x == v]) for v in values], color=colours[c], lw=1.5)
