@@ -274,7 +274,7 @@ def figure_jobs(records, metrics_by_controller, styles=None, metadata: dict | No
         "torques": (drawing.draw_channels, dict(
             channels=channel_lines(records, styles, lambda r: r.signals["tau"]), log=False, marks=marks, span=zoom,
             split=True,
-            ylabel="τ (N·m)", labels=JOINT_LABELS, title="Joint torques (shaded: the zoomed window)")),
+            ylabel="τ (N·m)", labels=JOINT_LABELS, title=f"Joint torques (grey band: {zoom[0]:g}–{zoom[1]:g} s, enlarged in chattering_zoom)")),
         "chattering_zoom": (drawing.draw_zoom, dict(
             columns=[("τ (N·m)", zoom_lines(records, styles, lambda r: r.signals["tau"], zoom)),
                      (f"S ({surface_unit(records)})", zoom_lines(records, styles, lambda r: r.signals["S"]
