@@ -205,6 +205,13 @@ def bootstrap_medians(arrays: list[np.ndarray], seed: int = BOOTSTRAP_SEED) -> l
     return out
 
 
+#: Resamples drawn and counted at a time: a sweep of n samples then holds ~24·n bytes per resample
+#: of temporaries in a chunk (5 MB at n = 2000) instead of all of them at once. The chunk has an
+#: even number of rows, so the generator's stream is the one a single draw of every resample gives
+#: (``integers`` makes two draws of each 64-bit word below 2^32 and drops an odd call's last half).
+RESAMPLES_PER_CHUNK = 100
+
+
 @lru_cache(maxsize=64)
 def _middle_ranks(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """For each of :data:`BOOTSTRAP_RESAMPLES` resamples of n values (n indices drawn with replacement
@@ -213,11 +220,16 @@ def _middle_ranks(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     A resample is kept as how often each sorted value occurs in it, so its middle values are read off
     the cumulative counts instead of sorting every resample.
     """
-    rng, draws = np.random.default_rng(seed), BOOTSTRAP_RESAMPLES
-    picks = rng.integers(0, n, size=(draws, n)) + n * np.arange(draws)[:, None]
-    cum = np.cumsum(np.bincount(picks.ravel(), minlength=draws * n).reshape(draws, n), axis=1)
+    rng = np.random.default_rng(seed)
     low_rank, high_rank = (n - 1) // 2, n // 2  # 0-based ranks of the middle order statistics
-    return np.argmax(cum > low_rank, axis=1), np.argmax(cum > high_rank, axis=1)
+    low, high = [], []
+    for first in range(0, BOOTSTRAP_RESAMPLES, RESAMPLES_PER_CHUNK):
+        draws = min(RESAMPLES_PER_CHUNK, BOOTSTRAP_RESAMPLES - first)
+        picks = rng.integers(0, n, size=(draws, n)) + n * np.arange(draws)[:, None]
+        cum = np.cumsum(np.bincount(picks.ravel(), minlength=draws * n).reshape(draws, n), axis=1)
+        low.append(np.argmax(cum > low_rank, axis=1))
+        high.append(np.argmax(cum > high_rank, axis=1))
+    return np.concatenate(low), np.concatenate(high)
 
 
 def holm(pvalues: list[float]) -> list[float]:
