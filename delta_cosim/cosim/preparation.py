@@ -134,18 +134,22 @@ def sample_reference(scenario: Scenario, trajectory, grid: Grid, cache=None):
     return make() if cache is None else cache.reference(trajectory, grid, make)
 
 
+def plant_file(scenario: Scenario, override: str | Path | None = None) -> Path:
+    """The plant file: ``override`` (``--plant``), else the scenario's ``plant.fmu``, else its ``plant.modelica``."""
+    plant = scenario.plant
+    return Path(override) if override is not None else plant.fmu if plant.fmu is not None else plant.modelica
+
+
 def plant_source(scenario: Scenario, override: str | Path | None = None) -> tuple[Path, str]:
-    """The plant file, ``override`` (``--plant``) or the scenario's, and where it was named, for messages."""
-    if override is not None:
-        return Path(override), "--plant"
-    field = "fmu" if scenario.plant.fmu is not None else "modelica"
-    return getattr(scenario.plant, field), scenario.where("plant", field)
+    """:func:`plant_file`, and where it was named, for messages."""
+    where = "--plant" if override is not None else scenario.where(
+        "plant", "fmu" if scenario.plant.fmu is not None else "modelica")
+    return plant_file(scenario, override), where
 
 
 def plant_path(scenario: Scenario, override: str | Path | None = None) -> Path:
     """The plant FMU file: ``override`` (``--plant``) or the scenario's; a ``.mo`` is built (cached)."""
-    plant = scenario.plant
-    source = Path(override) if override is not None else plant.fmu if plant.fmu is not None else plant.modelica
+    source = plant_file(scenario, override)
     if source.suffix != ".mo":
         return source
     _, where = plant_source(scenario, override)
