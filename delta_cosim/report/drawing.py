@@ -56,7 +56,8 @@ def _plot(ax, line: dict, steps: bool = False) -> None:
     if "y" in line:
         ax.plot(line["t"], line["y"], color=line["colour"], linestyle=line["dashes"], zorder=line["zorder"],
                 lw=line.get("lw", 1.0), drawstyle="steps-post" if steps else "default",
-                marker=line["marker"] if steps else None, markersize=3, markerfacecolor="none", markeredgewidth=0.6)
+                marker=line["marker"] if steps else None, markersize=line.get("marker_size", 3), markerfacecolor="none",
+                markeredgewidth=0.6)
     else:  # min to max per bucket, with a thin edge
         ax.fill_between(line["t"], line["lo"], line["hi"], facecolor=line["colour"], edgecolor=line["colour"],
                         lw=0.5, alpha=0.6, zorder=line["zorder"])

@@ -57,16 +57,21 @@ def safe_filename(name: str) -> str:
 #: a line drawn over another of the same values leaves the lower one visible between its dashes.
 LINE_STYLES = ("-", (0, (5, 2)), (0, (1.5, 1.5)), (0, (6, 2, 1.5, 2)), (0, (3, 1, 1, 1, 1, 1)))
 
-#: Hollow markers given to controllers in the same order, for plots of single samples.
+#: Hollow markers given to controllers in the same order, for plots of single samples, each a size
+#: smaller than the one before (points): where two controllers' samples coincide, the one drawn
+#: first rings the one drawn over it.
 MARKERS = ("o", "s", "^", "D", "v", "P")
+MARKER_SIZES = (5.0, 4.0, 3.0, 2.4, 2.0, 1.6)
 
 
 def controller_styles(controllers: list[tuple[str, str]]) -> dict[str, dict]:
-    """Colour, dash pattern and marker per controller name from ``[(controller, law), ...]`` in
-    display order: ``{"colour": ..., "dashes": ..., "marker": ...}``, the same in every figure of a run."""
+    """Colour, dash pattern, marker and its size per controller name from ``[(controller, law), ...]``
+    in display order: ``{"colour": ..., "dashes": ..., "marker": ..., "marker_size": ...}``, the same
+    in every figure of a run."""
     colours = controller_colours(controllers)
     return {name: {"colour": colours[name], "dashes": LINE_STYLES[k % len(LINE_STYLES)],
-                   "marker": MARKERS[k % len(MARKERS)]} for k, (name, _) in enumerate(controllers)}
+                   "marker": MARKERS[k % len(MARKERS)], "marker_size": MARKER_SIZES[k % len(MARKER_SIZES)]}
+            for k, (name, _) in enumerate(controllers)}
 
 
 #: Figure widths, inches: one column and the full text width of a two-column journal page.
