@@ -4,8 +4,9 @@
 per window; each is fast, but their overhead and temporaries cost a sweep task about as much as a
 quarter of its stepping. ``metric_kernel.c`` computes every sum, extreme and count of all windows in
 one call, with NumPy's own summation order and elementwise operations (its header says how), so
-the numbers are the same to the last bit; the spectral fraction's FFT stays scipy's (pocketfft), with
-its input and power sums formed in C. The NumPy implementation in :mod:`delta_cosim.metrics` remains
+the numbers are the same to the last bit; the spectral fraction's FFT is NumPy's (pocketfft, the
+same transform as scipy.fft's, to the last bit, without scipy.fft's third of a second of imports in
+every sweep worker), with its input and power sums formed in C. The NumPy implementation in :mod:`delta_cosim.metrics` remains
 the reference, and it runs when no C compiler is available. The library is built once and cached by
 the hash of its source, compiler and flags, like the compiled master loop.
 """
@@ -108,6 +109,15 @@ def _buffer(name: str, size: int) -> tuple[np.ndarray, int]:
     return kept
 
 
+def _complex_buffer(size: int) -> np.ndarray:
+    """A complex128 work buffer of at least ``size`` values, kept per thread and grown as needed."""
+    kept = getattr(_scratch, "spectrum", None)
+    if kept is None or kept.size < size:
+        kept = np.empty(max(size, 1), dtype=complex)
+        _scratch.spectrum = kept
+    return kept
+
+
 def rows(array) -> np.ndarray:
     """``array`` (shape (N, 3)) as the kernel reads it: float64 with contiguous rows, which may lie
     apart (a view of some columns of a wider table, as the plant outputs are); copied only otherwise."""
@@ -134,13 +144,26 @@ def address(array: np.ndarray | None) -> int | None:
         return array.ctypes.data
 
 
+def fast_fft_length(m: int) -> int:
+    """The smallest 2^a·3^b·5^c ≥ ``m`` (``scipy.fft.next_fast_len(m, real=True)``): the length a
+    window is zero-padded to, where pocketfft's real transform is fast."""
+    best = 1 << max(0, (m - 1).bit_length())  # a power of two is always a candidate
+    five = 1
+    while five < best:
+        three = five
+        while three < best:
+            length = three << max(0, (-(-m // three) - 1).bit_length())  # three·2^a, the first ≥ m
+            best = min(best, length)
+            three *= 3
+        five *= 5
+    return best
+
+
 @lru_cache(maxsize=32)
 def _spectrum_plan(m: int, dt: float, cutoff_hz: float) -> tuple[int, int, np.ndarray]:
-    """For a window of ``m`` samples ``dt`` s apart: the FFT length (``scipy.fft.next_fast_len``), the
+    """For a window of ``m`` samples ``dt`` s apart: the FFT length (:func:`fast_fft_length`), the
     first bin of ``np.fft.rfftfreq`` above ``cutoff_hz`` (the frequencies increase) and the Hann window."""
-    import scipy.fft
-
-    n_fft = scipy.fft.next_fast_len(m, real=True)
+    n_fft = fast_fft_length(m)
     high = np.fft.rfftfreq(n_fft, dt) > cutoff_hz
     return n_fft, int(np.argmax(high)) if high.any() else high.size, np.hanning(m)
 
@@ -228,14 +251,14 @@ class Kernel:
         dt = float(t[i1] - t[i0]) / (m - 1)  # the grid is uniform
         if 0.5 / dt <= cutoff_hz:
             return False
-        from scipy.fft import rfft
-
         n_fft, first_high, window = _spectrum_plan(m, dt, cutoff_hz)
         buffer, padded_at = _buffer("fft", JOINTS * n_fft)
         self.lib.spectral_input(tau_at, i0, m, mean_at, address(window), n_fft, padded_at)
-        spectrum = np.ascontiguousarray(rfft(buffer[:JOINTS * n_fft].reshape(JOINTS, n_fft), axis=1))  # as
-        # rfft(x, n=n_fft) transforms x once it has padded it with zeros
-        bins = spectrum.shape[1]
+        bins = n_fft // 2 + 1
+        spectrum = _complex_buffer(JOINTS * bins)[:JOINTS * bins].reshape(JOINTS, bins)
+        # as rfft(x, n=n_fft) transforms x once it has padded it with zeros; into a kept buffer (a new
+        # 240 kB array is fresh pages, faulted in at every call)
+        np.fft.rfft(buffer[:JOINTS * n_fft].reshape(JOINTS, n_fft), axis=1, out=spectrum)
         self.lib.spectral_fraction(address(spectrum), bins, first_high, _buffer("power", JOINTS * bins)[1],
                                    row_at + 8 * self.hf)
         return True
