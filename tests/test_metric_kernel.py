@@ -242,3 +242,23 @@ def test_without_a_compiler_the_reference_measures(monkeypatch, tmp_path):
         same(measure(record), measure(record, reference=True))
     finally:
         metric_kernel.kernel.cache_clear()
+
+
+def test_fft_length_is_scipys_next_fast_len_for_real_transforms():
+    """The kernel's own 5-smooth search gives scipy's FFT length for every window up to 40,000 samples."""
+    import scipy.fft
+
+    lengths = [metric_kernel.fast_fft_length(m) for m in range(1, 40001)]
+    assert lengths == [scipy.fft.next_fast_len(m, real=True) for m in range(1, 40001)]
+
+
+def test_numpy_fft_is_scipys_to_the_last_bit_on_window_lengths():
+    """The kernel transforms with numpy.fft, the reference with scipy.fft: the same pocketfft numbers
+    for the record lengths a run's windows have (odd, padded, one to three rows)."""
+    import scipy.fft
+
+    rng = np.random.default_rng(7)
+    for n in (4, 5, 17, 128, 501, 512, 9501, 9600, 10001, 10125):
+        for rows in (1, 3):
+            x = rng.standard_normal((rows, n)) * 10.0 ** rng.uniform(-6, 3, (rows, 1))
+            assert np.array_equal(np.fft.rfft(x, axis=1), scipy.fft.rfft(x, axis=1)), (n, rows)
