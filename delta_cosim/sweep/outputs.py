@@ -269,23 +269,28 @@ def write_statistics(path: Path, stats: dict) -> Path:
 
 
 def write_outputs(sweep: Sweep, rows: list[dict], out: Path, figures: bool = True, formats=("png",),
-                  parquet: bool = False, phases=None) -> list[Path]:
+                  parquet: bool = False, phases=None, release=None) -> list[Path]:
     """Write the table (CSV; with ``parquet`` also as Parquet), the statistics, the summary, the
     report and optionally the figures.
 
     The figures are handed to the output pool first and drawn while this process writes the rest
-    (:func:`.figures.submit_sweep_figures`). ``phases`` (the runner's phase clock, optional) is
-    charged ``tables`` (handing out the figures, the CSV and Parquet), ``statistics``, ``summary``,
-    ``figures`` (waiting for them) and ``report``."""
+    (:func:`.figures.submit_sweep_figures`); ``release()`` (optional) is called then, whatever
+    happens (the runner stops its cluster there). ``phases`` (the runner's phase clock, optional)
+    is charged ``tables`` (handing out the figures, the CSV and Parquet), ``statistics``,
+    ``summary``, ``figures`` (waiting for them) and ``report``."""
     def lap(phase: str) -> None:
         if phases is not None:
             phases.lap(phase)
 
     collect = None
-    if figures and ok_rows(rows):
-        from .figures import submit_sweep_figures  # matplotlib only when figures are drawn
+    try:
+        if figures and ok_rows(rows):
+            from .figures import submit_sweep_figures  # matplotlib only when figures are drawn
 
-        collect = submit_sweep_figures(sweep, rows, out, formats)
+            collect = submit_sweep_figures(sweep, rows, out, formats)
+    finally:
+        if release is not None:
+            release()
     try:
         paths = [write_table(out / TABLE_NAME, sweep, rows)]
         paths += [write_parquet(out / PARQUET_NAME, sweep, rows)] if parquet else []

@@ -17,10 +17,11 @@ from __future__ import annotations
 
 import logging
 import os
+import pickle
 import sys
 import time
 import uuid
-from contextlib import closing, contextmanager
+from contextlib import ExitStack, closing, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -48,9 +49,10 @@ class SweepResult:
     files: list[Path] = field(default_factory=list)
     #: Wall time of each phase of this call, s, in order: ``set-up`` (checking the sweep, building the
     #: FMU and laws), ``cluster start``, ``tasks`` (first submission to last row stored: scheduling,
-    #: the runs, result transfer), ``cluster stop``, then the outputs (:func:`.outputs.write_outputs`):
-    #: ``tables``, ``statistics``, ``summary``, ``figures`` (waiting for them) and ``report``; phases
-    #: that did not happen are absent.
+    #: the runs, result transfer), then the outputs (:func:`.outputs.write_outputs`): ``tables``
+    #: (handing out the figures, the CSV and Parquet), ``cluster stop`` (once the figures are handed
+    #: out), ``statistics``, ``summary``, ``figures`` (waiting for them) and ``report``; phases that
+    #: did not happen are absent.
     phases: dict[str, float] = field(default_factory=dict)
 
 
@@ -127,6 +129,9 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
         from .check import check_sweep
 
         check_sweep(sweep)
+    # The Dask cluster, if any: closed once the figures are handed out (they draw while it stops), or
+    # at once when the sweep is interrupted.
+    cluster = ExitStack()
     try:
         if todo:
             from .artifacts import prepare
@@ -134,8 +139,7 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
             artifacts = prepare(sweep.scenario, sweep.controllers)
             phases.lap("set-up")
             batches_done = _run_serial(todo, artifacts) if serial else _run_dask(todo, artifacts, workers, scheduler,
-                                                                                   retries, phases)
-            # closing(): an interruption here shuts the cluster down at once, not at garbage collection
+                                                                                   retries, phases, cluster)
             with _progress_bar(len(todo), sweep.name, progress) as bar, closing(batches_done):
                 for rows in batches_done:
                     store.extend(rows)
@@ -144,10 +148,13 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
                     ran += len(rows)
                     bar.update(len(rows))
                 phases.lap("tasks")
+    except BaseException:
+        cluster.close()
+        raise
     finally:  # on Ctrl-C too: the table and summary then show what finished, and a rerun resumes
         phases.lap("tasks")
         result = _finish(sweep, tasks, rows_by_key, out, ran, len(tasks) - len(todo), figures, formats, parquet,
-                         phases)
+                         phases, cluster if todo and not serial else None)
     return result
 
 
@@ -165,13 +172,24 @@ class _PhaseClock:
 
 
 def _finish(sweep: Sweep, tasks, rows_by_key: dict, out: Path, ran: int, skipped: int, figures: bool,
-            formats, parquet: bool, phases: _PhaseClock) -> SweepResult:
-    """This sweep's rows (stored before and run now) in table order, and the outputs written from them."""
+            formats, parquet: bool, phases: _PhaseClock, cluster: ExitStack | None) -> SweepResult:
+    """This sweep's rows (stored before and run now) in table order, and the outputs written from
+    them; ``cluster`` (if any) is closed as soon as the figures are handed out."""
     from .outputs import write_outputs
 
-    rows = [rows_by_key[t.key] for t in tasks if t.key in rows_by_key]
-    result = SweepResult(out, rows, ran, skipped)
-    result.files = write_outputs(sweep, rows, out, figures=figures, formats=formats, parquet=parquet, phases=phases)
+    def stop_cluster() -> None:
+        phases.lap("tables")
+        cluster.close()
+        phases.lap("cluster stop")
+
+    try:
+        rows = [rows_by_key[t.key] for t in tasks if t.key in rows_by_key]
+        result = SweepResult(out, rows, ran, skipped)
+        result.files = write_outputs(sweep, rows, out, figures=figures, formats=formats, parquet=parquet,
+                                     phases=phases, release=stop_cluster if cluster is not None else None)
+    finally:  # (closed already unless the outputs failed before the figures were handed out)
+        if cluster is not None:
+            cluster.close()
     phases.lap("report")
     result.phases = {k: v for k, v in phases.seconds.items() if v > 0 or k == "tasks"}
     return result
@@ -219,33 +237,44 @@ def _artifacts(artifacts):
     return artifacts
 
 
-def execute_batch(tasks: list, artifacts) -> tuple[list[tuple], list[tuple]]:
+def execute_batch(tasks: list, artifacts) -> bytes:
     """The rows of ``tasks``, run one after the other (:func:`.tasks.execute` never raises for a
-    sample), packed for the trip back: each distinct column list once, then per row the index of
-    its columns and its values (:func:`unpack`)."""
+    sample), packed for the trip back (:func:`unpack`): each distinct column list once, then per row
+    the index of its columns and its values, pickled here.
+
+    Bytes, because Dask handles them as they are: it measures the size of every result it keeps and
+    of every message it sends, walking a list of tuples element by element (milliseconds per batch
+    on the worker's event loop, the CPU time of the runs), and serializes it again to send it."""
     columns: dict[tuple, int] = {}
     packed = []
     for task in tasks:
         row = execute(task, artifacts)
         names = tuple(row)
         packed.append((columns.setdefault(names, len(columns)), tuple(row.values())))
-    return list(columns), packed
+    return pickle.dumps((list(columns), packed), protocol=pickle.HIGHEST_PROTOCOL)
 
 
-def unpack(batch: tuple[list[tuple], list[tuple]], names: dict[tuple, tuple]) -> list[dict]:
+def unpack(batch: bytes, names: dict[tuple, tuple]) -> list[dict]:
     """Rows of an :func:`execute_batch` result; ``names`` (kept by the caller across batches) makes
     every row with the same columns share one set of key strings."""
-    columns, packed = batch
+    columns, packed = pickle.loads(batch)
     columns = [names.setdefault(c, c) for c in columns]
     return [dict(zip(columns[i], values)) for i, values in packed]
 
 
 #: Dask settings of the sweep's own LocalCluster: what serves only the dashboard, which nobody
-#: watches during a sweep, off or slowed. Each worker's statistical profiler samples its thread's
-#: stack every 10 ms, and every server checks its event loop every 20 ms; on a machine whose cores
-#: all step, that is CPU time taken from the runs.
+#: watches during a sweep, and what a sweep's few large tasks do not need, off or slowed. On a
+#: machine whose cores all step, every millisecond the event loops spend is taken from the runs:
+#: each worker's statistical profiler samples its thread's stack every 10 ms, every server checks
+#: its event loop every 20 ms and the system every 0.5 s (with the disks' counters), every worker
+#: and nanny its memory every 0.1 s (once a second still stops a worker long before the memory is
+#: gone), the scheduler looks for work to steal every second and keeps books on every task for it
+#: (the batches are cut to balance the workers, :func:`batches`), and its active memory manager looks
+#: for copies of data to drop every 2 s (the artifacts are meant to have a copy on every worker).
 _QUIET = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
-          "distributed.admin.system-monitor.interval": "2s"}
+          "distributed.admin.system-monitor.interval": "2s", "distributed.admin.system-monitor.disk": False,
+          "distributed.worker.memory.monitor-interval": "1s", "distributed.scheduler.work-stealing": False,
+          "distributed.scheduler.active-memory-manager.start": False}
 
 
 def worker_start_method() -> str | None:
@@ -268,6 +297,14 @@ def worker_start_method() -> str | None:
     return "fork" if sys.platform.startswith("linux") and not others else None
 
 
+def _load_first_use() -> None:
+    """Load here what a run loads only when first used, so that workers forked from this process
+    have it instead of each loading it at its first task: the compiled metrics kernel (with numpy.fft)."""
+    from ..metric_kernel import kernel
+
+    kernel()
+
+
 @contextmanager
 def _client(workers: int | None, scheduler: str | None, n_tasks: int):
     """A Dask client: of the scheduler at ``scheduler``, else of a new LocalCluster (closed after)."""
@@ -282,6 +319,8 @@ def _client(workers: int | None, scheduler: str | None, n_tasks: int):
 
     n = min(workers or os.cpu_count() or 1, n_tasks)
     start = worker_start_method()
+    if start:
+        _load_first_use()
     _log.info("sweep workers %s", "forked from this process" if start else "spawned (fresh interpreters)")
     how = {"distributed.worker.multiprocessing-method": start} if start else {}
     with dask.config.set(_QUIET):  # for the cluster's life: the replacement workers inherit it
@@ -299,48 +338,48 @@ def _client(workers: int | None, scheduler: str | None, n_tasks: int):
             cluster.close()
 
 
-def _run_dask(tasks, artifacts, workers, scheduler, retries, phases: _PhaseClock):
+def _run_dask(tasks, artifacts, workers, scheduler, retries, phases: _PhaseClock, cluster: ExitStack):
     """Yield the rows of each batch of tasks as it completes on a Dask cluster (a new LocalCluster
-    unless ``scheduler``)."""
+    unless ``scheduler``), which ``cluster`` closes."""
     from distributed import as_completed
 
     names: dict[tuple, tuple] = {}
+    client = cluster.enter_context(_client(workers, scheduler, len(tasks)))
+    # The artifacts (~0.2 MB) as the result of a task, not scattered data: a worker fetches them
+    # once from another, and if every worker holding them dies the scheduler recomputes them
+    # from the task itself, where scattered data would be gone and every later run lost.
+    shared = client.submit(_artifacts, artifacts, key=f"artifacts-{uuid.uuid4().hex}", pure=False)
+    n_workers = len(client.scheduler_info().get("workers", {})) or 1
+
+    def submit(batch):
+        return client.submit(execute_batch, batch, shared, key=f"sweep-{batch[0].key}-{len(batch)}",
+                             retries=retries, pure=False)
+
+    phases.lap("cluster start")
     try:
-        with _client(workers, scheduler, len(tasks)) as client:
-            # The artifacts (~0.2 MB) as the result of a task, not scattered data: a worker fetches them
-            # once from another, and if every worker holding them dies the scheduler recomputes them
-            # from the task itself, where scattered data would be gone and every later run lost.
-            shared = client.submit(_artifacts, artifacts, key=f"artifacts-{uuid.uuid4().hex}", pure=False)
-            n_workers = len(client.scheduler_info().get("workers", {})) or 1
-
-            def submit(batch):
-                return client.submit(execute_batch, batch, shared, key=f"sweep-{batch[0].key}-{len(batch)}",
-                                     retries=retries, pure=False)
-
-            phases.lap("cluster start")
+        futures = {submit(batch): batch for batch in batches(tasks, n_workers)}
+        # What the outputs need, imported while the workers run, not after the last row, when the
+        # drawing processes would wait for it.
+        from . import figures, outputs  # noqa: F401
+        completed = as_completed(futures)
+        for future in completed:
+            batch = futures.pop(future)
             try:
-                futures = {submit(batch): batch for batch in batches(tasks, n_workers)}
-                completed = as_completed(futures)
-                for future in completed:
-                    batch = futures.pop(future)
-                    try:
-                        rows = unpack(future.result(), names)
-                    except Exception as exc:  # the worker died more often than retries allow, or was cancelled
-                        if len(batch) > 1:  # which run killed it is unknown: each runs again alone, to lose only itself
-                            for task in batch:
-                                single = submit([task])
-                                futures[single] = [task]
-                                completed.add(single)
-                            rows = []
-                        else:
-                            rows = [blank_row(batch[0], "lost", failure_reason(exc))]
-                    future.release()
-                    if rows:
-                        yield rows
-            finally:
-                phases.lap("tasks")
+                rows = unpack(future.result(), names)
+            except Exception as exc:  # the worker died more often than retries allow, or was cancelled
+                if len(batch) > 1:  # which run killed it is unknown: each runs again alone, to lose only itself
+                    for task in batch:
+                        single = submit([task])
+                        futures[single] = [task]
+                        completed.add(single)
+                    rows = []
+                else:
+                    rows = [blank_row(batch[0], "lost", failure_reason(exc))]
+            future.release()
+            if rows:
+                yield rows
     finally:
-        phases.lap("cluster stop")
+        phases.lap("tasks")
 
 
 @contextmanager
