@@ -2,8 +2,9 @@
  * same arithmetic, so both give bit-identical records. Python builds every table (references,
  * sensor noise, disturbance pulses) and owns every buffer; this file only indexes and copies.
  *
- * Per step n (t = n*h): read the plant outputs straight into record row n; every `ratio` steps
- * measure (quantize, add noise), set the references, evaluate the compiled law (CasADi's C calling
+ * Per step n (t = n*h): read the plant outputs straight into record row n and the joint errors
+ * e = theta_d - theta, de = dtheta_d - dtheta beside it; every `ratio` steps measure (quantize, add
+ * noise: a standard normal draw times its std), set the references, evaluate the compiled law (CasADi's C calling
  * convention) and advance its state; on updates and disturbance edges write u = tau + d[n] (tau as
  * coupled: this update's, or with Jacobi coupling the previous one's); record that tau and S; check
  * the limits; advance the FMU by h. A force on the platform adds J(theta)^T F, from its own
@@ -64,11 +65,13 @@ typedef struct {
     const double *ref_theta, *ref_dtheta, *ref_ddtheta;  /* (n_steps+1) x 3 */
     const double *disturbance;                            /* (n_steps+1) x 3 */
     const unsigned char *edges;                           /* n_steps+1 */
-    const double *noise_theta, *noise_omega;              /* n_updates x 3, or NULL */
+    const double *draws;      /* n_updates x 6 standard normals (3 for theta, 3 for dtheta), or NULL */
+    double noise_std, velocity_noise_std;                 /* rad, rad/s: the draws' scales */
     double quantum;                                       /* rad, 0: no quantization */
     const double *bound;                                  /* n_out */
     double *u;                                            /* n_in, the plant input buffer */
     double *rec_y, *rec_tau, *rec_S;                      /* (n_steps+1) x n_out, x 3, x 3 */
+    double *rec_e, *rec_de;                               /* (n_steps+1) x 3 each */
     long count;                                           /* rows recorded */
     int failed;                                           /* OK or which call failed */
     int status;                                           /* its FMI status (or law return) */
@@ -86,8 +89,8 @@ typedef struct {
 #define LOOP_FIELDS(X) X(component) X(get_real) X(set_real) X(do_step) X(vr_out) X(vr_in) X(n_out) X(n_in) \
     X(i_theta) X(i_omega) X(law) X(arg) X(res) X(iw) X(w) X(theta) X(dtheta) X(theta_d) X(dtheta_d) \
     X(ddtheta_d) X(state) X(tau) X(S) X(state_next) X(applied) X(jacobi) X(fmi3) X(state_size) X(h) X(ratio) X(n_steps) X(ref_theta) \
-    X(ref_dtheta) X(ref_ddtheta) X(disturbance) X(edges) X(noise_theta) X(noise_omega) X(quantum) X(bound) \
-    X(u) X(rec_y) X(rec_tau) X(rec_S) X(count) X(failed) X(status) X(where) X(force_fn) X(force_arg) \
+    X(ref_dtheta) X(ref_ddtheta) X(disturbance) X(edges) X(draws) X(noise_std) X(velocity_noise_std) X(quantum) \
+    X(bound) X(u) X(rec_y) X(rec_tau) X(rec_S) X(rec_e) X(rec_de) X(count) X(failed) X(status) X(where) X(force_fn) X(force_arg) \
     X(force_res) X(force_iw) X(force_w) X(force_theta) X(force_in) X(force_tau) X(force) X(rec_force_tau)
 #define FIELD_NAME(field) #field,
 #define FIELD_OFFSET(field) (long)offsetof(Loop, field),
@@ -127,10 +130,11 @@ static void copy3(double *dst, const double *src) { dst[0] = src[0]; dst[1] = sr
 
 static void measure(Loop *c, const double *y_theta, const double *y_omega, long k) {
     for (int j = 0; j < 3; j++) {
-        /* The same operations in the same order as SensorModel.measure (rint: round half to even). */
+        /* The same operations in the same order as SensorModel.measure (rint: round half to even;
+         * the noise is draw * std, rounded, then added: built with -ffp-contract=off, no fused multiply-add). */
         double th = c->quantum > 0 ? rint(y_theta[j] / c->quantum) * c->quantum : y_theta[j];
-        c->theta[j] = c->noise_theta ? th + c->noise_theta[3 * k + j] : th;
-        c->dtheta[j] = c->noise_omega ? y_omega[j] + c->noise_omega[3 * k + j] : y_omega[j];
+        c->theta[j] = c->draws ? th + c->draws[6 * k + j] * c->noise_std : th;
+        c->dtheta[j] = c->draws ? y_omega[j] + c->draws[6 * k + 3 + j] * c->velocity_noise_std : y_omega[j];
     }
 }
 
@@ -196,7 +200,7 @@ int cosim_run(Loop *c, long n0, long n1) {
         int update = n % c->ratio == 0;
         if (update) {
             const double *y_theta = y + c->i_theta, *y_omega = y + c->i_omega;
-            if (c->noise_theta || c->quantum > 0) measure(c, y_theta, y_omega, n / c->ratio);
+            if (c->draws || c->quantum > 0) measure(c, y_theta, y_omega, n / c->ratio);
             else { copy3(c->theta, y_theta); copy3(c->dtheta, y_omega); }
             copy3(c->theta_d, c->ref_theta + 3 * n);
             copy3(c->dtheta_d, c->ref_dtheta + 3 * n);
@@ -219,6 +223,10 @@ int cosim_run(Loop *c, long n0, long n1) {
             s = set_inputs(c);
             if (s > 1) return fail(c, SET_REAL, s, n);
         }
+        for (int j = 0; j < 3; j++) {  /* the record's joint errors, while the row is at hand */
+            c->rec_e[3 * n + j] = c->ref_theta[3 * n + j] - y[c->i_theta + j];
+            c->rec_de[3 * n + j] = c->ref_dtheta[3 * n + j] - y[c->i_omega + j];
+        }
         copy3(c->rec_tau + 3 * n, c->applied);
         copy3(c->rec_S + 3 * n, c->S);
         if (c->force_fn) copy3(c->rec_force_tau + 3 * n, c->force_tau);
@@ -232,19 +240,3 @@ int cosim_run(Loop *c, long n0, long n1) {
     }
     return OK;
 }
-
-/* The record's joint errors from the recorded rows: e = theta_d - theta and de = dtheta_d - dtheta
- * for rows 0 .. n-1 of rec_y (n_out values a row, theta and omega at i_theta and i_omega), into
- * contiguous n x 3 arrays. The same subtraction NumPy makes (make_record's fallback), in one pass
- * over the rows rather than one small inner loop a row. */
-void cosim_joint_errors(long n, const double *rec_y, long n_out, long i_theta, long i_omega,
-                        const double *ref_theta, const double *ref_dtheta, double *e, double *de) {
-    for (long k = 0; k < n; k++) {
-        const double *y = rec_y + k * n_out;
-        for (int j = 0; j < 3; j++) {
-            e[3 * k + j] = ref_theta[3 * k + j] - y[i_theta + j];
-            de[3 * k + j] = ref_dtheta[3 * k + j] - y[i_omega + j];
-        }
-    }
-}
-

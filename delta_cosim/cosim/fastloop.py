@@ -45,8 +45,9 @@ class Loop(ctypes.Structure):
         ("state_size", _l),
         ("h", _d), ("ratio", _l), ("n_steps", _l),
         ("ref_theta", _p), ("ref_dtheta", _p), ("ref_ddtheta", _p),
-        ("disturbance", _p), ("edges", _p), ("noise_theta", _p), ("noise_omega", _p),
-        ("quantum", _d), ("bound", _p), ("u", _p), ("rec_y", _p), ("rec_tau", _p), ("rec_S", _p),
+        ("disturbance", _p), ("edges", _p), ("draws", _p), ("noise_std", _d), ("velocity_noise_std", _d),
+        ("quantum", _d), ("bound", _p), ("u", _p), ("rec_y", _p), ("rec_tau", _p), ("rec_S", _p), ("rec_e", _p),
+        ("rec_de", _p),
         ("count", _l), ("failed", ctypes.c_int), ("status", ctypes.c_int), ("where", _l),
         ("force_fn", _p), ("force_arg", _p), ("force_res", _p), ("force_iw", _p), ("force_w", _p),
         ("force_theta", _p), ("force_in", _p), ("force_tau", _p), ("force", _p), ("rec_force_tau", _p),
@@ -83,7 +84,8 @@ def library() -> ctypes.CDLL | None:
     from ..control.codegen import CFLAGS, cache_dir
     from ..native import load_library
 
-    lib = load_library(cache_dir(), "fastloop", SOURCE, CFLAGS)
+    # No fused multiply-add: the noise's draw · std is rounded before it is added, as NumPy does.
+    lib = load_library(cache_dir(), "fastloop", SOURCE, (*CFLAGS, "-ffp-contract=off"))
     if lib is None:
         return None  # no compiler, or it failed: the Python loop runs
     lib.cosim_field.argtypes = [_l, ctypes.POINTER(_l)]
@@ -96,22 +98,7 @@ def library() -> ctypes.CDLL | None:
     lib.cosim_run.restype = ctypes.c_int
     lib.cosim_watch_signals.argtypes = [ctypes.c_int]
     lib.cosim_watch_signals.restype = ctypes.c_int
-    lib.cosim_joint_errors.argtypes = [_l, _p, _l, _l, _l, _p, _p, _p, _p]
-    lib.cosim_joint_errors.restype = None
     return lib
-
-
-def joint_errors(y: np.ndarray, n: int, i_theta: int, i_omega: int, theta_d: np.ndarray, dtheta_d: np.ndarray):
-    """e = θd − θ and ė = θ̇d − θ̇ (rad, rad/s) of the first ``n`` rows of a recorder's output table
-    ``y`` (θ and θ̇ at columns ``i_theta`` and ``i_omega``), as new contiguous (n, 3) arrays: in C
-    when the loop's library exists (one pass), else by NumPy; the same numbers either way."""
-    lib = library()
-    if lib is None or not (y.flags.c_contiguous and theta_d.flags.c_contiguous and dtheta_d.flags.c_contiguous):
-        return theta_d[:n] - y[:n, i_theta:i_theta + 3], dtheta_d[:n] - y[:n, i_omega:i_omega + 3]
-    e, de = np.empty((n, 3)), np.empty((n, 3))
-    lib.cosim_joint_errors(n, y.ctypes.data, y.shape[1], i_theta, i_omega, theta_d.ctypes.data, dtheta_d.ctypes.data,
-                           e.ctypes.data, de.ctypes.data)
-    return e, de
 
 
 def law_arguments(law_lib, c_name: str, kernel) -> tuple[list[int], list[int]]:
@@ -186,7 +173,7 @@ class FastLoop:
         For the C symbol name of the compiled law.
     disturbance : DisturbanceSchedule
     recorder : Recorder
-        The C loop writes its rows.
+        The C loop writes its rows, the joint errors among them (it must have ``e`` and ``de``).
     limits : LimitCheck
         Its bounds are checked every step; its message reports a violation.
     grid : Grid
@@ -218,10 +205,12 @@ class FastLoop:
             h=grid.h, ratio=grid.ratio, n_steps=grid.n_steps,
             ref_theta=refs[0].ctypes.data, ref_dtheta=refs[1].ctypes.data, ref_ddtheta=refs[2].ctypes.data,
             disturbance=disturbance.torque.ctypes.data, edges=edges.ctypes.data,
-            noise_theta=_address(sensors.theta_noise) if sensors else None,
-            noise_omega=_address(sensors.omega_noise) if sensors else None,
+            draws=_address(sensors.draws) if sensors else None,
+            noise_std=sensors.noise_std if sensors else 0.0,
+            velocity_noise_std=sensors.velocity_noise_std if sensors else 0.0,
             quantum=sensors.quantum if sensors else 0.0, bound=limits.bound.ctypes.data,
             rec_y=recorder.y.ctypes.data, rec_tau=recorder.tau.ctypes.data, rec_S=recorder.S.ctypes.data,
+            rec_e=recorder.e.ctypes.data, rec_de=recorder.de.ctypes.data,
             i_theta=plant.layout.theta.start, i_omega=plant.layout.omega.start,
             applied=stage.applied.ctypes.data, jacobi=int(stage.jacobi), **force_fields, **handles)
 

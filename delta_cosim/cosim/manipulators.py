@@ -6,26 +6,16 @@
   sines) to the plant input; a platform force becomes joint torques Jᵀ(θ)·F (:mod:`.platform_force`).
 - :class:`PlantEventSchedule` changes tunable plant parameters mid-run (a payload picked up).
 
-All precompute per-step tables before the loop, so the loop only indexes and copies.
+All precompute per-step tables before the loop (the noise as standard normal draws, scaled as they
+are used), so the loop only indexes, scales and copies.
 """
 from __future__ import annotations
 
 import math
-import threading
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
-
-
-_SCRATCH = threading.local()
-
-
-def _draw_buffer(n: int) -> np.ndarray:
-    """This thread's (n, 6) buffer for a run's normal draws, reused from one sample to the next."""
-    buffer = getattr(_SCRATCH, "draws", None)
-    if buffer is None or buffer.shape[0] != n:
-        buffer = _SCRATCH.draws = np.empty((n, 6))
-    return buffer
 
 
 class SensorModel:
@@ -39,23 +29,42 @@ class SensorModel:
         are compared on equal terms.
     n_updates : int
         Number of controller updates in the run (one noise sample per update and joint).
+
+    Attributes
+    ----------
+    draws : ndarray, shape (n_updates, 6)
+        Standard normal draws of each update, θ's three then θ̇'s (zeros without noise): the noise of
+        update k is ``draws[k, :3] * noise_std`` and ``draws[k, 3:] * velocity_noise_std``, which the
+        compiled loop computes as it goes and :attr:`theta_noise` and :attr:`omega_noise` tabulate.
     """
 
     def __init__(self, sensors, n_updates: int):
         self.quantum = 2 * math.pi / sensors.encoder_counts_per_rev if sensors.encoder_counts_per_rev else 0.0
-        rng = np.random.default_rng(sensors.seed)
-        noisy = sensors.noise_std > 0 or sensors.velocity_noise_std > 0
-        # Drawn for θ and θ̇ together so a zero std on one does not shift the other's sequence, into
-        # this thread's buffer (the same numbers as a new array: standard_normal fills it in order).
-        draws = _draw_buffer(n_updates) if noisy else np.zeros((n_updates, 6))
-        if noisy:
-            rng.standard_normal(out=draws)
-        self.theta_noise = np.ascontiguousarray(draws[:, :3] * sensors.noise_std)
-        self.omega_noise = np.ascontiguousarray(draws[:, 3:] * sensors.velocity_noise_std)
+        self.noise_std, self.velocity_noise_std = float(sensors.noise_std), float(sensors.velocity_noise_std)
+        # Drawn for θ and θ̇ together so a zero std on one does not shift the other's sequence.
+        if sensors.noise_std > 0 or sensors.velocity_noise_std > 0:
+            self.draws = np.random.default_rng(sensors.seed).standard_normal((n_updates, 6))
+        else:
+            self.draws = np.zeros((n_updates, 6))
+
+    @cached_property
+    def theta_noise(self) -> np.ndarray:
+        """nθ of every update, rad, (n_updates, 3)."""
+        return self._scaled(self.draws[:, :3], self.noise_std)
+
+    @cached_property
+    def omega_noise(self) -> np.ndarray:
+        """nω of every update, rad/s, (n_updates, 3)."""
+        return self._scaled(self.draws[:, 3:], self.velocity_noise_std)
+
+    def _scaled(self, draws: np.ndarray, std: float) -> np.ndarray:
+        table = draws * std
+        table.flags.writeable = self.draws.flags.writeable
+        return table
 
     def frozen(self) -> "SensorModel":
-        """This model with its noise tables read-only, so that the runs sharing it cannot alter it."""
-        self.theta_noise.flags.writeable = self.omega_noise.flags.writeable = False
+        """This model with its draws read-only, so that the runs sharing it cannot alter them."""
+        self.draws.flags.writeable = False
         return self
 
     def measure(self, k: int, theta, omega, theta_out, omega_out) -> None:

@@ -22,7 +22,6 @@ import numpy as np
 from ..errors import DeltaCosimError, Terminated, interruption
 from ..records import RunRecord
 from . import fastloop
-from .fastloop import joint_errors
 from .manipulators import DisturbanceSchedule, PlantEventSchedule, SensorModel
 from .observers import LimitCheck, Progress, Recorder
 from .platform_force import PlatformForce
@@ -154,7 +153,8 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
         with prep.instance(ctl.name) as plant:
             stage = ControllerStage(kernel, prep.reference, prep.sensors, plant, scenario.simulation.coupling)
             # τ as the plant receives it (with Jacobi coupling the previous update's)
-            recorder = Recorder(grid.n_steps + 1, plant.y, stage.applied, stage.S, None if force is None else force.tau)
+            recorder = Recorder(grid.n_steps + 1, plant.y, stage.applied, stage.S, None if force is None else force.tau,
+                                joint_errors=lib is not None)
             limits = LimitCheck(scenario.simulation.limits, recorder, grid.h, prep.layout)
             bar = Progress(progress(grid.n_steps, ctl.name), grid.n_steps) if progress else None
             try:
@@ -196,7 +196,8 @@ def make_record(prep: Prepared, name: str, law, recorder: Recorder, status: str,
     when the port map has one, else forward kinematics of θ; further mapped outputs (v) are
     recorded under their own names. With disturbances, ``tau_dist`` is the disturbance torque applied
     at each step (joint torques plus Jᵀ(θ)·F of platform forces, N·m) and ``force`` the platform
-    force (N, {B}). Nothing is copied that need not be: the plant outputs are views of the
+    force (N, {B}). The joint errors e = θd − θ and ė are the compiled loop's (:class:`.observers.Recorder`),
+    else computed here by the same subtraction. Nothing is copied that need not be: the plant outputs are views of the
     recorder's table (rows strided) and the reference's signals views of the shared, read-only
     reference, as the :class:`RunRecord` contract allows.
     """
@@ -204,7 +205,10 @@ def make_record(prep: Prepared, name: str, law, recorder: Recorder, status: str,
     outputs = {output.name: recorder.y[:n, output.slice] for output in layout.outputs}
     theta, dtheta = outputs.pop("theta"), outputs.pop("omega")
     p = outputs.pop("p") if "p" in outputs else forward_kinematics_or_nan(prep.geometry, theta)
-    e, de = joint_errors(recorder.y, n, layout.theta.start, layout.omega.start, ref.theta, ref.dtheta)
+    if recorder.e is not None:  # the compiled loop's, written with each row
+        e, de = recorder.e[:n], recorder.de[:n]
+    else:
+        e, de = ref.theta[:n] - theta, ref.dtheta[:n] - dtheta
     signals = {
         "theta": theta, "dtheta": dtheta, "theta_d": ref.theta[:n], "dtheta_d": ref.dtheta[:n],
         "e": e, "de": de, "tau": recorder.tau[:n],

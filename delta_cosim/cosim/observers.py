@@ -23,9 +23,14 @@ class Recorder:
         The live buffers to copy from: plant outputs (θ, θ̇ and possibly p), the law's τ (N·m) and S.
     force_tau : ndarray, optional
         The live Jᵀ(θ)·F of a platform force (N·m), when the run has one.
+    joint_errors : bool
+        Also hold tables ``e`` and ``de`` for the joint errors e = θd − θ and ė = θ̇d − θ̇ (rad,
+        rad/s), which the compiled loop writes with each row; the Python loop leaves them to
+        :func:`.master.make_record`, which computes them after the run (``e`` is then None).
     """
 
-    def __init__(self, n_rows: int, y: np.ndarray, tau: np.ndarray, S: np.ndarray, force_tau: np.ndarray | None = None):
+    def __init__(self, n_rows: int, y: np.ndarray, tau: np.ndarray, S: np.ndarray, force_tau: np.ndarray | None = None,
+                 joint_errors: bool = False):
         self._y_live, self._tau_live, self._S_live, self._force_live = y, tau, S, force_tau
         # Uninitialised: only the first ``count`` rows, each written whole before count passes it,
         # are ever read (the limit check, the record).
@@ -33,6 +38,7 @@ class Recorder:
         self.tau = np.empty((n_rows, 3))
         self.S = np.empty((n_rows, 3))
         self.force_tau = None if force_tau is None else np.empty((n_rows, 3))
+        self.e, self.de = (np.empty((n_rows, 3)), np.empty((n_rows, 3))) if joint_errors else (None, None)
         self.count = 0  # rows written: the record's length if the run stops early
 
     def observe(self, n: int) -> None:
