@@ -172,6 +172,8 @@ CHANGES = [  # each with a controller it alters
     ({"sensors.noise_std": 2e-4}, "PID"),
     ({"controllers.PID.gains.Kp": 300.0}, "PID"),        # a gain
     ({"controllers.PID.start": "bumpless"}, "PID"),      # the law's start state
+    ({"disturbances": [{"time": 0.05, "joint": 2, "value": 0.3, "duration": 0.02}]}, "PID"),  # the disturbance table
+    ({"simulation.duration": 0.15}, "PID"),              # the grid (and the tables on it)
 ]
 
 

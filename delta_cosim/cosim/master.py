@@ -16,6 +16,7 @@ per step.
 from __future__ import annotations
 
 import time
+from functools import lru_cache
 
 import numpy as np
 
@@ -212,14 +213,23 @@ def make_record(prep: Prepared, name: str, law, recorder: Recorder, status: str,
     signals = {
         "theta": theta, "dtheta": dtheta, "theta_d": ref.theta[:n], "dtheta_d": ref.dtheta[:n],
         "e": e, "de": de, "tau": recorder.tau[:n],
-        "S": recorder.S[:n] if law.has_surface else np.zeros((n, 3)), "p": p, "p_d": ref.p[:n], **outputs,
+        "S": recorder.S[:n] if law.has_surface else zeros(recorder.y.shape[0])[:n], "p": p, "p_d": ref.p[:n], **outputs,
     }
     if prep.scenario.disturbances and disturbance is not None:
         applied = disturbance.torque[:n] if recorder.force_tau is None else disturbance.torque[:n] + recorder.force_tau[:n]
         signals["tau_dist"] = applied
-        signals["force"] = disturbance.force[:n] if disturbance.force is not None else np.zeros((n, 3))
+        signals["force"] = disturbance.force[:n] if disturbance.force is not None else zeros(recorder.y.shape[0])[:n]
     return RunRecord(controller=name, law=law.name, t=prep.grid.t[:n], signals=signals, status=status,
                      message=message, has_surface=law.has_surface, extra=extra)
+
+
+@lru_cache(maxsize=4)
+def zeros(n_rows: int) -> np.ndarray:
+    """A read-only (n_rows, 3) table of zeros, shared by the records that need one (S of a law without a
+    surface, the force of a run without platform forces)."""
+    table = np.zeros((n_rows, 3))
+    table.flags.writeable = False
+    return table
 
 
 def forward_kinematics_or_nan(geometry, theta: np.ndarray) -> np.ndarray:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -120,7 +120,13 @@ def build_grid(scenario: Scenario, trajectory) -> Grid:
                                                         f" a step in memory (≈ {MAX_STEPS * BYTES_PER_STEP / 1e9:.0f} GB"
                                                         " at the limit), so shorten the duration or lengthen h")
     # The small slack keeps 10.0/0.001 from flooring to 9999 through rounding.
-    return Grid(h=sim.h, n_steps=int(math.floor(steps + 1e-9)), ratio=sim.ratio)
+    return shared_grid(sim.h, int(math.floor(steps + 1e-9)), sim.ratio)
+
+
+@lru_cache(maxsize=16)
+def shared_grid(h: float, n_steps: int, ratio: int) -> Grid:
+    """``Grid(h, n_steps, ratio)``, one object per process for each value (its read-only ``t`` is computed once)."""
+    return Grid(h=h, n_steps=n_steps, ratio=ratio)
 
 
 def sample_reference(scenario: Scenario, trajectory, grid: Grid, cache=None):
@@ -132,6 +138,15 @@ def sample_reference(scenario: Scenario, trajectory, grid: Grid, cache=None):
             raise _located(scenario, ("trajectory",), exc) from None
 
     return make() if cache is None else cache.reference(trajectory, grid, make)
+
+
+def build_disturbance(scenario: Scenario, grid: Grid, cache=None) -> DisturbanceSchedule:
+    """The scenario's disturbances tabulated on the grid, read-only; with ``cache`` one built before from
+    the same disturbances and grid is reused."""
+    def make():
+        return DisturbanceSchedule(scenario.disturbances, grid.n_steps, grid.h).frozen()
+
+    return make() if cache is None else cache.disturbance(scenario.disturbances, grid, make)
 
 
 def plant_file(scenario: Scenario, override: str | Path | None = None) -> Path:
@@ -552,7 +567,7 @@ def _prepare(scenario: Scenario, plant, cache, path: Path | None = None) -> Prep
     # One noise sequence and one disturbance table for every controller (the same seed gives the
     # same noise), read-only as the reference is.
     sensors = SensorModel(scenario.sensors, grid.n_updates).frozen() if scenario.sensors.active else None
-    disturbance = DisturbanceSchedule(scenario.disturbances, grid.n_steps, grid.h).frozen()
+    disturbance = build_disturbance(scenario, grid, cache)
     return Prepared(scenario, geometry, nominal, trajectory, grid, reference, fmu, layout, parameters, theta0, laws,
                     events, starts=starts, windows=windows, owns_plant=owned, integrator=integrator, sensors=sensors,
                     disturbance=disturbance, gains=gains, cache=cache)

@@ -21,6 +21,8 @@ on the same parameters and noise. :class:`SetupCache`, handed to ``prepare(..., 
   project's FMUs, its idle instances kept, reset for the next run), by the file's resolved path,
   size, modification time and inode, so a rebuilt or replaced file is opened afresh;
 - the checked gain vector of a law and gain values;
+- a disturbance schedule (read-only tables on the grid), by the disturbances' values and the grid's
+  h and n_steps;
 - idle law kernels, by law: a run takes one, binds its gains, nominal model and period into it
   and gives it back (its buffers keep their addresses, so the compiled loop's binding to them is
   kept too).
@@ -164,6 +166,7 @@ class SetupCache:
         self.prepared = LRU(samples)
         self.kernels = Pool()
         self.gains = LRU(32)
+        self.disturbances = LRU(references)
         self._made: dict[int, tuple] = {}  # id of a scenario :meth:`scenario` made -> (its key, it)
         self._made_lock = threading.Lock()
 
@@ -233,6 +236,12 @@ class SetupCache:
         key = (trajectory.key, float(grid.h), int(grid.n_steps))
         return self.references.get(key, lambda: make().frozen())
 
+    def disturbance(self, events, grid, make: Callable):
+        """The read-only :class:`.manipulators.DisturbanceSchedule` ``make()`` builds for ``events`` (the
+        scenario's disturbances) on ``grid``, or the one built before from the same values, h and n_steps."""
+        key = (freeze([event.model_dump() for event in events]), float(grid.h), int(grid.n_steps))
+        return self.disturbances.get(key, make)
+
     def plant(self, path: Path, make: Callable):
         """The plant FMU at ``path`` opened by ``make()``, or the one opened before from the same file.
 
@@ -245,5 +254,5 @@ class SetupCache:
     def clear(self) -> None:
         """Forget everything and close the cached plant FMUs (removing their extractions)."""
         for table in (self.scenarios, self.prepared, self.trajectories, self.references, self.plants, self.kernels,
-                      self.gains):
+                      self.gains, self.disturbances):
             table.clear()

@@ -87,7 +87,10 @@ def execute(task: Task, artifacts, cache: SetupCache | None = PROCESS_CACHE) -> 
             scenario = cache.scenario(artifacts.scenario, overrides, lambda: with_overrides(artifacts.scenario, overrides))
         record = simulate(scenario, task.controller, cache=cache)
         row = blank_row(task, "ok" if record.complete else "incomplete", record.message)
-        row |= {k: v for k, v in flatten_measured(measure(record)).items() if k not in row or k in _METRIC_SET}
+        measured = flatten_measured(measure(record))
+        for name in measured.keys() & (row.keys() - _METRIC_SET):  # a metric never replaces the task's identity
+            del measured[name]
+        row |= measured
     except Exception as exc:  # any failure is this sample's result, not the sweep's end
         row = blank_row(task, "failed", failure_reason(exc))
     row["wall_s"] = time.perf_counter() - start
