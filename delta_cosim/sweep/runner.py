@@ -208,9 +208,10 @@ def batches(tasks: list, workers: int, most: int | None = None) -> list[list]:
 
     A batch holds at most ``most`` runs (default :data:`MAX_BATCH`; a sample with more controllers
     than that is one batch), never splits a sample (its controllers run one after the other on one
-    worker and share its set-up), and is about a quarter of the work left per worker when it is
-    cut (guided self-scheduling): few Dask tasks, whose milliseconds of scheduling and transfer are
-    then negligible, and small ones at the end, so the workers finish together.
+    worker and share its set-up), and is about half the work left per worker when it is cut
+    (guided self-scheduling): few Dask tasks, since each costs about 10 ms of CPU time in the event
+    loops of the client, the scheduler and the worker (messages, transitions, the result's trip),
+    and small ones at the end, so the workers finish together.
     """
     most = MAX_BATCH if most is None else most
     samples: list[list] = []
@@ -221,7 +222,7 @@ def batches(tasks: list, workers: int, most: int | None = None) -> list[list]:
             samples.append([task])
     cut, i, left = [], 0, len(tasks)
     while i < len(samples):
-        size = max(1, min(most, -(-left // (4 * max(workers, 1)))))
+        size = max(1, min(most, -(-left // (2 * max(workers, 1)))))
         batch = samples[i]
         i += 1
         while i < len(samples) and len(batch) + len(samples[i]) <= size:
@@ -338,6 +339,11 @@ def _client(workers: int | None, scheduler: str | None, n_tasks: int):
             cluster.close()
 
 
+def _batch_key(batch: list) -> str:
+    """The Dask key of a batch: its first task's key and its size."""
+    return f"sweep-{batch[0].key}-{len(batch)}"
+
+
 def _run_dask(tasks, artifacts, workers, scheduler, retries, phases: _PhaseClock, cluster: ExitStack):
     """Yield the rows of each batch of tasks as it completes on a Dask cluster (a new LocalCluster
     unless ``scheduler``), which ``cluster`` closes."""
@@ -352,12 +358,13 @@ def _run_dask(tasks, artifacts, workers, scheduler, retries, phases: _PhaseClock
     n_workers = len(client.scheduler_info().get("workers", {})) or 1
 
     def submit(batch):
-        return client.submit(execute_batch, batch, shared, key=f"sweep-{batch[0].key}-{len(batch)}",
-                             retries=retries, pure=False)
+        return client.submit(execute_batch, batch, shared, key=_batch_key(batch), retries=retries, pure=False)
 
     phases.lap("cluster start")
     try:
-        futures = {submit(batch): batch for batch in batches(tasks, n_workers)}
+        cut = batches(tasks, n_workers)  # one message to the scheduler for them all
+        futures = dict(zip(client.map(execute_batch, cut, [shared] * len(cut), key=[_batch_key(b) for b in cut],
+                                      retries=retries, pure=False), cut))
         # What the outputs need, imported while the workers run, not after the last row, when the
         # drawing processes would wait for it.
         from . import figures, outputs  # noqa: F401
