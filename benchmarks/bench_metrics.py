@@ -7,15 +7,18 @@ PID, PD-SMC and PD-ASMC in turn, 10 s runs at h = 1 ms, its windows whole, trans
 settled [0.5, 10] s), simulated once, untimed. Then, in R (default 7) alternating rounds so that machine
 load hits both alike, the best ms per record of:
 
-- ``measure``: :func:`delta_cosim.metric_windows.measure` (every metric of every window and the
-  settling time) and the flat row a sweep table gets from it (:func:`flatten_measured`): what a sweep
-  task spends on metrics;
+- ``measure``: every metric of every window and the settling time as the flat row of a sweep table:
+  what a sweep task spends on metrics (:func:`delta_cosim.metric_windows.measured_row`; for the
+  reference, :func:`~delta_cosim.metric_windows.flatten_measured` of
+  :func:`~delta_cosim.metric_windows.measure`, the same row);
 - ``whole_run``: :func:`delta_cosim.metrics.compute_metrics` alone (the whole run, no windows);
 - ``windows_add``: the difference, what the metric windows cost a task;
 
 each by the compiled kernel (``metric_kernel.c``, the default) and by the NumPy reference
 (``reference=True``, what runs without a C compiler), and their ratio. Both ways' results are compared
 bit for bit (``identical``). ``--quick`` measures 3 records of 0.2 s once (CI); its figures mean nothing.
+The records are measured one after the other, hot in the caches: inside a sweep task, right after
+stepping, the same work costs more (``bench_sweep.py --per-task`` times it there).
 """
 from __future__ import annotations
 
@@ -66,10 +69,10 @@ def identical(a, b) -> bool:
 
 def timings(records, rounds: int) -> dict:
     """Best ms per record of each measurement and way, the ways alternating round by round."""
-    from delta_cosim.metric_windows import flatten_measured, measure
+    from delta_cosim.metric_windows import flatten_measured, measure, measured_row
     from delta_cosim.metrics import compute_metrics
 
-    jobs = {"measure": lambda r, ref: flatten_measured(measure(r, reference=ref)),
+    jobs = {"measure": lambda r, ref: flatten_measured(measure(r, reference=True)) if ref else measured_row(r),
             "whole_run": lambda r, ref: compute_metrics(r, reference=ref)}
     best = {job: dict.fromkeys(WAYS, math.inf) for job in jobs}
     for i in range(rounds):
@@ -105,13 +108,14 @@ def main(argv=None) -> int:
     add_output_options(parser, "3 records of 0.2 s, one round (CI)")
     args = parser.parse_args(argv)
     from delta_cosim.metric_kernel import kernel
-    from delta_cosim.metric_windows import measure
+    from delta_cosim.metric_windows import flatten_measured, measure, measured_row
 
     if kernel() is None:
         raise SystemExit("bench_metrics: the metrics kernel needs a C compiler (gcc, or $CC)")
     count, rounds, duration = (3, 1, 0.2) if args.quick else (args.records, args.rounds, None)
     records = records_of(Path(args.sweep), count, duration)
-    same = all(identical(measure(r), measure(r, reference=True)) for r in records)
+    same = all(identical(measure(r), measure(r, reference=True)) and
+               identical(measured_row(r), flatten_measured(measure(r, reference=True))) for r in records)
     windows = [w[0] for w in records[0].extra.get("windows") or []]
     result = {"benchmark": "bench_metrics", "machine": machine(), "sweep": Path(args.sweep).stem,
               "records": len(records), "duration_s": float(records[0].t[-1]), "h_s": float(records[0].t[1]),

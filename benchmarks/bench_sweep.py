@@ -64,7 +64,6 @@ def timed_phases():
     test suite) is left as it was."""
     import delta_cosim.metric_windows as metric_windows
     import delta_cosim.scenario as scenario_pkg
-    import delta_cosim.sweep.tasks as tasks
     from bench_run import PhaseTimer
     from delta_cosim.control.kernel import LawKernel
     from delta_cosim.control.law import ControlLaw
@@ -83,7 +82,7 @@ def timed_phases():
         (Pool, "take", "laws"), (LawKernel, "rebind", "laws"), (fastloop.FastLoop, "__init__", "laws"),
         (master, "step_loop", "stepping"), (fastloop.FastLoop, "run", "stepping"),
         (master, "make_record", "record"),
-        (metric_windows, "measure", "metrics"), (tasks, "flatten_measured", "metrics"),
+        (metric_windows, "measured_row", "metrics"),
     ]:
         saved.append((owner, name, owner.__dict__[name] if isinstance(owner, type) else getattr(owner, name)))
         timer.wrap(owner, name, phase)

@@ -7,11 +7,18 @@
  *    numpy/_core/src/umath/loops_utils.h.src (pairwise_sum below: the same blocks, accumulators and
  *    order, so the same roundings); a mean is that sum divided by the count.
  * 2. A summand is formed with the operations of NumPy's elementwise expression, in its order:
- *    e*e, (tau*tau)*dt, |tau[i+1] - tau[i]| and that over dt, with dt = t[i+1] - t[i]; the build
- *    passes -ffp-contract=off so that no fused multiply-add skips a rounding.
+ *    e*e, (p_d - p)^2, (tau*tau)*dt, |tau[i+1] - tau[i]| and that over dt, with dt = t[i+1] - t[i];
+ *    the build passes -ffp-contract=off so that no fused multiply-add skips a rounding.
  * 3. Extremes and counts are exact in any order.
- * The spectrum stays scipy's (pocketfft), between spectral_input (its input, as NumPy formed it)
- * and spectral_fraction (the power sums of its output).
+ *
+ * The tree of a pairwise sum depends only on where the range starts and how long it is, so every
+ * series of a window with the same range is summed in one traversal of that tree: each of its blocks
+ * of at most 128 samples reads the record's rows once (they stay in L1 while each series' eight
+ * accumulators run over them), forming the summands on the way. A window is two traversals: its m
+ * samples (e^2, (p_d - p)^2, tau^2, tau and the maxima) and its m - 1 held intervals (tau^2 dt,
+ * |dtau|, |dtau|/dt and S's signs). A record read cold from memory after stepping is read that few
+ * times. The spectrum is pocketfft's (numpy.fft), between its input, formed in metric_windows as
+ * NumPy forms it, and spectral_fraction (the power sums of its output).
  */
 #include <math.h>
 
@@ -103,139 +110,160 @@ static double max3(const double *x)
     return m;
 }
 
-/* The columns of a record, summed all three at once. A record is (n, 3) row-major, so its value q =
- * 3 * sample + joint; eight samples of the three joints are 24 contiguous values, and NumPy's eight
- * accumulators of each joint's column become one block of 24 lanes (lane l = 3 k + j is accumulator
- * k of joint j), which the compiler vectorises. Each column's additions keep NumPy's order. */
-#define LANES (8 * JOINTS)
+/* Sums over a traversal: up to four series of three joints each. */
+#define SERIES 4
+typedef double Sums[SERIES][JOINTS];
 
-/* What is summed: the summand of value q of a series. */
-typedef enum { VALUE, SQUARE, STEP } Summand;
-#define SUMMAND_VALUE(q) (x[q])
-#define SUMMAND_SQUARE(q) (x[q] * x[q])
-#define SUMMAND_STEP(q) fabs(x[(q) + JOINTS] - x[q])  /* |np.diff(tau)| */
-
-typedef struct {
-    Summand summand;
-    const double *x;
-} Series;
-
-/* res[j] = pairwise_sum of joint j's summands over samples i..i+n-1, n <= 128 (one of NumPy's blocks). */
-#define BLOCK(SUMMAND)                                                                                 \
+/* res[j] = NumPy's pairwise sum of F(i + k, j) over k = 0..n-1, n <= 128 (one of NumPy's blocks, as
+ * pairwise_sum adds it): eight accumulators per joint, lane (u, j) summing samples u, u + 8, ... */
+#define BLOCK(F, res)                                                                                  \
     if (n < 8) {                                                                                       \
         for (int j = 0; j < JOINTS; j++) {                                                             \
-            double r = 0.;                                                                             \
+            double acc = 0.;                                                                           \
             for (long k = 0; k < n; k++)                                                               \
-                r += SUMMAND(JOINTS * (i + k) + j);                                                    \
-            res[j] = r;                                                                                \
+                acc += F(i + k, j);                                                                    \
+            (res)[j] = acc;                                                                            \
         }                                                                                              \
     } else {                                                                                           \
-        double r[LANES];                                                                               \
+        double a[8][JOINTS];                                                                           \
         long k;                                                                                        \
-        for (int l = 0; l < LANES; l++)                                                                \
-            r[l] = SUMMAND(JOINTS * i + l);                                                            \
+        for (int u = 0; u < 8; u++)                                                                    \
+            for (int j = 0; j < JOINTS; j++)                                                           \
+                a[u][j] = F(i + u, j);                                                                 \
         for (k = 8; k < n - (n % 8); k += 8)                                                           \
-            for (int l = 0; l < LANES; l++)                                                            \
-                r[l] += SUMMAND(JOINTS * (i + k) + l);                                                 \
+            for (int u = 0; u < 8; u++)                                                                \
+                for (int j = 0; j < JOINTS; j++)                                                       \
+                    a[u][j] += F(i + k + u, j);                                                        \
         for (int j = 0; j < JOINTS; j++) {                                                             \
-            const double *a = r + j;  /* joint j's accumulators a[0], a[3], ..., a[21] */              \
-            double sum_j = ((a[0] + a[3]) + (a[6] + a[9])) + ((a[12] + a[15]) + (a[18] + a[21]));      \
+            double acc = ((a[0][j] + a[1][j]) + (a[2][j] + a[3][j])) + ((a[4][j] + a[5][j]) + (a[6][j] + a[7][j])); \
             for (long kk = k; kk < n; kk++)                                                            \
-                sum_j += SUMMAND(JOINTS * (i + kk) + j);                                               \
-            res[j] = sum_j;                                                                            \
+                acc += F(i + kk, j);                                                                   \
+            (res)[j] = acc;                                                                            \
         }                                                                                              \
     }
 
-static void block_sums(const Series *series, long i, long n, double *res)
-{
-    const double *x = series->x;
-    switch (series->summand) {
-    case VALUE: BLOCK(SUMMAND_VALUE) break;
-    case SQUARE: BLOCK(SUMMAND_SQUARE) break;
-    case STEP: BLOCK(SUMMAND_STEP) break;
+/* An extreme or count over samples i..i+n-1 of each joint, folded into acc[j]: STEP(lane, i, j) folds
+ * sample i of joint j into a lane, eight lanes per joint so that the operations overlap, and
+ * COMBINE_##STEP(acc, lane) folds a lane into acc. Only for what is exact in any grouping. */
+#define LANES(STEP, init, acc)                                                                         \
+    {                                                                                                  \
+        double lane[8][JOINTS];                                                                        \
+        long k = 0;                                                                                    \
+        for (int u = 0; u < 8; u++)                                                                    \
+            for (int j = 0; j < JOINTS; j++)                                                           \
+                lane[u][j] = init;                                                                     \
+        for (; k + 8 <= n; k += 8)                                                                     \
+            for (int u = 0; u < 8; u++)                                                                \
+                for (int j = 0; j < JOINTS; j++)                                                       \
+                    STEP(lane[u][j], i + k + u, j);                                                    \
+        for (; k < n; k++)                                                                             \
+            for (int j = 0; j < JOINTS; j++)                                                           \
+                STEP(lane[0][j], i + k, j);                                                            \
+        for (int j = 0; j < JOINTS; j++)                                                               \
+            for (int u = 0; u < 8; u++)                                                                \
+                COMBINE_##STEP((acc)[j], lane[u][j]);                                                  \
     }
-}
 
-/* pairwise_sum of each joint's summands over samples i..i+n-1, the three columns at once. */
-static void pairwise_columns(const Series *series, long i, long n, double *res)
+/* A traversal's leaf: the sums of samples i..i+n-1 (n <= 128) into sums, extremes and counts into
+ * found (exact in any order, so accumulated over the leaves). */
+typedef void Leaf(const void *data, long i, long n, Sums sums, double *found);
+
+/* NumPy's pairwise tree over i..i+n-1 (pairwise_sum's halves, split at a multiple of the unroll),
+ * the leaf's first `series` series at once. */
+static void traverse(Leaf *leaf, int series, const void *data, long i, long n, Sums sums, double *found)
 {
     if (n <= 128) {
-        block_sums(series, i, n, res);
+        leaf(data, i, n, sums, found);
         return;
     }
     long n2 = n / 2;
     n2 -= n2 % 8;
-    double left[JOINTS], right[JOINTS];
-    pairwise_columns(series, i, n2, left);
-    pairwise_columns(series, i + n2, n - n2, right);
-    for (int j = 0; j < JOINTS; j++)
-        res[j] = left[j] + right[j];
+    Sums left, right;
+    traverse(leaf, series, data, i, n2, left, found);
+    traverse(leaf, series, data, i + n2, n - n2, right, found);
+    for (int s = 0; s < series; s++)
+        for (int j = 0; j < JOINTS; j++)
+            sums[s][j] = left[s][j] + right[s][j];
 }
 
-/* np.sum of each joint's summands over samples i..i+n-1 (from 0, as sum()), divided by divisor when
- * divisor > 0 (np.mean divides the sum by the count). */
-static void column_sums(Series series, long i, long n, double divisor, double *res)
+/* np.sum of a traversal's series s (from 0, as sum()), divided by divisor when divisor > 0 (np.mean
+ * divides the sum by the count). */
+static void finish(const Sums sums, int s, double divisor, double *res)
 {
-    double sums[JOINTS];
-    pairwise_columns(&series, i, n, sums);
     for (int j = 0; j < JOINTS; j++) {
         double acc = 0.0;
-        acc += sums[j];
+        acc += sums[s][j];
         res[j] = divisor > 0 ? acc / divisor : acc;
     }
 }
 
-/* Per joint, the largest of v over samples i0..i1; exact in any order, so in 24 lanes from 0 (v >= 0). */
-#define COLUMN_MAX(v)                                                                                  \
-    double m[LANES] = {0};                                                                             \
-    long i = i0;                                                                                       \
-    for (; i + 8 <= i1 + 1; i += 8)                                                                    \
-        for (int l = 0; l < LANES; l++) {                                                              \
-            long q = JOINTS * i + l;                                                                   \
-            m[l] = v > m[l] ? v : m[l];                                                                \
-        }                                                                                              \
-    for (; i <= i1; i++)                                                                               \
-        for (int j = 0; j < JOINTS; j++) {                                                             \
-            long q = JOINTS * i + j;                                                                   \
-            m[j] = v > m[j] ? v : m[j];                                                                \
-        }                                                                                              \
-    for (int j = 0; j < JOINTS; j++) {                                                                 \
-        double largest = m[j];                                                                         \
-        for (int k = 1; k < 8; k++)                                                                    \
-            largest = m[JOINTS * k + j] > largest ? m[JOINTS * k + j] : largest;                       \
-        res[j] = largest;                                                                              \
-    }
+/* The record a window reads: t has n samples (s); e, tau and S are (n, 3) row-major (S NULL without a
+ * surface); p and p_d (NULL without positions) have rows p_stride and p_d_stride values apart. */
+typedef struct {
+    const double *t, *e, *p, *p_d, *tau, *S;
+    long p_stride, p_d_stride;
+} Record;
 
-/* max |x| of each column over samples i0..i1 (the values are finite). */
-static void column_max_abs(const double *x, long i0, long i1, double *res) { COLUMN_MAX(fabs(x[q])) }
+/* The series of a window's samples and what they find: max |e|, |p_d - p|, |tau| per joint. */
+enum { A_E2, A_EP2, A_TAU2, A_TAU, A_SERIES };
+enum { MAX_E = 0, MAX_EP = JOINTS, MAX_TAU = 2 * JOINTS, MAXIMA = 3 * JOINTS };
+#define E(i, j) e[JOINTS * (i) + (j)]
+#define EP(i, j) (p_d[p_d_stride * (i) + (j)] - p[p_stride * (i) + (j)])
+#define TAU(i, j) tau[JOINTS * (i) + (j)]
+#define SQUARE_E(i, j) (E(i, j) * E(i, j))
+#define SQUARE_EP(i, j) (EP(i, j) * EP(i, j))
+#define SQUARE_TAU(i, j) (TAU(i, j) * TAU(i, j))
+/* the largest |value|, from 0 (no NaN in what is measured) */
+#define LARGER(m, v) m = (v) > (m) ? (v) : (m)
+#define LARGEST_E(m, i, j) LARGER(m, fabs(E(i, j)))
+#define LARGEST_EP(m, i, j) LARGER(m, fabs(EP(i, j)))
+#define LARGEST_TAU(m, i, j) LARGER(m, fabs(TAU(i, j)))
+#define COMBINE_LARGEST_E LARGER
+#define COMBINE_LARGEST_EP LARGER
+#define COMBINE_LARGEST_TAU LARGER
 
-/* Over the segment [b, c) of a record of n samples, per column of S: flips[j] = the neighbour pairs
- * (i, i + 1), b <= i < c, i + 1 < n, of opposite sign, and special[j] = the zeros and NaNs among
- * samples b..c-1. Counted in 24 lanes: a pair contributes 0.5 - 0.5 sign(a) sign(b) (exactly 0 or 1),
- * a zero or NaN !(|a| > 0). Where there is no zero or NaN these pairs are the sign changes. */
-static void segment_signs(const double *S, long b, long c, long n, double *flips, double *special)
+static void samples_leaf(const void *data, long i, long n, Sums sums, double *found)
 {
-    double f[LANES] = {0}, z[LANES] = {0};
-    long pairs_end = c < n - 1 ? c : n - 1, i = b;
-    for (; i + 8 <= pairs_end; i += 8)
-        for (int l = 0; l < LANES; l++) {
-            double x = S[JOINTS * i + l], y = S[JOINTS * i + l + JOINTS];
-            f[l] += 0.5 - 0.5 * (copysign(1.0, x) * copysign(1.0, y));
-            z[l] += fabs(x) > 0 ? 0.0 : 1.0;
-        }
-    for (; i < c; i++)
-        for (int j = 0; j < JOINTS; j++) {
-            double x = S[JOINTS * i + j];
-            if (i < pairs_end)
-                f[j] += 0.5 - 0.5 * (copysign(1.0, x) * copysign(1.0, S[JOINTS * i + j + JOINTS]));
-            z[j] += fabs(x) > 0 ? 0.0 : 1.0;
-        }
-    for (int j = 0; j < JOINTS; j++) {
-        flips[j] = special[j] = 0;
-        for (int k = 0; k < 8; k++) {
-            flips[j] += f[JOINTS * k + j];
-            special[j] += z[JOINTS * k + j];
-        }
+    const Record *r = data;
+    const double *e = r->e, *p = r->p, *p_d = r->p_d, *tau = r->tau;
+    const long p_stride = r->p_stride, p_d_stride = r->p_d_stride;
+    BLOCK(SQUARE_E, sums[A_E2])
+    BLOCK(SQUARE_TAU, sums[A_TAU2])
+    BLOCK(TAU, sums[A_TAU])
+    LANES(LARGEST_E, 0.0, found + MAX_E)
+    LANES(LARGEST_TAU, 0.0, found + MAX_TAU)
+    if (p) {
+        BLOCK(SQUARE_EP, sums[A_EP2])
+        LANES(LARGEST_EP, 0.0, found + MAX_EP)
+    } else
+        for (int j = 0; j < JOINTS; j++)
+            sums[A_EP2][j] = 0.0;
+}
+
+/* The series of a window's held intervals (i, i + 1) and what they find: S's neighbour pairs of
+ * opposite sign and its zeros and NaNs (samples i, the window's last sample added by the caller). */
+enum { B_HELD, B_STEP, B_RATE, B_SERIES };
+enum { OPPOSITE = 0, SPECIAL = JOINTS, COUNTS = 2 * JOINTS };
+#define DT(i) (t[(i) + 1] - t[i])
+#define HELD(i, j) (SQUARE_TAU(i, j) * DT(i))
+#define STEP(i, j) fabs(TAU((i) + 1, j) - TAU(i, j))
+#define RATE(i, j) (STEP(i, j) / DT(i))
+/* a pair contributes 0.5 - 0.5 sign(a) sign(b) (exactly 0 or 1); a zero or NaN !(|a| > 0) */
+#define FLIPS_OF_S(c, i, j) c += 0.5 - 0.5 * (copysign(1.0, S[JOINTS * (i) + (j)]) * copysign(1.0, S[JOINTS * ((i) + 1) + (j)]))
+#define SPECIALS_OF_S(c, i, j) c += fabs(S[JOINTS * (i) + (j)]) > 0 ? 0.0 : 1.0
+#define COMBINE_FLIPS_OF_S(c, v) c += (v)
+#define COMBINE_SPECIALS_OF_S(c, v) c += (v)
+
+static void intervals_leaf(const void *data, long i, long n, Sums sums, double *found)
+{
+    const Record *r = data;
+    const double *t = r->t, *tau = r->tau, *S = r->S;
+    BLOCK(HELD, sums[B_HELD])
+    BLOCK(STEP, sums[B_STEP])
+    BLOCK(RATE, sums[B_RATE])
+    if (S) {
+        LANES(FLIPS_OF_S, 0.0, found + OPPOSITE)
+        LANES(SPECIALS_OF_S, 0.0, found + SPECIAL)
     }
 }
 
@@ -261,151 +289,131 @@ static long sign_changes(const double *S, int j, long i0, long i1)
 enum { FINITE_SIGNALS = 1, FINITE_POSITIONS = 2 };
 long metric_finite_flags(long which) { return which ? FINITE_POSITIONS : FINITE_SIGNALS; }
 
-/* Windows per call: the segments of their bounds fit on the stack. */
-#define MAX_WINDOWS 64
-long metric_max_windows(void) { return MAX_WINDOWS; }
-
-/* What each segment keeps: max |e|, max |p_d - p|, max |tau|, S's opposite-sign neighbours, S's zeros. */
-enum { SEG_E, SEG_EP = SEG_E + JOINTS, SEG_TAU = SEG_EP + JOINTS, SEG_FLIPS = SEG_TAU + JOINTS,
-       SEG_SPECIAL = SEG_FLIPS + JOINTS, SEG_SIZE = SEG_SPECIAL + JOINTS };
-
-/* Extremes and sign changes are exact in any grouping, so the samples are cut at every window's i0,
- * i1 and i1 + 1 (bounds, sorted, returned: their count), each segment between two bounds is reduced
- * once into seg (SEG_SIZE values each), and a window combines the segments it covers. */
-static long segments(long n, const double *e, const double *ep, const double *tau, const double *S,
-                     long n_windows, const long *ranges, long *bounds, double *seg)
+/* FINITE_SIGNALS when every value of e and tau is finite, plus FINITE_POSITIONS when every p_d - p
+ * is, probed in one pass: their products with 0 sum to NaN exactly when one is not. */
+static int finite_flags(const Record *r, long n)
 {
-    long count = 0;
-    for (long w = 0; w < n_windows; w++) {
-        long cut[3] = {ranges[2 * w], ranges[2 * w + 1], ranges[2 * w + 1] + 1};
-        for (int c = 0; c < 3; c++) {  /* insert, keeping bounds sorted and unique */
-            long k = count;
-            while (k > 0 && bounds[k - 1] > cut[c])
-                k--;
-            if (k > 0 && bounds[k - 1] == cut[c])
-                continue;
-            for (long m = count; m > k; m--)
-                bounds[m] = bounds[m - 1];
-            bounds[k] = cut[c];
-            count++;
+    double probe[JOINTS] = {0}, probe_ep[JOINTS] = {0};
+    const double *e = r->e, *p = r->p, *p_d = r->p_d, *tau = r->tau;
+    const long p_stride = r->p_stride, p_d_stride = r->p_d_stride;
+    for (long i = 0; i < n; i++)
+        for (int j = 0; j < JOINTS; j++) {
+            probe[j] += E(i, j) * 0.0 + TAU(i, j) * 0.0;
+            if (p)
+                probe_ep[j] += EP(i, j) * 0.0;
         }
-    }
-    for (long s = 0; s + 1 < count; s++) {
-        long b = bounds[s], c = bounds[s + 1];
-        double *values = seg + s * SEG_SIZE;
-        column_max_abs(e, b, c - 1, values + SEG_E);
-        if (ep)
-            column_max_abs(ep, b, c - 1, values + SEG_EP);
-        column_max_abs(tau, b, c - 1, values + SEG_TAU);
-        if (S)
-            segment_signs(S, b, c, n, values + SEG_FLIPS, values + SEG_SPECIAL);
-    }
-    return count;
+    double all = (probe[0] + probe[1]) + probe[2], all_ep = (probe_ep[0] + probe_ep[1]) + probe_ep[2];
+    return (all == all ? FINITE_SIGNALS : 0) | (p && all_ep == all_ep ? FINITE_POSITIONS : 0);
 }
 
-/* Every metric but the spectral fraction of windows w = 0..n_windows-1 (at most MAX_WINDOWS), samples
- * ranges[2w]..ranges[2w+1] (inclusive, 0 <= i0 < i1 < n), into out + w stride (N_SLOTS values, NaN
- * where not measured), and each window's mean torque per joint into means + w stride (3 values), for
- * the spectral fraction.
+long settling_last(long n, const double *e, double band);
+
+/* The row of samples i0..i1 from its traversals' sums (a: samples, b: intervals) and findings. */
+static void window_row(const Record *r, long i0, long i1, const Sums a, const Sums b, const double *maxima,
+                       const double *counts, double *row, double *mean)
+{
+    long m = i1 - i0 + 1;
+    double rmse[JOINTS];
+    for (long k = 0; k < N_SLOTS; k++)
+        row[k] = NAN;
+    finish(a, A_E2, (double)m, rmse);
+    for (int j = 0; j < JOINTS; j++) {
+        row[JOINT_RMSE + j] = sqrt(rmse[j]);
+        row[JOINT_MAX + j] = maxima[MAX_E + j];
+    }
+    if (r->p) {
+        finish(a, A_EP2, (double)m, rmse);
+        for (int j = 0; j < JOINTS; j++) {
+            row[CART_RMSE + j] = sqrt(rmse[j]);
+            row[CART_MAX + j] = maxima[MAX_EP + j];
+        }
+    }
+    finish(a, A_TAU2, (double)m, rmse);
+    for (int j = 0; j < JOINTS; j++) {
+        row[TAU_MAX + j] = maxima[MAX_TAU + j];
+        row[TAU_RMS + j] = sqrt(rmse[j]);
+    }
+    finish(b, B_HELD, 0, row + EFFORT);
+    finish(b, B_STEP, 0, row + TV);
+    finish(b, B_RATE, (double)(m - 1), row + RATE);
+    finish(a, A_TAU, (double)m, mean);
+    if (r->S) {
+        double duration = r->t[i1] - r->t[i0];
+        for (int j = 0; j < JOINTS; j++) {
+            long changes = counts[SPECIAL + j] > 0 ? sign_changes(r->S, j, i0, i1) : (long)counts[OPPOSITE + j];
+            row[FLIPS + j] = duration > 0 ? (double)changes / duration : 0.0;
+        }
+    }
+    /* the totals, from the per-joint values as NumPy has them */
+    row[JOINT_RMSE_TOTAL] = sqrt(sum_of_squares3(row + JOINT_RMSE));
+    row[JOINT_MAX_TOTAL] = max3(row + JOINT_MAX);
+    if (r->p) {
+        row[CART_RMSE_TOTAL] = sqrt(sum_of_squares3(row + CART_RMSE));
+        row[CART_MAX_TOTAL] = max3(row + CART_MAX);
+    }
+    row[TAU_MAX_TOTAL] = max3(row + TAU_MAX);
+    row[EFFORT_TOTAL] = sum(row + EFFORT, JOINTS);
+    row[TV_TOTAL] = sum(row + TV, JOINTS);
+}
+
+/* Row j of x (3 rows, n_fft values apart) = (tau[i0 + k, j] - mean[j]) * hann[k], k < m: one window's
+ * torque with its mean removed and a Hann window applied, as NumPy forms it. The rows' zero padding
+ * up to the FFT length is the caller's: it stays. */
+static void spectral_input(const double *tau, long i0, long m, const double *mean, const double *hann, long n_fft,
+                           double *x)
+{
+    tau += JOINTS * i0;
+    for (long k = 0; k < m; k++)  /* one pass over the record's rows */
+        for (int j = 0; j < JOINTS; j++)
+            x[j * n_fft + k] = (tau[JOINTS * k + j] - mean[j]) * hann[k];
+}
+
+/* Every metric but the spectral fraction of windows w = 0..n_windows-1, samples ranges[2w]..ranges[2w+1]
+ * (inclusive, 0 <= i0 < i1 < n), into out + w stride (N_SLOTS values, NaN where not measured), and,
+ * where hann[w] is not NULL, the input of its spectral fraction into the first m = i1 - i0 + 1 values
+ * of the three rows of spectral[w], n_fft[w] values apart (hann[w] holds m values).
  *
  * t has n samples (s); e, tau and S are (n, 3) row-major: joint error (rad), torque (N m) and sliding
  * surface (NULL without one: its slots stay NaN); p and p_d, the measured and desired platform
  * positions (m, NULL without positions: the Cartesian slots stay NaN), have rows p_stride and
- * p_d_stride values apart (the plant's outputs are a strided view of the recorder's table). scratch
- * holds 9 n doubles. Returns FINITE_SIGNALS when every value of e and tau is finite, plus
- * FINITE_POSITIONS when every value of p and p_d is (the caller may then measure all n samples at once).
+ * p_d_stride values apart (the plant's outputs are a strided view of the recorder's table). Returns
+ * FINITE_SIGNALS when every value of e and tau is finite, plus FINITE_POSITIONS when every p_d - p is
+ * (the caller may then measure all n samples at once): a window of all n samples whose sums of
+ * squares are finite shows it; otherwise one more pass decides. Where settled is not NULL, it gets
+ * settling_last(n, e, band), the last sample outside the settling band (rad).
  */
 int metric_windows(long n, const double *t, const double *e, const double *p, long p_stride, const double *p_d,
                    long p_d_stride, const double *tau, const double *S, long n_windows, const long *ranges,
-                   double *scratch, double *out, double *means, long stride)
+                   const double *const *hann, double *const *spectral, const long *n_fft, double *out, long stride,
+                   double band,
+                   long *settled)
 {
-    /* Per held interval, once for all windows: tau^2 dt (held_integral_of_square) and |dtau/dt|
-     * (mean_abs_rate), the summands that need the interval's length dt = t[i+1] - t[i]; and the
-     * Cartesian error p_d - p, contiguous. On the way, whether e, tau and p_d - p are finite: their
-     * products with 0 sum to NaN exactly when one is not (p_d - p is finite only where both are). */
-    double *held = scratch, *rate = scratch + JOINTS * n, *ep = p ? scratch + 2 * JOINTS * n : 0;
-    double probe[JOINTS] = {0}, probe_ep[JOINTS] = {0};
-    for (long i = 0; i + 1 < n; i++) {
-        double dt = t[i + 1] - t[i];
-        for (int j = 0; j < JOINTS; j++) {
-            long q = JOINTS * i + j;
-            held[q] = (tau[q] * tau[q]) * dt;
-            rate[q] = fabs(tau[q + JOINTS] - tau[q]) / dt;
-            probe[j] += e[q] * 0.0 + tau[q] * 0.0;
-        }
-    }
-    for (int j = 0; j < JOINTS && n > 0; j++)
-        probe[j] += e[JOINTS * (n - 1) + j] * 0.0 + tau[JOINTS * (n - 1) + j] * 0.0;
-    if (ep)
-        for (long i = 0; i < n; i++)
-            for (int j = 0; j < JOINTS; j++) {
-                double d = p_d[p_d_stride * i + j] - p[p_stride * i + j];
-                ep[JOINTS * i + j] = d;
-                probe_ep[j] += d * 0.0;
-            }
-    double all = (probe[0] + probe[1]) + probe[2], all_ep = (probe_ep[0] + probe_ep[1]) + probe_ep[2];
-    long bounds[3 * MAX_WINDOWS];
-    double seg[3 * MAX_WINDOWS * SEG_SIZE];
-    long n_bounds = segments(n, e, ep, tau, S, n_windows, ranges, bounds, seg);
+    if (settled)
+        *settled = settling_last(n, e, band);
+    const Record r = {t, e, p_d ? p : 0, p ? p_d : 0, tau, S, p_stride, p_d_stride};
+    int finite = -1;  /* not known yet */
     for (long w = 0; w < n_windows; w++) {
-        long i0 = ranges[2 * w], i1 = ranges[2 * w + 1], m = i1 - i0 + 1;
-        double *row = out + w * stride;
-        for (long k = 0; k < N_SLOTS; k++)
-            row[k] = NAN;
-        double covered[SEG_SIZE] = {0};  /* the window's segments combined: maxima (of values >= 0), counts */
-        for (long s = 0; s + 1 < n_bounds; s++) {
-            const double *values = seg + s * SEG_SIZE;
-            if (bounds[s] < i0 || bounds[s + 1] > i1 + 1)
-                continue;
-            for (int k = SEG_E; k < SEG_FLIPS; k++)
-                covered[k] = values[k] > covered[k] ? values[k] : covered[k];
-            for (int j = 0; j < JOINTS; j++) {
-                covered[SEG_SPECIAL + j] += values[SEG_SPECIAL + j];
-                if (bounds[s + 1] <= i1)  /* the pairs (i, i + 1) with i < i1 */
-                    covered[SEG_FLIPS + j] += values[SEG_FLIPS + j];
-            }
-        }
-        double rmse[JOINTS];
-        column_sums((Series){.summand = SQUARE, .x = e}, i0, m, (double)m, rmse);
-        for (int j = 0; j < JOINTS; j++)
-            row[JOINT_RMSE + j] = sqrt(rmse[j]);
-        for (int j = 0; j < JOINTS; j++)
-            row[JOINT_MAX + j] = covered[SEG_E + j];
-        if (p) {
-            column_sums((Series){.summand = SQUARE, .x = ep}, i0, m, (double)m, rmse);
+        long i0 = ranges[2 * w], i1 = ranges[2 * w + 1];
+        Sums a, b;
+        double maxima[MAXIMA] = {0}, counts[COUNTS] = {0}, mean[JOINTS];
+        traverse(samples_leaf, A_SERIES, &r, i0, i1 - i0 + 1, a, maxima);
+        traverse(intervals_leaf, B_SERIES, &r, i0, i1 - i0, b, counts);
+        if (S)
+            for (int j = 0; j < JOINTS; j++)  /* the window's last sample starts no interval */
+                counts[SPECIAL + j] += fabs(S[JOINTS * i1 + j]) > 0 ? 0.0 : 1.0;
+        window_row(&r, i0, i1, (const double (*)[JOINTS])a, (const double (*)[JOINTS])b, maxima, counts,
+                   out + w * stride, mean);
+        if (hann[w])
+            spectral_input(tau, i0, i1 - i0 + 1, mean, hann[w], n_fft[w], spectral[w]);
+        if (i0 == 0 && i1 == n - 1 && finite < 0) {  /* a square is finite only where its value is */
+            double probe = 0.0;
             for (int j = 0; j < JOINTS; j++)
-                row[CART_RMSE + j] = sqrt(rmse[j]);
-            for (int j = 0; j < JOINTS; j++)
-                row[CART_MAX + j] = covered[SEG_EP + j];
+                probe += a[A_E2][j] * 0.0 + a[A_TAU2][j] * 0.0 + (r.p ? a[A_EP2][j] * 0.0 : 0.0);
+            if (probe == probe)
+                finite = FINITE_SIGNALS | (r.p ? FINITE_POSITIONS : 0);
         }
-        for (int j = 0; j < JOINTS; j++)
-            row[TAU_MAX + j] = covered[SEG_TAU + j];
-        column_sums((Series){.summand = SQUARE, .x = tau}, i0, m, (double)m, rmse);
-        for (int j = 0; j < JOINTS; j++)
-            row[TAU_RMS + j] = sqrt(rmse[j]);
-        column_sums((Series){.summand = VALUE, .x = held}, i0, m - 1, 0, row + EFFORT);
-        column_sums((Series){.summand = STEP, .x = tau}, i0, m - 1, 0, row + TV);
-        column_sums((Series){.summand = VALUE, .x = rate}, i0, m - 1, (double)(m - 1), row + RATE);
-        column_sums((Series){.summand = VALUE, .x = tau}, i0, m, (double)m, means + w * stride);
-        if (S) {
-            double duration = t[i1] - t[i0];
-            for (int j = 0; j < JOINTS; j++) {
-                long changes = covered[SEG_SPECIAL + j] > 0 ? sign_changes(S, j, i0, i1) : (long)covered[SEG_FLIPS + j];
-                row[FLIPS + j] = duration > 0 ? (double)changes / duration : 0.0;
-            }
-        }
-        /* the totals, from the per-joint values as NumPy has them */
-        row[JOINT_RMSE_TOTAL] = sqrt(sum_of_squares3(row + JOINT_RMSE));
-        row[JOINT_MAX_TOTAL] = max3(row + JOINT_MAX);
-        if (p) {
-            row[CART_RMSE_TOTAL] = sqrt(sum_of_squares3(row + CART_RMSE));
-            row[CART_MAX_TOTAL] = max3(row + CART_MAX);
-        }
-        row[TAU_MAX_TOTAL] = max3(row + TAU_MAX);
-        row[EFFORT_TOTAL] = sum(row + EFFORT, JOINTS);
-        row[TV_TOTAL] = sum(row + TV, JOINTS);
     }
-    return (all == all ? FINITE_SIGNALS : 0) | (ep && all_ep == all_ep ? FINITE_POSITIONS : 0);
+    return finite >= 0 ? finite : finite_flags(&r, n);
 }
 
 /* Whether a[0..count-1], `stride` apart, holds an infinite or NaN value: their products with 0 sum to
@@ -461,38 +469,37 @@ long settling_last(long n, const double *e, double band)
     return -1;
 }
 
-/* Row j of buf (3 x n_fft, zero beyond m) = (tau[i0 + k, j] - mean[j]) * hann[k], k < m: one window's
- * torque with its mean removed and a Hann window applied, as NumPy forms it, zero-padded for the FFT. */
-void spectral_input(const double *tau, long i0, long m, const double *mean, const double *hann, long n_fft,
-                    double *buf)
+/* The power re^2 + im^2 of bin k of row j of the rfft output (re and im interleaved). */
+typedef struct {
+    const double *spec;
+    long n_bins, k0;
+} Spectrum;
+#define POWER(k, j) (spec[2 * ((j) * n_bins + (k))] * spec[2 * ((j) * n_bins + (k))] +                   \
+                     spec[2 * ((j) * n_bins + (k)) + 1] * spec[2 * ((j) * n_bins + (k)) + 1])
+
+/* The pairwise sums of the three rows' powers, and into high their running sums from bin k0 on. */
+static void power_leaf(const void *data, long i, long n, Sums sums, double *high)
 {
-    double *row0 = buf, *row1 = buf + n_fft, *row2 = buf + 2 * n_fft;
-    const double *x = tau + JOINTS * i0;
-    for (long k = 0; k < m; k++) {  /* one pass over the record's rows */
-        row0[k] = (x[JOINTS * k] - mean[0]) * hann[k];
-        row1[k] = (x[JOINTS * k + 1] - mean[1]) * hann[k];
-        row2[k] = (x[JOINTS * k + 2] - mean[2]) * hann[k];
-    }
-    for (int j = 0; j < JOINTS; j++)
-        for (long k = m; k < n_fft; k++)
-            buf[j * n_fft + k] = 0.0;
+    const Spectrum *s = data;
+    const double *spec = s->spec;
+    const long n_bins = s->n_bins;
+    BLOCK(POWER, sums[0])
+    for (long k = i > s->k0 ? i : s->k0; k < i + n; k++)  /* the three running sums advance together */
+        for (int j = 0; j < JOINTS; j++)
+            high[j] += POWER(k, j);
 }
 
 /* fraction[j] = power of bins k0.. over the power of all bins of row j of spec (the rfft output, 3 x
- * n_bins complex, re and im interleaved), power = re^2 + im^2; 0 for a row without power. scratch
- * holds 3 n_bins doubles. The reference sums all bins pairwise (power.sum(axis=1)) but the high ones
- * as running sums: power[:, high] is a boolean-indexed copy, which NumPy lays out column-major. The
- * three running sums advance together, so that their additions overlap. */
-void spectral_fraction(const double *spec, long n_bins, long k0, double *scratch, double *fraction)
+ * n_bins complex, re and im interleaved); 0 for a row without power. The reference sums all bins
+ * pairwise (power.sum(axis=1)) but the high ones as running sums: power[:, high] is a boolean-indexed
+ * copy, which NumPy lays out column-major. One traversal of the rows does both. */
+void spectral_fraction(const double *spec, long n_bins, long k0, double *fraction)
 {
-    for (long k = 0; k < JOINTS * n_bins; k++)
-        scratch[k] = spec[2 * k] * spec[2 * k] + spec[2 * k + 1] * spec[2 * k + 1];
-    double high[JOINTS] = {0.0, 0.0, 0.0};
-    for (long k = k0; k < n_bins; k++)
-        for (int j = 0; j < JOINTS; j++)
-            high[j] += scratch[j * n_bins + k];
-    for (int j = 0; j < JOINTS; j++) {
-        double total = sum(scratch + j * n_bins, n_bins);
-        fraction[j] = total > 0 ? high[j] / total : 0.0;
-    }
+    const Spectrum s = {spec, n_bins, k0};
+    Sums sums;
+    double high[JOINTS] = {0.0, 0.0, 0.0}, total[JOINTS];
+    traverse(power_leaf, 1, &s, 0, n_bins, sums, high);
+    finish((const double (*)[JOINTS])sums, 0, 0, total);
+    for (int j = 0; j < JOINTS; j++)
+        fraction[j] = total[j] > 0 ? high[j] / total[j] : 0.0;
 }

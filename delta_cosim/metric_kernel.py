@@ -2,13 +2,17 @@
 
 :func:`delta_cosim.metrics.compute_metrics` reduces a record's signals with some seventy NumPy calls
 per window; each is fast, but their overhead and temporaries cost a sweep task about as much as a
-quarter of its stepping. ``metric_kernel.c`` computes every sum, extreme and count of all windows in
-one call, with NumPy's own summation order and elementwise operations (its header says how), so
-the numbers are the same to the last bit; the spectral fraction's FFT is NumPy's (pocketfft, the
-same transform as scipy.fft's, to the last bit, without scipy.fft's third of a second of imports in
-every sweep worker), with its input and power sums formed in C. The NumPy implementation in :mod:`delta_cosim.metrics` remains
-the reference, and it runs when no C compiler is available. The library is built once and cached by
-the hash of its source, compiler and flags, like the compiled master loop.
+quarter of its stepping. ``metric_kernel.c`` computes every sum, extreme and count of all windows,
+the settling time's last sample and the spectra's inputs in one call, reading the record (cold after
+stepping) in two traversals per window, with NumPy's own summation order and elementwise operations
+(its header says how), so the numbers are the same to the last bit. The spectral fraction's FFT is
+NumPy's (pocketfft, the same transform as scipy.fft's, to the last bit, without scipy.fft's third of
+a second of imports in every sweep worker), between that call and one that sums its power. What a
+list of windows on a grid needs (the row and range arrays, Hann windows, the zero-padded inputs) is
+made once per thread as a :class:`_Plan`, so a sweep's records each cost a handful of calls. The
+NumPy implementation in :mod:`delta_cosim.metrics` remains the reference, and it runs when no C
+compiler is available. The library is built once and cached by the hash of its source, compiler
+and flags, like the compiled master loop.
 """
 from __future__ import annotations
 
@@ -62,8 +66,7 @@ def _load(lib) -> None:
     lib.metric_slot.restype = ctypes.c_char_p
     lib.metric_row_size.restype = _l
     check_layout(lib)
-    lib.metric_max_windows.restype = _l
-    lib.metric_windows.argtypes = [_l, _p, _p, _p, _l, _p, _l, _p, _p, _l, _p, _p, _p, _p, _l]
+    lib.metric_windows.argtypes = [_l, _p, _p, _p, _l, _p, _l, _p, _p, _l, _p, _p, _p, _p, _p, _l, _d, _p]
     lib.metric_windows.restype = ctypes.c_int
     lib.metric_finite_flags.argtypes = [_l]
     lib.metric_finite_flags.restype = _l
@@ -71,9 +74,7 @@ def _load(lib) -> None:
     lib.finite_rows.restype = _l
     lib.settling_last.argtypes = [_l, _p, _d]
     lib.settling_last.restype = _l
-    lib.spectral_input.argtypes = [_p, _l, _l, _p, _p, _l, _p]
-    lib.spectral_input.restype = None
-    lib.spectral_fraction.argtypes = [_p, _l, _l, _p, _p]
+    lib.spectral_fraction.argtypes = [_p, _l, _l, _p]
     lib.spectral_fraction.restype = None
 
 
@@ -94,28 +95,6 @@ def kernel() -> Kernel | None:
         return None  # no compiler, or it failed: the NumPy reference runs
     _load(lib)
     return Kernel(lib)
-
-
-_scratch = threading.local()  # per thread: a Dask worker may run tasks in several threads at once
-
-
-def _buffer(name: str, size: int) -> tuple[np.ndarray, int]:
-    """A float64 work buffer of at least ``size`` values and its address, kept per thread and grown as needed."""
-    kept = getattr(_scratch, name, None)
-    if kept is None or kept[0].size < size:
-        buffer = np.empty(max(size, 1))
-        kept = (buffer, buffer.ctypes.data)
-        setattr(_scratch, name, kept)
-    return kept
-
-
-def _complex_buffer(size: int) -> np.ndarray:
-    """A complex128 work buffer of at least ``size`` values, kept per thread and grown as needed."""
-    kept = getattr(_scratch, "spectrum", None)
-    if kept is None or kept.size < size:
-        kept = np.empty(max(size, 1), dtype=complex)
-        _scratch.spectrum = kept
-    return kept
 
 
 def rows(array) -> np.ndarray:
@@ -168,12 +147,88 @@ def _spectrum_plan(m: int, dt: float, cutoff_hz: float) -> tuple[int, int, np.nd
     return n_fft, int(np.argmax(high)) if high.any() else high.size, np.hanning(m)
 
 
+#: Plans kept per thread (a sweep's runs share one: the same windows on the same grid).
+MAX_PLANS = 8
+
+
+class _Kept(threading.local):
+    """Per thread (a Dask worker may run tasks in several threads at once): the plans made, and the
+    buffers their spectra use. The buffers are kept, not made anew per record: a new 240 kB array is
+    fresh pages, faulted in at every call."""
+
+    def __init__(self):
+        self.plans: dict[tuple, _Plan] = {}
+        self.inputs, self.used = np.empty(0), 0  # the plans' spectral inputs, one after the other
+        self.spectrum = np.empty(0, dtype=complex)  # one rfft's output, shared by all plans
+
+
+_kept = _Kept()
+
+
+class _Plan:
+    """What measuring the sample ranges ``spans`` of a grid needs, made once: the rows out, the ranges,
+    and per measurable spectrum its Hann window, input (3 × m) and output buffers, as addresses."""
+
+    def __init__(self, kernel: Kernel, spans: tuple[tuple[int, int], ...], steps: tuple[float, ...],
+                 cutoff_hz: float):
+        count = len(spans)
+        self.count, self.out = count, np.empty((count, kernel.size))
+        self.settled = np.zeros(1, dtype=_C_LONG)  # the settling time's last sample outside the band
+        self.settled_at = address(self.settled)
+        self.spans = np.asarray(spans, dtype=_C_LONG).reshape(-1)
+        self.out_at, self.spans_at = address(self.out), address(self.spans)
+        plans = [_spectrum_plan(i1 - i0 + 1, dt, cutoff_hz) if _measurable(i1 - i0 + 1, dt, cutoff_hz) else None
+                 for (i0, i1), dt in zip(spans, steps)]
+        self.spectral = [plan is not None for plan in plans]
+        inputs = _carve(sum(JOINTS * plan[0] for plan in plans if plan),
+                        max((JOINTS * (plan[0] // 2 + 1) for plan in plans if plan), default=0))
+        hann, into, lengths = np.zeros(count, np.uintp), np.zeros(count, np.uintp), np.zeros(count, _C_LONG)
+        self.ffts, used = [], 0
+        for w, ((i0, i1), plan) in enumerate(zip(spans, plans)):
+            if plan is None:
+                continue
+            (n_fft, first_high, window), m, bins = plan, i1 - i0 + 1, plan[0] // 2 + 1
+            # padded to the FFT length here, once: rfft of rows of that length transforms two at a
+            # time, a third faster than rfft(x, n=n_fft), which pads and transforms row by row
+            x = inputs[used:used + JOINTS * n_fft].reshape(JOINTS, n_fft)
+            x[:, m:] = 0.0
+            used += JOINTS * n_fft
+            spectrum = _kept.spectrum[:JOINTS * bins].reshape(JOINTS, bins)
+            hann[w], into[w], lengths[w] = address(window), address(x), n_fft
+            self.ffts.append((x, spectrum, address(spectrum), bins, first_high,
+                              self.out_at + 8 * (w * kernel.size + kernel.hf)))
+        # kept: the kernel reads them by address (a Hann window may leave _spectrum_plan's cache)
+        self.hann, self.into, self.lengths, self.windows = hann, into, lengths, [plan[2] for plan in plans if plan]
+        self.hann_at, self.into_at, self.lengths_at = address(hann), address(into), address(lengths)
+
+
+def _measurable(m: int, dt: float, cutoff_hz: float) -> bool:
+    """Whether a window of ``m`` samples ``dt`` s apart has a spectral fraction above ``cutoff_hz``
+    (:func:`~delta_cosim.metrics.spectral_fraction_above`: 4 samples or more, the cutoff below Nyquist)."""
+    return m >= 4 and 0.5 / dt > cutoff_hz
+
+
+def _carve(inputs: int, spectrum: int) -> np.ndarray:
+    """``inputs`` values of the thread's input buffer for a new plan, with a spectrum buffer of at least
+    ``spectrum`` values; when either is too small, or enough plans are kept, they start over."""
+    kept = _kept
+    if kept.used + inputs > kept.inputs.size or spectrum > kept.spectrum.size or len(kept.plans) >= MAX_PLANS:
+        kept.plans.clear()  # they point into the buffers
+        kept.used = 0
+        if inputs > kept.inputs.size:
+            kept.inputs = np.empty(max(inputs, 2 * kept.inputs.size))
+        if spectrum > kept.spectrum.size:
+            kept.spectrum = np.empty(spectrum, dtype=complex)
+    kept.used += inputs
+    return kept.inputs[kept.used - inputs:kept.used]
+
+
 class Kernel:
     """The loaded library, with the layout of its rows (:data:`~delta_cosim.metric_table.METRICS` columns)."""
 
     def __init__(self, lib):
         self.lib = lib
-        self.size, self.max_windows = int(lib.metric_row_size()), int(lib.metric_max_windows())
+        self.size = int(lib.metric_row_size())
         self.finite_signals, self.finite_positions = lib.metric_finite_flags(0), lib.metric_finite_flags(1)
         self.hf = next(start for name, start, _ in slot_layout(lib) if name == "chattering.hf_power_fraction")
 
@@ -186,9 +241,21 @@ class Kernel:
         """The last of the first ``n`` samples at which ‖e‖ (rad) is outside ``band``; -1 if none."""
         return self.lib.settling_last(n, address(e), band)
 
+    def _plan(self, t: np.ndarray, ranges, cutoff_hz: float) -> _Plan:
+        """The plan of ``ranges`` on the grid ``t``, made on first use."""
+        spans = tuple(ranges)
+        steps = tuple(float(t[i1] - t[i0]) / (i1 - i0) for i0, i1 in spans)  # the grid is uniform
+        key = (spans, steps, cutoff_hz)
+        plan = _kept.plans.get(key)
+        if plan is None:
+            plan = _Plan(self, spans, steps, cutoff_hz)
+            _kept.plans[key] = plan
+        return plan
+
     def window_rows(self, t: np.ndarray, e: np.ndarray, tau: np.ndarray, S: np.ndarray | None,
                     positions: tuple[np.ndarray, np.ndarray] | None, n: int, ranges: list[tuple[int, int]],
-                    cutoff_hz: float, require_finite: bool = False) -> tuple[np.ndarray, list[bool], bool]:
+                    cutoff_hz: float, require_finite: bool = False,
+                    band: float | None = None) -> tuple[list[list[float]], list[bool], bool, int | None]:
         """The metric columns of a flat row (:data:`~delta_cosim.metric_table.METRICS`) for each sample range.
 
         Parameters
@@ -208,57 +275,34 @@ class Kernel:
             Cutoff of the spectral fraction, Hz.
         require_finite : bool
             Stop before the spectra when a value read is not finite (the caller measures again).
+        band : float or None
+            The settling band, rad: also find :meth:`settling_last` of e's first ``n`` rows.
 
         Returns
         -------
-        rows : ndarray, shape (len(ranges), columns)
-            NaN where a metric is not measured (no positions, no surface, no spectrum).
+        rows : list of lists of float
+            Each range's columns; NaN where a metric is not measured (no positions, no surface, no
+            spectrum). Empty when ``require_finite`` and a value is not finite.
         spectral : list of bool
             Whether each range's spectral fraction is measurable (see
             :func:`~delta_cosim.metrics.spectral_fraction_above`).
         finite : bool
-            Whether every value of the first ``n`` rows of e, τ and p_d − p (when given) is finite,
-            checked on the way.
+            Whether every value of the first ``n`` rows of e, τ and p_d − p (when given) is finite.
+        settled : int or None
+            With ``band``: the last of the first ``n`` samples at which ‖e‖ is outside it, -1 if none.
         """
-        count, width = len(ranges), self.size + JOINTS  # each row, then the window's mean torque per joint
-        out = np.empty((count, width))
-        spans = np.asarray(ranges, dtype=_C_LONG).reshape(-1)
+        plan, lib = self._plan(t, ranges, cutoff_hz), self.lib
         p, p_d = positions if positions is not None else (None, None)
         strides = (row_stride(p), row_stride(p_d)) if positions is not None else (0, 0)
-        tau_at, out_at, spans_at = address(tau), address(out), address(spans)
-        _, scratch = _buffer("windows", 3 * JOINTS * n)
-        for w in range(0, count, self.max_windows):  # the kernel takes a bounded number of windows per call
-            part = min(self.max_windows, count - w)
-            found = self.lib.metric_windows(n, address(t), address(e), address(p), strides[0], address(p_d),
-                                            strides[1], tau_at, address(S), part, spans_at + 2 * w * spans.itemsize,
-                                            scratch, out_at + 8 * w * width, out_at + 8 * (w * width + self.size),
-                                            width)
+        found = lib.metric_windows(n, address(t), address(e), address(p), strides[0], address(p_d), strides[1],
+                                   address(tau), address(S), plan.count, plan.spans_at, plan.hann_at, plan.into_at,
+                                   plan.lengths_at, plan.out_at, self.size, 0.0 if band is None else band,
+                                   None if band is None else plan.settled_at)
         wanted = self.finite_signals | (self.finite_positions if positions is not None else 0)
         finite = found & wanted == wanted
         if require_finite and not finite:
-            return out[:, :self.size], [False] * count, False  # the caller measures a finite part instead
-        spectral = [self._spectral(t, tau_at, i0, i1, out_at + 8 * w * width, out_at + 8 * (w * width + self.size),
-                                   cutoff_hz) for w, (i0, i1) in enumerate(ranges)]
-        return out[:, :self.size], spectral, finite
-
-    def _spectral(self, t, tau_at: int, i0: int, i1: int, row_at: int, mean_at: int, cutoff_hz: float) -> bool:
-        """The spectral fraction of samples i0..i1 into the ``hf_power_fraction`` columns of the row at
-        ``row_at``, as :func:`~delta_cosim.metrics.spectral_fraction_above` computes it; False when not
-        measurable. ``mean_at``: the window's mean torque per joint."""
-        m = i1 - i0 + 1
-        if m < 4:
-            return False
-        dt = float(t[i1] - t[i0]) / (m - 1)  # the grid is uniform
-        if 0.5 / dt <= cutoff_hz:
-            return False
-        n_fft, first_high, window = _spectrum_plan(m, dt, cutoff_hz)
-        buffer, padded_at = _buffer("fft", JOINTS * n_fft)
-        self.lib.spectral_input(tau_at, i0, m, mean_at, address(window), n_fft, padded_at)
-        bins = n_fft // 2 + 1
-        spectrum = _complex_buffer(JOINTS * bins)[:JOINTS * bins].reshape(JOINTS, bins)
-        # as rfft(x, n=n_fft) transforms x once it has padded it with zeros; into a kept buffer (a new
-        # 240 kB array is fresh pages, faulted in at every call)
-        np.fft.rfft(buffer[:JOINTS * n_fft].reshape(JOINTS, n_fft), axis=1, out=spectrum)
-        self.lib.spectral_fraction(address(spectrum), bins, first_high, _buffer("power", JOINTS * bins)[1],
-                                   row_at + 8 * self.hf)
-        return True
+            return [], [False] * plan.count, False, None  # the caller measures a finite part instead
+        for x, spectrum, spectrum_at, bins, first_high, fraction_at in plan.ffts:
+            np.fft.rfft(x, axis=1, out=spectrum)  # into the kept buffer
+            lib.spectral_fraction(spectrum_at, bins, first_high, fraction_at)
+        return plan.out.tolist(), list(plan.spectral), finite, None if band is None else int(plan.settled[0])

@@ -11,11 +11,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
 
-from .metrics import DEFAULT_CUTOFF_HZ, compute_metrics
+from .metric_kernel import kernel
+from .metrics import (DEFAULT_CUTOFF_HZ, FLAT_HEADER, _header, compute_metrics, finite_rows, flatten_into,
+                      flatten_metrics)
 from .records import RunRecord
 from .scenario.schema import WHOLE
 
@@ -97,30 +100,92 @@ def measure(record: RunRecord, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_
     ``reference`` computes with the NumPy reference instead of the compiled kernel (the same numbers).
     """
     t = np.asarray(record.t, float)
-    windows = record.extra.get("windows")
-    if windows is None:
-        h, n = (float(t[1] - t[0]), len(t) - 1) if len(t) > 2 else (1.0, 0)
-        windows = [w.as_list() for w in resolve_windows(None, h, n, lambda name: name).values()] if n > 1 else []
+    windows = _windows(record, t)
     out = compute_metrics(record, geometry, cutoff_hz, ranges=[(i0, i1) for _, _, _, i0, i1 in windows],
                           reference=reference)
     out["windows"] = {name: {"t0_s": t0, "t1_s": t1, **part}
                       for (name, t0, t1, _, _), part in zip(windows, out.pop("ranges", []))}
-    band = float(record.extra.get("settling_band", SETTLING_BAND))
+    band = _band(record)
     n = out["n_samples"]
     out["settling"] = {"band_rad": band, "time_s": _settling_time(t, record.signals["e"], n, band, reference)}
     return out
 
 
+def measured_row(record: RunRecord, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ) -> dict[str, Any]:
+    """``flatten_measured(measure(record, geometry, cutoff_hz))``: the same row, key for key and bit for bit.
+
+    A record that is finite throughout (a sweep task's usual case) has its row built straight from the
+    compiled kernel's metric columns, without the nested dicts of :func:`measure` on the way; any
+    other record, or no compiler, goes through :func:`measure`.
+    """
+    compiled = kernel()
+    t = np.asarray(record.t, float)
+    windows = _windows(record, t)
+    found = None if compiled is None else finite_rows(record, [(i0, i1) for *_, i0, i1 in windows], cutoff_hz,
+                                                      compiled, _band(record))
+    if found is None:
+        return flatten_measured(measure(record, geometry, cutoff_hz))
+    n, spans, rows, last = found[0], found[1], found[2], found[-1]
+    by_span = dict(zip(spans, rows))
+    header = _header(record, n, cutoff_hz)
+    settled = _settled(t, last, n)
+    values = [*(header[key] for key in FLAT_HEADER), *by_span[0, n - 1], math.nan if settled is None else settled]
+    for name, _, _, i0, i1 in windows:
+        if name != WHOLE:  # as flatten_measured: the window's n_samples, no duration, its metric columns
+            last = min(i1, n - 1)
+            values += [max(0, last - i0 + 1), None, *(by_span[i0, last] if last > i0 else _unmeasured())]
+    return dict(zip(_row_columns(tuple(w[0] for w in windows)), values))
+
+
+def _windows(record: RunRecord, t: np.ndarray) -> list[list]:
+    """The record's windows as ``[name, t0, t1, i0, i1]``; a record without them gets the default ones."""
+    windows = record.extra.get("windows")
+    if windows is None:
+        h, n = (float(t[1] - t[0]), len(t) - 1) if len(t) > 2 else (1.0, 0)
+        windows = [w.as_list() for w in resolve_windows(None, h, n, lambda name: name).values()] if n > 1 else []
+    return windows
+
+
+def _band(record: RunRecord) -> float:
+    """The record's settling band, rad."""
+    return float(record.extra.get("settling_band", SETTLING_BAND))
+
+
+@lru_cache(maxsize=1)
+def _unmeasured() -> tuple[float, ...]:
+    """The metric columns of a window that holds fewer than two samples: all NaN."""
+    row: dict[str, Any] = {}
+    flatten_into(row, {})
+    return tuple(row.values())
+
+
+@lru_cache(maxsize=16)
+def _row_columns(names: tuple[str, ...]) -> tuple[str, ...]:
+    """The columns of :func:`flatten_measured`'s row of a record with windows ``names``, in order."""
+    def metric_columns(prefix: str) -> list[str]:
+        row: dict[str, Any] = {}
+        flatten_into(row, {}, prefix)
+        return list(row)
+
+    columns = [*FLAT_HEADER, *metric_columns(""), "settling_time_s"]
+    for name in names:
+        if name != WHOLE:
+            columns += [f"{name}.n_samples", f"{name}.duration_s", *metric_columns(f"{name}.")]
+    return tuple(columns)
+
+
 def _settling_time(t: np.ndarray, e: np.ndarray, n: int, band: float, reference: bool) -> float | None:
     """:func:`settling_time` of the first ``n`` samples, by the compiled kernel when there is one."""
-    from .metric_kernel import kernel
-
     if not n:
         return None
     compiled = None if reference else kernel()
     if compiled is None:
         return settling_time(t[:n], e[:n], band)
-    last = compiled.settling_last(np.ascontiguousarray(e, dtype=float), n, band)
+    return _settled(t, compiled.settling_last(np.ascontiguousarray(e, dtype=float), n, band), n)
+
+
+def _settled(t: np.ndarray, last: int, n: int) -> float | None:
+    """The settling time of :func:`settling_time` from the last of ``n`` samples outside the band (-1: none)."""
     return 0.0 if last < 0 else None if last == n - 1 else float(t[last + 1])
 
 
@@ -178,8 +243,6 @@ def window_names(scenario) -> list[str]:
 
 def metric_columns(names: list[str]) -> list[str]:
     """Sweep-table metric columns: the whole run's unprefixed, the settling time, then ``<window>.<column>``."""
-    from .metrics import flatten_metrics
-
     base = [k for k in flatten_metrics({}) if k not in ("controller", "law", "status", "message")]
     return [*base, "settling_time_s", *[f"{w}.{c}" for w in names if w != WHOLE for c in base]]
 
@@ -187,8 +250,6 @@ def metric_columns(names: list[str]) -> list[str]:
 def flatten_measured(measured: dict[str, Any]) -> dict[str, Any]:
     """One flat row of :func:`measure`'s output: the whole run's columns, ``settling_time_s`` and
     ``<window>.<column>`` for every other window (NaN where not measured)."""
-    from .metrics import flatten_into, flatten_metrics
-
     row = flatten_metrics(measured)
     settled = (measured.get("settling") or {}).get("time_s")
     row["settling_time_s"] = math.nan if settled is None else float(settled)

@@ -360,31 +360,58 @@ def _measure_if_finite(record, ranges, cutoff_hz: float, kernel) -> tuple[int | 
     """All samples' (n, the groups of each span) by the kernel when e, τ and the record's positions are
     finite throughout, as the careful way would measure them then; (None, None) when they are not,
     or when the record lacks p (the careful way decides whether forward kinematics supplies it)."""
+    found = finite_rows(record, ranges, cutoff_hz, kernel)
+    if found is None:
+        return None, None
+    n, spans, rows, spectral, cartesian, surface, _ = found
+    return n, {span: _groups(row, cartesian, surface, measurable) for span, row, measurable in zip(spans, rows, spectral)}
+
+
+def finite_rows(record, ranges, cutoff_hz: float, kernel, band: float | None = None):
+    """The kernel's flat metric columns of every span of a record that is finite throughout (see
+    :func:`_measure_if_finite`), or None.
+
+    Returns
+    -------
+    (n, spans, rows, spectral, cartesian, surface, settled) or None
+        The samples measured (all), the spans (:func:`_spans`), each one's metric columns
+        (:func:`~delta_cosim.metric_table.row_layout`, NaN where not measured) and whether its spectral
+        fraction is measured, whether the record has positions and a surface, and with ``band`` (rad)
+        the last sample at which ‖e‖ is outside it (-1 if none; else None).
+    """
     signals = record.signals
     n = len(signals["e"])
     p, p_d = signals.get("p"), signals.get("p_d")
     if n < 2 or len(signals["tau"]) != n or (p_d is not None and (p is None or len(p) != n or len(p_d) != n)):
-        return None, None
+        return None
     from .metric_kernel import rows
 
     spans = _spans(n, ranges)
     positions = None if p_d is None else (rows(p), rows(p_d))
-    groups, finite = _kernel_groups(record, n, positions, spans, cutoff_hz, kernel, require_finite=True)
-    return (n, dict(zip(spans, groups))) if finite else (None, None)
+    columns, spectral, finite, surface, settled = _kernel_rows(record, n, positions, spans, cutoff_hz, kernel,
+                                                              require_finite=True, band=band)
+    return (n, spans, columns, spectral, positions is not None, surface, settled) if finite else None
 
 
 def _kernel_groups(record, n: int, positions, spans, cutoff_hz: float, kernel,
                    require_finite: bool) -> tuple[list[dict[str, Any]], bool]:
     """The kernel's groups of each span, and whether the data it read were all finite (none, when
     ``require_finite`` and they were not)."""
-    S = _rows(record.signals["S"]) if record.has_surface else None
-    rows, spectral, finite = kernel.window_rows(np.asarray(record.t, dtype=float), _rows(record.signals["e"]),
-                                                _rows(record.signals["tau"]), S, positions, n, spans, cutoff_hz,
-                                                require_finite)
+    rows, spectral, finite, surface, _ = _kernel_rows(record, n, positions, spans, cutoff_hz, kernel, require_finite)
     if require_finite and not finite:
         return [], False
-    return [_groups(row, positions is not None, S is not None, measurable)
-            for row, measurable in zip(rows.tolist(), spectral)], True
+    return [_groups(row, positions is not None, surface, measurable) for row, measurable in zip(rows, spectral)], True
+
+
+def _kernel_rows(record, n: int, positions, spans, cutoff_hz: float, kernel, require_finite: bool,
+                 band: float | None = None):
+    """:meth:`~delta_cosim.metric_kernel.Kernel.window_rows` of the record's spans (rows, spectral,
+    finite, settled) with whether the record has a surface before ``settled``."""
+    S = _rows(record.signals["S"]) if record.has_surface else None
+    rows, spectral, finite, settled = kernel.window_rows(np.asarray(record.t, dtype=float), _rows(record.signals["e"]),
+                                                         _rows(record.signals["tau"]), S, positions, n, spans,
+                                                         cutoff_hz, require_finite, band)
+    return rows, spectral, finite, S is not None, settled
 
 
 def _groups(values: list[float], cartesian: bool, surface: bool, spectral: bool) -> dict[str, Any]:

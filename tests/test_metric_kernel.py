@@ -15,7 +15,7 @@ import pytest
 
 from delta_cosim import metric_kernel
 from delta_cosim.cosim import simulate
-from delta_cosim.metric_windows import flatten_measured, measure
+from delta_cosim.metric_windows import flatten_measured, measure, measured_row
 from delta_cosim.metrics import compute_metrics
 from delta_cosim.records import REQUIRED_SIGNALS, RunRecord
 from delta_cosim.scenario import load_scenario, with_overrides
@@ -44,10 +44,12 @@ def same(a, b, where="") -> None:
 
 
 def both_ways(record, **kwargs):
-    """:func:`measure` by the kernel and by the reference, which must agree bit for bit."""
+    """:func:`measure` by the kernel and by the reference, which must agree bit for bit, and the flat row
+    of the reference's, which :func:`measured_row` must give key for key and bit for bit."""
     assert metric_kernel.kernel() is not None
     compiled, reference = measure(record, **kwargs), measure(record, reference=True, **kwargs)
     same(compiled, reference)
+    same(measured_row(record, **kwargs), flatten_measured(reference))
     return compiled
 
 
@@ -100,6 +102,47 @@ def test_every_length_around_numpys_summation_blocks_is_bit_identical(n):
                        windows=[["whole", 0.0, t[-1], 0, n - 1], ["head", 0.0, t[n // 2], 0, n // 2],
                                 ["tail", t[n // 3], t[-1], n // 3, n - 1], ["pair", t[n - 2], t[-1], n - 2, n - 1]])
     both_ways(record)
+
+
+def test_short_windows_and_missing_surface_or_positions_are_bit_identical():
+    """Windows of 2 to 9 samples (one block of NumPy's sums or less, the spectrum measured from 4 on)
+    among long ones, on records with and without a surface and positions."""
+    n = 301
+    rng = np.random.default_rng(23)
+    t = np.arange(n) * 1e-3
+    windows = [["whole", 0.0, t[-1], 0, n - 1], *([f"w{m}", t[17], t[16 + m], 17, 16 + m] for m in range(2, 10)),
+               ["odd", t[3], t[-1], 3, n - 1]]
+    for surface in (True, False):
+        for positions in (True, False):
+            p_d = wild(rng, n)
+            record = record_of(t, wild(rng, n), wild(rng, n), S=wild(rng, n) if surface else None,
+                               p=p_d - 1e-3 * wild(rng, n) if positions else None, p_d=p_d if positions else None,
+                               windows=windows)
+            if not positions:
+                del record.signals["p"], record.signals["p_d"]
+            measured = both_ways(record)
+            assert [measured["windows"][f"w{m}"]["n_samples"] for m in range(2, 10)] == list(range(2, 10))
+            assert (measured["cartesian"] is None) == (not positions)
+
+
+def test_the_flat_row_of_a_finite_record_comes_straight_from_the_kernel(monkeypatch):
+    """measured_row builds a finite record's row without measure's nested dicts (the same row, as
+    both_ways checks), and does not mix up records of other windows and grids measured in turn on
+    one thread (more of them than the kernel keeps plans for)."""
+    from delta_cosim import metric_windows
+
+    rng = np.random.default_rng(29)
+    records = []
+    for k in range(metric_kernel.MAX_PLANS + 3):
+        n = 200 + 37 * k
+        t = np.arange(n) * (1e-3 if k % 2 else 2e-3)
+        records.append(record_of(t, wild(rng, n), wild(rng, n), S=wild(rng, n),
+                                 windows=[["whole", 0.0, t[-1], 0, n - 1], ["tail", t[k + 5], t[-1], k + 5, n - 1]]))
+    expected = [flatten_measured(measure(record, reference=True)) for record in records]
+    monkeypatch.setattr(metric_windows, "measure", None)  # the straight way never calls it
+    for _ in range(2):
+        for record, row in zip(records, expected):
+            same(metric_windows.measured_row(record), row)
 
 
 def test_the_synthetic_data_tell_summation_orders_apart():
@@ -215,8 +258,7 @@ def test_many_overlapping_windows_are_bit_identical():
     S[rng.integers(0, n, 40), rng.integers(0, 3, 40)] = 0.0  # zeros inside some windows only
     record = record_of(np.arange(n) * 1e-3, wild(rng, n), wild(rng, n), S=S)
     starts = rng.integers(0, n - 2, 150)
-    ranges = [(int(i0), int(i0 + rng.integers(1, n - i0))) for i0 in starts]  # more than one call's worth
-    assert len(ranges) > metric_kernel.kernel().max_windows
+    ranges = [(int(i0), int(i0 + rng.integers(1, n - i0))) for i0 in starts]
     same(compute_metrics(record, ranges=ranges), compute_metrics(record, ranges=ranges, reference=True))
 
 

@@ -13,7 +13,7 @@ from typing import Any
 
 from ..cosim.setup_cache import SetupCache
 from ..errors import DeltaCosimError, one_line
-from ..metric_windows import flatten_measured, metric_columns
+from ..metric_windows import metric_columns
 from .samples import Sample
 
 #: Row statuses: ``ok`` (complete run), ``incomplete`` (the run stopped early, metrics over what was
@@ -73,7 +73,7 @@ def execute(task: Task, artifacts, cache: SetupCache | None = PROCESS_CACHE) -> 
         Set-up shared between tasks; None builds everything afresh (same row, slower).
     """
     from ..cosim import simulate
-    from ..metric_windows import measure
+    from ..metric_windows import measured_row
     from ..scenario import with_overrides
 
     start = time.perf_counter()
@@ -87,7 +87,7 @@ def execute(task: Task, artifacts, cache: SetupCache | None = PROCESS_CACHE) -> 
             scenario = cache.scenario(artifacts.scenario, overrides, lambda: with_overrides(artifacts.scenario, overrides))
         record = simulate(scenario, task.controller, cache=cache)
         row = blank_row(task, "ok" if record.complete else "incomplete", record.message)
-        row |= {k: v for k, v in flatten_measured(measure(record)).items() if k not in row or k in _METRIC_SET}
+        row |= {k: v for k, v in measured_row(record).items() if k not in row or k in _METRIC_SET}
     except Exception as exc:  # any failure is this sample's result, not the sweep's end
         row = blank_row(task, "failed", failure_reason(exc))
     row["wall_s"] = time.perf_counter() - start
