@@ -10,7 +10,9 @@ rounds (side by side, so machine load hits both), then on a ``dask scheduler`` a
 processes started on 127.0.0.1, and with ``--scale`` for SAMPLES Monte Carlo samples on the N
 workers. Each sweep runs as ``delta-cosim sweep`` does, in a fresh interpreter (its drawing workers
 forked as it starts, its peak RSS its own), into a fresh folder, so nothing resumes; the FMU and
-the laws are built before timing, the times include starting the cluster (and importing Dask).
+the laws are built and the package is byte-compiled before timing (as ``pip install .`` compiles
+it; an interpreter run with PYTHONDONTWRITEBYTECODE would otherwise compile every module it
+imports from source at every start), the times include starting the cluster (and importing Dask).
 Every sweep's rows must equal the serial one's. Printed and written: the raw timings (wall time,
 phases: set-up, cluster start, tasks, cluster stop, tables, statistics, summary, report, figures
 (waiting for them once the rest is written); the runs' own time; the client's CPU time and peak
@@ -307,6 +309,14 @@ def sweep_child(sweep_path: str, duration: float, samples: int | None, where: st
     return 0
 
 
+def byte_compile() -> None:
+    """Byte-compile the package into its ``__pycache__`` folders, as an install does (written even
+    with PYTHONDONTWRITEBYTECODE set, which only stops the interpreter writing them at import)."""
+    import compileall
+
+    compileall.compile_dir(str(ROOT / "delta_cosim"), quiet=1)
+
+
 def efficiency(stepping_ms: float, timing: dict, workers: int) -> float:
     """Stepping time of every run ÷ (wall time × workers): the share of the cores spent stepping."""
     return timing["runs"] * stepping_ms / 1e3 / (timing["wall_s"] * workers)
@@ -325,6 +335,7 @@ def cluster(sweep_path: str, duration: float, workers: int, rounds: int, scale: 
     samples = QUICK_SAMPLES if quick else None
     sweep = load(sweep_path, duration, samples)
     prepare(sweep.scenario, sweep.controllers)  # build once, outside the timings
+    byte_compile()
     load_before = os.getloadavg()
     ways = {"serial": "serial", f"{workers} workers": f"workers={workers}"}
     timings = {way: [] for way in ways}
@@ -372,7 +383,7 @@ def cluster_table(result: dict) -> str:
     """The ratios against the issue's targets, then each timed sweep phase by phase."""
     w, pt = result["workers"], result["per_task"]["summary"]["cached"]
     lines = [f"sweep {result['sweep']}: {result['runs']} runs of {result['duration_s']:g} s simulated,"
-             f" {w} workers, figures on ({result['machine']['cpu']}, {result['machine']['nproc']} cores,"
+             f" {w} workers, figures on, package byte-compiled ({result['machine']['cpu']}, {result['machine']['nproc']} cores,"
              f" load average {', '.join(f'{x:.1f}' for x in result['load_average'])} before the sweeps,"
              f" {', '.join(f'{x:.1f}' for x in result['load_average_after'])} after)",
              f"a cached task: {pt['total_ms']:.2f} ms, stepping {pt['stepping_ms']:.2f} ms:"

@@ -67,14 +67,47 @@ def test_a_dask_scheduler_and_two_worker_processes_give_the_local_clusters_rows(
 
     from cosim_helpers import loopback_cluster
 
+    from distributed import Client
+
     local = run_sweep(load_sweep(sweep_file), tmp_path / "local", workers=2, figures=False)
     with loopback_cluster(workers=2) as address:
+        with Client(address) as client:  # started as the README advises: set up for sweeps as they start
+            faults = page_fault_counter()
+            state = client.run(lambda: ("delta_cosim.metric_kernel" in sys.modules, faults()))
+        assert all(loaded and faults < 500 for loaded, faults in state.values()), state
         done = subprocess.run([sys.executable, "-m", "delta_cosim", "sweep", str(sweep_file), "--scheduler", address,
                                "--out", str(tmp_path / "remote"), "--no-figures"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     remote = run_sweep(load_sweep(sweep_file), tmp_path / "remote", serial=True, figures=False)  # reads them back
     assert remote.ran == 0 and remote.skipped == 6
     assert comparable_rows(remote.rows) == comparable_rows(local.rows)
+
+
+def page_fault_counter():
+    """``faults(n=50)``: the page faults of allocating and freeing a record-sized array (10,001 × 6
+    doubles) ``n`` times in the calling process: a few dozen when glibc keeps such blocks in its
+    heap, about 120 each (6,000) when every one is mapped afresh, as it is once
+    MALLOC_TRIM_THRESHOLD_ is set (Dask's nanny sets it). Made here, so it travels to a worker by
+    value (this module is not importable there)."""
+    def faults(n: int = 50) -> int:
+        import resource
+
+        import numpy as np
+
+        before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        for _ in range(n):
+            np.ones((10001, 6)).sum()
+        return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+    return faults
+
+
+def test_sweep_workers_keep_record_sized_arrays_in_their_heap():
+    require_extra("distributed")
+    from delta_cosim.sweep.runner import _client
+
+    with _client(1, None, 1) as client:  # the sweep's own LocalCluster, as run_sweep starts it
+        faults = list(client.run(page_fault_counter()).values())
+    assert len(faults) == 1 and faults[0] < 500, faults
 
 
 def kill_a_busy_worker(client, killed: list, timeout: float = 60.0) -> None:

@@ -277,6 +277,16 @@ _QUIET = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.i
           "distributed.worker.memory.monitor-interval": "1s", "distributed.scheduler.work-stealing": False,
           "distributed.scheduler.active-memory-manager.start": False}
 
+#: A Dask nanny starts its worker with MALLOC_TRIM_THRESHOLD_=65536 in the environment (and leaves it
+#: in its own, so every process started from it later inherits it). Setting it at all turns off
+#: glibc's adaptive threshold for serving large blocks from the heap, so each record-sized array
+#: of a run (10,001 × 6 doubles) is mapped afresh and its pages faulted in: 600 page faults and
+#: about 1 ms of system time per task (8 % of a run). This Dask setting unsets it; a ``dask worker``
+#: started by hand takes it as the environment variable ``DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON``
+#: (:data:`NO_MALLOC_TRIM_ENV`).
+NO_MALLOC_TRIM = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+NO_MALLOC_TRIM_ENV = {"DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON": '{"MALLOC_TRIM_THRESHOLD_": None}'}
+
 
 def worker_start_method() -> str | None:
     """How the sweep's LocalCluster starts its first workers: ``"fork"``, or None (Dask's default, spawn).
@@ -298,14 +308,6 @@ def worker_start_method() -> str | None:
     return "fork" if sys.platform.startswith("linux") and not others else None
 
 
-def _load_first_use() -> None:
-    """Load here what a run loads only when first used, so that workers forked from this process
-    have it instead of each loading it at its first task: the compiled metrics kernel (with numpy.fft)."""
-    from ..metric_kernel import kernel
-
-    kernel()
-
-
 @contextmanager
 def _client(workers: int | None, scheduler: str | None, n_tasks: int):
     """A Dask client: of the scheduler at ``scheduler``, else of a new LocalCluster (closed after)."""
@@ -320,11 +322,13 @@ def _client(workers: int | None, scheduler: str | None, n_tasks: int):
 
     n = min(workers or os.cpu_count() or 1, n_tasks)
     start = worker_start_method()
-    if start:
-        _load_first_use()
+    if start:  # what a task loads on first use, loaded once here for every forked worker
+        from .preload import load
+
+        load()
     _log.info("sweep workers %s", "forked from this process" if start else "spawned (fresh interpreters)")
     how = {"distributed.worker.multiprocessing-method": start} if start else {}
-    with dask.config.set(_QUIET):  # for the cluster's life: the replacement workers inherit it
+    with dask.config.set(_QUIET | NO_MALLOC_TRIM):  # for the cluster's life: the replacement workers inherit it
         with dask.config.set(how):
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                    dashboard_address=":0",  # any free port: never clash
