@@ -11,13 +11,15 @@
  *    the build passes -ffp-contract=off so that no fused multiply-add skips a rounding.
  * 3. Extremes and counts are exact in any order.
  *
- * The tree of a pairwise sum depends only on where the range starts and how long it is, so every
- * series of a window with the same range is summed in one traversal of that tree: each of its blocks
- * of at most 128 samples reads the record's rows once (they stay in L1 while each series' eight
- * accumulators run over them), forming the summands on the way. A window is two traversals: its m
- * samples (e^2, (p_d - p)^2, tau^2, tau and the maxima) and its m - 1 held intervals (tau^2 dt,
- * |dtau|, |dtau|/dt and S's signs). A record read cold from memory after stepping is read that few
- * times. The spectrum is pocketfft's (numpy.fft), between its input, formed in metric_windows as
+ * The record, cold in the caches after stepping, is read from memory once: one pass, segment by
+ * segment (the samples cut at the windows' bounds), forms what all windows share (tau^2 dt and
+ * |dtau|/dt, the summands that need dt = t[i+1] - t[i] and a division, and p_d - p, contiguous) and
+ * each segment's extremes and sign counts, which a window combines. The tree of a pairwise sum
+ * depends only on where the range starts and how long it is, so then every series of a window with
+ * the same range is summed in one traversal of that tree, each of its blocks of at most 128 samples
+ * staying in L1 while the series' accumulators run over it: a window is two traversals, of its m
+ * samples (e^2, (p_d - p)^2, tau^2, tau) and of its m - 1 held intervals (tau^2 dt, |dtau|,
+ * |dtau|/dt). The spectrum is pocketfft's (numpy.fft), between its input, formed in metric_windows as
  * NumPy forms it, and spectral_fraction (the power sums of its output).
  */
 #include <math.h>
@@ -142,45 +144,22 @@ typedef double Sums[SERIES][JOINTS];
         }                                                                                              \
     }
 
-/* An extreme or count over samples i..i+n-1 of each joint, folded into acc[j]: STEP(lane, i, j) folds
- * sample i of joint j into a lane, eight lanes per joint so that the operations overlap, and
- * COMBINE_##STEP(acc, lane) folds a lane into acc. Only for what is exact in any grouping. */
-#define LANES(STEP, init, acc)                                                                         \
-    {                                                                                                  \
-        double lane[8][JOINTS];                                                                        \
-        long k = 0;                                                                                    \
-        for (int u = 0; u < 8; u++)                                                                    \
-            for (int j = 0; j < JOINTS; j++)                                                           \
-                lane[u][j] = init;                                                                     \
-        for (; k + 8 <= n; k += 8)                                                                     \
-            for (int u = 0; u < 8; u++)                                                                \
-                for (int j = 0; j < JOINTS; j++)                                                       \
-                    STEP(lane[u][j], i + k + u, j);                                                    \
-        for (; k < n; k++)                                                                             \
-            for (int j = 0; j < JOINTS; j++)                                                           \
-                STEP(lane[0][j], i + k, j);                                                            \
-        for (int j = 0; j < JOINTS; j++)                                                               \
-            for (int u = 0; u < 8; u++)                                                                \
-                COMBINE_##STEP((acc)[j], lane[u][j]);                                                  \
-    }
-
-/* A traversal's leaf: the sums of samples i..i+n-1 (n <= 128) into sums, extremes and counts into
- * found (exact in any order, so accumulated over the leaves). */
-typedef void Leaf(const void *data, long i, long n, Sums sums, double *found);
+/* A traversal's leaf: the sums of samples i..i+n-1 (n <= 128) into sums. */
+typedef void Leaf(const void *data, long i, long n, Sums sums);
 
 /* NumPy's pairwise tree over i..i+n-1 (pairwise_sum's halves, split at a multiple of the unroll),
  * the leaf's first `series` series at once. */
-static void traverse(Leaf *leaf, int series, const void *data, long i, long n, Sums sums, double *found)
+static void traverse(Leaf *leaf, int series, const void *data, long i, long n, Sums sums)
 {
     if (n <= 128) {
-        leaf(data, i, n, sums, found);
+        leaf(data, i, n, sums);
         return;
     }
     long n2 = n / 2;
     n2 -= n2 % 8;
     Sums left, right;
-    traverse(leaf, series, data, i, n2, left, found);
-    traverse(leaf, series, data, i + n2, n - n2, right, found);
+    traverse(leaf, series, data, i, n2, left);
+    traverse(leaf, series, data, i + n2, n - n2, right);
     for (int s = 0; s < series; s++)
         for (int j = 0; j < JOINTS; j++)
             sums[s][j] = left[s][j] + right[s][j];
@@ -197,74 +176,160 @@ static void finish(const Sums sums, int s, double divisor, double *res)
     }
 }
 
-/* The record a window reads: t has n samples (s); e, tau and S are (n, 3) row-major (S NULL without a
- * surface); p and p_d (NULL without positions) have rows p_stride and p_d_stride values apart. */
+/* What the windows read: t has n samples (s); e, tau and S are (n, 3) row-major (S NULL without a
+ * surface); held, rate and ep, (n, 3) row-major, are made once for all windows (prepare): tau^2 dt and
+ * |dtau|/dt of each held interval (i, i + 1), the summands that need dt and a division, and p_d - p
+ * (ep NULL without positions). */
 typedef struct {
-    const double *t, *e, *p, *p_d, *tau, *S;
-    long p_stride, p_d_stride;
+    const double *t, *e, *tau, *S, *held, *rate, *ep;
 } Record;
 
-/* The series of a window's samples and what they find: max |e|, |p_d - p|, |tau| per joint. */
-enum { A_E2, A_EP2, A_TAU2, A_TAU, A_SERIES };
-enum { MAX_E = 0, MAX_EP = JOINTS, MAX_TAU = 2 * JOINTS, MAXIMA = 3 * JOINTS };
 #define E(i, j) e[JOINTS * (i) + (j)]
-#define EP(i, j) (p_d[p_d_stride * (i) + (j)] - p[p_stride * (i) + (j)])
 #define TAU(i, j) tau[JOINTS * (i) + (j)]
+#define EP(i, j) ep[JOINTS * (i) + (j)]
+#define HELD(i, j) held[JOINTS * (i) + (j)]
+#define RATE(i, j) rate[JOINTS * (i) + (j)]
 #define SQUARE_E(i, j) (E(i, j) * E(i, j))
 #define SQUARE_EP(i, j) (EP(i, j) * EP(i, j))
 #define SQUARE_TAU(i, j) (TAU(i, j) * TAU(i, j))
-/* the largest |value|, from 0 (no NaN in what is measured) */
-#define LARGER(m, v) m = (v) > (m) ? (v) : (m)
-#define LARGEST_E(m, i, j) LARGER(m, fabs(E(i, j)))
-#define LARGEST_EP(m, i, j) LARGER(m, fabs(EP(i, j)))
-#define LARGEST_TAU(m, i, j) LARGER(m, fabs(TAU(i, j)))
-#define COMBINE_LARGEST_E LARGER
-#define COMBINE_LARGEST_EP LARGER
-#define COMBINE_LARGEST_TAU LARGER
+#define STEP(i, j) fabs(TAU((i) + 1, j) - TAU(i, j))
 
-static void samples_leaf(const void *data, long i, long n, Sums sums, double *found)
+/* The series of a window's samples: e^2, (p_d - p)^2, tau^2 and tau. */
+enum { A_E2, A_EP2, A_TAU2, A_TAU, A_SERIES };
+
+static void samples_leaf(const void *data, long i, long n, Sums sums)
 {
     const Record *r = data;
-    const double *e = r->e, *p = r->p, *p_d = r->p_d, *tau = r->tau;
-    const long p_stride = r->p_stride, p_d_stride = r->p_d_stride;
+    const double *e = r->e, *tau = r->tau, *ep = r->ep;
     BLOCK(SQUARE_E, sums[A_E2])
     BLOCK(SQUARE_TAU, sums[A_TAU2])
     BLOCK(TAU, sums[A_TAU])
-    LANES(LARGEST_E, 0.0, found + MAX_E)
-    LANES(LARGEST_TAU, 0.0, found + MAX_TAU)
-    if (p) {
+    if (ep) {
         BLOCK(SQUARE_EP, sums[A_EP2])
-        LANES(LARGEST_EP, 0.0, found + MAX_EP)
     } else
         for (int j = 0; j < JOINTS; j++)
             sums[A_EP2][j] = 0.0;
 }
 
-/* The series of a window's held intervals (i, i + 1) and what they find: S's neighbour pairs of
- * opposite sign and its zeros and NaNs (samples i, the window's last sample added by the caller). */
+/* The series of a window's held intervals (i, i + 1): tau^2 dt, |dtau| and |dtau|/dt. */
 enum { B_HELD, B_STEP, B_RATE, B_SERIES };
-enum { OPPOSITE = 0, SPECIAL = JOINTS, COUNTS = 2 * JOINTS };
-#define DT(i) (t[(i) + 1] - t[i])
-#define HELD(i, j) (SQUARE_TAU(i, j) * DT(i))
-#define STEP(i, j) fabs(TAU((i) + 1, j) - TAU(i, j))
-#define RATE(i, j) (STEP(i, j) / DT(i))
-/* a pair contributes 0.5 - 0.5 sign(a) sign(b) (exactly 0 or 1); a zero or NaN !(|a| > 0) */
-#define FLIPS_OF_S(c, i, j) c += 0.5 - 0.5 * (copysign(1.0, S[JOINTS * (i) + (j)]) * copysign(1.0, S[JOINTS * ((i) + 1) + (j)]))
-#define SPECIALS_OF_S(c, i, j) c += fabs(S[JOINTS * (i) + (j)]) > 0 ? 0.0 : 1.0
-#define COMBINE_FLIPS_OF_S(c, v) c += (v)
-#define COMBINE_SPECIALS_OF_S(c, v) c += (v)
 
-static void intervals_leaf(const void *data, long i, long n, Sums sums, double *found)
+static void intervals_leaf(const void *data, long i, long n, Sums sums)
 {
     const Record *r = data;
-    const double *t = r->t, *tau = r->tau, *S = r->S;
+    const double *tau = r->tau, *held = r->held, *rate = r->rate;
     BLOCK(HELD, sums[B_HELD])
     BLOCK(STEP, sums[B_STEP])
     BLOCK(RATE, sums[B_RATE])
-    if (S) {
-        LANES(FLIPS_OF_S, 0.0, found + OPPOSITE)
-        LANES(SPECIALS_OF_S, 0.0, found + SPECIAL)
+}
+
+/* What each segment of the samples finds (exact in any order): max |e|, |p_d - p|, |tau|, and S's
+ * neighbour pairs (i, i + 1) of opposite sign and its zeros and NaNs. */
+enum { SEG_E, SEG_EP = SEG_E + JOINTS, SEG_TAU = SEG_EP + JOINTS, SEG_FLIPS = SEG_TAU + JOINTS,
+       SEG_SPECIAL = SEG_FLIPS + JOINTS, SEG_SIZE = SEG_SPECIAL + JOINTS };
+#define LARGER(m, v) m = (v) > (m) ? (v) : (m)
+
+/* Values per segment: metric_windows' seg holds 3 n_windows segments of them. */
+long metric_segment_size(void) { return SEG_SIZE; }
+
+/* The record's positions: p and p_d with rows p_stride and p_d_stride values apart. */
+typedef struct {
+    const double *p, *p_d;
+    long p_stride, p_d_stride;
+} Positions;
+
+/* Lane l of a block of eight samples from sample i: sample i + l / 3, joint l % 3 (the value 3 i + l
+ * of an (n, 3) array). Per sample of the block: the segment's extremes and counts into the lanes,
+ * and, for i + l / 3 < pairs (the intervals (i, i + 1) and the sign pairs of the segment), held and
+ * rate; ep from the positions. k: the block's samples (8, or fewer at the end). */
+static void prepare_block(const Record *r, const Positions *pos, long i, long k, long pairs, double *held,
+                          double *rate, double *ep, double lanes[5][8 * JOINTS])
+{
+    const double *t = r->t, *e = r->e, *tau = r->tau, *S = r->S;
+    const long values = JOINTS * k, q0 = JOINTS * i;
+    for (long l = 0; l < values; l++) {
+        LARGER(lanes[0][l], fabs(e[q0 + l]));
+        LARGER(lanes[2][l], fabs(tau[q0 + l]));
     }
+    if (i + k <= pairs)  /* every sample starts an interval of the segment */
+        for (long u = 0; u < k; u++) {
+            double dt = t[i + u + 1] - t[i + u];
+            for (int j = 0; j < JOINTS; j++) {
+                long q = q0 + JOINTS * u + j;
+                held[q] = (tau[q] * tau[q]) * dt;
+                rate[q] = fabs(tau[q + JOINTS] - tau[q]) / dt;
+            }
+        }
+    else
+        for (long u = 0; u < k && i + u < pairs; u++) {
+            double dt = t[i + u + 1] - t[i + u];
+            for (int j = 0; j < JOINTS; j++) {
+                long q = q0 + JOINTS * u + j;
+                held[q] = (tau[q] * tau[q]) * dt;
+                rate[q] = fabs(tau[q + JOINTS] - tau[q]) / dt;
+            }
+        }
+    if (ep)
+        for (long u = 0; u < k; u++)
+            for (int j = 0; j < JOINTS; j++) {
+                double d = pos->p_d[pos->p_d_stride * (i + u) + j] - pos->p[pos->p_stride * (i + u) + j];
+                ep[q0 + JOINTS * u + j] = d;
+                LARGER(lanes[1][JOINTS * u + j], fabs(d));
+            }
+    if (S) {
+        /* a pair contributes 0.5 - 0.5 sign(a) sign(b) (exactly 0 or 1); a zero or NaN !(|a| > 0) */
+        long pair_values = JOINTS * (pairs - i < k ? (pairs > i ? pairs - i : 0) : k);
+        for (long l = 0; l < pair_values; l++)
+            lanes[3][l] += 0.5 - 0.5 * (copysign(1.0, S[q0 + l]) * copysign(1.0, S[q0 + l + JOINTS]));
+        for (long l = 0; l < values; l++)
+            lanes[4][l] += fabs(S[q0 + l]) > 0 ? 0.0 : 1.0;
+    }
+}
+
+/* Once for all windows, segment by segment (the samples cut at every window's i0, i1 and i1 + 1:
+ * bounds, sorted, their count returned): held, rate and ep for every window to sum, and each
+ * segment's extremes and counts into seg (SEG_SIZE values each), for a window to combine those of
+ * the segments it covers. One pass over the record, read cold after stepping. */
+static long prepare(const Record *r, const Positions *pos, long n, long n_windows, const long *ranges, long *bounds,
+                    double *seg)
+{
+    long count = 0;
+    for (long w = 0; w < n_windows; w++) {
+        long cut[3] = {ranges[2 * w], ranges[2 * w + 1], ranges[2 * w + 1] + 1};
+        for (int c = 0; c < 3; c++) {  /* insert, keeping bounds sorted and unique */
+            long k = count;
+            while (k > 0 && bounds[k - 1] > cut[c])
+                k--;
+            if (k > 0 && bounds[k - 1] == cut[c])
+                continue;
+            for (long m = count; m > k; m--)
+                bounds[m] = bounds[m - 1];
+            bounds[k] = cut[c];
+            count++;
+        }
+    }
+    double *held = (double *)r->held, *rate = (double *)r->rate, *ep = (double *)r->ep;
+    for (long s = 0; s + 1 < count; s++) {
+        long b = bounds[s], c = bounds[s + 1], pairs = c < n - 1 ? c : n - 1;
+        double lanes[5][8 * JOINTS] = {{0}}, *found = seg + s * SEG_SIZE;
+        for (long i = b; i < c; i += 8)
+            prepare_block(r, pos, i, c - i < 8 ? c - i : 8, pairs, held, rate, ep, lanes);
+        for (int j = 0; j < JOINTS; j++) {
+            double largest[3] = {0, 0, 0}, flips = 0, special = 0;
+            for (int u = 0; u < 8; u++) {
+                for (int x = 0; x < 3; x++)
+                    LARGER(largest[x], lanes[x][JOINTS * u + j]);
+                flips += lanes[3][JOINTS * u + j];
+                special += lanes[4][JOINTS * u + j];
+            }
+            found[SEG_E + j] = largest[0];
+            found[SEG_EP + j] = largest[1];
+            found[SEG_TAU + j] = largest[2];
+            found[SEG_FLIPS + j] = flips;
+            found[SEG_SPECIAL + j] = special;
+        }
+    }
+    return count;
 }
 
 /* Sign changes of column j of S within samples i0..i1, one sample after the other: exact zeros carry
@@ -294,23 +359,23 @@ long metric_finite_flags(long which) { return which ? FINITE_POSITIONS : FINITE_
 static int finite_flags(const Record *r, long n)
 {
     double probe[JOINTS] = {0}, probe_ep[JOINTS] = {0};
-    const double *e = r->e, *p = r->p, *p_d = r->p_d, *tau = r->tau;
-    const long p_stride = r->p_stride, p_d_stride = r->p_d_stride;
+    const double *e = r->e, *tau = r->tau, *ep = r->ep;
     for (long i = 0; i < n; i++)
         for (int j = 0; j < JOINTS; j++) {
             probe[j] += E(i, j) * 0.0 + TAU(i, j) * 0.0;
-            if (p)
+            if (ep)
                 probe_ep[j] += EP(i, j) * 0.0;
         }
     double all = (probe[0] + probe[1]) + probe[2], all_ep = (probe_ep[0] + probe_ep[1]) + probe_ep[2];
-    return (all == all ? FINITE_SIGNALS : 0) | (p && all_ep == all_ep ? FINITE_POSITIONS : 0);
+    return (all == all ? FINITE_SIGNALS : 0) | (ep && all_ep == all_ep ? FINITE_POSITIONS : 0);
 }
 
 long settling_last(long n, const double *e, double band);
 
-/* The row of samples i0..i1 from its traversals' sums (a: samples, b: intervals) and findings. */
-static void window_row(const Record *r, long i0, long i1, const Sums a, const Sums b, const double *maxima,
-                       const double *counts, double *row, double *mean)
+/* The row of samples i0..i1 from its traversals' sums (a: samples, b: intervals) and its segments'
+ * extremes and counts (covered). */
+static void window_row(const Record *r, long i0, long i1, const Sums a, const Sums b, const double *covered,
+                       double *row, double *mean)
 {
     long m = i1 - i0 + 1;
     double rmse[JOINTS];
@@ -319,18 +384,18 @@ static void window_row(const Record *r, long i0, long i1, const Sums a, const Su
     finish(a, A_E2, (double)m, rmse);
     for (int j = 0; j < JOINTS; j++) {
         row[JOINT_RMSE + j] = sqrt(rmse[j]);
-        row[JOINT_MAX + j] = maxima[MAX_E + j];
+        row[JOINT_MAX + j] = covered[SEG_E + j];
     }
-    if (r->p) {
+    if (r->ep) {
         finish(a, A_EP2, (double)m, rmse);
         for (int j = 0; j < JOINTS; j++) {
             row[CART_RMSE + j] = sqrt(rmse[j]);
-            row[CART_MAX + j] = maxima[MAX_EP + j];
+            row[CART_MAX + j] = covered[SEG_EP + j];
         }
     }
     finish(a, A_TAU2, (double)m, rmse);
     for (int j = 0; j < JOINTS; j++) {
-        row[TAU_MAX + j] = maxima[MAX_TAU + j];
+        row[TAU_MAX + j] = covered[SEG_TAU + j];
         row[TAU_RMS + j] = sqrt(rmse[j]);
     }
     finish(b, B_HELD, 0, row + EFFORT);
@@ -340,14 +405,14 @@ static void window_row(const Record *r, long i0, long i1, const Sums a, const Su
     if (r->S) {
         double duration = r->t[i1] - r->t[i0];
         for (int j = 0; j < JOINTS; j++) {
-            long changes = counts[SPECIAL + j] > 0 ? sign_changes(r->S, j, i0, i1) : (long)counts[OPPOSITE + j];
+            long changes = covered[SEG_SPECIAL + j] > 0 ? sign_changes(r->S, j, i0, i1) : (long)covered[SEG_FLIPS + j];
             row[FLIPS + j] = duration > 0 ? (double)changes / duration : 0.0;
         }
     }
     /* the totals, from the per-joint values as NumPy has them */
     row[JOINT_RMSE_TOTAL] = sqrt(sum_of_squares3(row + JOINT_RMSE));
     row[JOINT_MAX_TOTAL] = max3(row + JOINT_MAX);
-    if (r->p) {
+    if (r->ep) {
         row[CART_RMSE_TOTAL] = sqrt(sum_of_squares3(row + CART_RMSE));
         row[CART_MAX_TOTAL] = max3(row + CART_MAX);
     }
@@ -376,7 +441,8 @@ static void spectral_input(const double *tau, long i0, long m, const double *mea
  * t has n samples (s); e, tau and S are (n, 3) row-major: joint error (rad), torque (N m) and sliding
  * surface (NULL without one: its slots stay NaN); p and p_d, the measured and desired platform
  * positions (m, NULL without positions: the Cartesian slots stay NaN), have rows p_stride and
- * p_d_stride values apart (the plant's outputs are a strided view of the recorder's table). Returns
+ * p_d_stride values apart (the plant's outputs are a strided view of the recorder's table). scratch
+ * holds 9 n doubles, bounds 3 n_windows longs and seg 3 n_windows SEG_SIZE doubles. Returns
  * FINITE_SIGNALS when every value of e and tau is finite, plus FINITE_POSITIONS when every p_d - p is
  * (the caller may then measure all n samples at once): a window of all n samples whose sums of
  * squares are finite shows it; otherwise one more pass decides. Where settled is not NULL, it gets
@@ -384,33 +450,43 @@ static void spectral_input(const double *tau, long i0, long m, const double *mea
  */
 int metric_windows(long n, const double *t, const double *e, const double *p, long p_stride, const double *p_d,
                    long p_d_stride, const double *tau, const double *S, long n_windows, const long *ranges,
-                   const double *const *hann, double *const *spectral, const long *n_fft, double *out, long stride,
-                   double band,
-                   long *settled)
+                   const double *const *hann, double *const *spectral, const long *n_fft, double *scratch,
+                   long *bounds, double *seg, double *out, long stride, double band, long *settled)
 {
+    const Positions pos = {p, p_d, p_stride, p_d_stride};
+    const Record r = {t, e, tau, S, scratch, scratch + JOINTS * n, p && p_d ? scratch + 2 * JOINTS * n : 0};
+    long n_bounds = prepare(&r, &pos, n, n_windows, ranges, bounds, seg);
     if (settled)
         *settled = settling_last(n, e, band);
-    const Record r = {t, e, p_d ? p : 0, p ? p_d : 0, tau, S, p_stride, p_d_stride};
     int finite = -1;  /* not known yet */
     for (long w = 0; w < n_windows; w++) {
         long i0 = ranges[2 * w], i1 = ranges[2 * w + 1];
         Sums a, b;
-        double maxima[MAXIMA] = {0}, counts[COUNTS] = {0}, mean[JOINTS];
-        traverse(samples_leaf, A_SERIES, &r, i0, i1 - i0 + 1, a, maxima);
-        traverse(intervals_leaf, B_SERIES, &r, i0, i1 - i0, b, counts);
-        if (S)
-            for (int j = 0; j < JOINTS; j++)  /* the window's last sample starts no interval */
-                counts[SPECIAL + j] += fabs(S[JOINTS * i1 + j]) > 0 ? 0.0 : 1.0;
-        window_row(&r, i0, i1, (const double (*)[JOINTS])a, (const double (*)[JOINTS])b, maxima, counts,
-                   out + w * stride, mean);
+        double covered[SEG_SIZE] = {0}, mean[JOINTS];  /* its segments combined: maxima (of values >= 0), counts */
+        for (long s = 0; s + 1 < n_bounds; s++) {
+            const double *values = seg + s * SEG_SIZE;
+            if (bounds[s] < i0 || bounds[s + 1] > i1 + 1)
+                continue;
+            for (int k = SEG_E; k < SEG_FLIPS; k++)
+                LARGER(covered[k], values[k]);
+            for (int j = 0; j < JOINTS; j++) {
+                covered[SEG_SPECIAL + j] += values[SEG_SPECIAL + j];
+                if (bounds[s + 1] <= i1)  /* the pairs (i, i + 1) with i < i1 */
+                    covered[SEG_FLIPS + j] += values[SEG_FLIPS + j];
+            }
+        }
+        traverse(samples_leaf, A_SERIES, &r, i0, i1 - i0 + 1, a);
+        traverse(intervals_leaf, B_SERIES, &r, i0, i1 - i0, b);
+        window_row(&r, i0, i1, (const double (*)[JOINTS])a, (const double (*)[JOINTS])b, covered, out + w * stride,
+                   mean);
         if (hann[w])
             spectral_input(tau, i0, i1 - i0 + 1, mean, hann[w], n_fft[w], spectral[w]);
         if (i0 == 0 && i1 == n - 1 && finite < 0) {  /* a square is finite only where its value is */
             double probe = 0.0;
             for (int j = 0; j < JOINTS; j++)
-                probe += a[A_E2][j] * 0.0 + a[A_TAU2][j] * 0.0 + (r.p ? a[A_EP2][j] * 0.0 : 0.0);
+                probe += a[A_E2][j] * 0.0 + a[A_TAU2][j] * 0.0 + (r.ep ? a[A_EP2][j] * 0.0 : 0.0);
             if (probe == probe)
-                finite = FINITE_SIGNALS | (r.p ? FINITE_POSITIONS : 0);
+                finite = FINITE_SIGNALS | (r.ep ? FINITE_POSITIONS : 0);
         }
     }
     return finite >= 0 ? finite : finite_flags(&r, n);
@@ -469,19 +545,22 @@ long settling_last(long n, const double *e, double band)
     return -1;
 }
 
-/* The power re^2 + im^2 of bin k of row j of the rfft output (re and im interleaved). */
+/* The power re^2 + im^2 of bin k of row j of the rfft output (re and im interleaved), and the running
+ * sums of the high bins' power (from k0 on). */
 typedef struct {
     const double *spec;
     long n_bins, k0;
+    double *high;
 } Spectrum;
 #define POWER(k, j) (spec[2 * ((j) * n_bins + (k))] * spec[2 * ((j) * n_bins + (k))] +                   \
                      spec[2 * ((j) * n_bins + (k)) + 1] * spec[2 * ((j) * n_bins + (k)) + 1])
 
 /* The pairwise sums of the three rows' powers, and into high their running sums from bin k0 on. */
-static void power_leaf(const void *data, long i, long n, Sums sums, double *high)
+static void power_leaf(const void *data, long i, long n, Sums sums)
 {
     const Spectrum *s = data;
     const double *spec = s->spec;
+    double *high = s->high;
     const long n_bins = s->n_bins;
     BLOCK(POWER, sums[0])
     for (long k = i > s->k0 ? i : s->k0; k < i + n; k++)  /* the three running sums advance together */
@@ -495,10 +574,10 @@ static void power_leaf(const void *data, long i, long n, Sums sums, double *high
  * copy, which NumPy lays out column-major. One traversal of the rows does both. */
 void spectral_fraction(const double *spec, long n_bins, long k0, double *fraction)
 {
-    const Spectrum s = {spec, n_bins, k0};
-    Sums sums;
     double high[JOINTS] = {0.0, 0.0, 0.0}, total[JOINTS];
-    traverse(power_leaf, 1, &s, 0, n_bins, sums, high);
+    const Spectrum s = {spec, n_bins, k0, high};
+    Sums sums;
+    traverse(power_leaf, 1, &s, 0, n_bins, sums);
     finish((const double (*)[JOINTS])sums, 0, 0, total);
     for (int j = 0; j < JOINTS; j++)
         fraction[j] = total[j] > 0 ? high[j] / total[j] : 0.0;

@@ -4,8 +4,8 @@
 per window; each is fast, but their overhead and temporaries cost a sweep task about as much as a
 quarter of its stepping. ``metric_kernel.c`` computes every sum, extreme and count of all windows,
 the settling time's last sample and the spectra's inputs in one call, reading the record (cold after
-stepping) in two traversals per window, with NumPy's own summation order and elementwise operations
-(its header says how), so the numbers are the same to the last bit. The spectral fraction's FFT is
+stepping) from memory once, with NumPy's own summation order and elementwise operations (its header
+says how), so the numbers are the same to the last bit. The spectral fraction's FFT is
 NumPy's (pocketfft, the same transform as scipy.fft's, to the last bit, without scipy.fft's third of
 a second of imports in every sweep worker), between that call and one that sums its power. What a
 list of windows on a grid needs (the row and range arrays, Hann windows, the zero-padded inputs) is
@@ -66,7 +66,8 @@ def _load(lib) -> None:
     lib.metric_slot.restype = ctypes.c_char_p
     lib.metric_row_size.restype = _l
     check_layout(lib)
-    lib.metric_windows.argtypes = [_l, _p, _p, _p, _l, _p, _l, _p, _p, _l, _p, _p, _p, _p, _p, _l, _d, _p]
+    lib.metric_windows.argtypes = [_l, _p, _p, _p, _l, _p, _l, _p, _p, _l, _p, _p, _p, _p, _p, _p, _p, _p, _l, _d, _p]
+    lib.metric_segment_size.restype = _l
     lib.metric_windows.restype = ctypes.c_int
     lib.metric_finite_flags.argtypes = [_l]
     lib.metric_finite_flags.restype = _l
@@ -160,6 +161,7 @@ class _Kept(threading.local):
         self.plans: dict[tuple, _Plan] = {}
         self.inputs, self.used = np.empty(0), 0  # the plans' spectral inputs, one after the other
         self.spectrum = np.empty(0, dtype=complex)  # one rfft's output, shared by all plans
+        self.scratch, self.scratch_at = np.empty(0), 0  # the kernel's held, rate and ep of a record (9 n)
 
 
 _kept = _Kept()
@@ -174,7 +176,9 @@ class _Plan:
         count = len(spans)
         self.count, self.out = count, np.empty((count, kernel.size))
         self.settled = np.zeros(1, dtype=_C_LONG)  # the settling time's last sample outside the band
-        self.settled_at = address(self.settled)
+        self.bounds = np.empty(3 * count, dtype=_C_LONG)  # the kernel's segments
+        self.segments = np.empty(3 * count * kernel.segment_size)
+        self.settled_at, self.bounds_at, self.segments_at = address(self.settled), address(self.bounds), address(self.segments)
         self.spans = np.asarray(spans, dtype=_C_LONG).reshape(-1)
         self.out_at, self.spans_at = address(self.out), address(self.spans)
         plans = [_spectrum_plan(i1 - i0 + 1, dt, cutoff_hz) if _measurable(i1 - i0 + 1, dt, cutoff_hz) else None
@@ -228,7 +232,7 @@ class Kernel:
 
     def __init__(self, lib):
         self.lib = lib
-        self.size = int(lib.metric_row_size())
+        self.size, self.segment_size = int(lib.metric_row_size()), int(lib.metric_segment_size())
         self.finite_signals, self.finite_positions = lib.metric_finite_flags(0), lib.metric_finite_flags(1)
         self.hf = next(start for name, start, _ in slot_layout(lib) if name == "chattering.hf_power_fraction")
 
@@ -291,12 +295,16 @@ class Kernel:
         settled : int or None
             With ``band``: the last of the first ``n`` samples at which ‖e‖ is outside it, -1 if none.
         """
-        plan, lib = self._plan(t, ranges, cutoff_hz), self.lib
+        plan, lib, kept = self._plan(t, ranges, cutoff_hz), self.lib, _kept
+        if kept.scratch.size < 9 * n:
+            kept.scratch = np.empty(9 * n)
+            kept.scratch_at = address(kept.scratch)
         p, p_d = positions if positions is not None else (None, None)
         strides = (row_stride(p), row_stride(p_d)) if positions is not None else (0, 0)
         found = lib.metric_windows(n, address(t), address(e), address(p), strides[0], address(p_d), strides[1],
                                    address(tau), address(S), plan.count, plan.spans_at, plan.hann_at, plan.into_at,
-                                   plan.lengths_at, plan.out_at, self.size, 0.0 if band is None else band,
+                                   plan.lengths_at, kept.scratch_at, plan.bounds_at, plan.segments_at, plan.out_at,
+                                   self.size, 0.0 if band is None else band,
                                    None if band is None else plan.settled_at)
         wanted = self.finite_signals | (self.finite_positions if positions is not None else 0)
         finite = found & wanted == wanted
