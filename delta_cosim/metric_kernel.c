@@ -355,19 +355,20 @@ enum { FINITE_SIGNALS = 1, FINITE_POSITIONS = 2 };
 long metric_finite_flags(long which) { return which ? FINITE_POSITIONS : FINITE_SIGNALS; }
 
 /* FINITE_SIGNALS when every value of e and tau is finite, plus FINITE_POSITIONS when every p_d - p
- * is, probed in one pass: their products with 0 sum to NaN exactly when one is not. */
-static int finite_flags(const Record *r, long n)
+ * is (pos->p NULL: no positions), probed in one pass: their products with 0 sum to NaN exactly when
+ * one is not. */
+static int finite_flags(const Record *r, const Positions *pos, long n)
 {
     double probe[JOINTS] = {0}, probe_ep[JOINTS] = {0};
-    const double *e = r->e, *tau = r->tau, *ep = r->ep;
+    const double *e = r->e, *tau = r->tau;
     for (long i = 0; i < n; i++)
         for (int j = 0; j < JOINTS; j++) {
             probe[j] += E(i, j) * 0.0 + TAU(i, j) * 0.0;
-            if (ep)
-                probe_ep[j] += EP(i, j) * 0.0;
+            if (pos->p)
+                probe_ep[j] += (pos->p_d[pos->p_d_stride * i + j] - pos->p[pos->p_stride * i + j]) * 0.0;
         }
     double all = (probe[0] + probe[1]) + probe[2], all_ep = (probe_ep[0] + probe_ep[1]) + probe_ep[2];
-    return (all == all ? FINITE_SIGNALS : 0) | (ep && all_ep == all_ep ? FINITE_POSITIONS : 0);
+    return (all == all ? FINITE_SIGNALS : 0) | (pos->p && all_ep == all_ep ? FINITE_POSITIONS : 0);
 }
 
 long settling_last(long n, const double *e, double band);
@@ -421,9 +422,10 @@ static void window_row(const Record *r, long i0, long i1, const Sums a, const Su
     row[TV_TOTAL] = sum(row + TV, JOINTS);
 }
 
-/* Row j of x (3 rows, n_fft values apart) = (tau[i0 + k, j] - mean[j]) * hann[k], k < m: one window's
- * torque with its mean removed and a Hann window applied, as NumPy forms it. The rows' zero padding
- * up to the FFT length is the caller's: it stays. */
+/* Row j of x (3 rows of n_fft values) = (tau[i0 + k, j] - mean[j]) * hann[k] for k < m, then zeros: one
+ * window's torque with its mean removed and a Hann window applied, as NumPy forms it, zero-padded to
+ * the FFT length (rfft of rows of that length transforms two at a time, a third faster than
+ * rfft(x, n=n_fft), which pads and transforms row by row). */
 static void spectral_input(const double *tau, long i0, long m, const double *mean, const double *hann, long n_fft,
                            double *x)
 {
@@ -431,18 +433,23 @@ static void spectral_input(const double *tau, long i0, long m, const double *mea
     for (long k = 0; k < m; k++)  /* one pass over the record's rows */
         for (int j = 0; j < JOINTS; j++)
             x[j * n_fft + k] = (tau[JOINTS * k + j] - mean[j]) * hann[k];
+    for (int j = 0; j < JOINTS; j++)
+        for (long k = m; k < n_fft; k++)
+            x[j * n_fft + k] = 0.0;
 }
 
 /* Every metric but the spectral fraction of windows w = 0..n_windows-1, samples ranges[2w]..ranges[2w+1]
  * (inclusive, 0 <= i0 < i1 < n), into out + w stride (N_SLOTS values, NaN where not measured), and,
- * where hann[w] is not NULL, the input of its spectral fraction into the first m = i1 - i0 + 1 values
- * of the three rows of spectral[w], n_fft[w] values apart (hann[w] holds m values).
+ * where hann[w] is not NULL, the input of its spectral fraction, zero-padded, into spectral[w] (3 rows
+ * of n_fft[w] values; hann[w] holds its m = i1 - i0 + 1 values).
  *
  * t has n samples (s); e, tau and S are (n, 3) row-major: joint error (rad), torque (N m) and sliding
  * surface (NULL without one: its slots stay NaN); p and p_d, the measured and desired platform
  * positions (m, NULL without positions: the Cartesian slots stay NaN), have rows p_stride and
  * p_d_stride values apart (the plant's outputs are a strided view of the recorder's table). scratch
- * holds 9 n doubles, bounds 3 n_windows longs and seg 3 n_windows SEG_SIZE doubles. Returns
+ * holds 9 N doubles, N the largest i1 + 1: the spectral inputs may lie in it, as they are formed once
+ * the windows are summed (so that a sweep task's metrics work in one region of memory, warm in the
+ * caches); bounds holds 3 n_windows longs, seg 3 n_windows SEG_SIZE doubles and means 3 n_windows. Returns
  * FINITE_SIGNALS when every value of e and tau is finite, plus FINITE_POSITIONS when every p_d - p is
  * (the caller may then measure all n samples at once): a window of all n samples whose sums of
  * squares are finite shows it; otherwise one more pass decides. Where settled is not NULL, it gets
@@ -451,10 +458,13 @@ static void spectral_input(const double *tau, long i0, long m, const double *mea
 int metric_windows(long n, const double *t, const double *e, const double *p, long p_stride, const double *p_d,
                    long p_d_stride, const double *tau, const double *S, long n_windows, const long *ranges,
                    const double *const *hann, double *const *spectral, const long *n_fft, double *scratch,
-                   long *bounds, double *seg, double *out, long stride, double band, long *settled)
+                   long *bounds, double *seg, double *means, double *out, long stride, double band, long *settled)
 {
-    const Positions pos = {p, p_d, p_stride, p_d_stride};
-    const Record r = {t, e, tau, S, scratch, scratch + JOINTS * n, p && p_d ? scratch + 2 * JOINTS * n : 0};
+    const Positions pos = {p && p_d ? p : 0, p_d, p_stride, p_d_stride};
+    long extent = 0;
+    for (long w = 0; w < n_windows; w++)
+        extent = ranges[2 * w + 1] + 1 > extent ? ranges[2 * w + 1] + 1 : extent;
+    const Record r = {t, e, tau, S, scratch, scratch + JOINTS * extent, pos.p ? scratch + 2 * JOINTS * extent : 0};
     long n_bounds = prepare(&r, &pos, n, n_windows, ranges, bounds, seg);
     if (settled)
         *settled = settling_last(n, e, band);
@@ -462,7 +472,7 @@ int metric_windows(long n, const double *t, const double *e, const double *p, lo
     for (long w = 0; w < n_windows; w++) {
         long i0 = ranges[2 * w], i1 = ranges[2 * w + 1];
         Sums a, b;
-        double covered[SEG_SIZE] = {0}, mean[JOINTS];  /* its segments combined: maxima (of values >= 0), counts */
+        double covered[SEG_SIZE] = {0};  /* its segments combined: maxima (of values >= 0), counts */
         for (long s = 0; s + 1 < n_bounds; s++) {
             const double *values = seg + s * SEG_SIZE;
             if (bounds[s] < i0 || bounds[s + 1] > i1 + 1)
@@ -478,9 +488,7 @@ int metric_windows(long n, const double *t, const double *e, const double *p, lo
         traverse(samples_leaf, A_SERIES, &r, i0, i1 - i0 + 1, a);
         traverse(intervals_leaf, B_SERIES, &r, i0, i1 - i0, b);
         window_row(&r, i0, i1, (const double (*)[JOINTS])a, (const double (*)[JOINTS])b, covered, out + w * stride,
-                   mean);
-        if (hann[w])
-            spectral_input(tau, i0, i1 - i0 + 1, mean, hann[w], n_fft[w], spectral[w]);
+                   means + JOINTS * w);
         if (i0 == 0 && i1 == n - 1 && finite < 0) {  /* a square is finite only where its value is */
             double probe = 0.0;
             for (int j = 0; j < JOINTS; j++)
@@ -489,7 +497,13 @@ int metric_windows(long n, const double *t, const double *e, const double *p, lo
                 finite = FINITE_SIGNALS | (r.ep ? FINITE_POSITIONS : 0);
         }
     }
-    return finite >= 0 ? finite : finite_flags(&r, n);
+    if (finite < 0)
+        finite = finite_flags(&r, &pos, n);
+    for (long w = 0; w < n_windows; w++)  /* over the scratch: the windows are summed */
+        if (hann[w])
+            spectral_input(tau, ranges[2 * w], ranges[2 * w + 1] - ranges[2 * w] + 1, means + JOINTS * w, hann[w],
+                           n_fft[w], spectral[w]);
+    return finite;
 }
 
 /* Whether a[0..count-1], `stride` apart, holds an infinite or NaN value: their products with 0 sum to

@@ -66,7 +66,7 @@ def _load(lib) -> None:
     lib.metric_slot.restype = ctypes.c_char_p
     lib.metric_row_size.restype = _l
     check_layout(lib)
-    lib.metric_windows.argtypes = [_l, _p, _p, _p, _l, _p, _l, _p, _p, _l, _p, _p, _p, _p, _p, _p, _p, _p, _l, _d, _p]
+    lib.metric_windows.argtypes = [_l, _p, _p, _p, _l, _p, _l, _p, _p, _l, _p, _p, _p, _p, _p, _p, _p, _p, _p, _l, _d, _p]
     lib.metric_segment_size.restype = _l
     lib.metric_windows.restype = ctypes.c_int
     lib.metric_finite_flags.argtypes = [_l]
@@ -154,14 +154,12 @@ MAX_PLANS = 8
 
 class _Kept(threading.local):
     """Per thread (a Dask worker may run tasks in several threads at once): the plans made, and the
-    buffers their spectra use. The buffers are kept, not made anew per record: a new 240 kB array is
+    kernel's workspace, which they share. It is kept, not made anew per record: a new 240 kB array is
     fresh pages, faulted in at every call."""
 
     def __init__(self):
         self.plans: dict[tuple, _Plan] = {}
-        self.inputs, self.used = np.empty(0), 0  # the plans' spectral inputs, one after the other
-        self.spectrum = np.empty(0, dtype=complex)  # one rfft's output, shared by all plans
-        self.scratch, self.scratch_at = np.empty(0), 0  # the kernel's held, rate and ep of a record (9 n)
+        self.scratch = np.empty(0)
 
 
 _kept = _Kept()
@@ -169,41 +167,41 @@ _kept = _Kept()
 
 class _Plan:
     """What measuring the sample ranges ``spans`` of a grid needs, made once: the rows out, the ranges,
-    and per measurable spectrum its Hann window, input (3 × m) and output buffers, as addresses."""
+    the kernel's segments, and per measurable spectrum its Hann window and its input (3 × the FFT
+    length) and output buffers in the thread's workspace, after the kernel's own use of it (the
+    kernel forms the inputs once it is done with it), as addresses."""
 
     def __init__(self, kernel: Kernel, spans: tuple[tuple[int, int], ...], steps: tuple[float, ...],
                  cutoff_hz: float):
         count = len(spans)
         self.count, self.out = count, np.empty((count, kernel.size))
         self.settled = np.zeros(1, dtype=_C_LONG)  # the settling time's last sample outside the band
-        self.bounds = np.empty(3 * count, dtype=_C_LONG)  # the kernel's segments
-        self.segments = np.empty(3 * count * kernel.segment_size)
-        self.settled_at, self.bounds_at, self.segments_at = address(self.settled), address(self.bounds), address(self.segments)
+        self.bounds = np.empty(3 * count, dtype=_C_LONG)  # the kernel's segments and means
+        self.segments, self.means = np.empty(3 * count * kernel.segment_size), np.empty(JOINTS * count)
         self.spans = np.asarray(spans, dtype=_C_LONG).reshape(-1)
-        self.out_at, self.spans_at = address(self.out), address(self.spans)
         plans = [_spectrum_plan(i1 - i0 + 1, dt, cutoff_hz) if _measurable(i1 - i0 + 1, dt, cutoff_hz) else None
                  for (i0, i1), dt in zip(spans, steps)]
         self.spectral = [plan is not None for plan in plans]
-        inputs = _carve(sum(JOINTS * plan[0] for plan in plans if plan),
-                        max((JOINTS * (plan[0] // 2 + 1) for plan in plans if plan), default=0))
+        inputs = sum(JOINTS * plan[0] for plan in plans if plan)
+        inputs += inputs % 2  # the output after them, aligned as complex values are
+        largest = max((JOINTS * (plan[0] // 2 + 1) for plan in plans if plan), default=0)
+        scratch = _workspace(max(9 * max(i1 + 1 for _, i1 in spans), inputs + 2 * largest))
         hann, into, lengths = np.zeros(count, np.uintp), np.zeros(count, np.uintp), np.zeros(count, _C_LONG)
         self.ffts, used = [], 0
-        for w, ((i0, i1), plan) in enumerate(zip(spans, plans)):
-            if plan is None:
-                continue
-            (n_fft, first_high, window), m, bins = plan, i1 - i0 + 1, plan[0] // 2 + 1
-            # padded to the FFT length here, once: rfft of rows of that length transforms two at a
-            # time, a third faster than rfft(x, n=n_fft), which pads and transforms row by row
-            x = inputs[used:used + JOINTS * n_fft].reshape(JOINTS, n_fft)
-            x[:, m:] = 0.0
-            used += JOINTS * n_fft
-            spectrum = _kept.spectrum[:JOINTS * bins].reshape(JOINTS, bins)
-            hann[w], into[w], lengths[w] = address(window), address(x), n_fft
-            self.ffts.append((x, spectrum, address(spectrum), bins, first_high,
-                              self.out_at + 8 * (w * kernel.size + kernel.hf)))
+        spectrum = scratch[inputs:inputs + 2 * largest].view(complex)  # one rfft's output at a time
+        for w, plan in enumerate(plans):
+            if plan is not None:
+                (n_fft, first_high, window), bins = plan, plan[0] // 2 + 1
+                x = scratch[used:used + JOINTS * n_fft].reshape(JOINTS, n_fft)
+                used += JOINTS * n_fft
+                out = spectrum[:JOINTS * bins].reshape(JOINTS, bins)
+                hann[w], into[w], lengths[w] = address(window), address(x), n_fft
+                self.ffts.append((x, out, address(out), bins, first_high, address(self.out) + 8 * (w * kernel.size + kernel.hf)))
         # kept: the kernel reads them by address (a Hann window may leave _spectrum_plan's cache)
         self.hann, self.into, self.lengths, self.windows = hann, into, lengths, [plan[2] for plan in plans if plan]
-        self.hann_at, self.into_at, self.lengths_at = address(hann), address(into), address(lengths)
+        self.args = tuple(address(a) for a in (self.spans, hann, into, lengths, scratch, self.bounds, self.segments,
+                                               self.means, self.out))
+        self.settled_at = address(self.settled)
 
 
 def _measurable(m: int, dt: float, cutoff_hz: float) -> bool:
@@ -212,19 +210,15 @@ def _measurable(m: int, dt: float, cutoff_hz: float) -> bool:
     return m >= 4 and 0.5 / dt > cutoff_hz
 
 
-def _carve(inputs: int, spectrum: int) -> np.ndarray:
-    """``inputs`` values of the thread's input buffer for a new plan, with a spectrum buffer of at least
-    ``spectrum`` values; when either is too small, or enough plans are kept, they start over."""
+def _workspace(size: int) -> np.ndarray:
+    """The thread's workspace, at least ``size`` values; grown (and the plans, which point into it,
+    dropped) when too small, and the plans dropped when enough are kept."""
     kept = _kept
-    if kept.used + inputs > kept.inputs.size or spectrum > kept.spectrum.size or len(kept.plans) >= MAX_PLANS:
-        kept.plans.clear()  # they point into the buffers
-        kept.used = 0
-        if inputs > kept.inputs.size:
-            kept.inputs = np.empty(max(inputs, 2 * kept.inputs.size))
-        if spectrum > kept.spectrum.size:
-            kept.spectrum = np.empty(spectrum, dtype=complex)
-    kept.used += inputs
-    return kept.inputs[kept.used - inputs:kept.used]
+    if size > kept.scratch.size or len(kept.plans) >= MAX_PLANS:
+        kept.plans.clear()
+        if size > kept.scratch.size:
+            kept.scratch = np.empty(size)
+    return kept.scratch
 
 
 class Kernel:
@@ -295,22 +289,18 @@ class Kernel:
         settled : int or None
             With ``band``: the last of the first ``n`` samples at which ‖e‖ is outside it, -1 if none.
         """
-        plan, lib, kept = self._plan(t, ranges, cutoff_hz), self.lib, _kept
-        if kept.scratch.size < 9 * n:
-            kept.scratch = np.empty(9 * n)
-            kept.scratch_at = address(kept.scratch)
+        plan, lib = self._plan(t, ranges, cutoff_hz), self.lib
         p, p_d = positions if positions is not None else (None, None)
         strides = (row_stride(p), row_stride(p_d)) if positions is not None else (0, 0)
         found = lib.metric_windows(n, address(t), address(e), address(p), strides[0], address(p_d), strides[1],
-                                   address(tau), address(S), plan.count, plan.spans_at, plan.hann_at, plan.into_at,
-                                   plan.lengths_at, kept.scratch_at, plan.bounds_at, plan.segments_at, plan.out_at,
-                                   self.size, 0.0 if band is None else band,
+                                   address(tau), address(S), plan.count, *plan.args, self.size,
+                                   0.0 if band is None else band,
                                    None if band is None else plan.settled_at)
         wanted = self.finite_signals | (self.finite_positions if positions is not None else 0)
         finite = found & wanted == wanted
         if require_finite and not finite:
             return [], [False] * plan.count, False, None  # the caller measures a finite part instead
         for x, spectrum, spectrum_at, bins, first_high, fraction_at in plan.ffts:
-            np.fft.rfft(x, axis=1, out=spectrum)  # into the kept buffer
+            np.fft.rfft(x, axis=1, out=spectrum)
             lib.spectral_fraction(spectrum_at, bins, first_high, fraction_at)
         return plan.out.tolist(), list(plan.spectral), finite, None if band is None else int(plan.settled[0])
