@@ -351,3 +351,15 @@ def test_fatal_plant_errors_do_not_pile_up_extractions_with_the_cache(foreign_fm
         assert not any(Path(folder).exists() for folder in plant.binaries.extractions)  # each gone with its fatal error
     finally:
         cache.clear()
+
+
+def test_a_geometry_is_shared_by_equal_fields_and_built_for_others(paper):
+    # build_geometry keeps one geometry per set of field values: the same values give the very object,
+    # another value its own geometry, equal to the paper's with that field replaced.
+    from delta_cosim.cosim.preparation import build_geometry, build_nominal
+
+    longer = with_overrides(paper, {"robot.L": 0.16, "nominal.geometry": {"mn": 0.25}})
+    assert build_geometry(paper) is build_geometry(with_overrides(paper, {}))
+    assert build_geometry(paper) == DeltaGeometry.paper()
+    assert build_geometry(longer) == dataclasses.replace(DeltaGeometry.paper(), L=0.16)
+    assert build_nominal(longer, build_geometry(longer)).geometry == dataclasses.replace(DeltaGeometry.paper(), mn=0.25)

@@ -69,11 +69,18 @@ class Grid:
 
 def build_geometry(scenario: Scenario, overrides=None, path=("robot",)):
     """The robot geometry: the paper's (Table 1, corrected) with the scenario's fields replaced."""
-    from ..robot import DeltaGeometry
     try:
-        return replace(DeltaGeometry.paper(), **(overrides if overrides is not None else scenario.robot.overrides()))
+        return geometry_of(tuple(sorted((overrides if overrides is not None else scenario.robot.overrides()).items())))
     except DeltaCosimError as exc:
         raise _located(scenario, path, exc) from None
+
+
+@lru_cache(maxsize=32)
+def geometry_of(fields: tuple) -> DeltaGeometry:
+    """The paper's geometry with ``fields`` ((name, value) pairs) replaced, one (immutable) object per
+    process for each value; a refused value raises every time."""
+    from ..robot import DeltaGeometry
+    return replace(DeltaGeometry.paper(), **dict(fields))
 
 
 def build_nominal(scenario: Scenario, geometry):

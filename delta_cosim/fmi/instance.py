@@ -118,6 +118,13 @@ def value_groups(variables: dict, values: dict) -> list[tuple[str, object, int, 
             for kind, (refs, items) in groups.items()]
 
 
+def _checked(function: str, status: int) -> None:
+    """Raise what fmpy raises for an FMI call that returned more than fmi2Warning."""
+    if status > WARNING:
+        from fmpy.fmi1 import FMICallException
+        raise FMICallException(function=function, status=status)
+
+
 class Instance:
     """One instantiated FMU, its parameters set by name, optionally initialised and bound to a layout.
 
@@ -164,6 +171,7 @@ class Instance:
         self.fmu = fmu.binaries.take(name, kind)
         self._live = self._fatal = self._returned = self._failed = False
         self.keep = None  # set by FMU.instantiate(reuse=True): close() hands the instance to it instead
+        self.layout, self._restart = None, None  # set by bind()
         self.time = start_time
         try:
             self._instantiate(start_time)
@@ -185,12 +193,18 @@ class Instance:
         ``fmi2Instantiate``), then the same calls, the values set one call per type."""
         self.keep, self._logger = None, logger
         self.messages.clear()
-        self.fmu.reset()
+        if self._restart is None:
+            self.bind(layout)
+        c, call = self._c, self._restart
         self.time = start_time
-        self.fmu.setupExperiment(startTime=start_time)
-        self.set_grouped(groups)
-        self.initialize()
-        if layout != getattr(self, "layout", None):
+        # fmpy's wrappers would check and log each call in Python: the raw functions, checked as it checks them.
+        _checked("fmi2Reset", call["fmi2Reset"](c))
+        _checked("fmi2SetupExperiment", call["fmi2SetupExperiment"](c, 0, 0.0, start_time, 0, 0.0))
+        for setter, refs, count, items in groups:
+            _checked(setter, call[setter](c, ctypes.addressof(refs), count, ctypes.addressof(items)))
+        _checked("fmi2EnterInitializationMode", call["fmi2EnterInitializationMode"](c))
+        _checked("fmi2ExitInitializationMode", call["fmi2ExitInitializationMode"](c))
+        if layout != self.layout:
             self.bind(layout)
 
     def _instantiate(self, start_time: float) -> None:
@@ -300,6 +314,14 @@ class Instance:
         self._set_real = exchange(("fmi2SetReal", lib))
         self._do_step = ctypes.CFUNCTYPE(ctypes.c_int, ptr, ctypes.c_double, ctypes.c_double, ctypes.c_int)(
             ("fmi2DoStep", lib)) if self.kind == "CoSimulation" else None  # a Model Exchange FMU has none
+        if self.kind == "CoSimulation":  # the calls of :meth:`restart`
+            state = ctypes.CFUNCTYPE(ctypes.c_int, ptr)
+            self._restart = {name: state((name, lib)) for name in
+                             ("fmi2Reset", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode")}
+            self._restart["fmi2SetupExperiment"] = ctypes.CFUNCTYPE(
+                ctypes.c_int, ptr, ctypes.c_int, ctypes.c_double, ctypes.c_double, ctypes.c_int, ctypes.c_double)(
+                ("fmi2SetupExperiment", lib))
+            self._restart |= {setter: exchange((setter, lib)) for setter in SETTERS.values()}
 
     def c_handles(self) -> dict:
         """Addresses for the compiled loop: the instance, the three FMI functions, the buffers (fixed

@@ -6,7 +6,7 @@ import hashlib
 from pathlib import Path
 from typing import Any, Mapping
 
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from .schema import TRAJECTORY_TAGS, Scenario
 from .yamlsource import ScenarioError, line_of, parse_yaml, read_source
@@ -148,14 +148,16 @@ def _with_sections_revalidated(scenario: Scenario, overrides: Mapping[str, Any])
     """:func:`with_overrides` for valid overrides, revalidating only the top-level sections they touch
     (``plant``, ``sensors``, ...): the scenario's own validators check each field alone, so the
     sections left alone, already valid, stay as they are (shared with ``scenario``, which nothing
-    alters in place). Raises on anything wrong, for :func:`with_overrides` to report as it does."""
-    sections: dict[str, Any] = {}
+    alters in place), and so do the sub-models of a touched section that no override enters (a
+    ``plant`` override keeps ``plant.ports``). Raises on anything wrong, for :func:`with_overrides`
+    to report as it does."""
+    entered: dict[str, set] = {}  # top-level section -> its fields the overrides go into (None: all of it)
     for dotted in overrides:
-        top = dotted.split(".", 1)[0]
+        top, _, rest = dotted.partition(".")
         if top not in Scenario.model_fields:
             raise ScenarioError(top)
-        if top not in sections:
-            sections[top] = _lists(scenario.model_dump(mode="python", include={top})[top])
+        entered.setdefault(top, set()).add(rest.partition(".")[0] or None)
+    sections = {top: _section_data(scenario, top, fields) for top, fields in entered.items()}
     for dotted, value in overrides.items():
         _assign(sections, dotted, copy.deepcopy(value), scenario)
     new = scenario.model_copy()
@@ -164,8 +166,23 @@ def _with_sections_revalidated(scenario: Scenario, overrides: Mapping[str, Any])
     return new.with_origin(scenario.source, scenario.lines, scenario.text)
 
 
+def _section_data(scenario: Scenario, top: str, entered: set) -> Any:
+    """Section ``top`` of ``scenario`` as data to assign overrides into and validate: dumped, but for the
+    sub-models (fields whose type is one model class) that no override enters, kept as the validated
+    objects they are, which validation takes as they are."""
+    section = getattr(scenario, top)
+    if not isinstance(section, BaseModel) or None in entered:
+        return scenario.model_dump(mode="python", include={top})[top]
+    fields = type(section).model_fields
+    kept = {name for name in fields if name not in entered
+            and isinstance(getattr(section, name), BaseModel) and type(getattr(section, name)) is fields[name].annotation}
+    data = section.model_dump(mode="python", exclude=kept)
+    data.update({name: getattr(section, name) for name in kept})
+    return data
+
+
 def _lists(value):
-    """A dumped tree with its tuples as lists, so an override can index into a vector (``centre.2``)."""
+    """A dumped tree with its tuples as lists (the whole scenario's, for the round trip of :func:`with_overrides`)."""
     if isinstance(value, dict):
         return {k: _lists(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -176,8 +193,11 @@ def _lists(value):
 def _assign(data: dict, dotted: str, value: Any, scenario: Scenario) -> None:
     keys = dotted.split(".")
     node: Any = data
+    parent = place = None  # where node is held
     for depth, key in enumerate(keys):
         last = depth == len(keys) - 1
+        if isinstance(node, tuple):  # a vector of the dump, indexed like a list (``centre.2``)
+            node = parent[place] = list(node)
         if isinstance(node, list):
             index = _list_index(node, key)
             if index is None:
@@ -191,7 +211,7 @@ def _assign(data: dict, dotted: str, value: Any, scenario: Scenario) -> None:
         if last:
             node[key] = value
         else:
-            node = node[key]
+            parent, place, node = node, key, node[key]
 
 
 def _list_index(items: list, key: str) -> int | None:
