@@ -81,6 +81,7 @@ def timed_phases():
         (Instance, "close", "fmu"), (preparation.Prepared, "close", "fmu"),
         (preparation, "get_controller_law", "laws"), (ControlLaw, "compile", "laws"),
         (Pool, "take", "laws"), (LawKernel, "rebind", "laws"), (fastloop.FastLoop, "__init__", "laws"),
+        (fastloop.FastLoop, "bind", "laws"),
         (master, "step_loop", "stepping"), (fastloop.FastLoop, "run", "stepping"),
         (master, "make_record", "record"),
         (metric_windows, "measure", "metrics"), (tasks, "flatten_measured", "metrics"),

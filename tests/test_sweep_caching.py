@@ -363,3 +363,23 @@ def test_a_geometry_is_shared_by_equal_fields_and_built_for_others(paper):
     assert build_geometry(paper) == DeltaGeometry.paper()
     assert build_geometry(longer) == dataclasses.replace(DeltaGeometry.paper(), L=0.16)
     assert build_nominal(longer, build_geometry(longer)).geometry == dataclasses.replace(DeltaGeometry.paper(), mn=0.25)
+
+
+def test_the_kept_compiled_loop_of_an_instance_serves_each_run_as_a_new_one(paper):
+    # One instance and one kernel run a diverging sample (stopped at once), one with noise, and one with a disturbance and a shorter grid: each run's record is that of a fresh
+    # loop (no cache), so nothing of the run before (its rows, tables or stop) carries over.
+    from delta_cosim.cosim import fastloop
+
+    base = with_overrides(paper, {"nominal.geometry": {}})
+    samples = [{"simulation.limits.omega": 1e-6}, {"sensors.noise_std": 1e-4, "sensors.seed": 5},
+               {"disturbances": [{"time": 0.05, "joint": 1, "value": 0.2, "duration": 0.02}], "simulation.duration": 0.1},
+               {}]
+    cache, loops, before = SetupCache(), set(), {id(loop) for loop in fastloop._LOOPS.values()}
+    for overrides in samples:
+        scenario = cache.scenario(base, overrides, lambda: with_overrides(base, overrides))
+        record = simulate(scenario, "PD-SMC", cache=cache)
+        loops |= {id(loop) for loop in fastloop._LOOPS.values()} - before
+        assert_same_records(record, simulate(with_overrides(base, overrides), "PD-SMC"))
+        assert record.complete == ("simulation.limits.omega" not in overrides)
+    assert len(loops) == 1 and cache.kernels.made == 1  # one loop, re-pointed for every run
+    cache.clear()

@@ -4,8 +4,8 @@ The Python loop costs about 7 µs per step, nearly all of it interpreter overhea
 the law kernel call, a dozen small array copies); the FMU's own step is about 1.2 µs. The C loop calls
 the same FMU function pointers and the same compiled law (through CasADi's C calling convention,
 on the kernel's own buffers), with every table built here in Python, so it produces bit-identical
-records. It runs in chunks so progress bars move; a chunk
-also ends at each plant-event step, where Python sets the tunable parameters (the same
+records. With a progress bar it runs in chunks so the bar moves; a chunk (or, without a bar, the
+one call over the grid) also ends at each plant-event step, where Python sets the tunable parameters (the same
 ``Instance.set_tunable`` call as the Python loop's, at the same point of the step), so the C
 loop knows nothing of events. A SIGINT or SIGTERM stops C at the next step with every row
 before it kept (``cosim_watch_signals`` in ``fastloop.c``), and Python's handler then runs as it
@@ -27,7 +27,7 @@ import numpy as np
 from ..errors import DeltaCosimError
 
 SOURCE = Path(__file__).with_name("fastloop.c")
-#: Steps per call into C: a few ms of work on our FMUs (about 1 µs a step), so progress bars move.
+#: Steps per call into C with a progress bar: a few ms of work on our FMUs (about 1 µs a step), so the bar moves.
 CHUNK = 2048
 
 _p, _d, _l = ctypes.c_void_p, ctypes.c_double, ctypes.c_long
@@ -158,66 +158,110 @@ def _address(array: np.ndarray | None) -> int | None:
     return None if array is None else array.ctypes.data
 
 
+#: The loop each plant instance ran last (weakly keyed: it goes with its instance), bound to that
+#: run's kernel: a sweep runs one controller's samples on one kept instance and one pooled kernel.
+_LOOPS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_LOOPS_LOCK = threading.Lock()
+
+
+def fast_loop(lib, plant, stage, law, disturbance, recorder, limits, grid, events=None, force=None) -> "FastLoop":
+    """The :class:`FastLoop` of this run (the arguments are :class:`FastLoop`'s and :meth:`FastLoop.bind`'s):
+    the one ``plant`` ran last if it was bound to the same kernel, law and layout, re-pointed at this
+    run's tables, else a new one."""
+    kernel = stage.kernel
+    with _LOOPS_LOCK:
+        loop = _LOOPS.get(plant)
+    if loop is None or (loop.kernel, loop.c_name, loop.layout) != (kernel, law.c_name, plant.layout):
+        loop = FastLoop(lib, plant, kernel, law.c_name)
+        with _LOOPS_LOCK:
+            _LOOPS[plant] = loop
+    return loop.bind(plant, stage, disturbance, recorder, limits, grid, events, force)
+
+
 class FastLoop:
-    """One run of the compiled loop over a plant instance, a controller stage and a recorder.
+    """The compiled loop bound to a law kernel and a plant instance, run after run.
+
+    A new one holds the fields that stay from run to run (the compiled law on the kernel's buffers,
+    the plant's FMI functions and buffers); :meth:`bind` points it at one run's tables, re-pointing
+    only those that are not the arrays of its last run, and :meth:`run` runs it.
 
     Parameters
     ----------
     lib : ctypes.CDLL
         From :func:`library`.
     plant : delta_cosim.fmi.Instance
-        Bound to the plant layout, which says where θ and θ̇ are in its outputs.
-    stage : ControllerStage
-        Its kernel (whose ``library_path`` must be set), sensors and reference tables are used.
-    law : ControlLaw
-        For the C symbol name of the compiled law.
-    disturbance : DisturbanceSchedule
-    recorder : Recorder
-        The C loop writes its rows, the joint errors among them (it must have ``e`` and ``de``).
-    limits : LimitCheck
-        Its bounds are checked every step; its message reports a violation.
-    grid : Grid
-    events : PlantEventSchedule, optional
-        Tunable-parameter changes, set from Python at the start of their steps.
-    force : PlatformForce, optional
-        Jᵀ(θ)·F of a force on the platform, called from C on its own buffers.
+        Bound to the plant layout, which says where θ and θ̇ are in its outputs (kept for the loop's
+        life: the instance's buffers and functions stay from :meth:`~delta_cosim.fmi.Instance.bind` on).
+    kernel : delta_cosim.control.kernel.LawKernel
+        Whose ``library_path`` must be set; its buffers never move.
+    c_name : str
+        The C symbol name of the compiled law (:attr:`ControlLaw.c_name`).
     """
 
-    def __init__(self, lib, plant, stage, law, disturbance, recorder, limits, grid, events=None, force=None):
-        kernel, sensors = stage.kernel, stage.sensors
-        self._lib, self._plant, self._limits, self._recorder, self._grid = lib, plant, limits, recorder, grid
+    def __init__(self, lib, plant, kernel, c_name: str):
+        self._lib, self.kernel, self.c_name, self.layout = lib, kernel, c_name, plant.layout
+        law_call, self._law_keep = law_binding(kernel, c_name)  # what C calls into must outlive the loop
+        self.loop = Loop(**law_call, **plant.c_handles(), state_size=kernel.state.size,
+                         i_theta=plant.layout.theta.start, i_omega=plant.layout.omega.start)
+        self._tables: dict[str, object] = {}  # Loop field -> the array it points into, kept alive
+        self._plant = self._recorder = self._limits = self._grid = None  # the run's, from bind() to run()'s end
+
+    def _point(self, field: str, array: np.ndarray | None) -> None:
+        if self._tables.get(field, False) is not array:
+            setattr(self.loop, field, _address(array))
+            self._tables[field] = array
+
+    def bind(self, plant, stage, disturbance, recorder, limits, grid, events=None, force=None) -> "FastLoop":
+        """Point the loop at one run's tables and buffers; returns the loop.
+
+        Parameters
+        ----------
+        plant : delta_cosim.fmi.Instance
+            The instance the loop was made for (events are set and failures named through it).
+        stage : ControllerStage
+            Its kernel (the loop's), sensors and reference tables.
+        disturbance : DisturbanceSchedule
+        recorder : Recorder
+            The C loop writes its rows, the joint errors among them (it must have ``e`` and ``de``).
+        limits : LimitCheck
+            Its bounds are checked every step; its message reports a violation.
+        grid : Grid
+        events : PlantEventSchedule, optional
+            Tunable-parameter changes, set from Python at the start of their steps.
+        force : PlatformForce, optional
+            Jᵀ(θ)·F of a force on the platform, called from C on its own buffers.
+        """
+        sensors, loop = stage.sensors, self.loop
+        self._plant, self._recorder, self._limits, self._grid = plant, recorder, limits, grid
         self._changes = events.at if events else {}
-        law_call, law_keep = law_binding(kernel, law.c_name)
-        edges = disturbance.edge_bytes
-        refs = stage.references()
-        force_fields, force_keep = {}, ()
+        theta_d, dtheta_d, ddtheta_d = stage.references()
+        for field, array in (("ref_theta", theta_d), ("ref_dtheta", dtheta_d), ("ref_ddtheta", ddtheta_d),
+                             ("disturbance", disturbance.torque), ("edges", disturbance.edge_bytes),
+                             ("draws", sensors.draws if sensors else None), ("bound", limits.bound),
+                             ("applied", stage.applied), ("rec_y", recorder.y), ("rec_tau", recorder.tau),
+                             ("rec_S", recorder.S), ("rec_e", recorder.e), ("rec_de", recorder.de)):
+            self._point(field, array)
+        loop.h, loop.ratio, loop.n_steps, loop.jacobi = grid.h, grid.ratio, grid.n_steps, int(stage.jacobi)
+        loop.noise_std = sensors.noise_std if sensors else 0.0
+        loop.velocity_noise_std = sensors.velocity_noise_std if sensors else 0.0
+        loop.quantum = sensors.quantum if sensors else 0.0
+        loop.count = loop.failed = loop.status = loop.where = 0
+        loop.force_fn = None
         if force is not None:  # J(θ)ᵀF of a platform force: the same convention, fields force_*
-            force_call, force_keep = compiled_call(force.library_path, force.c_name, force)
-            force_fields = {f"force_{key}": value for key, value in force_call.items()}
-            force_fields.update(force_fn=force_fields.pop("force_law"), force_theta=force.theta.ctypes.data,
-                                force_in=force.force.ctypes.data, force_tau=force.tau.ctypes.data,
-                                force=force.table.ctypes.data, rec_force_tau=recorder.force_tau.ctypes.data)
-        # Everything C points into must outlive the loop.
-        self._keep = [law_keep, edges, refs, force_keep]
-        handles = plant.c_handles()
-        self.loop = Loop(
-            **law_call, state_size=kernel.state.size,
-            h=grid.h, ratio=grid.ratio, n_steps=grid.n_steps,
-            ref_theta=refs[0].ctypes.data, ref_dtheta=refs[1].ctypes.data, ref_ddtheta=refs[2].ctypes.data,
-            disturbance=disturbance.torque.ctypes.data, edges=edges.ctypes.data,
-            draws=_address(sensors.draws) if sensors else None,
-            noise_std=sensors.noise_std if sensors else 0.0,
-            velocity_noise_std=sensors.velocity_noise_std if sensors else 0.0,
-            quantum=sensors.quantum if sensors else 0.0, bound=limits.bound.ctypes.data,
-            rec_y=recorder.y.ctypes.data, rec_tau=recorder.tau.ctypes.data, rec_S=recorder.S.ctypes.data,
-            rec_e=recorder.e.ctypes.data, rec_de=recorder.de.ctypes.data,
-            i_theta=plant.layout.theta.start, i_omega=plant.layout.omega.start,
-            applied=stage.applied.ctypes.data, jacobi=int(stage.jacobi), **force_fields, **handles)
+            force_call, self._tables["force_keep"] = compiled_call(force.library_path, force.c_name, force)
+            for key, value in force_call.items():
+                setattr(loop, "force_fn" if key == "law" else f"force_{key}", value)
+            for field, array in (("force_theta", force.theta), ("force_in", force.force), ("force_tau", force.tau),
+                                 ("force", force.table), ("rec_force_tau", recorder.force_tau)):
+                self._point(field, array)
+        return self
 
     def run(self, progress=None) -> None:
         """Run the whole grid in chunks; raise what the Python loop would raise, after the same rows."""
         last, changes = self._grid.n_steps, self._changes
-        bounds = sorted({*range(0, last + 1, CHUNK), *changes, last + 1})  # chunk starts, and the end
+        # Chunks for a progress bar to move, ending at each plant event; else the whole grid in one call.
+        starts = range(0, last + 1, CHUNK) if progress is not None else (0,)
+        bounds = sorted({*starts, *changes, last + 1})  # chunk starts, and the end
         # Python runs signal handlers in the main thread only: elsewhere (a Dask worker) C is not stopped.
         watch = threading.current_thread() is threading.main_thread()
         if watch:
@@ -232,6 +276,10 @@ class FastLoop:
         finally:
             if watch:
                 self._lib.cosim_watch_signals(0)
+            # The record is the caller's now: the kept loop holds none of this run's own objects.
+            for field in ("rec_y", "rec_tau", "rec_S", "rec_e", "rec_de", "rec_force_tau"):
+                self._tables.pop(field, None)
+            self._plant = self._recorder = self._limits = self._grid = None
 
     def _steps(self, n0: int, n1: int) -> None:
         """Steps ``n0 .. n1 - 1`` in C, resumed where a signal whose handler did not raise stopped it."""

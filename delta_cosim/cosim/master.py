@@ -160,8 +160,8 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
             bar = Progress(progress(grid.n_steps, ctl.name), grid.n_steps) if progress else None
             try:
                 if lib is not None:
-                    fastloop.FastLoop(lib, plant, stage, law, disturbance, recorder, limits, grid, prep.events,
-                                      force).run(bar)
+                    fastloop.fast_loop(lib, plant, stage, law, disturbance, recorder, limits, grid, prep.events,
+                                       force).run(bar)
                 else:
                     observers = (recorder.observe, limits.observe) + ((bar.observe,) if bar else ())
                     try:

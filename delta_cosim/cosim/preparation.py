@@ -22,7 +22,6 @@ import numpy as np
 from ..errors import DeltaCosimError, one_line
 from ..fmi import FMU, PlantError, PlantLayout
 from ..fmi.fmu import file_key
-from ..fmi.ranges import declared_range
 from ..metric_windows import resolve_windows
 from ..scenario import Scenario, ScenarioError
 from ..scenario.load import dotted_path
@@ -261,7 +260,7 @@ def check_range(fmu: FMU, name: str, value: float, at: str, fix: str) -> None:
     ScenarioError
         One line: where, the variable, the value with its unit, the range, and ``fix``.
     """
-    declared = declared_range(fmu.variables[name])
+    declared = fmu.declared_range(name)
     if declared is not None and not declared.contains(value):
         raise ScenarioError(f"{at() if callable(at) else at}: {declared.quantity(value)} is outside the range"
                             f" {fmu.path.name} declares for {name!r} ({declared.text(name)}); {fix}")

@@ -138,12 +138,16 @@ def _read_only(array):
     return array
 
 
+#: Types :func:`freeze` keeps as they are.
+_SCALARS = frozenset({float, int, str, bool, type(None)})
+
+
 def freeze(value):
     """A hashable form of a YAML-like value (lists become tuples, dicts sorted item tuples)."""
     if isinstance(value, dict):
-        return tuple(sorted((k, freeze(v)) for k, v in value.items()))
+        return tuple(sorted((k, v if type(v) in _SCALARS else freeze(v)) for k, v in value.items()))
     if isinstance(value, (list, tuple)):
-        return tuple(freeze(v) for v in value)
+        return tuple(v if type(v) in _SCALARS else freeze(v) for v in value)
     return value
 
 

@@ -23,6 +23,7 @@ from .description import PlantError, check_runnable_archive, read_description, s
 from .instance import Instance, status_name, value_groups
 from .instance3 import instance_type
 from .ports import PlantLayout, PortsDoNotFit, resolve_layout
+from .ranges import declared_range
 
 
 class FMU:
@@ -55,6 +56,7 @@ class FMU:
         self._closed = False
         self._layouts: dict[tuple, PlantLayout] = {}  # resolved port maps (:meth:`resolve`), by their names
         self._settable = self._tunable = None
+        self._ranges: dict[str, object] = {}  # declared ranges by variable name (:meth:`declared_range`)
         self._idle_lock = threading.Lock()
 
     @property
@@ -119,6 +121,14 @@ class FMU:
         md = self.model_description
         return tuple(name for name, iface in (("co-simulation", md.coSimulation), ("model-exchange", md.modelExchange))
                      if iface is not None)
+
+    def declared_range(self, name: str):
+        """:func:`.ranges.declared_range` of variable ``name`` (read once per FMU)."""
+        try:
+            return self._ranges[name]
+        except KeyError:
+            declared = self._ranges[name] = declared_range(self.variables[name])
+            return declared
 
     def settable_parameters(self) -> frozenset[str]:
         """Names of the parameters a scenario may set (:func:`.description.settable_parameters`)."""

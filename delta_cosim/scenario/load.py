@@ -158,8 +158,8 @@ def _with_sections_revalidated(scenario: Scenario, overrides: Mapping[str, Any])
             raise ScenarioError(top)
         entered.setdefault(top, set()).add(rest.partition(".")[0] or None)
     sections = {top: _section_data(scenario, top, fields) for top, fields in entered.items()}
-    for dotted, value in overrides.items():
-        _assign(sections, dotted, copy.deepcopy(value), scenario)
+    for dotted, value in overrides.items():  # a copy of a list or dict, as in with_overrides
+        _assign(sections, dotted, value if type(value) in (float, int, str, bool) else copy.deepcopy(value), scenario)
     new = scenario.model_copy()
     for top, value in sections.items():
         Scenario.__pydantic_validator__.validate_assignment(new, top, value, context={"base_dir": None})
