@@ -26,7 +26,8 @@ side: as a worker runs it (``execute`` with a :class:`SetupCache` shared by the 
 cache (everything built afresh, as before the cache existed). Timers wrapped around the functions
 ``execute`` calls charge every millisecond to one phase (``bench_run.PhaseTimer``): ``overrides``
 (the sample's scenario, or finding it in the cache), ``prepare`` (geometry, nominal model, laws'
-gains, sensor noise and disturbance tables, or finding the sample's set-up in the cache),
+gains and disturbance tables, or finding the sample's set-up in the cache), ``noise`` (drawing the
+sensor noise of a sample: its standard normal draws),
 ``trajectory`` (building, the reachability check and sampling it on the grid), ``fmu`` (opening,
 extracting, instantiating or resetting, and freeing or keeping the plant), ``laws`` (compiling or
 re-pointing a law kernel, binding it and the C loop), ``stepping`` (the master loop), ``record``,
@@ -51,7 +52,7 @@ from delta_cosim.sweep import load_sweep, plan, run_sweep
 from delta_cosim.sweep.artifacts import prepare
 
 ROOT = Path(__file__).resolve().parents[1]
-PHASES = ("overrides", "prepare", "trajectory", "fmu", "laws", "stepping", "record", "metrics", "other")
+PHASES = ("overrides", "prepare", "noise", "trajectory", "fmu", "laws", "stepping", "record", "metrics", "other")
 WAYS = ("uncached", "cached")
 #: Monte Carlo samples of the sweep with ``--quick`` (the cluster way; runs of 0.2 s).
 QUICK_SAMPLES = 4
@@ -68,14 +69,14 @@ def timed_phases():
     from bench_run import PhaseTimer
     from delta_cosim.control.kernel import LawKernel
     from delta_cosim.control.law import ControlLaw
-    from delta_cosim.cosim import fastloop, master, preparation
+    from delta_cosim.cosim import fastloop, manipulators, master, preparation
     from delta_cosim.fmi import FMU, Instance
     from delta_cosim.cosim.setup_cache import Pool, SetupCache
 
     timer, saved = PhaseTimer(), []
     for owner, name, phase in [
         (scenario_pkg, "with_overrides", "overrides"), (SetupCache, "scenario", "overrides"),
-        (master, "prepare", "prepare"),
+        (master, "prepare", "prepare"), (manipulators.SensorModel, "__init__", "noise"),
         (preparation, "build_trajectory", "trajectory"), (preparation, "sample_reference", "trajectory"),
         (preparation, "open_plant", "fmu"), (SetupCache, "plant", "fmu"), (FMU, "instantiate", "fmu"),
         (Instance, "close", "fmu"), (preparation.Prepared, "close", "fmu"),
