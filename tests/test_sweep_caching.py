@@ -351,3 +351,35 @@ def test_fatal_plant_errors_do_not_pile_up_extractions_with_the_cache(foreign_fm
         assert not any(Path(folder).exists() for folder in plant.binaries.extractions)  # each gone with its fatal error
     finally:
         cache.clear()
+
+
+def test_a_geometry_is_shared_by_equal_fields_and_built_for_others(paper):
+    # build_geometry keeps one geometry per set of field values: the same values give the very object,
+    # another value its own geometry, equal to the paper's with that field replaced.
+    from delta_cosim.cosim.preparation import build_geometry, build_nominal
+
+    longer = with_overrides(paper, {"robot.L": 0.16, "nominal.geometry": {"mn": 0.25}})
+    assert build_geometry(paper) is build_geometry(with_overrides(paper, {}))
+    assert build_geometry(paper) == DeltaGeometry.paper()
+    assert build_geometry(longer) == dataclasses.replace(DeltaGeometry.paper(), L=0.16)
+    assert build_nominal(longer, build_geometry(longer)).geometry == dataclasses.replace(DeltaGeometry.paper(), mn=0.25)
+
+
+def test_the_kept_compiled_loop_of_an_instance_serves_each_run_as_a_new_one(paper):
+    # One instance and one kernel run a diverging sample (stopped at once), one with noise, and one with a disturbance and a shorter grid: each run's record is that of a fresh
+    # loop (no cache), so nothing of the run before (its rows, tables or stop) carries over.
+    from delta_cosim.cosim import fastloop
+
+    base = with_overrides(paper, {"nominal.geometry": {}})
+    samples = [{"simulation.limits.omega": 1e-6}, {"sensors.noise_std": 1e-4, "sensors.seed": 5},
+               {"disturbances": [{"time": 0.05, "joint": 1, "value": 0.2, "duration": 0.02}], "simulation.duration": 0.1},
+               {}]
+    cache, loops, before = SetupCache(), set(), {id(loop) for loop in fastloop._LOOPS.values()}
+    for overrides in samples:
+        scenario = cache.scenario(base, overrides, lambda: with_overrides(base, overrides))
+        record = simulate(scenario, "PD-SMC", cache=cache)
+        loops |= {id(loop) for loop in fastloop._LOOPS.values()} - before
+        assert_same_records(record, simulate(with_overrides(base, overrides), "PD-SMC"))
+        assert record.complete == ("simulation.limits.omega" not in overrides)
+    assert len(loops) == 1 and cache.kernels.made == 1  # one loop, re-pointed for every run
+    cache.clear()

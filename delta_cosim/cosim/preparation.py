@@ -22,7 +22,6 @@ import numpy as np
 from ..errors import DeltaCosimError, one_line
 from ..fmi import FMU, PlantError, PlantLayout
 from ..fmi.fmu import file_key
-from ..fmi.ranges import declared_range
 from ..metric_windows import resolve_windows
 from ..scenario import Scenario, ScenarioError
 from ..scenario.load import dotted_path
@@ -69,11 +68,18 @@ class Grid:
 
 def build_geometry(scenario: Scenario, overrides=None, path=("robot",)):
     """The robot geometry: the paper's (Table 1, corrected) with the scenario's fields replaced."""
-    from ..robot import DeltaGeometry
     try:
-        return replace(DeltaGeometry.paper(), **(overrides if overrides is not None else scenario.robot.overrides()))
+        return geometry_of(tuple(sorted((overrides if overrides is not None else scenario.robot.overrides()).items())))
     except DeltaCosimError as exc:
         raise _located(scenario, path, exc) from None
+
+
+@lru_cache(maxsize=32)
+def geometry_of(fields: tuple) -> DeltaGeometry:
+    """The paper's geometry with ``fields`` ((name, value) pairs) replaced, one (immutable) object per
+    process for each value; a refused value raises every time."""
+    from ..robot import DeltaGeometry
+    return replace(DeltaGeometry.paper(), **dict(fields))
 
 
 def build_nominal(scenario: Scenario, geometry):
@@ -254,7 +260,7 @@ def check_range(fmu: FMU, name: str, value: float, at: str, fix: str) -> None:
     ScenarioError
         One line: where, the variable, the value with its unit, the range, and ``fix``.
     """
-    declared = declared_range(fmu.variables[name])
+    declared = fmu.declared_range(name)
     if declared is not None and not declared.contains(value):
         raise ScenarioError(f"{at() if callable(at) else at}: {declared.quantity(value)} is outside the range"
                             f" {fmu.path.name} declares for {name!r} ({declared.text(name)}); {fix}")
