@@ -80,34 +80,58 @@ def markdown_to_html(text: str) -> str:
     return "\n".join(out)
 
 
-def figure_html(paths) -> str:
-    """The figures among ``paths``, embedded: each stem once, as inline SVG if drawn as SVG, else
-    as a PNG ``data:`` URI (a PDF-only figure is named, not shown)."""
+#: Bytes of a PNG encoded at a time (a multiple of 3: the pieces' base64 joins into the whole's).
+_BASE64_PIECE = 3 * 2**16
+
+
+def figure_parts(paths):
+    """The figures among ``paths``, embedded, each as the pieces of one ``<figure>`` element (an
+    iterable of strings per figure): each stem once, as inline SVG if drawn as SVG, else as a PNG
+    ``data:`` URI encoded piece by piece (a PDF-only figure is named, not shown)."""
     by_stem: dict[str, dict[str, Path]] = {}
     for path in map(Path, paths):
         if path.suffix in (".png", ".svg", ".pdf"):
             by_stem.setdefault(path.stem, {})[path.suffix] = path
-    parts = []
     for stem, files in by_stem.items():
-        if ".svg" in files:
-            svg = files[".svg"].read_text(encoding="utf-8")
-            body = svg[svg.index("<svg"):]  # without the XML declaration and doctype
-        elif ".png" in files:
-            data = base64.b64encode(files[".png"].read_bytes()).decode("ascii")
-            body = f'<img alt="{html.escape(stem)}" src="data:image/png;base64,{data}">'
-        else:
-            body = f"<p>(drawn as <code>{html.escape(files['.pdf'].name)}</code> only)</p>"
-        parts.append(f'<figure id="{html.escape(stem)}">{body}<figcaption>{html.escape(stem)}</figcaption></figure>')
-    return "\n".join(parts)
+        yield _figure_pieces(stem, files)
+
+
+def _figure_pieces(stem: str, files: dict[str, Path]):
+    yield f'<figure id="{html.escape(stem)}">'
+    if ".svg" in files:
+        svg = files[".svg"].read_text(encoding="utf-8")
+        yield svg[svg.index("<svg"):]  # without the XML declaration and doctype
+    elif ".png" in files:
+        data = files[".png"].read_bytes()
+        yield f'<img alt="{html.escape(stem)}" src="data:image/png;base64,'
+        for start in range(0, len(data), _BASE64_PIECE):
+            yield base64.b64encode(data[start:start + _BASE64_PIECE]).decode("ascii")
+        yield '">'
+    else:
+        yield f"<p>(drawn as <code>{html.escape(files['.pdf'].name)}</code> only)</p>"
+    yield f"<figcaption>{html.escape(stem)}</figcaption></figure>"
+
+
+def figure_html(paths) -> str:
+    """:func:`figure_parts` of ``paths`` as one string."""
+    return "\n".join("".join(pieces) for pieces in figure_parts(paths))
 
 
 def write_report(path: Path, title: str, summary_markdown: str, metadata: dict | None, figures) -> Path:
-    """Write ``report.html``: the summary (Markdown, converted), the metadata and the figures."""
+    """Write ``report.html``: the summary (Markdown, converted), the metadata and the figures.
+
+    Written piece by piece: the embedded figures of a large sweep (their PNGs grow with the points
+    drawn) are megabytes, and a page built whole would hold them several times over in memory."""
     meta = json.dumps(metadata or {}, indent=2, sort_keys=True, default=str)
-    page = (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
-            f'<meta name="viewport" content="width=device-width, initial-scale=1"><link rel="icon" href="data:,">'
-            f"<title>{html.escape(title)}</title><style>{STYLE}</style></head><body>\n"
-            f"{markdown_to_html(summary_markdown)}\n<h2>Figures</h2>\n{figure_html(figures) or '<p>No figures.</p>'}\n"
-            f"<h2>Metadata</h2>\n<pre>{html.escape(meta)}</pre>\n</body></html>\n")
-    Path(path).write_text(page, encoding="utf-8")
+    with Path(path).open("w", encoding="utf-8") as page:
+        page.write(f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+                   f'<meta name="viewport" content="width=device-width, initial-scale=1"><link rel="icon" href="data:,">'
+                   f"<title>{html.escape(title)}</title><style>{STYLE}</style></head><body>\n"
+                   f"{markdown_to_html(summary_markdown)}\n<h2>Figures</h2>\n")
+        drawn = False
+        for pieces in figure_parts(figures):
+            page.write("\n" if drawn else "")
+            page.writelines(pieces)
+            drawn = True
+        page.write(f"{'' if drawn else '<p>No figures.</p>'}\n<h2>Metadata</h2>\n<pre>{html.escape(meta)}</pre>\n</body></html>\n")
     return Path(path)

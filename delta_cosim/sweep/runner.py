@@ -272,10 +272,14 @@ def unpack(batch: bytes, names: dict[tuple, tuple]) -> list[dict]:
 #: gone), the scheduler looks for work to steal every second and keeps books on every task for it
 #: (the batches are cut to balance the workers, :func:`batches`), and its active memory manager looks
 #: for copies of data to drop every 2 s (the artifacts are meant to have a copy on every worker).
+#: And the logs kept for debugging Dask itself short: each of the scheduler's and workers' streams
+#: keeps its last 1,000 messages, the batches' tasks among them, so the client would hold a second
+#: copy of every task of the sweep (12 objects per run) to the end.
 _QUIET = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
           "distributed.admin.system-monitor.interval": "2s", "distributed.admin.system-monitor.disk": False,
           "distributed.worker.memory.monitor-interval": "1s", "distributed.scheduler.work-stealing": False,
-          "distributed.scheduler.active-memory-manager.start": False}
+          "distributed.scheduler.active-memory-manager.start": False,
+          "distributed.admin.low-level-log-length": 10}
 
 #: A Dask nanny starts its worker with MALLOC_TRIM_THRESHOLD_=65536 in the environment (and leaves it
 #: in its own, so every process started from it later inherits it). Setting it at all turns off
