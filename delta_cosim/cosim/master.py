@@ -146,9 +146,9 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
                                   " the law; install gcc, or use --engine python (or auto)")
         status, message = "complete", ""
         extra = {"engine": "c" if lib else "python", "coupling": scenario.simulation.coupling,
-                 "gains": law.gains_of(prep.gains[index]),
+                 "gains": prep.gain_values(index),
                  "start": {"mode": ctl.start, "initial_state": kernel.state.tolist()},
-                 "windows": [w.as_list() for w in prep.windows.values()],
+                 "windows": prep.window_lists,
                  "settling_band": scenario.metrics.settling_band}
         start = time.perf_counter()
         with prep.instance(ctl.name) as plant:

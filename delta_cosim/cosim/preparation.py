@@ -78,8 +78,14 @@ def build_geometry(scenario: Scenario, overrides=None, path=("robot",)):
 def geometry_of(fields: tuple) -> DeltaGeometry:
     """The paper's geometry with ``fields`` ((name, value) pairs) replaced, one (immutable) object per
     process for each value; a refused value raises every time."""
+    return replace(paper_geometry(), **dict(fields))
+
+
+@lru_cache(maxsize=1)
+def paper_geometry() -> DeltaGeometry:
+    """:meth:`DeltaGeometry.paper`, made once (it is immutable)."""
     from ..robot import DeltaGeometry
-    return replace(DeltaGeometry.paper(), **dict(fields))
+    return DeltaGeometry.paper()
 
 
 def build_nominal(scenario: Scenario, geometry):
@@ -468,6 +474,16 @@ class Prepared:
         from ..control.law import ControlLaw
         return ControlLaw.nominal_vector(self.nominal)
 
+    @cached_property
+    def window_lists(self) -> list[list]:
+        """The metric windows as the records note them (:meth:`TimeWindow.as_list`; shared by the runs)."""
+        return [window.as_list() for window in self.windows.values()]
+
+    def gain_values(self, index: int) -> dict:
+        """Controller ``index``'s effective gains by name, defaults included (a new dict)."""
+        law, gains = self.laws[index], self.scenario.controllers[index].gains
+        return law.gains_of(self.gains[index]) if self.cache is None else dict(self.cache.gain_values(law, gains))
+
     @property
     def period(self) -> float:
         """The controller period, s."""
@@ -522,7 +538,7 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
     if None in files:  # no file to key on, or an unknown trajectory type: build (and fail) as without
         return _prepare(scenario, plant, cache, path)
     key = (sample, None if plant is None else str(plant), files)
-    return cache.prepared_run(key, lambda: _prepare(scenario, plant, cache, path))
+    return cache.prepared_run(key, lambda: _prepare(scenario, plant, cache, path, files[0]))
 
 
 def trajectory_sources(scenario: Scenario) -> tuple | None:
@@ -537,7 +553,7 @@ def trajectory_sources(scenario: Scenario) -> tuple | None:
     return kind.source_key(scenario.trajectory.parameters())
 
 
-def _prepare(scenario: Scenario, plant, cache, path: Path | None = None) -> Prepared:
+def _prepare(scenario: Scenario, plant, cache, path: Path | None = None, file: tuple | None = None) -> Prepared:
     geometry = build_geometry(scenario)
     nominal = build_nominal(scenario, geometry)
     trajectory = build_trajectory(scenario, geometry, cache)
@@ -549,7 +565,7 @@ def _prepare(scenario: Scenario, plant, cache, path: Path | None = None) -> Prep
     windows = resolve_windows(scenario.metrics.windows, grid.h, grid.n_steps,
                               lambda name: f"{scenario.where('metrics', 'windows', name)}: metrics.windows.{name}")
     path, (_, where) = path or plant_path(scenario, plant), plant_source(scenario, plant)
-    opened, owned = (None, True) if cache is None else cache.plant(path, lambda: FMU(path, where, co_simulation=False))
+    opened, owned = (None, True) if cache is None else cache.plant(path, lambda: FMU(path, where, co_simulation=False), file)
     fmu, layout, parameters = open_plant(scenario, geometry, path, where, opened)
     try:
         integrator = plant_integrator(scenario, fmu, where)

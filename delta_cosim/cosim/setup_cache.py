@@ -20,7 +20,7 @@ on the same parameters and noise. :class:`SetupCache`, handed to ``prepare(..., 
 - an opened plant FMU (model description read, extracted, its loaded binaries and, for this
   project's FMUs, its idle instances kept, reset for the next run), by the file's resolved path,
   size, modification time and inode, so a rebuilt or replaced file is opened afresh;
-- the checked gain vector of a law and gain values;
+- the checked gain vector of a law and gain values, and the effective gains by name;
 - a disturbance schedule (read-only tables on the grid), by the disturbances' values and the grid's
   h and n_steps;
 - idle law kernels, by law: a run takes one, binds its gains, nominal model and period into it
@@ -235,6 +235,17 @@ class SetupCache:
         kept_law, vector = self.gains.get(key, lambda: (law, _read_only(law.gain_vector(gains))))
         return vector if kept_law is law else law.gain_vector(gains)
 
+    def gain_values(self, law, gains: dict) -> dict:
+        """The effective gains of :meth:`gain_vector` by name (``law.gains_of``, defaults included), made
+        once per law object and gain values (shared: read it, do not change it)."""
+        try:
+            key = ("values", law.name, id(law), freeze(gains))
+            hash(key)
+        except TypeError:
+            return law.gains_of(law.gain_vector(gains))
+        kept_law, values = self.gains.get(key, lambda: (law, law.gains_of(self.gain_vector(law, gains))))
+        return values if kept_law is law else law.gains_of(law.gain_vector(gains))
+
     def reference(self, trajectory, grid, make: Callable):
         """``trajectory``'s sample at ``grid.t`` (read-only), made by ``make()`` on a miss."""
         key = (trajectory.key, float(grid.h), int(grid.n_steps))
@@ -246,13 +257,14 @@ class SetupCache:
         key = (freeze([event.model_dump() for event in events]), float(grid.h), int(grid.n_steps))
         return self.disturbances.get(key, make)
 
-    def plant(self, path: Path, make: Callable):
-        """The plant FMU at ``path`` opened by ``make()``, or the one opened before from the same file.
+    def plant(self, path: Path, make: Callable, key: tuple | None = None):
+        """The plant FMU at ``path`` opened by ``make()``, or the one opened before from the same file
+        (``key``: the file's :func:`~delta_cosim.fmi.fmu.file_key` when the caller has just read it).
 
         Returns it and whether the caller owns it (must close it): False for a cached one, which
         :meth:`clear` or its eviction closes; True when the file has no identity to key on.
         """
-        key = file_key(path)
+        key = file_key(path) if key is None else key
         return (make(), True) if key is None else (self.plants.get(key, make), False)
 
     def clear(self) -> None:
