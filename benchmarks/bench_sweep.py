@@ -33,12 +33,15 @@ extracting, instantiating or resetting, and freeing or keeping the plant), ``law
 re-pointing a law kernel, binding it and the C loop), ``stepping`` (the master loop), ``record``,
 ``metrics`` (measuring the record and flattening the metrics into the row's columns) and
 ``other``. Set-up is everything but stepping and metrics. With the cache a sample's controllers
-share its set-up, so the cached ``overrides`` and ``prepare`` are a third of a sample's. The two ways alternate task by task after two untimed warm-up tasks, and
-their rows are compared: they must be identical. ``--quick`` runs 3 tasks of 0.2 s (CI).
+share its set-up, so the cached ``overrides`` and ``prepare`` are a third of a sample's. After two
+untimed warm-up tasks, a sample's tasks run one after another each way (as a worker runs them: a
+cached task timed right after an uncached one would find the caches that one evicted), the two
+ways alternating sample by sample, and their rows are compared: they must be identical. ``--quick`` runs 3 tasks of 0.2 s (CI).
 """
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import multiprocessing
 import os
@@ -121,22 +124,27 @@ def per_task(sweep_path: str, n: int, duration: float | None) -> dict:
         execute(task, artifacts, cache=None), execute(task, artifacts, cache=cache)
     totals = {way: dict.fromkeys(PHASES, 0.0) for way in WAYS}
     identical, statuses, kept = True, [], []
+    # A sample's tasks run one after another each way, as on a worker (an uncached task between two
+    # cached ones would leave them the caches it evicted); the ways alternate sample by sample, so
+    # drift in machine load hits both.
+    samples = [list(block) for _, block in itertools.groupby(timed, key=lambda task: task.sample.index)]
     with timed_phases() as timer:
-        for i, task in enumerate(timed):
+        for i, block in enumerate(samples):
             rows = {}
-            order = WAYS if i % 2 == 0 else WAYS[::-1]  # alternate, so drift in machine load hits both
-            for way in order:
-                before = dict(timer.totals)
-                start = time.perf_counter()
-                rows[way] = execute(task, artifacts, cache=None if way == "uncached" else cache)
-                elapsed = time.perf_counter() - start
-                spent = {p: timer.totals.get(p, 0.0) - before.get(p, 0.0) for p in PHASES if p != "other"}
-                spent["other"] = elapsed - sum(spent.values())
-                for phase, seconds in spent.items():
-                    totals[way][phase] += seconds
-            identical &= same_row(rows["uncached"], rows["cached"])
-            statuses.append(rows["cached"]["status"])
-            kept.append(rows["cached"])
+            for way in WAYS if i % 2 == 0 else WAYS[::-1]:
+                rows[way] = []
+                for task in block:
+                    before = dict(timer.totals)
+                    start = time.perf_counter()
+                    rows[way].append(execute(task, artifacts, cache=None if way == "uncached" else cache))
+                    elapsed = time.perf_counter() - start
+                    spent = {p: timer.totals.get(p, 0.0) - before.get(p, 0.0) for p in PHASES if p != "other"}
+                    spent["other"] = elapsed - sum(spent.values())
+                    for phase, seconds in spent.items():
+                        totals[way][phase] += seconds
+            identical &= all(same_row(a, b) for a, b in zip(rows["uncached"], rows["cached"]))
+            statuses += [row["status"] for row in rows["cached"]]
+            kept += rows["cached"]
     cache.clear()
     windows = windows_cost([execute_record(task, artifacts) for task in timed[:10]])
     windows["statistics_ms"] = statistics_cost(sweep, kept)
