@@ -20,6 +20,8 @@ from pydantic import AfterValidator, BeforeValidator, Field, PlainValidator, Str
 
 def _number(value):
     """``value`` if it is a number (not a boolean, not text); pydantic then checks its range and kind."""
+    if type(value) is float or type(value) is int:  # the common case, without the slower checks below
+        return value
     if isinstance(value, bool):
         raise ValueError("a number is needed here, and true/false is not one")
     if not isinstance(value, numbers.Real):

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -173,12 +174,18 @@ def _section_data(scenario: Scenario, top: str, entered: set) -> Any:
     section = getattr(scenario, top)
     if not isinstance(section, BaseModel) or None in entered:
         return scenario.model_dump(mode="python", include={top})[top]
-    fields = type(section).model_fields
-    kept = {name for name in fields if name not in entered
-            and isinstance(getattr(section, name), BaseModel) and type(getattr(section, name)) is fields[name].annotation}
+    kept = {name for name in _model_fields(type(section)) if name not in entered
+            and type(getattr(section, name)) is type(section).model_fields[name].annotation}
     data = section.model_dump(mode="python", exclude=kept)
     data.update({name: getattr(section, name) for name in kept})
     return data
+
+
+@lru_cache(maxsize=None)
+def _model_fields(model: type) -> tuple[str, ...]:
+    """The fields of ``model`` whose type is one model class."""
+    return tuple(name for name, info in model.model_fields.items()
+                 if isinstance(info.annotation, type) and issubclass(info.annotation, BaseModel))
 
 
 def _lists(value):
