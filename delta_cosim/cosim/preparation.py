@@ -481,8 +481,8 @@ class Prepared:
 
     def gain_values(self, index: int) -> dict:
         """Controller ``index``'s effective gains by name, defaults included (a new dict)."""
-        law, gains = self.laws[index], self.scenario.controllers[index].gains
-        return law.gains_of(self.gains[index]) if self.cache is None else dict(self.cache.gain_values(law, gains))
+        law, vector = self.laws[index], self.gains[index]
+        return law.gains_of(vector) if self.cache is None else dict(self.cache.gain_values(law, vector))
 
     @property
     def period(self) -> float:

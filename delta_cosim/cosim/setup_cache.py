@@ -170,6 +170,7 @@ class SetupCache:
         self.prepared = LRU(samples)
         self.kernels = Pool()
         self.gains = LRU(32)
+        self.values = LRU(32)
         self.disturbances = LRU(references)
         self._made: dict[int, tuple] = {}  # id of a scenario :meth:`scenario` made -> (its key, it)
         self._made_lock = threading.Lock()
@@ -235,16 +236,12 @@ class SetupCache:
         kept_law, vector = self.gains.get(key, lambda: (law, _read_only(law.gain_vector(gains))))
         return vector if kept_law is law else law.gain_vector(gains)
 
-    def gain_values(self, law, gains: dict) -> dict:
-        """The effective gains of :meth:`gain_vector` by name (``law.gains_of``, defaults included), made
-        once per law object and gain values (shared: read it, do not change it)."""
-        try:
-            key = ("values", law.name, id(law), freeze(gains))
-            hash(key)
-        except TypeError:
-            return law.gains_of(law.gain_vector(gains))
-        kept_law, values = self.gains.get(key, lambda: (law, law.gains_of(self.gain_vector(law, gains))))
-        return values if kept_law is law else law.gains_of(law.gain_vector(gains))
+    def gain_values(self, law, vector) -> dict:
+        """``law.gains_of(vector)``, the effective gains by name, made once per gain vector (one
+        :meth:`gain_vector` handed out: the entry holds it, so its id names no other array); shared:
+        read it, do not change it."""
+        kept, values = self.values.get(id(vector), lambda: (vector, law.gains_of(vector)))
+        return values if kept is vector else law.gains_of(vector)
 
     def reference(self, trajectory, grid, make: Callable):
         """``trajectory``'s sample at ``grid.t`` (read-only), made by ``make()`` on a miss."""
@@ -270,5 +267,5 @@ class SetupCache:
     def clear(self) -> None:
         """Forget everything and close the cached plant FMUs (removing their extractions)."""
         for table in (self.scenarios, self.prepared, self.trajectories, self.references, self.plants, self.kernels,
-                      self.gains, self.disturbances):
+                      self.gains, self.values, self.disturbances):
             table.clear()

@@ -60,6 +60,10 @@ PROCESS_CACHE = SetupCache()
 atexit.register(PROCESS_CACHE.clear)
 
 
+#: The artifacts whose plugins and laws this process installed last (held, so the identity stays its own).
+_installed: list = [None]
+
+
 def execute(task: Task, artifacts, cache: SetupCache | None = PROCESS_CACHE) -> dict[str, Any]:
     """Run one task and return its row (status ``ok``, ``incomplete`` or ``failed``).
 
@@ -78,8 +82,10 @@ def execute(task: Task, artifacts, cache: SetupCache | None = PROCESS_CACHE) -> 
 
     start = time.perf_counter()
     try:
-        artifacts.install_plugins()  # before the scenario is validated again: it may name a plugin's types
-        artifacts.install_laws()
+        if artifacts is not _installed[0]:  # a worker's tasks share one artifacts object: installed once
+            artifacts.install_plugins()  # before the scenario is validated again: it may name a plugin's types
+            artifacts.install_laws()
+            _installed[0] = artifacts
         overrides = dict(task.sample.overrides) | {"plant.fmu": str(artifacts.local_fmu())}
         if cache is None:
             scenario = with_overrides(artifacts.scenario, overrides)
