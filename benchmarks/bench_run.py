@@ -142,7 +142,7 @@ def instrument(timer: PhaseTimer, overrides: dict, submitted: list, collected: l
         (preparation, "plant_path", "fmu"), (preparation, "open_plant", "fmu"),
         (Binaries, "unzipdir", "fmu"), (FMU, "instantiate", "fmu"),
         (preparation, "get_controller_law", "laws"), (ControlLaw, "compile", "laws"),
-        (fastloop, "library", "laws"), (fastloop.FastLoop, "__init__", "laws"),
+        (fastloop, "library", "laws"), (fastloop.FastLoop, "__init__", "laws"), (fastloop.FastLoop, "bind", "laws"),
         (master, "step_loop", "stepping"), (fastloop.FastLoop, "run", "stepping"),
         (master, "make_record", "record"),
         (metric_windows, "measure", "metrics"), (writer, "measure", "metrics"),
