@@ -49,13 +49,17 @@ class LawKernel:
         self.c_path = compiled.c_path
         self._function = function  # the buffer refers into it: keep it alive
         self._buffer, self._eval = function.buffer()
-        self._arrays = {}
+        # Every buffer a slice of one block, so that :meth:`rebind` zeroes them all at once.
+        sizes = [function.nnz_in(i) for i in range(len(INPUT_NAMES))]
+        sizes += [function.nnz_out(i) for i in range(len(OUTPUT_NAMES))]
+        self._block = np.zeros(sum(sizes))
+        ends = np.cumsum(sizes)
+        self._arrays = {port: self._block[end - size:end]
+                        for port, size, end in zip(INPUT_NAMES + OUTPUT_NAMES, sizes, ends)}
         for i, port in enumerate(INPUT_NAMES):
-            self._arrays[port] = array = np.zeros(function.nnz_in(i))
-            self._buffer.set_arg(i, memoryview(array))
+            self._buffer.set_arg(i, memoryview(self._arrays[port]))
         for i, port in enumerate(OUTPUT_NAMES):
-            self._arrays[port] = array = np.zeros(function.nnz_out(i))
-            self._buffer.set_res(i, memoryview(array))
+            self._buffer.set_res(i, memoryview(self._arrays[port]))
         self.gains[:] = gains
         self.nominal[:] = nominal
         self.dt[:] = dt
@@ -64,8 +68,7 @@ class LawKernel:
         """Make this kernel as :meth:`ControlLaw.compile` makes a new one for ``gains``, ``nominal``
         and ``dt``: every other buffer zero again, in place (the addresses stay, so a compiled loop
         bound to them stays bound)."""
-        for array in self._arrays.values():
-            array.fill(0.0)
+        self._block.fill(0.0)
         self.gains[:] = gains
         self.nominal[:] = nominal
         self.dt[:] = dt

@@ -203,7 +203,7 @@ def make_record(prep: Prepared, name: str, law, recorder: Recorder, status: str,
     reference, as the :class:`RunRecord` contract allows.
     """
     n, ref, layout = recorder.count, prep.reference, prep.layout
-    outputs = {output.name: recorder.y[:n, output.slice] for output in layout.outputs}
+    outputs = {name: recorder.y[:n, where] for name, where in layout.signal_slices.items()}
     theta, dtheta = outputs.pop("theta"), outputs.pop("omega")
     p = outputs.pop("p") if "p" in outputs else forward_kinematics_or_nan(prep.geometry, theta)
     if recorder.e is not None:  # the compiled loop's, written with each row

@@ -13,6 +13,7 @@ Kept free of heavy imports: the scenario schema reads the defaults here.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 
 @dataclass(frozen=True)
@@ -139,13 +140,23 @@ class PlantLayout:
     start_velocity: Port | None = None
 
     def __getitem__(self, name: str) -> Slice:
-        for output in self.outputs:
-            if output.name == name:
-                return output
-        raise KeyError(f"the plant layout has no output {name!r}; it has {', '.join(self.output_signals)}")
+        try:
+            return self._by_name[name]
+        except KeyError:
+            raise KeyError(f"the plant layout has no output {name!r}; it has {', '.join(self.output_signals)}"
+                           ) from None
 
     def __contains__(self, name: str) -> bool:
-        return name in self.output_signals
+        return name in self._by_name
+
+    @cached_property
+    def _by_name(self) -> dict[str, Slice]:
+        return {output.name: output for output in self.outputs}
+
+    @cached_property
+    def signal_slices(self) -> dict[str, slice]:
+        """Each output's place in y by signal name, in y order (``theta``, ``omega``, ``p``, ``v``)."""
+        return {output.name: output.slice for output in self.outputs}
 
     @property
     def output_signals(self) -> tuple[str, ...]:
