@@ -383,3 +383,17 @@ def test_the_kept_compiled_loop_of_an_instance_serves_each_run_as_a_new_one(pape
         assert record.complete == ("simulation.limits.omega" not in overrides)
     assert len(loops) == 1 and cache.kernels.made == 1  # one loop, re-pointed for every run
     cache.clear()
+
+
+def test_a_parameter_accepted_before_does_not_let_another_value_or_type_through(paper):
+    # The plant FMU is opened once; the values it accepted are not checked again, but a value
+    # outside its range, or true for a Real, is still refused, located at its field.
+    from delta_cosim.scenario import ScenarioError
+
+    cache = SetupCache()
+    for value in (1.0, 0.05, 1.0):
+        prepare(with_overrides(paper, {"plant.parameters.payload": value}), cache=cache)
+    for value, refusal in ((-0.1, "-0.1 kg is outside the range"), (True, "give a number, not true")):
+        with pytest.raises(ScenarioError, match=f"plant.parameters.payload: .*{refusal}"):
+            prepare(with_overrides(paper, {"plant.parameters.payload": value}), cache=cache)
+    cache.clear()

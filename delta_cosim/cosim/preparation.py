@@ -11,6 +11,7 @@ FMU declares.
 from __future__ import annotations
 
 import math
+import weakref
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
@@ -204,7 +205,10 @@ def open_plant(scenario: Scenario, geometry, path: Path, where: str, fmu: FMU | 
             raise PlantError(f"{scenario.where('plant', 'parameters', name)}: plant.parameters.{name}: {path.name}"
                              f" has no settable parameter {name!r}; its parameters are: {hint or 'none'}")
         parameters[name] = value
+    accepted = _accepted(fmu)
     for name, value in parameters.items():
+        if (name, type(value), value) in accepted:  # checked before: the same type and range
+            continue
         if name in scenario.plant.parameters:
             fix = f"set plant.parameters.{name} within it"
         else:  # a geometry field, written in `robot` or the paper's value
@@ -212,7 +216,22 @@ def open_plant(scenario: Scenario, geometry, path: Path, where: str, fmu: FMU | 
         at = lambda name=name: _parameter_field(scenario, name)  # noqa: E731  (for a message only)
         check_type(fmu, name, value, at)
         check_range(fmu, name, value, at, fix)
+        accepted.add((name, type(value), value))
     return fmu, layout, parameters
+
+
+#: Per opened FMU, the parameter values (name, type, value) that passed :func:`check_type` and
+#: :func:`check_range` (the FMU's declared types and ranges decide both), so that a sweep's samples
+#: check only what they change; at most :data:`ACCEPTED_KEPT` each.
+_ACCEPTED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+ACCEPTED_KEPT = 1024
+
+
+def _accepted(fmu: FMU) -> set:
+    accepted = _ACCEPTED.get(fmu)
+    if accepted is None or len(accepted) > ACCEPTED_KEPT:
+        accepted = _ACCEPTED[fmu] = set()
+    return accepted
 
 
 def _parameter_field(scenario: Scenario, name: str) -> str:
@@ -391,10 +410,11 @@ def controller_law_and_gains(scenario: Scenario, index: int, cache=None):
         law = get_law(ctl.law)
     except DeltaCosimError as exc:
         raise _located(scenario, ("controllers", index, "law"), exc) from None
+    names = law.gain_names
     for name in ctl.gains:
-        if name not in law.gain_names:
+        if name not in names:
             raise _located(scenario, ("controllers", index, "gains", name),
-                           f"law {ctl.law!r} has no gain {name!r}; its gains are {', '.join(law.gain_names)}")
+                           f"law {ctl.law!r} has no gain {name!r}; its gains are {', '.join(names)}")
     try:
         gains = law.gain_vector(ctl.gains) if cache is None else cache.gain_vector(law, ctl.gains)
     except DeltaCosimError as exc:
