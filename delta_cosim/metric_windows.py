@@ -6,6 +6,10 @@ metrics are defined in one place whatever the window. ``whole`` ([0, end]) is al
 default adds ``transient`` [0, ts] and ``settled`` [ts, end] with ts = :data:`SETTLE_TIME` (half the
 run when it is shorter than twice that), because a start transient can decide a whole-run RMSE:
 the paper's PID starts with τ(0) = 0 and sags under gravity for its first 0.2 s.
+
+:func:`measure` gives a run's metrics as nested dicts (reports, saved runs); a sweep table's row is
+:func:`flatten_measured` of them, which :func:`measured_row` builds straight from the compiled
+kernel's columns for a record that is finite throughout, as every sweep task does.
 """
 from __future__ import annotations
 
