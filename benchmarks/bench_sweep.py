@@ -10,7 +10,9 @@ rounds (side by side, so machine load hits both), then on a ``dask scheduler`` a
 processes started on 127.0.0.1, and with ``--scale`` for SAMPLES Monte Carlo samples on the N
 workers. Each sweep runs as ``delta-cosim sweep`` does, in a fresh interpreter (its drawing workers
 forked as it starts, its peak RSS its own), into a fresh folder, so nothing resumes; the FMU and
-the laws are built before timing, the times include starting the cluster (and importing Dask).
+the laws are built and the package is byte-compiled before timing (as ``pip install .`` compiles
+it; an interpreter run with PYTHONDONTWRITEBYTECODE would otherwise compile every module it
+imports from source at every start), the times include starting the cluster (and importing Dask).
 Every sweep's rows must equal the serial one's. Printed and written: the raw timings (wall time,
 phases: set-up, cluster start, tasks, cluster stop, tables, statistics, summary, report, figures
 (waiting for them once the rest is written); the runs' own time; the client's CPU time and peak
@@ -33,12 +35,15 @@ extracting, instantiating or resetting, and freeing or keeping the plant), ``law
 re-pointing a law kernel, binding it and the C loop), ``stepping`` (the master loop), ``record``,
 ``metrics`` (measuring the record and flattening the metrics into the row's columns) and
 ``other``. Set-up is everything but stepping and metrics. With the cache a sample's controllers
-share its set-up, so the cached ``overrides`` and ``prepare`` are a third of a sample's. The two ways alternate task by task after two untimed warm-up tasks, and
-their rows are compared: they must be identical. ``--quick`` runs 3 tasks of 0.2 s (CI).
+share its set-up, so the cached ``overrides`` and ``prepare`` are a third of a sample's. After two
+untimed warm-up tasks, a sample's tasks run one after another each way (as a worker runs them: a
+cached task timed right after an uncached one would find the caches that one evicted), the two
+ways alternating sample by sample, and their rows are compared: they must be identical. ``--quick`` runs 3 tasks of 0.2 s (CI).
 """
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import multiprocessing
 import os
@@ -121,22 +126,27 @@ def per_task(sweep_path: str, n: int, duration: float | None) -> dict:
         execute(task, artifacts, cache=None), execute(task, artifacts, cache=cache)
     totals = {way: dict.fromkeys(PHASES, 0.0) for way in WAYS}
     identical, statuses, kept = True, [], []
+    # A sample's tasks run one after another each way, as on a worker (an uncached task between two
+    # cached ones would leave them the caches it evicted); the ways alternate sample by sample, so
+    # drift in machine load hits both.
+    samples = [list(block) for _, block in itertools.groupby(timed, key=lambda task: task.sample.index)]
     with timed_phases() as timer:
-        for i, task in enumerate(timed):
+        for i, block in enumerate(samples):
             rows = {}
-            order = WAYS if i % 2 == 0 else WAYS[::-1]  # alternate, so drift in machine load hits both
-            for way in order:
-                before = dict(timer.totals)
-                start = time.perf_counter()
-                rows[way] = execute(task, artifacts, cache=None if way == "uncached" else cache)
-                elapsed = time.perf_counter() - start
-                spent = {p: timer.totals.get(p, 0.0) - before.get(p, 0.0) for p in PHASES if p != "other"}
-                spent["other"] = elapsed - sum(spent.values())
-                for phase, seconds in spent.items():
-                    totals[way][phase] += seconds
-            identical &= same_row(rows["uncached"], rows["cached"])
-            statuses.append(rows["cached"]["status"])
-            kept.append(rows["cached"])
+            for way in WAYS if i % 2 == 0 else WAYS[::-1]:
+                rows[way] = []
+                for task in block:
+                    before = dict(timer.totals)
+                    start = time.perf_counter()
+                    rows[way].append(execute(task, artifacts, cache=None if way == "uncached" else cache))
+                    elapsed = time.perf_counter() - start
+                    spent = {p: timer.totals.get(p, 0.0) - before.get(p, 0.0) for p in PHASES if p != "other"}
+                    spent["other"] = elapsed - sum(spent.values())
+                    for phase, seconds in spent.items():
+                        totals[way][phase] += seconds
+            identical &= all(same_row(a, b) for a, b in zip(rows["uncached"], rows["cached"]))
+            statuses += [row["status"] for row in rows["cached"]]
+            kept += rows["cached"]
     cache.clear()
     windows = windows_cost([execute_record(task, artifacts) for task in timed[:10]])
     windows["statistics_ms"] = statistics_cost(sweep, kept)
@@ -309,6 +319,14 @@ def sweep_child(sweep_path: str, duration: float, samples: int | None, where: st
     return 0
 
 
+def byte_compile() -> None:
+    """Byte-compile the package into its ``__pycache__`` folders, as an install does (written even
+    with PYTHONDONTWRITEBYTECODE set, which only stops the interpreter writing them at import)."""
+    import compileall
+
+    compileall.compile_dir(str(ROOT / "delta_cosim"), quiet=1)
+
+
 def efficiency(stepping_ms: float, timing: dict, workers: int) -> float:
     """Stepping time of every run ÷ (wall time × workers): the share of the cores spent stepping."""
     return timing["runs"] * stepping_ms / 1e3 / (timing["wall_s"] * workers)
@@ -327,6 +345,7 @@ def cluster(sweep_path: str, duration: float, workers: int, rounds: int, scale: 
     samples = QUICK_SAMPLES if quick else None
     sweep = load(sweep_path, duration, samples)
     prepare(sweep.scenario, sweep.controllers)  # build once, outside the timings
+    byte_compile()
     load_before = os.getloadavg()
     ways = {"serial": "serial", f"{workers} workers": f"workers={workers}"}
     timings = {way: [] for way in ways}
@@ -374,7 +393,7 @@ def cluster_table(result: dict) -> str:
     """The ratios against the issue's targets, then each timed sweep phase by phase."""
     w, pt = result["workers"], result["per_task"]["summary"]["cached"]
     lines = [f"sweep {result['sweep']}: {result['runs']} runs of {result['duration_s']:g} s simulated,"
-             f" {w} workers, figures on ({result['machine']['cpu']}, {result['machine']['nproc']} cores,"
+             f" {w} workers, figures on, package byte-compiled ({result['machine']['cpu']}, {result['machine']['nproc']} cores,"
              f" load average {', '.join(f'{x:.1f}' for x in result['load_average'])} before the sweeps,"
              f" {', '.join(f'{x:.1f}' for x in result['load_average_after'])} after)",
              f"a cached task: {pt['total_ms']:.2f} ms, stepping {pt['stepping_ms']:.2f} ms:"
