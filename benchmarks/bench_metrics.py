@@ -1,6 +1,6 @@
 """Milliseconds per record of a run's metrics: the compiled kernel against the NumPy reference.
 
-    python benchmarks/bench_metrics.py [SWEEP.yaml] [--records N] [--rounds R] [--json PATH] [--quick]
+    python benchmarks/bench_metrics.py [SWEEP.yaml] [--records N] [--rounds R] [--tasks T] [--json PATH] [--quick]
 
 Records: the first N (default 12) tasks of the sweep (default ``scenarios/sweeps/monte_carlo_mismatch.yaml``:
 PID, PD-SMC and PD-ASMC in turn, 10 s runs at h = 1 ms, its windows whole, transient [0, 0.5] s and
@@ -16,14 +16,18 @@ load hits both alike, the best ms per record of:
 
 each by the compiled kernel (``metric_kernel.c``, the default) and by the NumPy reference
 (``reference=True``, what runs without a C compiler), and their ratio. Both ways' results are compared
-bit for bit (``identical``). ``--quick`` measures 3 records of 0.2 s once (CI); its figures mean nothing.
-The records are measured one after the other, hot in the caches: inside a sweep task, right after
-stepping, the same work costs more (``bench_sweep.py --per-task`` times it there).
+bit for bit (``identical``). ``--quick`` measures 3 records of 0.2 s once and 3 tasks (CI); its figures mean nothing.
+The records are measured one after the other, hot in the caches. Inside a sweep task, right after
+stepping, the same work costs more, so ``in_task`` runs the next N tasks of the sweep as a worker
+does (:func:`delta_cosim.sweep.tasks.execute` with a shared set-up cache, after two untimed ones)
+and gives the median CPU time (``time.thread_time``) of each task's ``measured_row`` right after its
+stepping, and of the same call at once again, its data then warm in the caches.
 """
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -37,19 +41,25 @@ SWEEP = ROOT / "scenarios" / "sweeps" / "monte_carlo_mismatch.yaml"
 WAYS = ("kernel", "reference")
 
 
-def records_of(sweep_path: Path, count: int, duration: float | None) -> list:
-    """The records of the sweep's first ``count`` tasks (the FMU and laws built first)."""
-    from delta_cosim.cosim import simulate
-    from delta_cosim.scenario import with_overrides
+def sweep_tasks(sweep_path: Path, duration: float | None) -> tuple[list, object]:
+    """The sweep's tasks and its prepared artifacts (the FMU and laws built)."""
     from delta_cosim.sweep import load_sweep, plan
     from delta_cosim.sweep.artifacts import prepare
 
     sweep = load_sweep(sweep_path)
     if duration is not None:
         sweep.spec.overrides["simulation.duration"] = duration
-    artifacts = prepare(sweep.scenario, sweep.controllers)
+    return plan(sweep), prepare(sweep.scenario, sweep.controllers)
+
+
+def records_of(sweep_path: Path, count: int, duration: float | None) -> list:
+    """The records of the sweep's first ``count`` tasks."""
+    from delta_cosim.cosim import simulate
+    from delta_cosim.scenario import with_overrides
+
+    tasks, artifacts = sweep_tasks(sweep_path, duration)
     out = []
-    for task in plan(sweep)[:count]:
+    for task in tasks[:count]:
         overrides = dict(task.sample.overrides) | {"plant.fmu": str(artifacts.local_fmu())}
         out.append(simulate(with_overrides(artifacts.scenario, overrides), task.controller))
     return out
@@ -86,6 +96,38 @@ def timings(records, rounds: int) -> dict:
     return best
 
 
+def in_task(sweep_path: Path, count: int, duration: float | None) -> dict:
+    """Median CPU ms of ``measured_row`` in tasks ``2..count + 1`` of the sweep, run as a worker runs them,
+    right after stepping and at once again (see the module docstring)."""
+    import statistics
+
+    import delta_cosim.metric_windows as metric_windows
+    from delta_cosim.cosim.setup_cache import SetupCache
+    from delta_cosim.sweep.tasks import execute
+
+    tasks, artifacts = sweep_tasks(sweep_path, duration)
+    original, cache, spent = metric_windows.measured_row, SetupCache(), {"after_stepping": [], "again": []}
+
+    def timed(*args, **kwargs):
+        for key in spent:
+            start = time.thread_time()
+            row = original(*args, **kwargs)
+            spent[key].append(time.thread_time() - start)
+        return row
+
+    metric_windows.measured_row = timed  # execute looks it up at each call
+    try:
+        for i, task in enumerate(tasks[:count + 2]):
+            if i == 2:  # the first two warm the libraries and the cache
+                for times in spent.values():
+                    times.clear()
+            execute(task, artifacts, cache=cache)
+    finally:
+        metric_windows.measured_row = original
+        cache.clear()
+    return {"tasks": len(spent["again"]), **{f"{key}_ms": 1e3 * statistics.median(times) for key, times in spent.items()}}
+
+
 def table(result: dict) -> str:
     ms, m = result["ms_per_record"], result["machine"]
     lines = [f"metrics of {result['records']} records of {result['duration_s']:g} s (h = {result['h_s']:g} s,"
@@ -97,6 +139,9 @@ def table(result: dict) -> str:
         k, r = ms[job]["kernel"], ms[job]["reference"]
         lines.append(f"{label:<34}{k:9.3f}{r:9.3f}{r / k if k > 0 else math.inf:14.2f}")
     lines.append(f"kernel and NumPy reference bit-identical on every record: {'yes' if result['identical'] else 'NO'}")
+    t = result["in_task"]
+    lines.append(f"inside {t['tasks']} sweep tasks, measured_row (kernel), median CPU ms: {t['after_stepping_ms']:.3f} right"
+                 f" after stepping, {t['again_ms']:.3f} at once again (load {result['load']})")
     return "\n".join(lines)
 
 
@@ -105,6 +150,7 @@ def main(argv=None) -> int:
     parser.add_argument("sweep", nargs="?", default=str(SWEEP), help="sweep file (default: %(default)s)")
     parser.add_argument("--records", type=int, default=12, help="records measured (default: %(default)s)")
     parser.add_argument("--rounds", type=int, default=7, help="alternating rounds (default: %(default)s)")
+    parser.add_argument("--tasks", type=int, default=40, help="sweep tasks timed in_task (default: %(default)s)")
     add_output_options(parser, "3 records of 0.2 s, one round (CI)")
     args = parser.parse_args(argv)
     from delta_cosim.metric_kernel import kernel
@@ -119,7 +165,9 @@ def main(argv=None) -> int:
     windows = [w[0] for w in records[0].extra.get("windows") or []]
     result = {"benchmark": "bench_metrics", "machine": machine(), "sweep": Path(args.sweep).stem,
               "records": len(records), "duration_s": float(records[0].t[-1]), "h_s": float(records[0].t[1]),
-              "windows": windows, "rounds": rounds, "identical": same, "ms_per_record": timings(records, rounds)}
+              "windows": windows, "rounds": rounds, "identical": same, "ms_per_record": timings(records, rounds),
+              "in_task": in_task(Path(args.sweep), 3 if args.quick else args.tasks, duration),
+              "load": " ".join(f"{x:.2f}" for x in os.getloadavg())}
     return report(result, table(result), args)
 
 
