@@ -8,8 +8,9 @@ stepping) from memory once, with NumPy's own summation order and elementwise ope
 says how), so the numbers are the same to the last bit. The spectral fraction's FFT is
 NumPy's (pocketfft, the same transform as scipy.fft's, to the last bit, without scipy.fft's third of
 a second of imports in every sweep worker), between that call and one that sums its power. What a
-list of windows on a grid needs (the row and range arrays, Hann windows, the zero-padded inputs) is
-made once per thread as a :class:`_Plan`, so a sweep's records each cost a handful of calls. The
+list of windows on a grid needs (the row and range arrays, Hann windows, where the spectra's inputs
+and output lie in the kernel's workspace) is made once per thread as a :class:`_Plan`, so a sweep's
+records each cost a handful of calls, and work in one region of memory. The
 NumPy implementation in :mod:`delta_cosim.metrics` remains the reference, and it runs when no C
 compiler is available. The library is built once and cached by the hash of its source, compiler
 and flags, like the compiled master loop.
@@ -176,7 +177,8 @@ class _Plan:
         count = len(spans)
         self.count, self.out = count, np.empty((count, kernel.size))
         self.settled = np.zeros(1, dtype=_C_LONG)  # the settling time's last sample outside the band
-        self.bounds = np.empty(3 * count, dtype=_C_LONG)  # the kernel's segments and means
+        # the kernel's segment bounds and findings, and each window's mean torque (for its spectrum)
+        self.bounds = np.empty(3 * count, dtype=_C_LONG)
         self.segments, self.means = np.empty(3 * count * kernel.segment_size), np.empty(JOINTS * count)
         self.spans = np.asarray(spans, dtype=_C_LONG).reshape(-1)
         plans = [_spectrum_plan(i1 - i0 + 1, dt, cutoff_hz) if _measurable(i1 - i0 + 1, dt, cutoff_hz) else None
