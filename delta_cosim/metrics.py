@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from . import metric_kernel
+
 #: Default cutoff of the chattering spectrum fraction, Hz (PHYSICS.md §7).
 DEFAULT_CUTOFF_HZ = 50.0
 
@@ -124,10 +126,7 @@ def sign_change_rate(t: np.ndarray, s: np.ndarray) -> list[float]:
 
 def _kernel(reference: bool):
     """The compiled metrics kernel, or None for the NumPy reference (asked for, or no compiler)."""
-    if reference:
-        return None
-    from .metric_kernel import kernel
-    return kernel()
+    return None if reference else metric_kernel.kernel()
 
 
 def _finite_prefix(record, kernel=None) -> int:
@@ -157,9 +156,7 @@ def _positions(record, geometry, n: int, kernel=None) -> tuple[np.ndarray, np.nd
     """
     p, p_d = record.signals.get("p"), record.signals.get("p_d")
     if kernel is not None:
-        from .metric_kernel import rows
-
-        p, p_d = (None if x is None else rows(x) for x in (p, p_d))
+        p, p_d = (None if x is None else metric_kernel.rows(x) for x in (p, p_d))
     if p_d is None or not _all_finite(p_d, n, kernel):
         return None
     if p is None or not _all_finite(p, n, kernel):
@@ -384,10 +381,8 @@ def finite_rows(record, ranges, cutoff_hz: float, kernel, band: float | None = N
     p, p_d = signals.get("p"), signals.get("p_d")
     if n < 2 or len(signals["tau"]) != n or (p_d is not None and (p is None or len(p) != n or len(p_d) != n)):
         return None
-    from .metric_kernel import rows
-
     spans = _spans(n, ranges)
-    positions = None if p_d is None else (rows(p), rows(p_d))
+    positions = None if p_d is None else (metric_kernel.rows(p), metric_kernel.rows(p_d))
     columns, spectral, finite, surface, settled = _kernel_rows(record, n, positions, spans, cutoff_hz, kernel,
                                                               require_finite=True, band=band)
     return (n, spans, columns, spectral, positions is not None, surface, settled) if finite else None
