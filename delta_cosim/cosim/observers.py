@@ -77,7 +77,11 @@ class LimitCheck:
     LIMITED = ("theta", "omega")
 
     def __init__(self, limits, recorder: Recorder, h: float, layout, block: int = 64):
-        self.bound, self._limit_of, self._names = _bounds(layout, *(getattr(limits, name) for name in self.LIMITED))
+        values = tuple(getattr(limits, name) for name in self.LIMITED)
+        last = _last_bounds[0]  # the runs of a sweep share one layout: spare hashing it each time
+        if last is None or last[0] is not layout or last[1] != values:
+            last = _last_bounds[0] = (layout, values, _bounds(layout, *values))
+        self.bound, self._limit_of, self._names = last[2]
         self._recorder, self._h, self.block, self._checked = recorder, h, block, 0
 
     def check(self) -> None:
@@ -102,6 +106,10 @@ class LimitCheck:
         """Check every ``block`` steps."""
         if n % self.block == 0:
             self.check()
+
+
+#: The layout, limits and :func:`_bounds` of the last :class:`LimitCheck` made.
+_last_bounds: list = [None]
 
 
 @lru_cache(maxsize=16)

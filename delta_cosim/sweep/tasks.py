@@ -11,6 +11,8 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
+from .. import cosim, metric_windows
+from .. import scenario as scenarios
 from ..cosim.setup_cache import SetupCache
 from ..errors import DeltaCosimError, one_line
 from ..metric_windows import metric_columns
@@ -76,10 +78,6 @@ def execute(task: Task, artifacts, cache: SetupCache | None = PROCESS_CACHE) -> 
     cache : SetupCache or None
         Set-up shared between tasks; None builds everything afresh (same row, slower).
     """
-    from ..cosim import simulate
-    from ..metric_windows import measured_row
-    from ..scenario import with_overrides
-
     start = time.perf_counter()
     try:
         if artifacts is not _installed[0]:  # a worker's tasks share one artifacts object: installed once
@@ -88,12 +86,13 @@ def execute(task: Task, artifacts, cache: SetupCache | None = PROCESS_CACHE) -> 
             _installed[0] = artifacts
         overrides = dict(task.sample.overrides) | {"plant.fmu": str(artifacts.local_fmu())}
         if cache is None:
-            scenario = with_overrides(artifacts.scenario, overrides)
+            scenario = scenarios.with_overrides(artifacts.scenario, overrides)
         else:  # the sample's other controllers find it, and its whole set-up, in the cache
-            scenario = cache.scenario(artifacts.scenario, overrides, lambda: with_overrides(artifacts.scenario, overrides))
-        record = simulate(scenario, task.controller, cache=cache)
+            scenario = cache.scenario(artifacts.scenario, overrides,
+                                      lambda: scenarios.with_overrides(artifacts.scenario, overrides))
+        record = cosim.simulate(scenario, task.controller, cache=cache)
         row = blank_row(task, "ok" if record.complete else "incomplete", record.message)
-        measured = measured_row(record)
+        measured = metric_windows.measured_row(record)
         for name in measured.keys() & (row.keys() - _METRIC_SET):  # a metric never replaces the task's identity
             del measured[name]
         row |= measured
