@@ -41,6 +41,8 @@ Flag = Annotated[bool, Strict()]
 def _parameter_value(value):
     # A plant parameter is a finite number or a boolean; which one the FMU wants is checked against
     # the variable's declared type when the FMU is opened (delta_cosim.cosim.preparation.check_type).
+    if type(value) is float and math.isfinite(value):  # the common case, without the slower checks below
+        return value
     if isinstance(value, bool):
         return value
     if not isinstance(value, numbers.Real) or not math.isfinite(value):
