@@ -181,7 +181,8 @@ static void finish(const Sums sums, int s, double divisor, double *res)
  * |dtau|/dt of each held interval (i, i + 1), the summands that need dt and a division, and p_d - p
  * (ep NULL without positions). */
 typedef struct {
-    const double *t, *e, *tau, *S, *held, *rate, *ep;
+    const double *t, *e, *tau, *S;
+    double *held, *rate, *ep;
 } Record;
 
 #define E(i, j) e[JOINTS * (i) + (j)]
@@ -238,51 +239,42 @@ typedef struct {
     long p_stride, p_d_stride;
 } Positions;
 
-/* Lane l of a block of eight samples from sample i: sample i + l / 3, joint l % 3 (the value 3 i + l
- * of an (n, 3) array). Per sample of the block: the segment's extremes and counts into the lanes,
- * and, for i + l / 3 < pairs (the intervals (i, i + 1) and the sign pairs of the segment), held and
- * rate; ep from the positions. k: the block's samples (8, or fewer at the end). */
-static void prepare_block(const Record *r, const Positions *pos, long i, long k, long pairs, double *held,
-                          double *rate, double *ep, double lanes[5][8 * JOINTS])
+/* What a segment finds, in eight lanes per value of seg (lane l of a block of eight samples from sample
+ * i: sample i + l / 3, joint l % 3, the value 3 i + l of an (n, 3) array), so that the operations of
+ * its samples overlap. */
+typedef double Lanes[SEG_SIZE / JOINTS][8 * JOINTS];
+
+/* Samples i..i+k-1 (k <= 8) of a segment: their extremes and counts into lanes, held and rate of the
+ * intervals (i, i + 1) that the segment's pairs (i < pairs) start, and ep from the positions. */
+static void prepare_block(const Record *r, const Positions *pos, long i, long k, long pairs, Lanes lanes)
 {
     const double *t = r->t, *e = r->e, *tau = r->tau, *S = r->S;
-    const long values = JOINTS * k, q0 = JOINTS * i;
+    const long values = JOINTS * k, q0 = JOINTS * i, intervals = pairs - i < k ? (pairs > i ? pairs - i : 0) : k;
     for (long l = 0; l < values; l++) {
-        LARGER(lanes[0][l], fabs(e[q0 + l]));
-        LARGER(lanes[2][l], fabs(tau[q0 + l]));
+        LARGER(lanes[SEG_E / JOINTS][l], fabs(e[q0 + l]));
+        LARGER(lanes[SEG_TAU / JOINTS][l], fabs(tau[q0 + l]));
     }
-    if (i + k <= pairs)  /* every sample starts an interval of the segment */
-        for (long u = 0; u < k; u++) {
-            double dt = t[i + u + 1] - t[i + u];
-            for (int j = 0; j < JOINTS; j++) {
-                long q = q0 + JOINTS * u + j;
-                held[q] = (tau[q] * tau[q]) * dt;
-                rate[q] = fabs(tau[q + JOINTS] - tau[q]) / dt;
-            }
+    for (long u = 0; u < intervals; u++) {
+        double dt = t[i + u + 1] - t[i + u];
+        for (int j = 0; j < JOINTS; j++) {
+            long q = q0 + JOINTS * u + j;
+            r->held[q] = (tau[q] * tau[q]) * dt;
+            r->rate[q] = fabs(tau[q + JOINTS] - tau[q]) / dt;
         }
-    else
-        for (long u = 0; u < k && i + u < pairs; u++) {
-            double dt = t[i + u + 1] - t[i + u];
-            for (int j = 0; j < JOINTS; j++) {
-                long q = q0 + JOINTS * u + j;
-                held[q] = (tau[q] * tau[q]) * dt;
-                rate[q] = fabs(tau[q + JOINTS] - tau[q]) / dt;
-            }
-        }
-    if (ep)
+    }
+    if (r->ep)
         for (long u = 0; u < k; u++)
             for (int j = 0; j < JOINTS; j++) {
                 double d = pos->p_d[pos->p_d_stride * (i + u) + j] - pos->p[pos->p_stride * (i + u) + j];
-                ep[q0 + JOINTS * u + j] = d;
-                LARGER(lanes[1][JOINTS * u + j], fabs(d));
+                r->ep[q0 + JOINTS * u + j] = d;
+                LARGER(lanes[SEG_EP / JOINTS][JOINTS * u + j], fabs(d));
             }
     if (S) {
         /* a pair contributes 0.5 - 0.5 sign(a) sign(b) (exactly 0 or 1); a zero or NaN !(|a| > 0) */
-        long pair_values = JOINTS * (pairs - i < k ? (pairs > i ? pairs - i : 0) : k);
-        for (long l = 0; l < pair_values; l++)
-            lanes[3][l] += 0.5 - 0.5 * (copysign(1.0, S[q0 + l]) * copysign(1.0, S[q0 + l + JOINTS]));
+        for (long l = 0; l < JOINTS * intervals; l++)
+            lanes[SEG_FLIPS / JOINTS][l] += 0.5 - 0.5 * (copysign(1.0, S[q0 + l]) * copysign(1.0, S[q0 + l + JOINTS]));
         for (long l = 0; l < values; l++)
-            lanes[4][l] += fabs(S[q0 + l]) > 0 ? 0.0 : 1.0;
+            lanes[SEG_SPECIAL / JOINTS][l] += fabs(S[q0 + l]) > 0 ? 0.0 : 1.0;
     }
 }
 
@@ -308,25 +300,22 @@ static long prepare(const Record *r, const Positions *pos, long n, long n_window
             count++;
         }
     }
-    double *held = (double *)r->held, *rate = (double *)r->rate, *ep = (double *)r->ep;
     for (long s = 0; s + 1 < count; s++) {
-        long b = bounds[s], c = bounds[s + 1], pairs = c < n - 1 ? c : n - 1;
-        double lanes[5][8 * JOINTS] = {{0}}, *found = seg + s * SEG_SIZE;
+        long b = bounds[s], c = bounds[s + 1];
+        Lanes lanes = {{0}};
         for (long i = b; i < c; i += 8)
-            prepare_block(r, pos, i, c - i < 8 ? c - i : 8, pairs, held, rate, ep, lanes);
-        for (int j = 0; j < JOINTS; j++) {
-            double largest[3] = {0, 0, 0}, flips = 0, special = 0;
+            prepare_block(r, pos, i, c - i < 8 ? c - i : 8, c < n - 1 ? c : n - 1, lanes);
+        double *found = seg + s * SEG_SIZE;
+        for (int v = 0; v < SEG_SIZE; v++) {  /* value v of seg: lanes v / 3, joint v % 3 */
+            double combined = 0;
             for (int u = 0; u < 8; u++) {
-                for (int x = 0; x < 3; x++)
-                    LARGER(largest[x], lanes[x][JOINTS * u + j]);
-                flips += lanes[3][JOINTS * u + j];
-                special += lanes[4][JOINTS * u + j];
+                double lane = lanes[v / JOINTS][JOINTS * u + v % JOINTS];
+                if (v < SEG_FLIPS)
+                    LARGER(combined, lane);
+                else
+                    combined += lane;
             }
-            found[SEG_E + j] = largest[0];
-            found[SEG_EP + j] = largest[1];
-            found[SEG_TAU + j] = largest[2];
-            found[SEG_FLIPS + j] = flips;
-            found[SEG_SPECIAL + j] = special;
+            found[v] = combined;
         }
     }
     return count;
