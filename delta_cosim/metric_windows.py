@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from .metric_kernel import kernel
-from .metrics import (DEFAULT_CUTOFF_HZ, FLAT_HEADER, _header, compute_metrics, finite_rows, flatten_into,
-                      flatten_metrics)
+from .metrics import (DEFAULT_CUTOFF_HZ, FLAT_HEADER, _header, compute_metrics, flatten_into, flatten_metrics,
+                      kernel_rows_if_finite)
 from .records import RunRecord
 from .scenario.schema import WHOLE
 
@@ -125,8 +125,8 @@ def measured_row(record: RunRecord, geometry=None, cutoff_hz: float = DEFAULT_CU
     compiled = kernel()
     t = np.asarray(record.t, float)
     windows = _windows(record, t)
-    found = None if compiled is None else finite_rows(record, [(i0, i1) for *_, i0, i1 in windows], cutoff_hz,
-                                                      compiled, _band(record))
+    ranges = [(i0, i1) for *_, i0, i1 in windows]
+    found = None if compiled is None else kernel_rows_if_finite(record, ranges, cutoff_hz, compiled, _band(record))
     if found is None:
         return flatten_measured(measure(record, geometry, cutoff_hz))
     n, spans, rows, last = found[0], found[1], found[2], found[-1]

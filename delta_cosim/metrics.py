@@ -357,14 +357,14 @@ def _measure_if_finite(record, ranges, cutoff_hz: float, kernel) -> tuple[int | 
     """All samples' (n, the groups of each span) by the kernel when e, τ and the record's positions are
     finite throughout, as the careful way would measure them then; (None, None) when they are not,
     or when the record lacks p (the careful way decides whether forward kinematics supplies it)."""
-    found = finite_rows(record, ranges, cutoff_hz, kernel)
+    found = kernel_rows_if_finite(record, ranges, cutoff_hz, kernel)
     if found is None:
         return None, None
     n, spans, rows, spectral, cartesian, surface, _ = found
     return n, {span: _groups(row, cartesian, surface, measurable) for span, row, measurable in zip(spans, rows, spectral)}
 
 
-def finite_rows(record, ranges, cutoff_hz: float, kernel, band: float | None = None):
+def kernel_rows_if_finite(record, ranges, cutoff_hz: float, kernel, band: float | None = None):
     """The kernel's flat metric columns of every span of a record that is finite throughout (see
     :func:`_measure_if_finite`), or None.
 
