@@ -20,6 +20,8 @@ from pydantic import AfterValidator, BeforeValidator, Field, PlainValidator, Str
 
 def _number(value):
     """``value`` if it is a number (not a boolean, not text); pydantic then checks its range and kind."""
+    if type(value) is float or type(value) is int:  # the common case, without the slower checks below
+        return value
     if isinstance(value, bool):
         raise ValueError("a number is needed here, and true/false is not one")
     if not isinstance(value, numbers.Real):
@@ -39,6 +41,8 @@ Flag = Annotated[bool, Strict()]
 def _parameter_value(value):
     # A plant parameter is a finite number or a boolean; which one the FMU wants is checked against
     # the variable's declared type when the FMU is opened (delta_cosim.cosim.preparation.check_type).
+    if type(value) is float and math.isfinite(value):  # the common case, without the slower checks below
+        return value
     if isinstance(value, bool):
         return value
     if not isinstance(value, numbers.Real) or not math.isfinite(value):

@@ -146,9 +146,9 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
                                   " the law; install gcc, or use --engine python (or auto)")
         status, message = "complete", ""
         extra = {"engine": "c" if lib else "python", "coupling": scenario.simulation.coupling,
-                 "gains": law.gains_of(prep.gains[index]),
+                 "gains": prep.gain_values(index),
                  "start": {"mode": ctl.start, "initial_state": kernel.state.tolist()},
-                 "windows": [w.as_list() for w in prep.windows.values()],
+                 "windows": prep.window_lists,
                  "settling_band": scenario.metrics.settling_band}
         start = time.perf_counter()
         with prep.instance(ctl.name) as plant:
@@ -203,7 +203,7 @@ def make_record(prep: Prepared, name: str, law, recorder: Recorder, status: str,
     reference, as the :class:`RunRecord` contract allows.
     """
     n, ref, layout = recorder.count, prep.reference, prep.layout
-    outputs = {output.name: recorder.y[:n, output.slice] for output in layout.outputs}
+    outputs = {name: recorder.y[:n, where] for name, where in layout.signal_slices.items()}
     theta, dtheta = outputs.pop("theta"), outputs.pop("omega")
     p = outputs.pop("p") if "p" in outputs else forward_kinematics_or_nan(prep.geometry, theta)
     if recorder.e is not None:  # the compiled loop's, written with each row

@@ -11,6 +11,7 @@ FMU declares.
 from __future__ import annotations
 
 import math
+import weakref
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
@@ -78,8 +79,14 @@ def build_geometry(scenario: Scenario, overrides=None, path=("robot",)):
 def geometry_of(fields: tuple) -> DeltaGeometry:
     """The paper's geometry with ``fields`` ((name, value) pairs) replaced, one (immutable) object per
     process for each value; a refused value raises every time."""
+    return replace(paper_geometry(), **dict(fields))
+
+
+@lru_cache(maxsize=1)
+def paper_geometry() -> DeltaGeometry:
+    """:meth:`DeltaGeometry.paper`, made once (it is immutable)."""
     from ..robot import DeltaGeometry
-    return replace(DeltaGeometry.paper(), **dict(fields))
+    return DeltaGeometry.paper()
 
 
 def build_nominal(scenario: Scenario, geometry):
@@ -198,7 +205,10 @@ def open_plant(scenario: Scenario, geometry, path: Path, where: str, fmu: FMU | 
             raise PlantError(f"{scenario.where('plant', 'parameters', name)}: plant.parameters.{name}: {path.name}"
                              f" has no settable parameter {name!r}; its parameters are: {hint or 'none'}")
         parameters[name] = value
+    accepted = _accepted(fmu)
     for name, value in parameters.items():
+        if (name, type(value), value) in accepted:  # checked before: the same type and range
+            continue
         if name in scenario.plant.parameters:
             fix = f"set plant.parameters.{name} within it"
         else:  # a geometry field, written in `robot` or the paper's value
@@ -206,7 +216,22 @@ def open_plant(scenario: Scenario, geometry, path: Path, where: str, fmu: FMU | 
         at = lambda name=name: _parameter_field(scenario, name)  # noqa: E731  (for a message only)
         check_type(fmu, name, value, at)
         check_range(fmu, name, value, at, fix)
+        accepted.add((name, type(value), value))
     return fmu, layout, parameters
+
+
+#: Per opened FMU, the parameter values (name, type, value) that passed :func:`check_type` and
+#: :func:`check_range` (the FMU's declared types and ranges decide both), so that a sweep's samples
+#: check only what they change; at most :data:`ACCEPTED_KEPT` each.
+_ACCEPTED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+ACCEPTED_KEPT = 1024
+
+
+def _accepted(fmu: FMU) -> set:
+    accepted = _ACCEPTED.get(fmu)
+    if accepted is None or len(accepted) > ACCEPTED_KEPT:
+        accepted = _ACCEPTED[fmu] = set()
+    return accepted
 
 
 def _parameter_field(scenario: Scenario, name: str) -> str:
@@ -385,10 +410,11 @@ def controller_law_and_gains(scenario: Scenario, index: int, cache=None):
         law = get_law(ctl.law)
     except DeltaCosimError as exc:
         raise _located(scenario, ("controllers", index, "law"), exc) from None
+    names = law.gain_names
     for name in ctl.gains:
-        if name not in law.gain_names:
+        if name not in names:
             raise _located(scenario, ("controllers", index, "gains", name),
-                           f"law {ctl.law!r} has no gain {name!r}; its gains are {', '.join(law.gain_names)}")
+                           f"law {ctl.law!r} has no gain {name!r}; its gains are {', '.join(names)}")
     try:
         gains = law.gain_vector(ctl.gains) if cache is None else cache.gain_vector(law, ctl.gains)
     except DeltaCosimError as exc:
@@ -468,6 +494,16 @@ class Prepared:
         from ..control.law import ControlLaw
         return ControlLaw.nominal_vector(self.nominal)
 
+    @cached_property
+    def window_lists(self) -> list[list]:
+        """The metric windows as the records note them (:meth:`TimeWindow.as_list`; shared by the runs)."""
+        return [window.as_list() for window in self.windows.values()]
+
+    def gain_values(self, index: int) -> dict:
+        """Controller ``index``'s effective gains by name, defaults included (a new dict)."""
+        law, vector = self.laws[index], self.gains[index]
+        return law.gains_of(vector) if self.cache is None else dict(self.cache.gain_values(law, vector))
+
     @property
     def period(self) -> float:
         """The controller period, s."""
@@ -522,7 +558,7 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
     if None in files:  # no file to key on, or an unknown trajectory type: build (and fail) as without
         return _prepare(scenario, plant, cache, path)
     key = (sample, None if plant is None else str(plant), files)
-    return cache.prepared_run(key, lambda: _prepare(scenario, plant, cache, path))
+    return cache.prepared_run(key, lambda: _prepare(scenario, plant, cache, path, files[0]))
 
 
 def trajectory_sources(scenario: Scenario) -> tuple | None:
@@ -537,7 +573,7 @@ def trajectory_sources(scenario: Scenario) -> tuple | None:
     return kind.source_key(scenario.trajectory.parameters())
 
 
-def _prepare(scenario: Scenario, plant, cache, path: Path | None = None) -> Prepared:
+def _prepare(scenario: Scenario, plant, cache, path: Path | None = None, file: tuple | None = None) -> Prepared:
     geometry = build_geometry(scenario)
     nominal = build_nominal(scenario, geometry)
     trajectory = build_trajectory(scenario, geometry, cache)
@@ -549,7 +585,7 @@ def _prepare(scenario: Scenario, plant, cache, path: Path | None = None) -> Prep
     windows = resolve_windows(scenario.metrics.windows, grid.h, grid.n_steps,
                               lambda name: f"{scenario.where('metrics', 'windows', name)}: metrics.windows.{name}")
     path, (_, where) = path or plant_path(scenario, plant), plant_source(scenario, plant)
-    opened, owned = (None, True) if cache is None else cache.plant(path, lambda: FMU(path, where, co_simulation=False))
+    opened, owned = (None, True) if cache is None else cache.plant(path, lambda: FMU(path, where, co_simulation=False), file)
     fmu, layout, parameters = open_plant(scenario, geometry, path, where, opened)
     try:
         integrator = plant_integrator(scenario, fmu, where)
