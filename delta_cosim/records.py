@@ -74,8 +74,9 @@ class RunRecord:
         adjacent (element stride 8 bytes). Not guaranteed: C-contiguity (a record the master makes
         holds θ, θ̇, p and v as views of its table of plant outputs, rows 8·(outputs) bytes apart)
         nor writability (θd, θ̇d, p_d, the disturbance tables and the zeros of S without a surface
-        are views of arrays shared by every run of a set-up, read-only). Read them as they are; copy (``np.ascontiguousarray``,
-        ``.copy()``) before writing into one or handing it to code that needs contiguous rows.
+        are views of arrays shared by every run of a set-up, read-only). Read them as they are;
+        copy (``np.ascontiguousarray``, ``.copy()``) before writing into one or handing it to code
+        that needs contiguous rows.
     status : str
         ``"complete"``, or ``"incomplete"`` when the run stopped early (FMU error, divergence, Ctrl-C).
     message : str

@@ -88,10 +88,11 @@ typedef struct {
 
 #define LOOP_FIELDS(X) X(component) X(get_real) X(set_real) X(do_step) X(vr_out) X(vr_in) X(n_out) X(n_in) \
     X(i_theta) X(i_omega) X(law) X(arg) X(res) X(iw) X(w) X(theta) X(dtheta) X(theta_d) X(dtheta_d) \
-    X(ddtheta_d) X(state) X(tau) X(S) X(state_next) X(applied) X(jacobi) X(fmi3) X(state_size) X(h) X(ratio) X(n_steps) X(ref_theta) \
-    X(ref_dtheta) X(ref_ddtheta) X(disturbance) X(edges) X(draws) X(noise_std) X(velocity_noise_std) X(quantum) \
-    X(bound) X(u) X(rec_y) X(rec_tau) X(rec_S) X(rec_e) X(rec_de) X(count) X(failed) X(status) X(where) X(force_fn) X(force_arg) \
-    X(force_res) X(force_iw) X(force_w) X(force_theta) X(force_in) X(force_tau) X(force) X(rec_force_tau)
+    X(ddtheta_d) X(state) X(tau) X(S) X(state_next) X(applied) X(jacobi) X(fmi3) X(state_size) X(h) X(ratio) \
+    X(n_steps) X(ref_theta) X(ref_dtheta) X(ref_ddtheta) X(disturbance) X(edges) X(draws) X(noise_std) \
+    X(velocity_noise_std) X(quantum) X(bound) X(u) X(rec_y) X(rec_tau) X(rec_S) X(rec_e) X(rec_de) X(count) \
+    X(failed) X(status) X(where) X(force_fn) X(force_arg) X(force_res) X(force_iw) X(force_w) X(force_theta) \
+    X(force_in) X(force_tau) X(force) X(rec_force_tau)
 #define FIELD_NAME(field) #field,
 #define FIELD_OFFSET(field) (long)offsetof(Loop, field),
 static const char *const field_names[] = {LOOP_FIELDS(FIELD_NAME)};

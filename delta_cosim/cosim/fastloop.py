@@ -5,9 +5,9 @@ the law kernel call, a dozen small array copies); the FMU's own step is about 1.
 the same FMU function pointers and the same compiled law (through CasADi's C calling convention,
 on the kernel's own buffers), with every table built here in Python, so it produces bit-identical
 records. With a progress bar it runs in chunks so the bar moves; a chunk (or, without a bar, the
-one call over the grid) also ends at each plant-event step, where Python sets the tunable parameters (the same
-``Instance.set_tunable`` call as the Python loop's, at the same point of the step), so the C
-loop knows nothing of events. A SIGINT or SIGTERM stops C at the next step with every row
+one call over the grid) also ends at each plant-event step, where Python sets the tunable
+parameters (the same ``Instance.set_tunable`` call as the Python loop's, at the same point of the
+step), so the C loop knows nothing of events. A SIGINT or SIGTERM stops C at the next step with every row
 before it kept (``cosim_watch_signals`` in ``fastloop.c``), and Python's handler then runs as it
 would in the Python loop: Ctrl-C (and the CLI's SIGTERM) raise, another handler lets C go on.
 
@@ -27,7 +27,8 @@ import numpy as np
 from ..errors import DeltaCosimError
 
 SOURCE = Path(__file__).with_name("fastloop.c")
-#: Steps per call into C with a progress bar: a few ms of work on our FMUs (about 1 µs a step), so the bar moves.
+#: Steps per call into C with a progress bar: a few ms of work on our FMUs (about 1 µs a step), so
+#: the bar moves.
 CHUNK = 2048
 
 _p, _d, _l = ctypes.c_void_p, ctypes.c_double, ctypes.c_long
@@ -190,8 +191,8 @@ class FastLoop:
     lib : ctypes.CDLL
         From :func:`library`.
     plant : delta_cosim.fmi.Instance
-        Bound to the plant layout, which says where θ and θ̇ are in its outputs (kept for the loop's
-        life: the instance's buffers and functions stay from :meth:`~delta_cosim.fmi.Instance.bind` on).
+        Bound to the plant layout, which says where θ and θ̇ are in its outputs; its FMI functions and
+        buffers stay from :meth:`~delta_cosim.fmi.Instance.bind` on, so the loop points at them once.
     kernel : delta_cosim.control.kernel.LawKernel
         Whose ``library_path`` must be set; its buffers never move.
     c_name : str
@@ -257,7 +258,8 @@ class FastLoop:
         return self
 
     def run(self, progress=None) -> None:
-        """Run the whole grid in chunks; raise what the Python loop would raise, after the same rows."""
+        """Run the whole grid (in chunks with a progress bar); raise what the Python loop would raise,
+        after the same rows."""
         last, changes = self._grid.n_steps, self._changes
         # Chunks for a progress bar to move, ending at each plant event; else the whole grid in one call.
         starts = range(0, last + 1, CHUNK) if progress is not None else (0,)

@@ -197,10 +197,11 @@ def make_record(prep: Prepared, name: str, law, recorder: Recorder, status: str,
     when the port map has one, else forward kinematics of θ; further mapped outputs (v) are
     recorded under their own names. With disturbances, ``tau_dist`` is the disturbance torque applied
     at each step (joint torques plus Jᵀ(θ)·F of platform forces, N·m) and ``force`` the platform
-    force (N, {B}). The joint errors e = θd − θ and ė are the compiled loop's (:class:`.observers.Recorder`),
-    else computed here by the same subtraction. Nothing is copied that need not be: the plant outputs are views of the
-    recorder's table (rows strided) and the reference's signals views of the shared, read-only
-    reference, as the :class:`RunRecord` contract allows.
+    force (N, {B}). The joint errors e = θd − θ and ė are the compiled loop's (written with each
+    row, :class:`.observers.Recorder`), else computed here by the same subtraction. Nothing is
+    copied that need not be: the plant outputs are views of the recorder's table (rows strided) and
+    the reference's signals views of the shared, read-only reference, as the :class:`RunRecord`
+    contract allows.
     """
     n, ref, layout = recorder.count, prep.reference, prep.layout
     outputs = {name: recorder.y[:n, where] for name, where in layout.signal_slices.items()}

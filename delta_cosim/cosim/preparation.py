@@ -585,7 +585,8 @@ def _prepare(scenario: Scenario, plant, cache, path: Path | None = None, file: t
     windows = resolve_windows(scenario.metrics.windows, grid.h, grid.n_steps,
                               lambda name: f"{scenario.where('metrics', 'windows', name)}: metrics.windows.{name}")
     path, (_, where) = path or plant_path(scenario, plant), plant_source(scenario, plant)
-    opened, owned = (None, True) if cache is None else cache.plant(path, lambda: FMU(path, where, co_simulation=False), file)
+    opened, owned = (None, True) if cache is None else cache.plant(path, lambda: FMU(path, where, co_simulation=False),
+                                                                   file)
     fmu, layout, parameters = open_plant(scenario, geometry, path, where, opened)
     try:
         integrator = plant_integrator(scenario, fmu, where)
