@@ -274,10 +274,11 @@ def write_outputs(sweep: Sweep, rows: list[dict], out: Path, figures: bool = Tru
     report and optionally the figures.
 
     The figures are handed to the output pool first and drawn while this process writes the rest
-    (:func:`.figures.submit_sweep_figures`); ``release()`` (optional) is called then, whatever
-    happens (the runner stops its cluster there). ``phases`` (the runner's phase clock, optional)
-    is charged ``tables`` (handing out the figures, the CSV and Parquet), ``statistics``,
-    ``summary``, ``figures`` (waiting for them) and ``report``."""
+    (:func:`.figures.submit_sweep_figures`); ``release()`` (optional) is called once the rest is
+    written, before waiting for them, whatever happens (the runner stops its cluster there, while
+    they draw). ``phases`` (the runner's phase clock, optional) is charged ``tables`` (handing out
+    the figures, the CSV and Parquet), ``statistics``, ``summary``, ``figures`` (waiting for them)
+    and ``report``."""
     def lap(phase: str) -> None:
         if phases is not None:
             phases.lap(phase)
@@ -288,10 +289,6 @@ def write_outputs(sweep: Sweep, rows: list[dict], out: Path, figures: bool = Tru
             from .figures import submit_sweep_figures  # matplotlib only when figures are drawn
 
             collect = submit_sweep_figures(sweep, rows, out, formats)
-    finally:
-        if release is not None:
-            release()
-    try:
         paths = [write_table(out / TABLE_NAME, sweep, rows)]
         paths += [write_parquet(out / PARQUET_NAME, sweep, rows)] if parquet else []
         lap("tables")
@@ -306,6 +303,9 @@ def write_outputs(sweep: Sweep, rows: list[dict], out: Path, figures: bool = Tru
         if collect is not None:
             collect.cancel()
         raise
+    finally:  # before waiting for the figures: what it stops (the runner's cluster) stops while they draw
+        if release is not None:
+            release()
     if collect is not None:
         paths += collect()
         lap("figures")

@@ -50,9 +50,9 @@ class SweepResult:
     #: Wall time of each phase of this call, s, in order: ``set-up`` (checking the sweep, building the
     #: FMU and laws), ``cluster start``, ``tasks`` (first submission to last row stored: scheduling,
     #: the runs, result transfer), then the outputs (:func:`.outputs.write_outputs`): ``tables``
-    #: (handing out the figures, the CSV and Parquet), ``cluster stop`` (once the figures are handed
-    #: out), ``statistics``, ``summary``, ``figures`` (waiting for them) and ``report``; phases that
-    #: did not happen are absent.
+    #: (handing out the figures, the CSV and Parquet), ``statistics``, ``summary``, ``cluster stop``
+    #: (while the figures draw), ``figures`` (waiting for the rest of them) and ``report``; phases
+    #: that did not happen are absent.
     phases: dict[str, float] = field(default_factory=dict)
 
 
@@ -129,8 +129,8 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
         from .check import check_sweep
 
         check_sweep(sweep)
-    # The Dask cluster, if any: closed once the figures are handed out (they draw while it stops), or
-    # at once when the sweep is interrupted.
+    # The Dask cluster, if any: closed once the tables and the summary are written, while the figures
+    # draw, or at once when the sweep is interrupted.
     cluster = ExitStack()
     try:
         if todo:
@@ -174,11 +174,10 @@ class _PhaseClock:
 def _finish(sweep: Sweep, tasks, rows_by_key: dict, out: Path, ran: int, skipped: int, figures: bool,
             formats, parquet: bool, phases: _PhaseClock, cluster: ExitStack | None) -> SweepResult:
     """This sweep's rows (stored before and run now) in table order, and the outputs written from
-    them; ``cluster`` (if any) is closed as soon as the figures are handed out."""
+    them; ``cluster`` (if any) is closed while the figures draw."""
     from .outputs import write_outputs
 
     def stop_cluster() -> None:
-        phases.lap("tables")
         cluster.close()
         phases.lap("cluster stop")
 
@@ -187,7 +186,7 @@ def _finish(sweep: Sweep, tasks, rows_by_key: dict, out: Path, ran: int, skipped
         result = SweepResult(out, rows, ran, skipped)
         result.files = write_outputs(sweep, rows, out, figures=figures, formats=formats, parquet=parquet,
                                      phases=phases, release=stop_cluster if cluster is not None else None)
-    finally:  # (closed already unless the outputs failed before the figures were handed out)
+    finally:  # (closed already unless the outputs failed before they released it)
         if cluster is not None:
             cluster.close()
     phases.lap("report")
