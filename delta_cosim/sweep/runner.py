@@ -34,8 +34,10 @@ from .tasks import Task, blank_row, execute, failure_reason
 _log = logging.getLogger(__name__)
 #: Times a task is resubmitted when the worker running it dies (dask's ``retries=``).
 DEFAULT_RETRIES = 2
-#: Most runs in one Dask task (see :func:`batches`).
-MAX_BATCH = 48
+#: Most runs in one Dask task (see :func:`batches`): about a second of work, so that a 6,000-run sweep
+#: is some 70 Dask tasks, and the rows arrive, and a batch lost with its worker is redone, in pieces
+#: of that size.
+MAX_BATCH = 96
 
 
 @dataclass
