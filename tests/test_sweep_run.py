@@ -245,3 +245,28 @@ def test_a_sweep_writes_a_self_contained_report_with_its_summary_and_figures(ser
     assert page.count("data:image/png;base64,") == len(figures)
     heading = (serial.out_dir / "sweep_summary.md").read_text().splitlines()[0].lstrip("# ")
     assert f"<h1>{heading}</h1>" in page.replace("&#x27;", "'") and "<table>" in page
+
+
+def test_the_table_text_is_what_the_csv_module_writes(serial):
+    """The results table's lines (float columns by the C formatter) equal ``csv.writer``'s text, byte
+    for byte, on the sweep's own rows and on rows with what CSV must quote or cannot format in C:
+    reasons with commas, quotes and line breaks, None and missing values, ints, bools, ±0, NaN, ±inf,
+    subnormal and huge floats, a column mixing floats and ints."""
+    import csv
+    import io
+
+    from delta_cosim.sweep.outputs import table_lines
+
+    def by_csv(columns, rows):
+        out = io.StringIO()
+        csv.writer(out).writerows([row.get(c, "") for c in columns] for row in rows)
+        return out.getvalue()
+
+    columns = list(serial.rows[0])
+    assert table_lines(columns, serial.rows) == by_csv(columns, serial.rows)
+    odd = [{"reason": 'a, "quoted"\nline', "x": -0.0, "y": math.nan, "z": 5e-324, "w": 1, "v": None, "u": True},
+           {"reason": "plain\r", "x": math.inf, "y": 1.7976931348623157e308, "z": 1e-13, "w": 2.5, "u": False},
+           {"reason": "", "x": -math.inf, "y": 0.1 + 0.2, "z": 123456789012345680.0, "w": 3, "v": "t"}]
+    columns = ["reason", "x", "y", "z", "w", "v", "u", "absent"]
+    assert table_lines(columns, odd) == by_csv(columns, odd)
+    assert table_lines(columns, []) == ""

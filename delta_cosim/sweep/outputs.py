@@ -6,6 +6,8 @@ import math
 import re
 from pathlib import Path
 
+import numpy as np
+
 from ..metric_table import BY_COLUMN, SWEEP_METRICS, metric
 from ..metric_windows import metric_columns, window_names
 from ..report.paper import CAVEATS, gains_text, ranking_holds, wants_claims
@@ -86,10 +88,57 @@ def write_table(path: Path, sweep: Sweep, rows: list[dict]) -> Path:
     values, each column's unit in the header (``joint_rmse_total (rad)``)."""
     units = column_units(sweep)
     with path.open("w", newline="", encoding="utf-8") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(table_header(units))
-        writer.writerows([row.get(column, "") for column in units] for row in rows)
+        csv.writer(handle).writerow(table_header(units))
+        handle.write(table_lines(list(units), rows))
     return path
+
+
+def table_lines(columns: list[str], rows: list[dict]) -> str:
+    """The rows' CSV lines, the same text as ``csv.writer`` writes (``\\r\\n`` after each, a field
+    quoted only when it holds ``,``, ``"`` or a line break, a missing value empty): each run of
+    columns whose every value is a float formatted at once by the C formatter
+    (:mod:`delta_cosim.report.csv_native`: Python's ``repr`` digits, ten times faster; a 6,000-run
+    table holds almost a million of them), the other columns field by field as ``csv`` writes them."""
+    from ..report.csv_native import csv_rows
+
+    table = [tuple(map(row.get, columns)) for row in rows]  # None where a row lacks a column
+    by_column = list(zip(*table)) if rows else [() for _ in columns]
+    floats = [bool(values) and set(map(type, values)) == {float} for values in by_column]
+    formatted = []  # per run of columns: (the float text of each row, None) or (None, its columns' indices)
+    start = 0
+    for end in range(1, len(columns) + 1):
+        if end < len(columns) and floats[end] == floats[start]:
+            continue
+        if floats[start]:
+            text = csv_rows(np.array(by_column[start:end], dtype=float).T)
+            if text is None:  # no compiler here
+                return _csv_lines(columns, rows)
+            formatted.append((bytes(text).decode("ascii").split("\n"), None))
+        else:
+            formatted.append((None, range(start, end)))
+        start = end
+    return "".join(",".join(text[i] if text is not None else ",".join(_csv_field(values[j]) for j in run)
+                            for text, run in formatted) + "\r\n" for i, values in enumerate(table))
+
+
+def _csv_field(value) -> str:
+    """One value as ``csv.writer`` writes it (minimal quoting): None empty, text quoted when it holds
+    the delimiter, the quote or a line break (quotes doubled), anything else its ``str``."""
+    if value is None:
+        return ""
+    text = value if isinstance(value, str) else str(value)
+    if "," in text or '"' in text or "\n" in text or "\r" in text:
+        return '"' + text.replace('"', '""') + '"'
+    return text
+
+
+def _csv_lines(columns: list[str], rows: list[dict]) -> str:
+    """:func:`table_lines` by the ``csv`` module alone (without a C compiler)."""
+    import io
+
+    out = io.StringIO()
+    csv.writer(out).writerows([row.get(column, "") for column in columns] for row in rows)
+    return out.getvalue()
 
 
 def units_note() -> str:
