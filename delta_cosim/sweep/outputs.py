@@ -89,8 +89,15 @@ def write_table(path: Path, sweep: Sweep, rows: list[dict]) -> Path:
     units = column_units(sweep)
     with path.open("w", newline="", encoding="utf-8") as handle:
         csv.writer(handle).writerow(table_header(units))
-        handle.write(table_lines(list(units), rows))
+        columns = list(units)
+        for start in range(0, len(rows), TABLE_CHUNK):  # a chunk's text at a time: memory bounded
+            handle.write(table_lines(columns, rows[start:start + TABLE_CHUNK]))
     return path
+
+
+#: Rows formatted at once by :func:`write_table` (about 0.4 MB of text): the memory it takes is then
+#: the csv module's, whatever the number of rows.
+TABLE_CHUNK = 200
 
 
 def table_lines(columns: list[str], rows: list[dict]) -> str:
