@@ -94,3 +94,6 @@ def test_bench_metrics_quick(tmp_path):
     assert result["windows"] == ["whole", "transient", "settled"]
     for job in ("measure", "whole_run"):
         assert all(positive(result["ms_per_record"][job][way]) for way in ("kernel", "reference"))
+    # inside sweep tasks: right after each task's stepping, then at once again on the same record
+    assert result["in_task"]["tasks"] == 3
+    assert positive(result["in_task"]["after_stepping_ms"]) and positive(result["in_task"]["again_ms"])
