@@ -397,3 +397,21 @@ def test_a_parameter_accepted_before_does_not_let_another_value_or_type_through(
         with pytest.raises(ScenarioError, match=f"plant.parameters.payload: .*{refusal}"):
             prepare(with_overrides(paper, {"plant.parameters.payload": value}), cache=cache)
     cache.clear()
+
+
+def test_a_samples_setup_kept_for_another_scenario_object_is_not_handed_out(paper):
+    # A sample's key names its base by id; once that base's scenario entry is gone, a new base can
+    # take the same id and overrides. The set-up kept under the key was built from the old sample's
+    # scenario: the new one must get its own, built from itself.
+    cache = SetupCache()
+    old = cache.scenario(paper, {"sensors.seed": 5}, lambda: with_overrides(paper, {"sensors.seed": 5}))
+    kept = prepare(old, cache=cache)
+    (key,) = list(cache.prepared._items)
+    other = with_overrides(paper, {"sensors.seed": 6})  # stands for the new base's sample under the same key
+    built = cache.prepared_run(key, other, lambda: prepare(other))
+    assert built is not kept and built.scenario is other
+    again = cache.prepared_run(key, old, lambda: prepare(old))
+    assert again.scenario is old  # and back, for the old one
+    for made in (built, again):  # built without the cache: each owns its extracted FMU
+        made.close()
+    cache.clear()

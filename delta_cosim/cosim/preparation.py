@@ -558,7 +558,7 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
     if None in files:  # no file to key on, or an unknown trajectory type: build (and fail) as without
         return _prepare(scenario, plant, cache, path)
     key = (sample, None if plant is None else str(plant), files)
-    return cache.prepared_run(key, lambda: _prepare(scenario, plant, cache, path, files[0]))
+    return cache.prepared_run(key, scenario, lambda: _prepare(scenario, plant, cache, path, files[0]))
 
 
 def trajectory_sources(scenario: Scenario) -> tuple | None:

@@ -203,12 +203,14 @@ class SetupCache:
         with self._made_lock:
             self._made.pop(id(entry[1]), None)
 
-    def prepared_run(self, key: tuple, make: Callable):
-        """The :class:`.preparation.Prepared` of ``key`` (a :meth:`sample_key` with the identities of
-        the files the sample reads), made by ``make()`` on a miss, or again when the plant FMU it
-        holds has been dropped from :attr:`plants` (and closed) since."""
+    def prepared_run(self, key: tuple, scenario, make: Callable):
+        """The :class:`.preparation.Prepared` of ``scenario`` under ``key`` (its :meth:`sample_key` with
+        the identities of the files it reads), made by ``make()`` on a miss, or again when the entry
+        was made for another scenario object (the key names its base by ``id``, which a new base can
+        reuse once the old one's :meth:`scenario` entry is gone) or the plant FMU it holds has been
+        dropped from :attr:`plants` (and closed) since."""
         prep = self.prepared.get(key, make)
-        if not self.plants.holds(prep.plant):
+        if prep.scenario is not scenario or not self.plants.holds(prep.plant):
             self.prepared.discard(key)
             prep = self.prepared.get(key, make)
         return prep
