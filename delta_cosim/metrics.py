@@ -350,7 +350,8 @@ def _measure_spans(record, n: int, geometry, spans, cutoff_hz: float, kernel) ->
     if kernel is None:
         cols = _Columns(record, n, positions)
         return [cols.measure(i0, i1, cutoff_hz) for i0, i1 in spans]
-    return _kernel_groups(record, n, positions, spans, cutoff_hz, kernel, require_finite=False)[0]
+    rows, spectral, _, surface, _ = _kernel_rows(record, n, positions, spans, cutoff_hz, kernel, require_finite=False)
+    return [_groups(row, positions is not None, surface, measurable) for row, measurable in zip(rows, spectral)]
 
 
 def _measure_if_finite(record, ranges, cutoff_hz: float, kernel) -> tuple[int | None, dict | None]:
@@ -386,16 +387,6 @@ def kernel_rows_if_finite(record, ranges, cutoff_hz: float, kernel, band: float 
     columns, spectral, finite, surface, settled = _kernel_rows(record, n, positions, spans, cutoff_hz, kernel,
                                                               require_finite=True, band=band)
     return (n, spans, columns, spectral, positions is not None, surface, settled) if finite else None
-
-
-def _kernel_groups(record, n: int, positions, spans, cutoff_hz: float, kernel,
-                   require_finite: bool) -> tuple[list[dict[str, Any]], bool]:
-    """The kernel's groups of each span, and whether the data it read were all finite (none, when
-    ``require_finite`` and they were not)."""
-    rows, spectral, finite, surface, _ = _kernel_rows(record, n, positions, spans, cutoff_hz, kernel, require_finite)
-    if require_finite and not finite:
-        return [], False
-    return [_groups(row, positions is not None, surface, measurable) for row, measurable in zip(rows, spectral)], True
 
 
 def _kernel_rows(record, n: int, positions, spans, cutoff_hz: float, kernel, require_finite: bool,

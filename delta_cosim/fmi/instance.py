@@ -94,8 +94,8 @@ SETTERS = {"Real": "fmi2SetReal", "Integer": "fmi2SetInteger", "Boolean": "fmi2S
 
 def value_groups(variables: dict, values: dict) -> list[tuple[str, object, int, object]]:
     """``values`` by variable name as one (setter, value references, count, values) per FMI type, as
-    ctypes arrays, in first-seen order, for :meth:`Instance.set_grouped` (the values an FMU stores are
-    those :meth:`Instance.set` stores one by one).
+    ctypes arrays, in first-seen order, for :meth:`Instance.restart`, one FMI call per type (the
+    values an FMU stores are those :meth:`Instance.set` stores one by one).
 
     Raises
     ------
@@ -263,11 +263,6 @@ class Instance:
             else:
                 raise PlantError(f"{self.source.path.name}: variable {name!r} is {article(var.type)} {var.type}; only"
                                  " Real, Integer and Boolean variables can be set from a number")
-
-    def set_grouped(self, groups: list) -> None:
-        """Set the variables of :func:`value_groups`, one FMI call per type (fmpy's, which checks the status)."""
-        for setter, refs, count, items in groups:
-            getattr(self.fmu, setter)(self.fmu.component, refs, count, items)
 
     def set_vector(self, name: str, values) -> None:
         """Set ``name[1]``, ``name[2]``, ... from an array."""
