@@ -165,17 +165,9 @@ def _unmeasured() -> tuple[float, ...]:
 
 @lru_cache(maxsize=16)
 def _row_columns(names: tuple[str, ...]) -> tuple[str, ...]:
-    """The columns of :func:`flatten_measured`'s row of a record with windows ``names``, in order."""
-    def metric_columns(prefix: str) -> list[str]:
-        row: dict[str, Any] = {}
-        flatten_into(row, {}, prefix)
-        return list(row)
-
-    columns = [*FLAT_HEADER, *metric_columns(""), "settling_time_s"]
-    for name in names:
-        if name != WHOLE:
-            columns += [f"{name}.n_samples", f"{name}.duration_s", *metric_columns(f"{name}.")]
-    return tuple(columns)
+    """The columns of :func:`flatten_measured`'s row of a record with windows ``names``, in order: the
+    run's identity (controller, law, status, message), then the sweep table's :func:`metric_columns`."""
+    return (*FLAT_HEADER[:4], *metric_columns(list(names)))
 
 
 def _settling_time(t: np.ndarray, e: np.ndarray, n: int, band: float, reference: bool) -> float | None:
