@@ -191,7 +191,6 @@ def _finish(sweep: Sweep, tasks, rows_by_key: dict, out: Path, ran: int, skipped
     finally:  # (closed already unless the outputs failed before they released it)
         if cluster is not None:
             cluster.close()
-    phases.lap("report")
     result.phases = {k: v for k, v in phases.seconds.items() if v > 0 or k == "tasks"}
     return result
 
