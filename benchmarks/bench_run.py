@@ -234,7 +234,7 @@ def table(result: dict) -> str:
                  f"   naive / ours = {result['naive_over_ours']:.2f}"
                  f"   (+ {result['python_startup_s']:.3f} s interpreter start)")
     if result["drawing_s"]:
-        lines.append(f"figures drawn in the output pool over {result['drawing_s']:.3f} s, side by side with `files`")
+        lines.append(f"figures drawn by the drawing processes over {result['drawing_s']:.3f} s, side by side with `files`")
     if result["overrides"]:
         lines.append("(overrides given: the plain command cannot take them, so no separate wall time)")
     else:

@@ -177,9 +177,10 @@ static void finish(const Sums sums, int s, double divisor, double *res)
 }
 
 /* What the windows read: t has n samples (s); e, tau and S are (n, 3) row-major (S NULL without a
- * surface); held, rate and ep, (n, 3) row-major, are made once for all windows (prepare): tau^2 dt and
- * |dtau|/dt of each held interval (i, i + 1), the summands that need dt and a division, and p_d - p
- * (ep NULL without positions). */
+ * surface); held, rate and ep, row-major with 3 columns and extent rows (the last sample a window
+ * reaches, plus one), are made once for all windows (prepare): tau^2 dt and |dtau|/dt of each held
+ * interval (i, i + 1), the summands that need dt and a division, and p_d - p (ep NULL without
+ * positions). */
 typedef struct {
     const double *t, *e, *tau, *S;
     double *held, *rate, *ep;

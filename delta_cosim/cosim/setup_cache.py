@@ -18,8 +18,9 @@ on the same parameters and noise. :class:`SetupCache`, handed to ``prepare(..., 
   kinematics gets the same path on its own geometry), and its reference sampled on the grid, by
   that key and the grid's h and n_steps (read-only arrays);
 - an opened plant FMU (model description read, extracted, its loaded binaries and, for this
-  project's FMUs, its idle instances kept, reset for the next run), by the file's resolved path,
-  size, modification time and inode, so a rebuilt or replaced file is opened afresh;
+  project's FMUs, its idle instances kept, reset for the next run), by the file's path as given,
+  device, inode, size and modification time (:func:`~delta_cosim.fmi.fmu.file_key`), so a
+  rebuilt or replaced file is opened afresh;
 - the checked gain vector of a law and gain values, and the effective gains by name;
 - a disturbance schedule (read-only tables on the grid), by the disturbances' values and the grid's
   h and n_steps;

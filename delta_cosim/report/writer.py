@@ -85,7 +85,7 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
         Figure formats (``"png"``, ``"svg"``, ``"pdf"``).
     figures : bool
         Whether to draw figures (matplotlib is imported only then). Figures are
-        drawn by the output pool's process when it runs (:mod:`delta_cosim.report.pool`).
+        drawn by the drawing processes when they run (:mod:`delta_cosim.report.pool`).
     mat : bool
         Also write ``<controller>.mat`` files.
     geometry : DeltaGeometry, optional
@@ -103,7 +103,7 @@ def write_run(out_dir, records, metadata: dict, scenario_dict: dict | None, form
     out.mkdir(parents=True, exist_ok=True)
     if metrics is None:
         metrics = {rec.controller: measure(rec, geometry, cutoff_hz) for rec in records}
-    # Figures go to the output pool's process (drawing is the longest job); meanwhile this process
+    # Figures go to the drawing processes (drawing is the longest job); meanwhile this process
     # writes the summaries and time series, so the two cores work side by side.
     if drawing is None and figures and records:
         from .figures import figure_jobs, run_look, submit_figures

@@ -207,9 +207,8 @@ def bootstrap_medians(arrays: list[np.ndarray], seed: int = BOOTSTRAP_SEED) -> l
 
 #: Resamples drawn and counted at a time: a sweep of n samples then holds ~24·n bytes per resample
 #: of temporaries in a chunk (1 MB at n = 2000, a tenth of its rows) instead of all of them at once.
-#: The chunk has an even number of rows, so the generator's stream is the one a single draw of every
-#: resample gives (``integers`` makes two draws of each 64-bit word below 2^32 and drops an odd
-#: call's last half).
+#: Drawn in chunks of any size, the generator's stream is the one a single draw of every resample
+#: gives (it keeps the unused half of a 64-bit word for the next call), so the intervals are too.
 RESAMPLES_PER_CHUNK = 20
 
 
