@@ -60,9 +60,7 @@ class LawKernel:
             self._buffer.set_arg(i, memoryview(self._arrays[port]))
         for i, port in enumerate(OUTPUT_NAMES):
             self._buffer.set_res(i, memoryview(self._arrays[port]))
-        self.gains[:] = gains
-        self.nominal[:] = nominal
-        self.dt[:] = dt
+        self.rebind(gains, nominal, dt)
 
     def rebind(self, gains: np.ndarray, nominal: np.ndarray, dt: float) -> None:
         """Make this kernel as :meth:`ControlLaw.compile` makes a new one for ``gains``, ``nominal``
