@@ -123,6 +123,14 @@ def start_method() -> str | None:
     return "spawn"
 
 
+def foreign_threads() -> list[threading.Thread]:
+    """This process's threads other than its main one and the running pool's own two (its manager,
+    which waits on pipes, and its queue feeder, whose queue multiprocessing resets in a forked child):
+    those a fork of this process could find holding a lock."""
+    return [t for t in threading.enumerate() if t is not threading.main_thread()
+            and type(t).__name__ != "_ExecutorManagerThread" and t.name != "QueueFeederThread"]
+
+
 @contextmanager
 def drawing_workers(figures: bool = True, workers: int | None = None):
     """The drawing workers for the duration of the block: started on entry (:func:`start`), stopped

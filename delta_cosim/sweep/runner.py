@@ -300,16 +300,13 @@ def worker_start_method() -> str | None:
     copies only the calling thread, and a lock another thread holds at that moment (a buffered
     stderr being written to, say) stays locked forever in the child, which then hangs. So workers
     are forked only on Linux and only when this process has no thread but its main one and the two
-    of the command's own drawing pool (:mod:`delta_cosim.report.pool`: a process pool's manager
-    thread, which waits on pipes, and its queue feeder, whose queue multiprocessing resets in a
-    forked child): the command line, never a notebook, a test runner or an application with threads
-    of its own. A worker the nanny replaces later, while the sweep's threads are busy, is spawned.
+    of the command's own drawing pool (:func:`delta_cosim.report.pool.foreign_threads`): the command
+    line, never a notebook, a test runner or an application with threads of its own. A worker the
+    nanny replaces later, while the sweep's threads are busy, is spawned.
     """
-    import threading
+    from ..report.pool import foreign_threads
 
-    others = [t for t in threading.enumerate() if t is not threading.main_thread()
-              and type(t).__name__ != "_ExecutorManagerThread" and t.name != "QueueFeederThread"]
-    return "fork" if sys.platform.startswith("linux") and not others else None
+    return "fork" if sys.platform.startswith("linux") and not foreign_threads() else None
 
 
 @contextmanager
