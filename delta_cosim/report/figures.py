@@ -282,7 +282,7 @@ def figure_jobs(records, metrics_by_controller, styles=None, metadata: dict | No
             window=zoom, marks=marks)),
     }
     if metrics_by_controller is not None:
-        jobs["rmse"] = (drawing.draw_rmse_bars, rmse_values(metrics_by_controller, styles, time_window(records)))
+        jobs |= metric_jobs(records, metrics_by_controller, styles)
     with_p = [r for r in records if "p" in r.signals and np.any(np.isfinite(r.signals["p"]))]
     if with_p:
         cart = lambda r: r.signals["p_d"] - r.signals["p"]
@@ -293,6 +293,14 @@ def figure_jobs(records, metrics_by_controller, styles=None, metadata: dict | No
             title="Cartesian tracking errors (base frame {B})"))
         jobs["path_3d"] = (drawing.draw_path_3d, path_lines(with_p, styles))
     return {stem: jobs[stem] for stem in RUN_FIGURES if stem in jobs}
+
+
+def metric_jobs(records, metrics_by_controller, styles=None) -> dict[str, tuple]:
+    """The figures drawn from the metrics (:data:`METRIC_FIGURES`) as :func:`figure_jobs` has them."""
+    from . import drawing
+
+    styles = styles or controller_styles([(r.controller, r.law) for r in records])
+    return {"rmse": (drawing.draw_rmse_bars, rmse_values(metrics_by_controller, styles, time_window(records)))}
 
 
 def surface_unit(records) -> str:
@@ -397,7 +405,7 @@ class RunDrawing:
         from . import pool
 
         self.out_dir, self.formats, self.look = Path(out_dir), tuple(formats), run_look(scenario)
-        self.records, self.metadata, self.scenario = records, metadata, scenario
+        self.records = records
         self.calls = figure_calls(figure_jobs(records, None, None, metadata, scenario), self.out_dir, self.formats,
                                   self.look)
         self.futures = pool.submit_all(self.calls, late=len(METRIC_FIGURES))
@@ -406,8 +414,7 @@ class RunDrawing:
         """Hand out the figures drawn from the metrics (:data:`METRIC_FIGURES`)."""
         from . import pool
 
-        jobs = figure_jobs(self.records, metrics_by_controller, None, self.metadata, self.scenario)
-        late = figure_calls({stem: jobs[stem] for stem in METRIC_FIGURES}, self.out_dir, self.formats, self.look)
+        late = figure_calls(metric_jobs(self.records, metrics_by_controller), self.out_dir, self.formats, self.look)
         pool.supply(self.futures, late)
         self.calls += late
 
