@@ -100,11 +100,12 @@ def build_nominal(scenario: Scenario, geometry):
         raise _located(scenario, ("nominal",), exc) from None
 
 
-def build_trajectory(scenario: Scenario, geometry, cache=None):
+def build_trajectory(scenario: Scenario, geometry, cache=None, sources: tuple | None = None):
     """The reference trajectory; raises a located error if it leaves the workspace (naming the time and pose).
 
-    With ``cache`` (a :class:`.setup_cache.SetupCache`) one checked before from the same parameters
-    and kinematics is reused, put on ``geometry``.
+    With ``cache`` (a :class:`.setup_cache.SetupCache`) one checked before from the same parameters,
+    sources and kinematics is reused, put on ``geometry``; ``sources``, the trajectory's
+    :func:`trajectory_sources` when the caller has read them already (None: read them here).
     """
     from ..trajectories import make_trajectory
     kind, kwargs = scenario.trajectory.type, scenario.trajectory.parameters()
@@ -115,7 +116,7 @@ def build_trajectory(scenario: Scenario, geometry, cache=None):
         except (DeltaCosimError, TypeError, ValueError) as exc:
             raise _located(scenario, ("trajectory",), exc) from None
 
-    return make() if cache is None else cache.trajectory(kind, kwargs, geometry, make)
+    return make() if cache is None else cache.trajectory(kind, kwargs, geometry, make, sources)
 
 
 def build_grid(scenario: Scenario, trajectory) -> Grid:
@@ -558,7 +559,7 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
     if None in files:  # no file to key on, or an unknown trajectory type: build (and fail) as without
         return _prepare(scenario, plant, cache, path)
     key = (sample, None if plant is None else str(plant), files)
-    return cache.prepared_run(key, scenario, lambda: _prepare(scenario, plant, cache, path, files[0]))
+    return cache.prepared_run(key, scenario, lambda: _prepare(scenario, plant, cache, path, *files))
 
 
 def trajectory_sources(scenario: Scenario) -> tuple | None:
@@ -573,10 +574,11 @@ def trajectory_sources(scenario: Scenario) -> tuple | None:
     return kind.source_key(scenario.trajectory.parameters())
 
 
-def _prepare(scenario: Scenario, plant, cache, path: Path | None = None, file: tuple | None = None) -> Prepared:
+def _prepare(scenario: Scenario, plant, cache, path: Path | None = None, file: tuple | None = None,
+             sources: tuple | None = None) -> Prepared:
     geometry = build_geometry(scenario)
     nominal = build_nominal(scenario, geometry)
-    trajectory = build_trajectory(scenario, geometry, cache)
+    trajectory = build_trajectory(scenario, geometry, cache, sources)
     grid = build_grid(scenario, trajectory)
     reference = sample_reference(scenario, trajectory, grid, cache)
     laws, gains = zip(*[controller_law_and_gains(scenario, i, cache) for i in range(len(scenario.controllers))])

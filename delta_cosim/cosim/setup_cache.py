@@ -216,14 +216,17 @@ class SetupCache:
             prep = self.prepared.get(key, make)
         return prep
 
-    def trajectory(self, kind: str, parameters: dict, geometry, make: Callable):
+    def trajectory(self, kind: str, parameters: dict, geometry, make: Callable, sources: tuple | None = None):
         """The trajectory ``make()`` builds on ``geometry``, or the one checked before from the same
         ``kind``, ``parameters``, sources (:meth:`~delta_cosim.trajectories.Trajectory.source_key`:
-        the content of a file it reads) and kinematics, put on ``geometry``."""
+        the content of a file it reads; ``sources`` when the caller has it, else read here) and
+        kinematics, put on ``geometry``."""
         from ..trajectories import kinematic_key, trajectory_class
 
         try:
-            key = (kind, freeze(parameters), trajectory_class(kind).source_key(parameters), kinematic_key(geometry))
+            if sources is None:
+                sources = trajectory_class(kind).source_key(parameters)
+            key = (kind, freeze(parameters), sources, kinematic_key(geometry))
             hash(key)
         except (TypeError, DeltaCosimError):  # an unknown type or a value no YAML gives: build it (and fail), keep nothing
             return make()
