@@ -165,7 +165,6 @@ class SetupCache:
 
     def __init__(self, trajectories: int = 8, references: int = 4, plants: int = 2, samples: int = 4):
         self.trajectories = LRU(trajectories)
-        self.trajectory_keys = LRU(2 * trajectories)
         self.references = LRU(references)
         self.plants = LRU(plants, drop=lambda fmu: fmu.close())
         self.scenarios = LRU(samples, drop=self._forget)
@@ -252,10 +251,7 @@ class SetupCache:
 
     def reference(self, trajectory, grid, make: Callable):
         """``trajectory``'s sample at ``grid.t`` (read-only), made by ``make()`` on a miss."""
-        # A trajectory does not change once built (``on`` makes another), nor then its key: read once
-        # per object, which the entry holds, so its id names no other.
-        kept, key = self.trajectory_keys.get(id(trajectory), lambda: (trajectory, trajectory.key))
-        key = (key if kept is trajectory else trajectory.key, float(grid.h), int(grid.n_steps))
+        key = (trajectory.key, float(grid.h), int(grid.n_steps))
         return self.references.get(key, lambda: make().frozen())
 
     def disturbance(self, events, grid, make: Callable):
@@ -276,6 +272,6 @@ class SetupCache:
 
     def clear(self) -> None:
         """Forget everything and close the cached plant FMUs (removing their extractions)."""
-        for table in (self.scenarios, self.prepared, self.trajectories, self.trajectory_keys, self.references,
+        for table in (self.scenarios, self.prepared, self.trajectories, self.references,
                       self.plants, self.kernels, self.gains, self.values, self.disturbances):
             table.clear()

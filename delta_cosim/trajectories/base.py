@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationError
@@ -141,9 +142,10 @@ class Trajectory:
         """Whether the type gives its motion in joint space."""
         return type(self).joint_space is not Trajectory.joint_space
 
-    @property
+    @cached_property
     def key(self) -> tuple:
-        """Everything :meth:`sample` depends on, hashable: type, parameters, content, robot kinematics."""
+        """Everything :meth:`sample` depends on, hashable: type, parameters, content, robot kinematics;
+        worked out once (a trajectory does not change once built, and :meth:`on` keeps the kinematics)."""
         from ..cosim.setup_cache import freeze
         return (self.type, freeze(self.params.model_dump()), self.content_key(), kinematic_key(self.geometry))
 
