@@ -15,6 +15,7 @@ stored stay in ``results.jsonl``.
 """
 from __future__ import annotations
 
+import itertools
 import logging
 import os
 import pickle
@@ -214,12 +215,7 @@ def batches(tasks: list, workers: int, most: int | None = None) -> list[list]:
     and small ones at the end, so the workers finish together.
     """
     most = MAX_BATCH if most is None else most
-    samples: list[list] = []
-    for task in tasks:
-        if samples and samples[-1][-1].sample.index == task.sample.index:
-            samples[-1].append(task)
-        else:
-            samples.append([task])
+    samples = [list(runs) for _, runs in itertools.groupby(tasks, key=lambda task: task.sample.index)]
     cut, i, left = [], 0, len(tasks)
     while i < len(samples):
         size = max(1, min(most, -(-left // (2 * max(workers, 1)))))
