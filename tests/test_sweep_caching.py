@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from delta_cosim.cosim import simulate
-from delta_cosim.cosim.preparation import prepare
+from delta_cosim.cosim.preparation import prepare, still_current
 from delta_cosim.cosim.setup_cache import SetupCache
 from delta_cosim.robot import DeltaGeometry
 from delta_cosim.scenario import load_scenario, with_overrides
@@ -146,8 +146,10 @@ def test_cached_sweep_tasks_give_the_rows_and_records_of_uncached_ones(mismatch)
     fresh = [execute(task, artifacts, cache=None) for task in tasks]
     assert [row["status"] for row in cached] == ["ok"] * len(tasks)
     assert all(same_row(a, b) for a, b in zip(cached, fresh))
-    assert (cache.scenarios.misses, cache.scenarios.hits) == (2, 4)
-    assert (cache.prepared.misses, cache.prepared.hits) == (2, 4)
+    # A sample's second and third controllers take its set-up as the first left it (sample_prepared),
+    # without looking up its scenario or set-up again.
+    assert (cache.scenarios.misses, cache.scenarios.hits) == (2, 0)
+    assert (cache.prepared.misses, cache.prepared.hits) == (2, 0)
     assert (cache.plants.misses, cache.plants.hits) == (1, 1)
     assert (cache.references.misses, cache.references.hits) == (1, 1)
     assert cache.kernels.made == 3  # one per law, for both samples
@@ -156,7 +158,7 @@ def test_cached_sweep_tasks_give_the_rows_and_records_of_uncached_ones(mismatch)
     a = simulate(scenario, tasks[-1].controller, cache=cache)
     b = simulate(with_overrides(artifacts.scenario, dict(tasks[-1].sample.overrides) | {"plant.fmu": str(artifacts.local_fmu())}),
                  tasks[-1].controller)
-    assert a.complete and cache.prepared.hits == 5
+    assert a.complete and cache.prepared.hits == 1
     assert_same_records(a, b)
     plant = prepare(scenario, cache=cache).plant
     assert len(plant.binaries.extractions) == 1 and sorted(plant._idle) == sorted(t.controller for t in tasks[:3])
@@ -305,6 +307,29 @@ def test_a_samples_setup_is_built_again_for_a_replaced_fmu_file(tmp_path, paper,
     fresh.close(), cache.clear()
 
 
+def test_a_samples_next_controller_gets_a_new_setup_once_the_fmu_file_is_replaced(tmp_path, paper, rigid_fmu, lumped_fmu):
+    # sample_prepared hands a sample's set-up to its next controller only while the files it was
+    # built from are unchanged; another sample object goes through the keyed tables.
+    path = tmp_path / "plant.fmu"
+    shutil.copy(rigid_fmu, path)
+    scenario = with_overrides(paper, {"plant.fmu": str(path)})
+    cache, sample, artifacts = SetupCache(), object(), object()
+
+    def make():
+        return prepare(cache.scenario(scenario, {}, lambda: with_overrides(scenario, {})), cache=cache)
+
+    first = cache.sample_prepared(sample, artifacts, make, still_current)
+    assert cache.sample_prepared(sample, artifacts, make, still_current) is first and cache.prepared.hits == 0
+    assert cache.sample_prepared(object(), artifacts, make, still_current) is first and cache.prepared.hits == 1
+    staged = tmp_path / "staged.fmu"
+    shutil.copy(lumped_fmu, staged)
+    os.replace(staged, path)  # a rebuild: a new file under the same name
+    second, fresh = cache.sample_prepared(sample, artifacts, make, still_current), prepare(scenario)
+    assert second is not first and second.plant.guid == fresh.plant.guid != first.plant.guid
+    fresh.close(), cache.clear()
+    assert not still_current(second)  # its plant FMU closed with the cache
+
+
 def test_the_plant_table_is_bounded_and_closes_what_it_drops(rigid_fmu, lumped_fmu):
     from delta_cosim.fmi import FMU
 
@@ -374,11 +399,12 @@ def test_the_kept_compiled_loop_of_an_instance_serves_each_run_as_a_new_one(pape
     samples = [{"simulation.limits.omega": 1e-6}, {"sensors.noise_std": 1e-4, "sensors.seed": 5},
                {"disturbances": [{"time": 0.05, "joint": 1, "value": 0.2, "duration": 0.02}], "simulation.duration": 0.1},
                {}]
-    cache, loops, before = SetupCache(), set(), {id(loop) for loop in fastloop._LOOPS.values()}
+    cache, loops = SetupCache(), set()
     for overrides in samples:
         scenario = cache.scenario(base, overrides, lambda: with_overrides(base, overrides))
         record = simulate(scenario, "PD-SMC", cache=cache)
-        loops |= {id(loop) for loop in fastloop._LOOPS.values()} - before
+        loops |= {id(rig.loop) for rigs in cache.kernels._idle.values() for rig in rigs}
+        assert all(isinstance(rig.loop, fastloop.FastLoop) for rigs in cache.kernels._idle.values() for rig in rigs)
         assert_same_records(record, simulate(with_overrides(base, overrides), "PD-SMC"))
         assert record.complete == ("simulation.limits.omega" not in overrides)
     assert len(loops) == 1 and cache.kernels.made == 1  # one loop, re-pointed for every run

@@ -159,28 +159,19 @@ def _address(array: np.ndarray | None) -> int | None:
     return None if array is None else array.ctypes.data
 
 
-#: The loop each plant instance ran last (weakly keyed: it goes with its instance), bound to that
-#: run's kernel: a sweep runs one controller's samples on one kept instance and one pooled kernel.
-_LOOPS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-_LOOPS_LOCK = threading.Lock()
-
-
-def fast_loop(lib, plant, stage, law, disturbance, recorder, limits, grid, events=None, force=None) -> "FastLoop":
-    """The :class:`FastLoop` of this run (the arguments are :class:`FastLoop`'s and :meth:`FastLoop.bind`'s):
-    the one ``plant`` ran last if it was bound to the same kernel, law and layout, re-pointed at this
-    run's tables, else a new one."""
-    kernel = stage.kernel
-    with _LOOPS_LOCK:
-        loop = _LOOPS.get(plant)
-    if loop is None or (loop.kernel, loop.c_name, loop.layout) != (kernel, law.c_name, plant.layout):
-        loop = FastLoop(lib, plant, kernel, law.c_name)
-        with _LOOPS_LOCK:
-            _LOOPS[plant] = loop
-    return loop.bind(plant, stage, disturbance, recorder, limits, grid, events, force)
+def kept_loop(lib, rig, law) -> "FastLoop":
+    """The :class:`FastLoop` of a :class:`~.preparation.Rig` for its plant instance (``rig.plant``): the one
+    it ran last if that was bound to the same law and layout, else a new one the rig keeps; the
+    caller then points it at the run's tables (:meth:`FastLoop.bind`)."""
+    loop = rig.loop
+    if loop is None or loop.c_name != law.c_name or loop.layout is not rig.plant.layout:
+        loop = rig.loop = FastLoop(lib, rig.plant, rig.kernel, law.c_name)
+    return loop
 
 
 class FastLoop:
-    """The compiled loop bound to a law kernel and a plant instance, run after run.
+    """The compiled loop bound to a law kernel and a plant instance, run after run (a
+    :class:`~.preparation.Rig` keeps it, :func:`kept_loop`).
 
     A new one holds the fields that stay from run to run (the compiled law on the kernel's buffers,
     the plant's FMI functions and buffers); :meth:`bind` points it at one run's tables, re-pointing
@@ -207,9 +198,10 @@ class FastLoop:
         self._tables: dict[str, object] = {}  # Loop field -> the array it points into, kept alive
         self._plant = self._recorder = self._limits = self._grid = None  # the run's, from bind() to run()'s end
 
-    def _point(self, field: str, array: np.ndarray | None) -> None:
+    def _point(self, field: str, array: np.ndarray | None, address: int | None = None) -> None:
+        """Point Loop ``field`` at ``array`` (at ``address`` when the caller knows it), unless it does already."""
         if self._tables.get(field, False) is not array:
-            setattr(self.loop, field, _address(array))
+            setattr(self.loop, field, _address(array) if address is None else address)
             self._tables[field] = array
 
     def bind(self, plant, stage, disturbance, recorder, limits, grid, events=None, force=None) -> "FastLoop":
@@ -239,9 +231,10 @@ class FastLoop:
         for field, array in (("ref_theta", theta_d), ("ref_dtheta", dtheta_d), ("ref_ddtheta", ddtheta_d),
                              ("disturbance", disturbance.torque), ("edges", disturbance.edge_bytes),
                              ("draws", sensors.draws if sensors else None), ("bound", limits.bound),
-                             ("applied", stage.applied), ("rec_y", recorder.y), ("rec_tau", recorder.tau),
-                             ("rec_S", recorder.S), ("rec_e", recorder.e), ("rec_de", recorder.de)):
+                             ("applied", stage.applied)):
             self._point(field, array)
+        for table in ("y", "tau", "S", "e", "de"):  # a new recorder's tables: their addresses are the recorder's
+            self._point(f"rec_{table}", getattr(recorder, table), recorder.addresses[table])
         loop.h, loop.ratio, loop.n_steps, loop.jacobi = grid.h, grid.ratio, grid.n_steps, int(stage.jacobi)
         loop.noise_std = sensors.noise_std if sensors else 0.0
         loop.velocity_noise_std = sensors.velocity_noise_std if sensors else 0.0
@@ -253,8 +246,9 @@ class FastLoop:
             for key, value in force_call.items():
                 setattr(loop, "force_fn" if key == "law" else f"force_{key}", value)
             for field, array in (("force_theta", force.theta), ("force_in", force.force), ("force_tau", force.tau),
-                                 ("force", force.table), ("rec_force_tau", recorder.force_tau)):
+                                 ("force", force.table)):
                 self._point(field, array)
+            self._point("rec_force_tau", recorder.force_tau, recorder.addresses["force_tau"])
         return self
 
     def run(self, progress=None) -> None:

@@ -50,11 +50,11 @@ class ControllerStage:
     """
 
     def __init__(self, kernel, reference, sensors: SensorModel | None, plant, coupling: str = "gauss-seidel"):
-        self.kernel, self.sensors = kernel, sensors
+        self.kernel, self.sensors, self.reference, self.coupling = kernel, sensors, reference, coupling
         self.tau, self.S = kernel.tau, kernel.S
         self.jacobi = coupling == "jacobi"
         self.applied = self.tau.copy() if self.jacobi else self.tau
-        layout = plant.layout
+        self.layout = layout = plant.layout
         self._theta, self._omega = plant.y[layout.theta.slice], plant.y[layout.omega.slice]  # views, bound once
         self._in = (kernel.theta, kernel.dtheta, kernel.theta_d, kernel.dtheta_d, kernel.ddtheta_d)
         self._state, self._state_next = kernel.state, kernel.state_next
@@ -85,6 +85,20 @@ class ControllerStage:
             self._state[:] = self._state_next  # the law is stateless: the run holds its state
         if self.jacobi and not k:
             self.applied[:] = self.tau  # the first update's τ drives the plant from t_0
+
+
+def rig_stage(rig, plant, reference, sensors: SensorModel | None, coupling: str) -> ControllerStage:
+    """The :class:`ControllerStage` of ``rig``'s kernel on ``plant``: the one of its last run if that was
+    on the same instance (its outputs bound the same way), reference and coupling, with ``sensors``
+    put in, else a new one the rig keeps (and its compiled loop, bound to the old instance, dropped)."""
+    stage = rig.stage
+    if (stage is None or rig.plant is not plant or stage.layout is not plant.layout or stage.reference is not reference
+            or stage.coupling != coupling):
+        stage = rig.stage = ControllerStage(rig.kernel, reference, sensors, plant, coupling)
+        if rig.plant is not plant:
+            rig.plant, rig.loop = plant, None
+    stage.sensors = sensors
+    return stage
 
 
 def step_loop(plant, controller: ControllerStage, disturbance: DisturbanceSchedule, observers: tuple,
@@ -136,7 +150,8 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
     """
     scenario, grid = prep.scenario, prep.grid
     ctl, law = scenario.controllers[index], prep.laws[index]
-    with prep.kernel(index) as kernel:
+    with prep.rig(index) as rig:
+        kernel = rig.kernel
         disturbance = prep.disturbance
         force = PlatformForce(prep.geometry, disturbance.force) if disturbance.force is not None else None
         compiled = kernel.library_path is not None and (force is None or force.library_path is not None)
@@ -152,7 +167,7 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
                  "settling_band": scenario.metrics.settling_band}
         start = time.perf_counter()
         with prep.instance(ctl.name) as plant:
-            stage = ControllerStage(kernel, prep.reference, prep.sensors, plant, scenario.simulation.coupling)
+            stage = rig_stage(rig, plant, prep.reference, prep.sensors, scenario.simulation.coupling)
             # τ as the plant receives it (with Jacobi coupling the previous update's)
             recorder = Recorder(grid.n_steps + 1, plant.y, stage.applied, stage.S, None if force is None else force.tau,
                                 joint_errors=lib is not None)
@@ -160,8 +175,8 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
             bar = Progress(progress(grid.n_steps, ctl.name), grid.n_steps) if progress else None
             try:
                 if lib is not None:
-                    fastloop.fast_loop(lib, plant, stage, law, disturbance, recorder, limits, grid, prep.events,
-                                       force).run(bar)
+                    fastloop.kept_loop(lib, rig, law).bind(plant, stage, disturbance, recorder, limits, grid, prep.events,
+                                                           force).run(bar)
                 else:
                     observers = (recorder.observe, limits.observe) + ((bar.observe,) if bar else ())
                     try:
@@ -281,13 +296,23 @@ def simulate(scenario, controller_name: str, plant=None, progress=None, engine: 
         On Ctrl-C (:class:`~delta_cosim.errors.Terminated` on the CLI's SIGTERM), after the plant
         instance is released (use :func:`run` to keep partial records).
     """
-    names = [c.name for c in scenario.controllers]
-    index = names.index(scenario.controller(controller_name).name)
+    index = controller_index(scenario, controller_name)  # a name the scenario lacks fails before any set-up
     prep = prepare(scenario, plant, cache)
     try:
-        record = run_controller(prep, index, progress, engine)
+        return simulate_prepared(prep, index, progress, engine)
     finally:
         prep.close()
+
+
+def controller_index(scenario, controller_name: str) -> int:
+    """The position of controller ``controller_name`` in ``scenario.controllers`` (a located error if none)."""
+    name = scenario.controller(controller_name).name
+    return next(i for i, c in enumerate(scenario.controllers) if c.name == name)
+
+
+def simulate_prepared(prep: Prepared, index: int, progress=None, engine: str = "auto") -> RunRecord:
+    """:func:`simulate` of controller ``index`` on a set-up already prepared (the caller closes it)."""
+    record = run_controller(prep, index, progress, engine)
     if record.extra.get("interrupted"):
         raise (Terminated if record.extra["interrupted"] == "SIGTERM" else KeyboardInterrupt)(record.message)
     return record

@@ -29,16 +29,28 @@ class Recorder:
         :func:`.master.make_record`, which computes them after the run (``e`` is then None).
     """
 
+    #: The tables, in their order in the one block that holds them (``force_tau``, ``e`` and ``de``
+    #: only when the run has them).
+    TABLES = ("y", "tau", "S", "force_tau", "e", "de")
+
     def __init__(self, n_rows: int, y: np.ndarray, tau: np.ndarray, S: np.ndarray, force_tau: np.ndarray | None = None,
                  joint_errors: bool = False):
         self._y_live, self._tau_live, self._S_live, self._force_live = y, tau, S, force_tau
-        # Uninitialised: only the first ``count`` rows, each written whole before count passes it,
-        # are ever read (the limit check, the record).
-        self.y = np.empty((n_rows, y.size))
-        self.tau = np.empty((n_rows, 3))
-        self.S = np.empty((n_rows, 3))
-        self.force_tau = None if force_tau is None else np.empty((n_rows, 3))
-        self.e, self.de = (np.empty((n_rows, 3)), np.empty((n_rows, 3))) if joint_errors else (None, None)
+        widths = {"y": y.size, "tau": 3, "S": 3, "force_tau": 3 if force_tau is not None else 0,
+                  "e": 3 if joint_errors else 0, "de": 3 if joint_errors else 0}
+        # One uninitialised block, each table a C-contiguous slice of it: the compiled loop gets every
+        # table's address from the block's (one NumPy address look-up, not six). Only the first
+        # ``count`` rows, each written whole before count passes it, are ever read (the limit check, the record).
+        self._block = np.empty(n_rows * sum(widths.values()))
+        base, offset = self._block.ctypes.data, 0
+        #: Each table's address, for the compiled loop (None for a table the run does not have).
+        self.addresses: dict[str, int | None] = {}
+        for name in self.TABLES:
+            width = widths[name]
+            table = self._block[offset:offset + n_rows * width].reshape(n_rows, width) if width else None
+            setattr(self, name, table)
+            self.addresses[name] = base + 8 * offset if width else None
+            offset += n_rows * width
         self.count = 0  # rows written: the record's length if the run stops early
 
     def observe(self, n: int) -> None:

@@ -439,7 +439,7 @@ class Prepared:
     """Everything a run of one scenario needs, built and checked once for all its controllers.
 
     Everything here is read-only for the runs (several controllers, in turn or in threads, share one
-    Prepared); what a run changes (the law kernel, the plant instance) it gets from :meth:`kernel`
+    Prepared); what a run changes (the law kernel, the plant instance) it gets from :meth:`rig`
     and :meth:`instance`.
 
     Attributes
@@ -460,7 +460,7 @@ class Prepared:
     gains : list of ndarray
         Each controller's gain vector (:meth:`ControlLaw.gain_vector`, defaults included).
     cache : SetupCache or None
-        Where :meth:`kernel` and :meth:`instance` take reusable ones from; None builds them afresh.
+        Where :meth:`rig` and :meth:`instance` take reusable ones from; None builds them afresh.
     """
 
     scenario: Scenario
@@ -483,6 +483,7 @@ class Prepared:
     disturbance: DisturbanceSchedule | None = None
     gains: list = field(default_factory=list)
     cache: object = None
+    read: tuple | None = None  # (plant FMU file, (its file_key, trajectory sources)) a cache keyed this set-up by
 
     @property
     def interface(self) -> str:
@@ -511,25 +512,25 @@ class Prepared:
         return self.grid.ratio * self.grid.h
 
     @contextmanager
-    def kernel(self, index: int):
-        """The law kernel of controller ``index``, its gains, nominal model and period bound and its
-        state at the start; with a cache an idle one of its law re-pointed (given back after the
-        ``with`` block), else compiled afresh: the same buffers either way."""
+    def rig(self, index: int):
+        """The :class:`Rig` of controller ``index``: its law kernel with its gains, nominal model and
+        period bound and its state at the start; with a cache an idle rig of its law re-pointed (given
+        back after the ``with`` block), else a kernel compiled afresh: the same buffers either way."""
         law, ctl = self.laws[index], self.scenario.controllers[index]
         library = law.compiled().library_path
         pool = None if self.cache is None or library is None else self.cache.kernels
         if pool is None:
-            kernel = law.compile(gains=ctl.gains, nominal=self.nominal, dt=self.period)
+            rig = Rig(law.compile(gains=ctl.gains, nominal=self.nominal, dt=self.period))
         else:
             key = (law.name, library)
-            kernel = pool.take(key, lambda: law.compile(gains=ctl.gains, nominal=self.nominal, dt=self.period))
-            kernel.rebind(self.gains[index], self.nominal_vector, self.period)
-        kernel.state[:] = self.starts[index]  # zero, or preloaded for a bumpless start
+            rig = pool.take(key, lambda: Rig(law.compile(gains=ctl.gains, nominal=self.nominal, dt=self.period)))
+            rig.kernel.rebind(self.gains[index], self.nominal_vector, self.period)
+        rig.kernel.state[:] = self.starts[index]  # zero, or preloaded for a bumpless start
         try:
-            yield kernel
+            yield rig
         finally:
             if pool is not None:
-                pool.give_back(key, kernel)
+                pool.give_back(key, rig)
 
     def instance(self, name: str):
         """A new plant instance for controller ``name`` (:meth:`FMU.instantiate`); with a cache one of
@@ -541,6 +542,34 @@ class Prepared:
         """Release the extracted plant FMU, unless a cache keeps it."""
         if self.owns_plant:
             self.plant.close()
+
+
+class Rig:
+    """A law kernel and what its last run built around it on a plant instance, kept together by a
+    cache's pool so that the next run of the law on the same instance (a sweep's next sample)
+    re-points them rather than building them again (:func:`.master.run_controller` decides).
+
+    Attributes
+    ----------
+    kernel : LawKernel
+    stage, loop
+        The :class:`.master.ControllerStage` and :class:`.fastloop.FastLoop` of the last run (None
+        before), bound to its plant instance, :attr:`plant`.
+    """
+
+    def __init__(self, kernel):
+        self.kernel, self.stage, self.loop = kernel, None, None
+        self._plant = lambda: None
+
+    @property
+    def plant(self):
+        """The plant instance of the last run, while it exists (None once freed): held weakly, as its
+        FMU frees it when it closes."""
+        return self._plant()
+
+    @plant.setter
+    def plant(self, instance) -> None:
+        self._plant = weakref.ref(instance)
 
 
 def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> Prepared:
@@ -559,7 +588,21 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
     if None in files:  # no file to key on, or an unknown trajectory type: build (and fail) as without
         return _prepare(scenario, plant, cache, path)
     key = (sample, None if plant is None else str(plant), files)
-    return cache.prepared_run(key, scenario, lambda: _prepare(scenario, plant, cache, path, *files))
+    prep = cache.prepared_run(key, scenario, lambda: _prepare(scenario, plant, cache, path, *files))
+    if plant_file(scenario, plant).suffix != ".mo":  # a built model's FMU is found again only by building it
+        prep.read = (path, files)
+    return prep
+
+
+def still_current(prep: Prepared) -> bool:
+    """Whether a set-up :func:`prepare` handed out from its cache is the one it would hand out again
+    for its scenario: the plant FMU file and the trajectory's sources are those it was keyed by, and
+    the cache still holds its plant FMU (False for a set-up not so keyed)."""
+    if prep.read is None:
+        return False
+    path, (plant, sources) = prep.read
+    return (file_key(path) == plant and (not sources or trajectory_sources(prep.scenario) == sources)
+            and prep.cache.plants.holds(prep.plant))
 
 
 def trajectory_sources(scenario: Scenario) -> tuple | None:

@@ -175,6 +175,7 @@ class SetupCache:
         self.disturbances = LRU(references)
         self._made: dict[int, tuple] = {}  # id of a scenario :meth:`scenario` made -> (its key, it)
         self._made_lock = threading.Lock()
+        self._last_sample: tuple | None = None  # (sample, artifacts, set-up) of :meth:`sample_prepared`
 
     def scenario(self, base, overrides: dict, make: Callable):
         """``base`` with ``overrides`` as ``make()`` builds it (:func:`~delta_cosim.scenario.with_overrides`),
@@ -213,6 +214,19 @@ class SetupCache:
         if prep.scenario is not scenario or not self.plants.holds(prep.plant):
             self.prepared.discard(key)
             prep = self.prepared.get(key, make)
+        return prep
+
+    def sample_prepared(self, sample, artifacts, make: Callable, current: Callable):
+        """The set-up ``make()`` gives for a sweep ``sample`` of ``artifacts`` (through :meth:`scenario`
+        and :meth:`prepared_run`), or, for the very objects of the last call, the one it gave then,
+        while ``current(set_up)`` holds (:func:`.preparation.still_current`: the same files): a
+        sample's controllers run one after the other, and the second finds it without building the
+        sample's keys again."""
+        last = self._last_sample
+        if last is not None and last[0] is sample and last[1] is artifacts and current(last[2]):
+            return last[2]
+        prep = make()
+        self._last_sample = (sample, artifacts, prep)
         return prep
 
     def trajectory(self, kind: str, parameters: dict, geometry, make: Callable, sources: tuple | None = None):
@@ -272,6 +286,7 @@ class SetupCache:
 
     def clear(self) -> None:
         """Forget everything and close the cached plant FMUs (removing their extractions)."""
+        self._last_sample = None
         for table in (self.scenarios, self.prepared, self.trajectories, self.references,
                       self.plants, self.kernels, self.gains, self.values, self.disturbances):
             table.clear()

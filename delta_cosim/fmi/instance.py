@@ -204,7 +204,7 @@ class Instance:
             _checked(setter, call[setter](c, ctypes.addressof(refs), count, ctypes.addressof(items)))
         _checked("fmi2EnterInitializationMode", call["fmi2EnterInitializationMode"](c))
         _checked("fmi2ExitInitializationMode", call["fmi2ExitInitializationMode"](c))
-        if layout != self.layout:
+        if layout is not self.layout and layout != self.layout:  # a sweep's runs share one layout object
             self.bind(layout)
 
     def _instantiate(self, start_time: float) -> None:

@@ -155,7 +155,7 @@ def _with_sections_revalidated(scenario: Scenario, overrides: Mapping[str, Any])
     entered: dict[str, set] = {}  # top-level section -> its fields the overrides go into (None: all of it)
     for dotted in overrides:
         top, _, rest = dotted.partition(".")
-        if top not in Scenario.model_fields:
+        if top not in _SECTIONS:
             raise ScenarioError(top)
         entered.setdefault(top, set()).add(rest.partition(".")[0] or None)
     sections = {top: _section_data(scenario, top, fields) for top, fields in entered.items()}
@@ -174,17 +174,21 @@ def _section_data(scenario: Scenario, top: str, entered: set) -> Any:
     section = getattr(scenario, top)
     if not isinstance(section, BaseModel) or None in entered:
         return scenario.model_dump(mode="python", include={top})[top]
-    kept = {name for name in _model_fields(type(section)) if name not in entered
-            and type(getattr(section, name)) is type(section).model_fields[name].annotation}
+    kept = {name for name, model in _model_fields(type(section)) if name not in entered
+            and type(getattr(section, name)) is model}
     data = section.model_dump(mode="python", exclude=kept)
     data.update({name: getattr(section, name) for name in kept})
     return data
 
 
+#: The scenario's top-level fields (read once: pydantic's ``model_fields`` is a slow property on recent versions).
+_SECTIONS = frozenset(Scenario.model_fields)
+
+
 @lru_cache(maxsize=None)
-def _model_fields(model: type) -> tuple[str, ...]:
-    """The fields of ``model`` whose type is one model class."""
-    return tuple(name for name, info in model.model_fields.items()
+def _model_fields(model: type) -> tuple[tuple[str, type], ...]:
+    """The fields of ``model`` whose type is one model class, with that class."""
+    return tuple((name, info.annotation) for name, info in model.model_fields.items()
                  if isinstance(info.annotation, type) and issubclass(info.annotation, BaseModel))
 
 

@@ -13,6 +13,8 @@ from typing import Any
 
 from .. import cosim, metric_windows
 from .. import scenario as scenarios
+from ..cosim.master import controller_index, simulate_prepared
+from ..cosim.preparation import still_current
 from ..cosim.setup_cache import SetupCache
 from ..errors import DeltaCosimError, one_line
 from ..metric_windows import metric_columns
@@ -86,11 +88,15 @@ def execute(task: Task, artifacts, cache: SetupCache | None = PROCESS_CACHE) -> 
             _installed[0] = artifacts
         overrides = dict(task.sample.overrides) | {"plant.fmu": str(artifacts.local_fmu())}
         if cache is None:
-            scenario = scenarios.with_overrides(artifacts.scenario, overrides)
-        else:  # the sample's other controllers find it, and its whole set-up, in the cache
-            scenario = cache.scenario(artifacts.scenario, overrides,
-                                      lambda: scenarios.with_overrides(artifacts.scenario, overrides))
-        record = cosim.simulate(scenario, task.controller, cache=cache)
+            record = cosim.simulate(scenarios.with_overrides(artifacts.scenario, overrides), task.controller)
+        else:  # the sample's other controllers find its scenario, and its whole set-up, in the cache
+            prep = cache.sample_prepared(task.sample, artifacts, lambda: cosim.prepare(cache.scenario(
+                artifacts.scenario, overrides, lambda: scenarios.with_overrides(artifacts.scenario, overrides)),
+                cache=cache), still_current)
+            try:
+                record = simulate_prepared(prep, controller_index(prep.scenario, task.controller))
+            finally:
+                prep.close()  # frees nothing the cache keeps
         row = blank_row(task, "ok" if record.complete else "incomplete", record.message)
         measured = metric_windows.measured_row(record)
         for name in measured.keys() & (row.keys() - _METRIC_SET):  # a metric never replaces the task's identity
