@@ -97,3 +97,10 @@ def test_bench_metrics_quick(tmp_path):
     # inside sweep tasks: right after each task's stepping, then at once again on the same record
     assert result["in_task"]["tasks"] == 3
     assert positive(result["in_task"]["after_stepping_ms"]) and positive(result["in_task"]["again_ms"])
+
+
+def test_bench_noise_quick(tmp_path):
+    result = run_quick("bench_noise", tmp_path)
+    assert result["identical"] is True  # the compiled draws and NumPy's, bit for bit
+    assert result["draws_per_sample"] == 6 * result["updates"] and result["calls"] == 3
+    assert all(positive(result["ms_per_sample"][way]) for way in ("compiled", "numpy")) and positive(result["ratio"])

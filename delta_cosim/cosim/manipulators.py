@@ -17,6 +17,8 @@ from functools import cached_property
 
 import numpy as np
 
+from .normal import standard_normal
+
 
 class SensorModel:
     """Measurement effects: θm = q·round(θ/q) + nθ, θ̇m = θ̇ + nω.
@@ -43,7 +45,8 @@ class SensorModel:
         self.noise_std, self.velocity_noise_std = float(sensors.noise_std), float(sensors.velocity_noise_std)
         # Drawn for θ and θ̇ together so a zero std on one does not shift the other's sequence.
         if sensors.noise_std > 0 or sensors.velocity_noise_std > 0:
-            self.draws = np.random.default_rng(sensors.seed).standard_normal((n_updates, 6))
+            # NumPy's default_rng(seed).standard_normal, the same bits, compiled (a third of the time).
+            self.draws = standard_normal(sensors.seed, (n_updates, 6))
         else:
             self.draws = np.zeros((n_updates, 6))
 

@@ -1,0 +1,194 @@
+/* Standard normal draws, bit for bit those of NumPy's Generator(PCG64(seed)).standard_normal, in
+ * about a third of its time. NumPy reads every 64-bit word through a function pointer and fills
+ * an array draw by draw; here the PCG64 step is inlined beside the ziggurat that consumes it.
+ *
+ * PCG64 (O'Neill's PCG XSL RR 128/64, NumPy's default multiplier): the 128-bit state advances as
+ * state = state * MULTIPLIER + inc, then the word is the state's two halves xor-ed and rotated
+ * right by its top 6 bits; NumPy steps first and outputs from the new state. A double in [0, 1)
+ * is the word's top 53 bits times 2^-53.
+ *
+ * The ziggurat (Marsaglia & Tsang, 256 layers, 52-bit magnitudes, in NumPy's order of
+ * operations): a word gives the layer idx (its low 8 bits), the sign (the next bit) and the
+ * magnitude rabs (the next 52 bits); x = rabs * w[idx]. Inside the layer's rectangle
+ * (rabs < k[idx]) x is the draw. Otherwise layer 0 is the tail beyond R, drawn by Marsaglia's
+ * exponential method from two uniforms, and any other layer is a wedge, where x is kept when a
+ * uniform point under the layer's top edge lies below the density, else a new word is drawn.
+ * The tables k, w, f are NumPy's own, read once from the installed NumPy (normal_tables.py) and
+ * passed with every call.
+ *
+ * The scripted source (script_*) is a NumPy bit generator (NumPy's public bitgen_t) that serves
+ * given words and uniforms and counts what was asked of it: normal_tables.py reads NumPy's tables
+ * through it, and the tests feed the same chosen words to NumPy and to this file.
+ */
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+typedef unsigned __int128 u128;
+
+/* NumPy's bit generator interface (numpy/random/bitgen.h): what Generator calls through. */
+typedef struct {
+    void *state;
+    uint64_t (*next_uint64)(void *state);
+    uint32_t (*next_uint32)(void *state);
+    double (*next_double)(void *state);
+    uint64_t (*next_raw)(void *state);
+} bitgen_t;
+
+typedef struct {
+    u128 state, inc;
+} pcg64_t;
+
+static inline uint64_t pcg64_next(pcg64_t *g) {
+    const u128 multiplier = ((u128)2549297995355413924ULL << 64) | 4865540595714422341ULL;
+    g->state = g->state * multiplier + g->inc;
+    uint64_t word = (uint64_t)(g->state >> 64) ^ (uint64_t)g->state;
+    unsigned rot = (unsigned)(g->state >> 122);
+    return (word >> rot) | (word << ((-rot) & 63u));
+}
+
+static inline double to_unit(uint64_t word) { return (double)(word >> 11) * (1.0 / 9007199254740992.0); }
+
+/* One source of words and uniforms: the inlined PCG64, or (script != NULL) a NumPy bit generator.
+ * Every caller passes a constant for script, so the compiler keeps only one branch. */
+typedef struct {
+    pcg64_t *pcg;
+    const bitgen_t *script;
+} source_t;
+
+static inline uint64_t next_word(source_t s) {
+    return s.script ? s.script->next_uint64(s.script->state) : pcg64_next(s.pcg);
+}
+
+static inline double next_unit(source_t s) {
+    return s.script ? s.script->next_double(s.script->state) : to_unit(pcg64_next(s.pcg));
+}
+
+static inline double flip_sign(double x, uint64_t negative) {
+    uint64_t bits;
+    memcpy(&bits, &x, sizeof bits);
+    bits ^= negative << 63;
+    memcpy(&x, &bits, sizeof x);
+    return x;
+}
+
+typedef struct {
+    const uint64_t *k;
+    const double *w, *f;
+} ziggurat_t;
+
+/* One draw; slow[0] and slow[1] count the words that reached the tail and a wedge. Inlined into
+ * each caller (not left to the compiler's judgement): only then do the generator's state and the
+ * tables stay in registers, which is most of the gain over NumPy. */
+static inline __attribute__((always_inline)) double normal_draw(source_t s, ziggurat_t z, long *slow) {
+    for (;;) {
+        uint64_t r = next_word(s);
+        int idx = (int)(r & 0xff);
+        r >>= 8;
+        uint64_t rabs = (r >> 1) & 0x000fffffffffffffULL;
+        /* The sign bit flipped without a branch (the same bits as NumPy's -x): a branch on a
+         * random bit is mispredicted every other draw, which would cost more than all the rest. */
+        double x = flip_sign((double)rabs * z.w[idx], r & 1);
+        if (rabs < z.k[idx])
+            return x;  /* inside the layer's rectangle: ~99 % of draws */
+        if (idx == 0) {
+            /* The tail starts at R, the outermost layer's edge: w[255] = R / 2^52 exactly, and
+             * 1 / R rounds to NumPy's constant. */
+            const double r = z.w[255] * 4503599627370496.0, inv_r = 1.0 / r;
+            slow[0]++;
+            for (;;) {
+                /* 1 - u, never log(0); the sign comes from a bit of rabs, as NumPy takes it. */
+                double xx = -inv_r * log1p(-next_unit(s));
+                double yy = -log1p(-next_unit(s));
+                if (yy + yy > xx * xx)
+                    return ((rabs >> 8) & 0x1) ? -(r + xx) : r + xx;
+            }
+        }
+        slow[1]++;
+        if ((z.f[idx - 1] - z.f[idx]) * next_unit(s) + z.f[idx] < exp(-0.5 * x * x))
+            return x;
+    }
+}
+
+static inline ziggurat_t tables(const uint64_t *k, const double *w, const double *f) {
+    ziggurat_t z = {k, w, f};
+    return z;
+}
+
+/* n draws of the PCG64 stream (state, inc as 64-bit halves) into out; slow as normal_draw. */
+void normal_fill(uint64_t state_hi, uint64_t state_lo, uint64_t inc_hi, uint64_t inc_lo, long n, double *out,
+                 const uint64_t *k, const double *w, const double *f, long *slow) {
+    pcg64_t g = {((u128)state_hi << 64) | state_lo, ((u128)inc_hi << 64) | inc_lo};
+    source_t s = {&g, 0};
+    ziggurat_t z = tables(k, w, f);
+    for (long i = 0; i < n; i++)
+        out[i] = normal_draw(s, z, slow);
+}
+
+/* n words of the same stream (NumPy's random_raw), to check the generator on its own. */
+void normal_raw(uint64_t state_hi, uint64_t state_lo, uint64_t inc_hi, uint64_t inc_lo, long n, uint64_t *out) {
+    pcg64_t g = {((u128)state_hi << 64) | state_lo, ((u128)inc_hi << 64) | inc_lo};
+    for (long i = 0; i < n; i++)
+        out[i] = pcg64_next(&g);
+}
+
+/* n draws from a NumPy bit generator (a scripted one, or NumPy's own). */
+void normal_fill_bitgen(const bitgen_t *bitgen, long n, double *out, const uint64_t *k, const double *w,
+                        const double *f, long *slow) {
+    source_t s = {0, bitgen};
+    ziggurat_t z = tables(k, w, f);
+    for (long i = 0; i < n; i++)
+        out[i] = normal_draw(s, z, slow);
+}
+
+/* One word from a NumPy bit generator: checks that bitgen_t mirrors NumPy's struct. */
+uint64_t bitgen_next_uint64(const bitgen_t *bitgen) { return bitgen->next_uint64(bitgen->state); }
+
+/* The scripted bit generator: words[i] for the i-th word asked (0 past the end), units[j] for
+ * the j-th uniform (unit_default past the end); used[0], used[1] count the words and uniforms asked. */
+typedef struct {
+    bitgen_t bitgen;
+    const uint64_t *words;
+    const double *units;
+    long n_words, n_units, used[2];
+    double unit_default;
+} script_t;
+
+static uint64_t script_word(void *state) {
+    script_t *s = state;
+    long i = s->used[0]++;
+    return i < s->n_words ? s->words[i] : 0;
+}
+
+static uint32_t script_word32(void *state) { return (uint32_t)(script_word(state) >> 32); }
+
+static double script_unit(void *state) {
+    script_t *s = state;
+    long i = s->used[1]++;
+    return i < s->n_units ? s->units[i] : s->unit_default;
+}
+
+long script_size(void) { return (long)sizeof(script_t); }
+
+/* Start (or restart) the script in the caller's buffer; returns its bitgen_t for a PyCapsule. */
+bitgen_t *script_start(script_t *s, const uint64_t *words, long n_words, const double *units, long n_units,
+                       double unit_default) {
+    s->bitgen.state = s;
+    s->bitgen.next_uint64 = script_word;
+    s->bitgen.next_uint32 = script_word32;
+    s->bitgen.next_double = script_unit;
+    s->bitgen.next_raw = script_word;
+    s->words = words;
+    s->units = units;
+    s->n_words = n_words;
+    s->n_units = n_units;
+    s->used[0] = s->used[1] = 0;
+    s->unit_default = unit_default;
+    return &s->bitgen;
+}
+
+/* How many words (used[0]) and uniforms (used[1]) the script has served since its start. */
+void script_used(const script_t *s, long *used) {
+    used[0] = s->used[0];
+    used[1] = s->used[1];
+}

@@ -1,0 +1,124 @@
+"""Standard normal draws, the same to the bit as ``numpy.random.default_rng(seed).standard_normal``.
+
+The sensor noise of a run is 6 draws per controller update, 60,006 for a 10 s sweep task, and NumPy
+spends about 10 ns on each (every 64-bit word comes through a function pointer). ``normal.c``
+inlines the same PCG64 generator beside the same ziggurat, with NumPy's own tables
+(:mod:`.normal_tables`), at a third of that. The seed is still NumPy's: ``default_rng(seed)`` turns
+it into the generator's 128-bit state and increment, which ``normal.c`` then advances. Without a
+C compiler, or if the tables cannot be read from NumPy, NumPy draws (the same numbers).
+"""
+from __future__ import annotations
+
+import ctypes
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+SOURCE = Path(__file__).with_name("normal.c")
+#: No fused multiply-add: the wedge test rounds its product before the sum, as NumPy does.
+FLAGS = ("-O2", "-ffp-contract=off")
+
+_p, _l, _d, _u64 = ctypes.c_void_p, ctypes.c_long, ctypes.c_double, ctypes.c_uint64
+_MASK = (1 << 64) - 1
+
+
+def _declare(lib) -> None:
+    """The C functions' prototypes."""
+    lib.normal_fill.argtypes = [_u64, _u64, _u64, _u64, _l, _p, _p, _p, _p, _p]
+    lib.normal_fill.restype = None
+    lib.normal_raw.argtypes = [_u64, _u64, _u64, _u64, _l, _p]
+    lib.normal_raw.restype = None
+    lib.normal_fill_bitgen.argtypes = [_p, _l, _p, _p, _p, _p, _p]
+    lib.normal_fill_bitgen.restype = None
+    lib.bitgen_next_uint64.argtypes = [_p]
+    lib.bitgen_next_uint64.restype = _u64
+    lib.script_size.restype = _l
+    lib.script_start.argtypes = [_p, _p, _l, _p, _l, _d]
+    lib.script_start.restype = _p
+    lib.script_used.argtypes = [_p, _p]
+    lib.script_used.restype = None
+
+
+def cache_folder() -> Path:
+    """Where ``normal.c``'s library and NumPy's tables are cached (created)."""
+    from ..cache import cache_root
+
+    folder = cache_root() / "normal"
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+@lru_cache(maxsize=1)
+def library() -> ctypes.CDLL | None:
+    """``normal.c`` compiled (on first use, cached on disk), or None without a working compiler."""
+    from ..native import load_library
+
+    try:
+        lib = load_library(cache_folder(), "normal", SOURCE, FLAGS)
+    except OSError:  # a cache that cannot be written: the same as no compiler
+        return None
+    if lib is not None:
+        _declare(lib)
+    return lib
+
+
+class Drawer:
+    """``normal.c`` with NumPy's ziggurat tables: :meth:`fill` draws from a PCG64 state.
+
+    Parameters
+    ----------
+    lib : ctypes.CDLL
+        :func:`library`.
+    tables : tuple of ndarray
+        k (uint64), w and f (float64), 256 each (:func:`.normal_tables.read_tables`).
+    """
+
+    def __init__(self, lib, tables):
+        self.lib, self.tables = lib, tuple(np.ascontiguousarray(t) for t in tables)
+        self._addresses = [t.ctypes.data for t in self.tables]
+
+    def fill(self, pcg_state: dict, out: np.ndarray, slow=None) -> None:
+        """Fill the C-contiguous float64 ``out`` with the draws of the PCG64 ``pcg_state``
+        (``bit_generator.state["state"]``: ``state`` and ``inc``, 128-bit ints); ``slow`` (2 C longs,
+        optional) counts the words that reached the tail and a wedge."""
+        state, inc = pcg_state["state"], pcg_state["inc"]
+        self.lib.normal_fill(state >> 64, state & _MASK, inc >> 64, inc & _MASK, out.size, out.ctypes.data,
+                             *self._addresses, slow if slow is not None else (_l * 2)())
+
+
+@lru_cache(maxsize=1)
+def drawer() -> Drawer | None:
+    """The compiled draws with NumPy's tables, or None (no compiler, or tables NumPy does not confirm)."""
+    from .normal_tables import read_tables
+
+    lib = library()
+    if lib is None:
+        return None
+    try:
+        return Drawer(lib, read_tables(lib, cache_folder()))
+    except (RuntimeError, OSError):  # an unreadable NumPy or cache: NumPy draws, the same numbers
+        return None
+
+
+def standard_normal(seed: int, shape) -> np.ndarray:
+    """``numpy.random.default_rng(seed).standard_normal(shape)``, bit for bit.
+
+    Parameters
+    ----------
+    seed : int
+        NumPy's seed (any non-negative int).
+    shape : tuple of int
+        The array's shape; the draws fill it in C order.
+
+    Returns
+    -------
+    ndarray of float64
+    """
+    generator = np.random.default_rng(seed)
+    compiled = drawer()
+    if compiled is None:
+        return generator.standard_normal(shape)
+    out = np.empty(shape)
+    compiled.fill(generator.bit_generator.state["state"], out)
+    return out
