@@ -4,7 +4,8 @@
     python benchmarks/bench_sweep.py [SWEEP.yaml] --per-task N [--duration S] [--json PATH] [--quick]
 
 Default sweep ``scenarios/sweeps/monte_carlo_mismatch.yaml`` (600 runs), runs of 10 s. In one run:
-the per-task timing below over 20 tasks (its cached stepping time is a run's stepping), then the
+the per-task timing below over 20 tasks, then 90 further tasks cached one after another as a worker
+runs them (their stepping time is a run's stepping, their overhead the ``overhead_ratio``), then the
 whole sweep with figures, serially and on N (default 2) LocalCluster workers, alternating over R
 rounds (side by side, so machine load hits both), then on a ``dask scheduler`` and N ``dask worker``
 processes started on 127.0.0.1, and with ``--scale`` for SAMPLES Monte Carlo samples on the N
@@ -38,7 +39,8 @@ re-pointing a law kernel, binding it and the C loop), ``stepping`` (the master l
 share its set-up, so the cached ``overrides`` and ``prepare`` are a third of a sample's. After two
 untimed warm-up tasks, a sample's tasks run one after another each way (as a worker runs them: a
 cached task timed right after an uncached one would find the caches that one evicted), the two
-ways alternating sample by sample, and their rows are compared: they must be identical. ``--quick`` runs 3 tasks of 0.2 s (CI).
+ways alternating sample by sample, and their rows are compared: they must be identical. Then N
+further tasks run cached one after another, as a worker runs its batch (:func:`worker_pass`). ``--quick`` runs 3 tasks of 0.2 s (CI).
 """
 from __future__ import annotations
 
@@ -107,8 +109,10 @@ def same_row(a: dict, b: dict) -> bool:
     return set(a) == set(b) and all(k == "wall_s" or same(a[k], b[k]) for k in a)
 
 
-def per_task(sweep_path: str, n: int, duration: float | None) -> dict:
-    """Mean ms per task and phase, uncached and cached, over the first ``n`` tasks run alternately."""
+def per_task(sweep_path: str, n: int, duration: float | None, consecutive: int | None = None) -> dict:
+    """Mean ms per task and phase, uncached and cached, over the first ``n`` tasks run alternately;
+    then the next ``consecutive`` (default ``n``) tasks cached one after another, as a worker runs them
+    (:func:`worker_pass`)."""
     from bench_step import machine
     from delta_cosim.cosim.setup_cache import SetupCache
     from delta_cosim.sweep.tasks import execute
@@ -119,9 +123,11 @@ def per_task(sweep_path: str, n: int, duration: float | None) -> dict:
     tasks = plan(sweep)
     artifacts = prepare(sweep.scenario, sweep.controllers)  # builds the FMU and laws once, untimed
     cache = SetupCache()
-    warm, timed = tasks[:2], tasks[2:2 + n]
-    if len(timed) < n:
-        raise SystemExit(f"bench_sweep: {sweep.name} has {len(tasks)} tasks; --per-task N takes at most {len(tasks) - 2}")
+    consecutive = n if consecutive is None else consecutive
+    warm, timed, then = tasks[:2], tasks[2:2 + n], tasks[2 + n:2 + n + consecutive]
+    if len(timed) < n or len(then) < consecutive:
+        raise SystemExit(f"bench_sweep: {sweep.name} has {len(tasks)} tasks; --per-task N takes at most"
+                         f" {(len(tasks) - 2) // 2}")
     for task in warm:  # loads libraries, fills the OS file cache and the cache's entries
         execute(task, artifacts, cache=None), execute(task, artifacts, cache=cache)
     totals = {way: dict.fromkeys(PHASES, 0.0) for way in WAYS}
@@ -147,26 +153,51 @@ def per_task(sweep_path: str, n: int, duration: float | None) -> dict:
             identical &= all(same_row(a, b) for a, b in zip(rows["uncached"], rows["cached"]))
             statuses += [row["status"] for row in rows["cached"]]
             kept += rows["cached"]
+    worker = worker_pass(then, artifacts, cache)
     cache.clear()
     windows = windows_cost([execute_record(task, artifacts) for task in timed[:10]])
     windows["statistics_ms"] = statistics_cost(sweep, kept)
     count = len(timed)
     ms = {way: {p: 1e3 * totals[way][p] / count for p in PHASES} for way in WAYS}
-    summary = {}
-    for way in WAYS:
-        total = sum(ms[way].values())
-        setup = total - ms[way]["stepping"] - ms[way]["metrics"]
-        summary[way] = {"total_ms": total, "setup_ms": setup, "stepping_ms": ms[way]["stepping"],
-                        "metrics_ms": ms[way]["metrics"], "stepping_share": ms[way]["stepping"] / total}
+    summary = {way: phase_summary(ms[way]) for way in WAYS}
     ratios = {"total": summary["uncached"]["total_ms"] / summary["cached"]["total_ms"],
               "setup": summary["uncached"]["setup_ms"] / summary["cached"]["setup_ms"]}
     grid = artifacts.scenario.simulation
     return {"benchmark": "bench_sweep", "mode": "per_task", "machine": machine(), "sweep": sweep.name,
             "tasks": count, "duration_s": duration if duration is not None else grid.duration, "h_s": grid.h,
             "statuses": statuses, "rows_identical": identical, "ms_per_task": ms, "summary": summary,
-            "ratios_uncached_over_cached": ratios, "windows": windows,
+            "ratios_uncached_over_cached": ratios, "worker": worker, "windows": windows,
             "windows_share_of_cached_task": windows["overhead_ms"] / summary["cached"]["total_ms"],
             "statistics_share_of_cached_task": windows["statistics_ms"] / summary["cached"]["total_ms"]}
+
+
+def phase_summary(ms: dict) -> dict:
+    """Total, set-up (all but stepping and metrics), stepping and metrics of one way's ms per phase."""
+    total = sum(ms.values())
+    return {"total_ms": total, "setup_ms": total - ms["stepping"] - ms["metrics"], "stepping_ms": ms["stepping"],
+            "metrics_ms": ms["metrics"], "stepping_share": ms["stepping"] / total,
+            "overhead_ratio": (total - ms["stepping"]) / ms["stepping"]}
+
+
+def worker_pass(tasks, artifacts, cache) -> dict:
+    """ms per task and phase of ``tasks`` run with ``cache`` one after another, as a sweep worker runs
+    its batch: each sample's first controller builds the sample's set-up, its others find it, and no
+    uncached run in between evicts the processor caches. This is the overhead the issue's target is
+    about; the alternating comparison (:func:`per_task`) charges a cached task the caches an uncached
+    one evicted just before it."""
+    from delta_cosim.sweep.tasks import execute
+
+    totals = dict.fromkeys(PHASES, 0.0)
+    with timed_phases() as timer:
+        start = time.perf_counter()
+        for task in tasks:
+            execute(task, artifacts, cache=cache)
+        elapsed = time.perf_counter() - start
+        for phase in PHASES:
+            totals[phase] = timer.totals.get(phase, 0.0)
+    totals["other"] = elapsed - sum(v for p, v in totals.items() if p != "other")
+    ms = {p: 1e3 * v / len(tasks) for p, v in totals.items()}
+    return {"tasks": len(tasks), "ms_per_task": ms, "summary": phase_summary(ms)}
 
 
 def statistics_cost(sweep, rows, rounds: int = 3) -> float:
@@ -224,6 +255,12 @@ def per_task_table(result: dict) -> str:
     lines.append(f"stepping share of a task: {100 * s['uncached']['stepping_share']:.0f} % uncached,"
                  f" {100 * s['cached']['stepping_share']:.0f} % cached;"
                  f" rows identical: {'yes' if result['rows_identical'] else 'NO'}")
+    wk = result["worker"]
+    ws = wk["summary"]
+    lines.append(f"as a worker runs them, {wk['tasks']} further tasks cached one after another: {ws['total_ms']:.2f} ms,"
+                 f" stepping {ws['stepping_ms']:.2f} ms, overhead {100 * ws['overhead_ratio']:.0f} % of stepping ("
+                 + ", ".join(f"{p} {v:.2f}" for p, v in wk["ms_per_task"].items() if p != "stepping" and v >= 0.005)
+                 + ")")
     w = result["windows"]
     lines.append(f"metrics of a record, best of 5 side by side: whole run only {w['whole_run_only_ms']:.2f} ms,"
                  f" with the metric windows {w['windowed_ms']:.2f} ms: the windows add {w['overhead_ms']:.2f} ms,"
@@ -340,8 +377,9 @@ def cluster(sweep_path: str, duration: float, workers: int, rounds: int, scale: 
     from bench_step import machine
     from dask_processes import loopback_cluster
 
-    tasks = per_task(sweep_path, 3 if quick else 20, duration)
-    stepping_ms = tasks["summary"]["cached"]["stepping_ms"]
+    tasks = per_task(sweep_path, 3 if quick else 20, duration, consecutive=3 if quick else 90)
+    worker = tasks["worker"]["summary"]  # the tasks as a worker runs them
+    stepping_ms = worker["stepping_ms"]
     samples = QUICK_SAMPLES if quick else None
     sweep = load(sweep_path, duration, samples)
     prepare(sweep.scenario, sweep.controllers)  # build once, outside the timings
@@ -363,13 +401,12 @@ def cluster(sweep_path: str, duration: float, workers: int, rounds: int, scale: 
         del t["rows"]
     best = {way: min(ts, key=lambda t: t["wall_s"]) for way, ts in timings.items()}
     parallel = best[f"{workers} workers"]
-    cached = tasks["summary"]["cached"]
     result = {"benchmark": "bench_sweep", "mode": "sweep", "machine": machine(),
               "load_average": load_before, "load_average_after": os.getloadavg(),
               "sweep": sweep.name, "runs": parallel["runs"], "duration_s": duration, "workers": workers,
               "rounds": rounds, "per_task": tasks, "rows_identical": identical,
               "timings": timings, "dask_processes": remote,
-              "overhead_ratio": (cached["total_ms"] - stepping_ms) / stepping_ms,
+              "overhead_ratio": worker["overhead_ratio"],
               "efficiency": efficiency(stepping_ms, parallel, workers),
               # what the cluster costs in CPU time beyond running the same sweep in one process: CPU
               # time, unlike wall time, hardly changes with the machine's load
@@ -391,12 +428,13 @@ def cluster(sweep_path: str, duration: float, workers: int, rounds: int, scale: 
 
 def cluster_table(result: dict) -> str:
     """The ratios against the issue's targets, then each timed sweep phase by phase."""
-    w, pt = result["workers"], result["per_task"]["summary"]["cached"]
+    w, pt = result["workers"], result["per_task"]["worker"]["summary"]
     lines = [f"sweep {result['sweep']}: {result['runs']} runs of {result['duration_s']:g} s simulated,"
              f" {w} workers, figures on, package byte-compiled ({result['machine']['cpu']}, {result['machine']['nproc']} cores,"
              f" load average {', '.join(f'{x:.1f}' for x in result['load_average'])} before the sweeps,"
              f" {', '.join(f'{x:.1f}' for x in result['load_average_after'])} after)",
-             f"a cached task: {pt['total_ms']:.2f} ms, stepping {pt['stepping_ms']:.2f} ms:"
+             f"a cached task, {result['per_task']['worker']['tasks']} in a row as on a worker: {pt['total_ms']:.2f} ms,"
+             f" stepping {pt['stepping_ms']:.2f} ms:"
              f" overhead {100 * result['overhead_ratio']:.0f} % of stepping (target <= 15 %)",
              f"efficiency (stepping of all runs / (wall x {w})): {100 * result['efficiency']:.0f} %"
              f" on a LocalCluster, {100 * result['efficiency_dask_processes']:.0f} % on dask processes"

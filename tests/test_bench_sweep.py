@@ -1,5 +1,6 @@
 """``benchmarks/bench_sweep.py --per-task`` still runs: its JSON is complete, every phase is counted
-once, and the cached and uncached ways give identical rows. No timing is asserted."""
+once, the cached and uncached ways give identical rows, and the ratios are those of the raw timings.
+No timing is asserted."""
 from __future__ import annotations
 
 import importlib
@@ -33,6 +34,10 @@ def test_bench_sweep_per_task_quick(tmp_path):
         assert summary["setup_ms"] + summary["stepping_ms"] + summary["metrics_ms"] == pytest.approx(summary["total_ms"])
         assert 0 < summary["stepping_share"] < 1
     assert all(math.isfinite(v) and v > 0 for v in result["ratios_uncached_over_cached"].values())
+    worker = result["worker"]  # the further tasks run one after another, as on a worker
+    assert worker["tasks"] == 3 and set(worker["ms_per_task"]) == set(bench.PHASES)
+    total, stepping = sum(worker["ms_per_task"].values()), worker["ms_per_task"]["stepping"]
+    assert worker["summary"]["overhead_ratio"] == pytest.approx((total - stepping) / stepping)
 
 
 def test_the_timers_are_removed_after_the_benchmark():
@@ -59,7 +64,7 @@ def test_bench_sweep_targets_quick(tmp_path):
     result = json.loads(out.read_text())
     assert result["mode"] == "sweep" and result["rows_identical"] is True and result["workers"] == 2
     assert result["runs"] == 3 * bench.QUICK_SAMPLES
-    stepping = result["per_task"]["summary"]["cached"]["stepping_ms"]
+    stepping = result["per_task"]["worker"]["summary"]["stepping_ms"]
     parallel, serial = result["timings"]["2 workers"][0], result["timings"]["serial"][0]
     assert result["efficiency"] == pytest.approx(result["runs"] * stepping / 1e3 / (parallel["wall_s"] * 2))
     assert result["speedup_over_serial"] == pytest.approx(serial["wall_s"] / parallel["wall_s"])
