@@ -104,3 +104,6 @@ def test_bench_noise_quick(tmp_path):
     assert result["identical"] is True  # the compiled draws and NumPy's, bit for bit
     assert result["draws_per_sample"] == 6 * result["updates"] and result["calls"] == 3
     assert all(positive(result["ms_per_sample"][way]) for way in ("compiled", "numpy")) and positive(result["ratio"])
+    # inside sweep tasks: one noise table per sample (its three controllers share it), the ways in turn
+    assert result["in_task"]["tasks"] == 12 and result["in_task"]["samples"] == 4
+    assert all(positive(result["in_task"]["ms_per_sample"][way]) for way in ("compiled", "numpy"))

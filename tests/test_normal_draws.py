@@ -1,6 +1,7 @@
 """The compiled standard normal draws (``normal.c``) are NumPy's ``default_rng(seed).standard_normal``,
-bit for bit: its PCG64 words, its ziggurat tables read from NumPy, every path of the ziggurat (the
-rectangles, the wedges, the tail), the NumPy fallback, and the sensor noise drawn with them.
+bit for bit: its seeding, its PCG64 words, its ziggurat tables read from NumPy, every path of the
+ziggurat (the rectangles, the wedges, the tail), the NumPy fallback, and the sensor noise drawn
+with them.
 
 The reference is the installed NumPy itself, driven by its own seeds and by a scripted bit
 generator that serves chosen words; the tables are also checked against the ziggurat's geometry
@@ -54,14 +55,26 @@ def sweep_noise_seeds() -> list[int]:
     return [s.overrides["sensors.seed"] for s in samples]
 
 
+def halves(value: int) -> tuple[int, int]:
+    return value >> 64, value & (2**64 - 1)
+
+
+def test_seeding_gives_numpys_pcg64_state(drawer):
+    """SeedSequence and PCG64's seeding: the state of default_rng(seed) for seeds of every length
+    (one to nine 32-bit words: the pool's four, fewer and more)."""
+    rng = np.random.default_rng(11)
+    seeds = [*EDGE_SEEDS, *(int(rng.integers(0, 2**62)) >> int(rng.integers(0, 62)) for _ in range(500)),
+             *(int.from_bytes(rng.bytes(int(rng.integers(1, 37))), "little") for _ in range(500))]
+    for seed in seeds:
+        state = np.random.default_rng(seed).bit_generator.state["state"]
+        assert drawer.state(seed) == (*halves(state["state"]), *halves(state["inc"])), seed
+
+
 def test_pcg64_words_are_numpys_random_raw(drawer):
     for seed in EDGE_SEEDS:
-        bit_generator = np.random.default_rng(seed).bit_generator
-        state = bit_generator.state["state"]
         ours = np.empty(5000, dtype=np.uint64)
-        drawer.lib.normal_raw(state["state"] >> 64, state["state"] & (2**64 - 1), state["inc"] >> 64,
-                              state["inc"] & (2**64 - 1), ours.size, ours.ctypes.data)
-        assert np.array_equal(ours, bit_generator.random_raw(ours.size)), seed
+        drawer.lib.normal_raw(*drawer.state(seed), ours.size, ours.ctypes.data)
+        assert np.array_equal(ours, np.random.default_rng(seed).bit_generator.random_raw(ours.size)), seed
 
 
 def test_bitgen_struct_reads_numpys_own_bit_generator(drawer):
@@ -77,10 +90,9 @@ def test_draws_equal_numpys_for_every_sweep_seed_and_edge_seeds(drawer):
     slow = (ctypes.c_long * 2)()
     total = 0
     for seed in [*sweep_noise_seeds(), *EDGE_SEEDS]:
-        generator = np.random.default_rng(seed)
         ours = np.empty((10_001, 6))
-        drawer.fill(generator.bit_generator.state["state"], ours, slow)
-        assert np.array_equal(bits(ours), bits(generator.standard_normal((10_001, 6)))), seed
+        drawer.fill(seed, ours, slow)
+        assert np.array_equal(bits(ours), bits(np.random.default_rng(seed).standard_normal((10_001, 6)))), seed
         total += ours.size
     assert total >= 2_000_000
     # ~1/256 of the words land in layer 0, ~7 % of those beyond its rectangle (the tail); ~1 % of
@@ -90,9 +102,12 @@ def test_draws_equal_numpys_for_every_sweep_seed_and_edge_seeds(drawer):
 
 
 def test_standard_normal_takes_numpys_seeds_and_shapes(drawer):
-    for seed, shape in ((5, (3, 6)), (2**70, (7,)), (123, (0, 6)), (8, (2, 3, 4))):
+    for seed, shape in ((5, (3, 6)), (2**70, (7,)), (123, (0, 6)), (8, (2, 3, 4)), (np.int64(9), (4, 6)),
+                        ([1, 2], (5,))):
         assert np.array_equal(bits(normal.standard_normal(seed, shape)),
                               bits(np.random.default_rng(seed).standard_normal(shape)))
+    with pytest.raises(ValueError, match="negative"):
+        normal.standard_normal(-1, (2,))  # NumPy's own error
 
 
 def test_every_layer_edge_and_random_words_draw_what_numpy_draws(drawer, script):

@@ -16,6 +16,11 @@
  * The tables k, w, f are NumPy's own, read once from the installed NumPy (normal_tables.py) and
  * passed with every call.
  *
+ * The seed is turned into the generator's state as NumPy's default_rng(seed) does (pcg64_seed):
+ * O'Neill's seed_seq as NumPy's SeedSequence implements it (its 4-word pool and constants), four
+ * 64-bit words from that pool, and PCG64's own seeding from them. NumPy's Python-level seeding
+ * costs ~8 us warm, but ~0.1 ms in a sweep task, right after stepping has evicted it from the caches.
+ *
  * The scripted source (script_*) is a NumPy bit generator (NumPy's public bitgen_t) that serves
  * given words and uniforms and counts what was asked of it: normal_tables.py reads NumPy's tables
  * through it, and the tests feed the same chosen words to NumPy and to this file.
@@ -45,6 +50,64 @@ static inline uint64_t pcg64_next(pcg64_t *g) {
     uint64_t word = (uint64_t)(g->state >> 64) ^ (uint64_t)g->state;
     unsigned rot = (unsigned)(g->state >> 122);
     return (word >> rot) | (word << ((-rot) & 63u));
+}
+
+/* SeedSequence's hash of one word (its multiplier advances at every use)... */
+static uint32_t hashmix(uint32_t value, uint32_t *hash_const) {
+    value ^= *hash_const;
+    *hash_const *= 0x931e8875u;
+    value *= *hash_const;
+    return value ^ (value >> 16);
+}
+
+/* ...and its mix of two words. */
+static uint32_t mix(uint32_t x, uint32_t y) {
+    uint32_t result = 0xca01f9ddu * x - 0x4973f715u * y;
+    return result ^ (result >> 16);
+}
+
+#define POOL 4
+
+static uint32_t entropy_word(const unsigned char *bytes, long i) {
+    const unsigned char *b = bytes + 4 * i;
+    return (uint32_t)b[0] | (uint32_t)b[1] << 8 | (uint32_t)b[2] << 16 | (uint32_t)b[3] << 24;
+}
+
+/* The PCG64 state and increment of default_rng(seed) (as 64-bit halves: state high, low, inc high,
+ * low) from the seed's n_bytes little-endian bytes (a multiple of 4: its 32-bit words, low first). */
+void pcg64_seed(const unsigned char *entropy, long n_bytes, uint64_t *out) {
+    long n = n_bytes / 4;
+    uint32_t pool[POOL], hash_const = 0x43b0d7e5u;
+    for (long i = 0; i < POOL; i++) {
+        pool[i] = hashmix(i < n ? entropy_word(entropy, i) : 0, &hash_const);
+    }
+    for (int src = 0; src < POOL; src++)  /* late words affect early ones */
+        for (int dst = 0; dst < POOL; dst++)
+            if (src != dst)
+                pool[dst] = mix(pool[dst], hashmix(pool[src], &hash_const));
+    for (long src = POOL; src < n; src++) {
+        uint32_t word = entropy_word(entropy, src);
+        for (int dst = 0; dst < POOL; dst++)
+            pool[dst] = mix(pool[dst], hashmix(word, &hash_const));
+    }
+    /* generate_state(4, uint64): eight 32-bit words from the pool in turn, paired low word first. */
+    uint32_t hash = 0x8b51f9ddu;
+    uint64_t seed[4] = {0, 0, 0, 0};
+    for (int i = 0; i < 8; i++) {
+        uint32_t value = pool[i % POOL] ^ hash;
+        hash *= 0x58f38dedu;
+        value *= hash;
+        seed[i / 2] |= (uint64_t)(value ^ (value >> 16)) << (32 * (i % 2));
+    }
+    /* PCG64's seeding: increment from the sequence, then step, add the initial state, step. */
+    pcg64_t g = {0, ((((u128)seed[2] << 64) | seed[3]) << 1) | 1u};
+    pcg64_next(&g);
+    g.state += ((u128)seed[0] << 64) | seed[1];
+    pcg64_next(&g);
+    out[0] = (uint64_t)(g.state >> 64);
+    out[1] = (uint64_t)g.state;
+    out[2] = (uint64_t)(g.inc >> 64);
+    out[3] = (uint64_t)g.inc;
 }
 
 static inline double to_unit(uint64_t word) { return (double)(word >> 11) * (1.0 / 9007199254740992.0); }

@@ -3,9 +3,10 @@
 The sensor noise of a run is 6 draws per controller update, 60,006 for a 10 s sweep task, and NumPy
 spends about 10 ns on each (every 64-bit word comes through a function pointer). ``normal.c``
 inlines the same PCG64 generator beside the same ziggurat, with NumPy's own tables
-(:mod:`.normal_tables`), at a third of that. The seed is still NumPy's: ``default_rng(seed)`` turns
-it into the generator's 128-bit state and increment, which ``normal.c`` then advances. Without a
-C compiler, or if the tables cannot be read from NumPy, NumPy draws (the same numbers).
+(:mod:`.normal_tables`), at a third of that. It also seeds as ``default_rng(seed)`` does (NumPy's
+SeedSequence, then PCG64's seeding), which NumPy does in Python-level steps that cost ~0.1 ms in a
+sweep task, cold after stepping. Without a C compiler, or if the tables cannot be read from NumPy,
+NumPy draws (the same numbers).
 """
 from __future__ import annotations
 
@@ -31,6 +32,8 @@ def _declare(lib) -> None:
     lib.normal_raw.restype = None
     lib.normal_fill_bitgen.argtypes = [_p, _l, _p, _p, _p, _p, _p]
     lib.normal_fill_bitgen.restype = None
+    lib.pcg64_seed.argtypes = [ctypes.c_char_p, _l, _p]
+    lib.pcg64_seed.restype = None
     lib.bitgen_next_uint64.argtypes = [_p]
     lib.bitgen_next_uint64.restype = _u64
     lib.script_size.restype = _l
@@ -78,13 +81,19 @@ class Drawer:
         self.lib, self.tables = lib, tuple(np.ascontiguousarray(t) for t in tables)
         self._addresses = [t.ctypes.data for t in self.tables]
 
-    def fill(self, pcg_state: dict, out: np.ndarray, slow=None) -> None:
-        """Fill the C-contiguous float64 ``out`` with the draws of the PCG64 ``pcg_state``
-        (``bit_generator.state["state"]``: ``state`` and ``inc``, 128-bit ints); ``slow`` (2 C longs,
-        optional) counts the words that reached the tail and a wedge."""
-        state, inc = pcg_state["state"], pcg_state["inc"]
-        self.lib.normal_fill(state >> 64, state & _MASK, inc >> 64, inc & _MASK, out.size, out.ctypes.data,
-                             *self._addresses, slow if slow is not None else (_l * 2)())
+    def state(self, seed: int) -> tuple[int, int, int, int]:
+        """The PCG64 state and increment of ``numpy.random.default_rng(seed)`` as 64-bit halves
+        (state high, low, increment high, low); ``seed`` a non-negative int."""
+        out = (_u64 * 4)()
+        entropy = seed.to_bytes(4 * max(1, -(-seed.bit_length() // 32)), "little")  # its 32-bit words
+        self.lib.pcg64_seed(entropy, len(entropy), out)
+        return tuple(out)
+
+    def fill(self, seed: int, out: np.ndarray, slow=None) -> None:
+        """Fill the C-contiguous float64 ``out`` with the draws of ``default_rng(seed)``; ``slow``
+        (2 C longs, optional) counts the words that reached the tail and a wedge."""
+        self.lib.normal_fill(*self.state(seed), out.size, out.ctypes.data, *self._addresses,
+                             slow if slow is not None else (_l * 2)())
 
 
 @lru_cache(maxsize=1)
@@ -115,10 +124,9 @@ def standard_normal(seed: int, shape) -> np.ndarray:
     -------
     ndarray of float64
     """
-    generator = np.random.default_rng(seed)
     compiled = drawer()
-    if compiled is None:
-        return generator.standard_normal(shape)
+    if compiled is None or type(seed) is not int or seed < 0:  # NumPy's own, and its errors
+        return np.random.default_rng(seed).standard_normal(shape)
     out = np.empty(shape)
-    compiled.fill(generator.bit_generator.state["state"], out)
+    compiled.fill(seed, out)
     return out
