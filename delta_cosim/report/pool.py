@@ -74,16 +74,17 @@ def _init_worker(parent: int, cancelled, late) -> None:
 
 def _warm_up_matplotlib() -> None:
     """Warm-up job, done while the parent is still stepping: the imports a figure needs, and one
-    tiny figure drawn, which loads the fonts and the PNG writer."""
+    tiny figure drawn and encoded, which loads the fonts and the PNG writer."""
     import gc
-    import io
 
     import mpl_toolkits.mplot3d  # noqa: F401  (the path figure's projection)
     from matplotlib.figure import Figure
 
+    from .png import figure_png
+
     fig = Figure(figsize=(1, 1))
     fig.add_subplot().set_title("warm-up")
-    fig.savefig(io.BytesIO(), format="png", dpi=20)
+    figure_png(fig, 20)
     # What is loaded now stays for the worker's life: the garbage collector need not walk it again
     # (a full collection over matplotlib's objects costs tens of ms of a figure).
     gc.freeze()

@@ -88,7 +88,45 @@ def against_parameter(panels, controllers, colours, grid: bool, xlabel: str, nam
     """The metrics the table draws against a parameter (RMSE and chattering): every complete run,
     joined by medians on a grid. ``panels``: per metric its heading, axis label and per controller
     the (x, y) of its runs, y in the metric's sweep unit."""
-    fig, axes = _figure(len(panels), width=5.0, xlabel=True, legend=True)
+    return next(against_parameters([dict(panels=panels, grid=grid, xlabel=xlabel, name=name)], controllers, colours))
+
+
+def against_parameters(figures, controllers, colours):
+    """The figures of :func:`against_parameter`, one per entry of ``figures`` (its keyword
+    arguments but the controllers and colours), each yielded once drawn.
+
+    They are drawn one after the other on one matplotlib figure, of which only the data, the
+    scales, the labels and the legend change: its axes and their ticks, which cost a third of
+    drawing one such figure, are made once. A figure with another number of panels gets a new one.
+    """
+    fig = axes = None
+    for figure in figures:
+        if axes is not None and len(axes) == len(figure["panels"]):
+            _strip(fig, axes)
+        else:
+            fig, axes = _figure(len(figure["panels"]), width=5.0, xlabel=True, legend=True)
+        _draw_against(fig, axes, controllers, colours, **figure)
+        yield fig
+
+
+def _strip(fig, axes) -> None:
+    """Take off what :func:`_draw_against` put on ``fig``: the points and lines, the legend, the
+    log scale, the data limits and the view limits (back to those of new axes)."""
+    from matplotlib.transforms import Bbox
+
+    for ax in axes:
+        for artist in [*ax.collections, *ax.lines]:
+            artist.remove()
+        ax.set_yscale("linear")
+        ax.dataLim.set(Bbox.null())
+        ax.ignore_existing_data_limits = True  # the next data set the limits afresh (minimum positive too)
+        ax.viewLim.set(Bbox.unit())
+    for legend in list(fig.legends):
+        legend.remove()
+
+
+def _draw_against(fig, axes, controllers, colours, panels, grid: bool, xlabel: str, name: str) -> None:
+    """Draw :func:`against_parameter`'s figure on the (new or stripped) ``fig`` and ``axes``."""
     for ax, (heading, label, points) in zip(axes, panels):
         for k, (c, (x, y)) in enumerate(zip(controllers, points)):
             if not x.size:
@@ -110,7 +148,6 @@ def against_parameter(panels, controllers, colours, grid: bool, xlabel: str, nam
     if handles:  # one row below the axes, clear of the points
         fig.legend(handles, labels, loc="lower center", ncol=len(handles), frameon=False, fontsize="small",
                    bbox_to_anchor=(0.5, 0.0))
-    return fig
 
 
 def wins(fractions, counted: int, tied: int, controllers, colours, metric: str):
@@ -127,9 +164,15 @@ def wins(fractions, counted: int, tied: int, controllers, colours, metric: str):
     return fig
 
 
-def figure_jobs(sweep, rows) -> dict[str, tuple]:
+def figure_jobs(sweep, rows, series: int = 1) -> dict:
     """Every sweep figure as ``stem -> (draw, kwargs)``, the kwargs reduced from ``rows`` to the
-    arrays drawn: the complete runs' values of each metric shown, per controller."""
+    arrays drawn: the complete runs' values of each metric shown, per controller.
+
+    The figures against the parameters come as ``series`` jobs (fewer if there are fewer
+    parameters) of the form ``(stem, ...) -> (against_parameters, kwargs)``, each drawing its
+    figures one after the other (see :func:`delta_cosim.report.figures.draw_and_save`), in the
+    parameters' order.
+    """
     controllers = sweep.controllers
     colours = controller_colours([(c, sweep.scenario.controller(c).law) for c in controllers])
     good = ok_rows(rows)
@@ -150,6 +193,7 @@ def figure_jobs(sweep, rows) -> dict[str, tuple]:
             "wins": (wins, common | dict(fractions=fractions, counted=counted, tied=tied, metric=sweep.spec.metric))}
     variables = plant_variables(sweep.scenario)  # for the units the FMU declares
     against = drawn_in("against_parameter")
+    figures = {}
     numeric = {m.column: _is_number(good, m.column) for m in against}
     for param in param_columns(sweep):
         name = param.removeprefix("param.")
@@ -160,8 +204,14 @@ def figure_jobs(sweep, rows) -> dict[str, tuple]:
             # a run is drawn when its parameter and metric are numbers (a NaN metric leaves a gap)
             keep = [k & ~np.isnan(x) & numeric[m.column] for k in mine]
             panels.append((m.sweep.heading, m.sweep.label(), [(x[k], m.sweep.scale * y[k]) for k in keep]))
-        jobs[f"metrics_vs_{safe_filename(name)}"] = (against_parameter, common | dict(
-            panels=panels, grid=name in sweep.spec.grid, xlabel=axis_label(sweep, name, variables), name=name))
+        figures[f"metrics_vs_{safe_filename(name)}"] = dict(
+            panels=panels, grid=name in sweep.spec.grid, xlabel=axis_label(sweep, name, variables), name=name)
+    # In `series` runs of consecutive parameters, each one job that draws its figures on one
+    # matplotlib figure (:func:`against_parameters`): one series per drawing process.
+    stems, n = list(figures), min(max(series, 1), len(figures))
+    for k in range(n):
+        run = tuple(stems[k * len(stems) // n:(k + 1) * len(stems) // n])
+        jobs[run] = (against_parameters, common | dict(figures=[figures[stem] for stem in run]))
     return jobs
 
 
@@ -171,8 +221,13 @@ def _is_number(rows, column: str) -> np.ndarray:
 
 def submit_sweep_figures(sweep, rows, out: Path, formats=("png",)):
     """Hand every sweep figure to the output pool (:mod:`delta_cosim.report.pool`; drawn here and now
-    when none runs) and return ``collect()``, which waits for them and returns their paths."""
-    return submit_figures(figure_jobs(sweep, rows), out, formats)
+    when none runs) and return ``collect()``, which waits for them and returns their paths.
+
+    The figures against the parameters go out as one series per drawing process, so each
+    process draws its share on one matplotlib figure."""
+    from ..report.pool import draw_processes
+
+    return submit_figures(figure_jobs(sweep, rows, series=draw_processes()), out, formats)
 
 
 def write_sweep_figures(sweep, rows, out: Path, formats=("png",)) -> list[Path]:

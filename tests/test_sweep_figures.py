@@ -1,0 +1,124 @@
+"""Sweep figures: what they plot is the table's values, figures drawn in series are the figures
+drawn alone, pixel for pixel, and the PNG files hold the canvas's pixels."""
+import numpy as np
+import pytest
+
+from delta_cosim.metric_table import drawn_in
+from delta_cosim.report.figures import draw_and_save
+from delta_cosim.report.style import controller_colours
+from delta_cosim.sweep import sweep_from_text
+from delta_cosim.sweep.figures import against_parameter, against_parameters, figure_jobs
+
+from cosim_helpers import SWEEP_SCENARIO
+
+SWEEP = """
+name: figures_test
+base: base.yaml
+grid:
+  payload: {path: plant.parameters.payload, values: [0.0, 0.05, 0.1]}
+  viscous: {path: plant.parameters.bv, values: [0.0, 0.01]}
+  coulomb: {path: plant.parameters.tau_c, values: [0.0, 0.02]}
+"""
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("figures")
+    (folder / "base.yaml").write_text(SWEEP_SCENARIO)
+    return sweep_from_text(SWEEP, str(folder / "sweep.yaml"), folder)
+
+
+def table_rows(sweep, samples: int = 12) -> list[dict]:
+    """Rows as the sweep's table holds them: SI values, one row per sample and controller; the
+    chattering of one controller decades above the other's (a log axis), one run failed."""
+    rng = np.random.default_rng(7)
+    columns = {m.column for m in (*drawn_in("distributions"), *drawn_in("against_parameter"))} | {sweep.spec.metric}
+    rows = []
+    for s in range(samples):
+        params = {"param.payload": [0.0, 0.05, 0.1][s % 3], "param.viscous": [0.0, 0.01][s % 2],
+                  "param.coulomb": float(rng.uniform(0, 0.02))}
+        for k, c in enumerate(sweep.controllers):
+            values = {col: float(rng.uniform(1e-4, 2e-4) * (1e3 if k and "chattering" in col else 1.0))
+                      for col in columns}
+            status = "failed" if (s, k) == (3, 1) else "ok"
+            rows.append({"sample": f"s{s:05d}", "controller": c, "law": sweep.scenario.controller(c).law,
+                         "status": status, **params, **values})
+    return rows
+
+
+def pixels(fig) -> np.ndarray:
+    """The figure as drawn to a file: its RGBA pixels at the files' resolution."""
+    import io
+
+    from delta_cosim.report.figures import DPI
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="rgba", dpi=DPI)
+    width, height = (int(v * DPI) for v in fig.get_size_inches())
+    return np.frombuffer(buffer.getvalue(), dtype=np.uint8).reshape(height, width, 4)
+
+
+def test_the_figures_against_each_parameter_plot_the_tables_values(sweep):
+    rows = table_rows(sweep)
+    jobs = figure_jobs(sweep, rows, series=2)
+    series = [stems for stems in jobs if isinstance(stems, tuple)]
+    assert [stem for stems in series for stem in stems] == ["metrics_vs_payload", "metrics_vs_viscous",
+                                                            "metrics_vs_coulomb"]
+    assert len(series) == 2 and {"distributions", "wins"} <= set(jobs)
+    metrics = drawn_in("against_parameter")
+    for stems in series:
+        draw, kwargs = jobs[stems]
+        for stem, fig in zip(stems, draw(**kwargs), strict=True):  # each figure checked before the next is drawn
+            name = stem.removeprefix("metrics_vs_")
+            for ax, m in zip(fig.axes, metrics):
+                assert ax.get_title() == f"{m.sweep.heading} against {name}" and ax.get_ylabel() == m.sweep.label()
+                for k, c in enumerate(sweep.controllers):
+                    mine = [r for r in rows if r["controller"] == c and r["status"] == "ok"]
+                    expected = [(r[f"param.{name}"], m.sweep.scale * r[m.column]) for r in mine]
+                    assert np.array_equal(ax.collections[k].get_offsets(), expected), (stem, m.column, c)
+            assert [t.get_text() for t in fig.legends[0].get_texts()] == list(sweep.controllers)
+
+
+def test_figures_drawn_in_series_equal_the_figures_drawn_alone():
+    rng = np.random.default_rng(3)
+    controllers = ["PID", "PD-SMC"]
+    colours = controller_colours([(c, c.lower()) for c in controllers])
+    x = np.repeat([0.0, 0.5, 1.0], 10)
+
+    def panel(heading, spread, with_points=(True, True)):
+        points = [(x, rng.uniform(1.0, 1.0 + spread, x.size) * 10.0 ** k) if shown else (x[:0], x[:0])
+                  for k, shown in enumerate(with_points)]
+        return heading, f"{heading} (unit)", points
+
+    figures = [  # log then linear, grid medians then none, a controller missing, an empty panel
+        dict(panels=[panel("a", 0.5), panel("b", 200.0)], grid=True, xlabel="p (m)", name="p"),
+        dict(panels=[panel("a", 100.0), panel("b", 0.1, (False, True))], grid=False, xlabel="q (kg)", name="q"),
+        dict(panels=[panel("a", 0.2, (False, False)), panel("b", 0.3)], grid=True, xlabel="r (N·m)", name="r"),
+    ]
+    alone = [pixels(against_parameter(controllers=controllers, colours=colours, **f)) for f in figures]
+    in_series = [pixels(fig) for fig in against_parameters(figures, controllers, colours)]
+    assert len(in_series) == len(alone)
+    for k, (a, b) in enumerate(zip(alone, in_series)):
+        assert a.shape == b.shape and np.array_equal(a, b), f"figure {k}: {np.sum(np.any(a != b, axis=2))} pixels differ"
+
+
+def test_a_series_is_saved_as_one_file_per_figure_holding_the_canvas_pixels(tmp_path):
+    from PIL import Image
+
+    controllers = ["PID"]
+    colours = controller_colours([("PID", "pid")])
+    x = np.linspace(0.0, 1.0, 20)
+    figures = [dict(panels=[("a", "a (mm)", [(x, x ** 2 + 0.1)])], grid=False, xlabel=f"{n} (m)", name=n)
+               for n in ("u", "v")]
+    paths = draw_and_save(against_parameters, dict(figures=figures, controllers=controllers, colours=colours),
+                          tmp_path, ("metrics_vs_u", "metrics_vs_v"), ("png",))
+    assert [p.name for p in paths] == ["metrics_vs_u.png", "metrics_vs_v.png"]
+    for path, figure in zip(paths, figures):
+        with Image.open(path) as image:
+            # the resolution as PNG stores it, in whole pixels per metre: 5906, i.e. 150.01 dpi
+            assert image.mode == "RGBA" and image.info["dpi"] == pytest.approx((150, 150), abs=0.02)
+            assert np.array_equal(np.asarray(image), pixels(against_parameter(controllers=controllers, colours=colours,
+                                                                              **figure)))
+    with pytest.raises(ValueError):  # a series that draws fewer figures than it names loses no file silently
+        draw_and_save(against_parameters, dict(figures=figures, controllers=controllers, colours=colours),
+                      tmp_path, ("a", "b", "c"), ("png",))
