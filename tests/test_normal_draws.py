@@ -73,7 +73,7 @@ def test_seeding_gives_numpys_pcg64_state(drawer):
 def test_pcg64_words_are_numpys_random_raw(drawer):
     for seed in EDGE_SEEDS:
         ours = np.empty(5000, dtype=np.uint64)
-        drawer.lib.normal_raw(*drawer.state(seed), ours.size, ours.ctypes.data)
+        drawer.lib.normal_raw(*normal.entropy(seed), ours.size, ours.ctypes.data)
         assert np.array_equal(ours, np.random.default_rng(seed).bit_generator.random_raw(ours.size)), seed
 
 

@@ -73,9 +73,9 @@ static uint32_t entropy_word(const unsigned char *bytes, long i) {
     return (uint32_t)b[0] | (uint32_t)b[1] << 8 | (uint32_t)b[2] << 16 | (uint32_t)b[3] << 24;
 }
 
-/* The PCG64 state and increment of default_rng(seed) (as 64-bit halves: state high, low, inc high,
- * low) from the seed's n_bytes little-endian bytes (a multiple of 4: its 32-bit words, low first). */
-void pcg64_seed(const unsigned char *entropy, long n_bytes, uint64_t *out) {
+/* The generator of default_rng(seed), from the seed's n_bytes little-endian bytes (a multiple of 4:
+ * its 32-bit words, low first). */
+static pcg64_t pcg64_seeded(const unsigned char *entropy, long n_bytes) {
     long n = n_bytes / 4;
     uint32_t pool[POOL], hash_const = 0x43b0d7e5u;
     for (long i = 0; i < POOL; i++) {
@@ -104,6 +104,13 @@ void pcg64_seed(const unsigned char *entropy, long n_bytes, uint64_t *out) {
     pcg64_next(&g);
     g.state += ((u128)seed[0] << 64) | seed[1];
     pcg64_next(&g);
+    return g;
+}
+
+/* The state and increment of pcg64_seeded as 64-bit halves (state high, low, inc high, low), to
+ * check them against NumPy's. */
+void pcg64_seed(const unsigned char *entropy, long n_bytes, uint64_t *out) {
+    pcg64_t g = pcg64_seeded(entropy, n_bytes);
     out[0] = (uint64_t)(g.state >> 64);
     out[1] = (uint64_t)g.state;
     out[2] = (uint64_t)(g.inc >> 64);
@@ -178,10 +185,10 @@ static inline ziggurat_t tables(const uint64_t *k, const double *w, const double
     return z;
 }
 
-/* n draws of the PCG64 stream (state, inc as 64-bit halves) into out; slow as normal_draw. */
-void normal_fill(uint64_t state_hi, uint64_t state_lo, uint64_t inc_hi, uint64_t inc_lo, long n, double *out,
-                 const uint64_t *k, const double *w, const double *f, long *slow) {
-    pcg64_t g = {((u128)state_hi << 64) | state_lo, ((u128)inc_hi << 64) | inc_lo};
+/* n draws of default_rng(seed) (the seed's bytes as in pcg64_seeded) into out; slow as normal_draw. */
+void normal_fill(const unsigned char *entropy, long n_bytes, long n, double *out, const uint64_t *k, const double *w,
+                 const double *f, long *slow) {
+    pcg64_t g = pcg64_seeded(entropy, n_bytes);
     source_t s = {&g, 0};
     ziggurat_t z = tables(k, w, f);
     for (long i = 0; i < n; i++)
@@ -189,8 +196,8 @@ void normal_fill(uint64_t state_hi, uint64_t state_lo, uint64_t inc_hi, uint64_t
 }
 
 /* n words of the same stream (NumPy's random_raw), to check the generator on its own. */
-void normal_raw(uint64_t state_hi, uint64_t state_lo, uint64_t inc_hi, uint64_t inc_lo, long n, uint64_t *out) {
-    pcg64_t g = {((u128)state_hi << 64) | state_lo, ((u128)inc_hi << 64) | inc_lo};
+void normal_raw(const unsigned char *entropy, long n_bytes, long n, uint64_t *out) {
+    pcg64_t g = pcg64_seeded(entropy, n_bytes);
     for (long i = 0; i < n; i++)
         out[i] = pcg64_next(&g);
 }

@@ -26,9 +26,9 @@ _MASK = (1 << 64) - 1
 
 def _declare(lib) -> None:
     """The C functions' prototypes."""
-    lib.normal_fill.argtypes = [_u64, _u64, _u64, _u64, _l, _p, _p, _p, _p, _p]
+    lib.normal_fill.argtypes = [ctypes.c_char_p, _l, _l, _p, _p, _p, _p, _p]
     lib.normal_fill.restype = None
-    lib.normal_raw.argtypes = [_u64, _u64, _u64, _u64, _l, _p]
+    lib.normal_raw.argtypes = [ctypes.c_char_p, _l, _l, _p]
     lib.normal_raw.restype = None
     lib.normal_fill_bitgen.argtypes = [_p, _l, _p, _p, _p, _p, _p]
     lib.normal_fill_bitgen.restype = None
@@ -85,15 +85,21 @@ class Drawer:
         """The PCG64 state and increment of ``numpy.random.default_rng(seed)`` as 64-bit halves
         (state high, low, increment high, low); ``seed`` a non-negative int."""
         out = (_u64 * 4)()
-        entropy = seed.to_bytes(4 * max(1, -(-seed.bit_length() // 32)), "little")  # its 32-bit words
-        self.lib.pcg64_seed(entropy, len(entropy), out)
+        self.lib.pcg64_seed(*entropy(seed), out)
         return tuple(out)
 
     def fill(self, seed: int, out: np.ndarray, slow=None) -> None:
         """Fill the C-contiguous float64 ``out`` with the draws of ``default_rng(seed)``; ``slow``
         (2 C longs, optional) counts the words that reached the tail and a wedge."""
-        self.lib.normal_fill(*self.state(seed), out.size, out.ctypes.data, *self._addresses,
+        self.lib.normal_fill(*entropy(seed), out.size, out.ctypes.data, *self._addresses,
                              slow if slow is not None else (_l * 2)())
+
+
+def entropy(seed: int) -> tuple[bytes, int]:
+    """A non-negative int seed as ``normal.c`` reads it: its 32-bit words' little-endian bytes
+    (one word for 0, as NumPy's SeedSequence takes it), and their number."""
+    data = seed.to_bytes(4 * max(1, -(-seed.bit_length() // 32)), "little")
+    return data, len(data)
 
 
 @lru_cache(maxsize=1)
