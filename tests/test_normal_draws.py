@@ -19,7 +19,7 @@ import pytest
 
 from delta_cosim.cosim import normal
 from delta_cosim.cosim.normal_tables import (
-    LAYERS, MAGNITUDE_BITS, ScriptedBitGenerator, check_stream, edge_words, read_tables, word,
+    LAYERS, MAGNITUDE_BITS, ScriptedBitGenerator, cache_file, check_stream, edge_words, read_tables, word,
 )
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="normal.c is built with gcc")
@@ -85,8 +85,8 @@ def test_bitgen_struct_reads_numpys_own_bit_generator(drawer):
 
 
 def test_draws_equal_numpys_for_every_sweep_seed_and_edge_seeds(drawer):
-    """12 million draws (each of the sweep's 200 tasks' noise) and the edge seeds: the same bits,
-    the tail and the wedges among them."""
+    """12 million draws (the noise of each of the sweep's 200 samples) and the edge seeds: the same
+    bits, the tail and the wedges among them."""
     slow = (ctypes.c_long * 2)()
     total = 0
     for seed in [*sweep_noise_seeds(), *EDGE_SEEDS]:
@@ -140,8 +140,9 @@ def test_wedge_test_flips_where_numpy_flips_on_every_layer(drawer, script):
 
 def test_tables_are_the_equal_area_normal_ziggurat(drawer):
     """256 layers of one area v under exp(-x²/2): the base holds the tail beyond R = x[255]; layer i
-    spans x[i] = w[i]·2^52 between the densities f[i] = exp(-x[i]²/2) and f[i-1]; k[i] is the
-    fraction 2^52·x[i-1]/x[i] of layer i's width inside the layer above."""
+    spans x[i] = w[i]·2^52 between the densities f[i] = exp(-x[i]²/2) and f[i-1]; k[i]/2^52 =
+    x[i-1]/x[i] is the part of its width under the density throughout (none for the top layer,
+    R·f(R)/v for the base)."""
     k, w, f = drawer.tables
     x = w * 2.0**52
     r = x[255]
@@ -157,15 +158,17 @@ def test_tables_are_the_equal_area_normal_ziggurat(drawer):
     assert np.allclose(inside[2:], x[1:-1] / x[2:], rtol=1e-14, atol=0)
 
 
+def same_tables(a, b) -> bool:
+    return all(np.array_equal(x.view(np.uint64), y.view(np.uint64)) for x, y in zip(a, b))
+
+
 def test_tables_are_cached_and_read_back_the_same(drawer, tmp_path, monkeypatch):
     import delta_cosim.cosim.normal_tables as tables_module
 
-    first = read_tables(drawer.lib, tmp_path)
-    assert all(np.array_equal(bits(a) if a.dtype == float else a, bits(b) if b.dtype == float else b)
-               for a, b in zip(first, drawer.tables))
+    cache_file(tmp_path).write_text("not a table\n")  # a damaged cache is read from NumPy again
+    assert same_tables(read_tables(drawer.lib, tmp_path), drawer.tables)
     monkeypatch.setattr(tables_module, "probe_tables", lambda script: pytest.fail("probed despite the cache"))
-    again = read_tables(drawer.lib, tmp_path)
-    assert all(np.array_equal(a, b) for a, b in zip(first, again))
+    assert same_tables(read_tables(drawer.lib, tmp_path), drawer.tables)
 
 
 def test_without_a_compiler_numpy_draws_the_same_numbers(tmp_path, monkeypatch):

@@ -18,8 +18,8 @@
  *
  * The seed is turned into the generator's state as NumPy's default_rng(seed) does (pcg64_seed):
  * O'Neill's seed_seq as NumPy's SeedSequence implements it (its 4-word pool and constants), four
- * 64-bit words from that pool, and PCG64's own seeding from them. NumPy's Python-level seeding
- * costs ~8 us warm, but ~0.1 ms in a sweep task, right after stepping has evicted it from the caches.
+ * 64-bit words from that pool, and PCG64's own seeding from them (NumPy's own seeding costs ~8 us
+ * warm, but ~0.1 ms in a sweep task, where stepping has left the caches cold).
  *
  * The scripted source (script_*) is a NumPy bit generator (NumPy's public bitgen_t) that serves
  * given words and uniforms and counts what was asked of it: normal_tables.py reads NumPy's tables
@@ -78,9 +78,8 @@ static uint32_t entropy_word(const unsigned char *bytes, long i) {
 static pcg64_t pcg64_seeded(const unsigned char *entropy, long n_bytes) {
     long n = n_bytes / 4;
     uint32_t pool[POOL], hash_const = 0x43b0d7e5u;
-    for (long i = 0; i < POOL; i++) {
+    for (long i = 0; i < POOL; i++)
         pool[i] = hashmix(i < n ? entropy_word(entropy, i) : 0, &hash_const);
-    }
     for (int src = 0; src < POOL; src++)  /* late words affect early ones */
         for (int dst = 0; dst < POOL; dst++)
             if (src != dst)
@@ -164,14 +163,14 @@ static inline __attribute__((always_inline)) double normal_draw(source_t s, zigg
         if (idx == 0) {
             /* The tail starts at R, the outermost layer's edge: w[255] = R / 2^52 exactly, and
              * 1 / R rounds to NumPy's constant. */
-            const double r = z.w[255] * 4503599627370496.0, inv_r = 1.0 / r;
+            const double edge = z.w[255] * 4503599627370496.0, inv_edge = 1.0 / edge;
             slow[0]++;
             for (;;) {
                 /* 1 - u, never log(0); the sign comes from a bit of rabs, as NumPy takes it. */
-                double xx = -inv_r * log1p(-next_unit(s));
+                double xx = -inv_edge * log1p(-next_unit(s));
                 double yy = -log1p(-next_unit(s));
                 if (yy + yy > xx * xx)
-                    return ((rabs >> 8) & 0x1) ? -(r + xx) : r + xx;
+                    return ((rabs >> 8) & 0x1) ? -(edge + xx) : edge + xx;
             }
         }
         slow[1]++;

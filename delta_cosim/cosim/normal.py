@@ -4,8 +4,8 @@ The sensor noise of a run is 6 draws per controller update, 60,006 for a 10 s sw
 spends about 10 ns on each (every 64-bit word comes through a function pointer). ``normal.c``
 inlines the same PCG64 generator beside the same ziggurat, with NumPy's own tables
 (:mod:`.normal_tables`), at a third of that. It also seeds as ``default_rng(seed)`` does (NumPy's
-SeedSequence, then PCG64's seeding), which NumPy does in Python-level steps that cost ~0.1 ms in a
-sweep task, cold after stepping. Without a C compiler, or if the tables cannot be read from NumPy,
+SeedSequence, then PCG64's seeding), which NumPy does in many small steps through Python objects
+and arrays: ~8 µs warm, but ~0.1 ms in a sweep task, where stepping has left the caches cold. Without a C compiler, or if the tables cannot be read from NumPy,
 NumPy draws (the same numbers).
 """
 from __future__ import annotations
@@ -21,7 +21,6 @@ SOURCE = Path(__file__).with_name("normal.c")
 FLAGS = ("-O2", "-ffp-contract=off")
 
 _p, _l, _d, _u64 = ctypes.c_void_p, ctypes.c_long, ctypes.c_double, ctypes.c_uint64
-_MASK = (1 << 64) - 1
 
 
 def _declare(lib) -> None:
@@ -67,7 +66,7 @@ def library() -> ctypes.CDLL | None:
 
 
 class Drawer:
-    """``normal.c`` with NumPy's ziggurat tables: :meth:`fill` draws from a PCG64 state.
+    """``normal.c`` with NumPy's ziggurat tables: :meth:`fill` draws the numbers of ``default_rng(seed)``.
 
     Parameters
     ----------

@@ -2,16 +2,17 @@
 
 NumPy's ``random_standard_normal`` (Marsaglia & Tsang's ziggurat, 256 layers) uses three tables:
 ``k[i]`` (the largest 52-bit magnitude inside layer i's rectangle, plus one), ``w[i]`` (layer i's
-width per unit of magnitude) and ``f[i]`` (the density at the layer's edge). They are fixed by
+width per unit of magnitude) and ``f[i]`` (the density at the layer's outer edge). They are fixed by
 NumPy's stream-compatibility policy, but their last bits come from however NumPy once computed them
-(the same recurrence in double precision reproduces most entries, never all), so to be NumPy's to
-the bit they are read from NumPy itself: :class:`ScriptedBitGenerator` hands NumPy's ``Generator``
+(Marsaglia & Tsang's recurrence, in double precision or exactly, misses a few hundred of the 768 by
+an ulp or so), so to be NumPy's to the bit they are read from NumPy itself: :class:`ScriptedBitGenerator` hands NumPy's ``Generator``
 chosen 64-bit words and uniforms, and what a draw returns and consumes gives away each entry.
 
 - ``w[i]``: a word of layer i with magnitude 1 draws ``1 * w[i]``, exactly.
 - ``k[i]``: a draw asks for a uniform only outside the rectangle, so a binary search over the
   magnitude finds the first one that does.
-- ``f[i]``: the wedge keeps x when ``(f[i-1] - f[i]) * u + f[i] < exp(-x²/2)`` for the uniform u;
+- ``f[i]``: the wedge keeps x when ``(f[i-1] - f[i]) * u + f[i] < exp(-x²/2)`` for the uniform u
+  (a point between the layer's bottom, the density f[i] at its outer edge, and its top f[i-1]);
   a binary search over u (any double, which the script serves) finds where that flips for a known
   x, and of the doubles near the value this implies, exactly one flips there (checked, not assumed;
   more x are tried until one remains). ``f[0] = 1``: the density's peak at x = 0.
@@ -19,7 +20,8 @@ chosen 64-bit words and uniforms, and what a draw returns and consumes gives awa
 The tables are then checked by drawing a scripted stream (random words, and words on every layer's
 edges) through NumPy and through ``normal.c``: every value and every word consumed must agree, or
 :func:`read_tables` raises. The result is cached as text beside the compiled library, keyed by the
-NumPy version and this module's source, so a sweep's workers read it in microseconds.
+NumPy version and this module's source, so a sweep's workers read it (in about a millisecond)
+instead of reading NumPy (a quarter of a second).
 """
 from __future__ import annotations
 
@@ -38,7 +40,7 @@ MAGNITUDE_BITS = 52
 #: (0 would never end it: log1p(-0) = 0 fails ``yy + yy > xx * xx``).
 UNIT_DEFAULT = 0.5
 
-_p, _l, _d = ctypes.c_void_p, ctypes.c_long, ctypes.c_double
+_p, _l = ctypes.c_void_p, ctypes.c_long
 
 
 def word(layer: int, magnitude: int, negative: bool = False) -> int:
@@ -116,31 +118,34 @@ def _double(n: int) -> float:
     return struct.unpack("<d", struct.pack("<Q", bits))[0]
 
 
-def _wedge_keeps(f_outer: float, f_layer: float, u: float, density: float) -> bool:
+def _wedge_keeps(f_top: float, f_bottom: float, u: float, density: float) -> bool:
     """NumPy's wedge test, in its order of operations (Python floats round as C doubles do)."""
-    return (f_outer - f_layer) * u + f_layer < density
+    return (f_top - f_bottom) * u + f_bottom < density
 
 
-def _edge_density(script, layer: int, f_outer: float, w: float, magnitude: int) -> float:
+def _edge_density(script, layer: int, f_top: float, w: float, magnitude: int) -> float | None:
     """f[layer], the one double consistent with where NumPy's wedge test flips at ``magnitude``
     and at the magnitudes below it (see the module docstring); None if none or several are."""
+
+    def keeps(m: int, u: float) -> bool:
+        return script.draw([word(layer, m)], [u])[1] == 1  # a dropped x draws a second word
+
     candidates = None
     for m in range(magnitude, magnitude - 16, -1):
         x = m * w
         density = math.exp(-0.5 * x * x)
-        keeps = lambda u: script.draw([word(layer, m)], [u])[1] == 1  # noqa: E731 (a rejected x draws again)
         low, high = _ordered(-1.0), _ordered(1.0)
-        if not keeps(_double(low)) or keeps(_double(high)):
+        if not keeps(m, _double(low)) or keeps(m, _double(high)):
             return None
         while high - low > 1:  # keeps at low, not at high
             middle = (low + high) // 2
-            low, high = (middle, high) if keeps(_double(middle)) else (low, middle)
+            low, high = (middle, high) if keeps(m, _double(middle)) else (low, middle)
         kept, dropped = _double(low), _double(high)
         if candidates is None:
-            guess = _ordered((density - f_outer * dropped) / (1.0 - dropped))
+            guess = _ordered((density - f_top * dropped) / (1.0 - dropped))
             candidates = [_double(n) for n in range(guess - 64, guess + 65)]
-        candidates = [c for c in candidates if _wedge_keeps(f_outer, c, kept, density)
-                      and not _wedge_keeps(f_outer, c, dropped, density)]
+        candidates = [c for c in candidates if _wedge_keeps(f_top, c, kept, density)
+                      and not _wedge_keeps(f_top, c, dropped, density)]
         if len(candidates) <= 1:
             return candidates[0] if candidates else None
     return None
@@ -199,7 +204,7 @@ def edge_words(tables) -> list[int]:
     out = []
     for layer in range(LAYERS):
         edge = int(k[layer])
-        for magnitude in {max(edge - 1, 0), min(edge, top), min(edge + 1, top), top, top - 1, 1, 0}:
+        for magnitude in sorted({max(edge - 1, 0), min(edge, top), min(edge + 1, top), top, top - 1, 1, 0}):
             out += [word(layer, magnitude), word(layer, magnitude, negative=True)]
     return out
 
@@ -226,6 +231,17 @@ def cache_file(folder: Path) -> Path:
     return Path(folder) / f"ziggurat-numpy-{np.__version__}-{key}.txt"
 
 
+def _cached(path: Path):
+    """The tables in the cache file ``path``, or None when it is missing or not 768 hexadecimal words."""
+    try:
+        bits = np.array([int(line, 16) for line in path.read_text(encoding="ascii").split()], dtype=np.uint64)
+    except (OSError, ValueError):
+        return None
+    if bits.size != 3 * LAYERS:
+        return None
+    return bits[:LAYERS].copy(), bits[LAYERS:2 * LAYERS].view(float), bits[2 * LAYERS:].view(float)
+
+
 def read_tables(lib, folder: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """NumPy's tables (k, w, f): from the cache in ``folder``, else read from NumPy, verified
     (:func:`verify`) and cached (written atomically, as text: 768 words in hexadecimal).
@@ -238,10 +254,9 @@ def read_tables(lib, folder: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     from ..native import atomic_write
 
     path = cache_file(folder)
-    if path.exists():
-        bits = np.array([int(line, 16) for line in path.read_text(encoding="ascii").split()], dtype=np.uint64)
-        if bits.size == 3 * LAYERS:
-            return bits[:LAYERS].copy(), bits[LAYERS:2 * LAYERS].view(float), bits[2 * LAYERS:].view(float)
+    cached = _cached(path)
+    if cached is not None:
+        return cached
     script = ScriptedBitGenerator(lib)
     tables = probe_tables(script)
     verify(lib, script, tables)
