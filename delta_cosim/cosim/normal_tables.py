@@ -66,10 +66,13 @@ class ScriptedBitGenerator:
         self._buffer = ctypes.create_string_buffer(lib.script_size())
         self._held = ()
         self.lock = threading.Lock()
-        new_capsule = ctypes.pythonapi.PyCapsule_New
-        new_capsule.restype, new_capsule.argtypes = ctypes.py_object, [_p, ctypes.c_char_p, _p]
+        # A prototype of our own: setting argtypes on ctypes.pythonapi's would change it for everyone.
+        new_capsule = ctypes.PYFUNCTYPE(ctypes.py_object, _p, ctypes.c_char_p, _p)(("PyCapsule_New", ctypes.pythonapi))
         self.capsule = new_capsule(self.play([]), b"BitGenerator", None)
-        self.generator = np.random.Generator(self)
+        try:
+            self.generator = np.random.Generator(self)
+        except (TypeError, ValueError) as error:
+            raise RuntimeError(f"NumPy {np.__version__}'s Generator takes no bit generator of ours: {error}") from error
 
     def play(self, words, units=()) -> int:
         """Restart the script on ``words`` (then 0s) and ``units`` (then :data:`UNIT_DEFAULT`);
