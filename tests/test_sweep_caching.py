@@ -151,7 +151,7 @@ def test_cached_sweep_tasks_give_the_rows_and_records_of_uncached_ones(mismatch)
     assert (cache.scenarios.misses, cache.scenarios.hits) == (2, 0)
     assert (cache.prepared.misses, cache.prepared.hits) == (2, 0)
     assert (cache.plants.misses, cache.plants.hits) == (1, 1)
-    assert (cache.references.misses, cache.references.hits) == (1, 1)
+    assert (cache.references.misses, cache.references.hits) == (1, 0)  # the second sample took the first one's
     assert cache.kernels.made == 3  # one per law, for both samples
     # The records themselves, signal by signal, against a run with nothing cached.
     scenario = sample_scenario(cache, artifacts, tasks[-1])
@@ -176,6 +176,8 @@ CHANGES = [  # each with a controller it alters
     ({"controllers.PID.start": "bumpless"}, "PID"),      # the law's start state
     ({"disturbances": [{"time": 0.05, "joint": 2, "value": 0.3, "duration": 0.02}]}, "PID"),  # the disturbance table
     ({"simulation.duration": 0.15}, "PID"),              # the grid (and the tables on it)
+    ({"robot.L": 0.16}, "PID"),                          # the geometry (the path's angles, the plant's L)
+    ({"trajectory.T": 3.0}, "PID"),                      # the path
 ]
 
 
@@ -193,6 +195,31 @@ def test_a_sample_that_changes_a_value_gets_its_own_setup(paper, change, control
     for record, expected in zip(records, fresh + fresh):
         assert_same_records(record, expected)
     assert not np.array_equal(fresh[0].signals["tau"], fresh[1].signals["tau"])  # the change matters
+    cache.clear()
+
+
+def test_a_samples_setup_shares_the_pieces_its_overrides_leave_alone(paper):
+    # A sample's set-up takes the earlier sample's pieces whose sections its overrides leave alone,
+    # and builds the others, each equal to a set-up built afresh.
+    base = with_overrides(paper, {"nominal.geometry": {}})
+    cache = SetupCache()
+
+    def both(overrides):
+        made = prepare(cache.scenario(base, overrides, lambda: with_overrides(base, overrides)), cache=cache)
+        return made, prepare(with_overrides(base, overrides))
+
+    shared = ("geometry", "trajectory", "grid", "reference", "windows", "disturbance", "laws", "gains")
+    (a, _), (b, fresh) = both({"plant.parameters.payload": 0.1}), both({"plant.parameters.payload": 0.12,
+                                                                         "nominal.geometry.mn": 0.21})
+    assert all(getattr(a, name) is getattr(b, name) for name in shared)
+    assert b.nominal.geometry.mn == fresh.nominal.geometry.mn == 0.21 != a.nominal.geometry.mn
+    assert b.parameters == fresh.parameters != a.parameters
+    (c, fresh), (d, fresh_d) = both({"metrics.windows": {"late": [0.1, None]}}), both({"simulation.duration": 0.1})
+    assert c.grid is b.grid and c.windows is not b.windows and c.windows == fresh.windows and "late" in c.windows
+    assert d.grid is not c.grid and d.grid == fresh_d.grid and len(d.reference.t) == len(fresh_d.reference.t)
+    assert d.disturbance is not c.disturbance and d.windows == fresh_d.windows
+    for made in (fresh, fresh_d):
+        made.close()
     cache.clear()
 
 

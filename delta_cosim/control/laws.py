@@ -173,6 +173,11 @@ def get_law(name: str) -> ControlLaw:
                        " its module in the scenario's plugins: list (or --plugin FILE), see docs/laws.md") from None
 
 
+def registered(name: str) -> ControlLaw | None:
+    """The law registered as ``name`` now, or None (without looking for entry points, as :func:`get_law` does)."""
+    return _LAWS.get(name)
+
+
 def register_law(law: ControlLaw) -> ControlLaw:
     """Add a user-defined law to the registry (see docs/laws.md); returns it.
 

@@ -617,18 +617,50 @@ def trajectory_sources(scenario: Scenario) -> tuple | None:
     return kind.source_key(scenario.trajectory.parameters())
 
 
+class _Earlier:
+    """The set-up a cache made last, for the next scenario it prepares: a piece of it serves the new
+    scenario when the scenario sections and pieces it was built from are the very objects the new
+    one has (a sweep's overrides leave the sections they do not touch shared with the base, and
+    nothing alters a section in place), so a sample builds only what its overrides change."""
+
+    def __init__(self, prep: Prepared | None, scenario: Scenario):
+        self.prep, self._scenario = prep, scenario
+
+    def same(self, *sections: str) -> bool:
+        """Whether there is an earlier set-up and these top-level sections are its scenario's own."""
+        return self.prep is not None and all(getattr(self._scenario, name) is getattr(self.prep.scenario, name)
+                                             for name in sections)
+
+    def laws(self) -> tuple[list, list] | None:
+        """The earlier laws and gain vectors, if the controllers are the earlier ones and the registry
+        still holds the same laws under their names."""
+        from ..control.laws import registered
+        if not self.same("controllers") or any(registered(c.law) is not law
+                                               for c, law in zip(self._scenario.controllers, self.prep.laws)):
+            return None
+        return self.prep.laws, self.prep.gains
+
+
 def _prepare(scenario: Scenario, plant, cache, path: Path | None = None, file: tuple | None = None,
              sources: tuple | None = None) -> Prepared:
-    geometry = build_geometry(scenario)
-    nominal = build_nominal(scenario, geometry)
-    trajectory = build_trajectory(scenario, geometry, cache, sources)
-    grid = build_grid(scenario, trajectory)
-    reference = sample_reference(scenario, trajectory, grid, cache)
-    laws, gains = zip(*[controller_law_and_gains(scenario, i, cache) for i in range(len(scenario.controllers))])
-    laws, gains = list(laws), list(gains)
+    earlier = _Earlier(None if cache is None else cache.last_prepared, scenario)
+    old = earlier.prep
+    geometry = old.geometry if earlier.same("robot") else build_geometry(scenario)
+    nominal = old.nominal if earlier.same("robot", "nominal") else build_nominal(scenario, geometry)
+    if earlier.same("robot", "trajectory") and sources is not None and old.read and old.read[1][1] == sources:
+        trajectory = old.trajectory  # and its sources (a spline's file) read the same
+    else:
+        trajectory = build_trajectory(scenario, geometry, cache, sources)
+    same_path = old is not None and trajectory is old.trajectory
+    grid = old.grid if same_path and earlier.same("simulation") else build_grid(scenario, trajectory)
+    same_grid = same_path and grid is old.grid
+    reference = old.reference if same_grid else sample_reference(scenario, trajectory, grid, cache)
+    laws, gains = earlier.laws() or map(list, zip(*[controller_law_and_gains(scenario, i, cache)
+                                                    for i in range(len(scenario.controllers))]))
     starts = [controller_start(scenario, i, law, nominal, reference, grid) for i, law in enumerate(laws)]
-    windows = resolve_windows(scenario.metrics.windows, grid.h, grid.n_steps,
-                              lambda name: f"{scenario.where('metrics', 'windows', name)}: metrics.windows.{name}")
+    windows = old.windows if same_grid and earlier.same("metrics") else resolve_windows(
+        scenario.metrics.windows, grid.h, grid.n_steps,
+        lambda name: f"{scenario.where('metrics', 'windows', name)}: metrics.windows.{name}")
     path, (_, where) = path or plant_path(scenario, plant), plant_source(scenario, plant)
     opened, owned = (None, True) if cache is None else cache.plant(path, lambda: FMU(path, where, co_simulation=False),
                                                                    file)
@@ -655,7 +687,11 @@ def _prepare(scenario: Scenario, plant, cache, path: Path | None = None, file: t
     # One noise sequence and one disturbance table for every controller (the same seed gives the
     # same noise), read-only as the reference is.
     sensors = SensorModel(scenario.sensors, grid.n_updates).frozen() if scenario.sensors.active else None
-    disturbance = build_disturbance(scenario, grid, cache)
-    return Prepared(scenario, geometry, nominal, trajectory, grid, reference, fmu, layout, parameters, theta0, laws,
+    same_disturbances = old is not None and grid is old.grid and earlier.same("disturbances")
+    disturbance = old.disturbance if same_disturbances else build_disturbance(scenario, grid, cache)
+    prep = Prepared(scenario, geometry, nominal, trajectory, grid, reference, fmu, layout, parameters, theta0, laws,
                     events, starts=starts, windows=windows, owns_plant=owned, integrator=integrator, sensors=sensors,
                     disturbance=disturbance, gains=gains, cache=cache)
+    if cache is not None:
+        cache.last_prepared = prep
+    return prep

@@ -176,6 +176,9 @@ class SetupCache:
         self._made: dict[int, tuple] = {}  # id of a scenario :meth:`scenario` made -> (its key, it)
         self._made_lock = threading.Lock()
         self._last_sample: tuple | None = None  # (sample, artifacts, set-up) of :meth:`sample_prepared`
+        #: The set-up :func:`.preparation.prepare` made last with this cache: the next one takes the
+        #: pieces whose inputs are the very objects they were built from.
+        self.last_prepared = None
 
     def scenario(self, base, overrides: dict, make: Callable):
         """``base`` with ``overrides`` as ``make()`` builds it (:func:`~delta_cosim.scenario.with_overrides`),
@@ -286,7 +289,7 @@ class SetupCache:
 
     def clear(self) -> None:
         """Forget everything and close the cached plant FMUs (removing their extractions)."""
-        self._last_sample = None
+        self._last_sample = self.last_prepared = None
         for table in (self.scenarios, self.prepared, self.trajectories, self.references,
                       self.plants, self.kernels, self.gains, self.values, self.disturbances):
             table.clear()

@@ -12,6 +12,7 @@ freeInstance.
 from __future__ import annotations
 
 import atexit
+import functools
 import os
 import threading
 from collections import deque
@@ -99,7 +100,7 @@ class FMU:
         PlantError
             Naming the first variable that is missing or of the wrong kind, at its YAML line.
         """
-        key = tuple(getattr(ports, role) for role in type(ports).model_fields)  # names: strings and tuples of them
+        key = tuple(getattr(ports, role) for role in _fields(type(ports)))  # names: strings and tuples of them
         try:
             layout = self._layouts.get(key)
         except TypeError:  # a map whose fields are not all names: resolved every time
@@ -222,6 +223,12 @@ class FMU:
         for instance in idle:
             instance.close()
         self.binaries.close()
+
+
+@functools.lru_cache(maxsize=None)
+def _fields(model: type) -> tuple[str, ...]:
+    """A port map class's field names (read once: pydantic's ``model_fields`` is a slow property on recent versions)."""
+    return tuple(model.model_fields)
 
 
 def file_key(path: Path) -> tuple | None:
