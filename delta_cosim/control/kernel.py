@@ -66,10 +66,11 @@ class LawKernel:
         """Make this kernel as :meth:`ControlLaw.compile` makes a new one for ``gains``, ``nominal``
         and ``dt``: every other buffer zero again, in place (the addresses stay, so a compiled loop
         bound to them stays bound)."""
+        arrays = self._arrays  # the buffers themselves (the properties are for readers)
         self._block.fill(0.0)
-        self.gains[:] = gains
-        self.nominal[:] = nominal
-        self.dt[:] = dt
+        arrays["gains"][:] = gains
+        arrays["nominal"][:] = nominal
+        arrays["dt"][:] = dt
 
     def __call__(self) -> None:
         """Evaluate the law on the input buffers into the output buffers (allocates nothing)."""

@@ -89,7 +89,7 @@ class LimitCheck:
     LIMITED = ("theta", "omega")
 
     def __init__(self, limits, recorder: Recorder, h: float, layout, block: int = 64):
-        values = tuple(getattr(limits, name) for name in self.LIMITED)
+        values = (limits.theta, limits.omega)  # those of LIMITED, in order
         last = _last_bounds[0]  # the runs of a sweep share one layout: spare hashing it each time
         if last is None or last[0] is not layout or last[1] != values:
             last = _last_bounds[0] = (layout, values, _bounds(layout, *values))

@@ -504,7 +504,12 @@ class Prepared:
     def gain_values(self, index: int) -> dict:
         """Controller ``index``'s effective gains by name, defaults included (a new dict)."""
         law, vector = self.laws[index], self.gains[index]
-        return law.gains_of(vector) if self.cache is None else dict(self.cache.gain_values(law, vector))
+        return law.gains_of(vector) if self.cache is None else dict(self._cached_gain_values[index])
+
+    @cached_property
+    def _cached_gain_values(self) -> list[dict]:
+        """Each controller's effective gains as the cache shares them (looked up once per set-up)."""
+        return [self.cache.gain_values(law, vector) for law, vector in zip(self.laws, self.gains)]
 
     @property
     def period(self) -> float:

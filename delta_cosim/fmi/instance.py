@@ -197,13 +197,15 @@ class Instance:
             self.bind(layout)
         c, call = self._c, self._restart
         self.time = start_time
-        # fmpy's wrappers would check and log each call in Python: the raw functions, checked as it checks them.
-        _checked("fmi2Reset", call["fmi2Reset"](c))
-        _checked("fmi2SetupExperiment", call["fmi2SetupExperiment"](c, 0, 0.0, start_time, 0, 0.0))
-        for setter, refs, count, items in groups:
-            _checked(setter, call[setter](c, ctypes.addressof(refs), count, ctypes.addressof(items)))
-        _checked("fmi2EnterInitializationMode", call["fmi2EnterInitializationMode"](c))
-        _checked("fmi2ExitInitializationMode", call["fmi2ExitInitializationMode"](c))
+        # fmpy's wrappers would check and log each call in Python: the raw functions, in order, checked
+        # as it checks them (the first that fails raises).
+        calls = [("fmi2Reset", (c,)), ("fmi2SetupExperiment", (c, 0, 0.0, start_time, 0, 0.0))]
+        calls += [(setter, (c, ctypes.addressof(refs), count, ctypes.addressof(items)))
+                  for setter, refs, count, items in groups]
+        calls += [("fmi2EnterInitializationMode", (c,)), ("fmi2ExitInitializationMode", (c,))]
+        for name, args in calls:
+            if (status := call[name](*args)) > WARNING:
+                _checked(name, status)
         if layout is not self.layout and layout != self.layout:  # a sweep's runs share one layout object
             self.bind(layout)
 
