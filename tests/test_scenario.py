@@ -161,6 +161,10 @@ OVERRIDES = [
     {"trajectory.centre.2": -0.32, "simulation.duration": 0.5, "robot.L": 0.16},
     {"disturbances": [{"time": 0.1, "joint": 2, "value": 0.5, "duration": 0.05}], "plant.initial_offset": [0.01, 0, 0]},
     {"metrics.windows": {"late": [1.0, None]}, "output.figures": False, "plant_events": [{"time": 1, "parameter": "payload", "value": 0.1}]},
+    {"simulation.h": 0.002, "simulation.controller_period": 0.004, "plant.integrator.substeps": 4, "plant.ports.theta": ["a", "b", "c"]},
+    {"robot.mn": 0.3, "robot": {"mab": 0.05}, "robot.mb": 0.1, "nominal.geometry": {}, "nominal.geometry.mn": 0.2,
+     "output.zoom.length": 0.1},  # a later override of a whole model replaces what an earlier one set in it
+    {"plant.parameters": {"bv": 0.01}, "plant.parameters.payload": 0.2, "sensors": {"noise_std": 1e-4}, "sensors.seed": 3},
 ]
 
 
@@ -201,6 +205,10 @@ def _item(items: list, key: str) -> int:
     ({"simulation.h": -1.0}, "simulation.h: Input should be greater than 0"),
     ({"controllers.PD-SMC.gains.K": math.nan}, "finite and ≥ 0"),
     ({"simulation.controller_period": 0.0015}, "not an integer multiple"),
+    ({"simulation.h": 0.0015}, "not an integer multiple"),  # controller_period's validator reads h
+    ({"plant.modelica": "plant.mo"}, "exactly one of `fmu`"),  # the model's own validator, after the field's
+    ({"robot.mn": -1.0}, "robot.mn: Input should be greater than or equal to 0"),
+    ({"sensors.seed": 2.5}, "sensors.seed"),
 ])
 def test_bad_overrides(overrides, expected):
     base = scenario_from_text(BASE, source="s.yaml")

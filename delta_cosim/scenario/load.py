@@ -9,7 +9,8 @@ from typing import Any, Mapping
 
 from pydantic import BaseModel, ValidationError
 
-from .schema import TRAJECTORY_TAGS, Scenario
+from .schema import (TRAJECTORY_TAGS, Geometry, Integrator, MetricOptions, Nominal, Output, Plant, PortMap, Report,
+                     Scenario, Sensors, Zoom)
 from .yamlsource import ScenarioError, line_of, parse_yaml, read_source
 
 #: At most this many schema problems are listed in one error line.
@@ -129,7 +130,7 @@ def with_overrides(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario
         A path that does not resolve, or a value the schema rejects; the message names the override.
     """
     try:
-        return _with_sections_revalidated(scenario, overrides)
+        return _with_fields_assigned(scenario, overrides)
     except (ScenarioError, ValidationError):
         pass  # the whole round trip below raises the error, located as it locates it
     # model_dump builds a new tree down to the leaves (trajectory parameters, pydantic extras,
@@ -145,51 +146,58 @@ def with_overrides(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario
     return new.with_origin(scenario.source, scenario.lines, scenario.text)
 
 
-def _with_sections_revalidated(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario:
-    """:func:`with_overrides` for valid overrides, revalidating only the top-level sections they touch
-    (``plant``, ``sensors``, ...): the scenario's own validators check each field alone, so the
-    sections left alone, already valid, stay as they are (shared with ``scenario``, which nothing
-    alters in place), and so do the sub-models of a touched section that no override enters (a
-    ``plant`` override keeps ``plant.ports``). Raises on anything wrong, for :func:`with_overrides`
+def _with_fields_assigned(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario:
+    """:func:`with_overrides` for valid overrides, validating only what they change: each model on an
+    override's path that checks its fields one by one (:data:`FIELDWISE`) is copied, the overridden
+    field validated into the copy by pydantic's assignment validation (that field's validators, then
+    the model's own), and each changed copy likewise into its parent's copy; a field holding any other
+    model (``simulation``, whose ``duration`` validator reads ``h``; a trajectory) or data is given
+    whole, with the override assigned into its dump. What no override enters stays shared with
+    ``scenario``, which nothing alters in place. Raises on anything wrong, for :func:`with_overrides`
     to report as it does."""
-    entered: dict[str, set] = {}  # top-level section -> its fields the overrides go into (None: all of it)
-    for dotted in overrides:
-        top, _, rest = dotted.partition(".")
-        if top not in _SECTIONS:
-            raise ScenarioError(top)
-        entered.setdefault(top, set()).add(rest.partition(".")[0] or None)
-    sections = {top: _section_data(scenario, top, fields) for top, fields in entered.items()}
-    for dotted, value in overrides.items():  # a copy of a list or dict, as in with_overrides
-        _assign(sections, dotted, value if type(value) in (float, int, str, bool) else copy.deepcopy(value), scenario)
-    new = scenario.model_copy()
-    for top, value in sections.items():
-        Scenario.__pydantic_validator__.validate_assignment(new, top, value, context={"base_dir": None})
-    return new.with_origin(scenario.source, scenario.lines, scenario.text)
+    copies = {(): scenario.model_copy()}  # path of fields -> the copy of the model there, changed in place
+    given: dict[tuple, list] = {}  # path of a field given whole -> [its model's copy, its name, its data]
+    for dotted, value in overrides.items():
+        keys = dotted.split(".")
+        path = ()
+        while True:  # down the models that check their fields one by one
+            model, key = copies[path], keys[len(path)]
+            if key not in _field_names(type(model)):
+                raise ScenarioError(dotted)  # new or unknown here: the round trip says which
+            held = getattr(model, key)
+            if len(path) + 1 == len(keys) or (path + (key,)) in given or type(held) not in FIELDWISE:
+                break
+            path += (key,)
+            if path not in copies:
+                copies[path] = held.model_copy()
+        field, rest = path + (key,), keys[len(path) + 1:]
+        if field in copies:  # a model entered before is given anew: forget what was done inside it
+            for below in [p for p in (*copies, *given) if p[:len(field)] == field]:
+                copies.pop(below, None), given.pop(below, None)
+        value = value if type(value) in (float, int, str, bool) else copy.deepcopy(value)  # a copy, as in with_overrides
+        if rest:  # into the field's data: its dump, or what earlier overrides gave it
+            holder = {key: given[field][2] if field in given else model.model_dump(mode="python", include={key})[key]}
+            _assign(holder, ".".join((key, *rest)), value, scenario)
+            value = holder[key]
+        given[field] = [model, key, value]
+    for model, key, value in given.values():  # each field given, then each changed model into its parent
+        type(model).__pydantic_validator__.validate_assignment(model, key, value, context={"base_dir": None})
+    for path in sorted(copies, key=len, reverse=True)[:-1]:
+        parent = copies[path[:-1]]
+        type(parent).__pydantic_validator__.validate_assignment(parent, path[-1], copies[path], context={"base_dir": None})
+    return copies[()].with_origin(scenario.source, scenario.lines, scenario.text)
 
 
-def _section_data(scenario: Scenario, top: str, entered: set) -> Any:
-    """Section ``top`` of ``scenario`` as data to assign overrides into and validate: dumped, but for the
-    sub-models (fields whose type is one model class) that no override enters, kept as the validated
-    objects they are, which validation takes as they are."""
-    section = getattr(scenario, top)
-    if not isinstance(section, BaseModel) or None in entered:
-        return scenario.model_dump(mode="python", include={top})[top]
-    kept = {name for name, model in _model_fields(type(section)) if name not in entered
-            and type(getattr(section, name)) is model}
-    data = section.model_dump(mode="python", exclude=kept)
-    data.update({name: getattr(section, name) for name in kept})
-    return data
-
-
-#: The scenario's top-level fields (read once: pydantic's ``model_fields`` is a slow property on recent versions).
-_SECTIONS = frozenset(Scenario.model_fields)
+#: The models whose validators each check one field alone (or the model once built, which pydantic
+#: runs again after an assignment), so that an overridden field is validated by assigning it alone.
+FIELDWISE = frozenset({Scenario, Plant, Integrator, PortMap, Geometry, Nominal, Sensors, Output, Zoom, MetricOptions,
+                       Report})
 
 
 @lru_cache(maxsize=None)
-def _model_fields(model: type) -> tuple[tuple[str, type], ...]:
-    """The fields of ``model`` whose type is one model class, with that class."""
-    return tuple((name, info.annotation) for name, info in model.model_fields.items()
-                 if isinstance(info.annotation, type) and issubclass(info.annotation, BaseModel))
+def _field_names(model: type) -> frozenset[str]:
+    """A model's field names (read once: pydantic's ``model_fields`` is a slow property on recent versions)."""
+    return frozenset(model.model_fields)
 
 
 def _lists(value):
