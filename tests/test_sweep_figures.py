@@ -1,5 +1,5 @@
-"""Sweep figures: what they plot is the table's values, figures drawn in series are the figures
-drawn alone, pixel for pixel, and the PNG files hold the canvas's pixels."""
+"""Sweep figures: what they plot is the table's values, figures redrawn on a kept or blank figure
+are the figures drawn on a new one, pixel for pixel, and the PNG files hold the canvas's pixels."""
 import numpy as np
 import pytest
 
@@ -7,7 +7,8 @@ from delta_cosim.metric_table import drawn_in
 from delta_cosim.report.figures import draw_and_save
 from delta_cosim.report.style import controller_colours
 from delta_cosim.sweep import sweep_from_text
-from delta_cosim.sweep.figures import against_parameter, against_parameters, figure_jobs
+from delta_cosim.report import kept
+from delta_cosim.sweep.figures import against_parameter, distributions, figure_jobs, make_blanks, wins
 
 from cosim_helpers import SWEEP_SCENARIO
 
@@ -58,28 +59,32 @@ def pixels(fig) -> np.ndarray:
     return np.frombuffer(buffer.getvalue(), dtype=np.uint8).reshape(height, width, 4)
 
 
+@pytest.fixture(autouse=True)
+def no_kept_figures():
+    """Each test begins and ends without kept figures (they are this process's)."""
+    kept.clear()
+    yield
+    kept.clear()
+
+
 def test_the_figures_against_each_parameter_plot_the_tables_values(sweep):
     rows = table_rows(sweep)
-    jobs = figure_jobs(sweep, rows, series=2)
-    series = [stems for stems in jobs if isinstance(stems, tuple)]
-    assert [stem for stems in series for stem in stems] == ["metrics_vs_payload", "metrics_vs_viscous",
-                                                            "metrics_vs_coulomb"]
-    assert len(series) == 2 and {"distributions", "wins"} <= set(jobs)
+    jobs = figure_jobs(sweep, rows)
+    assert list(jobs) == ["distributions", "wins", "metrics_vs_payload", "metrics_vs_viscous", "metrics_vs_coulomb"]
     metrics = drawn_in("against_parameter")
-    for stems in series:
-        draw, kwargs = jobs[stems]
-        for stem, fig in zip(stems, draw(**kwargs), strict=True):  # each figure checked before the next is drawn
-            name = stem.removeprefix("metrics_vs_")
-            for ax, m in zip(fig.axes, metrics):
-                assert ax.get_title() == f"{m.sweep.heading} against {name}" and ax.get_ylabel() == m.sweep.label()
-                for k, c in enumerate(sweep.controllers):
-                    mine = [r for r in rows if r["controller"] == c and r["status"] == "ok"]
-                    expected = [(r[f"param.{name}"], m.sweep.scale * r[m.column]) for r in mine]
-                    assert np.array_equal(ax.collections[k].get_offsets(), expected), (stem, m.column, c)
-            assert [t.get_text() for t in fig.legends[0].get_texts()] == list(sweep.controllers)
+    for name in ("payload", "viscous", "coulomb"):
+        draw, kwargs = jobs[f"metrics_vs_{name}"]
+        fig = draw(**kwargs)  # on the kept figure: checked before the next is drawn on it
+        for ax, m in zip(fig.axes, metrics):
+            assert ax.get_title() == f"{m.sweep.heading} against {name}" and ax.get_ylabel() == m.sweep.label()
+            for k, c in enumerate(sweep.controllers):
+                mine = [r for r in rows if r["controller"] == c and r["status"] == "ok"]
+                expected = [(r[f"param.{name}"], m.sweep.scale * r[m.column]) for r in mine]
+                assert np.array_equal(ax.collections[k].get_offsets(), expected), (name, m.column, c)
+        assert [t.get_text() for t in fig.legends[0].get_texts()] == list(sweep.controllers)
 
 
-def test_figures_drawn_in_series_equal_the_figures_drawn_alone():
+def test_figures_redrawn_on_the_kept_figure_equal_the_figures_drawn_on_a_new_one():
     rng = np.random.default_rng(3)
     controllers = ["PID", "PD-SMC"]
     colours = controller_colours([(c, c.lower()) for c in controllers])
@@ -90,19 +95,33 @@ def test_figures_drawn_in_series_equal_the_figures_drawn_alone():
                   for k, shown in enumerate(with_points)]
         return heading, f"{heading} (unit)", points
 
-    figures = [  # log then linear, grid medians then none, a controller missing, an empty panel
+    figures = [  # log then linear, grid medians then none, a controller missing (another legend), an empty panel
         dict(panels=[panel("a", 0.5), panel("b", 200.0)], grid=True, xlabel="p (m)", name="p"),
         dict(panels=[panel("a", 100.0), panel("b", 0.1, (False, True))], grid=False, xlabel="q (kg)", name="q"),
-        dict(panels=[panel("a", 0.2, (False, False)), panel("b", 0.3)], grid=True, xlabel="r (N·m)", name="r"),
+        dict(panels=[panel("a", 0.2, (False, True)), panel("b", 0.3)], grid=True, xlabel="r (N·m)", name="r"),
+        dict(panels=[panel("a", 0.2, (False, False)), panel("b", 0.3)], grid=True, xlabel="s (N·m)", name="s"),
+        dict(panels=[panel("a", 0.5), panel("b", 20.0)], grid=False, xlabel="t (m)", name="t"),
     ]
-    alone = [pixels(against_parameter(controllers=controllers, colours=colours, **f)) for f in figures]
-    in_series = [pixels(fig) for fig in against_parameters(figures, controllers, colours)]
-    assert len(in_series) == len(alone)
-    for k, (a, b) in enumerate(zip(alone, in_series)):
+    common = dict(controllers=controllers, colours=colours)
+    new = [pixels(against_parameter(**common, **f)) for f in figures]
+    make_blanks()  # the first on a blank figure, the next ones on it again
+    redrawn = [pixels(against_parameter(**common, **f, reuse=True)) for f in figures]
+    for k, (a, b) in enumerate(zip(new, redrawn)):
         assert a.shape == b.shape and np.array_equal(a, b), f"figure {k}: {np.sum(np.any(a != b, axis=2))} pixels differ"
 
 
-def test_a_series_is_saved_as_one_file_per_figure_holding_the_canvas_pixels(tmp_path):
+def test_the_distributions_and_wins_drawn_on_blank_figures_equal_those_drawn_on_new_ones(sweep):
+    jobs = figure_jobs(sweep, table_rows(sweep))
+    for stem in ("distributions", "wins"):
+        draw, kwargs = jobs[stem]
+        new = pixels(draw(**kwargs | {"reuse": False}))
+        make_blanks()
+        assert np.array_equal(pixels(draw(**kwargs)), new), stem
+        assert np.array_equal(pixels(draw(**kwargs)), new), stem  # its blank used: a new one
+    assert draw is wins and jobs["distributions"][0] is distributions
+
+
+def test_figures_are_saved_as_png_files_holding_the_canvas_pixels(tmp_path):
     from PIL import Image
 
     controllers = ["PID"]
@@ -110,15 +129,11 @@ def test_a_series_is_saved_as_one_file_per_figure_holding_the_canvas_pixels(tmp_
     x = np.linspace(0.0, 1.0, 20)
     figures = [dict(panels=[("a", "a (mm)", [(x, x ** 2 + 0.1)])], grid=False, xlabel=f"{n} (m)", name=n)
                for n in ("u", "v")]
-    paths = draw_and_save(against_parameters, dict(figures=figures, controllers=controllers, colours=colours),
-                          tmp_path, ("metrics_vs_u", "metrics_vs_v"), ("png",))
-    assert [p.name for p in paths] == ["metrics_vs_u.png", "metrics_vs_v.png"]
-    for path, figure in zip(paths, figures):
+    for figure in figures:
+        kwargs = dict(controllers=controllers, colours=colours, **figure)
+        (path,) = draw_and_save(against_parameter, kwargs | {"reuse": True}, tmp_path, f"metrics_vs_{figure['name']}",
+                                ("png",))
         with Image.open(path) as image:
             # the resolution as PNG stores it, in whole pixels per metre: 5906, i.e. 150.01 dpi
             assert image.mode == "RGBA" and image.info["dpi"] == pytest.approx((150, 150), abs=0.02)
-            assert np.array_equal(np.asarray(image), pixels(against_parameter(controllers=controllers, colours=colours,
-                                                                              **figure)))
-    with pytest.raises(ValueError):  # a series that draws fewer figures than it names loses no file silently
-        draw_and_save(against_parameters, dict(figures=figures, controllers=controllers, colours=colours),
-                      tmp_path, ("a", "b", "c"), ("png",))
+            assert np.array_equal(np.asarray(image), pixels(against_parameter(**kwargs)))

@@ -331,11 +331,8 @@ def _error_label(name: str, unit: str, log: bool, records) -> str:
     return f"|{name}| ({unit}), peak per {bucket_ms:.2g} ms"
 
 
-def draw_and_save(draw, kwargs: dict, out_dir: Path, stem, formats, look: dict | None = None) -> list[Path]:
+def draw_and_save(draw, kwargs: dict, out_dir: Path, stem: str, formats, look: dict | None = None) -> list[Path]:
     """Draw one figure with ``draw(**kwargs)`` and save it in every format; returns the paths.
-
-    A tuple of stems is a series: ``draw(**kwargs)`` then yields a figure per stem, in order, and
-    each is saved as it comes (the series may redraw one matplotlib figure).
 
     ``look`` holds ``size`` (``output.figure_size``, None for the drawing's own size) and ``style``
     (a matplotlib style file applied over :data:`~delta_cosim.report.style.BASE_RC`, or None).
@@ -354,10 +351,8 @@ def draw_and_save(draw, kwargs: dict, out_dir: Path, stem, formats, look: dict |
         {"figure.constrained_layout.use": True} if look.get("style") else {})
     with matplotlib.rc_context(rc):
         with matplotlib.style.context(look["style"]) if look.get("style") else contextlib.nullcontext():
-            drawn = draw(**kwargs, **({"size": look["size"]} if look.get("size") is not None else {}))
-            if isinstance(stem, tuple):
-                return [path for name, fig in zip(stem, drawn, strict=True) for path in save(fig, Path(out_dir), name, formats)]
-            return save(drawn, Path(out_dir), stem, formats)
+            fig = draw(**kwargs, **({"size": look["size"]} if look.get("size") is not None else {}))
+            return save(fig, Path(out_dir), stem, formats)
 
 
 #: Resolution of every figure file, dots per inch.

@@ -52,18 +52,25 @@ class _Discard:
         return 0
 
 
-def figure_png(fig, dpi: float) -> bytes:
-    """``fig`` drawn at ``dpi``, as a PNG file's bytes (:func:`png_bytes`).
+def canvas_pixels(fig, dpi: float) -> np.ndarray:
+    """``fig`` drawn at ``dpi``: its (height, width, 4) RGBA pixels, a view of its Agg canvas.
 
-    The figure is drawn by ``savefig`` (as raw RGBA, which keeps savefig's handling of colours
-    and layout) onto an Agg canvas that keeps the pixels; they are then encoded here.
+    The figure is drawn by ``savefig`` (as raw RGBA, which keeps savefig's handling of colours and
+    layout) onto an Agg canvas of its own, which keeps the pixels (and its renderer, for the next
+    drawing at that size) instead of a temporary one.
     """
-    import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
     fig.savefig(_Discard(), format="rgba", dpi=dpi)
-    return png_bytes(np.asarray(canvas.buffer_rgba()), dpi, f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/")
+    return np.asarray(canvas.buffer_rgba())
+
+
+def figure_png(fig, dpi: float) -> bytes:
+    """``fig`` drawn at ``dpi`` (:func:`canvas_pixels`), as a PNG file's bytes (:func:`png_bytes`)."""
+    import matplotlib
+
+    return png_bytes(canvas_pixels(fig, dpi), dpi, f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/")
 
 
 def save_png(fig, path: Path, dpi: float) -> Path:

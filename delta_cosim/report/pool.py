@@ -314,11 +314,25 @@ def _run_batch(calls, processes: int, batch: int, late: int = 0) -> list[tuple]:
 
 def _take_calls(todo: int, calls, batch: int) -> dict[int, tuple]:
     """Run calls taken from the queue ``todo`` until it is empty; their outcomes by number (a
-    number past ``calls`` takes the next late call of :data:`_late`)."""
+    number past ``calls`` takes the next late call of :data:`_late`).
+
+    The garbage collector is off meanwhile: drawing a figure makes tens of thousands of objects,
+    whose collections cost a twentieth of the drawing, while a batch (a run's or a sweep's
+    figures) leaves only its figures' garbage, a few MB each, which is collected once the batch
+    is done (a copy just exits).
+    """
+    import gc
+
     outcomes = {}
-    while len(taken := os.read(todo, 4)) == 4:
-        i = int.from_bytes(taken, "little")
-        outcomes[i] = _outcome(calls[i] if i < len(calls) else _late_call(batch), batch)
+    was_on = gc.isenabled()
+    gc.disable()
+    try:
+        while len(taken := os.read(todo, 4)) == 4:
+            i = int.from_bytes(taken, "little")
+            outcomes[i] = _outcome(calls[i] if i < len(calls) else _late_call(batch), batch)
+    finally:
+        if was_on:
+            gc.enable()
     return outcomes
 
 

@@ -29,6 +29,45 @@ LEGEND_ROW = 0.3
 TITLE_AT = {"y": 1.0, "pad": 5.0}
 
 
+def _layouts() -> dict[str, dict]:
+    """:func:`_figure`'s arguments for each kind of sweep figure (the panels are the metric table's)."""
+    return {"distributions": dict(cols=len(drawn_in("distributions"))),
+            "against_parameter": dict(cols=len(drawn_in("against_parameter")), width=5.0, xlabel=True, legend=True),
+            "wins": dict(cols=1, width=5.0, top=MARGINS[2] + 0.25)}  # a two-line title
+
+
+def _take(kind: str, cols: int, reuse: bool, strip=None):
+    """A figure of ``kind`` with ``cols`` panels to draw on: with ``reuse``, this process's kept
+    one (:func:`delta_cosim.report.kept.take`), else a new one."""
+    from functools import partial
+
+    from ..report import kept
+
+    make = partial(_figure, **_layouts()[kind] | {"cols": cols})
+    return kept.take((kind, cols), make, strip) if reuse else make()
+
+
+def make_blanks() -> None:
+    """Make a blank figure of each kind of sweep figure in this process, for the sweep's figures to
+    be drawn on (:mod:`delta_cosim.report.kept`)."""
+    from functools import partial
+
+    from ..report import kept
+
+    for kind, layout in _layouts().items():
+        kept.blank((kind, layout["cols"]), partial(_figure, **layout))
+
+
+def prepare_drawing() -> None:
+    """Have the drawing worker, if one runs, make the blank figures now (:func:`make_blanks`): called
+    as a sweep starts, it does so while the sweep sets up, with a core to spare, instead of after
+    the last run; its copies forked later inherit them."""
+    from ..report import pool
+
+    if pool.draw_processes():
+        pool.submit(make_blanks)
+
+
 def _figure(cols: int, width: float = 4.0, height: float = 3.6, top: float = MARGINS[2], xlabel: bool = False,
             legend: bool = False):
     """A figure of ``cols`` axes side by side, each ``width`` × ``height`` inches with its margins
@@ -60,11 +99,12 @@ def _log_if_wide(ax, values: list[np.ndarray]) -> None:
         _log_axis(ax)
 
 
-def distributions(panels, controllers, colours):
+def distributions(panels, controllers, colours, reuse: bool = False):
     """Box plots (with the samples overlaid) per controller of the metrics the table draws as
     distributions (RMSE and chattering). ``panels``: per metric its heading, axis label and the
-    finite values of each controller, in its sweep unit."""
-    fig, axes = _figure(len(panels))
+    finite values of each controller, in its sweep unit. ``reuse``: draw on this process's blank
+    figure if it has one (:func:`_take`)."""
+    fig, axes = _take("distributions", len(panels), reuse)
     for ax, (heading, label, data) in zip(axes, panels):
         shown = [i for i, d in enumerate(data) if d.size]
         if not shown:
@@ -84,49 +124,17 @@ def distributions(panels, controllers, colours):
     return fig
 
 
-def against_parameter(panels, controllers, colours, grid: bool, xlabel: str, name: str):
+def against_parameter(panels, controllers, colours, grid: bool, xlabel: str, name: str, reuse: bool = False):
     """The metrics the table draws against a parameter (RMSE and chattering): every complete run,
     joined by medians on a grid. ``panels``: per metric its heading, axis label and per controller
-    the (x, y) of its runs, y in the metric's sweep unit."""
-    return next(against_parameters([dict(panels=panels, grid=grid, xlabel=xlabel, name=name)], controllers, colours))
+    the (x, y) of its runs, y in the metric's sweep unit.
 
-
-def against_parameters(figures, controllers, colours):
-    """The figures of :func:`against_parameter`, one per entry of ``figures`` (its keyword
-    arguments but the controllers and colours), each yielded once drawn.
-
-    They are drawn one after the other on one matplotlib figure, of which only the data, the
-    scales, the labels and the legend change: its axes and their ticks, which cost a third of
-    drawing one such figure, are made once. A figure with another number of panels gets a new one.
+    With ``reuse`` the figure is this process's kept one (:func:`_take`), which the next figure
+    against a parameter drawn with ``reuse`` redraws: only the data, the scales, the labels and,
+    if its entries change, the legend are drawn anew; its axes and ticks, a third of the cost of
+    such a figure, are made once.
     """
-    fig = axes = None
-    for figure in figures:
-        if axes is not None and len(axes) == len(figure["panels"]):
-            _strip(fig, axes)
-        else:
-            fig, axes = _figure(len(figure["panels"]), width=5.0, xlabel=True, legend=True)
-        _draw_against(fig, axes, controllers, colours, **figure)
-        yield fig
-
-
-def _strip(fig, axes) -> None:
-    """Take off what :func:`_draw_against` put on ``fig``: the points and lines, the legend, the
-    log scale, the data limits and the view limits (back to those of new axes)."""
-    from matplotlib.transforms import Bbox
-
-    for ax in axes:
-        for artist in [*ax.collections, *ax.lines]:
-            artist.remove()
-        ax.set_yscale("linear")
-        ax.dataLim.set(Bbox.null())
-        ax.ignore_existing_data_limits = True  # the next data set the limits afresh (minimum positive too)
-        ax.viewLim.set(Bbox.unit())
-    for legend in list(fig.legends):
-        legend.remove()
-
-
-def _draw_against(fig, axes, controllers, colours, panels, grid: bool, xlabel: str, name: str) -> None:
-    """Draw :func:`against_parameter`'s figure on the (new or stripped) ``fig`` and ``axes``."""
+    fig, axes = _take("against_parameter", len(panels), reuse, _strip)
     for ax, (heading, label, points) in zip(axes, panels):
         for k, (c, (x, y)) in enumerate(zip(controllers, points)):
             if not x.size:
@@ -144,15 +152,45 @@ def _draw_against(fig, axes, controllers, colours, panels, grid: bool, xlabel: s
         ax.set_ylabel(label)
         ax.set_title(f"{heading} against {name}", **TITLE_AT)
         ax.grid(True, alpha=0.3)
-    handles, labels = axes[0].get_legend_handles_labels()
-    if handles:  # one row below the axes, clear of the points
-        fig.legend(handles, labels, loc="lower center", ncol=len(handles), frameon=False, fontsize="small",
-                   bbox_to_anchor=(0.5, 0.0))
+    _legend_below(fig, axes[0], [(c, k, colours[c]) for k, (c, (x, _)) in enumerate(zip(controllers, panels[0][2]))
+                                 if x.size])
+    return fig
 
 
-def wins(fractions, counted: int, tied: int, controllers, colours, metric: str):
-    """Bar chart: fraction of samples each controller wins."""
-    fig, axes = _figure(1, width=5.0, top=MARGINS[2] + 0.25)  # a two-line title
+def _strip(fig, axes) -> None:
+    """Take off what :func:`against_parameter` drew on ``fig``: the points and lines, the log
+    scale, the data limits and the view limits (back to those of new axes); not the legend,
+    which the next figure keeps if its entries are the same."""
+    from matplotlib.transforms import Bbox
+
+    for ax in axes:
+        for artist in [*ax.collections, *ax.lines]:
+            artist.remove()
+        ax.set_yscale("linear")
+        ax.dataLim.set(Bbox.null())
+        ax.ignore_existing_data_limits = True  # the next data set the limits afresh (minimum positive too)
+        ax.viewLim.set(Bbox.unit())
+
+
+def _legend_below(fig, ax, entries) -> None:
+    """The legend of ``ax``'s points in one row below the axes, clear of them; a legend of the same
+    ``entries`` (controller, marker number, colour) already there is kept (it is drawn alike)."""
+    kept = fig.legends[0] if fig.legends else None
+    if kept is not None and getattr(kept, "entries", None) == entries:
+        return
+    if kept is not None:
+        kept.remove()
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        legend = fig.legend(handles, labels, loc="lower center", ncol=len(handles), frameon=False, fontsize="small",
+                            bbox_to_anchor=(0.5, 0.0))
+        legend.entries = entries
+
+
+def wins(fractions, counted: int, tied: int, controllers, colours, metric: str, reuse: bool = False):
+    """Bar chart: fraction of samples each controller wins (``reuse``: on this process's blank
+    figure if it has one, :func:`_take`)."""
+    fig, axes = _take("wins", 1, reuse)
     ax = axes[0]
     ax.bar(range(len(controllers)), [100 * np.nan_to_num(fractions[c]) for c in controllers],
            color=[colours[c] for c in controllers])
@@ -164,15 +202,11 @@ def wins(fractions, counted: int, tied: int, controllers, colours, metric: str):
     return fig
 
 
-def figure_jobs(sweep, rows, series: int = 1) -> dict:
+def figure_jobs(sweep, rows) -> dict[str, tuple]:
     """Every sweep figure as ``stem -> (draw, kwargs)``, the kwargs reduced from ``rows`` to the
-    arrays drawn: the complete runs' values of each metric shown, per controller.
-
-    The figures against the parameters come as ``series`` jobs (fewer if there are fewer
-    parameters) of the form ``(stem, ...) -> (against_parameters, kwargs)``, each drawing its
-    figures one after the other (see :func:`delta_cosim.report.figures.draw_and_save`), in the
-    parameters' order.
-    """
+    arrays drawn: the complete runs' values of each metric shown, per controller. Each is drawn
+    with ``reuse`` (on the drawing process's kept figure of its kind): the figures are drawn and
+    saved one at a time (:func:`delta_cosim.report.figures.draw_and_save`)."""
     controllers = sweep.controllers
     colours = controller_colours([(c, sweep.scenario.controller(c).law) for c in controllers])
     good = ok_rows(rows)
@@ -187,13 +221,12 @@ def figure_jobs(sweep, rows, series: int = 1) -> dict:
     shown = drawn_in("distributions")
     panels = [(m.sweep.heading, m.sweep.label(),
                [m.sweep.scale * v[np.isfinite(v)] for v in (column(m.column)[k] for k in mine)]) for m in shown]
-    common = dict(controllers=controllers, colours=colours)
+    common = dict(controllers=controllers, colours=colours, reuse=True)
     fractions, counted, tied = win_fractions(rows, controllers, sweep.spec.metric)
     jobs = {"distributions": (distributions, common | dict(panels=panels)),
             "wins": (wins, common | dict(fractions=fractions, counted=counted, tied=tied, metric=sweep.spec.metric))}
     variables = plant_variables(sweep.scenario)  # for the units the FMU declares
     against = drawn_in("against_parameter")
-    figures = {}
     numeric = {m.column: _is_number(good, m.column) for m in against}
     for param in param_columns(sweep):
         name = param.removeprefix("param.")
@@ -204,14 +237,8 @@ def figure_jobs(sweep, rows, series: int = 1) -> dict:
             # a run is drawn when its parameter and metric are numbers (a NaN metric leaves a gap)
             keep = [k & ~np.isnan(x) & numeric[m.column] for k in mine]
             panels.append((m.sweep.heading, m.sweep.label(), [(x[k], m.sweep.scale * y[k]) for k in keep]))
-        figures[f"metrics_vs_{safe_filename(name)}"] = dict(
-            panels=panels, grid=name in sweep.spec.grid, xlabel=axis_label(sweep, name, variables), name=name)
-    # In `series` runs of consecutive parameters, each one job that draws its figures on one
-    # matplotlib figure (:func:`against_parameters`): one series per drawing process.
-    stems, n = list(figures), min(max(series, 1), len(figures))
-    for k in range(n):
-        run = tuple(stems[k * len(stems) // n:(k + 1) * len(stems) // n])
-        jobs[run] = (against_parameters, common | dict(figures=[figures[stem] for stem in run]))
+        jobs[f"metrics_vs_{safe_filename(name)}"] = (against_parameter, common | dict(
+            panels=panels, grid=name in sweep.spec.grid, xlabel=axis_label(sweep, name, variables), name=name))
     return jobs
 
 
@@ -221,13 +248,8 @@ def _is_number(rows, column: str) -> np.ndarray:
 
 def submit_sweep_figures(sweep, rows, out: Path, formats=("png",)):
     """Hand every sweep figure to the output pool (:mod:`delta_cosim.report.pool`; drawn here and now
-    when none runs) and return ``collect()``, which waits for them and returns their paths.
-
-    The figures against the parameters go out as one series per drawing process, so each
-    process draws its share on one matplotlib figure."""
-    from ..report.pool import draw_processes
-
-    return submit_figures(figure_jobs(sweep, rows, series=draw_processes()), out, formats)
+    when none runs) and return ``collect()``, which waits for them and returns their paths."""
+    return submit_figures(figure_jobs(sweep, rows), out, formats)
 
 
 def write_sweep_figures(sweep, rows, out: Path, formats=("png",)) -> list[Path]:
