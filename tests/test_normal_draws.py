@@ -1,6 +1,7 @@
 """The compiled standard normal draws (``normal.c``) are NumPy's ``default_rng(seed).standard_normal``,
-bit for bit: its PCG64 words, its ziggurat tables read from NumPy, every path of the ziggurat (the
-rectangles, the wedges, the tail), the NumPy fallback, and the sensor noise drawn with them.
+bit for bit: its seeding, its PCG64 words, its ziggurat tables read from NumPy, every path of the
+ziggurat (the rectangles, the wedges, the tail), the NumPy fallback, and the sensor noise drawn
+with them.
 
 The reference is the installed NumPy itself, driven by its own seeds and by a scripted bit
 generator that serves chosen words; the tables are also checked against the ziggurat's geometry
@@ -18,7 +19,7 @@ import pytest
 
 from delta_cosim.cosim import normal
 from delta_cosim.cosim.normal_tables import (
-    LAYERS, MAGNITUDE_BITS, ScriptedBitGenerator, check_stream, edge_words, read_tables, word,
+    LAYERS, MAGNITUDE_BITS, ScriptedBitGenerator, cache_file, check_stream, edge_words, read_tables, word,
 )
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="normal.c is built with gcc")
@@ -54,14 +55,26 @@ def sweep_noise_seeds() -> list[int]:
     return [s.overrides["sensors.seed"] for s in samples]
 
 
+def halves(value: int) -> tuple[int, int]:
+    return value >> 64, value & (2**64 - 1)
+
+
+def test_seeding_gives_numpys_pcg64_state(drawer):
+    """SeedSequence and PCG64's seeding: the state of default_rng(seed) for seeds of every length
+    (one to nine 32-bit words: the pool's four, fewer and more)."""
+    rng = np.random.default_rng(11)
+    seeds = [*EDGE_SEEDS, *(int(rng.integers(0, 2**62)) >> int(rng.integers(0, 62)) for _ in range(500)),
+             *(int.from_bytes(rng.bytes(int(rng.integers(1, 37))), "little") for _ in range(500))]
+    for seed in seeds:
+        state = np.random.default_rng(seed).bit_generator.state["state"]
+        assert drawer.state(seed) == (*halves(state["state"]), *halves(state["inc"])), seed
+
+
 def test_pcg64_words_are_numpys_random_raw(drawer):
     for seed in EDGE_SEEDS:
-        bit_generator = np.random.default_rng(seed).bit_generator
-        state = bit_generator.state["state"]
         ours = np.empty(5000, dtype=np.uint64)
-        drawer.lib.normal_raw(state["state"] >> 64, state["state"] & (2**64 - 1), state["inc"] >> 64,
-                              state["inc"] & (2**64 - 1), ours.size, ours.ctypes.data)
-        assert np.array_equal(ours, bit_generator.random_raw(ours.size)), seed
+        drawer.lib.normal_raw(*normal.entropy(seed), ours.size, ours.ctypes.data)
+        assert np.array_equal(ours, np.random.default_rng(seed).bit_generator.random_raw(ours.size)), seed
 
 
 def test_bitgen_struct_reads_numpys_own_bit_generator(drawer):
@@ -72,15 +85,14 @@ def test_bitgen_struct_reads_numpys_own_bit_generator(drawer):
 
 
 def test_draws_equal_numpys_for_every_sweep_seed_and_edge_seeds(drawer):
-    """12 million draws (each of the sweep's 200 tasks' noise) and the edge seeds: the same bits,
-    the tail and the wedges among them."""
+    """12 million draws (the noise of each of the sweep's 200 samples) and the edge seeds: the same
+    bits, the tail and the wedges among them."""
     slow = (ctypes.c_long * 2)()
     total = 0
     for seed in [*sweep_noise_seeds(), *EDGE_SEEDS]:
-        generator = np.random.default_rng(seed)
         ours = np.empty((10_001, 6))
-        drawer.fill(generator.bit_generator.state["state"], ours, slow)
-        assert np.array_equal(bits(ours), bits(generator.standard_normal((10_001, 6)))), seed
+        drawer.fill(seed, ours, slow)
+        assert np.array_equal(bits(ours), bits(np.random.default_rng(seed).standard_normal((10_001, 6)))), seed
         total += ours.size
     assert total >= 2_000_000
     # ~1/256 of the words land in layer 0, ~7 % of those beyond its rectangle (the tail); ~1 % of
@@ -90,9 +102,12 @@ def test_draws_equal_numpys_for_every_sweep_seed_and_edge_seeds(drawer):
 
 
 def test_standard_normal_takes_numpys_seeds_and_shapes(drawer):
-    for seed, shape in ((5, (3, 6)), (2**70, (7,)), (123, (0, 6)), (8, (2, 3, 4))):
+    for seed, shape in ((5, (3, 6)), (2**70, (7,)), (123, (0, 6)), (8, (2, 3, 4)), (np.int64(9), (4, 6)),
+                        ([1, 2], (5,))):
         assert np.array_equal(bits(normal.standard_normal(seed, shape)),
                               bits(np.random.default_rng(seed).standard_normal(shape)))
+    with pytest.raises(ValueError, match="negative"):
+        normal.standard_normal(-1, (2,))  # NumPy's own error
 
 
 def test_every_layer_edge_and_random_words_draw_what_numpy_draws(drawer, script):
@@ -125,8 +140,9 @@ def test_wedge_test_flips_where_numpy_flips_on_every_layer(drawer, script):
 
 def test_tables_are_the_equal_area_normal_ziggurat(drawer):
     """256 layers of one area v under exp(-x²/2): the base holds the tail beyond R = x[255]; layer i
-    spans x[i] = w[i]·2^52 between the densities f[i] = exp(-x[i]²/2) and f[i-1]; k[i] is the
-    fraction 2^52·x[i-1]/x[i] of layer i's width inside the layer above."""
+    spans x[i] = w[i]·2^52 between the densities f[i] = exp(-x[i]²/2) and f[i-1]; k[i]/2^52 =
+    x[i-1]/x[i] is the part of its width under the density throughout (none for the top layer,
+    R·f(R)/v for the base)."""
     k, w, f = drawer.tables
     x = w * 2.0**52
     r = x[255]
@@ -142,15 +158,17 @@ def test_tables_are_the_equal_area_normal_ziggurat(drawer):
     assert np.allclose(inside[2:], x[1:-1] / x[2:], rtol=1e-14, atol=0)
 
 
+def same_tables(a, b) -> bool:
+    return all(np.array_equal(x.view(np.uint64), y.view(np.uint64)) for x, y in zip(a, b))
+
+
 def test_tables_are_cached_and_read_back_the_same(drawer, tmp_path, monkeypatch):
     import delta_cosim.cosim.normal_tables as tables_module
 
-    first = read_tables(drawer.lib, tmp_path)
-    assert all(np.array_equal(bits(a) if a.dtype == float else a, bits(b) if b.dtype == float else b)
-               for a, b in zip(first, drawer.tables))
+    cache_file(tmp_path).write_text("not a table\n")  # a damaged cache is read from NumPy again
+    assert same_tables(read_tables(drawer.lib, tmp_path), drawer.tables)
     monkeypatch.setattr(tables_module, "probe_tables", lambda script: pytest.fail("probed despite the cache"))
-    again = read_tables(drawer.lib, tmp_path)
-    assert all(np.array_equal(a, b) for a, b in zip(first, again))
+    assert same_tables(read_tables(drawer.lib, tmp_path), drawer.tables)
 
 
 def test_without_a_compiler_numpy_draws_the_same_numbers(tmp_path, monkeypatch):
