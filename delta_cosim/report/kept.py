@@ -20,7 +20,7 @@ def blank(layout, make) -> None:
     axes)``, drawn once at the files' resolution, empty, so that its axes, their first ticks and
     the canvas exist before the first figure of that layout is drawn."""
     from .figures import DPI
-    from .png import canvas_pixels
+    from .agg import canvas_pixels
 
     fig, axes = make()
     canvas_pixels(fig, DPI)

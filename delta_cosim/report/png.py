@@ -42,33 +42,12 @@ def png_bytes(rgba: np.ndarray, dpi: float, software: str = "") -> bytes:
                      _chunk(b"IDAT", zlib.compress(rows.data, 1)), _chunk(b"IEND", b"")])
 
 
-class _Discard:
-    """A file that forgets what is written to it (the canvas keeps the pixels)."""
-
-    def write(self, data) -> int:
-        return len(data)
-
-    def seek(self, offset: int, whence: int = 0) -> int:  # what matplotlib takes a file to have
-        return 0
-
-
-def canvas_pixels(fig, dpi: float) -> np.ndarray:
-    """``fig`` drawn at ``dpi``: its (height, width, 4) RGBA pixels, a view of its Agg canvas.
-
-    The figure is drawn by ``savefig`` (as raw RGBA, which keeps savefig's handling of colours and
-    layout) onto an Agg canvas of its own, which keeps the pixels (and its renderer, for the next
-    drawing at that size) instead of a temporary one.
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
-    fig.savefig(_Discard(), format="rgba", dpi=dpi)
-    return np.asarray(canvas.buffer_rgba())
-
-
 def figure_png(fig, dpi: float) -> bytes:
-    """``fig`` drawn at ``dpi`` (:func:`canvas_pixels`), as a PNG file's bytes (:func:`png_bytes`)."""
+    """``fig`` drawn at ``dpi`` (:func:`delta_cosim.report.agg.canvas_pixels`), as a PNG file's
+    bytes (:func:`png_bytes`)."""
     import matplotlib
+
+    from .agg import canvas_pixels
 
     return png_bytes(canvas_pixels(fig, dpi), dpi, f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/")
 
