@@ -134,15 +134,20 @@ def against_parameter(panels, controllers, colours, grid: bool, xlabel: str, nam
     if its entries change, the legend are drawn anew; its axes and ticks, a third of the cost of
     such a figure, are made once.
     """
+    from matplotlib.colors import to_rgba
+
     fig, axes = _take("against_parameter", len(panels), reuse, _strip)
     for ax, (heading, label, points) in zip(axes, panels):
         for k, (c, (x, y)) in enumerate(zip(controllers, points)):
             if not x.size:
                 continue
             # Hollow markers of a shape per controller: where two controllers' runs coincide (PID's
-            # and PD-ASMC's torque variation), the one drawn first still shows through.
-            ax.scatter(x, y, s=14, marker=MARKERS[k % len(MARKERS)], facecolors="none", edgecolors=colours[c],
-                       linewidths=0.8, alpha=0.8, label=c)
+            # and PD-ASMC's torque variation), the one drawn first still shows through. A face of
+            # zero alpha rather than none, and the alpha in the edge colour: a marker of one face and
+            # one edge colour is rasterised once and stamped at each point (each at a whole pixel),
+            # a third of the time of drawing every point's outline as a path.
+            ax.scatter(x, y, s=14, marker=MARKERS[k % len(MARKERS)], facecolors=(0.0, 0.0, 0.0, 0.0),
+                       edgecolors=to_rgba(colours[c], 0.8), linewidths=0.8, label=c)
             if grid:
                 values = np.unique(x)
                 ax.plot(values, [np.median(y[x == v]) for v in values], color=colours[c], lw=1.5)
