@@ -42,28 +42,14 @@ def png_bytes(rgba: np.ndarray, dpi: float, software: str = "") -> bytes:
                      _chunk(b"IDAT", zlib.compress(rows.data, 1)), _chunk(b"IEND", b"")])
 
 
-class _Discard:
-    """A file that forgets what is written to it (the canvas keeps the pixels)."""
-
-    def write(self, data) -> int:
-        return len(data)
-
-    def seek(self, offset: int, whence: int = 0) -> int:  # what matplotlib takes a file to have
-        return 0
-
-
 def figure_png(fig, dpi: float) -> bytes:
-    """``fig`` drawn at ``dpi``, as a PNG file's bytes (:func:`png_bytes`).
-
-    The figure is drawn by ``savefig`` (as raw RGBA, which keeps savefig's handling of colours
-    and layout) onto an Agg canvas that keeps the pixels; they are then encoded here.
-    """
+    """``fig`` drawn at ``dpi`` (:func:`delta_cosim.report.agg.canvas_pixels`), as a PNG file's
+    bytes (:func:`png_bytes`)."""
     import matplotlib
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
-    fig.savefig(_Discard(), format="rgba", dpi=dpi)
-    return png_bytes(np.asarray(canvas.buffer_rgba()), dpi, f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/")
+    from .agg import canvas_pixels
+
+    return png_bytes(canvas_pixels(fig, dpi), dpi, f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/")
 
 
 def save_png(fig, path: Path, dpi: float) -> Path:
