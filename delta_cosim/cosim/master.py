@@ -101,6 +101,17 @@ def rig_stage(rig, plant, reference, sensors: SensorModel | None, coupling: str)
     return stage
 
 
+def rig_recorder(rig, n_rows: int, y, tau, S, force_tau, joint_errors: bool) -> Recorder:
+    """A :class:`Recorder` (its arguments) for a run whose record is measured and dropped: ``rig``'s
+    last one, emptied, if it has the same tables on the same live buffers, else a new one the rig keeps."""
+    kept = rig.recorder
+    if (kept is None or kept.y.shape != (n_rows, y.size) or (kept.e is not None) != joint_errors
+            or kept.live != (y, tau, S, force_tau)):
+        kept = rig.recorder = Recorder(n_rows, y, tau, S, force_tau, joint_errors)
+    kept.count = 0
+    return kept
+
+
 def step_loop(plant, controller: ControllerStage, disturbance: DisturbanceSchedule, observers: tuple,
               grid: Grid, events: PlantEventSchedule | None = None, force: PlatformForce | None = None) -> None:
     """Run the grid: the whole master algorithm. Raises on plant failure or divergence."""
@@ -126,7 +137,7 @@ def step_loop(plant, controller: ControllerStage, disturbance: DisturbanceSchedu
             plant.do_step(t, h)                          # FMU: [t_n, t_n + h]
 
 
-def run_controller(prep: Prepared, index: int, progress=None, engine: str = "auto") -> RunRecord:
+def run_controller(prep: Prepared, index: int, progress=None, engine: str = "auto", measure=None):
     """Co-simulate controller ``index`` of a prepared scenario and return its record.
 
     Parameters
@@ -140,6 +151,10 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
     engine : {"auto", "c", "python"}
         ``"python"`` runs :func:`step_loop`; ``"c"`` its compiled twin (:mod:`.fastloop`, same
         records, several times faster); ``"auto"`` takes C when a compiler and a compiled law exist.
+    measure : callable, optional
+        For a caller that keeps only numbers of the record (a sweep's metrics row): the run records
+        into tables its law's rig keeps for the next run, and what ``measure(record)`` returns is
+        returned instead of the record, which must not outlive the call (the next run overwrites it).
 
     Returns
     -------
@@ -169,8 +184,8 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
         with prep.instance(ctl.name) as plant:
             stage = rig_stage(rig, plant, prep.reference, prep.sensors, scenario.simulation.coupling)
             # τ as the plant receives it (with Jacobi coupling the previous update's)
-            recorder = Recorder(grid.n_steps + 1, plant.y, stage.applied, stage.S, None if force is None else force.tau,
-                                joint_errors=lib is not None)
+            tables = (grid.n_steps + 1, plant.y, stage.applied, stage.S, None if force is None else force.tau, lib is not None)
+            recorder = rig_recorder(rig, *tables) if measure is not None else Recorder(*tables)
             limits = LimitCheck(scenario.simulation.limits, recorder, grid.h, prep.layout)
             bar = Progress(progress(grid.n_steps, ctl.name), grid.n_steps) if progress else None
             try:
@@ -195,7 +210,10 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
                     bar.finish(max(0, recorder.count - 1))
                     bar.bar.close()
         extra["wall_time_s"] = time.perf_counter() - start
-    return make_record(prep, ctl.name, law, recorder, status, message, extra, disturbance)
+        record = make_record(prep, ctl.name, law, recorder, status, message, extra, disturbance)
+        if measure is not None:
+            return measure(record)  # while this run holds the rig, whose tables the record is on
+    return record
 
 
 def stopped_at(how: str, count: int, h: float) -> str:
@@ -310,9 +328,14 @@ def controller_index(scenario, controller_name: str) -> int:
     return next(i for i, c in enumerate(scenario.controllers) if c.name == name)
 
 
-def simulate_prepared(prep: Prepared, index: int, progress=None, engine: str = "auto") -> RunRecord:
-    """:func:`simulate` of controller ``index`` on a set-up already prepared (the caller closes it)."""
-    record = run_controller(prep, index, progress, engine)
-    if record.extra.get("interrupted"):
-        raise (Terminated if record.extra["interrupted"] == "SIGTERM" else KeyboardInterrupt)(record.message)
-    return record
+def simulate_prepared(prep: Prepared, index: int, progress=None, engine: str = "auto", measure=None):
+    """:func:`simulate` of controller ``index`` on a set-up already prepared (the caller closes it);
+    with ``measure``, what it returns of the record (:func:`run_controller`)."""
+    def checked(record: RunRecord):
+        if record.extra.get("interrupted"):
+            raise (Terminated if record.extra["interrupted"] == "SIGTERM" else KeyboardInterrupt)(record.message)
+        return record if measure is None else measure(record)
+
+    if measure is None:
+        return checked(run_controller(prep, index, progress, engine))
+    return run_controller(prep, index, progress, engine, measure=checked)

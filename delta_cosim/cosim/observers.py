@@ -36,6 +36,7 @@ class Recorder:
     def __init__(self, n_rows: int, y: np.ndarray, tau: np.ndarray, S: np.ndarray, force_tau: np.ndarray | None = None,
                  joint_errors: bool = False):
         self._y_live, self._tau_live, self._S_live, self._force_live = y, tau, S, force_tau
+        self.live = (y, tau, S, force_tau)  # the buffers it copies from, as given
         widths = {"y": y.size, "tau": 3, "S": 3, "force_tau": 3 if force_tau is not None else 0,
                   "e": 3 if joint_errors else 0, "de": 3 if joint_errors else 0}
         # One uninitialised block, each table a C-contiguous slice of it: the compiled loop gets every

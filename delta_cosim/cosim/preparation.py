@@ -560,10 +560,13 @@ class Rig:
     stage, loop
         The :class:`.master.ControllerStage` and :class:`.fastloop.FastLoop` of the last run (None
         before), bound to its plant instance, :attr:`plant`.
+    recorder
+        The :class:`.observers.Recorder` of the last run whose record was measured and dropped
+        (:func:`.master.run_controller`'s ``measure``), or None.
     """
 
     def __init__(self, kernel):
-        self.kernel, self.stage, self.loop = kernel, None, None
+        self.kernel, self.stage, self.loop, self.recorder = kernel, None, None, None
         self._plant = lambda: None
 
     @property

@@ -64,6 +64,11 @@ PROCESS_CACHE = SetupCache()
 atexit.register(PROCESS_CACHE.clear)
 
 
+def _measured(record) -> tuple[bool, str, dict]:
+    """What a task's row takes of its run's record: complete or not, the message, the metrics."""
+    return record.complete, record.message, metric_windows.measured_row(record)
+
+
 #: The artifacts whose plugins and laws this process installed last (held, so the identity stays its own).
 _installed: list = [None]
 
@@ -88,17 +93,17 @@ def execute(task: Task, artifacts, cache: SetupCache | None = PROCESS_CACHE) -> 
             _installed[0] = artifacts
         overrides = dict(task.sample.overrides) | {"plant.fmu": str(artifacts.local_fmu())}
         if cache is None:
-            record = cosim.simulate(scenarios.with_overrides(artifacts.scenario, overrides), task.controller)
+            taken = _measured(cosim.simulate(scenarios.with_overrides(artifacts.scenario, overrides), task.controller))
         else:  # the sample's other controllers find its scenario, and its whole set-up, in the cache
             prep = cache.sample_prepared(task.sample, artifacts, lambda: cosim.prepare(cache.scenario(
                 artifacts.scenario, overrides, lambda: scenarios.with_overrides(artifacts.scenario, overrides)),
                 cache=cache), still_current)
-            try:
-                record = simulate_prepared(prep, controller_index(prep.scenario, task.controller))
+            try:  # the record's tables are reused by the next run: what the row needs is taken at once
+                taken = simulate_prepared(prep, controller_index(prep.scenario, task.controller), measure=_measured)
             finally:
                 prep.close()  # frees nothing the cache keeps
-        row = blank_row(task, "ok" if record.complete else "incomplete", record.message)
-        measured = metric_windows.measured_row(record)
+        complete, message, measured = taken
+        row = blank_row(task, "ok" if complete else "incomplete", message)
         for name in measured.keys() & (row.keys() - _METRIC_SET):  # a metric never replaces the task's identity
             del measured[name]
         row |= measured
