@@ -361,7 +361,7 @@ def test_a_controller_that_cannot_start_keeps_the_earlier_records(lumped, tmp_pa
     # instance is refused, as a licence-limited or crashed plant would; the first one's run is kept.
     from delta_cosim.fmi import FMU, PlantError
 
-    real, calls = FMU.instantiate, []
+    real, calls = FMU.start, []  # what a run's set-up instantiates its plant with
 
     def refuse_the_second(self, *args, **kwargs):
         calls.append(1)
@@ -369,7 +369,7 @@ def test_a_controller_that_cannot_start_keeps_the_earlier_records(lumped, tmp_pa
             raise PlantError("plant refused a second instance")
         return real(self, *args, **kwargs)
 
-    monkeypatch.setattr(FMU, "instantiate", refuse_the_second)
+    monkeypatch.setattr(FMU, "start", refuse_the_second)
     result = run(lumped, out_dir=tmp_path, controllers=["PID", "PD-SMC", "PD-ASMC"])
     assert [r.controller for r in result.records] == ["PID"] and result.records[0].complete
     assert result.status == "incomplete"

@@ -16,13 +16,14 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
 from pathlib import Path
+from types import MappingProxyType
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import DeltaCosimError, one_line
 from ..fmi import FMU, PlantError, PlantLayout
-from ..fmi.fmu import file_key
+from ..fmi.fmu import file_key, start_values
 from ..metric_windows import resolve_windows
 from ..scenario import Scenario, ScenarioError
 from ..scenario.load import dotted_path
@@ -540,8 +541,14 @@ class Prepared:
     def instance(self, name: str):
         """A new plant instance for controller ``name`` (:meth:`FMU.instantiate`); with a cache one of
         this project's FMUs may be an idle instance reset to its start (``fmi2Reset``)."""
-        return self.plant.instantiate(self.layout, self.parameters, self.theta0, name=name, integrator=self.integrator,
-                                      reuse=self.cache is not None)
+        return self.plant.start(self.layout, self.start_values, name=name, integrator=self.integrator,
+                                reuse=self.cache is not None)
+
+    @cached_property
+    def start_values(self) -> MappingProxyType:
+        """What every run's plant instance starts from: :attr:`parameters` and the start angles
+        ``theta0`` by variable name (read-only, one mapping for all the runs)."""
+        return MappingProxyType(start_values(self.layout, self.parameters, self.theta0))
 
     def close(self) -> None:
         """Release the extracted plant FMU, unless a cache keeps it."""

@@ -17,6 +17,8 @@ import os
 import threading
 from collections import deque
 from pathlib import Path
+from types import MappingProxyType
+from typing import Mapping
 
 from ..errors import one_line
 from .binary import Binaries
@@ -160,7 +162,14 @@ class FMU:
         PlantError
             The FMU refused to instantiate or initialise, with its last log message.
         """
-        starts = {start: float(value) for start, value in zip(layout.start.names, theta0)}
+        return self.start(layout, start_values(layout, parameters, theta0), name=name, integrator=integrator,
+                          reuse=reuse)
+
+    def start(self, layout: PlantLayout, values: Mapping, name: str = "plant", integrator=None,
+              reuse: bool = False) -> Instance:
+        """:meth:`instantiate` with the parameters and start angles as one mapping by variable name
+        (a read-only ``MappingProxyType`` that a set-up hands to each of its runs is recognised again,
+        without comparing its values)."""
         said: deque[str] = deque(maxlen=1)  # the FMU's last word, should it refuse
 
         def log(status, category, message):
@@ -169,11 +178,10 @@ class FMU:
         try:
             if integrator is not None:
                 from .model_exchange import MEInstance
-                return MEInstance(self, {**parameters, **starts}, integrator=integrator, name=name, layout=layout,
-                                  logger=log)
+                return MEInstance(self, dict(values), integrator=integrator, name=name, layout=layout, logger=log)
             if reuse and self.resettable:
-                return self._reused(name, {**parameters, **starts}, layout, log)
-            return instance_type(self)(self, {**parameters, **starts}, name=name, layout=layout, logger=log)
+                return self._reused(name, values, layout, log)
+            return instance_type(self)(self, dict(values), name=name, layout=layout, logger=log)
         except PlantError:
             raise
         except Exception as exc:
@@ -202,11 +210,14 @@ class FMU:
     def _value_groups(self, values: dict) -> list:
         """:func:`.instance.value_groups` of ``values``, the last ones kept (a sweep sample's
         controllers start their instances with the same values)."""
-        key = tuple(values.items())
         last = self._last_groups
-        if last is None or last[0] != key:
-            last = self._last_groups = (key, value_groups(self.variables, values))
-        return last[1]
+        if last is not None and last[0] is values and isinstance(values, MappingProxyType):  # read-only: unchanged
+            return last[2]
+        key = tuple(values.items())
+        if last is None or last[1] != key:
+            last = (values, key, value_groups(self.variables, values))
+        self._last_groups = (values, key, last[2])
+        return last[2]
 
     def _keep(self, instance: Instance) -> None:
         with self._idle_lock:
@@ -229,6 +240,12 @@ class FMU:
 def _fields(model: type) -> tuple[str, ...]:
     """A port map class's field names (read once: pydantic's ``model_fields`` is a slow property on recent versions)."""
     return tuple(model.model_fields)
+
+
+def start_values(layout: PlantLayout, parameters: Mapping, theta0) -> dict:
+    """What a plant instance starts from: ``parameters`` and the start angles ``theta0`` (rad, set to
+    the layout's start parameters) by variable name."""
+    return {**parameters, **{start: float(value) for start, value in zip(layout.start.names, theta0)}}
 
 
 def file_key(path: Path) -> tuple | None:
