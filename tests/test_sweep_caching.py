@@ -441,7 +441,7 @@ def test_the_kept_compiled_loop_of_an_instance_serves_each_run_as_a_new_one(pape
 def test_a_measured_run_reuses_its_laws_recorder_and_a_returned_record_never_does(paper):
     # With measure, a run records into the tables its law's rig kept from the run before; each
     # measured record is that of a fresh run, and a record handed out shares no memory with them.
-    from delta_cosim.cosim.master import controller_index, simulate_prepared
+    from delta_cosim.cosim.master import simulate_prepared
 
     base = with_overrides(paper, {"nominal.geometry": {}})
     cache, tables = SetupCache(), []
@@ -452,11 +452,11 @@ def test_a_measured_run_reuses_its_laws_recorder_and_a_returned_record_never_doe
 
     for overrides in ({"sensors.noise_std": 1e-4, "sensors.seed": 5}, {"plant.parameters.payload": 0.1}):
         prep = prepare(cache.scenario(base, overrides, lambda: with_overrides(base, overrides)), cache=cache)
-        measured = simulate_prepared(prep, controller_index(prep.scenario, "PD-SMC"), measure=copied)
+        measured = simulate_prepared(prep, prep.controller_index("PD-SMC"), measure=copied)
         fresh = simulate(with_overrides(base, overrides), "PD-SMC")
         assert measured.keys() == fresh.signals.keys()
         assert all(np.array_equal(measured[name], fresh.signals[name]) for name in measured)
-        handed = simulate_prepared(prep, controller_index(prep.scenario, "PD-SMC"))
+        handed = simulate_prepared(prep, prep.controller_index("PD-SMC"))
         assert all(not np.shares_memory(values, tables[-1]) for values in handed.signals.values())
         assert_same_records(handed, fresh)
     assert tables[0] is tables[1]  # the second measured run recorded into the first one's tables

@@ -314,18 +314,12 @@ def simulate(scenario, controller_name: str, plant=None, progress=None, engine: 
         On Ctrl-C (:class:`~delta_cosim.errors.Terminated` on the CLI's SIGTERM), after the plant
         instance is released (use :func:`run` to keep partial records).
     """
-    index = controller_index(scenario, controller_name)  # a name the scenario lacks fails before any set-up
+    scenario.controller(controller_name)  # a name the scenario lacks fails before any set-up
     prep = prepare(scenario, plant, cache)
     try:
-        return simulate_prepared(prep, index, progress, engine)
+        return simulate_prepared(prep, prep.controller_index(controller_name), progress, engine)
     finally:
         prep.close()
-
-
-def controller_index(scenario, controller_name: str) -> int:
-    """The position of controller ``controller_name`` in ``scenario.controllers`` (a located error if none)."""
-    name = scenario.controller(controller_name).name
-    return next(i for i, c in enumerate(scenario.controllers) if c.name == name)
 
 
 def simulate_prepared(prep: Prepared, index: int, progress=None, engine: str = "auto", measure=None):

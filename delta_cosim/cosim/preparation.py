@@ -544,6 +544,15 @@ class Prepared:
         return self.plant.start(self.layout, self.start_values, name=name, integrator=self.integrator,
                                 reuse=self.cache is not None)
 
+    def controller_index(self, name: str) -> int:
+        """The position of controller ``name`` among the scenario's (a located error for a name it lacks)."""
+        index = self._controller_indices.get(name)
+        return self._controller_indices[self.scenario.controller(name).name] if index is None else index
+
+    @cached_property
+    def _controller_indices(self) -> dict[str, int]:
+        return {c.name: i for i, c in enumerate(self.scenario.controllers)}
+
     @cached_property
     def start_values(self) -> MappingProxyType:
         """What every run's plant instance starts from: :attr:`parameters` and the start angles

@@ -13,7 +13,7 @@ from typing import Any
 
 from .. import cosim, metric_windows
 from .. import scenario as scenarios
-from ..cosim.master import controller_index, simulate_prepared
+from ..cosim.master import simulate_prepared
 from ..cosim.preparation import still_current
 from ..cosim.setup_cache import SetupCache
 from ..errors import DeltaCosimError, one_line
@@ -64,6 +64,18 @@ PROCESS_CACHE = SetupCache()
 atexit.register(PROCESS_CACHE.clear)
 
 
+def _overrides(task: Task, artifacts) -> dict:
+    """The task's sample's overrides, on this machine's copy of the plant FMU."""
+    return dict(task.sample.overrides) | {"plant.fmu": str(artifacts.local_fmu())}
+
+
+def _prepared(task: Task, artifacts, cache: SetupCache):
+    """The set-up of the task's sample, through ``cache``'s tables of scenarios and set-ups."""
+    overrides = _overrides(task, artifacts)
+    scenario = cache.scenario(artifacts.scenario, overrides, lambda: scenarios.with_overrides(artifacts.scenario, overrides))
+    return cosim.prepare(scenario, cache=cache)
+
+
 def _measured(record) -> tuple[bool, str, dict]:
     """What a task's row takes of its run's record: complete or not, the message, the metrics."""
     return record.complete, record.message, metric_windows.measured_row(record)
@@ -91,15 +103,13 @@ def execute(task: Task, artifacts, cache: SetupCache | None = PROCESS_CACHE) -> 
             artifacts.install_plugins()  # before the scenario is validated again: it may name a plugin's types
             artifacts.install_laws()
             _installed[0] = artifacts
-        overrides = dict(task.sample.overrides) | {"plant.fmu": str(artifacts.local_fmu())}
         if cache is None:
-            taken = _measured(cosim.simulate(scenarios.with_overrides(artifacts.scenario, overrides), task.controller))
+            scenario = scenarios.with_overrides(artifacts.scenario, _overrides(task, artifacts))
+            taken = _measured(cosim.simulate(scenario, task.controller))
         else:  # the sample's other controllers find its scenario, and its whole set-up, in the cache
-            prep = cache.sample_prepared(task.sample, artifacts, lambda: cosim.prepare(cache.scenario(
-                artifacts.scenario, overrides, lambda: scenarios.with_overrides(artifacts.scenario, overrides)),
-                cache=cache), still_current)
+            prep = cache.sample_prepared(task.sample, artifacts, lambda: _prepared(task, artifacts, cache), still_current)
             try:  # the record's tables are reused by the next run: what the row needs is taken at once
-                taken = simulate_prepared(prep, controller_index(prep.scenario, task.controller), measure=_measured)
+                taken = simulate_prepared(prep, prep.controller_index(task.controller), measure=_measured)
             finally:
                 prep.close()  # frees nothing the cache keeps
         complete, message, measured = taken
