@@ -137,3 +137,17 @@ def test_figures_are_saved_as_png_files_holding_the_canvas_pixels(tmp_path):
             # the resolution as PNG stores it, in whole pixels per metre: 5906, i.e. 150.01 dpi
             assert image.mode == "RGBA" and image.info["dpi"] == pytest.approx((150, 150), abs=0.02)
             assert np.array_equal(np.asarray(image), pixels(against_parameter(**kwargs)))
+
+
+def test_each_thread_draws_on_kept_figures_of_its_own():
+    import threading
+
+    from delta_cosim.sweep.figures import _figure
+
+    make, strip = (lambda: _figure(1)), (lambda fig, axes: None)
+    mine = kept.take("layout", make, strip)
+    theirs = []
+    thread = threading.Thread(target=lambda: theirs.append(kept.take("layout", make, strip)))
+    thread.start()
+    thread.join()
+    assert theirs[0][0] is not mine[0] and kept.take("layout", make, strip)[0] is mine[0]

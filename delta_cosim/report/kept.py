@@ -7,12 +7,22 @@ kept and redrawn: :func:`take` hands out the kept one, stripped of what the last
 it, or a blank one made ahead of time (:func:`blank`: in a drawing worker while the sweep sets
 up, when a core is free), and makes a new one only when neither is there.
 
-A figure handed out by :func:`take` is the caller's until its next :func:`take` of that layout.
+A figure handed out by :func:`take` is the caller's until its next :func:`take` of that layout;
+the figures are kept per thread, so two threads drawing at once never share one.
 """
 from __future__ import annotations
 
-#: Per layout, ``(fig, axes, used)``: a blank figure or, used, the one last drawn.
-_kept: dict = {}
+import threading
+
+_local = threading.local()
+
+
+def _kept() -> dict:
+    """This thread's kept figures: per layout, ``(fig, axes, used)``, a blank figure or, used,
+    the one last drawn."""
+    if not hasattr(_local, "figures"):
+        _local.figures = {}
+    return _local.figures
 
 
 def blank(layout, make) -> None:
@@ -24,7 +34,7 @@ def blank(layout, make) -> None:
 
     fig, axes = make()
     canvas_pixels(fig, DPI)
-    _kept[layout] = (fig, axes, False)
+    _kept()[layout] = (fig, axes, False)
 
 
 def take(layout, make, strip=None):
@@ -34,16 +44,16 @@ def take(layout, make, strip=None):
     Only a layout with a ``strip`` keeps the figure it hands out (to be redrawn at the next
     :func:`take`); any other is handed out once, its blank or a new one.
     """
-    fig, axes, used = _kept.pop(layout, (None, None, False))
+    fig, axes, used = _kept().pop(layout, (None, None, False))
     if fig is None or (used and strip is None):
         fig, axes = make()
     elif used:
         strip(fig, axes)
     if strip is not None:
-        _kept[layout] = (fig, axes, True)
+        _kept()[layout] = (fig, axes, True)
     return fig, axes
 
 
 def clear() -> None:
-    """Drop every kept figure (and the memory of its canvas)."""
-    _kept.clear()
+    """Drop this thread's kept figures (and the memory of their canvases)."""
+    _kept().clear()
