@@ -22,7 +22,7 @@ from delta_cosim.robot import DeltaGeometry
 from delta_cosim.scenario import load_scenario, with_overrides
 from delta_cosim.sweep import load_sweep, plan
 from delta_cosim.sweep import artifacts as sweep_artifacts
-from delta_cosim.sweep.tasks import execute
+from delta_cosim.sweep.tasks import execute, task_overrides
 from delta_cosim.trajectories import KINEMATIC_FIELDS, QuinticFlower, TrajectorySample
 
 from cosim_helpers import FOREIGN_PORTS, scenario_for
@@ -125,7 +125,7 @@ def mismatch():
 
 def sample_scenario(cache, artifacts, task):
     """The task's scenario as :func:`execute` gets it from ``cache``."""
-    overrides = dict(task.sample.overrides) | {"plant.fmu": str(artifacts.local_fmu())}
+    overrides = task_overrides(task, artifacts)
     return cache.scenario(artifacts.scenario, overrides, lambda: with_overrides(artifacts.scenario, overrides))
 
 
@@ -134,6 +134,18 @@ def assert_same_records(a, b):
     for name, values in b.signals.items():
         assert np.array_equal(a.signals[name], values), name
     assert {k: v for k, v in a.extra.items() if k != "wall_time_s"} == {k: v for k, v in b.extra.items() if k != "wall_time_s"}
+
+
+def test_a_task_runs_on_this_machines_fmu_with_an_override_only_where_it_is_another(mismatch):
+    tasks, artifacts = mismatch
+    local = str(artifacts.local_fmu())
+    assert str(artifacts.scenario.plant.fmu) == local and "plant.fmu" not in task_overrides(tasks[0], artifacts)
+    elsewhere = dataclasses.replace(artifacts, scenario=with_overrides(artifacts.scenario, {"plant.fmu": "/elsewhere/p.fmu"}))
+    assert task_overrides(tasks[0], elsewhere)["plant.fmu"] == local
+    named = dataclasses.replace(tasks[0], sample=dataclasses.replace(
+        tasks[0].sample, overrides=tasks[0].sample.overrides | {"plant.fmu": "/elsewhere/p.fmu"}))
+    assert task_overrides(named, artifacts)["plant.fmu"] == local  # this machine's file wins, as before
+    assert all(task_overrides(tasks[0], artifacts)[k] == v for k, v in tasks[0].sample.overrides.items())
 
 
 def test_cached_sweep_tasks_give_the_rows_and_records_of_uncached_ones(mismatch):

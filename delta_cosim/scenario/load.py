@@ -176,7 +176,7 @@ def _with_fields_assigned(scenario: Scenario, overrides: Mapping[str, Any]) -> S
                 copies.pop(below, None), given.pop(below, None)
         value = value if type(value) in (float, int, str, bool) else copy.deepcopy(value)  # a copy, as in with_overrides
         if rest:  # into the field's data: its dump, or what earlier overrides gave it
-            holder = {key: given[field][2] if field in given else model.model_dump(mode="python", include={key})[key]}
+            holder = {key: given[field][2] if field in given else _dumped(model, key, held)}
             _assign(holder, ".".join((key, *rest)), value, scenario)
             value = holder[key]
         given[field] = [model, key, value]
@@ -185,7 +185,15 @@ def _with_fields_assigned(scenario: Scenario, overrides: Mapping[str, Any]) -> S
     for path in sorted(copies, key=len, reverse=True)[:-1]:
         parent = copies[path[:-1]]
         type(parent).__pydantic_validator__.validate_assignment(parent, path[-1], copies[path], context={"base_dir": None})
-    return copies[()].with_origin(scenario.source, scenario.lines, scenario.text)
+    return copies[()]  # a copy keeps the origin (source, line map, text): pydantic copies private attributes
+
+
+def _dumped(model: BaseModel, key: str, held: Any) -> Any:
+    """Field ``key`` of ``model`` (its value ``held``) as data to assign overrides into: a mapping of
+    numbers and words copied as it is (what the dump gives, without the serializer), else dumped."""
+    if type(held) is dict and all(type(v) in (float, int, str, bool) for v in held.values()):
+        return dict(held)
+    return model.model_dump(mode="python", include={key})[key]
 
 
 #: The models whose validators each check one field alone (or the model once built, which pydantic

@@ -64,14 +64,18 @@ PROCESS_CACHE = SetupCache()
 atexit.register(PROCESS_CACHE.clear)
 
 
-def _overrides(task: Task, artifacts) -> dict:
-    """The task's sample's overrides, on this machine's copy of the plant FMU."""
-    return dict(task.sample.overrides) | {"plant.fmu": str(artifacts.local_fmu())}
+def task_overrides(task: Task, artifacts) -> dict:
+    """The task's sample's overrides, on this machine's copy of the plant FMU (an override of its own
+    only where that is not the base scenario's file, or the sample names one)."""
+    local, overrides = artifacts.local_fmu(), dict(task.sample.overrides)
+    if local != artifacts.scenario.plant.fmu or "plant.fmu" in overrides:
+        overrides["plant.fmu"] = str(local)
+    return overrides
 
 
 def _prepared(task: Task, artifacts, cache: SetupCache):
     """The set-up of the task's sample, through ``cache``'s tables of scenarios and set-ups."""
-    overrides = _overrides(task, artifacts)
+    overrides = task_overrides(task, artifacts)
     scenario = cache.scenario(artifacts.scenario, overrides, lambda: scenarios.with_overrides(artifacts.scenario, overrides))
     return cosim.prepare(scenario, cache=cache)
 
@@ -104,7 +108,7 @@ def execute(task: Task, artifacts, cache: SetupCache | None = PROCESS_CACHE) -> 
             artifacts.install_laws()
             _installed[0] = artifacts
         if cache is None:
-            scenario = scenarios.with_overrides(artifacts.scenario, _overrides(task, artifacts))
+            scenario = scenarios.with_overrides(artifacts.scenario, task_overrides(task, artifacts))
             taken = _measured(cosim.simulate(scenario, task.controller))
         else:  # the sample's other controllers find its scenario, and its whole set-up, in the cache
             prep = cache.sample_prepared(task.sample, artifacts, lambda: _prepared(task, artifacts, cache), still_current)
