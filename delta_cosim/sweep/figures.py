@@ -3,7 +3,9 @@
 The client reduces the rows to the few arrays each figure shows (:func:`figure_jobs`), so a drawing
 worker receives kilobytes, not every row; the drawing functions take those arrays and draw with
 fixed margins (measuring every label, as constrained layout does, would cost about half of a
-figure's drawing time).
+figure's drawing time). A drawing process draws them on figures it keeps
+(:mod:`delta_cosim.report.kept`): a blank one of each kind, made while the sweep sets up
+(:func:`prepare_drawing`), and the figure against one parameter redrawn for the next.
 """
 from __future__ import annotations
 
@@ -180,11 +182,11 @@ def _strip(fig, axes) -> None:
 def _legend_below(fig, ax, entries) -> None:
     """The legend of ``ax``'s points in one row below the axes, clear of them; a legend of the same
     ``entries`` (controller, marker number, colour) already there is kept (it is drawn alike)."""
-    kept = fig.legends[0] if fig.legends else None
-    if kept is not None and getattr(kept, "entries", None) == entries:
+    shown = fig.legends[0] if fig.legends else None
+    if shown is not None and getattr(shown, "entries", None) == entries:
         return
-    if kept is not None:
-        kept.remove()
+    if shown is not None:
+        shown.remove()
     handles, labels = ax.get_legend_handles_labels()
     if handles:
         legend = fig.legend(handles, labels, loc="lower center", ncol=len(handles), frameon=False, fontsize="small",

@@ -124,7 +124,8 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
 
     out = ensure_folder(*out_folder(sweep, out_dir))  # before the work: results that cannot be saved fail now
     if figures:  # the drawing worker makes its blank figures now, while this process sets the sweep up
-        from .figures import prepare_drawing; prepare_drawing()  # noqa: E702
+        from .figures import prepare_drawing
+        prepare_drawing()
     store = ResultStore(out)
     tasks = plan(sweep)
     rows_by_key = store.load()
