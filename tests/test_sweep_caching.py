@@ -472,6 +472,13 @@ def test_a_measured_run_reuses_its_laws_recorder_and_a_returned_record_never_doe
         assert all(not np.shares_memory(values, tables[-1]) for values in handed.signals.values())
         assert_same_records(handed, fresh)
     assert tables[0] is tables[1]  # the second measured run recorded into the first one's tables
+    # Two controllers of one law take turns with its rig, each on its own plant instance.
+    twice = with_overrides(base, {"controllers": [{"name": "A", "law": "pd-smc"}, {"name": "B", "law": "pd-smc"}]})
+    prep = prepare(cache.scenario(twice, {}, lambda: with_overrides(twice, {})), cache=cache)
+    fresh = {name: simulate(with_overrides(twice, {}), name) for name in ("A", "B")}
+    for name in ("A", "B", "A", "B"):
+        measured = simulate_prepared(prep, prep.controller_index(name), measure=copied)
+        assert all(np.array_equal(measured[signal], values) for signal, values in fresh[name].signals.items())
     cache.clear()
 
 

@@ -106,7 +106,7 @@ def rig_recorder(rig, n_rows: int, y, tau, S, force_tau, joint_errors: bool) -> 
     last one, emptied, if it has the same tables on the same live buffers, else a new one the rig keeps."""
     kept = rig.recorder
     if (kept is None or kept.y.shape != (n_rows, y.size) or (kept.e is not None) != joint_errors
-            or kept.live != (y, tau, S, force_tau)):
+            or any(old is not new for old, new in zip(kept.live, (y, tau, S, force_tau)))):
         kept = rig.recorder = Recorder(n_rows, y, tau, S, force_tau, joint_errors)
     kept.count = 0
     return kept
