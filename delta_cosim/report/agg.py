@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
+#: A renderer keeps the glyph images of at most this many strings (a figure has about a hundred).
+TEXT_IMAGES_KEPT = 2000
+
 
 class _Discard:
     """A file that forgets what is written to it (the canvas keeps the pixels)."""
@@ -93,6 +96,8 @@ def _keep_text(renderer):
                 renderer._renderer = recorder.real
             # kept only when the string was drawn by glyph images alone (as matplotlib's Agg does)
             if recorder.images and not recorder.other:
+                if len(renderer.text_images) >= TEXT_IMAGES_KEPT:  # a canvas redrawn for ever keeps a bounded few
+                    renderer.text_images.clear()
                 renderer.text_images[key] = recorder.images
             return None
         for image, ix, iy, image_angle in images:
