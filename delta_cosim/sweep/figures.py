@@ -139,17 +139,25 @@ def against_parameter(panels, controllers, colours, grid: bool, xlabel: str, nam
     from matplotlib.colors import to_rgba
 
     fig, axes = _take("against_parameter", len(panels), reuse, _strip)
-    for ax, (heading, label, points) in zip(axes, panels):
+    stripped = getattr(fig, "stripped_points", {})  # the point sets the last figure drew, by panel and controller
+    for i, (ax, (heading, label, points)) in enumerate(zip(axes, panels)):
         for k, (c, (x, y)) in enumerate(zip(controllers, points)):
             if not x.size:
                 continue
-            # Hollow markers of a shape per controller: where two controllers' runs coincide (PID's
-            # and PD-ASMC's torque variation), the one drawn first still shows through. A face of
-            # zero alpha rather than none, and the alpha in the edge colour: a marker of one face and
-            # one edge colour is rasterised once and stamped at each point (each at a whole pixel),
-            # a third of the time of drawing every point's outline as a path.
-            ax.scatter(x, y, s=14, marker=MARKERS[k % len(MARKERS)], facecolors=(0.0, 0.0, 0.0, 0.0),
-                       edgecolors=to_rgba(colours[c], 0.8), linewidths=0.8, label=c)
+            earlier = stripped.pop((i, k, c, colours[c]), None)
+            if earlier is not None:  # the same markers again: only the points move (a new set costs ten times more)
+                earlier.set_offsets(np.column_stack([x, y]))
+                ax.add_collection(earlier)
+                ax.autoscale()
+            else:
+                # Hollow markers of a shape per controller: where two controllers' runs coincide
+                # (PID's and PD-ASMC's torque variation), the one drawn first still shows through.
+                # A face of zero alpha rather than none, and the alpha in the edge colour: a marker
+                # of one face and one edge colour is rasterised once and stamped at each point (each
+                # at a whole pixel), a third of the time of drawing every point's outline as a path.
+                points_set = ax.scatter(x, y, s=14, marker=MARKERS[k % len(MARKERS)], facecolors=(0.0, 0.0, 0.0, 0.0),
+                                        edgecolors=to_rgba(colours[c], 0.8), linewidths=0.8, label=c)
+                points_set.key = (i, k, c, colours[c])
             if grid:
                 values = np.unique(x)
                 ax.plot(values, [np.median(y[x == v]) for v in values], color=colours[c], lw=1.5)
@@ -165,11 +173,13 @@ def against_parameter(panels, controllers, colours, grid: bool, xlabel: str, nam
 
 
 def _strip(fig, axes) -> None:
-    """Take off what :func:`against_parameter` drew on ``fig``: the points and lines, the log
-    scale, the data limits and the view limits (back to those of new axes); not the legend,
-    which the next figure keeps if its entries are the same."""
+    """Take off what :func:`against_parameter` drew on ``fig``: the points (kept aside as
+    ``fig.stripped_points``, for the next figure to move) and lines, the log scale, the data
+    limits and the view limits (back to those of new axes); not the legend, which the next figure
+    keeps if its entries are the same."""
     from matplotlib.transforms import Bbox
 
+    fig.stripped_points = {points.key: points for ax in axes for points in ax.collections}
     for ax in axes:
         for artist in [*ax.collections, *ax.lines]:
             artist.remove()
