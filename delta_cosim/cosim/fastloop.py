@@ -196,6 +196,7 @@ class FastLoop:
         self.loop = Loop(**law_call, **plant.c_handles(), state_size=kernel.state.size,
                          i_theta=plant.layout.theta.start, i_omega=plant.layout.omega.start)
         self._tables: dict[str, object] = {}  # Loop field -> the array it points into, kept alive
+        self._scalars: tuple = ()  # the Loop's grid and sensor numbers, as bind() set them last
         self._plant = self._recorder = self._limits = self._grid = None  # the run's, from bind() to run()'s end
 
     def _point(self, field: str, array: np.ndarray | None, address: int | None = None) -> None:
@@ -235,10 +236,11 @@ class FastLoop:
             self._point(field, array)
         for table in ("y", "tau", "S", "e", "de"):  # a new recorder's tables: their addresses are the recorder's
             self._point(f"rec_{table}", getattr(recorder, table), recorder.addresses[table])
-        loop.h, loop.ratio, loop.n_steps, loop.jacobi = grid.h, grid.ratio, grid.n_steps, int(stage.jacobi)
-        loop.noise_std = sensors.noise_std if sensors else 0.0
-        loop.velocity_noise_std = sensors.velocity_noise_std if sensors else 0.0
-        loop.quantum = sensors.quantum if sensors else 0.0
+        scalars = (grid.h, grid.ratio, grid.n_steps, int(stage.jacobi), sensors.noise_std if sensors else 0.0,
+                   sensors.velocity_noise_std if sensors else 0.0, sensors.quantum if sensors else 0.0)
+        if scalars != self._scalars:  # a sweep's runs mostly share them
+            (loop.h, loop.ratio, loop.n_steps, loop.jacobi, loop.noise_std, loop.velocity_noise_std,
+             loop.quantum) = self._scalars = scalars
         loop.count = loop.failed = loop.status = loop.where = 0
         loop.force_fn = None
         if force is not None:  # J(θ)ᵀF of a platform force: the same convention, fields force_*
