@@ -153,6 +153,14 @@ def test_with_overrides_returns_a_validated_copy():
     assert given == {"plant.parameters": {}, "plant.parameters.payload": 0.05}
 
 
+def test_a_geometrys_overrides_are_the_fields_it_gives_in_order():
+    from delta_cosim.scenario.schema import Geometry
+    geometry = Geometry.model_validate({"mn": 0.2, "L": 0.15, "g": 9.81})
+    given = {k: v for k, v in geometry.model_dump().items() if v is not None}
+    assert geometry.overrides() == given and list(geometry.overrides()) == list(given) == ["L", "mn", "g"]
+    assert Geometry().overrides() == {}
+
+
 OVERRIDES = [
     {"plant.parameters.payload": 0.1, "plant.fmu": "/elsewhere/plant.fmu"},
     {"nominal.geometry": {}, "nominal.geometry.mn": 0.2, "sensors.noise_std": 1e-4, "sensors.seed": 7},

@@ -47,7 +47,8 @@ class Geometry(_Model):
 
     def overrides(self) -> dict[str, float]:
         """The fields given explicitly, as keyword arguments for ``DeltaGeometry``."""
-        return {k: v for k, v in self.model_dump().items() if v is not None}
+        # The validated values themselves: numbers, which a dump would give unchanged, without the serializer.
+        return {k: v for k, v in self.__dict__.items() if v is not None}
 
 
 
