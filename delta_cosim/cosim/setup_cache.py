@@ -24,9 +24,13 @@ on the same parameters and noise. :class:`SetupCache`, handed to ``prepare(..., 
 - the checked gain vector of a law and gain values, and the effective gains by name;
 - a disturbance schedule (read-only tables on the grid), by the disturbances' values and the grid's
   h and n_steps;
-- idle law kernels, by law: a run takes one, binds its gains, nominal model and period into it
-  and gives it back (its buffers keep their addresses, so the compiled loop's binding to them is
-  kept too).
+- idle law rigs (:class:`.preparation.Rig`), by law: a run takes one, binds its gains, nominal
+  model and period into its kernel and gives it back (the kernel's buffers keep their addresses);
+  the rig keeps the controller stage and compiled loop of its last run on its plant instance, and
+  the recorder of its last measured run, for the next run to re-point;
+- the set-up of the last sample a sweep task ran (:meth:`SetupCache.sample_prepared`), for the
+  sample's next controller, and the set-up made last (:attr:`SetupCache.last_prepared`), whose
+  pieces a new sample's set-up takes where its overrides leave their inputs alone.
 
 Each table is a small LRU, and only successes are kept: a sample that fails rebuilds, and raises,
 every time. A cache hit gives bit-identical records to a run without the cache

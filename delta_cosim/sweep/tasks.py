@@ -58,7 +58,7 @@ def failure_reason(exc: BaseException) -> str:
 
 
 #: The set-up the tasks of this process share (a sample's scenario and whole set-up for its
-#: controllers; trajectory, reference, opened plant FMU, law kernels and plant instances across
+#: controllers; trajectory, reference, opened plant FMU, law rigs and plant instances across
 #: samples), each keyed by what it is built from, so a sample that changes it builds its own. Closed at exit.
 PROCESS_CACHE = SetupCache()
 atexit.register(PROCESS_CACHE.clear)
