@@ -190,6 +190,8 @@ CHANGES = [  # each with a controller it alters
     ({"simulation.duration": 0.15}, "PID"),              # the grid (and the tables on it)
     ({"robot.L": 0.16}, "PID"),                          # the geometry (the path's angles, the plant's L)
     ({"trajectory.T": 3.0}, "PID"),                      # the path
+    ({"plant.initial_offset": [0.01, 0.0, 0.0]}, "PID"),  # the plant's start
+    ({"plant.initial_velocity_offset": [0.0, 0.1, 0.0]}, "PID"),
 ]
 
 
@@ -220,7 +222,8 @@ def test_a_samples_setup_shares_the_pieces_its_overrides_leave_alone(paper):
         made = prepare(cache.scenario(base, overrides, lambda: with_overrides(base, overrides)), cache=cache)
         return made, prepare(with_overrides(base, overrides))
 
-    shared = ("geometry", "trajectory", "grid", "reference", "windows", "disturbance", "laws", "gains")
+    shared = ("geometry", "trajectory", "grid", "reference", "windows", "disturbance", "laws", "gains", "theta0",
+              "start_velocities")
     (a, _), (b, fresh) = both({"plant.parameters.payload": 0.1}), both({"plant.parameters.payload": 0.12,
                                                                          "nominal.geometry.mn": 0.21})
     assert all(getattr(a, name) is getattr(b, name) for name in shared)

@@ -485,6 +485,7 @@ class Prepared:
     gains: list = field(default_factory=list)
     cache: object = None
     read: tuple | None = None  # (plant FMU file, (its file_key, trajectory sources)) a cache keyed this set-up by
+    start_velocities: dict = field(default_factory=dict)  # the start-velocity parameters among ``parameters``
 
     @property
     def interface(self) -> str:
@@ -665,6 +666,28 @@ class _Earlier:
         return self.prep.laws, self.prep.gains
 
 
+def _plant_start(scenario: Scenario, fmu: FMU, layout: PlantLayout, reference, where: str, earlier: _Earlier
+                 ) -> tuple[Integrator | None, np.ndarray, dict[str, float]]:
+    """How the plant is run (:func:`plant_integrator`, its binary checked), its start angles θd(0) +
+    ``plant.initial_offset`` (rad, checked) and start-velocity parameters (:func:`start_velocity_parameters`);
+    the earlier set-up's when it had the same FMU, layout, reference and these plant fields."""
+    old = earlier.prep
+    if old is not None and fmu is old.plant and layout is old.layout and reference is old.reference \
+            and _start_fields(scenario.plant) == _start_fields(old.scenario.plant):
+        return old.integrator, old.theta0, old.start_velocities
+    integrator = plant_integrator(scenario, fmu, where)
+    fmu.check_binary(integrator is not None, where)  # what instantiating needs, before it extracts
+    theta0 = reference.theta[0] + np.asarray(scenario.plant.initial_offset, dtype=float)
+    omega0 = reference.dtheta[0] + np.asarray(scenario.plant.initial_velocity_offset, dtype=float)
+    check_start_angles(scenario, fmu, layout, theta0)
+    return integrator, theta0, start_velocity_parameters(scenario, fmu, layout, omega0)
+
+
+def _start_fields(plant) -> tuple:
+    """The fields of a scenario's ``plant`` that :func:`_plant_start` reads."""
+    return plant.interface, plant.integrator, plant.initial_offset, plant.initial_velocity_offset
+
+
 def _prepare(scenario: Scenario, plant, cache, path: Path | None = None, file: tuple | None = None,
              sources: tuple | None = None) -> Prepared:
     earlier = _Earlier(None if cache is None else cache.last_prepared, scenario)
@@ -690,19 +713,10 @@ def _prepare(scenario: Scenario, plant, cache, path: Path | None = None, file: t
                                                                    file)
     fmu, layout, parameters = open_plant(scenario, geometry, path, where, opened)
     try:
-        integrator = plant_integrator(scenario, fmu, where)
-        fmu.check_binary(integrator is not None, where)  # what instantiating needs, before it extracts
-    except DeltaCosimError:
-        if owned:
-            fmu.close()
-        raise
-    theta0 = reference.theta[0] + np.asarray(scenario.plant.initial_offset, dtype=float)
-    omega0 = reference.dtheta[0] + np.asarray(scenario.plant.initial_velocity_offset, dtype=float)
-    try:
-        check_start_angles(scenario, fmu, layout, theta0)
+        integrator, theta0, velocities = _plant_start(scenario, fmu, layout, reference, where, earlier)
         # Set with the other parameters before initialization; the scenario's value wins over a
         # plant.parameters entry of the same name, as θd(0) + initial_offset does for the angles.
-        parameters = {**parameters, **start_velocity_parameters(scenario, fmu, layout, omega0)}
+        parameters = {**parameters, **velocities}
         events = build_plant_events(scenario, fmu, grid, parameters)
     except DeltaCosimError:
         if owned:
@@ -715,7 +729,7 @@ def _prepare(scenario: Scenario, plant, cache, path: Path | None = None, file: t
     disturbance = old.disturbance if same_disturbances else build_disturbance(scenario, grid, cache)
     prep = Prepared(scenario, geometry, nominal, trajectory, grid, reference, fmu, layout, parameters, theta0, laws,
                     events, starts=starts, windows=windows, owns_plant=owned, integrator=integrator, sensors=sensors,
-                    disturbance=disturbance, gains=gains, cache=cache)
+                    disturbance=disturbance, gains=gains, cache=cache, start_velocities=velocities)
     if cache is not None:
         cache.last_prepared = prep
     return prep
