@@ -9,6 +9,7 @@ import atexit
 import math
 import time
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 from .. import cosim, metric_windows
@@ -45,10 +46,16 @@ def blank_row(task: Task, status: str, reason: str = "") -> dict[str, Any]:
     """A row with the task's identity and parameters, NaN metrics, and the given status."""
     row = {"key": task.key, "sample": task.sample.id, "index": task.sample.index,
            "controller": task.controller, "law": task.law, "status": status, "reason": reason}
-    row |= {f"param.{name}": value for name, value in task.sample.params.items()}
+    row |= zip(param_columns(tuple(task.sample.params)), task.sample.params.values())
     row |= _NAN_METRICS
     row["wall_s"] = math.nan
     return row
+
+
+@lru_cache(maxsize=16)
+def param_columns(names: tuple[str, ...]) -> tuple[str, ...]:
+    """The table columns of a sample's parameters (``param.<name>``), made once for a sweep's names."""
+    return tuple(f"param.{name}" for name in names)
 
 
 def failure_reason(exc: BaseException) -> str:
