@@ -70,6 +70,7 @@ def timed_phases():
     """A PhaseTimer wrapped around what one task calls (attributes looked up at call time), for the
     ``with`` block only: the originals are put back after it, so a caller in the same process (the
     test suite) is left as it was."""
+    import delta_cosim.cosim as cosim_pkg
     import delta_cosim.metric_windows as metric_windows
     import delta_cosim.scenario as scenario_pkg
     from bench_run import PhaseTimer
@@ -82,7 +83,7 @@ def timed_phases():
     timer, saved = PhaseTimer(), []
     for owner, name, phase in [
         (scenario_pkg, "with_overrides", "overrides"), (SetupCache, "scenario", "overrides"),
-        (master, "prepare", "prepare"), (manipulators.SensorModel, "__init__", "noise"),
+        (master, "prepare", "prepare"), (cosim_pkg, "prepare", "prepare"), (manipulators.SensorModel, "__init__", "noise"),
         (preparation, "build_trajectory", "trajectory"), (preparation, "sample_reference", "trajectory"),
         (preparation, "open_plant", "fmu"), (SetupCache, "plant", "fmu"), (FMU, "instantiate", "fmu"),
         (Instance, "close", "fmu"), (preparation.Prepared, "close", "fmu"),
