@@ -1,5 +1,8 @@
 """Sweep figures: what they plot is the table's values, figures redrawn on a kept or blank figure
-are the figures drawn on a new one, pixel for pixel, and the PNG files hold the canvas's pixels."""
+are the figures drawn on a new one, pixel for pixel, the PNG files hold the canvas's pixels, and a
+parameter of tiny values is labelled by a power of ten beside its axis."""
+import re
+
 import numpy as np
 import pytest
 
@@ -151,3 +154,16 @@ def test_each_thread_draws_on_kept_figures_of_its_own():
     thread.start()
     thread.join()
     assert theirs[0][0] is not mine[0] and kept.take("layout", make, strip)[0] is mine[0]
+
+
+def test_a_parameter_of_tiny_values_is_labelled_with_a_power_of_ten_beside_the_axis():
+    # A noise std of 0 to 1e-4 rad: short tick labels (0.25, 0.50, ...) and "×10⁻⁴" beside the axis,
+    # where each label times that power is its tick's value.
+    x = np.linspace(0.0, 1e-4, 20)
+    fig = against_parameter(controllers=["PID"], colours=controller_colours([("PID", "pid")]),
+                            panels=[("a", "a (unit)", [(x, x + 1.0)])], grid=False, xlabel="noise [rad]", name="noise")
+    formatter, ticks = fig.axes[0].xaxis.get_major_formatter(), fig.axes[0].get_xticks()
+    labels = [re.sub(r"[^0-9.\-]", "", text.replace("−", "-")) for text in formatter.format_ticks(ticks)]
+    power = int(re.search(r"10\^\{([−-]?\d+)\}", formatter.get_offset()).group(1).replace("−", "-"))
+    assert power == -4 and max(len(label) for label in labels) <= 5
+    assert [float(label) * 10.0 ** power for label in labels] == pytest.approx(list(ticks), abs=1e-12)

@@ -163,6 +163,8 @@ def against_parameter(panels, controllers, colours, grid: bool, xlabel: str, nam
                 ax.plot(values, [np.median(y[x == v]) for v in values], color=colours[c], lw=1.5)
         _log_if_wide(ax, [y for _, y in points])
         ax.locator_params(axis="x", nbins=5)
+        # A noise std of 0.0001 rad reads "1×10⁻⁴" beside the axis, not as ticks of "0.000100".
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4), useMathText=True)
         ax.set_xlabel(xlabel)
         ax.set_ylabel(label)
         ax.set_title(f"{heading} against {name}", **TITLE_AT)
