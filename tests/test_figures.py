@@ -101,7 +101,8 @@ def test_plant_events_and_disturbances_are_marked_on_every_time_axis():
         assert "payload 0 → 0.2" in texts and "on joint 2, pulse" in texts
         for ax in fig.axes[:3]:
             assert any(np.allclose(line.get_xdata(), 2.0) for line in ax.lines if line.get_linestyle() == ":")
-            spans = [p.get_x() for p in ax.patches] + [
+            # a span's left edge, whatever the artist (a Rectangle or, before Matplotlib 3.9, a Polygon)
+            spans = [p.get_path().transformed(p.get_patch_transform()).vertices[:, 0].min() for p in ax.patches] + [
                 c.get_paths()[0].vertices[:, 0].min() for c in ax.collections if c.get_paths()]
             assert any(abs(x - 1.0) < 1e-9 for x in spans)  # the pulse's span starts at 1 s
     zoom = draw(jobs, "chattering_zoom")

@@ -71,6 +71,14 @@ def _font_key(prop) -> tuple:
             prop.get_size(), prop.get_file(), prop.get_math_fontfamily())
 
 
+def _shaping(mtext) -> tuple | None:
+    """What of a Text object changes its glyphs beyond the font: its font features and language
+    (Matplotlib 3.10 and later; None for older versions, which have neither, or no Text)."""
+    if mtext is None:
+        return None
+    return tuple(getattr(mtext, name, lambda: None)() for name in ("get_fontfeatures", "get_language"))
+
+
 def _keep_text(renderer):
     """``renderer`` (a RendererAgg) made to keep the glyph images of the plain text it draws and
     to draw a string met again from them (mathematical text is drawn as usual)."""
@@ -84,8 +92,7 @@ def _keep_text(renderer):
     def draw_text(gc, x, y, s, prop, angle, ismath=False, mtext=None):
         if ismath:
             return plain(gc, x, y, s, prop, angle, ismath, mtext)
-        key = (s, _font_key(prop), angle, x, y, gc.get_antialiased(), mpl.rcParams["text.hinting"],
-               (mtext.get_fontfeatures(), mtext.get_language()) if mtext is not None else None)
+        key = (s, _font_key(prop), angle, x, y, gc.get_antialiased(), mpl.rcParams["text.hinting"], _shaping(mtext))
         images = renderer.text_images.get(key)  # (the colour is the gc's, at each drawing)
         if images is None:
             recorder = _Recorder(renderer._renderer)
