@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import numbers
 import re
+from functools import lru_cache
 from typing import Annotated
 
 from pydantic import AfterValidator, BeforeValidator, Field, PlainValidator, Strict, WithJsonSchema
@@ -64,3 +65,10 @@ def _folder_name(value: str) -> str:
 #: A name used as a folder name: letters, digits, ``_ . -``, not starting with a dot (no ``..``, no ``/``).
 FolderName = Annotated[str, Field(min_length=1), AfterValidator(_folder_name),
                        WithJsonSchema({"type": "string", "pattern": "^[A-Za-z0-9_-][A-Za-z0-9_.-]*$"})]
+
+
+@lru_cache(maxsize=None)
+def field_names(model: type) -> tuple[str, ...]:
+    """A pydantic model class's field names, in order (read once per class: ``model_fields`` is a
+    slow property on recent pydantic versions, and the sweeps' hot paths ask for it)."""
+    return tuple(model.model_fields)

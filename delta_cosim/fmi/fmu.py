@@ -12,7 +12,6 @@ freeInstance.
 from __future__ import annotations
 
 import atexit
-import functools
 import os
 import threading
 from collections import deque
@@ -21,6 +20,7 @@ from types import MappingProxyType
 from typing import Mapping
 
 from ..errors import one_line
+from ..fieldtypes import field_names
 from .binary import Binaries
 from .description import PlantError, check_runnable_archive, read_description, settable_parameters, tunable_parameters
 from .instance import Instance, status_name, value_groups
@@ -102,7 +102,7 @@ class FMU:
         PlantError
             Naming the first variable that is missing or of the wrong kind, at its YAML line.
         """
-        key = tuple(getattr(ports, role) for role in _fields(type(ports)))  # names: strings and tuples of them
+        key = tuple(getattr(ports, role) for role in field_names(type(ports)))  # names: strings and tuples of them
         try:
             layout = self._layouts.get(key)
         except TypeError:  # a map whose fields are not all names: resolved every time
@@ -234,12 +234,6 @@ class FMU:
         for instance in idle:
             instance.close()
         self.binaries.close()
-
-
-@functools.lru_cache(maxsize=None)
-def _fields(model: type) -> tuple[str, ...]:
-    """A port map class's field names (read once: pydantic's ``model_fields`` is a slow property on recent versions)."""
-    return tuple(model.model_fields)
 
 
 def start_values(layout: PlantLayout, parameters: Mapping, theta0) -> dict:

@@ -3,12 +3,12 @@ from __future__ import annotations
 
 import copy
 import hashlib
-from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping
 
 from pydantic import BaseModel, ValidationError
 
+from ..fieldtypes import field_names
 from .schema import (TRAJECTORY_TAGS, Geometry, Integrator, MetricOptions, Nominal, Output, Plant, PortMap, Report,
                      Scenario, Sensors, Zoom)
 from .yamlsource import ScenarioError, line_of, parse_yaml, read_source
@@ -162,7 +162,7 @@ def _with_fields_assigned(scenario: Scenario, overrides: Mapping[str, Any]) -> S
         path = ()
         while True:  # down the models that check their fields one by one
             model, key = copies[path], keys[len(path)]
-            if key not in _field_names(type(model)):
+            if key not in field_names(type(model)):
                 raise ScenarioError(dotted)  # new or unknown here: the round trip says which
             held = getattr(model, key)
             if len(path) + 1 == len(keys) or (path + (key,)) in given or type(held) not in FIELDWISE:
@@ -200,12 +200,6 @@ def _dumped(model: BaseModel, key: str, held: Any) -> Any:
 #: runs again after an assignment), so that an overridden field is validated by assigning it alone.
 FIELDWISE = frozenset({Scenario, Plant, Integrator, PortMap, Geometry, Nominal, Sensors, Output, Zoom, MetricOptions,
                        Report})
-
-
-@lru_cache(maxsize=None)
-def _field_names(model: type) -> frozenset[str]:
-    """A model's field names (read once: pydantic's ``model_fields`` is a slow property on recent versions)."""
-    return frozenset(model.model_fields)
 
 
 def _lists(value):
