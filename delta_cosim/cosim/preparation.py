@@ -692,14 +692,14 @@ def _prepare(scenario: Scenario, plant, cache, path: Path | None = None, file: t
              sources: tuple | None = None) -> Prepared:
     earlier = _Earlier(None if cache is None else cache.last_prepared, scenario)
     old = earlier.prep
-    geometry = old.geometry if earlier.same("robot") else build_geometry(scenario)
+    geometry = build_geometry(scenario)  # one object per robot fields (geometry_of)
     nominal = old.nominal if earlier.same("robot", "nominal") else build_nominal(scenario, geometry)
     if earlier.same("robot", "trajectory") and sources is not None and old.read and old.read[1][1] == sources:
         trajectory = old.trajectory  # and its sources (a spline's file) read the same
     else:
         trajectory = build_trajectory(scenario, geometry, cache, sources)
     same_path = old is not None and trajectory is old.trajectory
-    grid = old.grid if same_path and earlier.same("simulation") else build_grid(scenario, trajectory)
+    grid = build_grid(scenario, trajectory)  # one object per h, step count and ratio (shared_grid)
     same_grid = same_path and grid is old.grid
     reference = old.reference if same_grid else sample_reference(scenario, trajectory, grid, cache)
     laws, gains = earlier.laws() or map(list, zip(*[controller_law_and_gains(scenario, i, cache)
