@@ -463,3 +463,28 @@ def test_plant_events_snap_to_the_grid_and_apply_in_time_order(lumped):
         {"time_s": 0.2, "step": 200, "parameter": "payload", "value": 0.3, "before": 0.1}]
     vr = prep.plant.variables
     assert prep.events.at[100] == ((vr["payload"].valueReference, vr["bv"].valueReference), (0.1, 0.01), "payload, bv")
+
+
+def test_a_complete_runs_record_takes_its_tables_whole_and_a_stopped_ones_their_first_rows(lumped):
+    # make_record hands a complete run the shared reference, time grid and recorder tables as they
+    # are (no view made per run), and a run stopped early views of the rows it recorded; either way
+    # the values are those of the tables and of θd − θ, the compiled loop's errors recomputed here.
+    from delta_cosim.cosim.master import run_controller
+
+    kick = with_overrides(lumped, {"disturbances": [{"time": 0.05, "joint": 1, "value": 1000.0, "duration": 0.2}]})
+    for scenario, complete in ((lumped, True), (kick, False)):
+        prep = prepare(scenario)
+        try:
+            rec = run_controller(prep, prep.controller_index("PD-ASMC"), engine="c")
+        finally:
+            prep.close()
+        n, ref = len(rec.t), prep.reference
+        assert rec.complete == complete and (n == prep.grid.n_steps + 1) == complete
+        for name, table in (("theta_d", ref.theta), ("dtheta_d", ref.dtheta), ("p_d", ref.p)):
+            assert (rec.signals[name] is table) == complete and np.shares_memory(rec.signals[name], table)
+            assert np.array_equal(rec.signals[name], table[:n])
+        assert (rec.t is prep.grid.t) == complete and np.array_equal(rec.t, np.arange(n) * prep.grid.h)
+        assert all(values.shape == (n, 3) for values in rec.signals.values())
+        assert rec.theta.base is rec.e.base is rec.tau.base  # one recorder block
+        np.testing.assert_array_equal(rec.e, rec.theta_d - rec.theta)
+        np.testing.assert_array_equal(rec.de, rec.dtheta_d - rec.dtheta)

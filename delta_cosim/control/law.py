@@ -170,7 +170,7 @@ class ControlLaw:
 
             nominal = NominalModel(DeltaGeometry.paper())
         vector = nominal.parameter_vector() if hasattr(nominal, "parameter_vector") else np.asarray(nominal, float)
-        if vector.shape != (len(NOMINAL_PARAMETERS),) or not np.all(np.isfinite(vector)):
+        if vector.shape != (len(NOMINAL_PARAMETERS),) or not all(map(math.isfinite, vector.tolist())):
             raise LawError(f"nominal model must be a NominalModel or {len(NOMINAL_PARAMETERS)} finite numbers "
                            f"in the order {' '.join(NOMINAL_PARAMETERS)}; got shape {vector.shape}")
         return vector

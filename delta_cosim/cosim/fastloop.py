@@ -156,7 +156,15 @@ def law_binding(kernel, c_name: str) -> tuple[dict, tuple]:
 
 
 def _address(array: np.ndarray | None) -> int | None:
-    return None if array is None else array.ctypes.data
+    return None if array is None else array.__array_interface__["data"][0]  # ``.ctypes.data``, without its helper object
+
+
+#: The recorder tables the C loop writes, by :class:`~.observers.Recorder` name (Loop fields ``rec_<name>``).
+RECORDED = ("y", "tau", "S", "e", "de")
+
+
+def _nothing() -> None:
+    return None
 
 
 def kept_loop(lib, rig, law) -> "FastLoop":
@@ -196,13 +204,14 @@ class FastLoop:
         self.loop = Loop(**law_call, **plant.c_handles(), state_size=kernel.state.size,
                          i_theta=plant.layout.theta.start, i_omega=plant.layout.omega.start)
         self._tables: dict[str, object] = {}  # Loop field -> the array it points into, kept alive
+        self._recorder_pointed = _nothing  # (a weak reference to) the recorder whose tables the rec_* fields point at
         self._scalars: tuple = ()  # the Loop's grid and sensor numbers, as bind() set them last
         self._plant = self._recorder = self._limits = self._grid = None  # the run's, from bind() to run()'s end
 
-    def _point(self, field: str, array: np.ndarray | None, address: int | None = None) -> None:
-        """Point Loop ``field`` at ``array`` (at ``address`` when the caller knows it), unless it does already."""
+    def _point(self, field: str, array: np.ndarray | None) -> None:
+        """Point Loop ``field`` at ``array``, unless it does already."""
         if self._tables.get(field, False) is not array:
-            setattr(self.loop, field, _address(array) if address is None else address)
+            setattr(self.loop, field, _address(array))
             self._tables[field] = array
 
     def bind(self, plant, stage, disturbance, recorder, limits, grid, events=None, force=None) -> "FastLoop":
@@ -234,8 +243,10 @@ class FastLoop:
                              ("draws", sensors.draws if sensors else None), ("bound", limits.bound),
                              ("applied", stage.applied)):
             self._point(field, array)
-        for table in ("y", "tau", "S", "e", "de"):  # a new recorder's tables: their addresses are the recorder's
-            self._point(f"rec_{table}", getattr(recorder, table), recorder.addresses[table])
+        if self._recorder_pointed() is not recorder:  # a rig's kept recorder (a measured run's) stays pointed at
+            address = recorder.addresses
+            loop.rec_y, loop.rec_tau, loop.rec_S, loop.rec_e, loop.rec_de = (address[table] for table in RECORDED)
+            self._recorder_pointed = weakref.ref(recorder)
         scalars = (grid.h, grid.ratio, grid.n_steps, int(stage.jacobi), sensors.noise_std if sensors else 0.0,
                    sensors.velocity_noise_std if sensors else 0.0, sensors.quantum if sensors else 0.0)
         if scalars != self._scalars:  # a sweep's runs mostly share them
@@ -250,7 +261,7 @@ class FastLoop:
             for field, array in (("force_theta", force.theta), ("force_in", force.force), ("force_tau", force.tau),
                                  ("force", force.table)):
                 self._point(field, array)
-            self._point("rec_force_tau", recorder.force_tau, recorder.addresses["force_tau"])
+            loop.rec_force_tau = recorder.addresses["force_tau"]
         return self
 
     def run(self, progress=None) -> None:
@@ -274,9 +285,8 @@ class FastLoop:
         finally:
             if watch:
                 self._lib.cosim_watch_signals(0)
-            # The record is the caller's now: the kept loop holds none of this run's own objects.
-            for field in ("rec_y", "rec_tau", "rec_S", "rec_e", "rec_de", "rec_force_tau"):
-                self._tables.pop(field, None)
+            # The record is the caller's now: the kept loop holds none of this run's own objects
+            # (the recorder only weakly, to know it again).
             self._plant = self._recorder = self._limits = self._grid = None
 
     def _steps(self, n0: int, n1: int) -> None:

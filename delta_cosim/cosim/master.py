@@ -177,7 +177,7 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
         status, message = "complete", ""
         extra = {"engine": "c" if lib else "python", "coupling": scenario.simulation.coupling,
                  "gains": prep.gain_values(index),
-                 "start": {"mode": ctl.start, "initial_state": kernel.state.tolist()},
+                 "start": {"mode": ctl.start, "initial_state": list(prep.start_lists[index])},
                  "windows": prep.window_lists,
                  "settling_band": scenario.metrics.settling_band}
         start = time.perf_counter()
@@ -233,27 +233,31 @@ def make_record(prep: Prepared, name: str, law, recorder: Recorder, status: str,
     force (N, {B}). The joint errors e = θd − θ and ė are the compiled loop's (written with each
     row, :class:`.observers.Recorder`), else computed here by the same subtraction. Nothing is
     copied that need not be: the plant outputs are views of the recorder's table (rows strided) and
-    the reference's signals views of the shared, read-only reference, as the :class:`RunRecord`
-    contract allows.
+    the reference's signals the shared, read-only reference's tables, as the :class:`RunRecord`
+    contract allows (a complete run takes every table as it is, a run stopped early their first rows).
     """
-    n, ref, layout = recorder.count, prep.reference, prep.layout
-    outputs = {name: recorder.y[:n, where] for name, where in layout.signal_slices.items()}
+    n, ref, rows = recorder.count, prep.reference, len(recorder.y)
+
+    def head(table):  # its first n rows: a table of n rows as it is (a complete run's), without a view of it
+        return table if len(table) == n else table[:n]
+
+    outputs = recorder.outputs(prep.layout, n)
     theta, dtheta = outputs.pop("theta"), outputs.pop("omega")
     p = outputs.pop("p") if "p" in outputs else forward_kinematics_or_nan(prep.geometry, theta)
     if recorder.e is not None:  # the compiled loop's, written with each row
-        e, de = recorder.e[:n], recorder.de[:n]
+        e, de = head(recorder.e), head(recorder.de)
     else:
         e, de = ref.theta[:n] - theta, ref.dtheta[:n] - dtheta
     signals = {
-        "theta": theta, "dtheta": dtheta, "theta_d": ref.theta[:n], "dtheta_d": ref.dtheta[:n],
-        "e": e, "de": de, "tau": recorder.tau[:n],
-        "S": recorder.S[:n] if law.has_surface else zeros(recorder.y.shape[0])[:n], "p": p, "p_d": ref.p[:n], **outputs,
+        "theta": theta, "dtheta": dtheta, "theta_d": head(ref.theta), "dtheta_d": head(ref.dtheta),
+        "e": e, "de": de, "tau": head(recorder.tau),
+        "S": head(recorder.S if law.has_surface else zeros(rows)), "p": p, "p_d": head(ref.p), **outputs,
     }
     if prep.scenario.disturbances and disturbance is not None:
-        applied = disturbance.torque[:n] if recorder.force_tau is None else disturbance.torque[:n] + recorder.force_tau[:n]
+        applied = head(disturbance.torque) if recorder.force_tau is None else disturbance.torque[:n] + recorder.force_tau[:n]
         signals["tau_dist"] = applied
-        signals["force"] = disturbance.force[:n] if disturbance.force is not None else zeros(recorder.y.shape[0])[:n]
-    return RunRecord(controller=name, law=law.name, t=prep.grid.t[:n], signals=signals, status=status,
+        signals["force"] = head(disturbance.force if disturbance.force is not None else zeros(rows))
+    return RunRecord(controller=name, law=law.name, t=head(prep.grid.t), signals=signals, status=status,
                      message=message, has_surface=law.has_surface, extra=extra)
 
 

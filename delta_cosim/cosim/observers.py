@@ -53,6 +53,16 @@ class Recorder:
             self.addresses[name] = base + 8 * offset if width else None
             offset += n_rows * width
         self.count = 0  # rows written: the record's length if the run stops early
+        self._outputs: tuple | None = None  # (layout, each mapped output's view of all rows of y)
+
+    def outputs(self, layout, n: int) -> dict[str, np.ndarray]:
+        """Each output of ``layout`` (:attr:`~delta_cosim.fmi.PlantLayout.signal_slices`) as a view of
+        the first ``n`` rows of :attr:`y` (a new dict; the views of all the rows are made once per layout,
+        so a complete run's record takes them as they are)."""
+        kept = self._outputs
+        if kept is None or kept[0] is not layout:
+            kept = self._outputs = (layout, {name: self.y[:, where] for name, where in layout.signal_slices.items()})
+        return dict(kept[1]) if n == len(self.y) else {name: view[:n] for name, view in kept[1].items()}
 
     def observe(self, n: int) -> None:
         """Store step ``n``."""

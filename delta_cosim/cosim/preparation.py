@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 import weakref
-from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
 from pathlib import Path
@@ -518,11 +517,10 @@ class Prepared:
         """The controller period, s."""
         return self.grid.ratio * self.grid.h
 
-    @contextmanager
-    def rig(self, index: int):
-        """The :class:`Rig` of controller ``index``: its law kernel with its gains, nominal model and
-        period bound and its state at the start; with a cache an idle rig of its law re-pointed (given
-        back after the ``with`` block), else a kernel compiled afresh: the same buffers either way."""
+    def rig(self, index: int) -> Rig:
+        """The :class:`Rig` of controller ``index``, for a ``with`` block: its law kernel with its gains,
+        nominal model and period bound and its state at the start; with a cache an idle rig of its law
+        re-pointed (given back when the block ends), else a kernel compiled afresh: the same buffers either way."""
         law, ctl = self.laws[index], self.scenario.controllers[index]
         library = law.compiled().library_path
         pool = None if self.cache is None or library is None else self.cache.kernels
@@ -532,12 +530,14 @@ class Prepared:
             key = (law.name, library)
             rig = pool.take(key, lambda: Rig(law.compile(gains=ctl.gains, nominal=self.nominal, dt=self.period)))
             rig.kernel.rebind(self.gains[index], self.nominal_vector, self.period)
+            rig.home = (pool, key)
         rig.kernel.state[:] = self.starts[index]  # zero, or preloaded for a bumpless start
-        try:
-            yield rig
-        finally:
-            if pool is not None:
-                pool.give_back(key, rig)
+        return rig
+
+    @cached_property
+    def start_lists(self) -> list[list[float]]:
+        """Each controller's law state at t = 0 as the records note it (``extra["start"]``; shared by the runs)."""
+        return [start.tolist() for start in self.starts]
 
     def instance(self, name: str):
         """A new plant instance for controller ``name`` (:meth:`FMU.instantiate`); with a cache one of
@@ -585,6 +585,15 @@ class Rig:
     def __init__(self, kernel):
         self.kernel, self.stage, self.loop, self.recorder = kernel, None, None, None
         self._plant = lambda: None
+        self.home = None  # (pool, key) it goes back to when its run's ``with`` block ends
+
+    def __enter__(self) -> "Rig":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        home, self.home = self.home, None
+        if home is not None:
+            home[0].give_back(home[1], self)
 
     @property
     def plant(self):

@@ -15,6 +15,7 @@ import atexit
 import os
 import threading
 from collections import deque
+from functools import cached_property
 from pathlib import Path
 from types import MappingProxyType
 from typing import Mapping
@@ -62,7 +63,7 @@ class FMU:
         self._ranges: dict[str, object] = {}  # declared ranges by variable name (:meth:`declared_range`)
         self._idle_lock = threading.Lock()
 
-    @property
+    @cached_property
     def resettable(self) -> bool:
         """Whether a used plant instance may serve the next run after ``fmi2Reset``: for FMI 2.0
         Co-Simulation FMUs built by this project, whose ``fmi2Reset`` restores every value and

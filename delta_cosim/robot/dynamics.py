@@ -10,6 +10,7 @@ NumPy arrays of poses, and on CasADi symbols, including symbolic model parameter
 """
 from __future__ import annotations
 
+import math
 from types import SimpleNamespace
 
 import numpy as np
@@ -86,7 +87,7 @@ class NominalModel:
         self.r, self.payload, self.Im, self.kr = float(r), float(payload), float(Im), float(kr)
         if not 0.0 <= self.r <= 1.0:
             raise ValueError(f"lumping ratio r={r} must lie in [0, 1]")
-        if self.payload < 0 or self.Im < 0 or not np.isfinite([self.payload, self.Im, self.kr]).all():
+        if self.payload < 0 or self.Im < 0 or not all(map(math.isfinite, (self.payload, self.Im, self.kr))):
             raise ValueError(f"nominal model payload={payload} kg and Im={Im} kg·m² must be finite and ≥ 0, "
                              f"kr={kr} finite")
         self._par = _Parameters(**dict(zip(NOMINAL_PARAMETERS, self.parameter_vector())))
