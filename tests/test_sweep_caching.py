@@ -349,9 +349,11 @@ def test_a_samples_setup_is_built_again_for_a_replaced_fmu_file(tmp_path, paper,
     fresh.close(), cache.clear()
 
 
-def test_a_samples_next_controller_gets_a_new_setup_once_the_fmu_file_is_replaced(tmp_path, paper, rigid_fmu, lumped_fmu):
-    # sample_prepared hands a sample's set-up to its next controller only while the files it was
-    # built from are unchanged; another sample object goes through the keyed tables.
+def test_a_samples_controllers_share_the_plant_its_first_run_found_and_the_next_sample_opens_a_replaced_one(
+        tmp_path, paper, rigid_fmu, lumped_fmu):
+    # sample_prepared hands a sample's set-up to its next controllers, on the plant FMU file as the
+    # sample's first run found it; another sample object goes through the keyed tables, which read
+    # the file's identity again.
     path = tmp_path / "plant.fmu"
     shutil.copy(rigid_fmu, path)
     scenario = with_overrides(paper, {"plant.fmu": str(path)})
@@ -362,11 +364,13 @@ def test_a_samples_next_controller_gets_a_new_setup_once_the_fmu_file_is_replace
 
     first = cache.sample_prepared(sample, artifacts, make, still_current)
     assert cache.sample_prepared(sample, artifacts, make, still_current) is first and cache.prepared.hits == 0
-    assert cache.sample_prepared(object(), artifacts, make, still_current) is first and cache.prepared.hits == 1
+    other = object()
+    assert cache.sample_prepared(other, artifacts, make, still_current) is first and cache.prepared.hits == 1
     staged = tmp_path / "staged.fmu"
     shutil.copy(lumped_fmu, staged)
     os.replace(staged, path)  # a rebuild: a new file under the same name
-    second, fresh = cache.sample_prepared(sample, artifacts, make, still_current), prepare(scenario)
+    assert cache.sample_prepared(other, artifacts, make, still_current) is first  # its next controller: as it began
+    second, fresh = cache.sample_prepared(object(), artifacts, make, still_current), prepare(scenario)
     assert second is not first and second.plant.guid == fresh.plant.guid != first.plant.guid
     fresh.close(), cache.clear()
     assert not still_current(second)  # its plant FMU closed with the cache

@@ -629,14 +629,11 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
 
 
 def still_current(prep: Prepared) -> bool:
-    """Whether a set-up :func:`prepare` handed out from its cache is the one it would hand out again
-    for its scenario: the plant FMU file and the trajectory's sources are those it was keyed by, and
-    the cache still holds its plant FMU (False for a set-up not so keyed)."""
-    if prep.read is None:
-        return False
-    path, (plant, sources) = prep.read
-    return (file_key(path) == plant and (not sources or trajectory_sources(prep.scenario) == sources)
-            and prep.cache.plants.holds(prep.plant))
+    """Whether a set-up :func:`prepare` handed out from its cache may serve its sample's next run: it
+    was keyed by the identity of its files (the plant FMU and the trajectory's sources, read when it
+    was built: a sample's controllers run on one plant) and the cache still holds its plant FMU
+    (False for a set-up not so keyed)."""
+    return prep.read is not None and prep.cache.plants.holds(prep.plant)
 
 
 def trajectory_sources(scenario: Scenario) -> tuple | None:

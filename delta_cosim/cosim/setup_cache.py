@@ -226,9 +226,9 @@ class SetupCache:
     def sample_prepared(self, sample, artifacts, make: Callable, current: Callable):
         """The set-up ``make()`` gives for a sweep ``sample`` of ``artifacts`` (through :meth:`scenario`
         and :meth:`prepared_run`), or, for the very objects of the last call, the one it gave then,
-        while ``current(set_up)`` holds (:func:`.preparation.still_current`: the same files): a
-        sample's controllers run one after the other, and the second finds it without building the
-        sample's keys again."""
+        while ``current(set_up)`` holds (:func:`.preparation.still_current`: its plant FMU still
+        open): a sample's controllers run one after the other, and the second finds it without
+        building the sample's keys, or reading its files' identities, again."""
         last = self._last_sample
         if last is not None and last[0] is sample and last[1] is artifacts and current(last[2]):
             return last[2]
