@@ -7,7 +7,8 @@ the settling time's last sample and the spectra's inputs in one call, reading th
 stepping) from memory once, with NumPy's own summation order and elementwise operations (its header
 says how), so the numbers are the same to the last bit. The spectral fraction's FFT is
 NumPy's (pocketfft, the same transform as scipy.fft's, to the last bit, without scipy.fft's third of
-a second of imports in every sweep worker), between that call and one that sums its power. What a
+a second of imports in every sweep worker; called as the gufunc ``np.fft.rfft`` ends in,
+:func:`rfft_rows`), between that call and one that sums its power. What a
 list of windows on a grid needs (the row and range arrays, Hann windows, where the spectra's inputs
 and output lie in the kernel's workspace) is made once per thread as a :class:`_Plan`, so a sweep's
 records each cost a handful of calls, and work in one region of memory. The
@@ -140,6 +141,30 @@ def fast_fft_length(m: int) -> int:
     return best
 
 
+def rfft_rows(n_fft: int):
+    """``transform(x, 1.0, out=spectrum)``: ``np.fft.rfft(x, axis=1)`` of a C-contiguous (k, n_fft) float64
+    array into ``spectrum`` ((k, n_fft // 2 + 1) complex), bit for bit, as it is NumPy's own code.
+
+    It is the gufunc that ``np.fft.rfft`` ends in, ``rfft_n_even`` or ``rfft_n_odd`` of
+    ``numpy.fft._pocketfft_umath`` (NumPy 2.0 to 2.4 at least), called with the same arguments (the
+    backward norm's factor 1; the last axis, where the gufunc works by default) without the wrapper's
+    dispatch, checks and normalisation, which cost a sweep task several µs per window. Where a NumPy
+    lacks those names, ``np.fft.rfft`` itself.
+    """
+    try:
+        from numpy.fft import _pocketfft_umath
+
+        transform = _pocketfft_umath.rfft_n_odd if n_fft % 2 else _pocketfft_umath.rfft_n_even
+    except (ImportError, AttributeError):
+        return _numpy_rfft
+    return transform if isinstance(transform, np.ufunc) else _numpy_rfft
+
+
+def _numpy_rfft(x: np.ndarray, factor: float, out: np.ndarray) -> None:
+    """:func:`rfft_rows`'s transform by the public ``np.fft.rfft`` (``factor``: the backward norm's 1)."""
+    np.fft.rfft(x, axis=1, out=out)
+
+
 @lru_cache(maxsize=32)
 def _spectrum_plan(m: int, dt: float, cutoff_hz: float) -> tuple[int, int, np.ndarray]:
     """For a window of ``m`` samples ``dt`` s apart: the FFT length (:func:`fast_fft_length`), the
@@ -198,7 +223,8 @@ class _Plan:
                 used += JOINTS * n_fft
                 out = spectrum[:JOINTS * bins].reshape(JOINTS, bins)
                 hann[w], into[w], lengths[w] = address(window), address(x), n_fft
-                self.ffts.append((x, out, address(out), bins, first_high, address(self.out) + 8 * (w * kernel.size + kernel.hf)))
+                self.ffts.append((x, out, rfft_rows(n_fft), address(out), bins, first_high,
+                                  address(self.out) + 8 * (w * kernel.size + kernel.hf)))
         # kept: the kernel reads them by address (a Hann window may leave _spectrum_plan's cache)
         self.hann, self.into, self.lengths, self.windows = hann, into, lengths, [plan[2] for plan in plans if plan]
         self.args = tuple(address(a) for a in (self.spans, hann, into, lengths, scratch, self.bounds, self.segments,
@@ -243,8 +269,8 @@ class Kernel:
 
     def _plan(self, t: np.ndarray, ranges, cutoff_hz: float) -> _Plan:
         """The plan of ``ranges`` on the grid ``t``, made on first use."""
-        spans = tuple(ranges)
-        steps = tuple(float(t[i1] - t[i0]) / (i1 - i0) for i0, i1 in spans)  # the grid is uniform
+        spans, value = tuple(ranges), t.item  # Python floats: the same differences as NumPy's, cheaper
+        steps = tuple([(value(i1) - value(i0)) / (i1 - i0) for i0, i1 in spans])  # the grid is uniform
         key = (spans, steps, cutoff_hz)
         plan = _kept.plans.get(key)
         if plan is None:
@@ -302,7 +328,7 @@ class Kernel:
         finite = found & wanted == wanted
         if require_finite and not finite:
             return [], [False] * plan.count, False, None  # the caller measures a finite part instead
-        for x, spectrum, spectrum_at, bins, first_high, fraction_at in plan.ffts:
-            np.fft.rfft(x, axis=1, out=spectrum)
+        for x, spectrum, transform, spectrum_at, bins, first_high, fraction_at in plan.ffts:
+            transform(x, 1.0, out=spectrum)
             lib.spectral_fraction(spectrum_at, bins, first_high, fraction_at)
         return plan.out.tolist(), list(plan.spectral), finite, None if band is None else int(plan.settled[0])

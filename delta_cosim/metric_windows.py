@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from .metric_kernel import kernel
-from .metrics import (DEFAULT_CUTOFF_HZ, FLAT_HEADER, _header, compute_metrics, flatten_into, flatten_metrics,
-                      kernel_rows_if_finite)
+from .metrics import (DEFAULT_CUTOFF_HZ, FLAT_HEADER, _spans, compute_metrics, flat_header, flatten_into,
+                      flatten_metrics, kernel_rows_if_finite)
 from .records import RunRecord
 from .scenario.schema import WHOLE
 
@@ -124,21 +124,32 @@ def measured_row(record: RunRecord, geometry=None, cutoff_hz: float = DEFAULT_CU
     """
     compiled = kernel()
     t = np.asarray(record.t, float)
-    windows = _windows(record, t)
-    ranges = [(i0, i1) for *_, i0, i1 in windows]
-    found = None if compiled is None else kernel_rows_if_finite(record, ranges, cutoff_hz, compiled, _band(record))
+    windows = tuple([(name, i0, i1) for name, _, _, i0, i1 in _windows(record, t)])
+    found = None if compiled is None else kernel_rows_if_finite(record, [w[1:] for w in windows], cutoff_hz, compiled,
+                                                                _band(record))
     if found is None:
         return flatten_measured(measure(record, geometry, cutoff_hz))
-    n, spans, rows, last = found[0], found[1], found[2], found[-1]
-    by_span = dict(zip(spans, rows))
-    header = _header(record, n, cutoff_hz)
+    n, rows, last = found[0], found[2], found[-1]
+    columns, others = _row_layout(windows, n)
     settled = _settled(t, last, n)
-    values = [*(header[key] for key in FLAT_HEADER), *by_span[0, n - 1], math.nan if settled is None else settled]
-    for name, _, _, i0, i1 in windows:
-        if name != WHOLE:  # as flatten_measured: the window's n_samples, no duration, its metric columns
+    values = [*flat_header(record, n), *rows[0], math.nan if settled is None else settled]
+    for count, span in others:  # as flatten_measured: the window's n_samples, no duration, its metric columns
+        values += (count, None, *(_unmeasured() if span is None else rows[span]))
+    return dict(zip(columns, values))
+
+
+@lru_cache(maxsize=16)
+def _row_layout(windows: tuple[tuple[str, int, int], ...], n: int) -> tuple[tuple[str, ...], tuple]:
+    """How :func:`measured_row` lays out the row of a record of ``n`` samples, all measured, with windows
+    ``(name, i0, i1)``: its columns (:func:`_row_columns`), and per window but ``whole`` its n_samples
+    and the index of its span among the kernel's rows (:func:`~delta_cosim.metrics._spans`; None for a
+    window of fewer than two samples, which is not measured). Made once per sweep's windows and grid."""
+    spans, others = _spans(n, [(i0, i1) for _, i0, i1 in windows]), []
+    for name, i0, i1 in windows:
+        if name != WHOLE:
             last = min(i1, n - 1)
-            values += [max(0, last - i0 + 1), None, *(by_span[i0, last] if last > i0 else _unmeasured())]
-    return dict(zip(_row_columns(tuple(w[0] for w in windows)), values))
+            others.append((max(0, last - i0 + 1), spans.index((i0, last)) if last > i0 else None))
+    return _row_columns(tuple(name for name, _, _ in windows)), tuple(others)
 
 
 def _windows(record: RunRecord, t: np.ndarray) -> list[list]:

@@ -251,18 +251,26 @@ def _flip_rates(flips, t: np.ndarray, i0: int, i1: int) -> list[float]:
     return rates
 
 
-def _header(record, n: int, cutoff_hz: float) -> dict[str, Any]:
+def flat_header(record, n: int) -> tuple:
+    """The values of :data:`FLAT_HEADER` for a record whose first ``n`` samples are measured: complete
+    only when the run is and every sample is measured, else the message says where the samples stop."""
     t = record.t
     complete = record.complete and n == len(t)
     cut = f"non-finite values from t = {t[n]:g} s" if n < len(t) else ""  # the first left out
+    return (record.controller, record.law, "complete" if complete else "incomplete", record.message or cut, n,
+            float(t[n - 1] - t[0]) if n else 0.0)
+
+
+def _header(record, n: int, cutoff_hz: float) -> dict[str, Any]:
+    controller, law, status, message, n, duration = flat_header(record, n)
     return {
-        "controller": record.controller,
-        "law": record.law,
-        "status": "complete" if complete else "incomplete",
-        "complete": complete,
-        "message": record.message or cut,
+        "controller": controller,
+        "law": law,
+        "status": status,
+        "complete": status == "complete",
+        "message": message,
         "n_samples": n,
-        "duration_s": float(t[n - 1] - t[0]) if n else 0.0,
+        "duration_s": duration,
         "cutoff_hz": float(cutoff_hz),
         "gains": record.extra.get("gains"),   # what ran, defaults included (None for a synthetic record)
         "start": record.extra.get("start"),
@@ -338,10 +346,16 @@ def compute_metrics(record, geometry=None, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     return out
 
 
-def _spans(n: int, ranges) -> list[tuple[int, int]]:
+def _spans(n: int, ranges) -> tuple[tuple[int, int], ...]:
     """The whole run's samples (0, n - 1), then each range cut to the first ``n`` samples, once each;
     ranges with fewer than two samples left are not measured."""
-    return list(dict.fromkeys([(0, n - 1), *((i0, min(i1, n - 1)) for i0, i1 in ranges if min(i1, n - 1) > i0)]))
+    return _spans_of(n, tuple(map(tuple, ranges)))
+
+
+@lru_cache(maxsize=64)
+def _spans_of(n: int, ranges: tuple[tuple[int, int], ...]) -> tuple[tuple[int, int], ...]:
+    """:func:`_spans`, made once per record length and ranges (a sweep's runs share them)."""
+    return tuple(dict.fromkeys([(0, n - 1), *((i0, min(i1, n - 1)) for i0, i1 in ranges if min(i1, n - 1) > i0)]))
 
 
 def _measure_spans(record, n: int, geometry, spans, cutoff_hz: float, kernel) -> list[dict[str, Any]]:

@@ -304,3 +304,53 @@ def test_numpy_fft_is_scipys_to_the_last_bit_on_window_lengths():
         for rows in (1, 3):
             x = rng.standard_normal((rows, n)) * 10.0 ** rng.uniform(-6, 3, (rows, 1))
             assert np.array_equal(np.fft.rfft(x, axis=1), scipy.fft.rfft(x, axis=1)), (n, rows)
+
+
+def test_numpys_rfft_gufunc_called_directly_is_np_fft_rfft_to_the_last_bit():
+    """rfft_rows calls the gufunc np.fft.rfft ends in, without its wrapper: the same numbers for even
+    and odd FFT lengths, one to four rows, written into the output given."""
+    from numpy.fft import _pocketfft_umath
+
+    rng = np.random.default_rng(11)
+    for n_fft in (4, 5, 18, 125, 512, 9600, 10125):
+        transform = metric_kernel.rfft_rows(n_fft)
+        assert transform is (_pocketfft_umath.rfft_n_odd if n_fft % 2 else _pocketfft_umath.rfft_n_even)
+        for rows in (1, 2, 3, 4):
+            x = rng.standard_normal((rows, n_fft)) * 10.0 ** rng.uniform(-6, 3, (rows, 1))
+            out = np.empty((rows, n_fft // 2 + 1), complex)
+            transform(x, 1.0, out=out)
+            assert out.tobytes() == np.fft.rfft(x, axis=1).tobytes(), (n_fft, rows)
+
+
+def test_without_numpys_rfft_gufuncs_the_public_rfft_measures_bit_identically(monkeypatch):
+    """A NumPy without the private gufunc names (or with other things under them) gets np.fft.rfft
+    itself, and the same rows."""
+    import types
+
+    monkeypatch.setattr(np.fft, "_pocketfft_umath", types.SimpleNamespace(rfft_n_even=print))
+    assert metric_kernel.rfft_rows(10125) is metric_kernel._numpy_rfft  # no rfft_n_odd
+    assert metric_kernel.rfft_rows(9600) is metric_kernel._numpy_rfft  # rfft_n_even is no ufunc
+    monkeypatch.setattr(metric_kernel, "_kept", metric_kernel._Kept())  # plans made anew, with the fallback
+    n = 700
+    rng = np.random.default_rng(13)
+    t = np.arange(n) * 1e-3
+    record = record_of(t, wild(rng, n), wild(rng, n), S=wild(rng, n),
+                       windows=[["whole", 0.0, t[-1], 0, n - 1], ["tail", t[101], t[-1], 101, n - 1]])
+    both_ways(record)
+    assert all(transform is metric_kernel._numpy_rfft for plan in metric_kernel._kept.plans.values()
+               for _, _, transform, *_ in plan.ffts)
+
+
+def test_a_window_of_one_sample_is_left_unmeasured_in_the_flat_row():
+    """A (synthetic) window holding a single sample between two measured ones: its columns NaN, its
+    n_samples 1, the others' columns their own, as the reference's flat row has them."""
+    n = 300
+    rng = np.random.default_rng(17)
+    t = np.arange(n) * 1e-3
+    record = record_of(t, wild(rng, n), wild(rng, n), S=wild(rng, n),
+                       windows=[["whole", 0.0, t[-1], 0, n - 1], ["head", 0.0, t[40], 0, 40],
+                                ["one", t[50], t[50], 50, 50], ["tail", t[40], t[-1], 40, n - 1]])
+    both_ways(record)
+    row = measured_row(record)
+    assert row["one.n_samples"] == 1 and math.isnan(row["one.joint_rmse_total"])
+    assert row["head.n_samples"] == 41 and row["tail.joint_rmse_total"] > 0
