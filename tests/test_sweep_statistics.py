@@ -2,6 +2,7 @@
 distinguishable" in every metric and window and all its samples are ties; a real difference is found;
 the Holm correction and the sign test against hand values."""
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -79,6 +80,16 @@ def test_sign_test_and_holm_against_hand_values():
     assert sign_test(3, 3) == 1.0
     # Holm: sorted p (0.01, 0.02, 0.04) × (3, 2, 1), made monotone.
     assert holm([0.04, 0.01, 0.02]) == pytest.approx([0.04, 0.03, 0.04])
+
+
+def test_sign_test_equals_the_exact_binomial_sum_and_scipys_binomtest_at_sweep_sizes():
+    from scipy.stats import binomtest
+
+    for wins, losses in ((1, 9), (17, 23), (480, 520), (930, 1070), (2000, 1)):
+        n, low = wins + losses, min(wins, losses)
+        exact = min(1.0, 2 * sum(math.comb(n, k) for k in range(low + 1)) / 2**n)
+        assert sign_test(wins, losses) == exact  # the same integers, so the same float
+        assert sign_test(wins, losses) == pytest.approx(binomtest(low, n, 0.5).pvalue, rel=1e-9, abs=1e-300)
 
 
 def test_win_counts_give_ties_to_nobody():

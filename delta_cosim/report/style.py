@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import itertools
 import re
+from functools import lru_cache
 
 #: The paper's controllers, keyed by role; the role is found from the law or controller name.
 PAPER_ROLES = ("pid", "pd-smc", "pd-asmc")
@@ -18,6 +19,7 @@ ROLE_COLOURS = {"pid": "#1f77b4", "pd-smc": "#ff7f0e", "pd-asmc": "#2ca02c"}
 OTHER_COLOURS = ("#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
 
 
+@lru_cache(maxsize=256)  # a sweep's summary asks for every row's
 def role_of(law: str | None, controller: str | None = None) -> str | None:
     """The paper role (``"pid"``, ``"pd-smc"``, ``"pd-asmc"``) of a law or controller name, or None.
 

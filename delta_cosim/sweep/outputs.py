@@ -14,10 +14,9 @@ from ..report.paper import CAVEATS, gains_text, ranking_holds, wants_claims
 from ..report.style import role_of
 from ..report.summary import markdown_table
 from ..scenario.schema import WHOLE
-from .samples import expand
 from .spec import Sweep, param_columns
-from .stats import (ALPHA, BOOTSTRAP_RESAMPLES, common_random_numbers, compare_pairs, ok_rows, pair_counts,
-                    ranking_counts, spread, win_fractions)
+from .stats import (ALPHA, BOOTSTRAP_RESAMPLES, by_sample, common_random_numbers, compare_pairs, ok_rows,
+                    pair_counts, ranking_counts, role_values, spread, win_fractions)
 
 TABLE_NAME = "sweep_results.csv"
 PARQUET_NAME = "sweep_results.parquet"
@@ -165,7 +164,7 @@ def _fmt_spread(s, scale: float) -> str:
 def summary_text(sweep: Sweep, rows: list[dict], stats: dict | None = None) -> str:
     """The Markdown of ``sweep_summary.md`` (``stats``: :func:`statistics` of the rows, computed if not given)."""
     controllers, metric = sweep.controllers, sweep.spec.metric
-    n_samples = len(expand(sweep))
+    n_samples = sweep.n_samples
     planned = n_samples * len(controllers)
     finished = "all finished" if len(rows) == planned else f"{len(rows)} finished (rerun to resume)"
     description = sweep.spec.description.strip()
@@ -234,7 +233,8 @@ def _wins(rows, controllers, metric) -> list[str]:
 
 
 def _paper_ranking(rows) -> list[str]:
-    holds, n = ranking_counts(rows)
+    values = role_values(rows, "joint_rmse_total")  # the ranking is the paper's, in total joint RMSE
+    holds, n = ranking_counts(values)
     medians = {}
     for r in ok_rows(rows):
         role = role_of(r["law"], r["controller"])
@@ -250,7 +250,7 @@ def _paper_ranking(rows) -> list[str]:
         lines += [f"It {verdict}: in {holds} of {n} samples ({holds / n:.0%}).",
                   f"For the medians it {'holds' if median_rank else 'does not hold'}.", "", "Link by link:", ""]
         for better, worse in (("pd-asmc", "pd-smc"), ("pd-smc", "pid"), ("pd-asmc", "pid")):
-            wins, ties, both = pair_counts(rows, better, worse)
+            wins, ties, both = pair_counts(values, better, worse)
             lines.append(f"- {better.upper()} < {worse.upper()}: {wins} of {both} samples"
                          + (f" ({ties} ties)" if ties else ""))
     return lines + [""]
@@ -261,11 +261,12 @@ def statistics(sweep: Sweep, rows: list[dict]) -> dict:
     with the check that every sample ran all controllers on the same parameters."""
     controllers = sweep.controllers
     paired_ok, broken = common_random_numbers(rows, controllers)
+    samples = by_sample(rows)
     comparisons = []
     for window in window_names(sweep.scenario):
         prefix = "" if window == WHOLE else f"{window}."
         for m in SWEEP_METRICS:
-            for entry in compare_pairs(rows, controllers, prefix + m.column):
+            for entry in compare_pairs(samples, controllers, prefix + m.column):
                 comparisons.append({"window": window, "column": m.column, "heading": m.sweep.heading, "unit": m.sweep.unit,
                                     **entry})
     return {"controllers": list(controllers), "common_random_numbers": {"samples": paired_ok, "broken": broken},

@@ -80,17 +80,18 @@ def role_values(rows, metric: str) -> list[dict[str, float]]:
     return out
 
 
-def ranking_counts(rows, metric: str = "joint_rmse_total") -> tuple[int, int]:
-    """In how many samples the paper's ranking (PD-ASMC < PD-SMC < PID in ``metric``) holds, out of
-    the samples in which all three roles completed."""
-    complete = [v for v in role_values(rows, metric) if all(r in v for r in PAPER_RANKING)]
+def ranking_counts(values: list[dict[str, float]]) -> tuple[int, int]:
+    """In how many samples of :func:`role_values`' ``values`` the paper's ranking (PD-ASMC < PD-SMC
+    < PID) holds, out of the samples in which all three roles completed."""
+    complete = [v for v in values if all(r in v for r in PAPER_RANKING)]
     return sum(bool(ranking_holds(v)) for v in complete), len(complete)
 
 
-def pair_counts(rows, better: str, worse: str, metric: str = "joint_rmse_total") -> tuple[int, int, int]:
-    """In how many samples role ``better`` has a lower ``metric`` than role ``worse``, in how many the
-    two are equal (ties), out of the samples in which both completed (one link of the paper's ranking)."""
-    both = [v for v in role_values(rows, metric) if better in v and worse in v]
+def pair_counts(values: list[dict[str, float]], better: str, worse: str) -> tuple[int, int, int]:
+    """In how many samples of :func:`role_values`' ``values`` role ``better`` has the lower value than
+    role ``worse``, in how many the two are equal (ties), out of the samples in which both completed
+    (one link of the paper's ranking)."""
+    both = [v for v in values if better in v and worse in v]
     return sum(v[better] < v[worse] for v in both), sum(v[better] == v[worse] for v in both), len(both)
 
 
@@ -114,12 +115,10 @@ def paired(rows, a: str, b: str, metric: str) -> tuple[np.ndarray, np.ndarray]:
 def _values(samples: dict, controller: str, metric: str) -> np.ndarray:
     """``metric`` of ``controller`` in each sample of :func:`by_sample`'s ``samples``, in their order;
     NaN where it did not complete or the value is not a finite number."""
-    return np.array([_finite_or_nan(per[controller].get(metric)) if controller in per else math.nan
-                     for per in samples.values()], dtype=float)
-
-
-def _finite_or_nan(value) -> float:
-    return value if _is_finite(value) else math.nan
+    got = [per[controller].get(metric) if controller in per else None for per in samples.values()]
+    values = np.array([v if isinstance(v, (int, float)) else math.nan for v in got], dtype=float)
+    values[~np.isfinite(values)] = math.nan
+    return values
 
 
 def _both_finite(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -158,7 +157,10 @@ def sign_test(wins: int, losses: int) -> float:
     n = wins + losses
     if n == 0:
         return 1.0
-    tail = sum(math.comb(n, k) for k in range(min(wins, losses) + 1))
+    tail = term = 1  # C(n, 0); each next binomial coefficient from the last, exactly, in integers
+    for k in range(min(wins, losses)):
+        term = term * (n - k) // (k + 1)
+        tail += term
     return min(1.0, 2 * tail / 2**n)
 
 
@@ -243,15 +245,15 @@ def holm(pvalues: list[float]) -> list[float]:
     return adjusted.tolist()
 
 
-def compare_pairs(rows, controllers: list[str], metric: str) -> list[dict]:
-    """Every pair (a, b) of ``controllers`` on ``metric`` (lower is better), Holm-corrected over the pairs.
+def compare_pairs(samples: dict[str, dict[str, dict]], controllers: list[str], metric: str) -> list[dict]:
+    """Every pair (a, b) of ``controllers`` on ``metric`` (lower is better) over :func:`by_sample`'s
+    ``samples``, Holm-corrected over the pairs.
 
     Each entry: ``a``, ``b``, ``n`` paired samples, ``wins_a``, ``wins_b``, ``ties``,
     ``p_a_wins`` = (wins_a + ties/2)/n, ``median_difference`` (a − b), ``median_ratio`` (a/b) with
     its bootstrap ``ratio_ci95``, the sign test's ``p`` and Holm's ``p_holm``, and ``verdict``:
     ``"a < b"``, ``"b < a"`` or ``"not distinguishable"``.
     """
-    samples = by_sample(rows)
     values = {c: _values(samples, c, metric) for c in controllers}  # once per controller, not per pair
     out, ratios, differences = [], [], []
     for i, a in enumerate(controllers):
