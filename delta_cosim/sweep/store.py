@@ -7,8 +7,11 @@ folder skips every key already here except lost ones (:func:`.runner.run_sweep`)
 from __future__ import annotations
 
 import json
+import json.encoder
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 RESULTS_NAME = "results.jsonl"
 
@@ -44,5 +47,59 @@ class ResultStore:
                 handle.seek(-1, 2)
                 if handle.read(1) != b"\n":
                     handle.write(b"\n")
-            handle.write("".join(json.dumps(row, default=str) + "\n" for row in rows).encode("utf-8"))
+            handle.write(json_lines(rows).encode("utf-8"))
             handle.flush()
+
+
+def json_lines(rows: list[dict[str, Any]]) -> str:
+    """``json.dumps(row, default=str)`` of each row, a line each: the same text, faster.
+
+    A row's 130 floats cost ``json.dumps`` most of its time (0.1-0.2 ms a row, CPU the client takes
+    from the workers while they run). Rows with the same keys are formatted together: the columns
+    holding only floats at once by the C formatter (:func:`delta_cosim.report.csv_native.csv_rows`:
+    Python's ``repr`` digits, which are the JSON encoder's), spelled as JSON spells what is not a
+    number, every other value by :func:`_json_value`, and each row's line from its keys' template.
+    Rows with a key that is not a string, or no compiler here, are left to ``json.dumps``.
+    """
+    from ..report.csv_native import csv_rows
+
+    lines: list[str | None] = [None] * len(rows)
+    groups: dict[tuple, list[int]] = {}
+    for i, row in enumerate(rows):
+        groups.setdefault(tuple(row), []).append(i)
+    for keys, members in groups.items():
+        if not keys or not all(isinstance(k, str) for k in keys):
+            continue
+        columns = list(zip(*(rows[i].values() for i in members)))
+        floats = [j for j, values in enumerate(columns) if set(map(type, values)) == {float}]
+        text = csv_rows(np.array([columns[j] for j in floats], dtype=float).T) if floats else None
+        if floats and text is None:
+            break
+        # JSON's names for what repr writes nan, inf and -inf (no other float text holds these letters)
+        float_rows = ([] if text is None else bytes(text).decode("ascii").replace("nan", "NaN")
+                      .replace("inf", "Infinity").split("\n"))
+        others = sorted(set(range(len(keys))) - set(floats))
+        template = "{" + ", ".join(json.dumps(key).replace("%", "%%") + ": %s" for key in keys) + "}"
+        for n, i in enumerate(members):
+            values = float_rows[n].split(",") if floats else []
+            for j in others:  # in column order, so each lands where its column is
+                values.insert(j, _json_value(columns[j][n]))
+            lines[i] = template % tuple(values)
+    return "".join((json.dumps(row, default=str) if line is None else line) + "\n"
+                   for row, line in zip(rows, lines))
+
+
+#: How ``json.dumps`` writes a string (ASCII, escaped): the C encoder when the interpreter has it.
+_JSON_STRING = json.encoder.encode_basestring_ascii
+
+
+def _json_value(value) -> str:
+    """``json.dumps(value, default=str)``, with a short way for a row's strings, integers and None."""
+    kind = type(value)
+    if kind is str:
+        return _JSON_STRING(value)
+    if kind is int:
+        return int.__repr__(value)
+    if value is None:
+        return "null"
+    return json.dumps(value, default=str)
