@@ -164,6 +164,9 @@ def test_a_parameter_of_tiny_values_is_labelled_with_a_power_of_ten_beside_the_a
                             panels=[("a", "a (unit)", [(x, x + 1.0)])], grid=False, xlabel="noise [rad]", name="noise")
     formatter, ticks = fig.axes[0].xaxis.get_major_formatter(), fig.axes[0].get_xticks()
     labels = [re.sub(r"[^0-9.\-]", "", text.replace("−", "-")) for text in formatter.format_ticks(ticks)]
-    power = int(re.search(r"10\^\{([−-]?\d+)\}", formatter.get_offset()).group(1).replace("−", "-"))
+    offset = formatter.get_offset()  # (after format_ticks, which sets the ticks it is for)
+    assert "$" not in offset + "".join(formatter.format_ticks(ticks))  # plain text, no mathtext to parse
+    digits = re.fullmatch(r"×10⁻([⁰¹²³⁴⁵⁶⁷⁸⁹]+)", offset).group(1)
+    power = -int(digits.translate(str.maketrans("⁰¹²³⁴⁵⁶⁷⁸⁹", "0123456789")))
     assert power == -4 and max(len(label) for label in labels) <= 5
     assert [float(label) * 10.0 ** power for label in labels] == pytest.approx(list(ticks), abs=1e-12)

@@ -9,6 +9,8 @@ figure's drawing time). A drawing process draws them on figures it keeps
 """
 from __future__ import annotations
 
+import re
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -163,8 +165,10 @@ def against_parameter(panels, controllers, colours, grid: bool, xlabel: str, nam
                 ax.plot(values, [np.median(y[x == v]) for v in values], color=colours[c], lw=1.5)
         _log_if_wide(ax, [y for _, y in points])
         ax.locator_params(axis="x", nbins=5)
-        # A noise std of 0.0001 rad reads "1×10⁻⁴" beside the axis, not as ticks of "0.000100".
-        ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4), useMathText=True)
+        # A noise std of 0.0001 rad reads "1" with "×10⁻⁴" beside the axis, not as ticks of "0.000100".
+        if not isinstance(ax.xaxis.get_major_formatter(), _power_of_ten_formatter()):
+            ax.xaxis.set_major_formatter(_power_of_ten_formatter()())
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))
         ax.set_xlabel(xlabel)
         ax.set_ylabel(label)
         ax.set_title(f"{heading} against {name}", **TITLE_AT)
@@ -172,6 +176,27 @@ def against_parameter(panels, controllers, colours, grid: bool, xlabel: str, nam
     _legend_below(fig, axes[0], [(c, k, colours[c]) for k, (c, (x, _)) in enumerate(zip(controllers, panels[0][2]))
                                  if x.size])
     return fig
+
+
+#: Unicode superscripts of an exponent's characters.
+_SUPERSCRIPT = str.maketrans("0123456789-\u2212", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻⁻")
+
+
+@lru_cache(maxsize=1)
+def _power_of_ten_formatter():
+    """A ScalarFormatter class whose tick labels are plain text and whose power of ten beside the
+    axis reads "×10⁻⁴" in Unicode. Matplotlib's own way to that text (``useMathText``) writes every
+    tick label as mathtext too, which parses each new one: a third of such a figure's first drawing."""
+    from matplotlib.ticker import ScalarFormatter
+
+    class PowerOfTenFormatter(ScalarFormatter):
+        def get_offset(self) -> str:
+            def power(match) -> str:
+                return "×10" + match.group(1).lstrip("+").translate(_SUPERSCRIPT)
+
+            return re.sub(r"1e([-+\u2212]?\d+)", power, super().get_offset(), count=1)
+
+    return PowerOfTenFormatter
 
 
 def _strip(fig, axes) -> None:
