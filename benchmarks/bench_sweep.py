@@ -458,6 +458,9 @@ def cluster_table(result: dict) -> str:
             lines.append(f"  {t['runs']:>5} runs: {t['wall_s']:7.2f} s wall, peak client RSS {t['peak_rss_mb']:.0f} MB,"
                          f" {sc['task_ms_' + key]:.2f} ms per run, efficiency {100 * sc['efficiency_' + key]:.0f} %"
                          f" (target >= {70 if key == 'small' else 85} %)")
+        phases = ", ".join(f"{k} {v:.2f}" for k, v in sc["large"]["phases_s"].items())
+        lines.append(f"  {sc['large']['runs']:>5} runs, phases: {phases}; CPU {sc['large']['cpu_s']:.2f} s"
+                     f" (client {sc['large']['client_cpu_s']:.2f} s)")
         lines.append(f"  the client's peak RSS grows by {sc['rss_mb_per_1000_runs']:.1f} MB per 1000 runs")
     return "\n".join(lines)
 
