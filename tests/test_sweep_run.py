@@ -273,23 +273,27 @@ def test_the_table_text_is_what_the_csv_module_writes(serial):
 
 
 def test_the_results_file_lines_are_what_json_dumps_writes(serial):
-    """``results.jsonl``'s lines (float columns by the C formatter) equal ``json.dumps(row,
-    default=str)``, byte for byte, on the sweep's own rows and on rows with what JSON spells its own
-    way or the formatter leaves to Python: NaN, ±inf, ±0, subnormal and huge floats, a column
-    mixing floats and None, strings to escape, non-ASCII, bools, ints, lists, a non-string key,
-    an empty row, and rows with different keys mixed."""
+    """``results.jsonl``'s lines (the floats of rows alike formatted together in C) equal
+    ``json.dumps(row, default=str)``, byte for byte, on the sweep's own rows and on rows with what
+    JSON spells its own way or the formatter leaves to Python: NaN, ±inf, ±0, subnormal and huge
+    floats, strings to escape, non-ASCII and ``%``, bools, big ints, None, lists and dicts, keys
+    with quotes; mixed with rows of other keys or types, a non-string key and an empty row."""
     import json
 
-    from delta_cosim.sweep.store import json_lines
+    from delta_cosim.sweep.store import FEWEST_TOGETHER, json_lines
 
     def by_json(rows):
         return "".join(json.dumps(row, default=str) + "\n" for row in rows)
 
     assert json_lines(serial.rows) == by_json(serial.rows)
-    assert [json.loads(line) for line in json_lines(serial.rows).splitlines()][0]["key"] == serial.rows[0]["key"]
-    odd = [{"a": math.nan, "b": -0.0, "c": 5e-324, "d": "x \"q\"\n\té", "e": True, "f": 3, "g": [1.5, None]},
-           {"a": math.inf, "b": 1.7976931348623157e308, "c": None, "d": "ü%s", "e": False, "f": -7, "g": []},
-           {"a": -math.inf, "b": 0.1 + 0.2, "c": 1e-13, "d": "", "e": None, "f": 2**70, "g": {"k": 1.0}},
-           {}, {1: 2.0}, {"only": 1e16}, {"a": 1.0, "b": 2.0, "c": 3.0, "d": "", "e": True, "f": 1, "g": None}]
-    assert json_lines(odd) == by_json(odd)
+    floats = [math.nan, math.inf, -math.inf, -0.0, 0.0, 5e-324, 1.7976931348623157e308, 1e-13, 1e16, 0.1 + 0.2]
+    texts = ['x "q"\n\t', "é ü", "%s %d", "", "\\"]
+    others = [True, False, None, 2**70, -7, [1.5, None], {"k": 1.0}]
+    alike = [{"a": floats[k % 10], 'b"%': floats[(k + 3) % 10], "c": texts[k % 5], "d": floats[(k + 7) % 10],
+              "e": others[k % 7]} for k in range(3 * FEWEST_TOGETHER)]
+    # rows alike in keys and types: the same kind of others at each position, floats at theirs
+    alike = [row | {"e": others[0]} for row in alike] + [row | {"e": others[3]} for row in alike]
+    mixed = alike[:5] + [{}, {1: 2.0}, {"a": 1.0}] + alike[5:] + [{"a": 1, "b": 2.5}] * FEWEST_TOGETHER
+    assert json_lines(alike) == by_json(alike)
+    assert json_lines(mixed) == by_json(mixed)
     assert json_lines([]) == ""

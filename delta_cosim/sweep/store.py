@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import json.encoder
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -52,41 +53,55 @@ class ResultStore:
 
 
 def json_lines(rows: list[dict[str, Any]]) -> str:
-    """``json.dumps(row, default=str)`` of each row, a line each: the same text, faster.
+    """``json.dumps(row, default=str)`` of each row, a line each: the same text, twice as fast.
 
     A row's 130 floats cost ``json.dumps`` most of its time (0.1-0.2 ms a row, CPU the client takes
-    from the workers while they run). Rows with the same keys are formatted together: the columns
-    holding only floats at once by the C formatter (:func:`delta_cosim.report.csv_native.csv_rows`:
-    Python's ``repr`` digits, which are the JSON encoder's), spelled as JSON spells what is not a
-    number, every other value by :func:`_json_value`, and each row's line from its keys' template.
-    Rows with a key that is not a string, or no compiler here, are left to ``json.dumps``.
+    from the workers while they run). Rows with the same keys and value types (a batch's rows) are
+    formatted together: their floats at once by the C formatter
+    (:func:`delta_cosim.report.csv_native.csv_rows`: Python's ``repr`` digits, which are the JSON
+    encoder's), spelled as JSON spells what is not a number, every other value by
+    :func:`_json_value`, and each line from its keys' template. Fewer rows than
+    :data:`FEWEST_TOGETHER` of a kind, rows with a key that is not a string, or no compiler here:
+    ``json.dumps``.
     """
     from ..report.csv_native import csv_rows
 
     lines: list[str | None] = [None] * len(rows)
     groups: dict[tuple, list[int]] = {}
     for i, row in enumerate(rows):
-        groups.setdefault(tuple(row), []).append(i)
-    for keys, members in groups.items():
-        if not keys or not all(isinstance(k, str) for k in keys):
+        groups.setdefault((tuple(row), tuple(map(type, row.values()))), []).append(i)
+    for (keys, kinds), members in groups.items():
+        if len(members) < FEWEST_TOGETHER or not all(type(key) is str for key in keys):
             continue
-        columns = list(zip(*(rows[i].values() for i in members)))
-        floats = [j for j, values in enumerate(columns) if set(map(type, values)) == {float}]
-        text = csv_rows(np.array([columns[j] for j in floats], dtype=float).T) if floats else None
+        template, floats, others = _line_layout(keys, kinds)
+        values = [list(rows[i].values()) for i in members]
+        text = csv_rows(np.array([[v[j] for j in floats] for v in values], dtype=float)) if floats else None
         if floats and text is None:
             break
         # JSON's names for what repr writes nan, inf and -inf (no other float text holds these letters)
         float_rows = ([] if text is None else bytes(text).decode("ascii").replace("nan", "NaN")
                       .replace("inf", "Infinity").split("\n"))
-        others = sorted(set(range(len(keys))) - set(floats))
-        template = "{" + ", ".join(json.dumps(key).replace("%", "%%") + ": %s" for key in keys) + "}"
         for n, i in enumerate(members):
-            values = float_rows[n].split(",") if floats else []
+            texts = float_rows[n].split(",") if floats else []
             for j in others:  # in column order, so each lands where its column is
-                values.insert(j, _json_value(columns[j][n]))
-            lines[i] = template % tuple(values)
+                texts.insert(j, _json_value(values[n][j]))
+            lines[i] = template % tuple(texts)
     return "".join((json.dumps(row, default=str) if line is None else line) + "\n"
                    for row, line in zip(rows, lines))
+
+
+#: Fewest rows of one kind formatted together by :func:`json_lines`: for a row alone, the C call and
+#: its arrays cost more than they save.
+FEWEST_TOGETHER = 4
+
+
+@lru_cache(maxsize=16)
+def _line_layout(keys: tuple[str, ...], kinds: tuple[type, ...]) -> tuple[str, list[int], list[int]]:
+    """For rows with ``keys`` whose values have types ``kinds``: the ``%``-template of their JSON
+    line, and the positions of the float values and of the others."""
+    template = "{" + ", ".join(json.dumps(key).replace("%", "%%") + ": %s" for key in keys) + "}"
+    floats = [j for j, kind in enumerate(kinds) if kind is float]
+    return template, floats, [j for j, kind in enumerate(kinds) if kind is not float]
 
 
 #: How ``json.dumps`` writes a string (ASCII, escaped): the C encoder when the interpreter has it.
