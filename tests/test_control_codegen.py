@@ -167,3 +167,28 @@ def test_law_kernel_without_compiler_gives_the_same_torques(tmp_path, monkeypatc
             kernel()
         np.testing.assert_allclose(fallback_kernel.tau, compiled_kernel.tau, rtol=0, atol=1e-12)
         np.testing.assert_allclose(fallback_kernel.S, compiled_kernel.S, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["pid", "ismc"])
+def test_a_kernel_loaded_with_a_runs_settings_is_a_kernel_compiled_for_them(name):
+    # A pooled kernel is re-pointed for the next run by one write of its state, gains, nominal model
+    # and dt (LawKernel.load): it must then hold what a kernel compiled afresh holds, and compute
+    # what that kernel computes.
+    from delta_cosim.control.kernel import settings
+
+    law, rng = get_law(name), np.random.default_rng(7)
+    gains, payload = _random_gains(law, rng), NominalModel(GEOMETRY, payload=0.2)
+    used = law.compile(dt=1e-3)
+    states = workspace_states(GEOMETRY, 2, law.state_size, seed=4)
+    _load(used, states, 1)
+    used()  # outputs and state of another run left in its buffers
+    start = rng.normal(size=law.state_size)
+    used.load(settings(start, law.gain_vector(gains), law.nominal_vector(payload), 2e-3))
+    fresh = law.compile(gains=gains, nominal=payload, dt=2e-3)
+    fresh.state[:] = start
+    for port in ("theta", "dtheta", "theta_d", "dtheta_d", "ddtheta_d", "state", "gains", "nominal", "dt",
+                 "tau", "S", "state_next"):
+        assert np.array_equal(getattr(used, port), getattr(fresh, port)), port
+    _load(used, states, 0), _load(fresh, states, 0)
+    used(), fresh()
+    assert np.array_equal(used.tau, fresh.tau) and np.array_equal(used.state_next, fresh.state_next)

@@ -16,6 +16,16 @@ from .codegen import CompiledFunction
 from .signals import INPUT_NAMES, OUTPUT_NAMES
 
 
+#: The inputs a run sets before its first call, adjacent in :data:`INPUT_NAMES`' order.
+SETTINGS = tuple(INPUT_NAMES.index(name) for name in ("state", "gains", "nominal", "dt"))
+assert SETTINGS == tuple(range(SETTINGS[0], SETTINGS[0] + 4))
+
+
+def settings(state: np.ndarray, gains: np.ndarray, nominal: np.ndarray, dt: float) -> np.ndarray:
+    """A run's law state at the start, gains, nominal model and dt as one vector, for :meth:`LawKernel.load`."""
+    return np.concatenate((state, gains, nominal, (dt,)))
+
+
 def _buffer(name: str) -> property:
     return property(lambda self: self._arrays[name], doc=f"the bound float64 buffer ``{name}``")
 
@@ -60,17 +70,21 @@ class LawKernel:
             self._buffer.set_arg(i, memoryview(self._arrays[port]))
         for i, port in enumerate(OUTPUT_NAMES):
             self._buffer.set_res(i, memoryview(self._arrays[port]))
+        # The inputs :func:`settings` gathers, adjacent in the block in this order.
+        self._settings = slice(ends[SETTINGS[0]] - sizes[SETTINGS[0]], ends[SETTINGS[-1]])
         self.rebind(gains, nominal, dt)
 
     def rebind(self, gains: np.ndarray, nominal: np.ndarray, dt: float) -> None:
         """Make this kernel as :meth:`ControlLaw.compile` makes a new one for ``gains``, ``nominal``
         and ``dt``: every other buffer zero again, in place (the addresses stay, so a compiled loop
         bound to them stays bound)."""
-        arrays = self._arrays  # the buffers themselves (the properties are for readers)
+        self.load(settings(np.zeros(self.state.size), gains, nominal, dt))
+
+    def load(self, values: np.ndarray) -> None:
+        """:meth:`rebind` with the state, gains, nominal model and dt of ``values`` (:func:`settings`):
+        every other buffer zero, in two writes to the block."""
         self._block.fill(0.0)
-        arrays["gains"][:] = gains
-        arrays["nominal"][:] = nominal
-        arrays["dt"][:] = dt
+        self._block[self._settings] = values
 
     def __call__(self) -> None:
         """Evaluate the law on the input buffers into the output buffers (allocates nothing)."""

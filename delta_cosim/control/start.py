@@ -35,7 +35,7 @@ def _torque_of_state(law) -> ca.Function:
     return ca.Function("torque_of_state", sym, [tau, ca.jacobian(tau, state)], f.name_in(), ["tau", "dtau_dstate"])
 
 
-def initial_state(law, start: str, gains, nominal, theta_d, dtheta_d, ddtheta_d, dt: float) -> np.ndarray:
+def initial_state(law, start: str, gains, nominal, reference, dt: float) -> np.ndarray:
     """The law state z(0) for ``start`` (module docstring).
 
     Parameters
@@ -44,21 +44,27 @@ def initial_state(law, start: str, gains, nominal, theta_d, dtheta_d, ddtheta_d,
     start : {"zero", "bumpless"}
     gains, nominal
         As for :meth:`ControlLaw.compile`.
-    theta_d, dtheta_d, ddtheta_d : array_like (3,)
-        The reference at t = 0: rad, rad/s, rad/s².
+    reference : TrajectorySample
+        The reference, read at t = 0 (its first rows of θd, θ̇d, θ̈d: rad, rad/s, rad/s²) by ``bumpless``.
     dt : float
         Controller period, s.
+
+    Returns
+    -------
+    ndarray
+        Read-only: a zero state is shared by every controller that starts from one.
 
     Raises
     ------
     LawError
         When no state gives the wanted torque (e.g. a PID with KI = 0 on a joint).
     """
-    z = np.zeros(law.state_size)
     if start == "zero" or law.state_size == 0:
-        return z
+        return zero_state(law.state_size)
     if start not in STARTS:
         raise LawError(f"controller start {start!r} is not one of {', '.join(STARTS)}")
+    theta_d, dtheta_d, ddtheta_d = reference.theta[0], reference.dtheta[0], reference.ddtheta[0]
+    z = np.zeros(law.state_size)
     target = np.asarray(nominal.inverse_dynamics(theta_d, dtheta_d, ddtheta_d), float)
     fun = _torque_of_state(law)
     args = dict(theta=theta_d, dtheta=dtheta_d, theta_d=theta_d, dtheta_d=dtheta_d, ddtheta_d=ddtheta_d,
@@ -75,3 +81,11 @@ def initial_state(law, start: str, gains, nominal, theta_d, dtheta_d, ddtheta_d,
         z = z - np.linalg.lstsq(jac, residual, rcond=None)[0]
     raise LawError(f"law {law.name!r}: no state gives τ(0) = the nominal inverse dynamics at the reference start;"
                    " use start: zero")
+
+
+@lru_cache(maxsize=8)
+def zero_state(size: int) -> np.ndarray:
+    """A read-only zero law state of ``size`` entries, one per size."""
+    z = np.zeros(size)
+    z.flags.writeable = False
+    return z

@@ -208,10 +208,10 @@ class FastLoop:
         self._scalars: tuple = ()  # the Loop's grid and sensor numbers, as bind() set them last
         self._plant = self._recorder = self._limits = self._grid = None  # the run's, from bind() to run()'s end
 
-    def _point(self, field: str, array: np.ndarray | None) -> None:
-        """Point Loop ``field`` at ``array``, unless it does already."""
+    def _point(self, field: str, array: np.ndarray | None, address: int | None = None) -> None:
+        """Point Loop ``field`` at ``array`` (at ``address`` when the caller knows it), unless it does already."""
         if self._tables.get(field, False) is not array:
-            setattr(self.loop, field, _address(array))
+            setattr(self.loop, field, _address(array) if address is None else address)
             self._tables[field] = array
 
     def bind(self, plant, stage, disturbance, recorder, limits, grid, events=None, force=None) -> "FastLoop":
@@ -240,9 +240,12 @@ class FastLoop:
         theta_d, dtheta_d, ddtheta_d = stage.references()
         for field, array in (("ref_theta", theta_d), ("ref_dtheta", dtheta_d), ("ref_ddtheta", ddtheta_d),
                              ("disturbance", disturbance.torque), ("edges", disturbance.edge_bytes),
-                             ("draws", sensors.draws if sensors else None), ("bound", limits.bound),
-                             ("applied", stage.applied)):
+                             ("bound", limits.bound), ("applied", stage.applied)):
             self._point(field, array)
+        if sensors is not None:  # a sample's own table, its address read when it was drawn
+            self._point("draws", sensors.draws, sensors.draws_address)
+        else:
+            self._point("draws", None)
         if self._recorder_pointed() is not recorder:  # a rig's kept recorder (a measured run's) stays pointed at
             address = recorder.addresses
             loop.rec_y, loop.rec_tau, loop.rec_S, loop.rec_e, loop.rec_de = (address[table] for table in RECORDED)

@@ -38,6 +38,8 @@ class SensorModel:
         Standard normal draws of each update, θ's three then θ̇'s (zeros without noise): the noise of
         update k is ``draws[k, :3] * noise_std`` and ``draws[k, 3:] * velocity_noise_std``, which the
         compiled loop computes as it goes and :attr:`theta_noise` and :attr:`omega_noise` tabulate.
+    draws_address : int
+        The address of :attr:`draws`' data.
     """
 
     def __init__(self, sensors, n_updates: int):
@@ -49,6 +51,7 @@ class SensorModel:
             self.draws = standard_normal(sensors.seed, (n_updates, 6))
         else:
             self.draws = np.zeros((n_updates, 6))
+        self.draws_address = self.draws.ctypes.data  # for the compiled loop, read while the table is at hand
 
     @cached_property
     def theta_noise(self) -> np.ndarray:

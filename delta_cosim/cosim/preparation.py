@@ -428,8 +428,7 @@ def controller_start(scenario: Scenario, index: int, law, nominal, reference, gr
     from ..control.start import initial_state
     ctl = scenario.controllers[index]
     try:
-        return initial_state(law, ctl.start, ctl.gains, nominal, reference.theta[0], reference.dtheta[0],
-                             reference.ddtheta[0], grid.ratio * grid.h)
+        return initial_state(law, ctl.start, ctl.gains, nominal, reference, grid.ratio * grid.h)
     except DeltaCosimError as exc:
         raise _located(scenario, ("controllers", index, "start"), exc) from None
 
@@ -526,13 +525,20 @@ class Prepared:
         pool = None if self.cache is None or library is None else self.cache.kernels
         if pool is None:
             rig = Rig(law.compile(gains=ctl.gains, nominal=self.nominal, dt=self.period))
+            rig.kernel.state[:] = self.starts[index]  # zero, or preloaded for a bumpless start
         else:
             key = (law.name, library)
             rig = pool.take(key, lambda: Rig(law.compile(gains=ctl.gains, nominal=self.nominal, dt=self.period)))
-            rig.kernel.rebind(self.gains[index], self.nominal_vector, self.period)
+            rig.kernel.load(self.kernel_settings[index])
             rig.home = (pool, key)
-        rig.kernel.state[:] = self.starts[index]  # zero, or preloaded for a bumpless start
         return rig
+
+    @cached_property
+    def kernel_settings(self) -> list[np.ndarray]:
+        """Each controller's start state, gains, nominal model and period as its kernel loads them
+        (:func:`~delta_cosim.control.kernel.settings`), made together when the first run takes a rig."""
+        from ..control.kernel import settings
+        return [settings(start, gains, self.nominal_vector, self.period) for start, gains in zip(self.starts, self.gains)]
 
     @cached_property
     def start_lists(self) -> list[list[float]]:

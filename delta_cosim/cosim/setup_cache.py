@@ -96,7 +96,10 @@ class LRU:
     def holds(self, value) -> bool:
         """Whether ``value`` (the very object) is kept."""
         with self._lock:
-            return any(kept is value for kept in self._items.values())
+            for kept in self._items.values():  # a loop, not any() of a generator: called once a run
+                if kept is value:
+                    return True
+        return False
 
     def clear(self) -> None:
         """Forget every entry (dropping each)."""

@@ -6,6 +6,7 @@ import itertools
 import json
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -31,9 +32,9 @@ class Sample:
     params: dict[str, Any]
     overrides: dict[str, Any] = field(repr=False)
 
-    @property
+    @cached_property
     def id(self) -> str:
-        """Readable sample id, ``s00042``."""
+        """Readable sample id, ``s00042`` (made once: each of the sample's rows names it)."""
         return f"s{self.index:05d}"
 
 
