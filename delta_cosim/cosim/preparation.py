@@ -188,11 +188,11 @@ def plant_path(scenario: Scenario, override: str | Path | None = None) -> Path:
     return Path(build_fmu(source))
 
 
-def open_plant(scenario: Scenario, geometry, path: Path, where: str, fmu: FMU | None = None
+def open_plant(scenario: Scenario, geometry, path: Path, where: str | None, fmu: FMU | None = None
                ) -> tuple[FMU, PlantLayout, dict]:
     """Open and check the plant FMU ``path``, named at ``where`` (or check ``fmu``, already opened from
-    it); return it, its plant layout and the parameters to set, each checked against the FMU's
-    declared min/max (:func:`check_range`)."""
+    it; ``where`` is then not read); return it, its plant layout and the parameters to set, each
+    checked against the FMU's declared min/max (:func:`check_range`)."""
     fmu = FMU(path, where, co_simulation=False) if fmu is None else fmu
     ports = scenario.plant.ports
     layout = fmu.resolve(ports, lambda field: scenario.where("plant", "ports", field))
@@ -678,15 +678,17 @@ class _Earlier:
         return self.prep.laws, self.prep.gains
 
 
-def _plant_start(scenario: Scenario, fmu: FMU, layout: PlantLayout, reference, where: str, earlier: _Earlier
+def _plant_start(scenario: Scenario, plant, fmu: FMU, layout: PlantLayout, reference, earlier: _Earlier
                  ) -> tuple[Integrator | None, np.ndarray, dict[str, float]]:
     """How the plant is run (:func:`plant_integrator`, its binary checked), its start angles θd(0) +
     ``plant.initial_offset`` (rad, checked) and start-velocity parameters (:func:`start_velocity_parameters`);
-    the earlier set-up's when it had the same FMU, layout, reference and these plant fields."""
+    the earlier set-up's when it had the same FMU, layout, reference and these plant fields. ``plant``
+    is the ``--plant`` override or None, for where messages name the plant (:func:`plant_source`)."""
     old = earlier.prep
     if old is not None and fmu is old.plant and layout is old.layout and reference is old.reference \
             and _start_fields(scenario.plant) == _start_fields(old.scenario.plant):
         return old.integrator, old.theta0, old.start_velocities
+    _, where = plant_source(scenario, plant)
     integrator = plant_integrator(scenario, fmu, where)
     fmu.check_binary(integrator is not None, where)  # what instantiating needs, before it extracts
     theta0 = reference.theta[0] + np.asarray(scenario.plant.initial_offset, dtype=float)
@@ -720,12 +722,15 @@ def _prepare(scenario: Scenario, plant, cache, path: Path | None = None, file: t
     windows = old.windows if same_grid and earlier.same("metrics") else resolve_windows(
         scenario.metrics.windows, grid.h, grid.n_steps,
         lambda name: f"{scenario.where('metrics', 'windows', name)}: metrics.windows.{name}")
-    path, (_, where) = path or plant_path(scenario, plant), plant_source(scenario, plant)
-    opened, owned = (None, True) if cache is None else cache.plant(path, lambda: FMU(path, where, co_simulation=False),
-                                                                   file)
-    fmu, layout, parameters = open_plant(scenario, geometry, path, where, opened)
+    path = path or plant_path(scenario, plant)
+
+    def opening() -> FMU:  # named in its messages at file:line, looked up only when the file is opened
+        return FMU(path, plant_source(scenario, plant)[1], co_simulation=False)
+
+    opened, owned = (opening(), True) if cache is None else cache.plant(path, opening, file)
+    fmu, layout, parameters = open_plant(scenario, geometry, path, None, opened)
     try:
-        integrator, theta0, velocities = _plant_start(scenario, fmu, layout, reference, where, earlier)
+        integrator, theta0, velocities = _plant_start(scenario, plant, fmu, layout, reference, earlier)
         # Set with the other parameters before initialization; the scenario's value wins over a
         # plant.parameters entry of the same name, as θd(0) + initial_offset does for the angles.
         parameters = {**parameters, **velocities}

@@ -90,12 +90,14 @@ class NominalModel:
         if self.payload < 0 or self.Im < 0 or not all(map(math.isfinite, (self.payload, self.Im, self.kr))):
             raise ValueError(f"nominal model payload={payload} kg and Im={Im} kg·m² must be finite and ≥ 0, "
                              f"kr={kr} finite")
-        self._par = _Parameters(**dict(zip(NOMINAL_PARAMETERS, self.parameter_vector())))
+        g = self.geometry
+        self._vector = np.array([g.sB, g.sP, g.L, g.l, g.mn, g.mab, g.mb, g.mc, g.g, self.r, self.payload, self.Im, self.kr])
+        self._vector.flags.writeable = False
+        self._par = _Parameters(**dict(zip(NOMINAL_PARAMETERS, self._vector)))
 
     def parameter_vector(self) -> np.ndarray:
-        """Parameter values in the order of :data:`NOMINAL_PARAMETERS`."""
-        g = self.geometry
-        return np.array([g.sB, g.sP, g.L, g.l, g.mn, g.mab, g.mb, g.mc, g.g, self.r, self.payload, self.Im, self.kr])
+        """Parameter values in the order of :data:`NOMINAL_PARAMETERS` (read-only, made once: the model is immutable)."""
+        return self._vector
 
     # -- numeric evaluation ---------------------------------------------------------------------
     def _numeric(self, theta, dtheta=None):
