@@ -665,8 +665,12 @@ class _Earlier:
 
     def same(self, *sections: str) -> bool:
         """Whether there is an earlier set-up and these top-level sections are its scenario's own."""
-        return self.prep is not None and all(getattr(self._scenario, name) is getattr(self.prep.scenario, name)
-                                             for name in sections)
+        if self.prep is None:
+            return False
+        for name in sections:  # a loop, not all() of a generator: a sample asks this a few times
+            if getattr(self._scenario, name) is not getattr(self.prep.scenario, name):
+                return False
+        return True
 
     def laws(self) -> tuple[list, list] | None:
         """The earlier laws and gain vectors, if the controllers are the earlier ones and the registry

@@ -58,6 +58,14 @@ def param_columns(names: tuple[str, ...]) -> tuple[str, ...]:
     return tuple(f"param.{name}" for name in names)
 
 
+@lru_cache(maxsize=16)
+def identity_columns(names: tuple[str, ...]) -> tuple[str, ...]:
+    """The columns of a :func:`blank_row` for parameters ``names`` that are not metric columns: the
+    task's identity, its parameters and ``wall_s``."""
+    return tuple(name for name in blank_row(Task("", Sample(0, dict.fromkeys(names), {}), "", ""), "")
+                 if name not in _METRIC_SET)
+
+
 def failure_reason(exc: BaseException) -> str:
     """An exception as one line; user errors as their message, others with their type."""
     text = one_line(exc)
@@ -125,8 +133,9 @@ def execute(task: Task, artifacts, cache: SetupCache | None = PROCESS_CACHE) -> 
                 prep.close()  # frees nothing the cache keeps
         complete, message, measured = taken
         row = blank_row(task, "ok" if complete else "incomplete", message)
-        for name in measured.keys() & (row.keys() - _METRIC_SET):  # a metric never replaces the task's identity
-            del measured[name]
+        for name in identity_columns(tuple(task.sample.params)):  # a metric never replaces the task's identity
+            if name in measured:
+                del measured[name]
         row |= measured
     except Exception as exc:  # any failure is this sample's result, not the sweep's end
         row = blank_row(task, "failed", failure_reason(exc))
