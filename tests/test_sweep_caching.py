@@ -434,6 +434,16 @@ def test_a_geometry_is_shared_by_equal_fields_and_built_for_others(paper):
     assert build_geometry(paper) == DeltaGeometry.paper()
     assert build_geometry(longer) == dataclasses.replace(DeltaGeometry.paper(), L=0.16)
     assert build_nominal(longer, build_geometry(longer)).geometry == dataclasses.replace(DeltaGeometry.paper(), mn=0.25)
+    # A refused value is refused as dataclasses.replace refuses it, every time.
+    from delta_cosim.cosim.preparation import geometry_of
+    from delta_cosim.robot.geometry import GeometryError
+
+    for _ in range(2):
+        with pytest.raises(GeometryError) as ours:
+            geometry_of((("L", -0.1),))
+        with pytest.raises(GeometryError) as theirs:
+            dataclasses.replace(DeltaGeometry.paper(), L=-0.1)
+        assert str(ours.value) == str(theirs.value)
 
 
 def test_the_kept_compiled_loop_of_an_instance_serves_each_run_as_a_new_one(paper):

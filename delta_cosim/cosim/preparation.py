@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import weakref
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
 from pathlib import Path
 from types import MappingProxyType
@@ -79,7 +79,9 @@ def build_geometry(scenario: Scenario, overrides=None, path=("robot",)):
 def geometry_of(fields: tuple) -> DeltaGeometry:
     """The paper's geometry with ``fields`` ((name, value) pairs) replaced, one (immutable) object per
     process for each value; a refused value raises every time."""
-    return replace(paper_geometry(), **dict(fields))
+    paper = paper_geometry()
+    # What dataclasses.replace does, without its walk over the fields (some 30 µs right after a run).
+    return type(paper)(**{**paper_fields(), **dict(fields)})
 
 
 @lru_cache(maxsize=1)
@@ -87,6 +89,12 @@ def paper_geometry() -> DeltaGeometry:
     """:meth:`DeltaGeometry.paper`, made once (it is immutable)."""
     from ..robot import DeltaGeometry
     return DeltaGeometry.paper()
+
+
+@lru_cache(maxsize=1)
+def paper_fields() -> dict:
+    """:func:`paper_geometry`'s fields by name (shared: read it, do not change it)."""
+    return paper_geometry().as_dict()
 
 
 def build_nominal(scenario: Scenario, geometry):
@@ -717,7 +725,10 @@ def _prepare(scenario: Scenario, plant, cache, path: Path | None = None, file: t
     else:
         trajectory = build_trajectory(scenario, geometry, cache, sources)
     same_path = old is not None and trajectory is old.trajectory
-    grid = build_grid(scenario, trajectory)  # one object per h, step count and ratio (shared_grid)
+    if same_path and earlier.same("simulation"):
+        grid = old.grid  # built from the simulation section and the trajectory's T alone
+    else:
+        grid = build_grid(scenario, trajectory)  # one object per h, step count and ratio (shared_grid)
     same_grid = same_path and grid is old.grid
     reference = old.reference if same_grid else sample_reference(scenario, trajectory, grid, cache)
     laws, gains = earlier.laws() or map(list, zip(*[controller_law_and_gains(scenario, i, cache)

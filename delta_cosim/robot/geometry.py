@@ -75,18 +75,18 @@ class DeltaGeometry(DerivedDimensions):
     g: float = 9.81
 
     def __post_init__(self):
-        for f in fields(self):
-            value = getattr(self, f.name)
+        for name in FIELD_NAMES:
+            value = getattr(self, name)
             try:
                 value = float(value)
             except (TypeError, ValueError):
-                raise GeometryError(f"geometry field {f.name}={value!r} is not a number; give it in SI units") from None
+                raise GeometryError(f"geometry field {name}={value!r} is not a number; give it in SI units") from None
             if not math.isfinite(value):
-                raise GeometryError(f"geometry field {f.name}={value} is not finite; give a finite value in SI units")
-            if value < 0 or (value == 0 and f.name not in _MAY_BE_ZERO):
-                bound = "≥ 0" if f.name in _MAY_BE_ZERO else "> 0"
-                raise GeometryError(f"geometry field {f.name}={value} must be {bound} (SI units)")
-            object.__setattr__(self, f.name, value)
+                raise GeometryError(f"geometry field {name}={value} is not finite; give a finite value in SI units")
+            if value < 0 or (value == 0 and name not in _MAY_BE_ZERO):
+                bound = "≥ 0" if name in _MAY_BE_ZERO else "> 0"
+                raise GeometryError(f"geometry field {name}={value} must be {bound} (SI units)")
+            object.__setattr__(self, name, value)
         # Each leg spans the horizontal offset |wB − uP| between its base joint and platform joint;
         # with L + l shorter than that, no pose below the base exists.
         offset = abs(self.wB - self.uP)
@@ -103,4 +103,8 @@ class DeltaGeometry(DerivedDimensions):
 
     def as_dict(self) -> dict[str, float]:
         """Field values by name (SI units)."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        return {name: getattr(self, name) for name in FIELD_NAMES}
+
+
+#: :class:`DeltaGeometry`'s field names, in order (read once: validating and listing them is done per set-up).
+FIELD_NAMES = tuple(f.name for f in fields(DeltaGeometry))
