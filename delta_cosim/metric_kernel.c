@@ -247,7 +247,8 @@ typedef double Lanes[SEG_SIZE / JOINTS][8 * JOINTS];
 
 /* Samples i..i+k-1 (k <= 8) of a segment: their extremes and counts into lanes, held and rate of the
  * intervals (i, i + 1) that the segment's pairs (i < pairs) start, and ep from the positions. */
-static void prepare_block(const Record *r, const Positions *pos, long i, long k, long pairs, Lanes lanes)
+static inline __attribute__((always_inline)) void prepare_block(const Record *r, const Positions *pos, long i,
+                                                                long k, long pairs, Lanes lanes)
 {
     const double *t = r->t, *e = r->e, *tau = r->tau, *S = r->S;
     const long values = JOINTS * k, q0 = JOINTS * i, intervals = pairs - i < k ? (pairs > i ? pairs - i : 0) : k;
@@ -304,8 +305,12 @@ static long prepare(const Record *r, const Positions *pos, long n, long n_window
     for (long s = 0; s + 1 < count; s++) {
         long b = bounds[s], c = bounds[s + 1];
         Lanes lanes = {{0}};
-        for (long i = b; i < c; i += 8)
-            prepare_block(r, pos, i, c - i < 8 ? c - i : 8, c < n - 1 ? c : n - 1, lanes);
+        const long pairs = c < n - 1 ? c : n - 1;
+        long i = b;
+        for (; i + 8 <= c && i + 8 <= pairs; i += 8)  /* whole blocks, their sizes known to the compiler */
+            prepare_block(r, pos, i, 8, i + 8, lanes);
+        for (; i < c; i += 8)
+            prepare_block(r, pos, i, c - i < 8 ? c - i : 8, pairs, lanes);
         double *found = seg + s * SEG_SIZE;
         for (int v = 0; v < SEG_SIZE; v++) {  /* value v of seg: lanes v / 3, joint v % 3 */
             double combined = 0;
