@@ -1,6 +1,7 @@
 """Milliseconds per record of a run's metrics: the compiled kernel against the NumPy reference.
 
-    python benchmarks/bench_metrics.py [SWEEP.yaml] [--records N] [--rounds R] [--tasks T] [--json PATH] [--quick]
+    python benchmarks/bench_metrics.py [SWEEP.yaml] [--records N] [--rounds R] [--tasks T] [--against CHECKOUT]
+                                        [--json PATH] [--quick]
 
 Records: the first N (default 12) tasks of the sweep (default ``scenarios/sweeps/monte_carlo_mismatch.yaml``:
 PID, PD-SMC and PD-ASMC in turn, 10 s runs at h = 1 ms, its windows whole, transient [0, 0.5] s and
@@ -22,6 +23,11 @@ stepping, the same work costs more, so ``in_task`` runs the next N tasks of the 
 does (:func:`delta_cosim.sweep.tasks.execute` with a shared set-up cache, after two untimed ones)
 and gives the median CPU time (``time.thread_time``) of each task's ``measured_row`` right after its
 stepping, and of the same call at once again, its data then warm in the caches.
+
+``--against CHECKOUT`` also times another checkout's ``measured_row`` (its ``delta_cosim`` loaded under
+another name, with its own kernel build) on the same tasks: each task's record is measured by both
+right after stepping, which of them first alternating task by task, and each one's calls in first
+place count (``against``: medians, their ratio, and whether every row is the same bit for bit).
 """
 from __future__ import annotations
 
@@ -128,6 +134,64 @@ def in_task(sweep_path: Path, count: int, duration: float | None) -> dict:
     return {"tasks": len(spent["again"]), **{f"{key}_ms": 1e3 * statistics.median(times) for key, times in spent.items()}}
 
 
+def checkout_module(checkout: Path, name: str = "delta_cosim_against"):
+    """The ``metric_windows`` module of another checkout's ``delta_cosim``, loaded as package ``name``."""
+    import importlib
+    import importlib.util
+
+    package = Path(checkout).resolve() / "delta_cosim"
+    spec = importlib.util.spec_from_file_location(name, package / "__init__.py", submodule_search_locations=[str(package)])
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return importlib.import_module(f"{name}.metric_windows")
+
+
+def same_row(a: dict, b: dict) -> bool:
+    """Rows with the same keys in one order and the same values, floats bit for bit."""
+    return list(a) == list(b) and all(identical(a[key], b[key]) for key in a)
+
+
+def in_task_against(sweep_path: Path, count: int, duration: float | None, other) -> dict:
+    """Median CPU ms of this checkout's and ``other``'s ``measured_row`` on tasks ``2..count + 1``, each
+    called right after stepping, which first alternating task by task (see the module docstring)."""
+    import statistics
+
+    import delta_cosim.metric_windows as metric_windows
+    from delta_cosim.cosim.setup_cache import SetupCache
+    from delta_cosim.sweep.tasks import execute
+
+    tasks, artifacts = sweep_tasks(sweep_path, duration)
+    ways = {"this": metric_windows.measured_row, "other": other.measured_row}
+    cache, first, turn, same = SetupCache(), {way: [] for way in ways}, [0], [True]
+
+    def timed(record, *args, **kwargs):
+        order = list(ways) if turn[0] % 2 == 0 else list(ways)[::-1]
+        turn[0] += 1
+        rows = {}
+        for place, way in enumerate(order):
+            start = time.thread_time()
+            rows[way] = ways[way](record, *args, **kwargs)
+            if place == 0:
+                first[way].append(time.thread_time() - start)
+        same[0] = same[0] and same_row(rows["this"], rows["other"])
+        return rows["this"]
+
+    metric_windows.measured_row = timed  # execute looks it up at each call
+    try:
+        for i, task in enumerate(tasks[:count + 2]):
+            if i == 2:  # the first two warm the libraries and the cache
+                for times in first.values():
+                    times.clear()
+            execute(task, artifacts, cache=cache)
+    finally:
+        metric_windows.measured_row = ways["this"]
+        cache.clear()
+    ms = {way: 1e3 * statistics.median(times) for way, times in first.items()}
+    return {"tasks": count, "this_ms": ms["this"], "other_ms": ms["other"], "ratio": ms["this"] / ms["other"],
+            "identical": same[0]}
+
+
 def table(result: dict) -> str:
     ms, m = result["ms_per_record"], result["machine"]
     lines = [f"metrics of {result['records']} records of {result['duration_s']:g} s (h = {result['h_s']:g} s,"
@@ -142,6 +206,11 @@ def table(result: dict) -> str:
     t = result["in_task"]
     lines.append(f"inside {t['tasks']} sweep tasks, measured_row (kernel), median CPU ms: {t['after_stepping_ms']:.3f} right"
                  f" after stepping, {t['again_ms']:.3f} at once again (load {result['load']})")
+    if "against" in result:
+        a = result["against"]
+        lines.append(f"against {a['checkout']}, {a['tasks']} tasks taking turns, measured_row right after stepping,"
+                     f" median CPU ms: this {a['this_ms']:.3f}, that {a['other_ms']:.3f}, ratio {a['ratio']:.3f};"
+                     f" rows bit-identical: {'yes' if a['identical'] else 'NO'}")
     return "\n".join(lines)
 
 
@@ -151,6 +220,8 @@ def main(argv=None) -> int:
     parser.add_argument("--records", type=int, default=12, help="records measured (default: %(default)s)")
     parser.add_argument("--rounds", type=int, default=7, help="alternating rounds (default: %(default)s)")
     parser.add_argument("--tasks", type=int, default=40, help="sweep tasks timed in_task (default: %(default)s)")
+    parser.add_argument("--against", metavar="CHECKOUT", help="also time this other checkout's measured_row, task by"
+                        " task in turns (--tasks 300 or more: the machine's speed swings)")
     add_output_options(parser, "3 records of 0.2 s, one round (CI)")
     args = parser.parse_args(argv)
     from delta_cosim.metric_kernel import kernel
@@ -168,6 +239,9 @@ def main(argv=None) -> int:
               "windows": windows, "rounds": rounds, "identical": same, "ms_per_record": timings(records, rounds),
               "in_task": in_task(Path(args.sweep), 3 if args.quick else args.tasks, duration),
               "load": " ".join(f"{x:.2f}" for x in os.getloadavg())}
+    if args.against:
+        result["against"] = {"checkout": args.against, **in_task_against(
+            Path(args.sweep), 3 if args.quick else args.tasks, duration, checkout_module(Path(args.against)))}
     return report(result, table(result), args)
 
 

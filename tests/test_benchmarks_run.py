@@ -99,6 +99,16 @@ def test_bench_metrics_quick(tmp_path):
     assert positive(result["in_task"]["after_stepping_ms"]) and positive(result["in_task"]["again_ms"])
 
 
+def test_bench_metrics_against_a_checkout_quick(tmp_path):
+    """--against times another checkout's measured_row in turn with this one's (here the same code,
+    loaded a second time under another name): its rows the same bit for bit."""
+    out = tmp_path / "against.json"
+    assert bench("bench_metrics").main(["--quick", "--against", str(BENCHMARKS.parent), "--json", str(out)]) == 0
+    against = json.loads(out.read_text())["against"]
+    assert against["identical"] is True and against["tasks"] == 3
+    assert positive(against["this_ms"]) and positive(against["other_ms"]) and positive(against["ratio"])
+
+
 def test_bench_noise_quick(tmp_path):
     result = run_quick("bench_noise", tmp_path)
     assert result["identical"] is True  # the compiled draws and NumPy's, bit for bit
