@@ -102,17 +102,36 @@ def timings(records, rounds: int) -> dict:
     return best
 
 
+def run_tasks(sweep_path: Path, count: int, duration: float | None, measured_row, timings) -> None:
+    """Run tasks 0..count + 1 of the sweep as a worker does (:func:`delta_cosim.sweep.tasks.execute` with
+    a shared set-up cache), ``metric_windows.measured_row`` replaced by ``measured_row``; the lists
+    ``timings`` are emptied after the first two, which warm the libraries and the cache."""
+    import delta_cosim.metric_windows as metric_windows
+    from delta_cosim.cosim.setup_cache import SetupCache
+    from delta_cosim.sweep.tasks import execute
+
+    tasks, artifacts = sweep_tasks(sweep_path, duration)
+    original, cache = metric_windows.measured_row, SetupCache()
+    metric_windows.measured_row = measured_row  # execute looks it up at each call
+    try:
+        for i, task in enumerate(tasks[:count + 2]):
+            if i == 2:
+                for times in timings:
+                    times.clear()
+            execute(task, artifacts, cache=cache)
+    finally:
+        metric_windows.measured_row = original
+        cache.clear()
+
+
 def in_task(sweep_path: Path, count: int, duration: float | None) -> dict:
     """Median CPU ms of ``measured_row`` in tasks ``2..count + 1`` of the sweep, run as a worker runs them,
     right after stepping and at once again (see the module docstring)."""
     import statistics
 
     import delta_cosim.metric_windows as metric_windows
-    from delta_cosim.cosim.setup_cache import SetupCache
-    from delta_cosim.sweep.tasks import execute
 
-    tasks, artifacts = sweep_tasks(sweep_path, duration)
-    original, cache, spent = metric_windows.measured_row, SetupCache(), {"after_stepping": [], "again": []}
+    original, spent = metric_windows.measured_row, {"after_stepping": [], "again": []}
 
     def timed(*args, **kwargs):
         for key in spent:
@@ -121,16 +140,7 @@ def in_task(sweep_path: Path, count: int, duration: float | None) -> dict:
             spent[key].append(time.thread_time() - start)
         return row
 
-    metric_windows.measured_row = timed  # execute looks it up at each call
-    try:
-        for i, task in enumerate(tasks[:count + 2]):
-            if i == 2:  # the first two warm the libraries and the cache
-                for times in spent.values():
-                    times.clear()
-            execute(task, artifacts, cache=cache)
-    finally:
-        metric_windows.measured_row = original
-        cache.clear()
+    run_tasks(sweep_path, count, duration, timed, spent.values())
     return {"tasks": len(spent["again"]), **{f"{key}_ms": 1e3 * statistics.median(times) for key, times in spent.items()}}
 
 
@@ -158,12 +168,9 @@ def in_task_against(sweep_path: Path, count: int, duration: float | None, other)
     import statistics
 
     import delta_cosim.metric_windows as metric_windows
-    from delta_cosim.cosim.setup_cache import SetupCache
-    from delta_cosim.sweep.tasks import execute
 
-    tasks, artifacts = sweep_tasks(sweep_path, duration)
     ways = {"this": metric_windows.measured_row, "other": other.measured_row}
-    cache, first, turn, same = SetupCache(), {way: [] for way in ways}, [0], [True]
+    first, turn, same = {way: [] for way in ways}, [0], [True]
 
     def timed(record, *args, **kwargs):
         order = list(ways) if turn[0] % 2 == 0 else list(ways)[::-1]
@@ -177,16 +184,7 @@ def in_task_against(sweep_path: Path, count: int, duration: float | None, other)
         same[0] = same[0] and same_row(rows["this"], rows["other"])
         return rows["this"]
 
-    metric_windows.measured_row = timed  # execute looks it up at each call
-    try:
-        for i, task in enumerate(tasks[:count + 2]):
-            if i == 2:  # the first two warm the libraries and the cache
-                for times in first.values():
-                    times.clear()
-            execute(task, artifacts, cache=cache)
-    finally:
-        metric_windows.measured_row = ways["this"]
-        cache.clear()
+    run_tasks(sweep_path, count, duration, timed, first.values())
     ms = {way: 1e3 * statistics.median(times) for way, times in first.items()}
     return {"tasks": count, "this_ms": ms["this"], "other_ms": ms["other"], "ratio": ms["this"] / ms["other"],
             "identical": same[0]}
