@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 import weakref
-from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
 from pathlib import Path
@@ -429,8 +428,7 @@ def controller_start(scenario: Scenario, index: int, law, nominal, reference, gr
     from ..control.start import initial_state
     ctl = scenario.controllers[index]
     try:
-        return initial_state(law, ctl.start, ctl.gains, nominal, reference.theta[0], reference.dtheta[0],
-                             reference.ddtheta[0], grid.ratio * grid.h)
+        return initial_state(law, ctl.start, ctl.gains, nominal, reference, grid.ratio * grid.h)
     except DeltaCosimError as exc:
         raise _located(scenario, ("controllers", index, "start"), exc) from None
 
@@ -518,26 +516,34 @@ class Prepared:
         """The controller period, s."""
         return self.grid.ratio * self.grid.h
 
-    @contextmanager
-    def rig(self, index: int):
-        """The :class:`Rig` of controller ``index``: its law kernel with its gains, nominal model and
-        period bound and its state at the start; with a cache an idle rig of its law re-pointed (given
-        back after the ``with`` block), else a kernel compiled afresh: the same buffers either way."""
+    def rig(self, index: int) -> Rig:
+        """The :class:`Rig` of controller ``index``, for a ``with`` block: its law kernel with its gains,
+        nominal model and period bound and its state at the start; with a cache an idle rig of its law
+        re-pointed (given back when the block ends), else a kernel compiled afresh: the same buffers either way."""
         law, ctl = self.laws[index], self.scenario.controllers[index]
         library = law.compiled().library_path
         pool = None if self.cache is None or library is None else self.cache.kernels
         if pool is None:
             rig = Rig(law.compile(gains=ctl.gains, nominal=self.nominal, dt=self.period))
+            rig.kernel.state[:] = self.starts[index]  # zero, or preloaded for a bumpless start
         else:
             key = (law.name, library)
             rig = pool.take(key, lambda: Rig(law.compile(gains=ctl.gains, nominal=self.nominal, dt=self.period)))
-            rig.kernel.rebind(self.gains[index], self.nominal_vector, self.period)
-        rig.kernel.state[:] = self.starts[index]  # zero, or preloaded for a bumpless start
-        try:
-            yield rig
-        finally:
-            if pool is not None:
-                pool.give_back(key, rig)
+            rig.kernel.load(self.kernel_settings[index])
+            rig.home = (pool, key)
+        return rig
+
+    @cached_property
+    def kernel_settings(self) -> list[np.ndarray]:
+        """Each controller's start state, gains, nominal model and period as its kernel loads them
+        (:func:`~delta_cosim.control.kernel.settings`), made together when the first run takes a rig."""
+        from ..control.kernel import settings
+        return [settings(start, gains, self.nominal_vector, self.period) for start, gains in zip(self.starts, self.gains)]
+
+    @cached_property
+    def start_lists(self) -> list[list[float]]:
+        """Each controller's law state at t = 0 as the records note it (``extra["start"]``; shared by the runs)."""
+        return [start.tolist() for start in self.starts]
 
     def instance(self, name: str):
         """A new plant instance for controller ``name`` (:meth:`FMU.instantiate`); with a cache one of
@@ -585,6 +591,15 @@ class Rig:
     def __init__(self, kernel):
         self.kernel, self.stage, self.loop, self.recorder = kernel, None, None, None
         self._plant = lambda: None
+        self.home = None  # (pool, key) it goes back to when its run's ``with`` block ends
+
+    def __enter__(self) -> "Rig":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        home, self.home = self.home, None
+        if home is not None:
+            home[0].give_back(home[1], self)
 
     @property
     def plant(self):
@@ -620,14 +635,11 @@ def prepare(scenario: Scenario, plant: str | Path | None = None, cache=None) -> 
 
 
 def still_current(prep: Prepared) -> bool:
-    """Whether a set-up :func:`prepare` handed out from its cache is the one it would hand out again
-    for its scenario: the plant FMU file and the trajectory's sources are those it was keyed by, and
-    the cache still holds its plant FMU (False for a set-up not so keyed)."""
-    if prep.read is None:
-        return False
-    path, (plant, sources) = prep.read
-    return (file_key(path) == plant and (not sources or trajectory_sources(prep.scenario) == sources)
-            and prep.cache.plants.holds(prep.plant))
+    """Whether a set-up :func:`prepare` handed out from its cache may serve its sample's next run: it
+    was keyed by the identity of its files (the plant FMU and the trajectory's sources, read when it
+    was built: a sample's controllers run on one plant) and the cache still holds its plant FMU
+    (False for a set-up not so keyed)."""
+    return prep.read is not None and prep.cache.plants.holds(prep.plant)
 
 
 def trajectory_sources(scenario: Scenario) -> tuple | None:
