@@ -96,14 +96,3 @@ def test_inverse_and_forward_dynamics_are_inverse(poses):
     tau = MODEL.inverse_dynamics(poses[9], [0.1, 0.2, 0.3], ddtheta)
     assert np.allclose(MODEL.forward_dynamics(poses[9], [0.1, 0.2, 0.3], tau), ddtheta, atol=1e-10)
 
-
-def test_the_parameter_vector_is_the_models_fields_made_once_and_read_only():
-    # The controllers' nominal input is read from the model many times a sweep: one immutable vector.
-    geometry = DeltaGeometry.paper()
-    model = NominalModel(geometry, payload=0.1, Im=1e-4, kr=3.0)
-    vector = model.parameter_vector()
-    fields = {**geometry.as_dict(), "r": 2.0 / 3.0, "payload": 0.1, "Im": 1e-4, "kr": 3.0}
-    assert vector.tolist() == [fields[name] for name in NOMINAL_PARAMETERS]
-    assert model.parameter_vector() is vector and not vector.flags.writeable
-    with pytest.raises(ValueError):
-        vector[0] = 1.0

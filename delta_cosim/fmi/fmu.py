@@ -57,6 +57,7 @@ class FMU:
         self._binary_checked: set[bool] = set()
         self._idle: dict[str, list[Instance]] = {}  # reusable plant instances by name (:meth:`instantiate`)
         self._last_groups = None
+        self._group_plans: dict[tuple, list] = {}  # :func:`.instance.group_plan` by variable names
         self._closed = False
         self._layouts: dict[tuple, PlantLayout] = {}  # resolved port maps (:meth:`resolve`), by their names
         self._settable = self._tunable = None
@@ -208,17 +209,15 @@ class FMU:
         instance.keep = self._keep
         return instance
 
-    def _value_groups(self, values: dict) -> list:
-        """:func:`.instance.value_groups` of ``values``, the last ones kept (a sweep sample's
-        controllers start their instances with the same values)."""
+    def _value_groups(self, values: Mapping) -> list:
+        """:func:`.instance.value_groups` of ``values``, the last ones kept for the same read-only mapping
+        (a set-up hands its one ``MappingProxyType`` to each of its runs), the grouping by names kept too."""
         last = self._last_groups
         if last is not None and last[0] is values and isinstance(values, MappingProxyType):  # read-only: unchanged
-            return last[2]
-        key = tuple(values.items())
-        if last is None or last[1] != key:
-            last = (values, key, value_groups(self.variables, values))
-        self._last_groups = (values, key, last[2])
-        return last[2]
+            return last[1]
+        groups = value_groups(self.variables, values, self._group_plans)
+        self._last_groups = (values, groups)
+        return groups
 
     def _keep(self, instance: Instance) -> None:
         with self._idle_lock:

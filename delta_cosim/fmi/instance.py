@@ -92,30 +92,46 @@ def _dispatcher():
 SETTERS = {"Real": "fmi2SetReal", "Integer": "fmi2SetInteger", "Boolean": "fmi2SetBoolean"}
 
 
-def value_groups(variables: dict, values: dict) -> list[tuple[str, object, int, object]]:
+def value_groups(variables: dict, values: dict, plans: dict | None = None) -> list[tuple[str, object, int, object]]:
     """``values`` by variable name as one (setter, value references, count, values) per FMI type, as
     ctypes arrays, in first-seen order, for :meth:`Instance.restart`, one FMI call per type (the
-    values an FMU stores are those :meth:`Instance.set` stores one by one).
+    values an FMU stores are those :meth:`Instance.set` stores one by one). ``plans`` keeps the
+    grouping of each tuple of names (:func:`group_plan`), so values of names seen before only fill arrays.
 
     Raises
     ------
     PlantError
         A variable of a type no number sets (as :meth:`Instance.set`).
     """
+    names = tuple(values)
+    plan = None if plans is None else plans.get(names)
+    if plan is None:
+        plan = group_plan(variables, names)
+        if plans is not None:
+            plans[names] = plan
+    items = list(values.values())
+    return [(setter, refs, count, array_type(*[convert(items[i]) for i in where]))
+            for setter, refs, count, array_type, convert, where in plan]
+
+
+def group_plan(variables: dict, names: tuple[str, ...]) -> list[tuple]:
+    """How :func:`value_groups` groups values of ``names``: per FMI type in first-seen order its setter,
+    value references (a ctypes array), count, ctypes array type, Python conversion and the names'
+    positions."""
     from fmpy.fmi2 import fmi2Boolean, fmi2Integer, fmi2Real, fmi2ValueReference
 
     types = {"Real": (fmi2Real, float), "Integer": (fmi2Integer, int), "Boolean": (fmi2Boolean, bool)}
     groups: dict[str, tuple[list, list]] = {}
-    for name, value in values.items():
+    for position, name in enumerate(names):
         var = variables[name]
         if var.type not in SETTERS:
             raise PlantError(f"variable {name!r} is {article(var.type)} {var.type}; only Real, Integer and Boolean"
                              " variables can be set from a number")
-        refs, items = groups.setdefault(var.type, ([], []))
+        refs, where = groups.setdefault(var.type, ([], []))
         refs.append(var.valueReference)
-        items.append(types[var.type][1](value))
-    return [(SETTERS[kind], (fmi2ValueReference * len(refs))(*refs), len(refs), (types[kind][0] * len(refs))(*items))
-            for kind, (refs, items) in groups.items()]
+        where.append(position)
+    return [(SETTERS[kind], (fmi2ValueReference * len(refs))(*refs), len(refs), types[kind][0] * len(refs),
+             types[kind][1], tuple(where)) for kind, (refs, where) in groups.items()]
 
 
 def _checked(function: str, status: int) -> None:

@@ -11,6 +11,7 @@ NumPy arrays of poses, and on CasADi symbols, including symbolic model parameter
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from types import SimpleNamespace
 
 import numpy as np
@@ -90,14 +91,17 @@ class NominalModel:
         if self.payload < 0 or self.Im < 0 or not all(map(math.isfinite, (self.payload, self.Im, self.kr))):
             raise ValueError(f"nominal model payload={payload} kg and Im={Im} kg·m² must be finite and ≥ 0, "
                              f"kr={kr} finite")
-        g = self.geometry
-        self._vector = np.array([g.sB, g.sP, g.L, g.l, g.mn, g.mab, g.mb, g.mc, g.g, self.r, self.payload, self.Im, self.kr])
-        self._vector.flags.writeable = False
-        self._par = _Parameters(**dict(zip(NOMINAL_PARAMETERS, self._vector)))
 
     def parameter_vector(self) -> np.ndarray:
-        """Parameter values in the order of :data:`NOMINAL_PARAMETERS` (read-only, made once: the model is immutable)."""
-        return self._vector
+        """Parameter values in the order of :data:`NOMINAL_PARAMETERS`."""
+        g = self.geometry
+        return np.array([g.sB, g.sP, g.L, g.l, g.mn, g.mab, g.mb, g.mc, g.g, self.r, self.payload, self.Im, self.kr])
+
+    @cached_property
+    def _par(self) -> _Parameters:
+        """The parameters as the numeric terms read them, made at the first evaluation (a sweep's
+        controllers read only :meth:`parameter_vector`)."""
+        return _Parameters(**dict(zip(NOMINAL_PARAMETERS, self.parameter_vector())))
 
     # -- numeric evaluation ---------------------------------------------------------------------
     def _numeric(self, theta, dtheta=None):
