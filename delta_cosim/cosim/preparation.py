@@ -229,18 +229,17 @@ def open_plant(scenario: Scenario, geometry, path: Path, where: str | None, fmu:
     return fmu, layout, parameters
 
 
-#: Per opened FMU, the parameter values (name, type, value) that passed :func:`check_type` and
-#: :func:`check_range` (the FMU's declared types and ranges decide both), so that a sweep's samples
-#: check only what they change; at most :data:`ACCEPTED_KEPT` each.
-_ACCEPTED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: Most parameter values (name, type, value) an opened FMU keeps as passed (:attr:`FMU.accepted`).
 ACCEPTED_KEPT = 1024
 
 
 def _accepted(fmu: FMU) -> set:
-    accepted = _ACCEPTED.get(fmu)
-    if accepted is None or len(accepted) > ACCEPTED_KEPT:
-        accepted = _ACCEPTED[fmu] = set()
-    return accepted
+    """The parameter values that passed :func:`check_type` and :func:`check_range` against ``fmu``
+    (the FMU's declared types and ranges decide both), so that a sweep's samples check only what they
+    change; emptied beyond :data:`ACCEPTED_KEPT`."""
+    if len(fmu.accepted) > ACCEPTED_KEPT:
+        fmu.accepted = set()
+    return fmu.accepted
 
 
 def _parameter_field(scenario: Scenario, name: str) -> str:

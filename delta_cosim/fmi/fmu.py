@@ -58,6 +58,8 @@ class FMU:
         self._idle: dict[str, list[Instance]] = {}  # reusable plant instances by name (:meth:`instantiate`)
         self._last_groups = None
         self._group_plans: dict[tuple, list] = {}  # :func:`.instance.group_plan` by variable names
+        #: Parameter values (name, type, value) a set-up checked against this FMU's declared types and ranges.
+        self.accepted: set[tuple] = set()
         self._closed = False
         self._layouts: dict[tuple, PlantLayout] = {}  # resolved port maps (:meth:`resolve`), by their names
         self._settable = self._tunable = None
@@ -104,7 +106,10 @@ class FMU:
         PlantError
             Naming the first variable that is missing or of the wrong kind, at its YAML line.
         """
-        key = tuple(getattr(ports, role) for role in field_names(type(ports)))  # names: strings and tuples of them
+        # The names (strings and tuples of them) role by role: a pydantic model holds its field values in
+        # its __dict__ in its fields' order, read there at once.
+        pydantic = hasattr(ports, "__pydantic_fields_set__")
+        key = tuple(ports.__dict__.values()) if pydantic else tuple(getattr(ports, role) for role in field_names(type(ports)))
         try:
             layout = self._layouts.get(key)
         except TypeError:  # a map whose fields are not all names: resolved every time
