@@ -348,6 +348,8 @@ def build_plant_events(scenario: Scenario, fmu: FMU, grid: Grid, parameters: dic
     A time snaps to step n = round(time / h), which must lie in 0 ≤ n < n_steps (a change at the
     last step would alter nothing); the parameter must be one the FMU declares tunable and Real.
     """
+    if not scenario.plant_events:
+        return PlantEventSchedule()
     tunable = fmu.tunable_parameters()
     hint = ", ".join(sorted(tunable)) or "none"
     resolved = []
@@ -762,5 +764,10 @@ def _prepare(scenario: Scenario, plant, cache, path: Path | None = None, file: t
                     events, starts=starts, windows=windows, owns_plant=owned, integrator=integrator, sensors=sensors,
                     disturbance=disturbance, gains=gains, cache=cache, start_velocities=velocities)
     if cache is not None:
+        if old is not None:  # what the runs look up once per set-up, where it is built from the same pieces
+            for name, same in (("window_lists", windows is old.windows), ("_controller_indices", earlier.same("controllers")),
+                               ("_cached_gain_values", laws is old.laws and gains is old.gains)):
+                if same and name in old.__dict__:
+                    prep.__dict__[name] = old.__dict__[name]
         cache.last_prepared = prep
     return prep
