@@ -44,12 +44,28 @@ class Task:
 
 def blank_row(task: Task, status: str, reason: str = "") -> dict[str, Any]:
     """A row with the task's identity and parameters, NaN metrics, and the given status."""
-    row = {"key": task.key, "sample": task.sample.id, "index": task.sample.index,
-           "controller": task.controller, "law": task.law, "status": status, "reason": reason}
-    row |= zip(param_columns(tuple(task.sample.params)), task.sample.params.values())
+    sample = task.sample
+    names = tuple(sample.params)
+    row = row_template(names).copy()  # every column in its place: filled, not grown key by key
+    row["key"], row["sample"], row["index"] = task.key, sample.id, sample.index
+    row["controller"], row["law"], row["status"], row["reason"] = task.controller, task.law, status, reason
+    row.update(zip(param_columns(names), sample.params.values()))
+    return row
+
+
+@lru_cache(maxsize=16)
+def row_template(names: tuple[str, ...]) -> dict[str, Any]:
+    """A row's columns in table order for parameters ``names`` (the task's identity, ``param.<name>``
+    for each, the metric columns, ``wall_s``), with NaN metrics and ``wall_s``; shared: copy it."""
+    row = dict.fromkeys(IDENTITY)
+    row |= dict.fromkeys(param_columns(names))
     row |= _NAN_METRICS
     row["wall_s"] = math.nan
     return row
+
+
+#: The columns that name a row's task, first in every row.
+IDENTITY = ("key", "sample", "index", "controller", "law", "status", "reason")
 
 
 @lru_cache(maxsize=16)
@@ -62,8 +78,7 @@ def param_columns(names: tuple[str, ...]) -> tuple[str, ...]:
 def identity_columns(names: tuple[str, ...]) -> tuple[str, ...]:
     """The columns of a :func:`blank_row` for parameters ``names`` that are not metric columns: the
     task's identity, its parameters and ``wall_s``."""
-    return tuple(name for name in blank_row(Task("", Sample(0, dict.fromkeys(names), {}), "", ""), "")
-                 if name not in _METRIC_SET)
+    return tuple(name for name in row_template(names) if name not in _METRIC_SET)
 
 
 def failure_reason(exc: BaseException) -> str:
