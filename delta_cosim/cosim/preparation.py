@@ -740,11 +740,12 @@ def _prepare(scenario: Scenario, plant, cache, path: Path | None = None, file: t
         lambda name: f"{scenario.where('metrics', 'windows', name)}: metrics.windows.{name}")
     path = path or plant_path(scenario, plant)
 
-    def opening() -> FMU:  # named in its messages at file:line, looked up only when the file is opened
-        return FMU(path, plant_source(scenario, plant)[1], co_simulation=False)
+    def where() -> str:  # file:line naming the plant, looked up only for a file that is opened
+        return plant_source(scenario, plant)[1]
 
-    opened, owned = (opening(), True) if cache is None else cache.plant(path, opening, file)
-    fmu, layout, parameters = open_plant(scenario, geometry, path, None, opened)
+    opened, owned = (None, True) if cache is None else cache.plant(path, lambda: FMU(path, where(), co_simulation=False),
+                                                                   file)
+    fmu, layout, parameters = open_plant(scenario, geometry, path, where() if opened is None else None, opened)
     try:
         integrator, theta0, velocities = _plant_start(scenario, plant, fmu, layout, reference, earlier)
         # Set with the other parameters before initialization; the scenario's value wins over a
