@@ -115,6 +115,9 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
     from ..extras import require
 
     phases = _PhaseClock()
+    if figures:  # the drawing worker makes its blank figures now, while this process sets the sweep up
+        from .figures import prepare_drawing
+        prepare_drawing()
     if not serial:
         require("distributed", instead="run the sweep in this process with --serial")
     if parquet:
@@ -123,9 +126,6 @@ def run_sweep(sweep: Sweep, out_dir=None, workers: int | None = None, scheduler:
     from ..report.writer import ensure_folder
 
     out = ensure_folder(*out_folder(sweep, out_dir))  # before the work: results that cannot be saved fail now
-    if figures:  # the drawing worker makes its blank figures now, while this process sets the sweep up
-        from .figures import prepare_drawing
-        prepare_drawing()
     store = ResultStore(out)
     tasks = plan(sweep)
     rows_by_key = store.load()
