@@ -5,7 +5,7 @@
 
 Default sweep ``scenarios/sweeps/monte_carlo_mismatch.yaml`` (600 runs), runs of 10 s. In one run:
 the per-task timing below over 20 tasks, then 90 further tasks cached one after another as a worker
-runs them (their stepping time is a run's stepping, their overhead the ``overhead_ratio``), then the
+runs them (their overhead besides stepping is the ``overhead_ratio``), then the
 whole sweep with figures, serially and on N (default 2) LocalCluster workers, alternating over R
 rounds (side by side, so machine load hits both), then on a ``dask scheduler`` and N ``dask worker``
 processes started on 127.0.0.1, and with ``--scale`` for SAMPLES Monte Carlo samples on the N
@@ -19,7 +19,9 @@ phases: set-up, cluster start, tasks, cluster stop, tables, statistics, summary,
 (waiting for them once the rest is written); the runs' own time; the client's CPU time and peak
 RSS; the CPU time of the client and its ended children, i.e. the LocalCluster's and the drawing
 workers) and the ratios computed from them: ``overhead_ratio`` (a cached task's time besides stepping
-÷ stepping), ``efficiency`` (stepping time of all runs ÷ (wall time × workers)), ``cpu_over_serial``
+÷ stepping), ``efficiency`` (the stepping CPU time of all runs, as each task measured it, its row's
+``stepping_s``, ÷ (wall time × workers)), ``stepping_ms_in_sweep`` and ``overhead_ratio_in_sweep``
+(a run's stepping and its task's wall time besides it, on the workers), ``cpu_over_serial``
 (the CPU time of the N-worker sweep ÷ the serial one's: what the cluster costs, nearly whatever
 the load), ``speedup_over_serial``, ``peak_rss_mb`` and, with ``--scale``, ``scale.efficiency_large`` and
 ``scale.rss_mb_per_1000_runs``.
@@ -104,10 +106,10 @@ def timed_phases():
 
 
 def same_row(a: dict, b: dict) -> bool:
-    """Rows equal in every column but the wall time (NaN equal to NaN)."""
-    def same(x, y):
-        return x == y or (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y))
-    return set(a) == set(b) and all(k == "wall_s" or same(a[k], b[k]) for k in a)
+    """Rows equal in every column but the timings (NaN equal to NaN)."""
+    from delta_cosim.sweep.tasks import reproducible
+
+    return reproducible(a) == reproducible(b)
 
 
 def per_task(sweep_path: str, n: int, duration: float | None, consecutive: int | None = None) -> dict:
@@ -297,7 +299,8 @@ def timed_sweep(sweep, figures: bool, **where) -> dict:
         for child in multiprocessing.active_children():  # the drawing workers, stopped without waiting
             child.join(timeout=30)
     return {"wall_s": wall, "phases_s": result.phases, "runs": len(result.rows), "client_cpu_s": client_cpu,
-            "cpu_s": cpu_of_all() - everyone, "task_s": sum(r["wall_s"] for r in result.rows), "rows": result.rows}
+            "cpu_s": cpu_of_all() - everyone, "task_s": sum(r["wall_s"] for r in result.rows),
+            "stepping_s": sum(r["stepping_s"] for r in result.rows), "rows": result.rows}
 
 
 def cpu_of_all() -> float:
@@ -365,9 +368,10 @@ def byte_compile() -> None:
     compileall.compile_dir(str(ROOT / "delta_cosim"), quiet=1)
 
 
-def efficiency(stepping_ms: float, timing: dict, workers: int) -> float:
-    """Stepping time of every run ÷ (wall time × workers): the share of the cores spent stepping."""
-    return timing["runs"] * stepping_ms / 1e3 / (timing["wall_s"] * workers)
+def efficiency(timing: dict, workers: int) -> float:
+    """The CPU time of every run's stepping, as the sweep's tasks measured it (their rows'
+    ``stepping_s``), ÷ (wall time × workers): the share of the cores spent stepping."""
+    return timing["stepping_s"] / (timing["wall_s"] * workers)
 
 
 def cluster(sweep_path: str, duration: float, workers: int, rounds: int, scale: int | None, quick: bool) -> dict:
@@ -380,7 +384,6 @@ def cluster(sweep_path: str, duration: float, workers: int, rounds: int, scale: 
 
     tasks = per_task(sweep_path, 3 if quick else 20, duration, consecutive=3 if quick else 90)
     worker = tasks["worker"]["summary"]  # the tasks as a worker runs them
-    stepping_ms = worker["stepping_ms"]
     samples = QUICK_SAMPLES if quick else None
     sweep = load(sweep_path, duration, samples)
     prepare(sweep.scenario, sweep.controllers)  # build once, outside the timings
@@ -408,18 +411,22 @@ def cluster(sweep_path: str, duration: float, workers: int, rounds: int, scale: 
               "rounds": rounds, "per_task": tasks, "rows_identical": identical,
               "timings": timings, "dask_processes": remote,
               "overhead_ratio": worker["overhead_ratio"],
-              "efficiency": efficiency(stepping_ms, parallel, workers),
+              "efficiency": efficiency(parallel, workers),
+              # a run's stepping as the sweep's workers measured it, beside the pass's above (ms)
+              "stepping_ms_in_sweep": 1e3 * parallel["stepping_s"] / parallel["runs"],
+              # a run's whole time on the workers over its stepping CPU time there
+              "overhead_ratio_in_sweep": parallel["task_s"] / parallel["stepping_s"] - 1,
               # what the cluster costs in CPU time beyond running the same sweep in one process: CPU
               # time, unlike wall time, hardly changes with the machine's load
               "cpu_over_serial": parallel["cpu_s"] / best["serial"]["cpu_s"],
-              "efficiency_dask_processes": efficiency(stepping_ms, remote, workers),
+              "efficiency_dask_processes": efficiency(remote, workers),
               "speedup_over_serial": best["serial"]["wall_s"] / parallel["wall_s"],
               "peak_rss_mb": parallel["peak_rss_mb"]}
     if scale is not None:
         large = child_sweep(sweep_path, duration, scale, f"workers={workers}", keep_rows=False)
         result["scale"] = {"samples": scale, "small": parallel, "large": large,
-                           "efficiency_small": efficiency(stepping_ms, parallel, workers),
-                           "efficiency_large": efficiency(stepping_ms, large, workers),
+                           "efficiency_small": efficiency(parallel, workers),
+                           "efficiency_large": efficiency(large, workers),
                            "task_ms_small": 1e3 * parallel["task_s"] / parallel["runs"],
                            "task_ms_large": 1e3 * large["task_s"] / large["runs"],
                            "rss_mb_per_1000_runs": 1e3 * (large["peak_rss_mb"] - parallel["peak_rss_mb"])
@@ -437,9 +444,11 @@ def cluster_table(result: dict) -> str:
              f"a cached task, {result['per_task']['worker']['tasks']} in a row as on a worker: {pt['total_ms']:.2f} ms,"
              f" stepping {pt['stepping_ms']:.2f} ms:"
              f" overhead {100 * result['overhead_ratio']:.0f} % of stepping (target <= 15 %)",
-             f"efficiency (stepping of all runs / (wall x {w})): {100 * result['efficiency']:.0f} %"
-             f" on a LocalCluster, {100 * result['efficiency_dask_processes']:.0f} % on dask processes"
-             f" (target >= 70 %)",
+             f"on the {w} workers of the best sweep: a run steps {result['stepping_ms_in_sweep']:.2f} ms of CPU,"
+             f" and its task takes {100 * result['overhead_ratio_in_sweep']:.0f} % more (wall time)",
+             f"efficiency (stepping CPU of all runs, as the tasks measured it / (wall x {w})):"
+             f" {100 * result['efficiency']:.0f} % on a LocalCluster,"
+             f" {100 * result['efficiency_dask_processes']:.0f} % on dask processes (target >= 70 %)",
              f"CPU time of the client and its workers, {w} workers / serial: {result['cpu_over_serial']:.2f}"
              f" (the cluster's cost in CPU; with every core stepping, wall time follows CPU time)",
              f"speed-up {w} workers / serial, best of {result['rounds']} side by side:"

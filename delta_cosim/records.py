@@ -84,8 +84,9 @@ class RunRecord:
     has_surface : bool
         Whether ``S`` is a sliding surface (False for PID, whose S is zeros).
     extra : dict
-        Run metadata set by the master: ``engine`` (``"c"`` or ``"python"``), ``wall_time_s`` (s),
-        ``interrupted`` ("Ctrl-C" or "SIGTERM" when one stopped the run).
+        Run metadata set by the master: ``engine`` (``"c"`` or ``"python"``), ``wall_time_s`` (the
+        plant instance's start, the step loop and the recorder, s), ``stepping_cpu_s`` (the CPU time
+        of the step loop alone, s), ``interrupted`` ("Ctrl-C" or "SIGTERM" when one stopped the run).
     """
 
     controller: str

@@ -222,10 +222,11 @@ def read_sweep_table(path: Path) -> tuple[list[dict], dict]:
 
 
 def comparable_rows(rows):
-    """Sweep rows without their wall time, which is the one thing allowed to differ between runs,
-    NaN spelt out (NaN equals nothing, itself included: rows compare equal only this way)."""
-    return [{k: "NaN" if isinstance(v, float) and v != v else v for k, v in r.items() if k != "wall_s"}
-            for r in rows]
+    """Sweep rows without their timings, the one thing allowed to differ between runs, NaN spelt out
+    (:func:`delta_cosim.sweep.tasks.reproducible`)."""
+    from delta_cosim.sweep.tasks import reproducible
+
+    return [reproducible(r) for r in rows]
 
 
 def loopback_cluster(workers: int = 2):

@@ -64,9 +64,10 @@ def test_bench_sweep_targets_quick(tmp_path):
     result = json.loads(out.read_text())
     assert result["mode"] == "sweep" and result["rows_identical"] is True and result["workers"] == 2
     assert result["runs"] == 3 * bench.QUICK_SAMPLES
-    stepping = result["per_task"]["worker"]["summary"]["stepping_ms"]
     parallel, serial = result["timings"]["2 workers"][0], result["timings"]["serial"][0]
-    assert result["efficiency"] == pytest.approx(result["runs"] * stepping / 1e3 / (parallel["wall_s"] * 2))
+    # the efficiency's stepping is the runs' own, each less than its task's wall time
+    assert 0 < parallel["stepping_s"] < parallel["task_s"] and 0 < serial["stepping_s"] < serial["task_s"]
+    assert result["efficiency"] == pytest.approx(parallel["stepping_s"] / (parallel["wall_s"] * 2))
     assert result["speedup_over_serial"] == pytest.approx(serial["wall_s"] / parallel["wall_s"])
     for timing in (parallel, serial, result["dask_processes"]):
         assert timing["runs"] == result["runs"] and {"set-up", "tasks", "tables", "figures"} <= set(timing["phases_s"])

@@ -7,7 +7,6 @@ Every comparison is against the uncached computation (``cache=None``: a new traj
 sampling, a new extraction of the FMU and a fresh load of its binary), bit for bit.
 """
 import dataclasses
-import math
 import os
 import shutil
 from pathlib import Path
@@ -22,7 +21,7 @@ from delta_cosim.robot import DeltaGeometry
 from delta_cosim.scenario import load_scenario, with_overrides
 from delta_cosim.sweep import load_sweep, plan
 from delta_cosim.sweep import artifacts as sweep_artifacts
-from delta_cosim.sweep.tasks import execute, task_overrides
+from delta_cosim.sweep.tasks import execute, reproducible, task_overrides
 from delta_cosim.trajectories import KINEMATIC_FIELDS, QuinticFlower, TrajectorySample
 
 from cosim_helpers import FOREIGN_PORTS, scenario_for
@@ -43,9 +42,7 @@ def same_sample(a, b) -> bool:
 
 
 def same_row(a: dict, b: dict) -> bool:
-    keys = set(a) | set(b)
-    return all(k == "wall_s" or a.get(k) == b.get(k) or (isinstance(a.get(k), float) and isinstance(b.get(k), float)
-                                                          and math.isnan(a[k]) and math.isnan(b[k])) for k in keys)
+    return reproducible(a) == reproducible(b)
 
 
 def test_the_reference_depends_on_the_kinematic_fields_and_no_other():
@@ -133,7 +130,8 @@ def assert_same_records(a, b):
     assert a.status == b.status and set(a.signals) == set(b.signals) and np.array_equal(a.t, b.t)
     for name, values in b.signals.items():
         assert np.array_equal(a.signals[name], values), name
-    assert {k: v for k, v in a.extra.items() if k != "wall_time_s"} == {k: v for k, v in b.extra.items() if k != "wall_time_s"}
+    timings = {"wall_time_s", "stepping_cpu_s"}
+    assert {k: v for k, v in a.extra.items() if k not in timings} == {k: v for k, v in b.extra.items() if k not in timings}
 
 
 def test_a_task_runs_on_this_machines_fmu_with_an_override_only_where_it_is_another(mismatch):

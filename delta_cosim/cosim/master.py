@@ -15,6 +15,7 @@ per step.
 """
 from __future__ import annotations
 
+import math
 import time
 from functools import lru_cache
 
@@ -188,12 +189,16 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
             recorder = rig_recorder(rig, *tables) if measure is not None else Recorder(*tables)
             limits = LimitCheck(scenario.simulation.limits, recorder, grid.h, prep.layout)
             bar = Progress(progress(grid.n_steps, ctl.name), grid.n_steps) if progress else None
+            stepping = None  # this thread's CPU time when the step loop began, s
             try:
                 if lib is not None:
-                    fastloop.kept_loop(lib, rig, law).bind(plant, stage, disturbance, recorder, limits, grid, prep.events,
-                                                           force).run(bar)
+                    loop = fastloop.kept_loop(lib, rig, law).bind(plant, stage, disturbance, recorder, limits, grid,
+                                                                  prep.events, force)
+                    stepping = time.thread_time()
+                    loop.run(bar)
                 else:
                     observers = (recorder.observe, limits.observe) + ((bar.observe,) if bar else ())
+                    stepping = time.thread_time()
                     try:
                         step_loop(plant, stage, disturbance, observers, grid, prep.events, force)
                     finally:
@@ -206,6 +211,7 @@ def run_controller(prep: Prepared, index: int, progress=None, engine: str = "aut
                 status, message = "incomplete", f"controller {ctl.name}: {stopped_at(interruption(exc), recorder.count, grid.h)}"
                 extra["interrupted"] = interruption(exc)
             finally:
+                extra["stepping_cpu_s"] = math.nan if stepping is None else time.thread_time() - stepping
                 if bar:
                     bar.finish(max(0, recorder.count - 1))
                     bar.bar.close()

@@ -17,6 +17,7 @@ from ..scenario.schema import WHOLE
 from .spec import Sweep, param_columns
 from .stats import (ALPHA, BOOTSTRAP_RESAMPLES, by_sample, common_random_numbers, compare_pairs, ok_rows,
                     pair_counts, ranking_counts, role_values, spread, win_fractions)
+from .tasks import TIMING_COLUMNS
 
 TABLE_NAME = "sweep_results.csv"
 PARQUET_NAME = "sweep_results.parquet"
@@ -24,13 +25,14 @@ SUMMARY_NAME = "sweep_summary.md"
 STATISTICS_NAME = "sweep_statistics.json"
 
 def table_columns(sweep: Sweep) -> list[str]:
-    """Columns of the results table: identity, status and reason, parameters, metrics (SI), wall time, key."""
+    """Columns of the results table: identity, status and reason, parameters, metrics (SI), the
+    task's timings (:data:`.tasks.TIMING_COLUMNS`), key."""
     return ["sample", "index", "controller", "law", "status", "reason", *param_columns(sweep),
-            *metric_columns(window_names(sweep.scenario)), "wall_s", "key"]
+            *metric_columns(window_names(sweep.scenario)), *TIMING_COLUMNS, "key"]
 
 
 #: Table columns that are times, s (the metrics' own units are in the metric table).
-_SECONDS = {"duration_s", "settling_time_s", "wall_s"}
+_SECONDS = {"duration_s", "settling_time_s", *TIMING_COLUMNS}
 
 
 def column_units(sweep: Sweep) -> dict[str, str | None]:

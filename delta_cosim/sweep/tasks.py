@@ -30,6 +30,10 @@ STATUSES = ("ok", "incomplete", "failed", "lost")
 #: columns of the other metric windows (``settled.joint_rmse_total``, ...) follow them.
 METRIC_COLUMNS = metric_columns([])
 _METRIC_SET, _NAN_METRICS = frozenset(METRIC_COLUMNS), dict.fromkeys(METRIC_COLUMNS, math.nan)
+#: The columns that time a task, s, after its metrics: the CPU time of its run's step loop alone
+#: (``stepping_s``, the work a sweep exists for) and the wall time of the whole task (set-up, run,
+#: metrics). They differ between two runs of the same task; every other column is reproducible.
+TIMING_COLUMNS = ("stepping_s", "wall_s")
 
 
 @dataclass(frozen=True)
@@ -40,6 +44,12 @@ class Task:
     sample: Sample
     controller: str
     law: str
+
+
+def reproducible(row: dict[str, Any]) -> dict[str, Any]:
+    """``row`` without its :data:`TIMING_COLUMNS`, NaN spelt ``"NaN"`` (NaN equals nothing, itself
+    included): two runs of one task, anywhere, give equal ones."""
+    return {k: "NaN" if isinstance(v, float) and v != v else v for k, v in row.items() if k not in TIMING_COLUMNS}
 
 
 def blank_row(task: Task, status: str, reason: str = "") -> dict[str, Any]:
@@ -56,11 +66,11 @@ def blank_row(task: Task, status: str, reason: str = "") -> dict[str, Any]:
 @lru_cache(maxsize=16)
 def row_template(names: tuple[str, ...]) -> dict[str, Any]:
     """A row's columns in table order for parameters ``names`` (the task's identity, ``param.<name>``
-    for each, the metric columns, ``wall_s``), with NaN metrics and ``wall_s``; shared: copy it."""
+    for each, the metric columns, the :data:`TIMING_COLUMNS`), NaN but the identity; shared: copy it."""
     row = dict.fromkeys(IDENTITY)
     row |= dict.fromkeys(param_columns(names))
     row |= _NAN_METRICS
-    row["wall_s"] = math.nan
+    row |= dict.fromkeys(TIMING_COLUMNS, math.nan)
     return row
 
 
@@ -77,7 +87,7 @@ def param_columns(names: tuple[str, ...]) -> tuple[str, ...]:
 @lru_cache(maxsize=16)
 def identity_columns(names: tuple[str, ...]) -> tuple[str, ...]:
     """The columns of a :func:`blank_row` for parameters ``names`` that are not metric columns: the
-    task's identity, its parameters and ``wall_s``."""
+    task's identity, its parameters and the :data:`TIMING_COLUMNS`."""
     return tuple(name for name in row_template(names) if name not in _METRIC_SET)
 
 
@@ -110,9 +120,10 @@ def _prepared(task: Task, artifacts, cache: SetupCache):
     return cosim.prepare(scenario, cache=cache)
 
 
-def _measured(record) -> tuple[bool, str, dict]:
-    """What a task's row takes of its run's record: complete or not, the message, the metrics."""
-    return record.complete, record.message, metric_windows.measured_row(record)
+def _measured(record) -> tuple[bool, str, dict, float]:
+    """What a task's row takes of its run's record: complete or not, the message, the metrics and
+    the step loop's CPU time (s)."""
+    return record.complete, record.message, metric_windows.measured_row(record), record.extra["stepping_cpu_s"]
 
 
 #: The artifacts whose plugins and laws this process installed last (held, so the identity stays its own).
@@ -146,12 +157,13 @@ def execute(task: Task, artifacts, cache: SetupCache | None = PROCESS_CACHE) -> 
                 taken = simulate_prepared(prep, prep.controller_index(task.controller), measure=_measured)
             finally:
                 prep.close()  # frees nothing the cache keeps
-        complete, message, measured = taken
+        complete, message, measured, stepping = taken
         row = blank_row(task, "ok" if complete else "incomplete", message)
         for name in identity_columns(tuple(task.sample.params)):  # a metric never replaces the task's identity
             if name in measured:
                 del measured[name]
         row |= measured
+        row["stepping_s"] = stepping
     except Exception as exc:  # any failure is this sample's result, not the sweep's end
         row = blank_row(task, "failed", failure_reason(exc))
     row["wall_s"] = time.perf_counter() - start
