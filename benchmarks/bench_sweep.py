@@ -300,7 +300,8 @@ def timed_sweep(sweep, figures: bool, **where) -> dict:
             child.join(timeout=30)
     return {"wall_s": wall, "phases_s": result.phases, "runs": len(result.rows), "client_cpu_s": client_cpu,
             "cpu_s": cpu_of_all() - everyone, "task_s": sum(r["wall_s"] for r in result.rows),
-            "stepping_s": sum(r["stepping_s"] for r in result.rows), "rows": result.rows}
+            "stepping_s": sum(r["stepping_s"] for r in result.rows if math.isfinite(r["stepping_s"])),  # (a failed run's is NaN)
+            "rows": result.rows}
 
 
 def cpu_of_all() -> float:
