@@ -52,6 +52,15 @@ def test_failing_sample_is_recorded_and_the_rest_run(serial):
     assert all(0 < r["joint_rmse_total"] < 0.05 for r in good)  # rad: tracking, not diverging
 
 
+def test_a_row_times_its_runs_stepping_within_its_task(serial):
+    # The step loop's CPU time is part of the task's wall time (one thread); a failed sample never stepped.
+    for row in serial.rows:
+        if row["status"] == "ok":
+            assert 0 < row["stepping_s"] < row["wall_s"]
+        else:
+            assert math.isnan(row["stepping_s"]) and row["wall_s"] > 0
+
+
 def test_local_cluster_with_two_workers_equals_serial(sweep_file, serial, tmp_path):
     require_extra("distributed")
     cluster = run_sweep(load_sweep(sweep_file), tmp_path, workers=2, figures=False)
