@@ -90,7 +90,7 @@ def timed_phases():
         (preparation, "open_plant", "fmu"), (SetupCache, "plant", "fmu"), (FMU, "instantiate", "fmu"),
         (Instance, "close", "fmu"), (preparation.Prepared, "close", "fmu"),
         (preparation, "get_controller_law", "laws"), (ControlLaw, "compile", "laws"),
-        (Pool, "take", "laws"), (LawKernel, "rebind", "laws"), (fastloop.FastLoop, "__init__", "laws"),
+        (Pool, "take", "laws"), (LawKernel, "load", "laws"), (fastloop.FastLoop, "__init__", "laws"),
         (fastloop.FastLoop, "bind", "laws"),
         (master, "step_loop", "stepping"), (fastloop.FastLoop, "run", "stepping"),
         (master, "make_record", "record"),

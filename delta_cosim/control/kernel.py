@@ -59,7 +59,7 @@ class LawKernel:
         self.c_path = compiled.c_path
         self._function = function  # the buffer refers into it: keep it alive
         self._buffer, self._eval = function.buffer()
-        # Every buffer a slice of one block, so that :meth:`rebind` zeroes them all at once.
+        # Every buffer a slice of one block, so that :meth:`load` zeroes them all at once.
         sizes = [function.nnz_in(i) for i in range(len(INPUT_NAMES))]
         sizes += [function.nnz_out(i) for i in range(len(OUTPUT_NAMES))]
         self._block = np.zeros(sum(sizes))
@@ -72,17 +72,13 @@ class LawKernel:
             self._buffer.set_res(i, memoryview(self._arrays[port]))
         # The inputs :func:`settings` gathers, adjacent in the block in this order.
         self._settings = slice(ends[SETTINGS[0]] - sizes[SETTINGS[0]], ends[SETTINGS[-1]])
-        self.rebind(gains, nominal, dt)
-
-    def rebind(self, gains: np.ndarray, nominal: np.ndarray, dt: float) -> None:
-        """Make this kernel as :meth:`ControlLaw.compile` makes a new one for ``gains``, ``nominal``
-        and ``dt``: every other buffer zero again, in place (the addresses stay, so a compiled loop
-        bound to them stays bound)."""
         self.load(settings(np.zeros(self.state.size), gains, nominal, dt))
 
     def load(self, values: np.ndarray) -> None:
-        """:meth:`rebind` with the state, gains, nominal model and dt of ``values`` (:func:`settings`):
-        every other buffer zero, in two writes to the block."""
+        """Make this kernel as :meth:`ControlLaw.compile` makes a new one, starting from the state, with
+        the gains, nominal model and dt of ``values`` (:func:`settings`): every other buffer zero
+        again, in two writes to the block, in place (the addresses stay, so a compiled loop bound to
+        them stays bound)."""
         self._block.fill(0.0)
         self._block[self._settings] = values
 

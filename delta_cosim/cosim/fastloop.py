@@ -135,7 +135,7 @@ def compiled_call(library_path, c_name: str, buffers) -> tuple[dict, tuple]:
 
 
 #: Each law kernel's :func:`compiled_call` binding, made on its first run and kept as long as the
-#: kernel: its buffers never move (:meth:`LawKernel.rebind` rewrites them in place), so a kernel
+#: kernel: its buffers never move (:meth:`LawKernel.load` rewrites them in place), so a kernel
 #: reused from a :class:`~.setup_cache.SetupCache` pool is bound once.
 _BINDINGS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _BINDINGS_LOCK = threading.Lock()

@@ -36,7 +36,6 @@ class Recorder:
     def __init__(self, n_rows: int, y: np.ndarray, tau: np.ndarray, S: np.ndarray, force_tau: np.ndarray | None = None,
                  joint_errors: bool = False):
         self._y_live, self._tau_live, self._S_live, self._force_live = y, tau, S, force_tau
-        self.live = (y, tau, S, force_tau)  # the buffers it copies from, as given
         widths = {"y": y.size, "tau": 3, "S": 3, "force_tau": 3 if force_tau is not None else 0,
                   "e": 3 if joint_errors else 0, "de": 3 if joint_errors else 0}
         # One uninitialised block, each table a C-contiguous slice of it: the compiled loop gets every
@@ -54,6 +53,11 @@ class Recorder:
             offset += n_rows * width
         self.count = 0  # rows written: the record's length if the run stops early
         self._outputs: tuple | None = None  # (layout, each mapped output's view of all rows of y)
+
+    @property
+    def live(self) -> tuple:
+        """The buffers it copies from (y, τ, S, the platform force's τ or None), as given."""
+        return self._y_live, self._tau_live, self._S_live, self._force_live
 
     def outputs(self, layout, n: int) -> dict[str, np.ndarray]:
         """Each output of ``layout`` (:attr:`~delta_cosim.fmi.PlantLayout.signal_slices`) as a view of
@@ -100,7 +104,7 @@ class LimitCheck:
     LIMITED = ("theta", "omega")
 
     def __init__(self, limits, recorder: Recorder, h: float, layout, block: int = 64):
-        values = (limits.theta, limits.omega)  # those of LIMITED, in order
+        values = tuple(getattr(limits, name) for name in self.LIMITED)
         last = _last_bounds[0]  # the runs of a sweep share one layout: spare hashing it each time
         if last is None or last[0] is not layout or last[1] != values:
             last = _last_bounds[0] = (layout, values, _bounds(layout, *values))

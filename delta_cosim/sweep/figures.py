@@ -40,26 +40,29 @@ def _layouts() -> dict[str, dict]:
             "wins": dict(cols=1, width=5.0, top=MARGINS[2] + 0.25)}  # a two-line title
 
 
+def _maker(kind: str, cols: int):
+    """``make()`` -> a new figure of ``kind`` with ``cols`` panels (:func:`_figure`)."""
+    from functools import partial
+
+    return partial(_figure, **_layouts()[kind] | {"cols": cols})
+
+
 def _take(kind: str, cols: int, reuse: bool, strip=None):
     """A figure of ``kind`` with ``cols`` panels to draw on: with ``reuse``, this process's kept
     one (:func:`delta_cosim.report.kept.take`), else a new one."""
-    from functools import partial
-
     from ..report import kept
 
-    make = partial(_figure, **_layouts()[kind] | {"cols": cols})
+    make = _maker(kind, cols)
     return kept.take((kind, cols), make, strip) if reuse else make()
 
 
 def make_blanks() -> None:
     """Make a blank figure of each kind of sweep figure in this process, for the sweep's figures to
     be drawn on (:mod:`delta_cosim.report.kept`)."""
-    from functools import partial
-
     from ..report import kept
 
     for kind, layout in _layouts().items():
-        kept.blank((kind, layout["cols"]), partial(_figure, **layout))
+        kept.blank((kind, layout["cols"]), _maker(kind, layout["cols"]))
 
 
 def prepare_drawing() -> None:

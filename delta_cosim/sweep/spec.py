@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -218,7 +219,14 @@ class Sweep:
 def param_columns(sweep: Sweep) -> list[str]:
     """``param.<name>`` columns of the results table, grid parameters first, in the sweep file's order."""
     mc = list(sweep.spec.monte_carlo.parameters) if sweep.spec.monte_carlo else []
-    return [f"param.{n}" for n in [*sweep.spec.grid, *mc]]
+    return list(param_column_names((*sweep.spec.grid, *mc)))
+
+
+@lru_cache(maxsize=16)
+def param_column_names(names: tuple[str, ...]) -> tuple[str, ...]:
+    """The results table's column of each parameter of ``names``, ``param.<name>`` (made once for a
+    sweep's names: each of its rows names them)."""
+    return tuple(f"param.{name}" for name in names)
 
 
 def load_sweep(path: str | Path) -> Sweep:

@@ -20,6 +20,7 @@ from ..cosim.setup_cache import SetupCache
 from ..errors import DeltaCosimError, one_line
 from ..metric_windows import metric_columns
 from .samples import Sample
+from .spec import param_column_names
 
 #: Row statuses: ``ok`` (complete run), ``incomplete`` (the run stopped early, metrics over what was
 #: recorded), ``failed`` (an error before or during the run), ``lost`` (the task never returned,
@@ -59,7 +60,7 @@ def blank_row(task: Task, status: str, reason: str = "") -> dict[str, Any]:
     row = row_template(names).copy()  # every column in its place: filled, not grown key by key
     row["key"], row["sample"], row["index"] = task.key, sample.id, sample.index
     row["controller"], row["law"], row["status"], row["reason"] = task.controller, task.law, status, reason
-    row.update(zip(param_columns(names), sample.params.values()))
+    row.update(zip(param_column_names(names), sample.params.values()))
     return row
 
 
@@ -68,7 +69,7 @@ def row_template(names: tuple[str, ...]) -> dict[str, Any]:
     """A row's columns in table order for parameters ``names`` (the task's identity, ``param.<name>``
     for each, the metric columns, the :data:`TIMING_COLUMNS`), NaN but the identity; shared: copy it."""
     row = dict.fromkeys(IDENTITY)
-    row |= dict.fromkeys(param_columns(names))
+    row |= dict.fromkeys(param_column_names(names))
     row |= _NAN_METRICS
     row |= dict.fromkeys(TIMING_COLUMNS, math.nan)
     return row
@@ -76,12 +77,6 @@ def row_template(names: tuple[str, ...]) -> dict[str, Any]:
 
 #: The columns that name a row's task, first in every row.
 IDENTITY = ("key", "sample", "index", "controller", "law", "status", "reason")
-
-
-@lru_cache(maxsize=16)
-def param_columns(names: tuple[str, ...]) -> tuple[str, ...]:
-    """The table columns of a sample's parameters (``param.<name>``), made once for a sweep's names."""
-    return tuple(f"param.{name}" for name in names)
 
 
 @lru_cache(maxsize=16)
