@@ -306,3 +306,19 @@ def test_the_results_file_lines_are_what_json_dumps_writes(serial):
     assert json_lines(alike) == by_json(alike)
     assert json_lines(mixed) == by_json(mixed)
     assert json_lines([]) == ""
+
+
+def test_the_summary_names_the_window_and_each_controllers_start(serial, sweep_file):
+    import yaml
+
+    summary = (serial.out_dir / "sweep_summary.md").read_text()
+    base = yaml.safe_load((sweep_file.parent / "base.yaml").read_text())
+    starts = ", ".join(f"{c['name']} {c.get('start', 'zero')}" for c in base["controllers"])
+    assert "on the whole run (window `whole`" in summary and f"starts: {starts}." in summary
+    # a sweep that varies a start says so
+    varied = SWEEP.replace("grid:\n", "grid:\n  start: {path: controllers.0.start, values: [zero, bumpless]}\n")
+    (sweep_file.parent / "varied.yaml").write_text(varied)
+    from delta_cosim.sweep.outputs import summary_text
+
+    assert "(varied by the sweep: controllers.0.start)" in summary_text(load_sweep(sweep_file.parent / "varied.yaml"),
+                                                                         serial.rows)

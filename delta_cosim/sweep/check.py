@@ -38,7 +38,7 @@ def check_sweep(sweep: Sweep) -> None:
     try:
         settable = prep.plant.settable_parameters()
         names = [c.name for c in base.controllers]
-        for loc, path in _targets(sweep):
+        for loc, path in targets(sweep):
             keys = path.split(".")
             problem = None
             if keys[:2] == ["plant", "parameters"] and len(keys) == 3 and keys[2] not in settable:
@@ -58,7 +58,7 @@ def check_sweep(sweep: Sweep) -> None:
         prep.close()
 
 
-def _targets(sweep: Sweep):
+def targets(sweep: Sweep):
     """(location in the sweep file, dotted scenario path) of every path the sweep sets."""
     spec = sweep.spec
     for key in spec.overrides:

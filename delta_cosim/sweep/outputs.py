@@ -173,7 +173,8 @@ def summary_text(sweep: Sweep, rows: list[dict], stats: dict | None = None) -> s
     parts = [f"# Sweep: {sweep.name}", "", *([description, ""] if description else []),
              f"Base scenario `{sweep.spec.base}`; {n_samples} samples × {len(controllers)} controllers"
              f" = {planned} runs, {finished}. Values are the median and, in brackets, the 90% interval"
-             " (5th–95th percentile) over the complete runs.", "", units_note(), ""]
+             f" (5th–95th percentile) over the complete runs, on the whole run (window `{WHOLE}`; the paired"
+             f" comparisons below also in the other windows); {_starts_text(sweep)}.", "", units_note(), ""]
     header = ["controller", "complete", "incomplete", "failed/lost",
               *[m.sweep.label() for m in SWEEP_METRICS]]
     table = []
@@ -198,6 +199,18 @@ def summary_text(sweep: Sweep, rows: list[dict], stats: dict | None = None) -> s
               "- Only complete runs enter the statistics; incomplete and failed ones are counted above"
               f" and listed with their reasons in `{TABLE_NAME}`."]
     return "\n".join(parts) + "\n"
+
+
+def _starts_text(sweep: Sweep) -> str:
+    """How the controllers start (``zero`` or ``bumpless``), as the base scenario with the sweep's fixed
+    overrides sets it, and which start paths the sweep varies, if any."""
+    from ..scenario import with_overrides
+    from .check import targets
+
+    base = with_overrides(sweep.scenario, sweep.spec.overrides) if sweep.spec.overrides else sweep.scenario
+    text = "starts: " + ", ".join(f"{c} {base.controller(c).start}" for c in sweep.controllers)
+    varied = sorted({path for loc, path in targets(sweep) if loc[0] != "overrides" and path.endswith(".start")})
+    return text + (f" (varied by the sweep: {', '.join(varied)})" if varied else "")
 
 
 def _by_grid_value(sweep: Sweep, rows: list[dict]) -> list[str]:
